@@ -10,14 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import typer
 from PIL import Image
 from typer.testing import CliRunner
 
+from uavplan.cli import app
 from uavplan.local import (
     DwaParams,
     DwaPlanner,
-    FlightParameterError,
     GlobalPath,
     MovingObstacleError,
     MovingObstacles,
@@ -34,7 +33,6 @@ from uavplan.local import (
     sample_window,
     simulate,
 )
-from uavplan.local.command import fly
 from uavplan.local.plots import animate_flight, choose_moments
 from uavplan.scenario import Scenario, default_scenario
 from uavplan.terrain import Terrain
@@ -296,17 +294,6 @@ def test_moments_and_gif(sphere_flight, tmp_path):
         assert im.n_frames == 3
 
 
-def _app() -> typer.Typer:
-    app = typer.Typer()
-    app.command("fly")(fly)
-
-    @app.command("noop")
-    def noop() -> None:  # a second command, so that "fly" is a subcommand as in uavplan's app
-        """Nothing."""
-
-    return app
-
-
 def test_fly_command(tmp_path):
     scen = tmp_path / "s.toml"
     scen.write_text(
@@ -325,7 +312,7 @@ def test_fly_command(tmp_path):
     out = tmp_path / "out"
     runner = CliRunner()
     args = ["fly", "-s", str(scen), "--plan", str(plan), "--moving", str(moving), "--out", str(out), "--no-gif"]
-    res = runner.invoke(_app(), args)
+    res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output + repr(res.exception)
     assert "reached the goal" in res.output
     assert (out / "fly.png").stat().st_size > 10_000
@@ -338,8 +325,8 @@ def test_fly_command(tmp_path):
     assert rows[0][:8] == ["t", "x", "y", "z", "vx", "vy", "vz", "clearance"]
     assert len(rows) - 2 == record["metrics"]["steps"]
 
-    res = runner.invoke(_app(), ["fly", "-s", str(scen), "--plan", str(plan), "--dt", "0", "--out", str(out)])
-    assert isinstance(res.exception, FlightParameterError) and "--dt" in str(res.exception)
+    res = runner.invoke(app, ["fly", "-s", str(scen), "--plan", str(plan), "--dt", "0", "--out", str(out)])
+    assert res.exit_code == 2 and res.stderr.startswith("error: --dt must be"), res.output
     moving.write_text("[[moving]]\nradius = 3\n")
-    res = runner.invoke(_app(), ["fly", "-s", str(scen), "--plan", str(plan), "--moving", str(moving)])
-    assert isinstance(res.exception, MovingObstacleError)
+    res = runner.invoke(app, ["fly", "-s", str(scen), "--plan", str(plan), "--moving", str(moving), "-o", str(out)])
+    assert res.exit_code == 2 and "moving" in res.stderr and len(res.stderr.splitlines()) == 1, res.output

@@ -46,7 +46,9 @@ def test_plan_is_reproducible() -> None:
 
 
 def test_write_plan_files(quick_plan, tmp_path: Path) -> None:
-    files = write_plan(quick_plan, tmp_path)
+    written = write_plan(quick_plan, tmp_path)
+    assert written.failed == {}
+    files = written.files
     for name in ("path.csv", "result.json", "view3d.png", "top.png", "convergence.png"):
         assert (tmp_path / name).is_file() and (tmp_path / name).stat().st_size > 0
     lines = (tmp_path / "path.csv").read_text().splitlines()
@@ -141,7 +143,7 @@ def test_cli_plan_writes_outputs(tmp_path: Path) -> None:
         (["plan", "--algorithm", "nope"], "unknown algorithm 'nope'"),
         (["plan", "--param", "bogus=1"], "has no parameter bogus"),
         (["plan", "--profile", "matlab"], "unknown profile"),
-        (["plan", "--evals", "0"], "at least 1"),
+        (["plan", "--evals", "0"], "greater than or equal to 1"),
     ],
 )
 def test_cli_plan_bad_input(tmp_path: Path, args: list[str], message: str) -> None:

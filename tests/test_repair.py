@@ -26,9 +26,9 @@ def _scenario(obstacles: list[tuple[float, float, float, float, float]], slope: 
     )
 
 
-obstacle = st.tuples(
-    st.floats(20, 140),  # x
-    st.floats(20, 100),  # y
+obstacle = st.tuples(  # centres at least R + D + 1 from the start (2, 2) and the goal (159, 119)
+    st.floats(30, 130),  # x
+    st.floats(30, 90),  # y
     st.floats(0, 250),  # base
     st.floats(3, 25),  # radius (small enough that no line is fully blocked)
     st.floats(10, 400),  # height

@@ -1,23 +1,117 @@
-"""The ``uavplan`` command line."""
+"""The ``uavplan`` command line: parses arguments, checks them, calls the library and prints one line per error.
+
+Exit codes: 0 done, 2 bad input (``error: …``), 70 an internal error (``internal error: …``; add
+``--debug`` anywhere on the command line for the traceback), 130 interrupted.
+"""
 
 from __future__ import annotations
 
+import errno
 import json
+import math
+import os
 import sys
-from collections.abc import Callable
+import time
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
+from typer._click.exceptions import ClickException, NoArgsIsHelpError
+from typer.core import TyperGroup
 
-from .errors import UavplanError
-from .optimisers.base import Progress
+from .errors import ParameterError, UavplanError
+
+if TYPE_CHECKING:
+    from .optimisers.base import Progress
+
+EXIT_USAGE = 2
+EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
+EXIT_INTERRUPTED = 130
+DEBUG_FLAG = "--debug"
+DEBUG_ENV = "UAVPLAN_DEBUG"
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+@contextmanager
+def _warnings_as_lines() -> Iterator[None]:
+    """Show Python warnings (e.g. a DEM checksum mismatch) as one ``warning: …`` line each."""
+
+    def show(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        typer.echo(f"warning: {_one_line(str(message))}", err=True)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
+
+
+class _Commands(TyperGroup):
+    """The command group with uavplan's last line of defence: no traceback reaches a user unless asked for."""
+
+    def main(  # type: ignore[override]
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        **extra: Any,
+    ) -> Any:
+        argv = list(sys.argv[1:] if args is None else args)
+        debug = DEBUG_FLAG in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
+        argv = [a for a in argv if a != DEBUG_FLAG]
+        code = 0
+        try:
+            with _warnings_as_lines():
+                rv = super().main(argv, prog_name, complete_var, standalone_mode=False, **extra)
+            code = rv if isinstance(rv, int) else 0
+        except UavplanError as exc:
+            if debug:
+                raise
+            typer.echo(f"error: {_one_line(str(exc))}", err=True)
+            code = EXIT_USAGE
+        except typer.Abort:
+            typer.echo("interrupted", err=True)
+            code = EXIT_INTERRUPTED
+        except KeyboardInterrupt:
+            typer.echo("interrupted", err=True)
+            code = EXIT_INTERRUPTED
+        except Exception as exc:
+            if isinstance(exc, OSError) and exc.errno == errno.EPIPE:
+                code = 0  # the reader of our output went away (| head): nothing to report
+            elif isinstance(exc, ClickException):
+                code = self._usage(exc)
+            else:
+                if debug:
+                    raise
+                typer.echo(
+                    f"internal error: {type(exc).__name__}: {_one_line(str(exc))} "
+                    f"(run with {DEBUG_FLAG} for the traceback)",
+                    err=True,
+                )
+                code = EXIT_INTERNAL
+        sys.exit(code)
+
+    @staticmethod
+    def _usage(exc: ClickException) -> int:
+        """A usage error of the argument parser as one line (the bare ``uavplan`` prints its help)."""
+        if isinstance(exc, NoArgsIsHelpError):
+            typer.echo(exc.format_message())
+            return 0
+        typer.echo(f"error: {_one_line(exc.format_message())}", err=True)
+        return EXIT_USAGE
+
 
 app = typer.Typer(
+    cls=_Commands,
     add_completion=False,
     no_args_is_help=True,
-    help="UAV path planning over terrain: flight cost, ACOSRA_R and other optimisers, DWA.",
+    help="UAV path planning over terrain: flight cost, ACOSRA_R and other optimisers, DWA. "
+    f"Errors are one line (exit code 2); add {DEBUG_FLAG} to see the traceback of an internal error (exit code 70).",
     pretty_exceptions_enable=False,
 )
 
@@ -27,6 +121,16 @@ ScenarioOpt = Annotated[
 DemOpt = Annotated[
     Path | None, typer.Option("--dem", help="ChrismasTerrain.tif for the paper scenarios (else $UAVPLAN_DATA_DIR).")
 ]
+SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of the random generator (>= 0).")]
+PopOpt = Annotated[int, typer.Option("--pop", min=1, help="Population / archive size.")]
+ProfileOpt = Annotated[str, typer.Option("--profile", help="paper (default) or code (the authors' MATLAB).")]
+
+
+def _metres(value: object, digits: int = 1) -> str:
+    """A clearance for the summary: ``none`` when nothing is near (no obstacle, an empty curve)."""
+    if isinstance(value, int | float) and math.isfinite(value):
+        return f"{value:.{digits}f} m"
+    return "none"
 
 
 @app.command()
@@ -37,6 +141,8 @@ def cost(
     as_json: Annotated[bool, typer.Option("--json", help="One JSON object per path, one per line.")] = False,
 ) -> None:
     """Evaluate the flight cost of the paths in a waypoint CSV."""
+    import numpy as np
+
     from .cost import evaluate_paths
     from .pathio import read_waypoint_csv
     from .scenario import resolve_scenario
@@ -95,35 +201,42 @@ def scenarios(
 
 
 def _parse_params(items: list[str] | None) -> dict[str, object]:
-    """``key=value`` pairs; values parsed as JSON when they can be (numbers, true/false), else kept as text."""
-    from .errors import ParameterError
-
+    """``key=value`` pairs; values parsed as JSON when they can be (numbers, true/false, null), else kept as text."""
     out: dict[str, object] = {}
     for item in items or []:
         key, sep, value = item.partition("=")
-        if not sep or not key:
+        if not sep or not key.strip():
             raise ParameterError(f"--param expects key=value, got '{item}'")
         try:
-            out[key.strip()] = json.loads(value)
-        except json.JSONDecodeError:
+            # JSON has no NaN or Infinity; Python's json reads them, so refuse them here.
+            out[key.strip()] = json.loads(value, parse_constant=_reject_constant)
+        except (json.JSONDecodeError, ValueError):
             out[key.strip()] = value
     return out
+
+
+def _reject_constant(name: str) -> object:
+    raise ValueError(name)
 
 
 @app.command()
 def plan(
     scenario: ScenarioOpt = "default",
-    waypoints: Annotated[int | None, typer.Option("--waypoints", "-n", help="Interior waypoints (default 10).")] = None,
-    algorithm: Annotated[str, typer.Option("--algorithm", "-a", help="See 'uavplan algorithms'.")] = "acosrar",
-    pop: Annotated[int, typer.Option("--pop", help="Population / archive size.")] = 500,
-    iters: Annotated[int | None, typer.Option("--iters", help="Iterations after the initial population.")] = None,
-    evals: Annotated[
-        int | None, typer.Option("--evals", help="Budget in fitness evaluations (overrides --iters).")
+    waypoints: Annotated[
+        int | None, typer.Option("--waypoints", "-n", min=1, help="Interior waypoints (default 10).")
     ] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the random generator.")] = 1,
+    algorithm: Annotated[str, typer.Option("--algorithm", "-a", help="See 'uavplan algorithms'.")] = "acosrar",
+    pop: PopOpt = 500,
+    iters: Annotated[
+        int | None, typer.Option("--iters", min=1, help="Iterations after the initial population.")
+    ] = None,
+    evals: Annotated[
+        int | None, typer.Option("--evals", min=1, help="Budget in fitness evaluations (overrides --iters).")
+    ] = None,
+    seed: SeedOpt = 1,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Folder for path.csv, result.json, figures.")] = None,
     dem: DemOpt = None,
-    profile: Annotated[str, typer.Option("--profile", help="paper (default) or code (the authors' MATLAB).")] = "paper",
+    profile: ProfileOpt = "paper",
     smoothing: Annotated[
         str, typer.Option("--smoothing", help="auto (csaps, else bspline), csaps, bspline or none.")
     ] = "auto",
@@ -131,14 +244,19 @@ def plan(
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Write the PNG figures.")] = True,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
-    from .errors import ParameterError
-    from .planner import budget_for, plan_path, write_plan
+    from .files import prepare_output_dir
+    from .planner import budget_for, check_plan_request, check_profile, plan_path, write_plan
     from .scenario import resolve_scenario
 
     if smoothing not in ("auto", "csaps", "bspline", "none"):
         raise ParameterError(f"--smoothing must be auto, csaps, bspline or none, got '{smoothing}'")
-    sc = resolve_scenario(scenario, waypoints, dem)
+    check_profile(profile)
+    params = _parse_params(param)
     budget = budget_for(pop, iters, evals)
+    if out is not None:
+        prepare_output_dir(out)
+    sc = resolve_scenario(scenario, waypoints, dem)
+    check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
     with _progress(budget) as callback:
         result = plan_path(
             sc,
@@ -148,7 +266,7 @@ def plan(
             evaluations=evals,
             seed=seed,
             profile=profile,
-            params=_parse_params(param),
+            params=params,
             smoothing=smoothing,  # type: ignore[arg-type]
             callback=callback,
         )
@@ -164,17 +282,23 @@ def plan(
         typer.echo("best cost inf: no feasible path found")
     typer.echo(f"evaluations {res.evaluations} / {res.budget}, iterations {res.iterations}, time {res.wall_time:.2f} s")
     safety = result.flight.report()
-    chosen = safety["flight_path"]
     poly = safety["polyline"]
     typer.echo(
-        f"flight path: {chosen} ({safety['smoothing']}); min clearance to obstacles "
-        f"{poly['min_obstacle_clearance']:.1f} m, to ground {poly['min_ground_clearance']:.1f} m (polyline)"
+        f"flight path: {safety['flight_path']} ({safety['smoothing']}); min clearance to obstacles "
+        f"{_metres(poly['min_obstacle_clearance'])}, to ground {_metres(poly['min_ground_clearance'])} (polyline)"
     )
     if safety["why_polyline"] and safety["smoothing"] != "none":
         typer.echo("  smoothed curve not offered: " + "; ".join(safety["why_polyline"]))
     if out is not None:
-        files = write_plan(result, out, figures=figures)
-        typer.echo(f"wrote {', '.join(str(p) for p in files.values())}")
+        written = write_plan(result, out, figures=figures)
+        typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
+        _report_failures(written.failed)
+
+
+def _report_failures(failed: dict[str, str]) -> None:
+    """One warning line per output file that could not be written (the others were)."""
+    for name, reason in failed.items():
+        typer.echo(f"warning: {name} was not written: {_one_line(reason)}", err=True)
 
 
 class _progress:
@@ -240,6 +364,22 @@ def _split(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
+def _waypoint_counts(text: str) -> list[int]:
+    """``--waypoints 10,20,30`` as integers, each at least 1."""
+    counts = []
+    for item in _split(text):
+        try:
+            value = int(item)
+        except ValueError:
+            raise ParameterError(f"--waypoints expects comma-separated whole numbers, got '{item}'") from None
+        if value < 1:
+            raise ParameterError(f"--waypoints must be at least 1, got {value}")
+        counts.append(value)
+    if not counts:
+        raise ParameterError("--waypoints names no waypoint count")
+    return counts
+
+
 @app.command()
 def experiment(
     algorithms: Annotated[str, typer.Option("--algorithms", "-a", help="Comma-separated names.")] = "acosrar",
@@ -247,14 +387,14 @@ def experiment(
         str, typer.Option("--scenarios", "-s", help="Comma-separated: paper:1,paper:3 or 'paper'.")
     ] = ("paper"),
     waypoints: Annotated[str, typer.Option("--waypoints", "-n", help="Comma-separated waypoint counts.")] = "10",
-    seeds: Annotated[int, typer.Option("--seeds", help="Seeds 1..N per cell (the paper uses 30).")] = 30,
-    pop: Annotated[int, typer.Option("--pop")] = 500,
-    iters: Annotated[int, typer.Option("--iters")] = 200,
-    profile: Annotated[str, typer.Option("--profile")] = "paper",
+    seeds: Annotated[int, typer.Option("--seeds", min=1, help="Seeds 1..N per cell (the paper uses 30).")] = 30,
+    pop: PopOpt = 500,
+    iters: Annotated[int, typer.Option("--iters", min=1, help="Iterations after the initial population.")] = 200,
+    profile: ProfileOpt = "paper",
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder; results.jsonl there is appended and resumed.")] = (
         Path("runs/experiment")
     ),
-    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Parallel processes.")] = 1,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Parallel processes.")] = 1,
     reference: Annotated[str | None, typer.Option("--reference", help="Algorithm the rank-sum tests compare to.")] = (
         None
     ),
@@ -262,14 +402,28 @@ def experiment(
 ) -> None:
     """Run an algorithms × scenarios × seeds grid (resumable) and print mean ± std with Wilcoxon tests."""
     from .experiments import RunSpec, record_key, run_grid, summarise
+    from .files import prepare_output_dir
     from .optimisers import get_algorithm
+    from .planner import check_plan_request, check_profile
     from .scenario import resolve_scenario
 
     algs = [get_algorithm(a).name for a in _split(algorithms)]
+    if not algs:
+        raise ParameterError("--algorithms names no algorithm")
     scs = [f"paper:{i}" for i in range(1, 10)] if scenarios == "paper" else _split(scenarios)
-    ns = [int(v) for v in _split(waypoints)]
-    for sc in scs:  # fail fast on a bad scenario or a missing DEM, before any run starts
-        resolve_scenario(sc, ns[0], str(dem) if dem else None)
+    if not scs:
+        raise ParameterError("--scenarios names no scenario")
+    ns = _waypoint_counts(waypoints)
+    check_profile(profile)
+    ref = get_algorithm(reference).name if reference else algs[0]
+    if ref not in algs:
+        raise ParameterError(f"--reference {ref} is not one of --algorithms ({', '.join(algs)})")
+    for sc_name in scs:  # fail fast on a bad scenario, a missing DEM or an oversized batch, before any run starts
+        for n in ns:
+            sc = resolve_scenario(sc_name, n, str(dem) if dem else None)
+            for a in algs:
+                check_plan_request(sc, a, pop_size=pop, profile=profile)
+    prepare_output_dir(out)
     specs = [
         RunSpec(a, sc, n, seed, pop, iters, profile)
         for sc in scs
@@ -294,7 +448,7 @@ def experiment(
     wanted = {s.key for s in specs}
     records = [r for r in records if record_key(r) in wanted]
     typer.echo(f"{len(records)} of {total} runs in {out / 'results.jsonl'}")
-    rows = summarise(records, reference or algs[0])
+    rows = summarise(records, ref)
     typer.echo(f"{'algorithm':<10} {'scenario':<9} {'n':>3} {'mean ± std':>22} {'best':>9} {'p':>9} {'time s':>7}")
     for r in rows:
         p = "" if r.p_value is None else f"{r.p_value:.2g}"
@@ -304,18 +458,126 @@ def experiment(
         )
 
 
-from .local.command import fly as _fly  # noqa: E402 (registered after the commands defined here)
+@app.command()
+def fly(
+    scenario: ScenarioOpt = "default",
+    moving: Annotated[
+        Path | None, typer.Option("--moving", "-m", help="TOML file of moving spheres ([[moving]] tables).")
+    ] = None,
+    obstacle: Annotated[
+        list[str] | None,
+        typer.Option("--obstacle", help="A moving sphere 'x,y,z,R,vx,vy,vz[,T]' (absolute z; repeatable)."),
+    ] = None,
+    plan: Annotated[
+        Path | None, typer.Option("--plan", help="result.json to follow (its flight_path); else ACOSRA_R plans one.")
+    ] = None,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("fly"),
+    dem: DemOpt = None,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the global ACOSRA_R plan.")] = 1,
+    dt: Annotated[float, typer.Option("--dt", help="Control step (s), at least 0.001.")] = 0.1,
+    sense: Annotated[float, typer.Option("--sense", help="Sensing range for moving spheres (m).")] = 100.0,
+    corridor: Annotated[
+        float, typer.Option("--corridor", help="Largest allowed distance from the global path (m).")
+    ] = 60.0,
+    horizon: Annotated[float, typer.Option("--horizon", help="DWA rollout length (s).")] = 3.0,
+    max_speed: Annotated[float, typer.Option("--max-speed", help="Speed limit (m/s).")] = 10.0,
+    max_accel: Annotated[float, typer.Option("--max-accel", help="Acceleration limit (m/s²).")] = 5.0,
+    time_limit: Annotated[
+        float | None, typer.Option("--time-limit", help="Give up after this many seconds (default 3 L / v + 60).")
+    ] = None,
+    prediction: Annotated[
+        str, typer.Option("--prediction", help="How the DWA predicts spheres: constant_velocity or model.")
+    ] = "constant_velocity",
+    gif: Annotated[bool, typer.Option("--gif/--no-gif", help="Also write the fly.gif animation.")] = True,
+) -> None:
+    """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11)."""
+    from .files import prepare_output_dir, try_write
+    from .limits import check_flight_steps
+    from .local.dwa import DwaParams
+    from .local.dynamics import UavLimits
+    from .local.errors import FlightParameterError
+    from .local.globalpath import global_path_for
+    from .local.obstacles import MovingObstacles, load_moving_file, parse_obstacle_flag
+    from .local.simulate import simulate, write_flight_json, write_trajectory_csv
+    from .scenario import resolve_scenario
 
-app.command("fly")(_fly)
+    for flag, value, positive in (
+        ("--dt", dt, True),
+        ("--sense", sense, False),
+        ("--corridor", corridor, True),
+        ("--horizon", horizon, True),
+        ("--max-speed", max_speed, True),
+        ("--max-accel", max_accel, True),
+        ("--time-limit", time_limit, True),
+    ):
+        if value is None:
+            continue
+        if not math.isfinite(value) or value < 0 or (positive and value == 0):
+            raise FlightParameterError(f"{flag} must be a finite number {'> 0' if positive else '>= 0'}, got {value:g}")
+    if dt < 1e-3:
+        raise FlightParameterError(f"--dt must be at least 0.001 s (a 1 kHz control loop), got {dt:g}")
+    if prediction not in ("constant_velocity", "model"):
+        raise FlightParameterError(f"--prediction must be constant_velocity or model, got {prediction!r}")
+    if horizon < dt:
+        raise FlightParameterError(f"--horizon ({horizon:g} s) must be at least --dt ({dt:g} s)")
+    if time_limit is not None:
+        check_flight_steps(time_limit, dt)
+
+    prepare_output_dir(out)
+    sc = resolve_scenario(scenario, dem=dem)
+    spheres = list(load_moving_file(moving).spheres) if moving is not None else []
+    spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]
+    obstacles = MovingObstacles(spheres)
+    limits = UavLimits(max_speed=max_speed, max_accel=max_accel, dt=dt)
+    params = DwaParams(
+        horizon=horizon,
+        corridor=corridor,
+        sense=sense,
+        prediction=prediction,  # type: ignore[arg-type]
+    )
+
+    tic = time.perf_counter()
+    path = global_path_for(sc, plan, seed=seed)
+    plan_s = time.perf_counter() - tic
+    source = str(plan) if plan is not None else f"ACOSRA_R (seed {seed}, {plan_s:.1f} s)"
+    typer.echo(f"global path: {path.length:.1f} m from {source}; {obstacles.count} moving sphere(s)")
+
+    flight = simulate(sc, path, obstacles, limits, params, time_limit)
+    extra = {"global_path_source": source, "seed": seed}
+    write_trajectory_csv(flight, out / "trajectory.csv")
+    write_flight_json(flight, out / "flight.json", extra)
+    from .local.plots import animate_flight, plot_flight
+
+    figures = {"fly.png": lambda: plot_flight(flight, out / "fly.png")}
+    if gif:
+        figures["fly.gif"] = lambda: animate_flight(flight, out / "fly.gif")
+    failed = {name: reason for name, make in figures.items() if (reason := try_write(make)) is not None}
+
+    m = flight.metrics
+    clear = m["min_clearance_m"]
+    moving_txt = ", ".join(f"{k} {_metres(v)}" for k, v in clear["moving"].items()) or "none"
+    static = [v for v in clear["static"] if v is not None]
+    typer.echo(
+        f"{'reached the goal' if m['reached_goal'] else 'did NOT reach the goal'} in {m['time_s']:.1f} s, "
+        f"flown {m['flown_length_m']:.1f} m (global path {m['global_path_length_m']:.1f} m)"
+    )
+    typer.echo(
+        f"min clearance: static {_metres(min(static)) if static else 'none'}, moving {moving_txt}, "
+        f"ground {_metres(clear['ground'])}"
+    )
+    typer.echo(
+        f"max deviation {m['max_deviation_m']:.1f} m, collisions {m['collisions']}, "
+        f"steps without a feasible sample {m['steps_without_feasible_sample']}, brake steps {m['brake_steps']}, "
+        f"{m['ms_per_step']['mean']:.2f} ms per control step"
+    )
+    names = ["trajectory.csv", "flight.json", *(n for n in figures if n not in failed)]
+    typer.echo(f"wrote {out}/" + ", ".join(names))
+    _report_failures(failed)
 
 
 def main() -> None:
-    """Entry point: run the app, turning our typed errors into one line on stderr and exit code 2."""
-    try:
-        app()
-    except UavplanError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        sys.exit(2)
+    """Entry point of the ``uavplan`` script (exit codes: 0 done, 2 bad input, 70 internal error, 130 interrupted)."""
+    app()
 
 
 if __name__ == "__main__":

@@ -41,3 +41,11 @@ class InfeasibleScenarioError(UavplanError):
 
 class BudgetError(UavplanError):
     """An evaluation budget too small for what was asked."""
+
+
+class ResourceLimitError(UavplanError):
+    """A request that would allocate more memory or steps than uavplan's stated limits allow."""
+
+
+class OutputPathError(UavplanError):
+    """An output folder that is an existing file, cannot be created or is not writable."""

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import WaypointFileError
+from .files import require_input_file
 from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -18,9 +19,14 @@ FloatArray = NDArray[np.float64]
 
 def read_waypoint_csv(path: str | os.PathLike[str], terrain: Terrain) -> list[tuple[int, FloatArray]]:
     """Read ``path,x,y,z`` rows (z above ground) into [(path id, (n, 3) waypoints)] in order of first appearance."""
-    p = Path(path)
-    if not p.is_file():
-        raise WaypointFileError(f"waypoint file {p} does not exist")
+    p = require_input_file(path, "waypoint file", WaypointFileError)
+    try:
+        return _parse_waypoint_csv(p, terrain)
+    except UnicodeDecodeError as exc:
+        raise WaypointFileError(f"{p}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+
+
+def _parse_waypoint_csv(p: Path, terrain: Terrain) -> list[tuple[int, FloatArray]]:
     groups: dict[int, list[tuple[float, float, float]]] = {}
     with p.open(newline="", encoding="utf-8") as fh:
         reader = csv.reader(fh)

@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any, Literal
 
@@ -13,7 +15,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import BudgetError, ParameterError
-from .optimisers import OptimiseResult, get_algorithm, make_optimiser
+from .files import prepare_output_dir, try_write
+from .limits import check_batch
+from .optimisers import Optimiser, OptimiseResult, get_algorithm, make_optimiser
 from .optimisers.aco import CODE_PROFILE, AcoFamily
 from .optimisers.base import Callback
 from .pathio import write_path_csv
@@ -76,10 +80,15 @@ def budget_for(pop_size: int, iterations: int | None, evaluations: int | None) -
     return int(pop_size * (iters + 1))
 
 
-def apply_profile(scenario: Scenario, profile: str) -> tuple[Scenario, RepairParams]:
-    """Scenario and repair settings of a profile: ``paper`` (ours) or ``code`` (the authors' MATLAB)."""
+def check_profile(profile: str) -> None:
+    """Raise :class:`ParameterError` for a profile that does not exist."""
     if profile not in PROFILES:
         raise ParameterError(f"unknown profile '{profile}'; expected one of {', '.join(PROFILES)}")
+
+
+def apply_profile(scenario: Scenario, profile: str) -> tuple[Scenario, RepairParams]:
+    """Scenario and repair settings of a profile: ``paper`` (ours) or ``code`` (the authors' MATLAB)."""
+    check_profile(profile)
     if profile == "code":
         return scenario.with_encoding(phi_axis="reference"), RepairParams(style="reference", accumulate_chords=True)
     return scenario, RepairParams()
@@ -89,6 +98,34 @@ def make_problem(scenario: Scenario, profile: str = "paper") -> PathProblem:
     """The path problem of a scenario under a profile."""
     sc, repair = apply_profile(scenario, profile)
     return PathProblem(sc, repair=repair)
+
+
+def _optimiser_for(
+    scenario: Scenario, algorithm: str, pop_size: int, profile: str, params: dict[str, Any] | None
+) -> Optimiser:
+    """The optimiser a plan would use, every parameter checked, and the batch it would allocate within the limits."""
+    scenario.check_plannable()
+    info = get_algorithm(algorithm)
+    apply_profile(scenario, profile)
+    overrides: dict[str, Any] = {"pop_size": pop_size}
+    if profile == "code" and issubclass(info.cls, AcoFamily):
+        overrides.update(CODE_PROFILE)
+    overrides.update(params or {})
+    optimiser = make_optimiser(info.name, **overrides)
+    check_batch(optimiser.population_size, scenario.n_waypoints, scenario.obstacles.count)
+    return optimiser
+
+
+def check_plan_request(
+    scenario: Scenario,
+    algorithm: str,
+    *,
+    pop_size: int = 500,
+    profile: str = "paper",
+    params: dict[str, Any] | None = None,
+) -> None:
+    """Raise the error a :func:`plan_path` call with these settings would raise, without computing anything."""
+    _optimiser_for(scenario, algorithm, pop_size, profile, params)
 
 
 def plan_path(
@@ -105,29 +142,36 @@ def plan_path(
     callback: Callback | None = None,
 ) -> PlanResult:
     """Plan a path on ``scenario`` with a registered optimiser and verify its flight path."""
-    info = get_algorithm(algorithm)
-    problem = make_problem(scenario, profile)
-    overrides: dict[str, Any] = {"pop_size": pop_size}
-    if profile == "code" and issubclass(info.cls, AcoFamily):
-        overrides.update(CODE_PROFILE)
-    overrides.update(params or {})
-    optimiser = make_optimiser(info.name, **overrides)
+    optimiser = _optimiser_for(scenario, algorithm, pop_size, profile, params)
     budget = budget_for(pop_size, iterations, evaluations)
+    problem = make_problem(scenario, profile)
     result = optimiser.run(problem, budget, np.random.default_rng(seed), callback=callback)
     points = problem.path_points(result.x)
     result.info["path"] = points
     return PlanResult(problem.scenario, result, profile, seed, points, flight_path(problem.scenario, points, smoothing))
 
 
-def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bool = True) -> dict[str, Path]:
-    """Write path.csv, result.json and (optionally) view3d.png, top.png and convergence.png to ``out_dir``."""
+@dataclass
+class WrittenPlan:
+    """The files :func:`write_plan` wrote, and the optional ones it could not write with the reason."""
+
+    files: dict[str, Path]
+    failed: dict[str, str]
+
+
+def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bool = True) -> WrittenPlan:
+    """Write path.csv and result.json, then (optionally) view3d.png, top.png and convergence.png to ``out_dir``.
+
+    The data files come first and a figure that fails is reported in ``failed`` rather than raised,
+    so a finished search is never lost to a plotting problem.
+    """
     from . import plotting
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_output_dir(out_dir)
     files = {"path": out / "path.csv", "result": out / "result.json"}
     write_path_csv(files["path"], plan.points, plan.scenario.terrain)
     files["result"].write_text(json.dumps(plan.to_dict(), indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    failed: dict[str, str] = {}
     if figures:
         cost = plan.result.cost
         title = (
@@ -135,24 +179,30 @@ def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bo
             if math.isfinite(cost)
             else f"{plan.scenario.name} · {plan.result.algorithm} · infeasible"
         )
-        files["view3d"] = out / "view3d.png"
-        files["top"] = out / "top.png"
-        files["convergence"] = out / "convergence.png"
-        plotting.plot_3d(plan.scenario, plan.points_abs, plan.flight_path, files["view3d"], title)
-        plotting.plot_top(plan.scenario, plan.points_abs, plan.flight_path, files["top"], title)
-        plotting.plot_convergence(
-            [(plan.result.algorithm, plan.result.history_evaluations.astype(float), plan.result.history)],
-            files["convergence"],
-            title,
-        )
-    return files
+        history = [(plan.result.algorithm, plan.result.history_evaluations.astype(float), plan.result.history)]
+        writers: dict[str, Callable[[Path], object]] = {
+            "view3d": lambda p: plotting.plot_3d(plan.scenario, plan.points_abs, plan.flight_path, p, title),
+            "top": lambda p: plotting.plot_top(plan.scenario, plan.points_abs, plan.flight_path, p, title),
+            "convergence": lambda p: plotting.plot_convergence(history, p, title),
+        }
+        for name, write in writers.items():
+            target = out / f"{name}.png"
+            reason = try_write(partial(write, target))
+            if reason is None:
+                files[name] = target
+            else:
+                failed[target.name] = reason
+    return WrittenPlan(files, failed)
 
 
 __all__ = [
     "PROFILES",
     "PlanResult",
+    "WrittenPlan",
     "apply_profile",
     "budget_for",
+    "check_plan_request",
+    "check_profile",
     "make_problem",
     "plan_path",
     "write_plan",

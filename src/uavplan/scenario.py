@@ -11,9 +11,10 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, model_validator
 
 from .errors import ScenarioError, TerrainError
+from .limits import MAX_WAYPOINTS
 from .terrain import Terrain, load_dem, load_paper_dem, synthetic_terrain
 from .tomlspec import read_toml, validate
 
@@ -99,10 +100,17 @@ class Scenario:
     def validate(self) -> None:
         """Raise :class:`ScenarioError` with a one-line message for an inconsistent scenario."""
         zmin, zmax = self.altitude
+        for what, values in (("start", self.start), ("goal", self.goal), ("altitude", self.altitude)):
+            if not np.all(np.isfinite(values)):
+                raise ScenarioError(f"{self.name}: mission.{what}: every value must be a finite number")
+        if not np.all(np.isfinite(self.obstacles.rows())):
+            raise ScenarioError(f"{self.name}: obstacles: every value must be a finite number")
         if not zmin < zmax:
             raise ScenarioError(f"{self.name}: mission.altitude: zmin ({zmin:g}) must be below zmax ({zmax:g})")
-        if self.n_waypoints < 1:
-            raise ScenarioError(f"{self.name}: mission.waypoints: must be at least 1, got {self.n_waypoints}")
+        if not 1 <= self.n_waypoints <= MAX_WAYPOINTS:
+            raise ScenarioError(
+                f"{self.name}: mission.waypoints: must be between 1 and {MAX_WAYPOINTS}, got {self.n_waypoints}"
+            )
         obs = self.obstacles
         for what, arr in (("radius", obs.radius), ("height", obs.height)):
             neg = np.flatnonzero(arr < 0)
@@ -130,6 +138,20 @@ class Scenario:
         inside = (dist <= obs.radius + self.cost.uav_size) & (z_abs >= obs.base) & (z_abs <= obs.top)
         hits = np.flatnonzero(inside)
         return int(hits[0]) if hits.size else None
+
+    def check_plannable(self) -> None:
+        """Raise :class:`ScenarioError` when no path can be planned: start and goal at one map position.
+
+        (A scenario with start = goal still scores given segments, which the cost tests use.)
+        """
+        if self.planar_distance == 0.0:
+            # The spherical encoding spreads waypoints along the start-goal bearing within a radius
+            # proportional to |ST|: with no horizontal distance there is neither.
+            sx, sy = (float(v) for v in self.start[:2])
+            raise ScenarioError(
+                f"{self.name}: mission.goal: start and goal are at the same map position ({sx:g}, {sy:g}); "
+                "a path needs a horizontal distance between them"
+            )
 
     @property
     def planar_distance(self) -> float:
@@ -335,13 +357,13 @@ def default_scenario(n_waypoints: int = 10) -> Scenario:
 # --------------------------------------------------------------------------------------------
 # TOML scenario files, validated with pydantic.
 
-_Strict = ConfigDict(extra="forbid")
+_Strict = ConfigDict(extra="forbid", allow_inf_nan=False)
 Point3 = tuple[float, float, float]
 
 
 class _Synthetic(BaseModel):
     model_config = _Strict
-    seed: int = 0
+    seed: Annotated[int, Field(ge=0)] = 0
     width: Annotated[int, Field(ge=2)] = 400
     height: Annotated[int, Field(ge=2)] = 340
 
@@ -363,15 +385,13 @@ class _Mission(BaseModel):
     model_config = _Strict
     start: Point3
     goal: Point3
-    altitude: tuple[float, float] = (100.0, 200.0)
-    waypoints: int = 10
+    altitude: tuple[Annotated[float, Field(ge=0)], float] = (100.0, 200.0)
+    waypoints: Annotated[int, Field(ge=1, le=MAX_WAYPOINTS)] = 10
 
     @model_validator(mode="after")
     def _check(self) -> _Mission:
         if self.altitude[0] >= self.altitude[1]:
             raise ValueError(f"altitude: zmin ({self.altitude[0]:g}) must be below zmax ({self.altitude[1]:g})")
-        if self.waypoints < 1:
-            raise ValueError(f"waypoints: must be at least 1, got {self.waypoints}")
         return self
 
 
@@ -385,7 +405,7 @@ class _Obstacle(BaseModel):
 
 class _Cost(BaseModel):
     model_config = _Strict
-    weights: tuple[float, float, float, float] = (5.0, 1.0, 10.0, 1.0)
+    weights: tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat, NonNegativeFloat] = (5.0, 1.0, 10.0, 1.0)
     uav_size: Annotated[float, Field(ge=0)] = 1.0
     danger_distance: Annotated[float, Field(ge=0)] = 10.0
     turn_max_deg: Annotated[float, Field(ge=0, le=180)] = 45.0

@@ -12,7 +12,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import DataNotFoundError, OffMapError, TerrainError
+from .errors import DataNotFoundError, OffMapError, TerrainError, UavplanError
+from .files import require_input_file
+from .limits import check_dem_cells
 
 PAPER_DEM_NAME = "ChrismasTerrain.tif"
 PAPER_DEM_SHA256 = "481f16efbea8270a6d609ad5dc147063e8acbd88482ea0bc36d99b1e99bda197"
@@ -123,6 +125,7 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.float64], float | None, float 
     logging.getLogger("tifffile").setLevel(logging.ERROR)
     with tifffile.TiffFile(path) as tif:
         page: Any = tif.pages[0]
+        check_dem_cells(int(page.shape[0]), int(np.prod(page.shape[1:])), str(path))
         data = np.asarray(page.asarray(), dtype=np.float64)
         nodata: float | None = None
         tag = page.tags.get("GDAL_NODATA")
@@ -144,11 +147,25 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.float64], float | None, float 
     return data, nodata, cell
 
 
+def _check_shape(shape: tuple[int, ...], path: Path) -> None:
+    """Refuse an array file that is not 2-D or too large, before its cells are read."""
+    if len(shape) != 2:
+        raise TerrainError(f"DEM {path}: expected a 2-D array, got shape {shape}")
+    check_dem_cells(shape[0], shape[1], str(path))
+
+
+def _npz_member_shape(archive: Any, name: str) -> tuple[int, ...]:
+    """Shape of one array of an open .npz, read from its .npy header only."""
+    with archive.zip.open(f"{name}.npy") as fh:
+        version = np.lib.format.read_magic(fh)
+        reader = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        shape, _, _ = reader(fh)
+    return tuple(int(v) for v in shape)
+
+
 def load_dem(path: str | os.PathLike[str], *, fill_nodata: bool = False) -> Terrain:
     """Load a DEM from a GeoTIFF, a ``.npy`` or a ``.npz`` file (array ``elevation`` or its only array)."""
-    p = Path(path)
-    if not p.is_file():
-        raise TerrainError(f"DEM file {p} does not exist")
+    p = require_input_file(path, "DEM file", TerrainError)
     suffix = p.suffix.lower()
     nodata: float | None = None
     cell: float | None = None
@@ -156,21 +173,25 @@ def load_dem(path: str | os.PathLike[str], *, fill_nodata: bool = False) -> Terr
         if suffix in (".tif", ".tiff"):
             data, nodata, cell = _read_geotiff(p)
         elif suffix == ".npy":
+            header = np.load(p, mmap_mode="r", allow_pickle=False)  # the shape, without reading the cells
+            _check_shape(header.shape, p)
             data = np.load(p, allow_pickle=False)
         elif suffix == ".npz":
             with np.load(p, allow_pickle=False) as archive:
                 names = list(archive.files)
                 if "elevation" in names:
-                    data = archive["elevation"]
+                    name = "elevation"
                 elif len(names) == 1:
-                    data = archive[names[0]]
+                    name = names[0]
                 else:
                     raise TerrainError(
                         f"DEM {p}: .npz holds {len(names)} arrays ({', '.join(names)}) and none is named 'elevation'"
                     )
+                _check_shape(_npz_member_shape(archive, name), p)
+                data = archive[name]
         else:
             raise TerrainError(f"DEM {p}: unsupported format '{suffix}' (use .tif, .npy or .npz)")
-    except TerrainError:
+    except UavplanError:
         raise
     except Exception as exc:  # any reader failure is a user-facing one-liner
         raise TerrainError(f"DEM {p} is unreadable: {type(exc).__name__}: {exc}".splitlines()[0]) from exc
@@ -185,6 +206,9 @@ def synthetic_terrain(seed: int = 7, width: int = 400, height: int = 340) -> Ter
     """Deterministic smooth hills (sum of Gaussian bumps) from a seed: a DEM that needs no file."""
     if width < 2 or height < 2:
         raise TerrainError(f"synthetic terrain must be at least 2x2 cells, got {width}x{height}")
+    if seed < 0:
+        raise TerrainError(f"synthetic terrain: seed must be >= 0, got {seed}")
+    check_dem_cells(height, width, f"synthetic({width}x{height})")
     rng = np.random.default_rng(seed)
     ys, xs = np.mgrid[1 : height + 1, 1 : width + 1].astype(np.float64)
     elev = np.full((height, width), 60.0)
@@ -211,10 +235,7 @@ def file_sha256(path: Path) -> str:
 def locate_paper_dem(dem: str | os.PathLike[str] | None = None) -> Path:
     """Find ChrismasTerrain.tif: an explicit path, else ``$UAVPLAN_DATA_DIR``, else a clear error."""
     if dem is not None:
-        path = Path(dem)
-        if not path.is_file():
-            raise DataNotFoundError(f"DEM file {path} (given with --dem) does not exist")
-        return path
+        return require_input_file(dem, "DEM file (given with --dem)", DataNotFoundError)
     data_dir = os.environ.get(DATA_DIR_ENV)
     if data_dir:
         path = Path(data_dir) / PAPER_DEM_NAME

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import os
 import tomllib
-from pathlib import Path
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
 from .errors import UavplanError
+from .files import require_input_file
 
 Model = TypeVar("Model", bound=BaseModel)
 
@@ -28,9 +28,7 @@ def format_validation_error(err: ValidationError) -> str:
 
 def read_toml(path: str | os.PathLike[str], error: type[UavplanError], what: str) -> dict[str, Any]:
     """The parsed TOML document at ``path``; a missing or malformed file raises ``error``."""
-    p = Path(path)
-    if not p.is_file():
-        raise error(f"{what} file {p} does not exist")
+    p = require_input_file(path, f"{what} file", error)
     try:
         return tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:

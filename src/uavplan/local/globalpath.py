@@ -10,12 +10,12 @@ from __future__ import annotations
 import json
 import math
 import os
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..files import require_input_file
 from ..scenario import Scenario
 from .errors import PlanFileError
 
@@ -197,9 +197,7 @@ def absolute_point(scenario: Scenario, point: FloatArray) -> FloatArray:
 
 def load_plan_json(path: str | os.PathLike[str]) -> FloatArray:
     """``flight_path`` (else ``path_abs``) of a result.json as an (M, 3) array of absolute positions."""
-    p = Path(path)
-    if not p.is_file():
-        raise PlanFileError(f"plan file {p} does not exist")
+    p = require_input_file(path, "plan file", PlanFileError)
     try:
         data: Any = json.loads(p.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:

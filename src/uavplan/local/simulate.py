@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..limits import check_flight_steps
 from ..scenario import Scenario
 from .dwa import DwaParams, DwaPlanner
 from .dynamics import UavLimits, step
@@ -88,6 +89,7 @@ def simulate(
     planner = DwaPlanner(scenario, path, limits, params, moving)
     if time_limit is None:
         time_limit = 3.0 * path.length / limits.max_speed + 60.0
+    check_flight_steps(time_limit, limits.dt)
     p = absolute_point(scenario, scenario.start)
     v = np.zeros(3)
     max_steps = math.ceil(time_limit / limits.dt - 1e-9)

@@ -24,7 +24,18 @@ from numpy.typing import NDArray
 
 from ..problem import Problem
 from ._stochastic import levy_steps, levy_steps_code, roulette
-from .base import InitialPopulation, Optimiser, Run, register
+from .base import (
+    InitialPopulation,
+    LevyIndex,
+    NonNegative,
+    Optimiser,
+    PopSize,
+    Positive,
+    PositiveInt,
+    Probability,
+    Run,
+    register,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -34,25 +45,25 @@ IntArray = NDArray[np.intp]
 class AcoParams:
     """Parameters of the ACO_R family (defaults: the paper's Table 5 and algorithms.md's proposals)."""
 
-    pop_size: int = 500  # archive size k = ants per iteration N
-    q: float = 0.2  # locality l of Eq. 14
-    xi: float = 0.6  # ξ of Eq. 17
+    pop_size: PopSize = 500  # archive size k = ants per iteration N
+    q: Positive = 0.2  # locality l of Eq. 14
+    xi: Positive = 0.6  # ξ of Eq. 17
     state_transition: bool = False
     random_walk: bool = False
     adaptive_repair: bool = False
     q0_mode: Literal["eq19", "const"] = "eq19"
-    q0_m: float = 0.5
-    q0_lambda: float = 0.15
-    q0_const: float = 0.5
+    q0_m: Probability = 0.5
+    q0_lambda: NonNegative = 0.15
+    q0_const: Probability = 0.5
     step_mode: Literal["rank", "block_coin"] = "rank"
-    p0: float = 0.9
-    pf: float = 0.5
-    mu: float = 0.05
+    p0: Probability = 0.9
+    pf: Probability = 0.5
+    mu: NonNegative = 0.05
     levy: Literal["mantegna", "code"] = "mantegna"
-    levy_beta: float = 1.5
+    levy_beta: LevyIndex = 1.5
     guide_granularity: Literal["ant", "block", "dim"] = "ant"
-    exp_window: int = 10
-    exp_nwin: int = 2
+    exp_window: PositiveInt = 10
+    exp_nwin: PositiveInt = 2
 
 
 #: The authors' MATLAB behaviour (algorithms.md §3.6, §13).

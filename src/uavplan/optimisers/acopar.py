@@ -23,7 +23,7 @@ from ..errors import ParameterError
 from ..problem import Problem
 from ._stochastic import roulette
 from .aco import _Experience, archive_deviations, rank_weights
-from .base import InitialPopulation, Optimiser, Run, register
+from .base import InitialPopulation, Optimiser, PopSize, Positive, PositiveInt, Probability, Run, register
 
 FloatArray = NDArray[np.float64]
 
@@ -32,18 +32,18 @@ FloatArray = NDArray[np.float64]
 class AcoparParams:
     """Parameters of ACOPA_R (Table 5: ξ = 0.6, l = 0.2; the rest from the authors' ACOPA code, §4)."""
 
-    pop_size: int = 500  # archive size k = ants per iteration
-    q: float = 0.2  # locality l of Eq. 14
-    xi: float = 0.6  # ξ of Eq. 17
-    pc_best: float = 0.9  # P_c of rank 1 (probability of a Gaussian step)
-    pc_worst: float = 0.5  # P_c of rank k
-    pc_rate: float = 10.0  # curvature of P_c over the ranks
+    pop_size: PopSize = 500  # archive size k = ants per iteration
+    q: Positive = 0.2  # locality l of Eq. 14
+    xi: Positive = 0.6  # ξ of Eq. 17
+    pc_best: Probability = 0.9  # P_c of rank 1 (probability of a Gaussian step)
+    pc_worst: Probability = 0.5  # P_c of rank k
+    pc_rate: Positive = 10.0  # curvature of P_c over the ranks
     adaptive_repair: bool = True  # used only when the problem has repair operators
-    exp_window: int = 30
-    exp_nwin: int = 2
+    exp_window: PositiveInt = 30
+    exp_nwin: PositiveInt = 2
     duplicates: bool = True
     restart: bool = True
-    restart_checks: int = 10  # milestones j·budget/restart_checks
+    restart_checks: PositiveInt = 10  # milestones j·budget/restart_checks
 
     def __post_init__(self) -> None:
         if self.pop_size < 2:

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from ..errors import ParameterError
 from ..problem import Problem
 from ._stochastic import levy_steps
-from .base import InitialPopulation, Optimiser, Run, register
+from .base import InitialPopulation, LevyIndex, NonNegative, Optimiser, PopSize, Positive, Probability, Run, register
 
 FloatArray = NDArray[np.float64]
 
@@ -50,17 +50,17 @@ def parse_addons(spec: str) -> frozenset[str]:
 class AvoaParams:
     """Parameters of AVOA / CCO-AVOA (defaults: the paper's Table 5 and algorithms.md §9-10, §13)."""
 
-    pop_size: int = 500  # number of vultures N
-    p1: float = 0.6  # exploration: probability of the first move
-    p2: float = 0.4  # |F| < 0.5 stage: probability of the A/B (accumulation) move
-    p3: float = 0.6  # 0.5 <= |F| < 1 stage: probability of the competition move
-    alpha: float = 0.8  # L1: weight of B1 when choosing the guide R
-    beta: float = 0.2  # L2: weight of B2
-    gamma: float = 2.5  # w: exponent of the disturbance term a
-    levy_beta: float = 1.5  # Lévy index of the |F| < 0.5 flight
+    pop_size: PopSize = 500  # number of vultures N
+    p1: Probability = 0.6  # exploration: probability of the first move
+    p2: Probability = 0.4  # |F| < 0.5 stage: probability of the A/B (accumulation) move
+    p3: Probability = 0.6  # 0.5 <= |F| < 1 stage: probability of the competition move
+    alpha: NonNegative = 0.8  # L1: weight of B1 when choosing the guide R
+    beta: NonNegative = 0.2  # L2: weight of B2
+    gamma: Positive = 2.5  # w: exponent of the disturbance term a
+    levy_beta: LevyIndex = 1.5  # Lévy index of the |F| < 0.5 flight
     avoa_elites: Literal["persistent", "current_pop"] = "persistent"
     cco_addons: str = ""  # subset of "chaos+cauchy+qobl"; the ccoavoa preset switches on all three
-    l0: float = 0.7  # L0: seed of the logistic map (CCO-AVOA)
+    l0: Probability = 0.7  # L0: seed of the logistic map (CCO-AVOA)
 
     def __post_init__(self) -> None:
         parse_addons(self.cco_addons)

@@ -15,10 +15,11 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar, get_type_hints
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
 
 from ..errors import BudgetError, InfeasibleScenarioError, ParameterError, UnknownAlgorithmError
 from ..problem import Problem
@@ -218,6 +219,47 @@ def initial_population(
     )
 
 
+# ----------------------------------------------------------------------------------------------
+# Parameters: each Params dataclass states its types and ranges with these annotations, and every
+# override is checked against them (strictly: no str for a number, no float for an int, no NaN).
+
+PopSize = Annotated[int, Field(ge=1)]
+PositiveInt = Annotated[int, Field(ge=1)]
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Probability = Annotated[float, Field(ge=0, le=1)]
+LevyIndex = Annotated[float, Field(gt=0, le=2)]
+
+_CHECKERS: dict[type[Any], type[BaseModel]] = {}
+
+
+def _checker(params_cls: type[Any]) -> type[BaseModel]:
+    """A strict pydantic model mirroring a Params dataclass (built once per class)."""
+    if params_cls not in _CHECKERS:
+        hints = get_type_hints(params_cls, include_extras=True)
+        fields: dict[str, Any] = {f.name: (hints[f.name], f.default) for f in dataclasses.fields(params_cls)}
+        _CHECKERS[params_cls] = create_model(
+            f"{params_cls.__name__}Check",
+            __config__=ConfigDict(strict=True, allow_inf_nan=False, extra="forbid"),
+            **fields,
+        )
+    return _CHECKERS[params_cls]
+
+
+def checked_params(params_cls: type[Any], values: Mapping[str, Any]) -> Any:
+    """An instance of ``params_cls`` from ``values``, each checked for type and range (:class:`ParameterError`)."""
+    try:
+        checked = _checker(params_cls).model_validate(dict(values))
+    except ValidationError as exc:
+        problems = []
+        for e in exc.errors():
+            name = ".".join(str(part) for part in e["loc"][:1])
+            msg = "unknown parameter" if e["type"] == "extra_forbidden" else e["msg"]
+            problems.append(f"parameter {name}: {msg}, got {e['input']!r}")
+        raise ParameterError("; ".join(problems)) from None
+    return params_cls(**{f.name: getattr(checked, f.name) for f in dataclasses.fields(params_cls)})
+
+
 class Optimiser(ABC):
     """Base class: subclasses define ``Params`` (a dataclass with the paper defaults) and ``_search``."""
 
@@ -226,7 +268,7 @@ class Optimiser(ABC):
 
     def __init__(self, params: Any | None = None, **overrides: Any) -> None:
         base = params if params is not None else self.Params()
-        self.params = dataclasses.replace(base, **overrides) if overrides else base
+        self.params = checked_params(type(base), {**dataclasses.asdict(base), **overrides}) if overrides else base
 
     def run(
         self,
@@ -319,4 +361,7 @@ def make_optimiser(name: str, **params: Any) -> Optimiser:
         raise ParameterError(
             f"algorithm '{info.name}' has no parameter {', '.join(unknown)}; its parameters: {', '.join(sorted(known))}"
         )
-    return info.make(**params)
+    try:
+        return info.make(**params)
+    except ParameterError as exc:
+        raise ParameterError(f"algorithm '{info.name}': {exc}") from None

@@ -24,14 +24,15 @@ import contextlib
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
 
 from ..errors import ParameterError
 from ..problem import Problem
-from .base import InitialPopulation, Optimiser, Run, register
+from .base import InitialPopulation, Optimiser, PopSize, Positive, Run, register
 
 FloatArray = NDArray[np.float64]
 
@@ -40,10 +41,10 @@ FloatArray = NDArray[np.float64]
 class CmaesParams:
     """Parameters of IPOP-CMA-ES (the cma package's defaults unless stated)."""
 
-    pop_size: int = 500  # size of the shared initial population (the first start point is its best)
-    cma_popsize: int | None = None  # λ of the first run; None: cma's default 4 + ⌊3 ln D⌋
-    sigma0: float = 0.25  # initial step size in the [0, 1]-scaled box
-    ipop_factor: float = 2.0  # λ multiplier at each restart
+    pop_size: PopSize = 500  # size of the shared initial population (the first start point is its best)
+    cma_popsize: Annotated[int, Field(ge=2)] | None = None  # λ of the first run; None: cma's default 4 + ⌊3 ln D⌋
+    sigma0: Positive = 0.25  # initial step size in the [0, 1]-scaled box
+    ipop_factor: Annotated[float, Field(ge=1)] = 2.0  # λ multiplier at each restart
     restart_x0: Literal["uniform", "best"] = "uniform"  # restart mean: uniform in the box (IPOP) or best-so-far
 
     def __post_init__(self) -> None:

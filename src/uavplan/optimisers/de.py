@@ -15,13 +15,15 @@ round(2.6 N) members (random removals).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
 
 from ..errors import ParameterError
 from ..problem import Problem
-from .base import InitialPopulation, Optimiser, Run, register
+from .base import InitialPopulation, NonNegative, Optimiser, PopSize, PositiveInt, Probability, Run, register
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -33,13 +35,13 @@ _TERMINAL = -1.0  # M_CR = ⊥: the slot only ever yields CR = 0
 class DeParams:
     """L-SHADE parameters (Tanabe & Fukunaga 2014 defaults; N_init is the initial population size)."""
 
-    pop_size: int = 500  # N_init (L-SHADE recommends 18·D, i.e. 540 at D = 30)
-    n_min: int = 4
-    memory_size: int = 6  # H
-    p_best: float = 0.11
-    arc_rate: float = 2.6
-    f_init: float = 0.5
-    cr_init: float = 0.5
+    pop_size: PopSize = 500  # N_init (L-SHADE recommends 18·D, i.e. 540 at D = 30)
+    n_min: Annotated[int, Field(ge=4)] = 4
+    memory_size: PositiveInt = 6  # H
+    p_best: Annotated[float, Field(gt=0, le=1)] = 0.11
+    arc_rate: NonNegative = 2.6
+    f_init: Probability = 0.5
+    cr_init: Probability = 0.5
 
     def __post_init__(self) -> None:
         if self.n_min < 4:

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from ..problem import Problem
 from ._stochastic import levy_steps
-from .base import InitialPopulation, Optimiser, Run, register
+from .base import InitialPopulation, Optimiser, PopSize, Run, register
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -36,7 +36,7 @@ IntArray = NDArray[np.intp]
 class EefoParams:
     """EEFO has no tunable parameters; these are the switches of algorithms.md §13."""
 
-    pop_size: int = 500
+    pop_size: PopSize = 500
     update: Literal["synchronous", "sequential"] = "synchronous"  # §13 eefo_update (see module doc)
     levy_abs: bool = True  # §13 eefo_levy_abs: |Lévy| as in the MATLAB; False keeps the sign (mealpy)
 

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..problem import Problem
-from .base import InitialPopulation, Optimiser, Run, register
+from .base import InitialPopulation, Optimiser, PopSize, Run, register
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -52,7 +52,7 @@ ESCAPE_ALPHA = 0.3  # α-MSH threshold of the move-to-escape rule
 class HloaParams:
     """HLOA has no tunable parameters; these are the switches of algorithms.md §13 and two of ours."""
 
-    pop_size: int = 500
+    pop_size: PopSize = 500
     update: Literal["synchronous", "sequential"] = "synchronous"
     nan: Literal["robust", "faithful"] = "robust"  # §13 hloa_nan: melanophore index with infinite costs
     crypsis: Literal["code", "split"] = "code"  # c1 scales the whole bracket (MATLAB) or only its 1st term

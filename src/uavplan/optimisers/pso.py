@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..problem import Problem
-from .base import InitialPopulation, Optimiser, Run, register
+from .base import InitialPopulation, NonNegative, Optimiser, PopSize, Positive, Run, register
 
 FloatArray = NDArray[np.float64]
 
@@ -40,12 +40,12 @@ Update = Literal["synchronous", "sequential"]
 class PsoParams:
     """PSO parameters (defaults: the paper's Table 5 and algorithms.md §5, §13)."""
 
-    pop_size: int = 500
-    w: float = 0.729  # inertia weight (constant: w_damp = 1)
-    w_damp: float = 1.0  # w <- w·w_damp after every iteration
-    c1: float = 1.496  # cognitive coefficient
-    c2: float = 1.496  # social coefficient
-    vmax_frac: float = 0.5  # |v| <= vmax_frac·(ub - lb) (spso_like mechanics only)
+    pop_size: PopSize = 500
+    w: NonNegative = 0.729  # inertia weight (constant: w_damp = 1)
+    w_damp: Positive = 1.0  # w <- w·w_damp after every iteration
+    c1: NonNegative = 1.496  # cognitive coefficient
+    c2: NonNegative = 1.496  # social coefficient
+    vmax_frac: Positive = 0.5  # |v| <= vmax_frac·(ub - lb) (spso_like mechanics only)
     mechanics: Literal["spso_like", "plain"] = "spso_like"  # §13 pso_mechanics; plain = clip x only
     update: Update = "synchronous"  # "sequential" = asynchronous gbest, one evaluation per call
 
@@ -54,12 +54,12 @@ class PsoParams:
 class SpsoParams:
     """SPSO parameters (defaults: the paper's Table 5 = Phung's SPSO_MAIN.m, algorithms.md §6)."""
 
-    pop_size: int = 500
-    w: float = 1.0  # initial inertia weight w(0)
-    w_damp: float = 0.98  # w(t) = w(t-1)·damp, applied after each iteration
-    c1: float = 1.5
-    c2: float = 1.5
-    vmax_frac: float = 0.5  # velocity limit per block: ±0.5·(ub_b - lb_b)
+    pop_size: PopSize = 500
+    w: NonNegative = 1.0  # initial inertia weight w(0)
+    w_damp: Positive = 0.98  # w(t) = w(t-1)·damp, applied after each iteration
+    c1: NonNegative = 1.5
+    c2: NonNegative = 1.5
+    vmax_frac: Positive = 0.5  # velocity limit per block: ±0.5·(ub_b - lb_b)
     update: Update = "synchronous"
 
 

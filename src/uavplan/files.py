@@ -1,0 +1,50 @@
+"""Checks on the files a command reads and the folders it writes, done before any computation."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from .errors import OutputPathError, UavplanError
+
+
+def require_input_file(path: str | os.PathLike[str], what: str, error: type[UavplanError]) -> Path:
+    """``path`` as a Path when it is a readable regular file; otherwise ``error`` saying what is wrong."""
+    p = Path(path)
+    if p.is_dir():
+        raise error(f"{what} {p} is a folder, not a file")
+    if not p.exists():
+        raise error(f"{what} {p} does not exist")
+    if not p.is_file():
+        raise error(f"{what} {p} is not a regular file")
+    if not os.access(p, os.R_OK):
+        raise error(f"{what} {p} is not readable")
+    return p
+
+
+def prepare_output_dir(path: str | os.PathLike[str]) -> Path:
+    """Create ``path`` (and its parents) and prove it writable, so a long run cannot end on a bad folder."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise OutputPathError(f"output folder {out} is an existing file; choose another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        # os.access says yes to root on a read-only mount: writing a probe file is the real test.
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".uavplan-write-test-"):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        where = f" ({exc.filename})" if exc.filename and str(exc.filename) != str(out) else ""
+        raise OutputPathError(f"cannot write to output folder {out}: {reason}{where}") from None
+    return out
+
+
+def try_write(write: Callable[[], object]) -> str | None:
+    """Run one optional writer (a figure); the reason it failed, or None, so the other outputs still get written."""
+    try:
+        write()
+    except Exception as exc:  # a figure must never cost the user the plan it illustrates
+        return f"{type(exc).__name__}: {exc}"
+    return None

@@ -1,0 +1,72 @@
+"""Stated resource limits, checked before anything is allocated, so a typo never becomes a MemoryError.
+
+The limits are far above the paper's sizes (a 1045 × 879 DEM, 500 ants × 30 waypoints × 8
+cylinders) and well below what one 24 GiB machine can hold; a user who needs more can raise them
+through the environment variables named here.
+"""
+
+from __future__ import annotations
+
+import os
+
+from .errors import ResourceLimitError
+
+
+def _env_int(name: str, default: int) -> int:
+    text = os.environ.get(name)
+    if not text:
+        return default
+    try:
+        value = int(text)
+    except ValueError:
+        raise ResourceLimitError(f"${name} must be a whole number, got {text!r}") from None
+    if value < 1:
+        raise ResourceLimitError(f"${name} must be positive, got {value}")
+    return value
+
+
+#: Largest DEM, in cells (400 MB as float64; a 7,000 × 7,000 map). Override: $UAVPLAN_MAX_DEM_CELLS.
+MAX_DEM_CELLS = 50_000_000
+#: Largest population batch, as pop_size × (waypoints + 1) × max(cylinders, 1): the size of the
+#: segment × obstacle arrays the numpy cost and the repair build (160 MB each). Override: $UAVPLAN_MAX_BATCH.
+MAX_BATCH_ELEMENTS = 20_000_000
+#: Most interior waypoints a path may have.
+MAX_WAYPOINTS = 1000
+#: Most control steps one simulated flight may take (time limit / dt). Override: $UAVPLAN_MAX_FLIGHT_STEPS.
+MAX_FLIGHT_STEPS = 2_000_000
+
+
+def check_dem_cells(rows: int, cols: int, source: str) -> None:
+    """Refuse a DEM larger than :data:`MAX_DEM_CELLS` before it is read or generated."""
+    limit = _env_int("UAVPLAN_MAX_DEM_CELLS", MAX_DEM_CELLS)
+    cells = int(rows) * int(cols)
+    if cells > limit:
+        raise ResourceLimitError(
+            f"DEM {source}: {rows} x {cols} = {cells:,} cells is more than the limit of {limit:,} "
+            f"(about {8 * cells / 2**30:.1f} GiB); use a smaller or downsampled map, or raise $UAVPLAN_MAX_DEM_CELLS"
+        )
+
+
+def check_batch(pop_size: int, n_waypoints: int, n_obstacles: int) -> None:
+    """Refuse a population whose per-iteration arrays would exceed :data:`MAX_BATCH_ELEMENTS`."""
+    if n_waypoints > MAX_WAYPOINTS:
+        raise ResourceLimitError(f"{n_waypoints} waypoints is more than the limit of {MAX_WAYPOINTS}")
+    limit = _env_int("UAVPLAN_MAX_BATCH", MAX_BATCH_ELEMENTS)
+    size = int(pop_size) * (int(n_waypoints) + 1) * max(int(n_obstacles), 1)
+    if size > limit:
+        raise ResourceLimitError(
+            f"population {pop_size} x {n_waypoints + 1} segments x {max(n_obstacles, 1)} obstacle(s) = {size:,} "
+            f"is more than the limit of {limit:,} per batch; use a smaller --pop or fewer waypoints, "
+            "or raise $UAVPLAN_MAX_BATCH"
+        )
+
+
+def check_flight_steps(time_limit: float, dt: float) -> None:
+    """Refuse a simulation whose time limit over its control step exceeds :data:`MAX_FLIGHT_STEPS`."""
+    limit = _env_int("UAVPLAN_MAX_FLIGHT_STEPS", MAX_FLIGHT_STEPS)
+    steps = time_limit / dt
+    if not steps <= limit:
+        raise ResourceLimitError(
+            f"a flight of up to {time_limit:g} s at a {dt:g} s control step is {steps:,.0f} steps, more than the "
+            f"limit of {limit:,}; use a larger --dt or a shorter --time-limit"
+        )
