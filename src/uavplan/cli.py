@@ -404,7 +404,7 @@ def experiment(
     from .experiments import RunSpec, record_key, run_grid, summarise
     from .files import prepare_output_dir
     from .optimisers import get_algorithm
-    from .planner import check_plan_request, check_profile
+    from .planner import budget_for, check_plan_request, check_profile
     from .scenario import resolve_scenario
 
     algs = [get_algorithm(a).name for a in _split(algorithms)]
@@ -415,6 +415,7 @@ def experiment(
         raise ParameterError("--scenarios names no scenario")
     ns = _waypoint_counts(waypoints)
     check_profile(profile)
+    budget_for(pop, iters, None)
     ref = get_algorithm(reference).name if reference else algs[0]
     if ref not in algs:
         raise ParameterError(f"--reference {ref} is not one of --algorithms ({', '.join(algs)})")
@@ -489,6 +490,7 @@ def fly(
         str, typer.Option("--prediction", help="How the DWA predicts spheres: constant_velocity or model.")
     ] = "constant_velocity",
     gif: Annotated[bool, typer.Option("--gif/--no-gif", help="Also write the fly.gif animation.")] = True,
+    figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Write fly.png (and fly.gif).")] = True,
 ) -> None:
     """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11)."""
     from .files import prepare_output_dir, try_write
@@ -548,10 +550,12 @@ def fly(
     write_flight_json(flight, out / "flight.json", extra)
     from .local.plots import animate_flight, plot_flight
 
-    figures = {"fly.png": lambda: plot_flight(flight, out / "fly.png")}
-    if gif:
-        figures["fly.gif"] = lambda: animate_flight(flight, out / "fly.gif")
-    failed = {name: reason for name, make in figures.items() if (reason := try_write(make)) is not None}
+    writers: dict[str, Callable[[], object]] = {}
+    if figures:
+        writers["fly.png"] = lambda: plot_flight(flight, out / "fly.png")
+        if gif:
+            writers["fly.gif"] = lambda: animate_flight(flight, out / "fly.gif")
+    failed = {name: reason for name, make in writers.items() if (reason := try_write(make)) is not None}
 
     m = flight.metrics
     clear = m["min_clearance_m"]
@@ -570,7 +574,7 @@ def fly(
         f"steps without a feasible sample {m['steps_without_feasible_sample']}, brake steps {m['brake_steps']}, "
         f"{m['ms_per_step']['mean']:.2f} ms per control step"
     )
-    names = ["trajectory.csv", "flight.json", *(n for n in figures if n not in failed)]
+    names = ["trajectory.csv", "flight.json", *(n for n in writers if n not in failed)]
     typer.echo(f"wrote {out}/" + ", ".join(names))
     _report_failures(failed)
 

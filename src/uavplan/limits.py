@@ -30,10 +30,18 @@ MAX_DEM_CELLS = 50_000_000
 #: Largest population batch, as pop_size × (waypoints + 1) × max(cylinders, 1): the size of the
 #: segment × obstacle arrays the numpy cost and the repair build (160 MB each). Override: $UAVPLAN_MAX_BATCH.
 MAX_BATCH_ELEMENTS = 20_000_000
+#: Largest evaluation budget of one run (about 15 minutes of cost evaluation at 10 waypoints).
+MAX_EVALUATIONS = 1_000_000_000
+#: Most iterations of one run: each keeps a best-so-far record (history), so this bounds its memory.
+MAX_ITERATIONS = 10_000_000
 #: Most interior waypoints a path may have.
 MAX_WAYPOINTS = 1000
 #: Most control steps one simulated flight may take (time limit / dt). Override: $UAVPLAN_MAX_FLIGHT_STEPS.
 MAX_FLIGHT_STEPS = 2_000_000
+
+
+#: Most check points of one DWA rollout (horizon / check_step): 250 s at the default 0.25 s.
+MAX_ROLLOUT_POINTS = 1000
 
 
 def check_dem_cells(rows: int, cols: int, source: str) -> None:
@@ -69,4 +77,28 @@ def check_flight_steps(time_limit: float, dt: float) -> None:
         raise ResourceLimitError(
             f"a flight of up to {time_limit:g} s at a {dt:g} s control step is {steps:,.0f} steps, more than the "
             f"limit of {limit:,}; use a larger --dt or a shorter --time-limit"
+        )
+
+
+def check_rollout_points(horizon: float, check_step: float) -> None:
+    """Refuse a DWA horizon whose rollouts would hold more than :data:`MAX_ROLLOUT_POINTS` check points."""
+    points = horizon / check_step
+    if not points <= MAX_ROLLOUT_POINTS:
+        raise ResourceLimitError(
+            f"a {horizon:g} s horizon checked every {check_step:g} s is {points:,.0f} check points per rollout, "
+            f"more than the limit of {MAX_ROLLOUT_POINTS}; use a shorter --horizon"
+        )
+
+
+def check_budget(evaluations: int, pop_size: int) -> None:
+    """Refuse a budget above :data:`MAX_EVALUATIONS` or one that takes more than :data:`MAX_ITERATIONS` iterations."""
+    if evaluations > MAX_EVALUATIONS:
+        raise ResourceLimitError(
+            f"a budget of {evaluations:,} evaluations is more than the limit of {MAX_EVALUATIONS:,}; "
+            "use fewer --iters or --evals"
+        )
+    if evaluations / max(pop_size, 1) > MAX_ITERATIONS:
+        raise ResourceLimitError(
+            f"{evaluations:,} evaluations at a population of {pop_size} is more than {MAX_ITERATIONS:,} iterations; "
+            "use a larger --pop or a smaller budget"
         )

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from .errors import BudgetError, ParameterError
 from .files import prepare_output_dir, try_write
-from .limits import check_batch
+from .limits import check_batch, check_budget
 from .optimisers import Optimiser, OptimiseResult, get_algorithm, make_optimiser
 from .optimisers.aco import CODE_PROFILE, AcoFamily
 from .optimisers.base import Callback
@@ -73,10 +73,12 @@ def budget_for(pop_size: int, iterations: int | None, evaluations: int | None) -
     if evaluations is not None:
         if evaluations < 1:
             raise BudgetError(f"--evals must be at least 1, got {evaluations}")
+        check_budget(evaluations, pop_size)
         return int(evaluations)
     iters = 200 if iterations is None else iterations
     if iters < 1 or pop_size < 1:
         raise BudgetError(f"population and iterations must be at least 1, got {pop_size} and {iters}")
+    check_budget(pop_size * (iters + 1), pop_size)
     return int(pop_size * (iters + 1))
 
 

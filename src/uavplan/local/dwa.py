@@ -37,6 +37,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from ..limits import check_rollout_points
 from ..scenario import Scenario
 from .dynamics import UavLimits, brake_command, sample_window
 from .errors import FlightParameterError
@@ -86,6 +87,7 @@ class DwaParams:
             value = getattr(self, name)
             if not value >= 0:
                 raise FlightParameterError(f"{name} must be >= 0, got {value:g}")
+        check_rollout_points(self.horizon, self.check_step)
         if self.grid < 2 or self.shell < 0:
             raise FlightParameterError(f"grid must be >= 2 and shell >= 0, got {self.grid} and {self.shell}")
         if self.prediction not in ("constant_velocity", "model"):
