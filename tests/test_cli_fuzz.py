@@ -464,3 +464,30 @@ def test_help_is_fast_to_reach_and_exits_zero() -> None:
     assert runner.invoke(app, []).exit_code == 0
     res = runner.invoke(app, ["--help"])
     assert res.exit_code == 0 and "--debug" in res.stdout
+
+
+@pytest.mark.parametrize(
+    ("width", "height", "start", "goal"),
+    [
+        (200, 150, (20, 20, 150), (180, 130, 150)),  # no obstacles at all
+        (3, 3, (1, 1, 150), (3, 3, 150)),  # a 3 x 3 map
+        (200, 150, (20, 20, 150), (20.5, 20, 150)),  # start and goal half a cell apart
+    ],
+)
+def test_degenerate_missions_plan_plot_and_fly(tmp_path: Path, width, height, start, goal) -> None:
+    """Valid corner cases go through plan (with figures) and fly, clearances reported as 'none'."""
+    scenario = _scenario_file(
+        to_toml(
+            {
+                "terrain": {"synthetic": {"seed": 3, "width": width, "height": height}},
+                "mission": {"start": list(start), "goal": list(goal)},
+            }
+        )
+    )
+    res = invoke(["plan", "-s", str(scenario), "--pop", "8", "--iters", "2", "-o", str(tmp_path)])
+    assert res.exit_code == 0 and "min clearance to obstacles none" in res.stdout
+    for name in ("path.csv", "result.json", "view3d.png", "top.png", "convergence.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    res = invoke(["fly", "-s", str(scenario), "--plan", str(tmp_path / "result.json"), "-o", str(tmp_path), "--no-gif"])
+    assert res.exit_code == 0 and "static none, moving none" in res.stdout
+    assert (tmp_path / "fly.png").stat().st_size > 0
