@@ -53,6 +53,9 @@ def test_write_plan_files(quick_plan, tmp_path: Path) -> None:
         assert (tmp_path / name).is_file() and (tmp_path / name).stat().st_size > 0
     lines = (tmp_path / "path.csv").read_text().splitlines()
     assert lines[0] == "x,y,z,z_abs" and len(lines) == 13
+    # Every coordinate reads back to the very double that was planned (no rounding to 6 decimals).
+    read_back = np.array([[float(v) for v in line.split(",")[:3]] for line in lines[1:]])
+    np.testing.assert_array_equal(read_back, quick_plan.points)
     data = json.loads(files["result"].read_text())
     assert data["algorithm"] == "acosrar" and data["seed"] == 3
     assert data["evaluations"] == quick_plan.result.evaluations

@@ -66,11 +66,15 @@ def _parse_waypoint_csv(p: Path, terrain: Terrain) -> list[tuple[int, FloatArray
 
 
 def write_path_csv(path: str | os.PathLike[str], points: FloatArray, terrain: Terrain) -> None:
-    """Write every point of a path (start, waypoints, goal) as ``x,y,z,z_abs`` (z above ground)."""
+    """Write every point of a path (start, waypoints, goal) as ``x,y,z,z_abs`` (z above ground).
+
+    Floats are written with ``repr`` (the shortest text that reads back to the same double), so a
+    path read back scores exactly as planned: six decimals turned skimming paths into collisions.
+    """
     pts = np.asarray(points, dtype=np.float64)
     ground = terrain.height_at(pts[:, 0], pts[:, 1], check=False)
     with Path(path).open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
         writer.writerow(["x", "y", "z", "z_abs"])
         for (x, y, z), g in zip(pts, ground, strict=True):
-            writer.writerow([f"{x:.6f}", f"{y:.6f}", f"{z:.6f}", f"{z + g:.6f}"])
+            writer.writerow([repr(float(v)) for v in (x, y, z, z + g)])
