@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,6 +18,24 @@ from numpy.typing import NDArray
 from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+_KERNELS: Any = None
+_KERNELS_TRIED = False
+
+
+def path_kernels() -> Any:
+    """The numba kernels module (``_path_numba``), or None when numba is not importable."""
+    global _KERNELS, _KERNELS_TRIED
+    if not _KERNELS_TRIED:
+        _KERNELS_TRIED = True
+        try:
+            from . import _path_numba
+
+            _KERNELS = _path_numba
+        except ImportError:  # numba missing or broken: the numpy references give the same numbers
+            _KERNELS = None
+    return _KERNELS
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,24 +75,42 @@ class SphericalEncoding:
         """Number of decision variables, 3n."""
         return 3 * self.n
 
-    @property
+    @cached_property
     def lower(self) -> FloatArray:
-        """Lower bound of each decision variable."""
+        """Lower bound of each decision variable (read-only)."""
         n, a = self.n, self.angle_range
-        return np.concatenate([np.zeros(n), np.full(n, -a), np.full(n, self.phi0 - a)])
+        out = np.concatenate([np.zeros(n), np.full(n, -a), np.full(n, self.phi0 - a)])
+        out.setflags(write=False)
+        return out
 
-    @property
+    @cached_property
     def upper(self) -> FloatArray:
-        """Upper bound of each decision variable."""
+        """Upper bound of each decision variable (read-only)."""
         n, a = self.n, self.angle_range
-        return np.concatenate([np.full(n, self.r_max), np.full(n, a), np.full(n, self.phi0 + a)])
+        out = np.concatenate([np.full(n, self.r_max), np.full(n, a), np.full(n, self.phi0 + a)])
+        out.setflags(write=False)
+        return out
 
     def clip(self, genomes: FloatArray) -> FloatArray:
         """Clamp decision vectors to the bounds."""
         return np.clip(genomes, self.lower, self.upper)
 
     def decode(self, genomes: FloatArray) -> FloatArray:
-        """Decision vectors (m, 3n) -> waypoints (m, n, 3) with z above ground."""
+        """Decision vectors (m, 3n) -> waypoints (m, n, 3) with z above ground (numba when available)."""
+        kernels = path_kernels()
+        if kernels is None:
+            return self.decode_numpy(genomes)
+        g = np.ascontiguousarray(genomes, dtype=np.float64)
+        single = g.ndim == 1
+        g = g.reshape(-1, 3 * self.n)
+        out = np.empty((g.shape[0], self.n, 3))
+        kernels.decode(
+            g, self.n, self.start, self.phi_axis == "reference", *self.x_range, *self.y_range, *self.z_range, out
+        )
+        return out[0] if single else out
+
+    def decode_numpy(self, genomes: FloatArray) -> FloatArray:
+        """The numpy reference of :meth:`decode`."""
         g = np.asarray(genomes, dtype=np.float64)
         single = g.ndim == 1
         g = g.reshape(-1, 3 * self.n)
@@ -102,6 +140,35 @@ class SphericalEncoding:
 
         Exact inverse of :meth:`decode` for waypoints whose steps lie inside the bounds.
         """
+        return self.encode_rows(waypoints, clip=clip)[0]
+
+    def encode_rows(self, waypoints: FloatArray, *, clip: bool = True) -> tuple[FloatArray, BoolArray]:
+        """:meth:`encode`, and per row whether clipping to the bounds changed it (its decoding moves then)."""
+        kernels = path_kernels()
+        if kernels is None:
+            g = self.encode_numpy(waypoints, clip=False)
+            gc = self.clip(g) if clip else g
+            return gc, np.asarray((gc != g).any(axis=-1))
+        w = np.ascontiguousarray(waypoints, dtype=np.float64)
+        single = w.ndim == 2
+        w = w.reshape(-1, self.n, 3)
+        d = np.empty_like(w)
+        kernels.steps(w, self.start, d)
+        # numpy's hypot and arctan2 (SIMD) are kept so that the result is bit-identical to encode_numpy.
+        horiz = np.hypot(d[..., 0], d[..., 1])
+        psi = np.arctan2(d[..., 2], horiz)
+        if self.phi_axis == "reference":
+            phi = np.arctan2(d[..., 0], d[..., 1])
+        else:
+            phi = np.arctan2(d[..., 1], d[..., 0])
+        g = np.empty((w.shape[0], 3 * self.n))
+        clipped = np.empty(w.shape[0], dtype=np.bool_)
+        dz = np.ascontiguousarray(d[..., 2])
+        kernels.assemble(horiz, dz, psi, phi, self.phi0, self.lower, self.upper, clip, g, clipped)
+        return (g[0], clipped[:1]) if single else (g, clipped)
+
+    def encode_numpy(self, waypoints: FloatArray, *, clip: bool = True) -> FloatArray:
+        """The numpy reference of :meth:`encode`."""
         w = np.asarray(waypoints, dtype=np.float64)
         single = w.ndim == 2
         w = w.reshape(-1, self.n, 3)

@@ -11,21 +11,24 @@ Two styles:
   size and no height check, a 200-point candidate grid, chords that accumulate over a path's
   waypoints, and a z lift that can end below the top of a tall obstacle).
 
-All operators are vectorised over the population.
+All operators are vectorised over the population; the exact style also runs as numba kernels
+(``_path_numba``) that take the same random numbers, with the numpy code kept as the reference.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .encoding import path_kernels
 from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.intp]
 
 REPAIR_OPERATORS: tuple[str, ...] = ("x", "y", "z")
 _REFERENCE_GRID = 200
@@ -59,8 +62,14 @@ def repair_waypoints(
     operator: str,
     rng: np.random.Generator,
     params: RepairParams | None = None,
+    *,
+    backend: Literal["auto", "numpy"] = "auto",
 ) -> FloatArray:
-    """Return a copy of ``waypoints`` (m, n, 3; z above ground) with infeasible ones moved by ``operator``."""
+    """Return a copy of ``waypoints`` (m, n, 3; z above ground) with infeasible ones moved by ``operator``.
+
+    The exact style runs as numba kernels when numba is importable (``backend="numpy"`` forces
+    the numpy reference); both draw the same random numbers in the same order.
+    """
     params = params or RepairParams()
     if operator not in REPAIR_OPERATORS:
         raise ValueError(f"unknown repair operator {operator!r}; expected one of {REPAIR_OPERATORS}")
@@ -71,6 +80,10 @@ def repair_waypoints(
         if operator == "z":
             return _reference_z(scenario, w, rng)
         return _reference_xy(scenario, w, 0 if operator == "x" else 1, rng, params.accumulate_chords)
+    kernels = path_kernels() if backend == "auto" else None
+    if kernels is not None:
+        _exact_numba(kernels, scenario, w, operator, rng)
+        return w
     bad = infeasible_waypoints(scenario, w)
     if not bad.any():
         return w
@@ -161,6 +174,35 @@ def _exact_z(scenario: Scenario, w: FloatArray, bad: BoolArray, rng: np.random.G
             sub[rest] = pick
             if sub.any():
                 _exact_line(scenario, w, sub, axis, rng)
+
+
+def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str, rng: np.random.Generator) -> None:
+    """The exact style through the numba kernels, in place; the draws match ``_exact_line``/``_exact_z``."""
+    o = scenario.obstacles
+    radius = o.radius + scenario.cost.uav_size
+    elev = scenario.terrain.elevation
+    mask = np.empty(w.shape[:2], dtype=np.bool_)
+    if kernels.infeasible(w, elev, o.cx, o.cy, radius, o.base, o.top, mask) == 0:
+        return
+    rows, cols = np.nonzero(mask)  # row-major: the order of w[bad] in the reference
+
+    def line(axis: int, r: IntArray, c: IntArray) -> None:
+        along, across = (o.cx, o.cy) if axis == 0 else (o.cy, o.cx)
+        hi = float(scenario.terrain.width if axis == 0 else scenario.terrain.height)
+        kernels.repair_line(w, r, c, axis, rng.random(r.shape[0]), along, across, radius, 1.0, hi)
+
+    if operator != "z":
+        line(0 if operator == "x" else 1, rows, cols)
+        return
+    can_lift = np.empty(rows.shape[0], dtype=np.bool_)
+    zmax = float(scenario.altitude[1])
+    kernels.lift(w, rows, cols, rng.random(rows.shape[0]), elev, o.cx, o.cy, radius, o.top, zmax, can_lift)
+    if not can_lift.all():
+        rest_r, rest_c = rows[~can_lift], cols[~can_lift]
+        use_x = np.asarray(rng.random(rest_r.shape[0]) < 0.5)
+        for axis, pick in ((0, use_x), (1, ~use_x)):
+            if pick.any():
+                line(axis, rest_r[pick], rest_c[pick])
 
 
 # ----------------------------------------------------------------------------------------------

@@ -22,8 +22,9 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from ..encoding import path_kernels
 from ..problem import Problem
-from ._stochastic import levy_steps, levy_steps_code, roulette
+from ._stochastic import levy_steps_code, mantegna_sigma, roulette
 from .base import InitialPopulation, Optimiser, Run, register
 
 FloatArray = NDArray[np.float64]
@@ -74,8 +75,21 @@ def rank_weights(k: int, q: float) -> FloatArray:
 def archive_deviations(archive: FloatArray) -> FloatArray:
     """For every archive member ℓ and dimension d, Σ_e |x_e^d - x_ℓ^d| (Eq. 17 without ξ/(k-1)).
 
-    Sorting each column and using prefix sums makes this O(k·D·log k) instead of O(k²·D).
+    Sorting each column and using prefix sums makes this O(k·D·log k) instead of O(k²·D). Runs as a
+    numba kernel when numba is importable (the same stable order and arithmetic, so the same bits).
     """
+    kernels = path_kernels()
+    if kernels is not None and archive.shape[0] > 0:
+        a = np.ascontiguousarray(archive, dtype=np.float64)
+        out = np.empty(a.shape)
+        # numpy's default argsort is several times faster than its stable one; the kernel restores stability.
+        kernels.archive_deviations(a, np.argsort(a.T, axis=1), out)
+        return out
+    return archive_deviations_numpy(archive)
+
+
+def archive_deviations_numpy(archive: FloatArray) -> FloatArray:
+    """The numpy reference of :func:`archive_deviations`."""
     k = archive.shape[0]
     order = np.argsort(archive, axis=0, kind="stable")
     vals = np.take_along_axis(archive, order, axis=0)
@@ -141,9 +155,11 @@ class AcoFamily(Optimiser):
             n_ants = min(k, run.remaining)
             guides = self._guides(n_ants, dim, n_blocks, t, total_iters, cum_weights, rng)
             sigma = p.xi * archive_deviations(archive) / max(archive.shape[0] - 1, 1)
-            cols = np.arange(dim)
-            mean = archive[guides, cols]
-            spread = sigma[guides, cols]
+            if p.guide_granularity == "ant":  # one guide per ant: whole rows
+                mean, spread = archive[guides[:, 0]], sigma[guides[:, 0]]
+            else:
+                cols = np.arange(dim)
+                mean, spread = archive[guides, cols], sigma[guides, cols]
             steps = self._steps(guides, n_blocks, rng)
             new = problem.clip(mean + spread * steps)
             op = -1
@@ -184,14 +200,21 @@ class AcoFamily(Optimiser):
             block_len = shape[1] // n_blocks
             use_gauss = np.repeat(rng.random((shape[0], n_blocks)) < 0.5, block_len, axis=1)
         else:
-            p_r = p.pf + (p.p0 - p.pf) * np.exp(-p.mu * (guides + 1.0))
+            # p_r depends on the guide's rank only: a table over ranks, then looked up.
+            ranks = np.arange(int(guides.max()) + 1, dtype=np.float64)
+            p_r = (p.pf + (p.p0 - p.pf) * np.exp(-p.mu * (ranks + 1.0)))[guides]
             use_gauss = rng.random(shape) < p_r
         if p.levy == "code":
             block_len = shape[1] // n_blocks
             levy = levy_steps_code(shape[0] * n_blocks, block_len, rng).reshape(shape)
-        else:
-            levy = levy_steps(shape, p.levy_beta, rng)
-        return np.where(use_gauss, gauss, levy)
+            return np.where(use_gauss, gauss, levy)
+        # Draw every Lévy variate (the random stream stays the same) but take powers only where used.
+        sigma_u = float(mantegna_sigma(p.levy_beta))
+        u = rng.normal(0.0, sigma_u, shape)
+        v = rng.normal(0.0, 1.0, shape)
+        use_levy = ~use_gauss
+        gauss[use_levy] = u[use_levy] / np.abs(v[use_levy]) ** (1.0 / p.levy_beta)
+        return gauss
 
 
 _REF_ACOR = "Socha & Dorigo (2008), Ant colony optimization for continuous domains, EJOR 185:1155-1173"

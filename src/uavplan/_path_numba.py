@@ -1,0 +1,248 @@
+"""numba kernels of the spherical decoding, the encoding and the exact-interval repair.
+
+Each kernel mirrors its numpy reference (``encoding.SphericalEncoding``, ``repair._exact_*``)
+operation for operation, so the results agree bit for bit wherever both use the same libm
+function. Random numbers are never drawn here: the caller draws them from its
+``numpy.random.Generator`` in the reference's order and passes them in, so a seeded run consumes
+the same stream with either implementation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _ground(elev: np.ndarray, x: float, y: float) -> float:
+    col = int(math.floor(x + 0.5)) - 1  # noqa: RUF046 (numba needs the explicit int)
+    row = int(math.floor(y + 0.5)) - 1  # noqa: RUF046
+    col = min(max(col, 0), elev.shape[1] - 1)
+    row = min(max(row, 0), elev.shape[0] - 1)
+    return elev[row, col]
+
+
+@njit(cache=True)
+def decode(g, n, start, reference_axis, xr0, xr1, yr0, yr1, zr0, zr1, out):
+    """Decision vectors g (m, 3n) -> waypoints out (m, n, 3), as ``SphericalEncoding.decode``."""
+    for i in range(g.shape[0]):
+        x = start[0]
+        y = start[1]
+        z = start[2]
+        for j in range(n):
+            r = g[i, j]
+            psi = g[i, n + j]
+            phi = g[i, 2 * n + j]
+            horiz = r * math.cos(psi)
+            if reference_axis:
+                dx = horiz * math.sin(phi)
+                dy = horiz * math.cos(phi)
+            else:
+                dx = horiz * math.cos(phi)
+                dy = horiz * math.sin(phi)
+            dz = r * math.sin(psi)
+            x = min(max(x + dx, xr0), xr1)
+            y = min(max(y + dy, yr0), yr1)
+            z = min(max(z + dz, zr0), zr1)
+            out[i, j, 0] = x
+            out[i, j, 1] = y
+            out[i, j, 2] = z
+
+
+@njit(cache=True)
+def steps(w, start, out):
+    """Waypoint differences out (m, n, 3): each waypoint minus its predecessor (the start for the first)."""
+    for i in range(w.shape[0]):
+        px = start[0]
+        py = start[1]
+        pz = start[2]
+        for j in range(w.shape[1]):
+            out[i, j, 0] = w[i, j, 0] - px
+            out[i, j, 1] = w[i, j, 1] - py
+            out[i, j, 2] = w[i, j, 2] - pz
+            px = w[i, j, 0]
+            py = w[i, j, 1]
+            pz = w[i, j, 2]
+
+
+@njit(cache=True)
+def assemble(horiz, dz, psi, phi, phi0, lower, upper, clip, out, clipped):
+    """Genotype out (m, 3n) from step polar parts; φ brought within ±π of φ0, then clipped to the box.
+
+    ``clipped[i]`` tells whether clipping changed row i (then its decoded waypoints move).
+    """
+    m, n = horiz.shape
+    two_pi = 2.0 * math.pi
+    for i in range(m):
+        changed = False
+        for j in range(n):
+            # numba's float % is CPython's (fmod moved to the divisor's sign), which is numpy's remainder.
+            rem = (phi[i, j] - phi0 + math.pi) % two_pi
+            for b in range(3):
+                if b == 0:
+                    v = math.sqrt(horiz[i, j] ** 2 + dz[i, j] ** 2)
+                elif b == 1:
+                    v = psi[i, j]
+                else:
+                    v = phi0 + rem - math.pi
+                col = b * n + j
+                if clip:
+                    c = min(max(v, lower[col]), upper[col])
+                    if c != v:
+                        changed = True
+                    v = c
+                out[i, col] = v
+        clipped[i] = changed
+
+
+@njit(cache=True)
+def infeasible(w, elev, cx, cy, radius, base, top, out):
+    """(m, n) mask: waypoint inside a cylinder of radius ``radius`` whose height band holds it."""
+    k = cx.shape[0]
+    count = 0
+    for i in range(w.shape[0]):
+        for j in range(w.shape[1]):
+            x = w[i, j, 0]
+            y = w[i, j, 1]
+            zabs = w[i, j, 2] + _ground(elev, x, y)
+            bad = False
+            for c in range(k):
+                if zabs < base[c] or zabs > top[c]:
+                    continue
+                ex = x - cx[c]
+                ey = y - cy[c]
+                # A cheap rejection well outside the disc; the decision itself uses hypot, as numpy does.
+                if ex * ex + ey * ey > 1.0001 * radius[c] * radius[c]:
+                    continue
+                if math.hypot(ex, ey) <= radius[c]:
+                    bad = True
+                    break
+            out[i, j] = bad
+            if bad:
+                count += 1
+    return count
+
+
+@njit(cache=True)
+def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo, hi):
+    """Move waypoints (rows[p], cols[p]) along ``axis`` to the point u[p] of their line's free part, in place.
+
+    ``repair._free_intervals`` and ``_sample_gaps`` for one waypoint at a time: the chords of every
+    disc, stably sorted by their low end, their running maximum, then the gaps between them.
+    """
+    k = centre_along.shape[0]
+    c_lo = np.empty(k)
+    c_hi = np.empty(k)
+    starts = np.empty(k + 1)
+    lengths = np.empty(k + 1)
+    cum = np.empty(k + 1)
+    across = 1 - axis
+    for p in range(rows.shape[0]):
+        i = rows[p]
+        j = cols[p]
+        off_pt = w[i, j, across]
+        for c in range(k):
+            off = off_pt - centre_across[c]
+            half_sq = radius[c] ** 2 - off**2
+            if half_sq > 0.0:
+                half = math.sqrt(half_sq)
+                lo_c = min(max(centre_along[c] - half, lo), hi)
+                hi_c = min(max(centre_along[c] + half, lo), hi)
+            else:
+                lo_c = lo
+                hi_c = lo
+            # stable insertion by the chord's low end
+            q = c
+            while q > 0 and c_lo[q - 1] > lo_c:
+                c_lo[q] = c_lo[q - 1]
+                c_hi[q] = c_hi[q - 1]
+                q -= 1
+            c_lo[q] = lo_c
+            c_hi[q] = hi_c
+        run = -math.inf
+        total = 0.0
+        for g in range(k + 1):
+            s = lo if g == 0 else run
+            e = c_lo[g] if g < k else hi
+            if g < k:
+                run = c_hi[g] if g == 0 else max(run, c_hi[g])
+            e = max(e, s)
+            starts[g] = s
+            lengths[g] = e - s
+            total += lengths[g]
+            cum[g] = total
+        target = u[p] * total
+        sel = 0
+        for g in range(k + 1):
+            if cum[g] <= target:
+                sel += 1
+        sel = min(sel, k)
+        before = cum[sel] - lengths[sel]
+        pos = starts[sel] + (target - before)
+        if total > 0.0:
+            w[i, j, axis] = min(max(pos, 1.0), hi)
+
+
+@njit(cache=True)
+def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, can_lift):
+    """Lift waypoints (rows[p], cols[p]) to ground + zmax - u[p]·room above every covering top, in place.
+
+    ``can_lift[p]`` is False where no room is left (the caller falls back to x or y there).
+    """
+    k = cx.shape[0]
+    for p in range(rows.shape[0]):
+        i = rows[p]
+        j = cols[p]
+        x = w[i, j, 0]
+        y = w[i, j, 1]
+        ground = _ground(elev, x, y)
+        zabs = w[i, j, 2] + ground
+        ceiling = -math.inf
+        for c in range(k):
+            if math.hypot(x - cx[c], y - cy[c]) <= radius[c] and top[c] >= zabs:
+                ceiling = max(ceiling, top[c])
+        room = ground + zmax - ceiling
+        ok = room > 0.0
+        can_lift[p] = ok
+        if ok:
+            new_abs = ground + zmax - u[p] * room
+            w[i, j, 2] = new_abs - ground
+
+
+@njit(cache=True)
+def archive_deviations(archive, order, out):
+    """out[ℓ, d] = Σ_e |x_e^d - x_ℓ^d|, as ``aco.archive_deviations_numpy``.
+
+    ``order`` (dim, k) holds any ascending argsort of each column (numpy's fast unstable one);
+    runs of equal values are put back in index order here, which is the stable order the numpy
+    reference uses, so the prefix sums and the result are the same bits.
+    """
+    k, dim = archive.shape
+    prefix = np.empty(k)
+    col = np.empty(k)
+    for d in range(dim):
+        idx = order[d]
+        for e in range(k):
+            col[e] = archive[e, d]
+        start = 0
+        while start < k:
+            stop = start + 1
+            v = col[idx[start]]
+            while stop < k and col[idx[stop]] == v:
+                stop += 1
+            if stop - start > 1:
+                idx[start:stop] = np.sort(idx[start:stop])
+            start = stop
+        acc = 0.0
+        for p in range(k):
+            acc += col[idx[p]]
+            prefix[p] = acc
+        total = prefix[k - 1]
+        for p in range(k):
+            v = col[idx[p]]
+            below = p + 1.0
+            s = v * below - prefix[p] + (total - prefix[p]) - v * (k - below)
+            out[idx[p], d] = max(s, 0.0)
+
