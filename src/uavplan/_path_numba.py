@@ -245,4 +245,3 @@ def archive_deviations(archive, order, out):
             below = p + 1.0
             s = v * below - prefix[p] + (total - prefix[p]) - v * (k - below)
             out[idx[p], d] = max(s, 0.0)
-

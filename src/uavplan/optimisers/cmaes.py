@@ -1,21 +1,35 @@
-"""CMA-ES with IPOP restarts (Hansen & Ostermeier 2001; Auger & Hansen 2005) through the ``cma`` package.
+"""CMA-ES with IPOP restarts (Hansen & Ostermeier 2001; Auger & Hansen 2005), batched over the population.
 
-The search runs in the box scaled to [0, 1]^D (x = lb + u ⊙ (ub - lb)) with cma's own bound handling.
-The first run starts from the best member of the initial population; whenever cma's termination
-criteria fire, it restarts with twice the population size while budget remains. Each generation
-is evaluated through the budget-keeping run; a last generation larger than what is left is
-evaluated partially (cma cannot be told a partial generation) and the search stops there.
+The search runs in the box scaled to [0, 1]^D (x = lb + u ⊙ (ub - lb)). The first run starts from
+the best member of the initial population with λ = the population size (500 at the paper
+budget, the same number of samples per generation as every other algorithm); whenever the
+termination criteria fire, it restarts with ``ipop_factor`` times the population size while
+budget remains. Each generation is evaluated through the budget-keeping run; a last generation
+larger than what is left is evaluated partially and the search stops there.
 
-Infinite costs: cma ranks solutions, so +inf values are told as finite penalties that rank after
+Two engines:
+
+- ``batch`` (default): the (μ/μ_w, λ)-CMA-ES of Hansen's tutorial (arXiv:1604.00772, Table 1 and
+  its default parameters; rank-one and rank-μ updates, cumulative step-size adaptation, an
+  eigendecomposition per generation) written with whole-population numpy operations, with cma's
+  termination criteria (tolx, tolfun, tolfunhist, tolstagnation, noeffectaxis, noeffectcoord,
+  tolconditioncov, tolflatfitness, maxiter). pycma spends about 40 µs of Python per solution
+  in ask/tell, i.e. 8 ms per generation of 500 even with its archive and boundary repair off,
+  which alone is 1.6 s per paper-budget run; this engine needs well under 1 ms per generation.
+- ``pycma``: the ``cma`` package's ask/tell (its default active CMA), for cross-checking.
+
+Both sample unbounded genotypes and map them into [0, 1] with cma's own periodic lin-quad
+transformation (``BoxConstraintsLinQuadTransformation``, what ``bounds=[0, 1]`` does inside cma),
+applied to the whole generation at once.
+
+Infinite costs: CMA-ES ranks solutions, so +inf values are ranked as finite penalties after
 every finite cost of the generation, ordered by distance (in the scaled box) to the best point
 found so far; a generation is therefore never flat and the distribution is pulled back towards
 the feasible region.
 
-Speed: cma eigen-decomposes the D × D covariance almost every generation. A multi-threaded
-OpenBLAS on a busy machine can make that 100 times slower than one thread (34 ms against 0.3 ms
-for D = 30 measured here), so the search limits BLAS to one thread when ``threadpoolctl`` is
-installed (or set OPENBLAS_NUM_THREADS=1). ``cma`` itself is imported on first use: it pulls in
-scipy.stats, which takes seconds to load.
+BLAS is limited to one thread while the search runs (``threadpoolctl``): on a busy machine a
+multi-threaded OpenBLAS made each small eigendecomposition about 100 times slower. ``cma`` is
+imported on first use: it pulls in scipy.stats, which takes seconds to load.
 """
 
 from __future__ import annotations
@@ -41,10 +55,11 @@ class CmaesParams:
     """Parameters of IPOP-CMA-ES (the cma package's defaults unless stated)."""
 
     pop_size: int = 500  # size of the shared initial population (the first start point is its best)
-    cma_popsize: int | None = None  # λ of the first run; None: cma's default 4 + ⌊3 ln D⌋
+    cma_popsize: int | None = None  # λ of the first run; None: pop_size (cma's own default would be 4 + ⌊3 ln D⌋)
     sigma0: float = 0.25  # initial step size in the [0, 1]-scaled box
     ipop_factor: float = 2.0  # λ multiplier at each restart
     restart_x0: Literal["uniform", "best"] = "uniform"  # restart mean: uniform in the box (IPOP) or best-so-far
+    engine: Literal["batch", "pycma"] = "batch"  # whole-population numpy CMA-ES, or the cma package (slower)
 
     def __post_init__(self) -> None:
         if not self.sigma0 > 0.0:
@@ -55,6 +70,8 @@ class CmaesParams:
             raise ParameterError(f"ipop_factor must be at least 1, got {self.ipop_factor}")
         if self.restart_x0 not in ("uniform", "best"):
             raise ParameterError(f"restart_x0 must be 'uniform' or 'best', got {self.restart_x0!r}")
+        if self.engine not in ("batch", "pycma"):
+            raise ParameterError(f"engine must be 'batch' or 'pycma', got {self.engine!r}")
 
 
 def penalised(f: FloatArray, u: FloatArray, u_best: FloatArray) -> FloatArray:
@@ -68,6 +85,24 @@ def penalised(f: FloatArray, u: FloatArray, u_best: FloatArray) -> FloatArray:
     return np.where(bad, base + 1.0 + abs(base) * 1e-9 + dist, f)
 
 
+def linquad_unit(y: FloatArray, margin: float = 0.05) -> FloatArray:
+    """cma's ``BoxConstraintsLinQuadTransformation`` for the bounds [0, 1], elementwise on any array.
+
+    The identity on [m, 1 - m], quadratic towards the bounds and periodic beyond (m = 0.05, cma's
+    margin for these bounds); cma's own implementation works on one vector at a time.
+    """
+    lb, ub, al, au = 0.0, 1.0, margin, margin
+    y = np.array(y, dtype=np.float64, copy=True)
+    period = 2.0 * (ub - lb + al + au)
+    start = lb - 2.0 * al - (ub - lb) / 2.0
+    far = (y < start) | (y > ub + 2.0 * au + (ub - lb) / 2.0)
+    y = np.where(far, y - period * ((y - start) // period), y)
+    y = np.where(y > ub + au, y - 2.0 * (y - ub - au), y)
+    y = np.where(y < lb - al, y + 2.0 * (lb - al - y), y)
+    y = np.where(y < lb + al, lb + (y - (lb - al)) ** 2 / 4.0 / al, y)
+    return np.asarray(np.where(y > ub - au, ub - (y - (ub + au)) ** 2 / 4.0 / au, y))
+
+
 def _single_thread_blas() -> contextlib.AbstractContextManager[Any]:
     """Limit BLAS/LAPACK to one thread while cma runs, if threadpoolctl is available."""
     try:
@@ -75,6 +110,163 @@ def _single_thread_blas() -> contextlib.AbstractContextManager[Any]:
     except ImportError:
         return contextlib.nullcontext()
     return threadpool_limits(limits=1, user_api="blas")
+
+
+class _BatchCma:
+    """Active (μ/μ_w, λ)-CMA-ES on unbounded genotypes, one generation at a time, vectorised over λ.
+
+    The strategy parameters (recombination weights with cma's negative weights, c1, cμ, cc, cσ,
+    dσ) are read from a ``cma.CMAEvolutionStrategy`` of the same dimension and λ, and the updates
+    are cma's default ones (rank-one and active rank-μ covariance update, CSA, an
+    eigendecomposition per generation), written for the whole population at once.
+    """
+
+    def __init__(self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator) -> None:
+        import cma
+
+        n = x0.shape[0]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ref = cma.CMAEvolutionStrategy(list(x0), sigma0, {"popsize": popsize, "verbose": -9, "seed": math.nan})
+        sp = ref.sp
+        sp.weights.finalize_negative_weights(n, sp.c1, sp.cmu, pos_def=True)
+        ref.adapt_sigma.initialize(ref)
+        self.n, self.lam, self.gen = n, popsize, gen
+        self.weights = np.asarray(sp.weights, dtype=np.float64)
+        self.mu = int(sp.weights.mu)
+        self.mueff = float(sp.weights.mueff)
+        self.c1, self.cmu, self.cc = float(sp.c1), float(sp.cmu), float(sp.cc)
+        self.cs, self.ds = float(ref.adapt_sigma.cs), float(ref.adapt_sigma.damps)
+        self.chi_n = math.sqrt(n) * (1.0 - 1.0 / (4.0 * n) + 1.0 / (21.0 * n * n))
+        self.mean = x0.astype(np.float64).copy()
+        self.sigma0 = self.sigma = float(sigma0)
+        self.C = np.eye(n)
+        self.B = np.eye(n)
+        self.D = np.ones(n)  # square roots of the eigenvalues of C
+        self.ps = np.zeros(n)
+        self.pc = np.zeros(n)
+        self.countiter = 0
+        self.hist: list[float] = []  # best value per generation, most recent first (cma's fit.hist)
+        self.histbest: list[float] = []
+        self.histmedian: list[float] = []
+        self.best_f = math.inf
+        self.best_iter = 0
+        self.flat = 0
+        self.frange = math.inf
+        self.z = np.empty((0, n))
+
+    def ask(self) -> FloatArray:
+        """λ genotypes, m + σ B D z with z ~ N(0, I) from the private generator."""
+        self.z = self.gen.standard_normal((self.lam, self.n))
+        return np.asarray(self.mean + self.sigma * (self.z * self.D) @ self.B.T)
+
+    def tell(self, f: FloatArray) -> None:
+        """Update from the (finite) values of the last :meth:`ask`."""
+        n, mu = self.n, self.mu
+        order = np.argsort(f, kind="stable")
+        fs = f[order]
+        z = self.z[order]  # standard normal coordinates, best first
+        y = (z * self.D) @ self.B.T  # (x - m) / σ
+        step = self.weights[:mu] @ y[:mu]  # (m_new - m) / σ
+        self.mean = self.mean + self.sigma * step
+        self.countiter += 1
+        # isotropic mean shift C^(-1/2) (m_new - m) / σ · sqrt(μ_eff)
+        iso = self.B @ (self.weights[:mu] @ z[:mu]) * math.sqrt(self.mueff)
+        self.ps = (1.0 - self.cs) * self.ps + math.sqrt(self.cs * (2.0 - self.cs)) * iso
+        sq = float(self.ps @ self.ps)
+        hsig = sq / n / (1.0 - (1.0 - self.cs) ** (2 * self.countiter)) < 2.0 + 4.0 / (n + 1)
+        self.pc = (1.0 - self.cc) * self.pc + (
+            math.sqrt(self.cc * (2.0 - self.cc) * self.mueff) * step if hsig else 0.0
+        )
+        c1a = self.c1 * (1.0 - (0.0 if hsig else 1.0) * self.cc * (2.0 - self.cc))
+        w = self.cmu * self.weights
+        neg = w < 0.0
+        # negative weights act on vectors rescaled to the length sqrt(n) in the metric of C (cma's rule)
+        w[neg] *= n / (np.sqrt(np.sum(z[neg] ** 2, axis=1)) + 1e-9) ** 2
+        self.C *= 1.0 - c1a - float(np.sum(self.cmu * self.weights))
+        self.C += self.c1 * np.outer(self.pc, self.pc) + (y.T * w) @ y
+        self.sigma *= math.exp(min(1.0, (self.cs / self.ds) * (math.sqrt(sq) / self.chi_n - 1.0)))
+        self.C = (self.C + self.C.T) / 2.0
+        eig, self.B = np.linalg.eigh(self.C)
+        self.D = np.sqrt(np.maximum(eig, 0.0))
+        # histories for the stop tests
+        self.hist.insert(0, float(fs[0]))
+        del self.hist[10 + math.ceil(30.0 * n / self.lam) :]
+        self.histbest.insert(0, float(fs[0]))
+        self.histmedian.insert(0, float(np.median(fs)))
+        if fs[0] < self.best_f:
+            self.best_f, self.best_iter = float(fs[0]), self.countiter
+        self.flat = 0 if fs[0] < fs[int(0.75 * fs.shape[0])] else self.flat + 1
+        self.frange = float(fs[-1] - fs[0])
+
+    def stop(self) -> bool:
+        """cma's termination criteria with its default tolerances."""
+        n, lam, it = self.n, self.lam, self.countiter
+        if it == 0:
+            return False
+        sd = self.sigma * np.sqrt(np.diag(self.C))
+        hrange = max(self.hist) - min(self.hist)
+        stagnation = int(100 + 100 * n**1.5 / lam)
+        half = int(max(stagnation / 10.0, len(self.histbest) / 10.0))
+        axis = it % n
+        checks = (
+            it >= 100 + 150 * (n + 3) ** 2 / math.sqrt(lam),  # maxiter
+            bool(np.all(sd < 1e-11) and np.all(self.sigma * self.pc < 1e-11)),  # tolx
+            bool(np.any(sd > self.sigma0 * 1e3)),  # tolfacupx
+            self.frange < 1e-11 and hrange < 1e-11,  # tolfun
+            len(self.hist) > 9 and hrange < 1e-12,  # tolfunhist
+            it > n * (5 + 100 / lam)
+            and it - self.best_iter > stagnation / 2
+            and len(self.histbest) > 100
+            and 2 * half < len(self.histbest)
+            and np.median(self.histmedian[:half]) >= np.median(self.histmedian[half : 2 * half])
+            and np.median(self.histbest[:half]) >= np.median(self.histbest[half : 2 * half]),  # tolstagnation
+            bool(np.any(self.mean == self.mean + 0.2 * sd)),  # noeffectcoord
+            bool(np.all(self.mean == self.mean + 0.1 * self.sigma * self.D[axis] * self.B[:, axis])),  # noeffectaxis
+            self.D.max() > 1e7 * max(self.D.min(), 1e-300),  # tolconditioncov 1e14
+            self.flat > 1,  # tolflatfitness
+        )
+        return any(checks)
+
+
+class _PycmaEngine:
+    """The cma package's CMAEvolutionStrategy behind the same ask/tell/stop interface."""
+
+    def __init__(self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator) -> None:
+        import cma
+        from cma.evolution_strategy import get_CMASolutionDict
+
+        def randn(*shape: int) -> FloatArray:
+            return gen.standard_normal(shape)
+
+        opts = {
+            "popsize": popsize,
+            "seed": math.nan,  # do not touch numpy's global state: cma draws through ``randn``
+            "randn": randn,
+            "verbose": -9,
+            "verb_log": 0,
+            "verb_disp": 0,
+            "verb_filenameprefix": "",
+        }
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self.es = cma.CMAEvolutionStrategy(list(x0), sigma0, opts)
+        # Genotypes are told as they were asked (no bounds, no transformation): cma's per-solution
+        # archive and repair would only cost time.
+        self.es.sent_solutions = get_CMASolutionDict(False)()
+        self.x = np.empty((0, x0.shape[0]))
+
+    def ask(self) -> FloatArray:
+        self.x = np.asarray(self.es.ask(), dtype=np.float64)
+        return self.x
+
+    def tell(self, f: FloatArray) -> None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self.es.tell(self.x, list(f), check_points=False)
+
+    def stop(self) -> bool:
+        return bool(self.es.stop())
 
 
 class Cmaes(Optimiser):
@@ -89,11 +281,14 @@ class Cmaes(Optimiser):
             self._ipop(problem, run, rng, initial)
 
     def _ipop(self, problem: Problem, run: Run, rng: np.random.Generator, initial: InitialPopulation) -> None:
+        from cma.transformations import BoxConstraintsLinQuadTransformation
+
         p = self.params
         lb, ub = problem.lower, problem.upper
         width = ub - lb
         span = np.where(width > 0.0, width, 1.0)
         dim = problem.dim
+        unit = BoxConstraintsLinQuadTransformation([[0.0, 1.0]])
 
         def to_unit(x: FloatArray) -> FloatArray:
             return np.asarray(np.clip((x - lb) / span, 0.0, 1.0))
@@ -102,14 +297,16 @@ class Cmaes(Optimiser):
         u_best = to_unit(initial.x[best_i])
         f_best = float(initial.f[best_i])
         x0 = u_best.copy()
-        popsize = p.cma_popsize if p.cma_popsize is not None else 4 + int(3 * math.log(dim))
+        popsize = p.cma_popsize if p.cma_popsize is not None else p.pop_size
+        engine = _BatchCma if p.engine == "batch" else _PycmaEngine
         while not run.exhausted:
-            es = self._strategy(x0, popsize, rng)
+            gen = np.random.default_rng(int(rng.integers(2**31 - 1)))
+            es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), p.sigma0, popsize, gen)
             generations = 0
             while not run.exhausted and (generations == 0 or not es.stop()):
                 generations += 1
-                u = np.asarray(es.ask(), dtype=np.float64)
-                x = lb + np.clip(u, 0.0, 1.0) * width
+                u = linquad_unit(es.ask())
+                x = lb + u * width
                 if x.shape[0] > run.remaining:  # last, partial generation: evaluate what is left and stop
                     run.evaluate(run.take(x))
                     run.end_iteration()
@@ -117,43 +314,19 @@ class Cmaes(Optimiser):
                 f = run.evaluate(x)
                 i = int(np.argmin(f))
                 if f[i] < f_best:
-                    f_best, u_best = float(f[i]), np.clip(u[i], 0.0, 1.0)
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    es.tell(list(u), list(penalised(f, u, u_best)))
+                    f_best, u_best = float(f[i]), u[i].copy()
+                es.tell(penalised(f, u, u_best))
                 run.end_iteration()
             popsize = max(popsize + 1, round(popsize * p.ipop_factor))
             x0 = rng.random(dim) if p.restart_x0 == "uniform" else u_best.copy()
 
-    def _strategy(self, x0: FloatArray, popsize: int, rng: np.random.Generator) -> Any:
-        """A silent cma.CMAEvolutionStrategy on [0, 1]^D, seeded from ``rng`` through a private generator."""
-        import cma
-
-        gen = np.random.default_rng(int(rng.integers(2**31 - 1)))
-
-        def randn(*shape: int) -> FloatArray:
-            return gen.standard_normal(shape)
-
-        opts = {
-            "bounds": [0.0, 1.0],
-            "popsize": popsize,
-            "seed": math.nan,  # do not touch numpy's global state: cma draws through ``randn``
-            "randn": randn,
-            "verbose": -9,
-            "verb_log": 0,
-            "verb_disp": 0,
-            "verb_filenameprefix": "",
-        }
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return cma.CMAEvolutionStrategy(list(x0), self.params.sigma0, opts)
-
 
 register(
     "cmaes",
-    summary="IPOP-CMA-ES (cma package) in the [0, 1]-scaled box, restarts with doubling population",
+    summary="IPOP-CMA-ES in the [0, 1]-scaled box, first λ = population size, restarts with doubling population",
     reference=(
         "Hansen & Ostermeier (2001), Evol. Comput. 9:159-195; Auger & Hansen (2005), A restart CMA evolution "
-        "strategy with increasing population size, IEEE CEC; implementation: the cma package (Hansen et al.)"
+        "strategy with increasing population size, IEEE CEC; Hansen (2016), The CMA evolution strategy: a tutorial, "
+        "arXiv:1604.00772 (batched engine); the cma package (Hansen et al.; pycma engine)"
     ),
 )(Cmaes)
