@@ -6,19 +6,21 @@ import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
 from .errors import UavplanError
-from .optimisers.base import Progress
+
+if TYPE_CHECKING:  # numpy and the optimisers load only in the commands that need them (fast --help)
+    from .optimisers.base import Progress
 
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     help="UAV path planning over terrain: flight cost, ACOSRA_R and other optimisers, DWA.",
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
 )
 
 ScenarioOpt = Annotated[
@@ -37,27 +39,17 @@ def cost(
     as_json: Annotated[bool, typer.Option("--json", help="One JSON object per path, one per line.")] = False,
 ) -> None:
     """Evaluate the flight cost of the paths in a waypoint CSV."""
-    from .cost import evaluate_paths
-    from .pathio import read_waypoint_csv
+    from .cost import evaluate_grouped
+    from .pathio import read_waypoint_table
     from .scenario import resolve_scenario
 
     sc = resolve_scenario(scenario, dem=dem)
-    paths = read_waypoint_csv(waypoints, sc.terrain)
-    rows: dict[int, dict[str, object]] = {}
-    # Paths with the same number of waypoints are evaluated together in one batch.
-    by_len: dict[int, list[int]] = {}
-    for idx, (_, wp) in enumerate(paths):
-        by_len.setdefault(wp.shape[0], []).append(idx)
-    for members in by_len.values():
-        batch = np.stack([paths[i][1] for i in members])
-        res = evaluate_paths(sc, batch)
-        for j, i in enumerate(members):
-            rows[i] = {"path": paths[i][0], **res.row(j)}
-    ordered = [rows[i] for i in range(len(paths))]
+    table = read_waypoint_table(waypoints, sc.terrain)
+    res = evaluate_grouped(sc, table.points, table.starts, table.counts)
     if as_json:
-        for r in ordered:
-            typer.echo(json.dumps(r))
+        typer.echo("\n".join(res.json_lines(table.ids)))
         return
+    ordered = [{"path": pid, **res.row(i)} for i, pid in enumerate(table.ids.tolist())]
     _print_cost_table(sc.name, ordered)
 
 
