@@ -31,9 +31,16 @@ def _terrain_grid(scenario: Scenario, max_cells: int = 160) -> tuple[FloatArray,
     return gx, gy, sub
 
 
-def draw_terrain_3d(ax: Any, scenario: Scenario) -> None:
-    """Shaded terrain surface coloured by altitude."""
-    gx, gy, gz = _terrain_grid(scenario)
+#: Cells per side of the 3-D terrain surface. Every cell is one polygon that mplot3d sorts and draws
+#: in Python; 64 x 64 draws in a fraction of the time of 160 x 160 and looks the same at figure size.
+SURFACE_CELLS = 64
+#: Cells per side of the top view's contour grid.
+CONTOUR_CELLS = 200
+
+
+def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS) -> None:
+    """Shaded terrain surface coloured by altitude, from a downsampled grid."""
+    gx, gy, gz = _terrain_grid(scenario, max_cells)
     cmap = plt.get_cmap(TERRAIN_CMAP)
     shade = LightSource(azdeg=315, altdeg=45).shade(gz, cmap=cmap, vert_exag=2.0, blend_mode="soft")
     ax.plot_surface(gx, gy, gz, facecolors=shade, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=False)
@@ -42,7 +49,7 @@ def draw_terrain_3d(ax: Any, scenario: Scenario) -> None:
 def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
     """The obstacles as closed cylinders from their base to their top."""
     o = scenario.obstacles
-    theta = np.linspace(0, 2 * np.pi, 40)
+    theta = np.linspace(0, 2 * np.pi, 25)
     for k in range(o.count):
         xs = o.cx[k] + o.radius[k] * np.cos(theta)
         ys = o.cy[k] + o.radius[k] * np.sin(theta)
@@ -108,7 +115,7 @@ def plot_3d(
 
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True) -> Any:
     """Terrain contours and obstacle discs (with the R + D + L threat ring) in map coordinates."""
-    gx, gy, gz = _terrain_grid(scenario, max_cells=300)
+    gx, gy, gz = _terrain_grid(scenario, max_cells=CONTOUR_CELLS)
     cs = ax.contourf(gx, gy, gz, levels=16, cmap=TERRAIN_CMAP, alpha=0.85)
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
     o, c = scenario.obstacles, scenario.cost

@@ -35,8 +35,11 @@ def densify_polyline(points: FloatArray, spacing: float = MAX_SPACING) -> FloatA
     """The polyline through ``points`` sampled with at most ``spacing`` between samples (vertices kept)."""
     seg = np.diff(points, axis=0)
     counts = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=1) / spacing).astype(int))
-    parts = [points[i] + np.linspace(0.0, 1.0, c, endpoint=False)[:, None] * seg[i] for i, c in enumerate(counts)]
-    return np.vstack([*parts, points[-1:]])
+    which = np.repeat(np.arange(seg.shape[0]), counts)
+    k = np.arange(which.shape[0]) - np.repeat(np.cumsum(counts) - counts, counts)
+    # k·(1/c) is exactly what np.linspace(0, 1, c, endpoint=False) computes for sample k of a segment.
+    frac = k * np.repeat(1.0 / counts, counts)
+    return np.vstack([points[which] + frac[:, None] * seg[which], points[-1:]])
 
 
 def drop_repeated_points(points: FloatArray, tol: float = 1.0) -> FloatArray:
