@@ -46,6 +46,32 @@ class CostBreakdown:
     def __len__(self) -> int:
         return int(self.total.shape[0])
 
+    def json_lines(self, ids: NDArray[np.int64]) -> list[str]:
+        """``json.dumps({"path": ids[i], **self.row(i)})`` for every path, built column by column."""
+
+        def col(a: FloatArray) -> list[str]:
+            # repr of the whole list formats every float in C, exactly as float.__repr__ (json's form)
+            out = repr(a.tolist())[1:-1].split(", ") if a.size else []
+            for i in np.flatnonzero(~np.isfinite(a)).tolist():
+                out[i] = "null"
+            return out
+
+        feas = ["true" if f else "false" for f in np.isfinite(self.total).tolist()]
+        return [
+            f'{{"path": {p}, "total": {t}, "length": {ln}, "threat": {th}, "altitude": {al}, '
+            f'"smoothness": {sm}, "feasible": {fe}}}'
+            for p, t, ln, th, al, sm, fe in zip(
+                np.asarray(ids).tolist(),
+                col(self.total),
+                col(self.length),
+                col(self.threat),
+                col(self.altitude),
+                col(self.smoothness),
+                feas,
+                strict=True,
+            )
+        ]
+
     def row(self, i: int) -> dict[str, Any]:
         """Path i as a JSON-friendly dict; infinite values become ``None``."""
 
@@ -125,6 +151,21 @@ def evaluate_paths(
     else:
         terms = _evaluate_numpy(model, w)
     return _combine(terms, model.weights)
+
+
+def evaluate_grouped(
+    scenario: Scenario, points: FloatArray, starts: NDArray[np.int64], counts: NDArray[np.int64]
+) -> CostBreakdown:
+    """Cost of paths of different lengths stored flat: path i is ``points[starts[i] : starts[i] + counts[i]]``.
+
+    Paths with the same number of waypoints are evaluated together in one batch.
+    """
+    out = np.empty((5, counts.shape[0]))
+    for c in np.unique(counts).tolist():
+        members = np.flatnonzero(counts == c)
+        res = evaluate_paths(scenario, points[starts[members][:, None] + np.arange(c)])
+        out[:, members] = np.stack([res.total, res.length, res.threat, res.altitude, res.smoothness])
+    return CostBreakdown(*out)
 
 
 def _combine(terms: FloatArray, weights: FloatArray) -> CostBreakdown:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,90 @@ from .errors import WaypointFileError
 from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class WaypointTable:
+    """Paths of a waypoint file as flat arrays: path ``i`` is ``points[starts[i] : starts[i] + counts[i]]``."""
+
+    ids: NDArray[np.int64]  # in order of first appearance
+    starts: NDArray[np.int64]
+    counts: NDArray[np.int64]
+    points: FloatArray  # (rows, 3), z above ground, grouped by path, file order within a path
+
+    def paths(self) -> list[tuple[int, FloatArray]]:
+        """[(path id, (n, 3) waypoints)], the form :func:`read_waypoint_csv` returns."""
+        return [
+            (int(pid), self.points[s : s + c])
+            for pid, s, c in zip(self.ids.tolist(), self.starts.tolist(), self.counts.tolist(), strict=True)
+        ]
+
+
+def read_waypoint_table(path: str | os.PathLike[str], terrain: Terrain) -> WaypointTable:
+    """Read ``path,x,y,z`` rows into a :class:`WaypointTable`; the same values and errors as :func:`read_waypoint_csv`.
+
+    Large files of plain decimal numbers are parsed by a numba kernel (exactly, see ``_csv_numba``);
+    anything else, including every malformed file, goes through the line-by-line reader.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise WaypointFileError(f"waypoint file {p} does not exist")
+    fast = _read_fast(p, terrain)
+    if fast is not None:
+        return fast
+    return _table_of(read_waypoint_csv(p, terrain))
+
+
+def _table_of(paths: list[tuple[int, FloatArray]]) -> WaypointTable:
+    counts = np.array([wp.shape[0] for _, wp in paths], dtype=np.int64)
+    return WaypointTable(
+        ids=np.array([pid for pid, _ in paths], dtype=np.int64),
+        starts=np.cumsum(counts) - counts,
+        counts=counts,
+        points=np.concatenate([wp for _, wp in paths]).reshape(-1, 3),
+    )
+
+
+def _read_fast(p: Path, terrain: Terrain) -> WaypointTable | None:
+    """The numba reader, or None when the file needs the line-by-line one (or numba is missing)."""
+    try:
+        from . import _csv_numba
+    except ImportError:
+        return None
+    data = np.fromfile(p, dtype=np.uint8)
+    first_newline = bytes(data[:4096]).find(b"\n")
+    if first_newline < 0:
+        return None
+    header = bytes(data[:first_newline]).decode("utf-8", errors="replace").strip()
+    if [h.strip().lower() for h in header.split(",")] != ["path", "x", "y", "z"]:
+        return None
+    cap = int(np.count_nonzero(data == 10)) + 1
+    ids = np.empty(cap, dtype=np.int64)
+    xyz = np.empty((cap, 3))
+    status, rows = _csv_numba.parse_rows(data, first_newline + 1, ids, xyz, _csv_numba._POW10)
+    if status != _csv_numba.OK or rows == 0:
+        return None
+    ids, xyz = ids[:rows], xyz[:rows]
+    if not bool(np.all(terrain.contains(xyz[:, 0], xyz[:, 1]))):
+        return None  # the line-by-line reader names the first offending line
+    run_starts = np.flatnonzero(np.concatenate([[True], ids[1:] != ids[:-1]]))
+    run_ids = ids[run_starts]
+    if np.unique(run_ids).shape[0] == run_ids.shape[0]:  # the usual file: each path's rows together
+        counts = np.diff(np.append(run_starts, rows)).astype(np.int64)
+        return WaypointTable(ids=run_ids, starts=run_starts.astype(np.int64), counts=counts, points=xyz)
+    uniq, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
+    appearance = np.argsort(first, kind="stable")
+    rank = np.empty_like(appearance)
+    rank[appearance] = np.arange(appearance.shape[0])
+    group = rank[inverse]
+    order = np.argsort(group, kind="stable")  # rows of a path keep their file order
+    counts = np.bincount(group, minlength=uniq.shape[0]).astype(np.int64)
+    return WaypointTable(
+        ids=uniq[appearance].astype(np.int64),
+        starts=np.cumsum(counts) - counts,
+        counts=counts,
+        points=np.ascontiguousarray(xyz[order]),
+    )
 
 
 def read_waypoint_csv(path: str | os.PathLike[str], terrain: Terrain) -> list[tuple[int, FloatArray]]:
