@@ -114,9 +114,11 @@ def main() -> None:
     budget = 500 * 201
     names = [a for a in args.algorithms.split(",") if a] or available()
     ns = [int(v) for v in args.n.split(",")]
-    # Warm up numba's compiled kernels (cached on disk after the first run) and every code path.
+    # Warm up numba's compiled kernels (cached on disk after the first run), every code path and the
+    # one-off imports (cma pulls in scipy.stats, seconds): none of that belongs to a run.
     warm = PathProblem(paper_scenario(args.case, 10, args.dem))
-    make_optimiser("acosrar", pop_size=20).run(warm, 200, np.random.default_rng(0))
+    for name in names:
+        make_optimiser(name, pop_size=20).run(warm, 200, np.random.default_rng(0))
     instrument()
     print(f"paper:{args.case}, budget {budget} evaluations (500 x (1 + 200)), one core, seeds 1..{args.seeds}")
     head = f"{'n':>3} {'algorithm':>9} {'mean s':>7} {'median s':>8} {'cost':>5} {'repair':>6} {'decode':>6}"

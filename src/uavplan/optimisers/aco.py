@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from ..encoding import path_kernels
 from ..problem import Problem
-from ._stochastic import levy_steps_code, mantegna_sigma, roulette
+from ._stochastic import levy_steps, levy_steps_code, roulette
 from .base import InitialPopulation, Optimiser, Run, register
 
 FloatArray = NDArray[np.float64]
@@ -208,13 +208,7 @@ class AcoFamily(Optimiser):
             block_len = shape[1] // n_blocks
             levy = levy_steps_code(shape[0] * n_blocks, block_len, rng).reshape(shape)
             return np.where(use_gauss, gauss, levy)
-        # Draw every Lévy variate (the random stream stays the same) but take powers only where used.
-        sigma_u = float(mantegna_sigma(p.levy_beta))
-        u = rng.normal(0.0, sigma_u, shape)
-        v = rng.normal(0.0, 1.0, shape)
-        use_levy = ~use_gauss
-        gauss[use_levy] = u[use_levy] / np.abs(v[use_levy]) ** (1.0 / p.levy_beta)
-        return gauss
+        return np.where(use_gauss, gauss, levy_steps(shape, p.levy_beta, rng))
 
 
 _REF_ACOR = "Socha & Dorigo (2008), Ant colony optimization for continuous domains, EJOR 185:1155-1173"

@@ -1,0 +1,141 @@
+"""Wall time and peak memory of the ``uavplan`` command as a user runs it (fresh processes, one core).
+
+Rows (medians over ``--repeat`` runs):
+
+- ``--help``;
+- ``plan --scenario paper:1 --out DIR`` with the numba cache warm (cold process, as every CLI call is);
+- the same without ``--out`` (no figures, no files);
+- ``plan --out`` on a first run: an empty numba cache (``NUMBA_CACHE_DIR`` pointed at a new folder), as
+  right after installation;
+- ``cost --json`` on ``--cost-paths`` random paths of n = 10 from a CSV (paths/s end to end);
+- ``experiment`` on a 2-worker grid (peak RSS summed over the processes is not measured; the largest one is).
+
+The baseline measured in the same run is Python's own start-up (``python -c pass``), printed with
+every row's ratio to it. Peak RSS is the child's ``ru_maxrss``. Compare two versions by running
+this script once per version (``PYTHONPATH=/path/to/other/src``) back to back.
+
+    taskset -c 1 python benchmarks/cli_time.py [--repeat 3] [--cost-paths 100000] [--grid]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+BIN = Path(sys.executable).with_name("uavplan")
+
+
+def _tree_rss_mb(root: int) -> float:
+    """Resident memory of ``root`` and its descendants now (Linux /proc), MB."""
+    parent: dict[int, int] = {}
+    rss: dict[int, float] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            parent[int(entry.name)] = int(stat[1])
+            rss[int(entry.name)] = int(stat[21]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+        except (OSError, IndexError, ValueError):
+            continue
+    tree, frontier = {root}, [root]
+    while frontier:
+        kids = [pid for pid, pp in parent.items() if pp == frontier[-1]]
+        frontier.pop()
+        tree.update(kids)
+        frontier.extend(kids)
+    return sum(rss.get(pid, 0.0) for pid in tree)
+
+
+def run(cmd: list[str], env: dict[str, str] | None = None, tree: bool = False) -> tuple[float, float]:
+    """Wall seconds and peak RSS (MB) of one child process (with ``tree``: of it and its workers together)."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env={**os.environ, **(env or {})})
+    peak = 0.0
+    if tree:
+        while proc.poll() is None:
+            peak = max(peak, _tree_rss_mb(proc.pid))
+            time.sleep(0.05)
+        code = proc.returncode
+    else:
+        _, status, usage = os.wait4(proc.pid, 0)
+        code, peak = os.waitstatus_to_exitcode(status), usage.ru_maxrss / 1024.0
+    wall = time.perf_counter() - t0
+    if code != 0:
+        err = proc.stderr.read().decode() if proc.stderr else ""
+        raise SystemExit(f"{' '.join(cmd)} failed: {err}")
+    return wall, peak
+
+
+def median_of(
+    cmd: list[str], repeat: int, env: dict[str, str] | None = None, fresh: bool = False
+) -> tuple[float, float]:
+    """Median wall time and the largest peak RSS over ``repeat`` runs (``fresh``: each with an empty numba cache)."""
+    walls, rss = [], []
+    for _ in range(repeat):
+        cache = tempfile.mkdtemp(prefix="numba-cache-") if fresh else None
+        try:
+            w, r = run(cmd, {**(env or {}), **({"NUMBA_CACHE_DIR": cache} if cache else {})})
+        finally:
+            if cache:
+                shutil.rmtree(cache, ignore_errors=True)
+        walls.append(w)
+        rss.append(r)
+    return float(np.median(walls)), float(max(rss))
+
+
+def write_paths(path: Path, m: int) -> None:
+    """``m`` random decoded paths of n = 10 on paper:1 as a waypoint CSV."""
+    from uavplan.problem import PathProblem
+    from uavplan.scenario import paper_scenario
+
+    problem = PathProblem(paper_scenario(1, 10))
+    w = problem.encoding.decode(problem.sample_uniform(m, np.random.default_rng(0)))
+    rows = np.column_stack([np.repeat(np.arange(m), 10), w.reshape(-1, 3)])
+    with path.open("w") as fh:
+        fh.write("path,x,y,z\n")
+        np.savetxt(fh, rows, fmt=["%d", "%.6f", "%.6f", "%.6f"], delimiter=",")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cost-paths", type=int, default=100_000)
+    ap.add_argument("--grid", action="store_true", help="also time a 2-worker experiment grid (slow)")
+    args = ap.parse_args()
+    env = {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    tmp = Path(tempfile.mkdtemp(prefix="uavplan-cli-"))
+    base, _ = median_of([sys.executable, "-c", "pass"], max(5, args.repeat))
+    print(f"uavplan = {BIN}; python start-up baseline {base:.3f} s (median)")
+    print(f"{'command':<44} {'median s':>9} {'x python':>9} {'peak RSS MB':>12}")
+
+    def row(label: str, wall: float, rss: float, extra: str = "") -> None:
+        print(f"{label:<44} {wall:>9.3f} {wall / base:>9.1f} {rss:>12.0f} {extra}", flush=True)
+
+    row("uavplan --help", *median_of([str(BIN), "--help"], max(5, args.repeat), env))
+    plan = [str(BIN), "plan", "--scenario", "paper:1"]
+    run([*plan, "--iters", "2"], env)  # make sure the numba cache is warm
+    row("plan paper:1 --out (warm numba cache)", *median_of([*plan, "--out", str(tmp / "o")], args.repeat, env))
+    row("plan paper:1, no --out (warm numba cache)", *median_of(plan, args.repeat, env))
+    row("plan paper:1 --out, first run (empty cache)", *median_of([*plan, "--out", str(tmp / "f")], 1, env, True))
+    csv = tmp / "paths.csv"
+    write_paths(csv, args.cost_paths)
+    wall, rss = median_of([str(BIN), "cost", "--scenario", "paper:1", "--waypoints", str(csv), "--json"], 1, env)
+    row(f"cost --json, {args.cost_paths} paths", wall, rss, f"{args.cost_paths / wall:,.0f} paths/s")
+    if args.grid:
+        grid = [str(BIN), "experiment", "-a", "acosrar,pso", "-s", "paper:1", "--seeds", "2", "--jobs", "2"]
+        wall, rss = run([*grid, "--out", str(tmp / "g")], env, tree=True)
+        row("experiment 2 algs x 2 seeds, --jobs 2", wall, rss, "(RSS: all processes together, sampled)")
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
