@@ -7,7 +7,8 @@ wrapped around the problem's stages, so they add a few microseconds per call.
 
 Baseline measured in the same run: the same ACO_R iteration written the way the MATLAB reference
 is structured, one ant at a time (guide, σ over the archive, sampling, decoding and evaluating a
-single path), timed over a few iterations and extrapolated to 200. The paper reports about 13 s
+single path), timed over a few iterations and extrapolated to 200. Its decoding is this script's
+own numpy copy, so the baseline runs the same code against any version of the package. The paper reports about 13 s
 per ACOSRA_R run in MATLAB (its Table 7), printed for reference only (not measured here).
 
     taskset -c 1 python benchmarks/run_time.py [--dem PATH] [--case 1] [--seeds 3] [--n 10,20,30]
@@ -76,6 +77,28 @@ def instrument() -> None:
             setattr(owner, name, _timed(stage, getattr(owner, name)))
 
 
+def decode_one(enc: Any, x: np.ndarray) -> np.ndarray:
+    """One decision vector -> (n, 3) waypoints, numpy, step by step (the baseline's own copy, so that it
+    measures the same code whichever version of the package is installed)."""
+    n = enc.n
+    r, psi, phi = x[:n], x[n : 2 * n], x[2 * n :]
+    horiz = r * np.cos(psi)
+    dx, dy = (
+        (horiz * np.sin(phi), horiz * np.cos(phi))
+        if enc.phi_axis == "reference"
+        else (horiz * np.cos(phi), horiz * np.sin(phi))
+    )
+    dz = r * np.sin(psi)
+    out = np.empty((n, 3))
+    p = enc.start.astype(np.float64).copy()
+    lo = np.array([enc.x_range[0], enc.y_range[0], enc.z_range[0]])
+    hi = np.array([enc.x_range[1], enc.y_range[1], enc.z_range[1]])
+    for j in range(n):
+        p = np.clip(p + np.array([dx[j], dy[j], dz[j]]), lo, hi)
+        out[j] = p
+    return out
+
+
 def per_ant_acor(prob: PathProblem, iterations: int, rng: np.random.Generator) -> float:
     """Seconds for ``iterations`` of ACO_R written one ant at a time (the baseline)."""
     k, xi, q = 500, 0.6, 0.2
@@ -93,7 +116,7 @@ def per_ant_acor(prob: PathProblem, iterations: int, rng: np.random.Generator) -
             guide = min(guide, k - 1)
             sigma = xi * np.abs(archive - archive[guide]).sum(axis=0) / (k - 1)
             x = np.clip(archive[guide] + sigma * rng.standard_normal(prob.dim), prob.lower, prob.upper)
-            wp = prob.encoding.decode(x)
+            wp = decode_one(prob.encoding, x)
             new_x[a] = x
             new_f[a] = evaluate_paths(prob.scenario, wp[None], check=False).total[0]
         merged_x, merged_f = np.vstack([archive, new_x]), np.concatenate([fitness, new_f])
