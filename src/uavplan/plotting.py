@@ -9,9 +9,11 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.colors import LightSource
+from matplotlib.figure import Figure  # not pyplot: the figures are only saved, and pyplot takes long to import
+from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
 from .scenario import Scenario
@@ -41,7 +43,7 @@ CONTOUR_CELLS = 200
 def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS) -> None:
     """Shaded terrain surface coloured by altitude, from a downsampled grid."""
     gx, gy, gz = _terrain_grid(scenario, max_cells)
-    cmap = plt.get_cmap(TERRAIN_CMAP)
+    cmap = colormaps[TERRAIN_CMAP]
     shade = LightSource(azdeg=315, altdeg=45).shade(gz, cmap=cmap, vert_exag=2.0, blend_mode="soft")
     ax.plot_surface(gx, gy, gz, facecolors=shade, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=False)
 
@@ -84,7 +86,7 @@ def plot_3d(
     title: str = "",
 ) -> None:
     """Paper Fig. 9: terrain, cylinders, the flight path and its coloured waypoints."""
-    fig = plt.figure(figsize=(9, 7))
+    fig = Figure(figsize=(9, 7))
     ax = fig.add_subplot(projection="3d")
     draw_terrain_3d(ax, scenario)
     draw_cylinders_3d(ax, scenario)
@@ -110,7 +112,6 @@ def plot_3d(
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True) -> Any:
@@ -120,10 +121,10 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True) -> Any:
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
     o, c = scenario.obstacles, scenario.cost
     for k in range(o.count):
-        ax.add_patch(plt.Circle((o.cx[k], o.cy[k]), o.radius[k], color=OBSTACLE_COLOUR, alpha=0.6, lw=0))
+        ax.add_patch(Circle((o.cx[k], o.cy[k]), o.radius[k], color=OBSTACLE_COLOUR, alpha=0.6, lw=0))
         if threat_ring:
             ring = o.radius[k] + c.uav_size + c.danger_distance
-            ax.add_patch(plt.Circle((o.cx[k], o.cy[k]), ring, fill=False, ls="--", color=OBSTACLE_COLOUR, lw=0.9))
+            ax.add_patch(Circle((o.cx[k], o.cy[k]), ring, fill=False, ls="--", color=OBSTACLE_COLOUR, lw=0.9))
         ax.annotate(f"{o.height[k]:g}", (o.cx[k], o.cy[k]), ha="center", va="center", fontsize=7, color="w")
     ax.set_xlim(1, scenario.terrain.width)
     ax.set_ylim(1, scenario.terrain.height)
@@ -141,7 +142,8 @@ def plot_top(
     title: str = "",
 ) -> None:
     """Paper Fig. 10: contours, obstacle discs with the threat ring (label: height), the path."""
-    fig, ax = plt.subplots(figsize=(8, 7))
+    fig = Figure(figsize=(8, 7))
+    ax = fig.subplots()
     cs = draw_top(ax, scenario)
     fig.colorbar(cs, ax=ax, label="ground elevation (m)", shrink=0.8)
     ax.plot(waypoints_abs[:, 0], waypoints_abs[:, 1], color="#333", lw=1.0, ls=":", label="waypoint polyline")
@@ -154,14 +156,14 @@ def plot_top(
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def plot_convergence(
     curves: Sequence[tuple[str, FloatArray, FloatArray]], path: str | os.PathLike[str], title: str = ""
 ) -> None:
     """Paper Fig. 8: best-so-far cost against iterations (and evaluations on the top axis)."""
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.subplots()
     for label, _evals, best in curves:
         finite = np.isfinite(best)
         ax.plot(np.arange(best.size)[finite], best[finite], lw=1.6, label=label)
@@ -183,4 +185,3 @@ def plot_convergence(
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
