@@ -1,0 +1,85 @@
+"""A/B seconds per paper-budget run of two versions of the package, interleaved, one core.
+
+On a shared machine the load changes within minutes, so two benchmark runs made one after the other
+are not comparable. Here every (algorithm, n) cell runs the baseline version (``--baseline-src``, a
+``src`` folder of another checkout) and the installed version in alternating fresh processes, each
+doing a warm-up run and then seeds 1..S; the table gives both medians and their ratio, measured in
+the same run.
+
+    taskset -c 1 python benchmarks/ab_time.py --baseline-src /path/to/old/src [--seeds 3] [--n 10]
+        [--algorithms acosrar,pso] [--rounds 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+SNIPPET = """
+import json, sys
+import numpy as np
+from uavplan.optimisers import make_optimiser
+from uavplan.problem import PathProblem
+from uavplan.scenario import paper_scenario
+name, n, seeds = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+sc = paper_scenario(1, n)
+make_optimiser(name, pop_size=20).run(PathProblem(sc), 400, np.random.default_rng(0))
+if name == "cmaes":
+    import cma  # noqa: F401
+out = []
+for seed in range(1, seeds + 1):
+    res = make_optimiser(name).run(PathProblem(sc), 100_500, np.random.default_rng(seed))
+    out.append([res.wall_time, res.cost])
+print(json.dumps(out))
+"""
+
+
+def measure(src: str | None, name: str, n: int, seeds: int) -> list[list[float]]:
+    """[[seconds, cost] per seed] from a fresh process importing ``uavplan`` from ``src`` (None: installed)."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    if src:
+        env["PYTHONPATH"] = src
+    else:
+        env.pop("PYTHONPATH", None)
+    out = subprocess.run(
+        [sys.executable, "-c", SNIPPET, name, str(n), str(seeds)], capture_output=True, text=True, env=env, check=True
+    )
+    return list(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--baseline-src", required=True)
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--n", default="10")
+    ap.add_argument("--rounds", type=int, default=2, help="alternations per cell")
+    ap.add_argument("--algorithms", default="")
+    args = ap.parse_args()
+    if args.algorithms:
+        names = args.algorithms.split(",")
+    else:
+        from uavplan.optimisers import available
+
+        names = available()
+    print(f"paper:1, 100500 evaluations, seeds 1..{args.seeds}, {args.rounds} alternating rounds per cell")
+    print(f"{'n':>3} {'algorithm':>9} {'baseline s':>10} {'new s':>8} {'new/baseline':>12} {'same costs':>10}")
+    for n in [int(v) for v in args.n.split(",")]:
+        for name in names:
+            old_t, new_t, same = [], [], True
+            for _ in range(args.rounds):
+                old = measure(args.baseline_src, name, n, args.seeds)
+                new = measure(None, name, n, args.seeds)
+                old_t += [t for t, _ in old]
+                new_t += [t for t, _ in new]
+                same = same and [c for _, c in old] == [c for _, c in new]
+            mo, mn = float(np.median(old_t)), float(np.median(new_t))
+            print(f"{n:>3} {name:>9} {mo:>10.3f} {mn:>8.3f} {mn / mo:>12.2f} {'yes' if same else 'no':>10}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
