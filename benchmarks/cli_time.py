@@ -12,9 +12,11 @@ Rows (medians over ``--repeat`` runs):
 
 The baseline measured in the same run is Python's own start-up (``python -c pass``), printed with
 every row's ratio to it. Peak RSS is the child's ``ru_maxrss``. Compare two versions by running
-this script once per version (``PYTHONPATH=/path/to/other/src``) back to back.
+this script once per version (``PYTHONPATH=/path/to/other/src``) back to back, or better with
+``--baseline-src /path/to/other/src``: every row then alternates the two versions run by run and
+prints both medians and their ratio.
 
-    taskset -c 1 python benchmarks/cli_time.py [--repeat 3] [--cost-paths 100000] [--grid]
+    taskset -c 1 python benchmarks/cli_time.py [--repeat 3] [--cost-paths 100000] [--grid] [--baseline-src DIR]
 """
 
 from __future__ import annotations
@@ -93,7 +95,14 @@ def median_of(
 
 
 def write_paths(path: Path, m: int) -> None:
-    """``m`` random decoded paths of n = 10 on paper:1 as a waypoint CSV."""
+    """``m`` random decoded paths of n = 10 on paper:1 as a waypoint CSV, written by a child process.
+
+    Not in this process: a child forked from a large parent would count the parent's pages in its peak RSS.
+    """
+    subprocess.run([sys.executable, __file__, "--write-paths", str(path), str(m)], check=True)
+
+
+def _write_paths(path: Path, m: int) -> None:
     from uavplan.problem import PathProblem
     from uavplan.scenario import paper_scenario
 
@@ -110,7 +119,15 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cost-paths", type=int, default=100_000)
     ap.add_argument("--grid", action="store_true", help="also time a 2-worker experiment grid (slow)")
+    ap.add_argument("--baseline-src", default=None, help="src folder of another version to alternate with")
+    ap.add_argument("--write-paths", nargs=2, metavar=("CSV", "M"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.write_paths:
+        _write_paths(Path(args.write_paths[0]), int(args.write_paths[1]))
+        return
+    if args.baseline_src:
+        compare(args)
+        return
     env = {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     tmp = Path(tempfile.mkdtemp(prefix="uavplan-cli-"))
     base, _ = median_of([sys.executable, "-c", "pass"], max(5, args.repeat))
@@ -134,6 +151,43 @@ def main() -> None:
         grid = [str(BIN), "experiment", "-a", "acosrar,pso", "-s", "paper:1", "--seeds", "2", "--jobs", "2"]
         wall, rss = run([*grid, "--out", str(tmp / "g")], env, tree=True)
         row("experiment 2 algs x 2 seeds, --jobs 2", wall, rss, "(RSS: all processes together, sampled)")
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def compare(args: argparse.Namespace) -> None:
+    """Each row for the baseline version and the installed one, alternating run by run."""
+    env_new = {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "PYTHONPATH": ""}
+    env_old = {**env_new, "PYTHONPATH": args.baseline_src}
+    tmp = Path(tempfile.mkdtemp(prefix="uavplan-cli-"))
+    plan = [str(BIN), "plan", "--scenario", "paper:1"]
+    for env in (env_old, env_new):
+        run([*plan, "--iters", "2"], env)  # warm numba caches of both versions
+    csv = tmp / "paths.csv"
+    write_paths(csv, args.cost_paths)
+    rows = [
+        ("uavplan --help", [str(BIN), "--help"], max(5, args.repeat), False),
+        ("plan paper:1 --out (warm numba cache)", [*plan, "--out", str(tmp / "o")], args.repeat, False),
+        ("plan paper:1, no --out (warm numba cache)", plan, args.repeat, False),
+        ("plan paper:1 --out, first run (empty cache)", [*plan, "--out", str(tmp / "f")], 1, True),
+        (
+            f"cost --json, {args.cost_paths} paths",
+            [str(BIN), "cost", "-s", "paper:1", "-w", str(csv), "--json"],
+            1,
+            False,
+        ),
+    ]
+    print(f"{'command':<44} {'baseline s':>10} {'new s':>8} {'new/base':>8} {'base RSS MB':>11} {'new RSS MB':>10}")
+    for label, cmd, repeat, fresh in rows:
+        old_w, new_w, old_r, new_r = [], [], [], []
+        for _ in range(repeat):
+            w, r = median_of(cmd, 1, env_old, fresh)
+            old_w.append(w)
+            old_r.append(r)
+            w, r = median_of(cmd, 1, env_new, fresh)
+            new_w.append(w)
+            new_r.append(r)
+        mo, mn = float(np.median(old_w)), float(np.median(new_w))
+        print(f"{label:<44} {mo:>10.3f} {mn:>8.3f} {mn / mo:>8.2f} {max(old_r):>11.0f} {max(new_r):>10.0f}", flush=True)
     shutil.rmtree(tmp, ignore_errors=True)
 
 
