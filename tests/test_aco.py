@@ -191,3 +191,19 @@ def test_no_feasible_start_is_a_clear_error() -> None:
     with pytest.raises(InfeasibleScenarioError, match="may have no feasible path"):
         make_optimiser("acosrar", pop_size=20).run(walled, 10_000, np.random.default_rng(0))
     assert walled.evaluations == 20 * 20  # 20 bounded redraws, all paid for
+
+
+def test_a_loop_that_stops_spending_fails_instead_of_hanging() -> None:
+    # Run.take paying for one row too few leaves a last row that no iteration can pay for; the loop
+    # must hit the iteration cap (the budget) and raise instead of spinning forever.
+    from uavplan.errors import BudgetError
+
+    prob = _problem()
+    run = Run(prob, 5)
+    run.evaluate(prob.sample_uniform(4, np.random.default_rng(0)))
+    run.end_iteration()
+    with pytest.raises(BudgetError, match="without spending"):
+        while not run.exhausted:
+            run.evaluate(run.take(np.zeros((0, prob.dim))))
+            run.end_iteration()
+    assert run.iteration == run.max_iterations + 1 == 6

@@ -107,7 +107,9 @@ class Run:
     """Counts evaluations against a budget and keeps the best-so-far and its history.
 
     ``evaluate`` never spends more than what is left: callers shrink their last batch with
-    :meth:`take` (a last partial iteration evaluates only what remains).
+    :meth:`take` (a last partial iteration evaluates only what remains). Every iteration must pay
+    for at least one evaluation on average, so :attr:`max_iterations` (the budget) caps the
+    iterations: a loop that keeps going without spending raises :class:`BudgetError` instead of hanging.
     """
 
     def __init__(self, problem: Problem, budget: int, callback: Callback | None = None) -> None:
@@ -117,6 +119,7 @@ class Run:
         self.budget = int(budget)
         self.used = 0
         self.iteration = 0
+        self.max_iterations = self.budget
         self.best_x: FloatArray | None = None
         self.best_f = math.inf
         self._hist_f: list[float] = []
@@ -169,6 +172,11 @@ class Run:
         self._hist_f.append(self.best_f)
         self._hist_e.append(self.used)
         self.iteration = len(self._hist_f) - 1
+        if self.iteration > self.max_iterations:
+            raise BudgetError(
+                f"iteration {self.iteration} of a run with a budget of {self.budget} evaluations: the optimiser "
+                f"loop keeps iterating without spending its budget ({self.used} used)"
+            )
         if self._callback is not None:
             self._callback(Progress(self.iteration, self.used, self.budget, self.best_f))
 
