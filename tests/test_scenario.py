@@ -11,8 +11,6 @@ from conftest import flat_terrain, make_scenario
 
 from uavplan.errors import DataNotFoundError, ScenarioError
 from uavplan.scenario import (
-    DEFAULT_CASE,
-    CostParams,
     Cylinders,
     Scenario,
     default_scenario,
@@ -68,8 +66,9 @@ def test_paper_case_matches_table1(case: int, paper_dem: Path) -> None:
     assert sc.n_waypoints == 10
     assert sc.altitude == (100.0, 200.0)
     assert (sc.terrain.width, sc.terrain.height) == (1045, 879)
-    assert sc.cost == CostParams()
+    # The paper's cost constants as literals (not CostParams(), which would compare the defaults with themselves).
     assert sc.cost.weights == (5.0, 1.0, 10.0, 1.0) and sc.cost.uav_size == 1.0 and sc.cost.danger_distance == 10.0
+    assert (sc.cost.turn_max_deg, sc.cost.climb_max_deg) == (45.0, 45.0)
     np.testing.assert_array_equal(sc.obstacles.base, 150.0)
     for (c, k), row in TABLE1_OBSTACLES.items():
         if c == case:
@@ -116,24 +115,35 @@ def test_default_scenario() -> None:
     sc = default_scenario()
     assert sc.name == "default" and sc.n_waypoints == 10
     assert resolve_scenario("default", n_waypoints=7).n_waypoints == 7
-    np.testing.assert_array_equal(sc.start, DEFAULT_CASE["start"])
-    np.testing.assert_array_equal(sc.goal, DEFAULT_CASE["goal"])
-    np.testing.assert_array_equal(sc.obstacles.rows(), DEFAULT_CASE["obstacles"])
+    # Literal values, not DEFAULT_CASE: the scenario is built from it, so comparing with it cannot fail.
+    np.testing.assert_array_equal(sc.start, [30, 30, 150])
+    np.testing.assert_array_equal(sc.goal, [370, 310, 150])
+    np.testing.assert_array_equal(
+        sc.obstacles.rows(),
+        [
+            (105, 85, 100, 45, 400),
+            (200, 165, 100, 55, 400),
+            (285, 250, 100, 40, 400),
+            (135, 230, 100, 45, 130),
+            (270, 105, 100, 50, 400),
+            (330, 170, 100, 30, 400),
+        ],
+    )
+    assert sc.altitude == (100.0, 200.0) and sc.cost.weights == (5.0, 1.0, 10.0, 1.0)
     assert sc.obstacles.count >= 1
     assert (sc.terrain.width, sc.terrain.height) == (400, 340)
     # Deterministic: the same terrain every time.
     np.testing.assert_array_equal(default_scenario().terrain.elevation, sc.terrain.elevation)
     # One cylinder is low enough to be flown over (its top is below the band over the ground).
     assert np.any(sc.obstacles.top < sc.terrain.max_elevation + sc.altitude[0])
-    dx, dy = (np.subtract(DEFAULT_CASE["goal"], DEFAULT_CASE["start"]))[:2]
-    assert math.isclose(sc.planar_distance, math.hypot(dx, dy))
+    assert math.isclose(sc.planar_distance, math.hypot(340, 280))
 
 
 def test_describe_round_trips_fields() -> None:
     d = default_scenario().describe()
     assert d["map_size"] == [400, 340]
-    assert d["start"] == [float(v) for v in DEFAULT_CASE["start"]]
-    assert d["obstacles"] == [[float(v) for v in row] for row in DEFAULT_CASE["obstacles"]]
+    assert d["start"] == [30.0, 30.0, 150.0]
+    assert d["obstacles"] == [[float(v) for v in row] for row in default_scenario().obstacles.rows()]
     assert d["waypoints"] == 10 and d["altitude"] == [100.0, 200.0]
     assert d["cost"]["weights"] == [5.0, 1.0, 10.0, 1.0]
 
