@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import UAV_SIZE
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_cost import oracle_distance
 
 from uavplan.problem import PathProblem
 from uavplan.repair import RepairParams, infeasible_waypoints, repair_waypoints
@@ -24,6 +26,23 @@ def _scenario(obstacles: list[tuple[float, float, float, float, float]], slope: 
         goal=np.array([159.0, 119.0, 150.0]),
         obstacles=Cylinders.from_rows(obstacles),
     )
+
+
+def oracle_inside(sc: Scenario, w: np.ndarray) -> np.ndarray:
+    """(m, n) mask, independent of the repair module: a waypoint is inside when the cost tests' sampling
+    oracle puts it (as a zero-length segment at its absolute altitude) within R + D of a cylinder's axis
+    inside that cylinder's height band (D = 1 from the spec, not from the scenario)."""
+    m, n = w.shape[:2]
+    out = np.zeros((m, n), dtype=bool)
+    ground = sc.terrain.height_at(w[..., 0], w[..., 1], check=False)
+    for i in range(m):
+        for j in range(n):
+            p = np.array([w[i, j, 0], w[i, j, 1], w[i, j, 2] + ground[i, j]])
+            for cx, cy, base, radius, height in sc.obstacles.rows():
+                if oracle_distance(p, p, (cx, cy, base, radius, height), samples=1) <= radius + UAV_SIZE:
+                    out[i, j] = True
+                    break
+    return out
 
 
 obstacle = st.tuples(
@@ -45,8 +64,9 @@ obstacle = st.tuples(
 def test_repaired_waypoints_are_outside_every_obstacle(obstacles, op, slope, seed) -> None:
     sc = _scenario(obstacles, slope)
     rng = np.random.default_rng(seed)
-    m, n = 30, 6
-    # Put half the waypoints right inside obstacles so that repair has work to do.
+    m, n = 20, 5
+    # Put half the waypoints inside obstacles or within the UAV size D of their wall, so that repair has
+    # work to do and the predicate's R + D boundary is exercised.
     w = np.empty((m, n, 3))
     w[..., 0] = rng.uniform(1, sc.terrain.width, (m, n))
     w[..., 1] = rng.uniform(1, sc.terrain.height, (m, n))
@@ -54,12 +74,13 @@ def test_repaired_waypoints_are_outside_every_obstacle(obstacles, op, slope, see
     k = rng.integers(0, len(obstacles), (m, n))
     o = sc.obstacles
     inside = rng.random((m, n)) < 0.5
-    ang, rad = rng.uniform(0, 2 * np.pi, (m, n)), rng.uniform(0, 1, (m, n)) * o.radius[k]
+    ang, rad = rng.uniform(0, 2 * np.pi, (m, n)), rng.uniform(0, 1, (m, n)) * (o.radius[k] + 1.5 * UAV_SIZE)
     w[..., 0] = np.where(inside, np.clip(o.cx[k] + rad * np.cos(ang), 1, sc.terrain.width), w[..., 0])
     w[..., 1] = np.where(inside, np.clip(o.cy[k] + rad * np.sin(ang), 1, sc.terrain.height), w[..., 1])
-    before = infeasible_waypoints(sc, w)
+    before = oracle_inside(sc, w)
+    np.testing.assert_array_equal(infeasible_waypoints(sc, w), before)
     fixed = repair_waypoints(sc, w, op, rng)
-    assert not infeasible_waypoints(sc, fixed).any()
+    assert not oracle_inside(sc, fixed).any()
     # Feasible waypoints are left alone; infeasible ones move along one axis only (z may fall back to x or y).
     np.testing.assert_array_equal(fixed[~before], w[~before])
     moved = np.abs(fixed - w) > 0
@@ -111,14 +132,32 @@ def test_reference_style_reproduces_the_code_quirks() -> None:
     assert np.all(out[:, 0, 2] + 40.0 < 400.0)
 
 
-def test_path_problem_repair_round_trip_keeps_bounds() -> None:
+def test_path_problem_repair_is_the_waypoint_repair_where_encoding_allows() -> None:
+    # PathProblem.repair decodes, repairs and re-encodes (clipped). Wherever the repaired waypoints need no
+    # clipping, decoding the result gives back exactly the repaired waypoints; paths with nothing to
+    # repair come back unchanged. (Bounds alone cannot fail: encode clips to them.) Calibration (seed 0):
+    # 239 of the 300 random paths need repair, and for each operator only 5 of them re-encode unclipped:
+    # a waypoint moved along its line or lifted usually leaves the spherical step's bounds.
     prob = PathProblem(default_scenario())
-    rng = np.random.default_rng(0)
-    x = prob.sample_uniform(200, rng)
+    x = prob.sample_uniform(300, np.random.default_rng(0))
+    wps = prob.encoding.decode(x)
+    bad_rows = oracle_inside(prob.scenario, wps).any(axis=1)
+    assert 0.1 < bad_rows.mean() < 0.9
     for op in ("x", "y", "z"):
-        y = prob.repair(x, op, rng)
-        assert y.shape == x.shape
-        assert np.all(y >= prob.lower - 1e-12) and np.all(y <= prob.upper + 1e-12)
+        y = prob.repair(x, op, np.random.default_rng(1))
+        fixed = repair_waypoints(prob.scenario, wps, op, np.random.default_rng(1))
+        raw = prob.encoding.encode(fixed, clip=False)
+        exact = np.all((raw >= prob.lower) & (raw <= prob.upper), axis=1)
+        assert exact[bad_rows].sum() >= 3
+        np.testing.assert_allclose(prob.encoding.decode(y[exact]), fixed[exact], atol=1e-9)
+        assert not oracle_inside(prob.scenario, prob.encoding.decode(y[exact])).any()
+        # Compared as paths, and only where the decoded path re-encodes unclipped: a path the decoder clipped
+        # to the map does not come back (13 % of the
+        # coordinates of the feasible rows move, seed 0).
+        raw0 = prob.encoding.encode(wps, clip=False)
+        same = ~bad_rows & np.all((raw0 >= prob.lower) & (raw0 <= prob.upper), axis=1)
+        assert same.sum() >= 10  # 14 of the 61 feasible rows (seed 0)
+        np.testing.assert_allclose(prob.encoding.decode(y[same]), wps[same], atol=1e-9)
 
 
 def test_repair_makes_initial_paths_feasible_more_often() -> None:
@@ -129,3 +168,24 @@ def test_repair_makes_initial_paths_feasible_more_often() -> None:
     wraw = prob.encoding.decode(raw)
     wfix = prob.encoding.decode(fixed)
     assert infeasible_waypoints(prob.scenario, wfix).mean() < infeasible_waypoints(prob.scenario, wraw).mean()
+
+
+@pytest.mark.parametrize(
+    ("point", "inside"),
+    [
+        ((80.0 + 29.0 + 0.5, 60.0, 100.0), True),  # within R + D of the axis (D = 1)
+        ((80.0 + 29.0 + 1.0, 60.0, 100.0), True),  # on the closed boundary
+        ((80.0 + 29.0 + 1.5, 60.0, 100.0), False),
+        ((80.0, 60.0 + 29.0 + 0.9, 100.0), True),
+        ((80.0, 60.0, 9.0), False),  # absolute 49: below the base at 50
+        ((80.0, 60.0, 10.0), True),  # absolute 50: the base itself
+        ((80.0, 60.0, 160.0), True),  # absolute 200: the top itself
+        ((80.0, 60.0, 160.5), False),
+    ],
+)
+def test_predicate_on_hand_made_points(point: tuple[float, float, float], inside: bool) -> None:
+    # One cylinder: axis (80, 60), R = 29, base 50, height 150 (top 200), flat ground at 40.
+    sc = _scenario([(80.0, 60.0, 50.0, 29.0, 150.0)])
+    w = np.array([[point]])
+    assert bool(infeasible_waypoints(sc, w)[0, 0]) is inside
+    assert bool(oracle_inside(sc, w)[0, 0]) is inside
