@@ -258,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
         shutil.copytree(ROOT / "src", work / "src", ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
         shutil.copytree(args.tests, work / "tests", ignore=shutil.ignore_patterns("__pycache__", ".hypothesis"))
         shutil.copy(ROOT / "pyproject.toml", work / "pyproject.toml")
+        if (ROOT / "examples").is_dir():  # some tests read the example files next to tests/
+            shutil.copytree(ROOT / "examples", work / "examples")
         env["PYTHONPATH"] = str(work / "src")
         for module in modules:
             mutants = enumerate_mutants(module, work / "src")
