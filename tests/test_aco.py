@@ -10,7 +10,7 @@ import pytest
 from uavplan.optimisers import InitialPopulation, Run, make_optimiser
 from uavplan.optimisers._stochastic import levy_steps, levy_steps_code, mantegna_sigma
 from uavplan.optimisers.aco import AcoFamily, _Experience, archive_deviations, rank_weights
-from uavplan.problem import PathProblem
+from uavplan.problem import FunctionProblem, PathProblem
 from uavplan.scenario import default_scenario
 from uavplan.testfunctions import shifted_rastrigin, sphere
 
@@ -105,8 +105,19 @@ def test_levy_generators_are_heavy_tailed_and_seeded() -> None:
     a = levy_steps((1000,), 1.5, np.random.default_rng(2))
     b = levy_steps((1000,), 1.5, np.random.default_rng(2))
     np.testing.assert_array_equal(a, b)
-    c = levy_steps_code(50, 10, np.random.default_rng(2))
-    assert c.shape == (50, 10) and np.all(np.isfinite(c))
+    # A Lévy-stable tail falls as P(|X| > x) ~ x^-β: from 10 to 100 by 10^-1.5 = 0.0316 for β = 1.5 (a
+    # Gaussian: P(|X| > 10) ~ 1e-23; Cauchy, β = 1: 0.1). Calibration (400,000 draws, seeds 0-3):
+    # P(|X| > 10) = 0.0125-0.0128, ratio 0.0299-0.0318.
+    x = np.abs(levy_steps((400_000,), 1.5, np.random.default_rng(0)))
+    p10, p100 = (x > 10).mean(), (x > 100).mean()
+    assert 0.011 < p10 < 0.0145
+    assert 0.022 < p100 / p10 < 0.042
+    # The authors' generator draws β ~ U(0.1, 2) per block: heavier still (0.157-0.162, ratio 0.46-0.49).
+    c = levy_steps_code(4000, 100, np.random.default_rng(0))
+    assert c.shape == (4000, 100) and np.all(np.isfinite(c))
+    c = np.abs(c)
+    p10, p100 = (c > 10).mean(), (c > 100).mean()
+    assert 0.14 < p10 < 0.18 and 0.4 < p100 / p10 < 0.55
 
 
 def test_experience_window_and_reset() -> None:
@@ -135,7 +146,6 @@ def test_budget_is_exact(name: str, budget: int) -> None:
     res = make_optimiser(name, pop_size=100).run(prob, budget, np.random.default_rng(0))
     assert res.evaluations == budget == prob.evaluations
     assert res.history_evaluations[-1] == budget
-    assert np.all(np.diff(res.history) <= 0)
 
 
 def test_same_seed_same_result_and_seed_matters() -> None:
@@ -156,10 +166,11 @@ def test_converges_on_classic_functions(name: str) -> None:
     # stays above 20 (sphere) and 60 (Rastrigin).
     sph = make_optimiser(name, pop_size=50).run(sphere(10), 20_000, np.random.default_rng(0))
     ras = make_optimiser(name, pop_size=50).run(shifted_rastrigin(10), 20_000, np.random.default_rng(0))
-    rand = sphere(10)
-    random_best = rand.evaluate(rand.sample_uniform(20_000, np.random.default_rng(0))).min()
-    assert sph.cost < 1e-3 < random_best
-    assert ras.cost < 20.0
+    rand_s, rand_r = sphere(10), shifted_rastrigin(10)
+    random_s = rand_s.evaluate(rand_s.sample_uniform(20_000, np.random.default_rng(0))).min()
+    random_r = rand_r.evaluate(rand_r.sample_uniform(20_000, np.random.default_rng(0))).min()
+    assert sph.cost < 1e-3 and sph.cost * 1e4 < random_s  # the optimiser, not random search, is judged
+    assert ras.cost < 20.0 and ras.cost * 3 < random_r
 
 
 def test_initial_population_is_charged_once() -> None:
@@ -207,3 +218,34 @@ def test_a_loop_that_stops_spending_fails_instead_of_hanging() -> None:
             run.evaluate(run.take(np.zeros((0, prob.dim))))
             run.end_iteration()
     assert run.iteration == run.max_iterations + 1 == 6
+
+
+class _Recording(FunctionProblem):
+    """A sphere that keeps every cost it returns, to check the run's bookkeeping from outside."""
+
+    def __init__(self, dim: int) -> None:
+        super().__init__(lambda x: np.sum(x * x, axis=1), np.full(dim, -5.0), np.full(dim, 5.0), "recording")
+        self.seen: list[float] = []
+
+    def _evaluate(self, population: np.ndarray) -> np.ndarray:
+        f = super()._evaluate(population)
+        self.seen.extend(f.tolist())
+        return f
+
+
+@pytest.mark.parametrize(
+    "name", ["acor", "acosrar", "acopar", "avoa", "ccoavoa", "cmaes", "de", "pso", "spso", "eefo", "hloa"]
+)
+def test_history_is_the_running_best_of_what_was_evaluated(name: str) -> None:
+    # Replaces checks that the history is monotone, which Run guarantees by construction: here every
+    # history point must be the best of the costs the problem actually returned up to that evaluation
+    # count, and the result's x must have that cost.
+    prob = _Recording(4)
+    params = {"cma_popsize": 8} if name == "cmaes" else {}
+    res = make_optimiser(name, pop_size=20, **params).run(prob, 333, np.random.default_rng(1))
+    seen = np.array(prob.seen)
+    assert seen.size == res.evaluations == 333
+    running = np.minimum.accumulate(seen)
+    np.testing.assert_array_equal(res.history, running[res.history_evaluations - 1])
+    assert res.cost == seen.min() and float(prob.func(res.x[None])[0]) == res.cost
+    assert res.history[-1] < res.history[0]  # and it did improve on the initial population

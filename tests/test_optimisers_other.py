@@ -56,7 +56,6 @@ def test_classic_functions(name: str) -> None:
         assert res.cost < tol, (problem.name, res.cost)
         rs = random_search(problem, BUDGET, seed=7)
         assert res.cost < 0.75 * rs, (problem.name, res.cost, rs)
-        assert np.all(np.diff(res.history) <= 0.0)
 
 
 @pytest.mark.parametrize("name", ALGOS)

@@ -16,8 +16,8 @@ shifted-rastrigin-10 (seed 0)
   eefo                   2.6 / 6.6 / 14.9                          10.6
   hloa                   10.8 / 36.9 / 72.4                        53.1 (HLOA is weak off-centre: see docs)
 
-The tolerances below sit well above the worst median of 5 and well below random search. A broken
-variant, random search with the same budget, is computed in the test and must miss them.
+The tolerances below sit well above the worst median of 5 and well below random search; each
+optimiser must also beat random search with the same budget, computed in the test, by a factor.
 """
 
 from __future__ import annotations
@@ -44,7 +44,8 @@ TOL = {
     "pso": (1e-12, 20.0, 3.0),
     "spso": (1e-4, 25.0, 2.5),
     "eefo": (1e-12, 20.0, 3.0),
-    "hloa": (1e-12, 62.0, 1.15),
+    # 58 sits above HLOA's worst median of 5 (53.1) and 19 % below random search's best (71.6); 53.1 x 1.3 < 71.6.
+    "hloa": (1e-12, 58.0, 1.3),
 }
 
 
@@ -76,7 +77,6 @@ def test_sphere(name: str, random_baselines: dict[str, float]) -> None:
     tol = TOL[name][0]
     got = _median_cost(name, sphere(10))
     assert got <= tol, f"{name} on sphere: median {got:.3g} > {tol:g}"
-    assert random_baselines["sphere"] > 1e4 * tol  # random search misses the tolerance by orders of magnitude
     assert got * 1e3 < random_baselines["sphere"]
 
 
@@ -86,7 +86,6 @@ def test_shifted_rastrigin(name: str, random_baselines: dict[str, float]) -> Non
     got = _median_cost(name, shifted_rastrigin(10, seed=0))
     rnd = random_baselines["rastrigin"]
     assert got <= tol, f"{name} on shifted Rastrigin: median {got:.3g} > {tol:g}"
-    assert rnd > tol  # the broken variant fails the tolerance
     assert got * factor < rnd, f"{name}: {got:.3g} does not beat random search {rnd:.3g} by {factor}x"
 
 
@@ -111,7 +110,7 @@ def test_feasible_path_on_embedded_scenario(name: str, path_problem: PathProblem
     res = make_optimiser(name, pop_size=60).run(path_problem, 6000, np.random.default_rng(3))
     assert res.feasible and math.isfinite(res.cost)
     assert res.evaluations == 6000
-    assert res.history[-1] <= res.history[0]
+    assert res.history[-1] < res.history[0]  # improves on the best repaired random path it started from
     assert np.all(np.isfinite(res.x))
     assert np.all(res.x >= path_problem.lower) and np.all(res.x <= path_problem.upper)
 
@@ -197,7 +196,6 @@ def test_pso_personal_bests_never_worsen(monkeypatch: pytest.MonkeyPatch) -> Non
                 shifted_rastrigin(5), 1000, np.random.default_rng(0)
             )
             assert seen and res.cost == min(s[2] for s in seen)
-            assert np.all(np.diff(res.history) <= 0)
 
 
 @pytest.mark.parametrize("update", ["synchronous", "sequential"])
