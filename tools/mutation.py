@@ -34,8 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: module (relative to src/uavplan) -> test files (globs relative to the tests directory) that cover it.
 MODULES: dict[str, tuple[str, ...]] = {
-    "cost.py": ("test_cost.py", "test_constants.py"),
-    "_cost_numba.py": ("test_cost.py",),
+    "cost.py": ("test_cost*.py", "test_constants.py"),
+    "_cost_numba.py": ("test_cost*.py",),
     "encoding.py": ("test_encoding.py",),
     "repair.py": ("test_repair*.py",),
     "optimisers/aco.py": ("test_aco*.py",),
@@ -247,6 +247,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tests", type=Path, default=ROOT / "tests", help="tests directory to judge with")
     ap.add_argument("--timeout", type=float, default=60.0, help="per-test timeout in seconds")
     ap.add_argument("--list", action="store_true", help="list the sampled mutants and exit")
+    ap.add_argument(
+        "--lines", type=str, default="", help="comma-separated source lines: only the sampled mutants there"
+    )
     args = ap.parse_args(argv)
     modules = args.module or list(MODULES)
 
@@ -268,6 +271,9 @@ def main(argv: list[str] | None = None) -> int:
                 sample = sorted(
                     random.Random(f"{args.seed}:{module}").sample(sample, args.per_module), key=lambda m: m.index
                 )
+            if args.lines:
+                wanted = {int(v) for v in args.lines.split(",")}
+                sample = [m for m in sample if m.line in wanted]
             files = [str(Path("tests") / Path(f).name) for f in _test_files(work / "tests", module)]
             print(f"== {module}: {len(sample)} of {len(mutants)} mutants, tests: {' '.join(files)}", flush=True)
             if args.list:
