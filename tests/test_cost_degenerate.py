@@ -44,3 +44,11 @@ def test_vertical_first_leg(backend: str) -> None:
     # turn (no turn); climb changes 90° (added) and 45° (not above the threshold).
     got = _smoothness((10, 10, 150), (50, 10, 150), [(10, 10, 170), (30, 10, 170)], backend)
     assert got == pytest.approx(90.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_vertical_path_with_a_repeated_start(backend: str) -> None:
+    # No segment has a horizontal length to borrow: the repeated start is a zero vector (climb 0 by atan2's
+    # convention) and the climb to the goal is vertical, a change of 90°. Two vertical legs change nothing.
+    assert _smoothness((10, 10, 150), (10, 10, 180), [(10, 10, 150)], backend) == pytest.approx(90.0, abs=1e-9)
+    assert _smoothness((10, 10, 150), (10, 10, 180), [(10, 10, 165)], backend) == 0.0
