@@ -11,12 +11,13 @@ import pytest
 from conftest import make_scenario
 
 from uavplan.cost import evaluate_paths
+from uavplan.scenario import CostParams
 
 Point = tuple[float, float, float]
 
 
-def _smoothness(start: Point, goal: Point, wps: Sequence[Point], backend: str) -> float:
-    sc = make_scenario(start, goal, n_waypoints=len(wps))
+def _smoothness(start: Point, goal: Point, wps: Sequence[Point], backend: str, cost: CostParams | None = None) -> float:
+    sc = make_scenario(start, goal, n_waypoints=len(wps), cost=cost)
     return float(evaluate_paths(sc, np.asarray([wps], dtype=np.float64), backend=backend).smoothness[0])  # type: ignore[arg-type]
 
 
@@ -52,3 +53,13 @@ def test_vertical_path_with_a_repeated_start(backend: str) -> None:
     # convention) and the climb to the goal is vertical, a change of 90°. Two vertical legs change nothing.
     assert _smoothness((10, 10, 150), (10, 10, 180), [(10, 10, 150)], backend) == pytest.approx(90.0, abs=1e-9)
     assert _smoothness((10, 10, 150), (10, 10, 180), [(10, 10, 165)], backend) == 0.0
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_two_vertical_last_legs_add_no_turn(backend: str) -> None:
+    # East 40, north 40, then up 15 twice into the goal. With the climb penalty off (threshold 180°) only
+    # the turns count: 90° at the corner; the vertical legs have no direction after them to borrow, so
+    # they add no turn (borrowing the first leg's east would add 90° twice).
+    wps = [(50, 10, 150), (50, 50, 150), (50, 50, 165)]
+    got = _smoothness((10, 10, 150), (50, 50, 180), wps, backend, CostParams(climb_max_deg=180.0))
+    assert got == pytest.approx(90.0, abs=1e-9)
