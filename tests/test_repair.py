@@ -189,3 +189,15 @@ def test_predicate_on_hand_made_points(point: tuple[float, float, float], inside
     w = np.array([[point]])
     assert bool(infeasible_waypoints(sc, w)[0, 0]) is inside
     assert bool(oracle_inside(sc, w)[0, 0]) is inside
+
+
+def test_z_repair_uses_even_a_thin_gap_under_the_ceiling() -> None:
+    # Ground 40 and zmax 200: the band ends at 240 absolute. A cylinder whose top is at 239.5 leaves half a
+    # metre above it, which z-repair must use (strictly above the top, at most at the band's edge).
+    sc = _scenario([(80.0, 60.0, 0.0, 20.0, 239.5)])
+    w = np.tile(np.array([80.0, 60.0, 100.0]), (200, 1, 1))
+    out = repair_waypoints(sc, w, "z", np.random.default_rng(2))
+    zabs = out[:, 0, 2] + 40.0
+    assert np.all(zabs > 239.5) and np.all(zabs <= 240.0)
+    assert np.all(out[:, 0, :2] == w[:, 0, :2])
+    assert not oracle_inside(sc, out).any()
