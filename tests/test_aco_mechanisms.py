@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from uavplan.optimisers import InitialPopulation, make_optimiser
 from uavplan.optimisers import aco as aco_mod
-from uavplan.optimisers import make_optimiser
 from uavplan.optimisers.aco import CODE_PROFILE, AcoFamily, rank_weights
 from uavplan.problem import FunctionProblem, PathProblem
 from uavplan.repair import infeasible_waypoints
@@ -295,3 +295,16 @@ def test_every_profile_switch_changes_the_run() -> None:
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
             assert not np.array_equal(xs[a], xs[b]), (a, b)
+
+
+def test_leaving_an_infeasible_best_credits_no_infinite_experience() -> None:
+    # A caller's initial population may be all infeasible (+inf): the first feasible ant is an improvement
+    # of infinite size, which must not become infinite experience (NaN probabilities at the next window).
+    prob = OperatorProblem()
+    x = np.full((20, 3), 0.9)
+    init = InitialPopulation(x, np.full(20, np.inf), evaluations=20)
+    make_optimiser("acosrar", pop_size=20).run(prob, 20 + 20 * 15, np.random.default_rng(0), initial=init)
+    assert len(prob.calls) == 15  # the run went on choosing operators past the first window
+    exp = aco_mod._Experience(3, window=10, n_windows=2)
+    exp.credit(1, math.inf, 3.0)
+    assert exp.exp.tolist() == [1.0, 1.0, 1.0] and exp.stall == 0
