@@ -308,3 +308,37 @@ def test_leaving_an_infeasible_best_credits_no_infinite_experience() -> None:
     exp = aco_mod._Experience(3, window=10, n_windows=2)
     exp.credit(1, math.inf, 3.0)
     assert exp.exp.tolist() == [1.0, 1.0, 1.0] and exp.stall == 0
+
+
+def test_sampling_follows_eq16_17_in_the_loop(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Every new ant coordinate is guide + σ·step with σ = ξ·Σ_e |x_e - x_guide| / (k - 1) (Eq. 17, ξ = 0.6),
+    # rebuilt here from what the loop passed to and got from its helpers, and from what it evaluated.
+    guides = _record(monkeypatch, "_guides")
+    steps = _record(monkeypatch, "_steps")
+    devs: list[Any] = []
+    original = aco_mod.archive_deviations
+
+    def spy(archive: FloatArray) -> FloatArray:
+        out = original(archive)
+        devs.append((archive.copy(), out))
+        return out
+
+    monkeypatch.setattr(aco_mod, "archive_deviations", spy)
+    batches: list[FloatArray] = []
+
+    class Spy(FunctionProblem):
+        def _evaluate(self, population: FloatArray) -> FloatArray:
+            batches.append(population.copy())
+            return super()._evaluate(population)
+
+    base = sphere(6)
+    prob = Spy(base.func, base.lower, base.upper, "sphere")
+    k = 20
+    make_optimiser("acor", pop_size=k).run(prob, k * 6, np.random.default_rng(0))
+    assert len(devs) == len(guides) == len(steps) == 5
+    cols = np.arange(6)
+    for (archive, dev), (_, g), (_, st), new in zip(devs, guides, steps, batches[1:], strict=True):
+        expected = archive[g, cols] + 0.6 * dev[g, cols] / (k - 1) * st
+        inside = (expected > prob.lower) & (expected < prob.upper)
+        assert inside.mean() > 0.7  # the first iterations spread widely: about 15 % are clipped (seed 0)
+        np.testing.assert_allclose(new[inside], expected[inside], rtol=1e-12, atol=1e-12)
