@@ -201,3 +201,16 @@ def test_z_repair_uses_even_a_thin_gap_under_the_ceiling() -> None:
     assert np.all(zabs > 239.5) and np.all(zabs <= 240.0)
     assert np.all(out[:, 0, :2] == w[:, 0, :2])
     assert not oracle_inside(sc, out).any()
+
+
+def test_reference_style_moves_points_inside_r_and_ignores_the_uav_size() -> None:
+    # The authors' repair_x triggers on a strict distance < R from the axis, without D and without the
+    # height band (algorithms.md §1.6): (80, 40) lies 20 m from the axis of R = 29 and is moved to a grid
+    # point outside the chord of its line; (80, 89.5) lies in the R..R+D ring and is left where it is.
+    sc = _scenario([(80.0, 60.0, 0.0, 29.0, 1000.0)])
+    w = np.array([[[80.0, 40.0, 150.0], [80.0, 89.5, 150.0]]] * 50)
+    out = repair_waypoints(sc, w, "x", np.random.default_rng(3), RepairParams(style="reference"))
+    half = np.sqrt(29.0**2 - 20.0**2)  # the chord of y = 40: |x - 80| <= 21
+    assert np.all(np.abs(out[:, 0, 0] - 80.0) > half)
+    np.testing.assert_array_equal(out[:, 0, 1:], w[:, 0, 1:])
+    np.testing.assert_array_equal(out[:, 1], w[:, 1])
