@@ -4,6 +4,7 @@ spheres, the stopping-rollout tier and the side chosen when steering around a sp
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -137,6 +138,10 @@ def test_steering_side_choice() -> None:
     # Unit directions. Heading +x at a still sphere dead ahead: keep right (the -y side), level.
     d = _steer()
     assert d[1] < -0.3 and abs(d[2]) < 1e-9 and d[0] > 0
+    # It grazes the inflated sphere: ρ = 5 (radius) + 1 (D) + 2 (margin) + 5 (steer buffer) = 13 m at 20 m,
+    # so the heading is tangent, asin(13/20) off the line to the sphere's centre.
+    assert np.linalg.norm(d) == pytest.approx(1.0, abs=1e-12)
+    assert math.degrees(math.atan2(-d[1], d[0])) == pytest.approx(math.degrees(math.asin(13 / 20)), abs=1e-9)
     # A sphere crossing the line of sight is passed behind: moving +y, the UAV goes to -y, and vice versa.
     assert _steer(vel=(0.0, 3.0, 0.0))[1] < -0.3
     assert _steer(vel=(0.0, -3.0, 0.0))[1] > 0.3
