@@ -160,3 +160,34 @@ def test_static_cylinder_corner_on_either_side(corner: tuple[float, float]) -> N
     sc, path = _flat([(300.0, 100.0 + 15.0 * corner[1], 0.0, 20.0, 400.0)])
     flight = simulate(sc, path, params=DwaParams(w_static=0.0), time_limit=40.0)
     assert flight.log.clear_static.min() >= UAV_SIZE
+
+
+def test_rollout_is_constant_acceleration_then_constant_velocity() -> None:
+    # Within the first step (dt = 0.1 s) the velocity goes linearly from v to u, then stays u: at t <= dt
+    # the position is p + v t + (u - v) t²/(2 dt), after it p + (v + u) dt/2 + u (t - dt).
+    sc, path = _flat()
+    planner = DwaPlanner(sc, path)
+    p, v, u = np.array([100.0, 100.0, 150.0]), np.array([4.0, 1.0, 0.0]), np.array([4.3, 1.2, 0.3])
+    pts = planner.rollout(p, v, u[None])[0]
+    dt = planner.limits.dt
+    for tau, got in zip(planner.tau, pts, strict=True):
+        if tau <= dt:
+            expected = p + v * tau + (u - v) * tau * tau / (2 * dt)
+        else:
+            expected = p + (v + u) * dt / 2 + u * (tau - dt)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+    assert planner.tau[0] == pytest.approx(dt)  # the state after this step is always checked
+
+
+def test_moving_proximity_cost_keeps_more_than_the_hard_margin() -> None:
+    # A still sphere (R = 20) on the path: the hard constraint alone allows passing at D + 2 m; the moving
+    # proximity cost (w_moving = 3, influence 30 m) keeps the UAV well beyond that. Calibration: nearest
+    # surface distance 3.1 m with w_moving = 0, 14.7 m with the default (seedless: the flight is deterministic).
+    sc, path = _flat()
+    moving = MovingObstacles([MovingSphere((300.0, 100.0, 150.0), 20.0, (0.0, 0.0, 0.0), None, "S")])
+    near = {}
+    for w in (0.0, 3.0):
+        flight = simulate(sc, path, moving, params=DwaParams(w_moving=w), time_limit=45.0)
+        near[w] = float(flight.log.clear_moving.min())
+    assert near[0.0] >= UAV_SIZE
+    assert near[3.0] > near[0.0] + 5.0
