@@ -193,15 +193,17 @@ def test_moving_proximity_cost_keeps_more_than_the_hard_margin() -> None:
     assert near[3.0] > near[0.0] + 5.0
 
 
+@pytest.mark.parametrize("bump", [60.0, -60.0])
 @pytest.mark.parametrize(("x", "flagged"), [(104.0, True), (104.47, True), (104.5, False), (105.0, False)])
-def test_ground_envelope_width(x: float, flagged: bool) -> None:
+def test_ground_envelope_width(x: float, flagged: bool, bump: float) -> None:
     # Check points 2.5 m apart: the envelope takes the ground within floor(2.5) + 1 = 3 cells of a check
     # point's nearest cell (nearest: index floor(x + 0.5) - 1). A 60 m cell at index 100 is 3 cells from
     # the nearest cell of x = 104 and 104.47 (index 103), 4 cells from that of x = 104.5 and 105 (index 104).
+    # A 60 m pit there puts 150 m absolute 210 m above that cell: over the band's ceiling.
     elev = np.zeros((200, 600))
-    elev[:, 100] = 60.0
+    elev[:, 100] = bump
     sc, path = _flat(elevation=elev)
     planner = DwaPlanner(sc, path)
     p = np.array([x, 100.0, 150.0])
     fams, _, _ = planner._static_violations(p[None, None, :], p, np.array([0]), True)
-    assert bool(fams[1][0] > 0.0) is flagged  # 150 m absolute is 90 m above the cell: under the band
+    assert bool(fams[1][0] > 0.0) is flagged  # a 60 m cell: 150 m absolute is 90 m above it, under the band
