@@ -491,3 +491,16 @@ def test_degenerate_missions_plan_plot_and_fly(tmp_path: Path, width, height, st
     res = invoke(["fly", "-s", str(scenario), "--plan", str(tmp_path / "result.json"), "-o", str(tmp_path), "--no-gif"])
     assert res.exit_code == 0 and "static none, moving none" in res.stdout
     assert (tmp_path / "fly.png").stat().st_size > 0
+
+
+def test_fuzzer_findings_stay_fixed(straight_plan: Path, tmp_path: Path) -> None:
+    """Inputs the fuzzer found that allocated without bound or ran for days: now refused up front."""
+    fly = ["fly", "--plan", str(straight_plan), "-o", str(tmp_path), "--no-figures", "--time-limit", "1"]
+    cases = [
+        (["plan", "--pop", "2", "--iters", "1000000000000", "--no-figures"], "more than the limit"),
+        ([*fly, "--horizon", "1e12", "--dt", "0.5"], "check points per rollout"),
+        ([*fly, "--max-speed", "1e12", "--dt", "0.5", "--horizon", "1"], "stopping from full speed"),
+    ]
+    for args, message in cases:
+        res = invoke(args)
+        assert res.exit_code == 2 and message in res.stderr, res.stderr

@@ -14,14 +14,9 @@ import math
 import numpy as np
 from numba import njit
 
-
-@njit(cache=True)
-def _ground(elev: np.ndarray, x: float, y: float) -> float:
-    col = int(math.floor(x + 0.5)) - 1  # noqa: RUF046 (numba needs the explicit int)
-    row = int(math.floor(y + 0.5)) - 1  # noqa: RUF046
-    col = min(max(col, 0), elev.shape[1] - 1)
-    row = min(max(row, 0), elev.shape[0] - 1)
-    return elev[row, col]
+# One copy of the MATLAB-rounded cell look-up for every kernel. (numba's cache keys on this file only:
+# after editing _ground, clear __pycache__ so these kernels recompile with it.)
+from ._cost_numba import _ground
 
 
 @njit(cache=True)

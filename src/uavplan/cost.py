@@ -19,6 +19,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from ._optional import numba_module
 from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -292,21 +293,9 @@ def _smoothness_numpy(sx: FloatArray, sy: FloatArray, sz: FloatArray, turn_max: 
 # ----------------------------------------------------------------------------------------------
 # numba backend: the same arithmetic, one compiled loop over paths (no temporaries).
 
-_KERNEL: Any = None
-_KERNEL_TRIED = False
-
-
 def _numba_kernel() -> Any:
-    global _KERNEL, _KERNEL_TRIED
-    if not _KERNEL_TRIED:
-        _KERNEL_TRIED = True
-        try:
-            from . import _cost_numba
-
-            _KERNEL = _cost_numba.cost_terms
-        except ImportError:  # numba missing or broken: the numpy backend gives the same numbers
-            _KERNEL = None
-    return _KERNEL
+    module = numba_module("_cost_numba")
+    return None if module is None else module.cost_terms
 
 
 def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:

@@ -15,27 +15,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._optional import numba_module
 from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-_KERNELS: Any = None
-_KERNELS_TRIED = False
-
-
 def path_kernels() -> Any:
     """The numba kernels module (``_path_numba``), or None when numba is not importable."""
-    global _KERNELS, _KERNELS_TRIED
-    if not _KERNELS_TRIED:
-        _KERNELS_TRIED = True
-        try:
-            from . import _path_numba
-
-            _KERNELS = _path_numba
-        except ImportError:  # numba missing or broken: the numpy references give the same numbers
-            _KERNELS = None
-    return _KERNELS
+    return numba_module("_path_numba")
 
 
 @dataclass(frozen=True, eq=False)

@@ -80,13 +80,13 @@ def check_flight_steps(time_limit: float, dt: float) -> None:
         )
 
 
-def check_rollout_points(horizon: float, check_step: float) -> None:
-    """Refuse a DWA horizon whose rollouts would hold more than :data:`MAX_ROLLOUT_POINTS` check points."""
-    points = horizon / check_step
+def check_rollout_points(duration: float, step: float, what: str, fix: str) -> None:
+    """Refuse a DWA rollout (``duration`` checked every ``step`` s) of more than :data:`MAX_ROLLOUT_POINTS` points."""
+    points = duration / step
     if not points <= MAX_ROLLOUT_POINTS:
         raise ResourceLimitError(
-            f"a {horizon:g} s horizon checked every {check_step:g} s is {points:,.0f} check points per rollout, "
-            f"more than the limit of {MAX_ROLLOUT_POINTS}; use a shorter --horizon"
+            f"{what} of {duration:g} s checked every {step:g} s is {points:,.0f} check points per rollout, "
+            f"more than the limit of {MAX_ROLLOUT_POINTS}; {fix}"
         )
 
 

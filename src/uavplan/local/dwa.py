@@ -87,7 +87,7 @@ class DwaParams:
             value = getattr(self, name)
             if not value >= 0:
                 raise FlightParameterError(f"{name} must be >= 0, got {value:g}")
-        check_rollout_points(self.horizon, self.check_step)
+        check_rollout_points(self.horizon, self.check_step, "a horizon", "use a shorter --horizon")
         if self.grid < 2 or self.shell < 0:
             raise FlightParameterError(f"grid must be >= 2 and shell >= 0, got {self.grid} and {self.shell}")
         if self.prediction not in ("constant_velocity", "model"):

@@ -14,6 +14,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from ..limits import check_rollout_points
 from .errors import FlightParameterError
 
 FloatArray = NDArray[np.float64]
@@ -32,6 +33,13 @@ class UavLimits:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise FlightParameterError(f"{name} must be a positive number, got {value:g}")
+        # The DWA checks a full stop from top speed at every control step.
+        check_rollout_points(
+            self.max_speed / self.max_accel,
+            self.dt,
+            "stopping from full speed",
+            "use a lower --max-speed or larger --max-accel",
+        )
 
     @property
     def dv(self) -> float:
