@@ -1,4 +1,4 @@
-"""Start-up cost: the CLI module and ``uavplan --help`` load no numerics; the lazy ``uavplan.local`` package."""
+"""Start-up cost: the CLI module and ``uavplan --help`` load no numerics (every command imports what it needs)."""
 
 from __future__ import annotations
 
@@ -24,12 +24,3 @@ def test_cli_import_and_help_load_no_numerics() -> None:
     )
     assert _run(code).splitlines()[-1] == "[]"
 
-
-def test_local_names_resolve_to_functions_even_after_their_submodule() -> None:
-    code = (
-        "from uavplan.local.simulate import simulate as f\n"
-        "import uavplan.local as L\n"
-        "from uavplan.local import simulate, DwaPlanner\n"
-        "print(simulate is f, L.simulate is f, callable(DwaPlanner))\n"
-    )
-    assert _run(code) == "True True True"
