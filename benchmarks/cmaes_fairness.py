@@ -1,10 +1,11 @@
-"""CMA-ES settings side by side at the paper budget: final cost per seed and seconds per run, one core.
+"""CMA-ES restart settings side by side at the paper budget: final cost per seed and seconds per run, one core.
 
-Rows: the batched engine with λ₀ = the population size (the default), the pycma engine with the
-same λ₀ (the baseline, measured in the same run: its time ratio is printed), and optionally cma's
-own default λ₀ = 4 + ⌊3 ln D⌋ = 14 (``--old``; about 25 s per run).
+Settings (``--settings``): ``ipop500`` IPOP with λ₀ = the population size; ``ipop-def`` IPOP with
+cma's λ₀ = 4 + ⌊3 ln D⌋; ``bipop`` BIPOP, large regime from the population size; ``bipop-def``
+BIPOP as in cma (large regime from 2 λ_def); ``pycma500`` the pycma engine, λ₀ = 500. For every
+seed the CMA-ES runs (regime, λ, evaluations) are printed.
 
-    taskset -c 1 python benchmarks/cmaes_fairness.py [--case 1] [--seeds 10] [--n 10] [--old]
+    taskset -c 1 python benchmarks/cmaes_fairness.py [--case 1] [--seeds 3] [--n 10,20,30] [--settings ...]
 """
 
 from __future__ import annotations
@@ -20,40 +21,64 @@ import cma  # noqa: E402, F401  (imported up front: its import takes seconds and
 import numpy as np  # noqa: E402
 
 from uavplan.optimisers import make_optimiser  # noqa: E402
+from uavplan.optimisers.cmaes import default_popsize  # noqa: E402
 from uavplan.problem import PathProblem  # noqa: E402
 from uavplan.scenario import paper_scenario  # noqa: E402
+
+
+def lam_default(n: int) -> int:
+    """cma's default λ for n waypoints (D = 3n)."""
+    return default_popsize(3 * n)
+
+
+# named settings: label -> overrides of make_optimiser("cmaes", ...), given n
+SETTINGS = {
+    "ipop500": lambda n: {"restarts": "ipop"},
+    "ipop-def": lambda n: {"restarts": "ipop", "cma_popsize": lam_default(n)},
+    "bipop": lambda n: {"restarts": "bipop"},
+    "bipop-def": lambda n: {"restarts": "bipop", "bipop_large0": 2 * lam_default(n)},
+    "bipop-half": lambda n: {"restarts": "bipop", "bipop_first_share": 0.5},
+    "bipop-quarter": lambda n: {"restarts": "bipop", "bipop_first_share": 0.25},
+    "bipop-tenth": lambda n: {"restarts": "bipop", "bipop_first_share": 0.1},
+    "pycma500": lambda n: {"restarts": "ipop", "engine": "pycma"},
+}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--dem", default=None)
     ap.add_argument("--case", type=int, default=1)
-    ap.add_argument("--n", type=int, default=10)
-    ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--old", action="store_true", help="also run cma's default first λ (slow)")
+    ap.add_argument("--n", default="10", help="waypoint counts, comma-separated (e.g. 10,20,30)")
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument(
+        "--settings",
+        default="ipop500,ipop-def,bipop",
+        help=f"comma-separated, from {', '.join(SETTINGS)} (ipop-def: cma's λ₀ = 4 + ⌊3 ln D⌋, about 5-25 s/run)",
+    )
     args = ap.parse_args()
-    sc = paper_scenario(args.case, args.n, args.dem)
-    settings = {"batch, λ₀ = 500": {}, "pycma, λ₀ = 500": {"engine": "pycma"}}
-    if args.old:
-        settings["pycma, λ₀ = 14"] = {"engine": "pycma", "cma_popsize": 14}
-    make_optimiser("cmaes", pop_size=20).run(PathProblem(sc), 400, np.random.default_rng(0))  # warm-up
-    print(f"paper:{args.case}, n = {args.n}, budget 100500, seeds 1..{args.seeds}")
-    times: dict[str, float] = {}
-    for label, params in settings.items():
-        costs, secs = [], []
-        for seed in range(1, args.seeds + 1):
-            res = make_optimiser("cmaes", **params).run(PathProblem(sc), 100_500, np.random.default_rng(seed))
-            costs.append(res.cost)
-            secs.append(res.wall_time)
-        times[label] = float(np.median(secs))
-        print(
-            f"{label:<16} mean(1-3) {np.mean(costs[:3]):8.1f}  mean(all) {np.mean(costs):8.1f}  "
-            f"median {np.median(costs):8.1f}  median s/run {times[label]:6.3f}",
-            flush=True,
-        )
-        print("    costs: " + " ".join(f"{c:.1f}" for c in costs))
-    base = times["pycma, λ₀ = 500"]
-    print(f"batch engine time / pycma engine time (same run): {times['batch, λ₀ = 500'] / base:.2f}")
+    make_optimiser("cmaes", pop_size=20).run(  # warm-up (numba, cma import)
+        PathProblem(paper_scenario(args.case, 10, args.dem)), 400, np.random.default_rng(0)
+    )
+    for n in (int(v) for v in args.n.split(",")):
+        sc = paper_scenario(args.case, n, args.dem)
+        print(f"paper:{args.case}, n = {n} (D = {3 * n}), budget 100500, seeds 1..{args.seeds}", flush=True)
+        for label in args.settings.split(","):
+            params = SETTINGS[label](n)
+            costs, secs, runs = [], [], []
+            for seed in range(1, args.seeds + 1):
+                res = make_optimiser("cmaes", **params).run(PathProblem(sc), 100_500, np.random.default_rng(seed))
+                costs.append(res.cost)
+                secs.append(res.wall_time)
+                runs.append(res.info.get("cma_runs", []))
+            print(
+                f"  {label:<10} mean(1-3) {np.mean(costs[:3]):8.1f}  mean(all) {np.mean(costs):8.1f}  "
+                f"median {np.median(costs):8.1f}  median s/run {np.median(secs):6.3f}",
+                flush=True,
+            )
+            print("      costs: " + " ".join(f"{c:.1f}" for c in costs))
+            for seed, rr in enumerate(runs, 1):
+                desc = " ".join(f"{r['regime'][0]}{r['popsize']}:{r['evaluations']}" for r in rr)
+                print(f"      seed {seed} runs (regime λ:evaluations): {desc}")
 
 
 if __name__ == "__main__":

@@ -46,34 +46,48 @@ from pydantic import Field
 
 from ..errors import ParameterError
 from ..problem import Problem
-from .base import InitialPopulation, Optimiser, PopSize, Positive, Run, register
+from .base import InitialPopulation, Optimiser, OptimiseResult, PopSize, Positive, Run, register
 
 FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
 class CmaesParams:
-    """Parameters of IPOP-CMA-ES (the cma package's defaults unless stated)."""
+    """Parameters of IPOP-/BIPOP-CMA-ES (the cma package's defaults unless stated)."""
 
     pop_size: PopSize = 500  # size of the shared initial population (the first start point is its best)
-    # λ of the first run; None: pop_size (cma's own default would be 4 + ⌊3 ln D⌋)
+    # λ of the first run; None: pop_size under IPOP, cma's default 4 + ⌊3 ln D⌋ under BIPOP
     cma_popsize: Annotated[int, Field(ge=2)] | None = None
     sigma0: Positive = 0.25  # initial step size in the [0, 1]-scaled box
-    ipop_factor: Annotated[float, Field(ge=1)] = 2.0  # λ multiplier at each restart
+    ipop_factor: Annotated[float, Field(ge=1)] = 2.0  # λ multiplier at each (large-regime) restart
     restart_x0: Literal["uniform", "best"] = "uniform"  # restart mean: uniform in the box (IPOP) or best-so-far
     engine: Literal["batch", "pycma"] = "batch"  # whole-population numpy CMA-ES, or the cma package (slower)
+    restarts: Literal["ipop", "bipop"] = "ipop"  # restart regime: growing λ only, or alternating large/small λ
+    # BIPOP: λ of the first large-regime run (then × ipop_factor each); None: pop_size
+    bipop_large0: Annotated[int, Field(ge=2)] | None = None
+    # BIPOP: share of the remaining budget the first (small-λ) run may spend before the regimes alternate
+    bipop_first_share: Annotated[float, Field(gt=0, le=1)] = 1.0
 
     def __post_init__(self) -> None:
         if not self.sigma0 > 0.0:
             raise ParameterError(f"sigma0 must be positive, got {self.sigma0}")
         if self.cma_popsize is not None and self.cma_popsize < 2:
             raise ParameterError(f"cma_popsize must be at least 2, got {self.cma_popsize}")
+        if self.bipop_large0 is not None and self.bipop_large0 < 2:
+            raise ParameterError(f"bipop_large0 must be at least 2, got {self.bipop_large0}")
         if self.ipop_factor < 1.0:
             raise ParameterError(f"ipop_factor must be at least 1, got {self.ipop_factor}")
         if self.restart_x0 not in ("uniform", "best"):
             raise ParameterError(f"restart_x0 must be 'uniform' or 'best', got {self.restart_x0!r}")
         if self.engine not in ("batch", "pycma"):
             raise ParameterError(f"engine must be 'batch' or 'pycma', got {self.engine!r}")
+        if self.restarts not in ("ipop", "bipop"):
+            raise ParameterError(f"restarts must be 'ipop' or 'bipop', got {self.restarts!r}")
+
+
+def default_popsize(dim: int) -> int:
+    """cma's default λ, 4 + ⌊3 ln D⌋ (14 at D = 30, 16 at D = 60, 17 at D = 90)."""
+    return 4 + int(3.0 * math.log(dim))
 
 
 def penalised(f: FloatArray, u: FloatArray, u_best: FloatArray) -> FloatArray:
@@ -123,7 +137,9 @@ class _BatchCma:
     eigendecomposition per generation), written for the whole population at once.
     """
 
-    def __init__(self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator) -> None:
+    def __init__(
+        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, maxiter: float = math.inf
+    ) -> None:
         import cma
 
         n = x0.shape[0]
@@ -134,6 +150,7 @@ class _BatchCma:
         sp.weights.finalize_negative_weights(n, sp.c1, sp.cmu, pos_def=True)
         ref.adapt_sigma.initialize(ref)
         self.n, self.lam, self.gen = n, popsize, gen
+        self.maxiter = min(maxiter, 100 + 150 * (n + 3) ** 2 / math.sqrt(popsize))  # cma's default, or BIPOP's cap
         self.weights = np.asarray(sp.weights, dtype=np.float64)
         self.mu = int(sp.weights.mu)
         self.mueff = float(sp.weights.mueff)
@@ -212,7 +229,7 @@ class _BatchCma:
         half = int(max(stagnation / 10.0, len(self.histbest) / 10.0))
         axis = it % n
         checks = (
-            it >= 100 + 150 * (n + 3) ** 2 / math.sqrt(lam),  # maxiter
+            it >= self.maxiter,  # maxiter
             bool(np.all(sd < 1e-11) and np.all(self.sigma * self.pc < 1e-11)),  # tolx
             bool(np.any(sd > self.sigma0 * 1e3)),  # tolfacupx
             self.frange < 1e-11 and hrange < 1e-11,  # tolfun
@@ -234,7 +251,9 @@ class _BatchCma:
 class _PycmaEngine:
     """The cma package's CMAEvolutionStrategy behind the same ask/tell/stop interface."""
 
-    def __init__(self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator) -> None:
+    def __init__(
+        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, maxiter: float = math.inf
+    ) -> None:
         import cma
         from cma.evolution_strategy import get_CMASolutionDict
 
@@ -250,6 +269,8 @@ class _PycmaEngine:
             "verb_disp": 0,
             "verb_filenameprefix": "",
         }
+        if math.isfinite(maxiter):
+            opts["maxiter"] = maxiter
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self.es = cma.CMAEvolutionStrategy(list(x0), sigma0, opts)
@@ -272,17 +293,38 @@ class _PycmaEngine:
 
 
 class Cmaes(Optimiser):
-    """IPOP-CMA-ES on the common protocol."""
+    """IPOP- or BIPOP-CMA-ES on the common protocol."""
 
     name = "cmaes"
     Params = CmaesParams
     params: CmaesParams
 
+    def __init__(self, params: Any | None = None, **overrides: Any) -> None:
+        super().__init__(params, **overrides)
+        # one entry per CMA-ES run of the last search: regime, λ, σ₀, evaluations spent (also in the result's info)
+        self.runs_log: list[dict[str, Any]] = []
+
+    def run(self, *args: Any, **kwargs: Any) -> OptimiseResult:
+        """As :meth:`Optimiser.run`, with the list of CMA-ES runs in ``info["cma_runs"]``."""
+        self.runs_log = []
+        res = super().run(*args, **kwargs)
+        res.info["cma_runs"] = [dict(r) for r in self.runs_log]
+        return res
+
     def _search(self, problem: Problem, run: Run, rng: np.random.Generator, initial: InitialPopulation) -> None:
         with _single_thread_blas():
-            self._ipop(problem, run, rng, initial)
+            self._restarts(problem, run, rng, initial)
 
-    def _ipop(self, problem: Problem, run: Run, rng: np.random.Generator, initial: InitialPopulation) -> None:
+    def _restarts(self, problem: Problem, run: Run, rng: np.random.Generator, initial: InitialPopulation) -> None:
+        """Run CMA-ES and restart it while budget remains, λ and σ₀ chosen by the IPOP or BIPOP regime.
+
+        BIPOP (Hansen 2009, GECCO BBOB workshop; the regime logic of cma's ``fmin(bipop=True)``): the
+        first run uses cma's default λ and is accounted as "small". Afterwards a restart is small
+        while the evaluations spent in small runs are below those spent in large runs, else large.
+        Large runs use λ_large = ``bipop_large0`` (default: pop_size) times ``ipop_factor`` per earlier
+        large run; small runs draw λ = ⌊λ_def (λ_last_large / λ_def)^(U²)⌋, σ₀ · 10^(-2U) and may spend
+        at most half the large-regime evaluations (cma's ``maxiter`` cap).
+        """
         from cma.transformations import BoxConstraintsLinQuadTransformation
 
         p = self.params
@@ -291,36 +333,76 @@ class Cmaes(Optimiser):
         span = np.where(width > 0.0, width, 1.0)
         dim = problem.dim
         unit = BoxConstraintsLinQuadTransformation([[0.0, 1.0]])
-
-        def to_unit(x: FloatArray) -> FloatArray:
-            return np.asarray(np.clip((x - lb) / span, 0.0, 1.0))
-
-        best_i = int(np.argmin(initial.f))
-        u_best = to_unit(initial.x[best_i])
-        f_best = float(initial.f[best_i])
-        x0 = u_best.copy()
-        popsize = p.cma_popsize if p.cma_popsize is not None else p.pop_size
+        state = {"u_best": np.asarray(np.clip((initial.x[int(np.argmin(initial.f))] - lb) / span, 0.0, 1.0))}
+        state_f = [float(np.min(initial.f))]
         engine = _BatchCma if p.engine == "batch" else _PycmaEngine
-        while not run.exhausted:
+
+        def cma_run(x0: FloatArray, sigma0: float, popsize: int, maxiter: float, regime: str) -> bool:
+            """One CMA-ES run from ``x0`` (in [0, 1]^D) until it stops; False when the budget ran out."""
             gen = np.random.default_rng(int(rng.integers(2**31 - 1)))
-            es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), p.sigma0, popsize, gen)
+            es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, maxiter)
+            start = run.used
+            log = {"regime": regime, "popsize": popsize, "sigma0": sigma0, "evaluations": 0}
+            self.runs_log.append(log)
             generations = 0
-            while not run.exhausted and (generations == 0 or not es.stop()):
-                generations += 1
-                u = linquad_unit(es.ask())
-                x = lb + u * width
-                if x.shape[0] > run.remaining:  # last, partial generation: evaluate what is left and stop
-                    run.evaluate(run.take(x))
+            try:
+                while not run.exhausted and (generations == 0 or not es.stop()):
+                    generations += 1
+                    u = linquad_unit(es.ask())
+                    x = lb + u * width
+                    if x.shape[0] > run.remaining:  # last, partial generation: evaluate what is left and stop
+                        run.evaluate(run.take(x))
+                        run.end_iteration()
+                        return False
+                    f = run.evaluate(x)
+                    i = int(np.argmin(f))
+                    if f[i] < state_f[0]:
+                        state_f[0], state["u_best"] = float(f[i]), u[i].copy()
+                    es.tell(penalised(f, u, state["u_best"]))
                     run.end_iteration()
-                    return
-                f = run.evaluate(x)
-                i = int(np.argmin(f))
-                if f[i] < f_best:
-                    f_best, u_best = float(f[i]), u[i].copy()
-                es.tell(penalised(f, u, u_best))
-                run.end_iteration()
-            popsize = max(popsize + 1, round(popsize * p.ipop_factor))
-            x0 = rng.random(dim) if p.restart_x0 == "uniform" else u_best.copy()
+            finally:
+                log["evaluations"] = run.used - start
+            return not run.exhausted
+
+        def restart_x0() -> FloatArray:
+            return rng.random(dim) if p.restart_x0 == "uniform" else state["u_best"].copy()
+
+        x0 = state["u_best"].copy()
+        if p.restarts == "ipop":
+            popsize = p.cma_popsize if p.cma_popsize is not None else p.pop_size
+            while cma_run(x0, p.sigma0, popsize, math.inf, "large"):
+                popsize = max(popsize + 1, round(popsize * p.ipop_factor))
+                x0 = restart_x0()
+            return
+
+        lam_def = p.cma_popsize if p.cma_popsize is not None else default_popsize(dim)
+        lam_large = p.bipop_large0 if p.bipop_large0 is not None else p.pop_size
+        large_runs = 0
+        lam_last_large = lam_large  # the range of the small regime's λ: [λ_def, the latest large λ]
+        spent = {"small": 0, "large": 0}
+        maxiter0 = math.inf  # the first run's own maxiter (cma's default for its λ, applied by the engine)
+        first_cap = math.inf if p.bipop_first_share >= 1.0 else p.bipop_first_share * run.remaining / lam_def
+        regime, sigma0, popsize, maxiter = "small", p.sigma0, lam_def, first_cap
+        while True:
+            before = run.used
+            going = cma_run(x0, sigma0, popsize, maxiter, regime)
+            spent[regime] += run.used - before
+            if not going:
+                return
+            x0 = restart_x0()
+            if spent["small"] < max(1, spent["large"]):
+                regime = "small"
+                a, b = rng.random(2)
+                top = max(lam_last_large, lam_def)
+                popsize = int(lam_def * (top / lam_def) ** (a * a))
+                sigma0 = p.sigma0 * 10.0 ** (-2.0 * b)
+                maxiter = 0.5 * spent["large"] / popsize
+            else:
+                regime = "large"
+                popsize = max(2, round(lam_large * p.ipop_factor**large_runs))
+                lam_last_large = popsize
+                large_runs += 1
+                sigma0, maxiter = p.sigma0, maxiter0
 
 
 register(
