@@ -80,6 +80,22 @@ def test_bipop_first_share_caps_the_first_run() -> None:
     assert first["evaluations"] <= 0.2 * 10_000 + lam
 
 
+def test_default_is_bipop_with_cmas_first_lambda_and_a_capped_first_run() -> None:
+    problem = shifted_rastrigin(DIM)
+    res = make_optimiser("cmaes", pop_size=POP).run(problem, 4_020, np.random.default_rng(4))
+    first = res.info["cma_runs"][0]
+    assert (first["regime"], first["popsize"]) == ("small", default_popsize(DIM))
+    assert first["evaluations"] <= 0.25 * 4_000 + default_popsize(DIM)
+
+
+def test_bipop_uncapped_first_run_follows_cma() -> None:
+    """bipop_first_share = 1: the first run stops only by cma's criteria (here: it converges early)."""
+    res, _ = _bipop(12_000, 1, bipop_first_share=1.0)
+    runs = res.info["cma_runs"]
+    assert runs[0]["popsize"] == default_popsize(DIM) and len(runs) > 2
+    assert {r["regime"] for r in runs} == {"small", "large"}
+
+
 def test_ipop_is_still_available() -> None:
     problem = shifted_rastrigin(DIM)
     res = make_optimiser("cmaes", pop_size=POP, restarts="ipop").run(problem, 6_000, np.random.default_rng(1))

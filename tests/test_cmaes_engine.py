@@ -28,7 +28,7 @@ def test_first_generation_matches_pycma() -> None:
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-4)  # a different stream would differ by ~σ = 0.25
 
 
-def test_default_first_population_is_the_population_size() -> None:
+def test_ipop_first_population_is_the_population_size() -> None:
     problem = FunctionProblem(lambda x: np.sum(x**2, axis=1), np.full(5, -3.0), np.full(5, 3.0), "sphere")
     sizes: list[int] = []
     evaluate = problem.evaluate
@@ -38,7 +38,7 @@ def test_default_first_population_is_the_population_size() -> None:
         return evaluate(pop)
 
     problem.evaluate = spy  # type: ignore[method-assign]
-    res = make_optimiser("cmaes", pop_size=40).run(problem, 4000, np.random.default_rng(1))
+    res = make_optimiser("cmaes", pop_size=40, restarts="ipop").run(problem, 4000, np.random.default_rng(1))
     assert sizes[0] == 40 and sizes[1] == 40  # initial population, then λ = pop_size
     assert res.cost < 1e-8
 

@@ -133,7 +133,9 @@ def test_acopar_restarts_while_infeasible() -> None:
 
 def test_cmaes_restarts_grow_the_population() -> None:
     problem = counting_sphere(2)
-    res = make_optimiser("cmaes", pop_size=20, cma_popsize=6).run(problem, 3001, np.random.default_rng(0))
+    res = make_optimiser("cmaes", pop_size=20, cma_popsize=6, restarts="ipop").run(
+        problem, 3001, np.random.default_rng(0)
+    )
     assert res.evaluations == 3001
     sizes = set(problem.batches[1:-1])  # generation sizes after the initial population
     assert {6, 12, 24} <= sizes  # λ = 6 (cma's 4 + ⌊3 ln 2⌋), doubled at each restart

@@ -1,11 +1,22 @@
-"""CMA-ES with IPOP restarts (Hansen & Ostermeier 2001; Auger & Hansen 2005), batched over the population.
+"""CMA-ES with IPOP or BIPOP restarts (Hansen & Ostermeier 2001; Auger & Hansen 2005; Hansen 2009), batched.
 
 The search runs in the box scaled to [0, 1]^D (x = lb + u ⊙ (ub - lb)). The first run starts from
-the best member of the initial population with λ = the population size (500 at the paper
-budget, the same number of samples per generation as every other algorithm); whenever the
-termination criteria fire, it restarts with ``ipop_factor`` times the population size while
-budget remains. Each generation is evaluated through the budget-keeping run; a last generation
-larger than what is left is evaluated partially and the search stops there.
+the best member of the initial population.
+
+- ``restarts = "ipop"``: the first run uses λ = ``cma_popsize`` (default: the population size, 500
+  at the paper budget, the same number of samples per generation as every other algorithm);
+  whenever the termination criteria fire, it restarts with ``ipop_factor`` times the population
+  size while budget remains.
+- ``restarts = "bipop"`` (Hansen 2009; the regime logic of cma's ``fmin(bipop=True)``): the first
+  run uses cma's default λ = 4 + ⌊3 ln D⌋ and is accounted as "small"; afterwards the restarts
+  alternate between a large regime (λ from ``bipop_large0``, default the population size, times
+  ``ipop_factor`` per large run) and a small regime (random λ and σ₀, at most half the large
+  regime's evaluations per run), whichever has spent less. At the paper budget no run terminates
+  by itself, so ``bipop_first_share`` caps the first run to that share of the budget.
+
+Each generation is evaluated through the budget-keeping run; a last generation larger than what
+is left is evaluated partially and the search stops there. Every CMA-ES run (regime, λ, σ₀,
+evaluations) is listed in the result's ``info["cma_runs"]``.
 
 Two engines:
 
@@ -62,11 +73,13 @@ class CmaesParams:
     ipop_factor: Annotated[float, Field(ge=1)] = 2.0  # λ multiplier at each (large-regime) restart
     restart_x0: Literal["uniform", "best"] = "uniform"  # restart mean: uniform in the box (IPOP) or best-so-far
     engine: Literal["batch", "pycma"] = "batch"  # whole-population numpy CMA-ES, or the cma package (slower)
-    restarts: Literal["ipop", "bipop"] = "ipop"  # restart regime: growing λ only, or alternating large/small λ
+    # restart regime: alternating large/small λ (default: the fairest across n = 10-30, docs/algorithms.md) or IPOP
+    restarts: Literal["ipop", "bipop"] = "bipop"
     # BIPOP: λ of the first large-regime run (then × ipop_factor each); None: pop_size
     bipop_large0: Annotated[int, Field(ge=2)] | None = None
     # BIPOP: share of the remaining budget the first (small-λ) run may spend before the regimes alternate
-    bipop_first_share: Annotated[float, Field(gt=0, le=1)] = 1.0
+    # (1: uncapped, as in cma; 0.25 measured fairest at the paper budget, where no run terminates by itself)
+    bipop_first_share: Annotated[float, Field(gt=0, le=1)] = 0.25
 
     def __post_init__(self) -> None:
         if not self.sigma0 > 0.0:
@@ -212,7 +225,8 @@ class _BatchCma:
         self.hist.insert(0, float(fs[0]))
         del self.hist[10 + math.ceil(30.0 * n / self.lam) :]
         self.histbest.insert(0, float(fs[0]))
-        self.histmedian.insert(0, float(np.median(fs)))
+        half = fs.shape[0] // 2  # fs is sorted: its median without np.median's overhead (same value)
+        self.histmedian.insert(0, float(fs[half] if fs.shape[0] % 2 else (fs[half - 1] + fs[half]) / 2.0))
         if fs[0] < self.best_f:
             self.best_f, self.best_iter = float(fs[0]), self.countiter
         self.flat = 0 if fs[0] < fs[int(0.75 * fs.shape[0])] else self.flat + 1
