@@ -1,9 +1,11 @@
 """CMA-ES restart settings side by side at the paper budget: final cost per seed and seconds per run, one core.
 
-Settings (``--settings``): ``ipop500`` IPOP with λ₀ = the population size; ``ipop-def`` IPOP with
-cma's λ₀ = 4 + ⌊3 ln D⌋; ``bipop`` BIPOP, large regime from the population size; ``bipop-def``
-BIPOP as in cma (large regime from 2 λ_def); ``pycma500`` the pycma engine, λ₀ = 500. For every
-seed the CMA-ES runs (regime, λ, evaluations) are printed.
+Settings (``--settings``): ``ipop500`` IPOP with λ₀ = the population size (the default before
+BIPOP); ``ipop-def`` IPOP with cma's λ₀ = 4 + ⌊3 ln D⌋ (5-11 s per run); ``bipop`` the default
+(BIPOP, first run at cma's λ capped at 1/4 of the budget, large regime from the population size);
+``bipop-half`` / ``bipop-tenth`` / ``bipop-full`` the same with the first run capped at 1/2, 1/10
+or not at all (as in cma); ``bipop-def`` large regime from 2 λ_def as in cma; ``pycma500`` the
+pycma engine, IPOP, λ₀ = 500. For every seed the CMA-ES runs (regime, λ, evaluations) are printed.
 
     taskset -c 1 python benchmarks/cmaes_fairness.py [--case 1] [--seeds 3] [--n 10,20,30] [--settings ...]
 """
@@ -38,7 +40,7 @@ SETTINGS = {
     "bipop": lambda n: {"restarts": "bipop"},
     "bipop-def": lambda n: {"restarts": "bipop", "bipop_large0": 2 * lam_default(n)},
     "bipop-half": lambda n: {"restarts": "bipop", "bipop_first_share": 0.5},
-    "bipop-quarter": lambda n: {"restarts": "bipop", "bipop_first_share": 0.25},
+    "bipop-full": lambda n: {"restarts": "bipop", "bipop_first_share": 1.0},
     "bipop-tenth": lambda n: {"restarts": "bipop", "bipop_first_share": 0.1},
     "pycma500": lambda n: {"restarts": "ipop", "engine": "pycma"},
 }
@@ -52,7 +54,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument(
         "--settings",
-        default="ipop500,ipop-def,bipop",
+        default="ipop500,bipop",
         help=f"comma-separated, from {', '.join(SETTINGS)} (ipop-def: cma's λ₀ = 4 + ⌊3 ln D⌋, about 5-25 s/run)",
     )
     args = ap.parse_args()

@@ -337,7 +337,8 @@ class Cmaes(Optimiser):
         while the evaluations spent in small runs are below those spent in large runs, else large.
         Large runs use λ_large = ``bipop_large0`` (default: pop_size) times ``ipop_factor`` per earlier
         large run; small runs draw λ = ⌊λ_def (λ_last_large / λ_def)^(U²)⌋, σ₀ · 10^(-2U) and may spend
-        at most half the large-regime evaluations (cma's ``maxiter`` cap).
+        at most half the large-regime evaluations (cma's ``maxiter`` cap). The first run of each regime
+        starts from the shared start point, later ones as ``restart_x0`` says.
         """
         from cma.transformations import BoxConstraintsLinQuadTransformation
 
@@ -381,7 +382,8 @@ class Cmaes(Optimiser):
         def restart_x0() -> FloatArray:
             return rng.random(dim) if p.restart_x0 == "uniform" else state["u_best"].copy()
 
-        x0 = state["u_best"].copy()
+        x_start = state["u_best"].copy()  # the shared start point: the best member of the initial population
+        x0 = x_start.copy()
         if p.restarts == "ipop":
             popsize = p.cma_popsize if p.cma_popsize is not None else p.pop_size
             while cma_run(x0, p.sigma0, popsize, math.inf, "large"):
@@ -413,6 +415,10 @@ class Cmaes(Optimiser):
                 maxiter = 0.5 * spent["large"] / popsize
             else:
                 regime = "large"
+                if large_runs == 0:
+                    # the first large run starts where IPOP would, from the shared start point (measured at n = 10:
+                    # from a random point 75 % of the budget is too little for λ = 500, from the start point it is not)
+                    x0 = x_start.copy()
                 popsize = max(2, round(lam_large * p.ipop_factor**large_runs))
                 lam_last_large = popsize
                 large_runs += 1
@@ -421,10 +427,11 @@ class Cmaes(Optimiser):
 
 register(
     "cmaes",
-    summary="IPOP-CMA-ES in the [0, 1]-scaled box, first λ = population size, restarts with doubling population",
+    summary="BIPOP-CMA-ES in the [0, 1]-scaled box (small runs at cma's λ, large runs from the population size); IPOP",
     reference=(
         "Hansen & Ostermeier (2001), Evol. Comput. 9:159-195; Auger & Hansen (2005), A restart CMA evolution "
-        "strategy with increasing population size, IEEE CEC; Hansen (2016), The CMA evolution strategy: a tutorial, "
+        "strategy with increasing population size, IEEE CEC; Hansen (2009), Benchmarking a BI-population CMA-ES "
+        "on the BBOB-2009 function testbed, GECCO workshops; Hansen (2016), The CMA evolution strategy: a tutorial, "
         "arXiv:1604.00772 (batched engine); the cma package (Hansen et al.; pycma engine)"
     ),
 )(Cmaes)
