@@ -6,6 +6,7 @@ import functools
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -97,3 +98,16 @@ def segment_scenario(
 def scenario_builder():
     """The :func:`make_scenario` builder, as a fixture for tests that prefer injection."""
     return make_scenario
+
+
+def record_batch_sizes(problem: Any) -> list[int]:
+    """Spy on ``problem.evaluate``: the returned list gets the size of every batch evaluated from now on."""
+    sizes: list[int] = []
+    evaluate = problem.evaluate
+
+    def spy(pop: np.ndarray) -> np.ndarray:
+        sizes.append(pop.shape[0])
+        return evaluate(pop)
+
+    problem.evaluate = spy
+    return sizes

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import record_batch_sizes
 
 from uavplan.errors import ParameterError
 from uavplan.optimisers import make_optimiser
@@ -18,14 +19,7 @@ DIM, POP = 5, 20
 def _bipop(budget: int, seed: int, **params: Any) -> tuple[Any, list[int]]:
     """A BIPOP run on the 5-D shifted Rastrigin, and the size of every batch it evaluated (a spy)."""
     problem = shifted_rastrigin(DIM)
-    sizes: list[int] = []
-    evaluate = problem.evaluate
-
-    def spy(pop: np.ndarray) -> np.ndarray:
-        sizes.append(pop.shape[0])
-        return evaluate(pop)
-
-    problem.evaluate = spy  # type: ignore[method-assign]
+    sizes = record_batch_sizes(problem)
     opt = make_optimiser("cmaes", pop_size=POP, restarts="bipop", **params)
     return opt.run(problem, budget, np.random.default_rng(seed)), sizes
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import record_batch_sizes
 
 from uavplan.optimisers import make_optimiser
 from uavplan.optimisers.cmaes import _BatchCma, _PycmaEngine, linquad_unit
@@ -30,14 +31,7 @@ def test_first_generation_matches_pycma() -> None:
 
 def test_ipop_first_population_is_the_population_size() -> None:
     problem = FunctionProblem(lambda x: np.sum(x**2, axis=1), np.full(5, -3.0), np.full(5, 3.0), "sphere")
-    sizes: list[int] = []
-    evaluate = problem.evaluate
-
-    def spy(pop: np.ndarray) -> np.ndarray:
-        sizes.append(pop.shape[0])
-        return evaluate(pop)
-
-    problem.evaluate = spy  # type: ignore[method-assign]
+    sizes = record_batch_sizes(problem)
     res = make_optimiser("cmaes", pop_size=40, restarts="ipop").run(problem, 4000, np.random.default_rng(1))
     assert sizes[0] == 40 and sizes[1] == 40  # initial population, then λ = pop_size
     assert res.cost < 1e-8
