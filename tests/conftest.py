@@ -10,6 +10,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# CI runs the property and fuzz tests on a fixed set of examples (derived from each test's name), so a
+# submission's CI result does not depend on luck; local runs keep exploring new examples every time.
+settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 from uavplan.scenario import CostParams, Cylinders, Scenario
 from uavplan.terrain import DATA_DIR_ENV, PAPER_DEM_NAME, Terrain
