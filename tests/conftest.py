@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
+from uavplan.scenario import CostParams, Cylinders, Scenario
+from uavplan.terrain import DATA_DIR_ENV, PAPER_DEM_NAME, Terrain
+
 # CI runs the property and fuzz tests on a fixed set of examples (derived from each test's name), so a
 # submission's CI result does not depend on luck; local runs keep exploring new examples every time.
 settings.register_profile("ci", derandomize=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
-
-from uavplan.scenario import CostParams, Cylinders, Scenario
-from uavplan.terrain import DATA_DIR_ENV, PAPER_DEM_NAME, Terrain
 
 # The flight-cost constants of the spec (D = uav_size, L = danger_distance).
 UAV_SIZE = 1.0
