@@ -21,6 +21,7 @@ from .scenario import Scenario
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
+
 def path_kernels() -> Any:
     """The numba kernels module (``_path_numba``), or None when numba is not importable."""
     return numba_module("_path_numba")

@@ -348,12 +348,13 @@ class Cmaes(Optimiser):
         span = np.where(width > 0.0, width, 1.0)
         dim = problem.dim
         unit = BoxConstraintsLinQuadTransformation([[0.0, 1.0]])
-        state = {"u_best": np.asarray(np.clip((initial.x[int(np.argmin(initial.f))] - lb) / span, 0.0, 1.0))}
-        state_f = [float(np.min(initial.f))]
+        u_best = np.asarray(np.clip((initial.x[int(np.argmin(initial.f))] - lb) / span, 0.0, 1.0))
+        f_best = float(np.min(initial.f))
         engine = _BatchCma if p.engine == "batch" else _PycmaEngine
 
         def cma_run(x0: FloatArray, sigma0: float, popsize: int, maxiter: float, regime: str) -> bool:
             """One CMA-ES run from ``x0`` (in [0, 1]^D) until it stops; False when the budget ran out."""
+            nonlocal u_best, f_best
             gen = np.random.default_rng(int(rng.integers(2**31 - 1)))
             es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, maxiter)
             start = run.used
@@ -371,18 +372,18 @@ class Cmaes(Optimiser):
                         return False
                     f = run.evaluate(x)
                     i = int(np.argmin(f))
-                    if f[i] < state_f[0]:
-                        state_f[0], state["u_best"] = float(f[i]), u[i].copy()
-                    es.tell(penalised(f, u, state["u_best"]))
+                    if f[i] < f_best:
+                        f_best, u_best = float(f[i]), u[i].copy()
+                    es.tell(penalised(f, u, u_best))
                     run.end_iteration()
             finally:
                 log["evaluations"] = run.used - start
             return not run.exhausted
 
         def restart_x0() -> FloatArray:
-            return rng.random(dim) if p.restart_x0 == "uniform" else state["u_best"].copy()
+            return rng.random(dim) if p.restart_x0 == "uniform" else u_best.copy()
 
-        x_start = state["u_best"].copy()  # the shared start point: the best member of the initial population
+        x_start = u_best.copy()  # the shared start point: the best member of the initial population
         x0 = x_start.copy()
         if p.restarts == "ipop":
             popsize = p.cma_popsize if p.cma_popsize is not None else p.pop_size
@@ -396,7 +397,6 @@ class Cmaes(Optimiser):
         large_runs = 0
         lam_last_large = lam_large  # the range of the small regime's λ: [λ_def, the latest large λ]
         spent = {"small": 0, "large": 0}
-        maxiter0 = math.inf  # the first run's own maxiter (cma's default for its λ, applied by the engine)
         first_cap = math.inf if p.bipop_first_share >= 1.0 else p.bipop_first_share * run.remaining / lam_def
         regime, sigma0, popsize, maxiter = "small", p.sigma0, lam_def, first_cap
         while True:
@@ -422,7 +422,7 @@ class Cmaes(Optimiser):
                 popsize = max(2, round(lam_large * p.ipop_factor**large_runs))
                 lam_last_large = popsize
                 large_runs += 1
-                sigma0, maxiter = p.sigma0, maxiter0
+                sigma0, maxiter = p.sigma0, math.inf  # a large run stops by cma's own criteria only
 
 
 register(
