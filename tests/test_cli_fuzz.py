@@ -460,7 +460,7 @@ def test_figure_failure_keeps_the_plan(tmp_path: Path, monkeypatch: pytest.Monke
     assert not (tmp_path / "top.png").exists()
 
 
-def test_help_is_fast_to_reach_and_exits_zero() -> None:
+def test_bare_command_and_help_exit_zero_and_mention_debug() -> None:
     assert runner.invoke(app, []).exit_code == 0
     res = runner.invoke(app, ["--help"])
     assert res.exit_code == 0 and "--debug" in res.stdout

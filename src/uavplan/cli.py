@@ -74,17 +74,14 @@ class _Commands(TyperGroup):
                 raise
             typer.echo(f"error: {_one_line(str(exc))}", err=True)
             code = EXIT_USAGE
-        except typer.Abort:
+        except (typer.Abort, KeyboardInterrupt):
             typer.echo("interrupted", err=True)
             code = EXIT_INTERRUPTED
-        except KeyboardInterrupt:
-            typer.echo("interrupted", err=True)
-            code = EXIT_INTERRUPTED
+        except ClickException as exc:
+            code = self._usage(exc)
         except Exception as exc:
             if isinstance(exc, OSError) and exc.errno == errno.EPIPE:
                 code = 0  # the reader of our output went away (| head): nothing to report
-            elif isinstance(exc, ClickException):
-                code = self._usage(exc)
             else:
                 if debug:
                     raise
@@ -199,7 +196,7 @@ def _parse_params(items: list[str] | None) -> dict[str, object]:
         try:
             # JSON has no NaN or Infinity; Python's json reads them, so refuse them here.
             out[key.strip()] = json.loads(value, parse_constant=_reject_constant)
-        except (json.JSONDecodeError, ValueError):
+        except ValueError:  # not JSON (json.JSONDecodeError is a ValueError), or NaN/Infinity
             out[key.strip()] = value
     return out
 
