@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
@@ -22,7 +22,7 @@ from .optimisers.aco import CODE_PROFILE, AcoFamily
 from .optimisers.base import Callback
 from .pathio import write_path_csv
 from .problem import PathProblem
-from .repair import RepairParams
+from .repair import RepairParams, RepairStyle
 from .scenario import Scenario
 from .trajectory import FlightPath, Smoothing, flight_path, to_absolute
 
@@ -38,7 +38,7 @@ class PlanResult:
     scenario: Scenario
     result: OptimiseResult
     profile: str
-    seed: int
+    seed: int | np.random.SeedSequence
     points: FloatArray  # start, waypoints, goal; z above ground
     flight: FlightPath
 
@@ -59,13 +59,24 @@ class PlanResult:
         return {
             "scenario": self.scenario.describe(),
             "profile": self.profile,
-            "seed": self.seed,
+            "seed": seed_json(self.seed),
             **res,
             "path": self.points.tolist(),
             "path_abs": self.points_abs.tolist(),
             "safety": self.flight.report(),
             "flight_path": self.flight_path.tolist(),
         }
+
+
+def seed_json(seed: int | np.random.SeedSequence) -> int | dict[str, Any]:
+    """A seed as result.json records it: the integer, or a SeedSequence's entropy and spawn key."""
+    if isinstance(seed, np.random.SeedSequence):
+        entropy = seed.entropy
+        return {
+            "entropy": list(entropy) if isinstance(entropy, list | tuple) else int(entropy),  # type: ignore[arg-type]
+            "spawn_key": list(seed.spawn_key),
+        }
+    return int(seed)
 
 
 def budget_for(pop_size: int, iterations: int | None, evaluations: int | None) -> int:
@@ -88,17 +99,39 @@ def check_profile(profile: str) -> None:
         raise ParameterError(f"unknown profile '{profile}'; expected one of {', '.join(PROFILES)}")
 
 
-def apply_profile(scenario: Scenario, profile: str) -> tuple[Scenario, RepairParams]:
-    """Scenario and repair settings of a profile: ``paper`` (ours) or ``code`` (the authors' MATLAB)."""
+def apply_profile(
+    scenario: Scenario,
+    profile: str,
+    *,
+    encoding: Mapping[str, Any] | None = None,
+    repair_style: RepairStyle | None = None,
+) -> tuple[Scenario, RepairParams]:
+    """Scenario and repair settings of a profile: ``paper`` (ours) or ``code`` (the authors' MATLAB).
+
+    ``encoding`` (e.g. ``{"phi_axis": "reference"}``) and ``repair_style`` override single elements of the
+    profile, so a study can vary them one at a time.
+    """
     check_profile(profile)
     if profile == "code":
-        return scenario.with_encoding(phi_axis="reference"), RepairParams(style="reference", accumulate_chords=True)
-    return scenario, RepairParams()
+        sc, repair = scenario.with_encoding(phi_axis="reference"), RepairParams(style="reference")
+    else:
+        sc, repair = scenario, RepairParams()
+    if encoding:
+        sc = sc.with_encoding(**encoding)
+    if repair_style is not None:
+        repair = RepairParams(style=repair_style)
+    return sc, repair
 
 
-def make_problem(scenario: Scenario, profile: str = "paper") -> PathProblem:
-    """The path problem of a scenario under a profile."""
-    sc, repair = apply_profile(scenario, profile)
+def make_problem(
+    scenario: Scenario,
+    profile: str = "paper",
+    *,
+    encoding: Mapping[str, Any] | None = None,
+    repair_style: RepairStyle | None = None,
+) -> PathProblem:
+    """The path problem of a scenario under a profile (and single-element overrides of it)."""
+    sc, repair = apply_profile(scenario, profile, encoding=encoding, repair_style=repair_style)
     return PathProblem(sc, repair=repair)
 
 
@@ -137,16 +170,21 @@ def plan_path(
     pop_size: int = 500,
     iterations: int | None = 200,
     evaluations: int | None = None,
-    seed: int = 1,
+    seed: int | np.random.SeedSequence = 1,
     profile: str = "paper",
     params: dict[str, Any] | None = None,
+    encoding: Mapping[str, Any] | None = None,
+    repair_style: RepairStyle | None = None,
     smoothing: Smoothing = "auto",
     callback: Callback | None = None,
 ) -> PlanResult:
-    """Plan a path on ``scenario`` with a registered optimiser and verify its flight path."""
+    """Plan a path on ``scenario`` with a registered optimiser and verify its flight path.
+
+    ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run).
+    """
     optimiser = _optimiser_for(scenario, algorithm, pop_size, profile, params)
     budget = budget_for(pop_size, iterations, evaluations)
-    problem = make_problem(scenario, profile)
+    problem = make_problem(scenario, profile, encoding=encoding, repair_style=repair_style)
     result = optimiser.run(problem, budget, np.random.default_rng(seed), callback=callback)
     points = problem.path_points(result.x)
     result.info["path"] = points

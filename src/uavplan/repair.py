@@ -34,11 +34,14 @@ REPAIR_OPERATORS: tuple[str, ...] = ("x", "y", "z")
 _REFERENCE_GRID = 200
 
 
+RepairStyle = Literal["exact", "reference"]
+
+
 @dataclass(frozen=True)
 class RepairParams:
     """How the operators behave (see the module docstring)."""
 
-    style: Literal["exact", "reference"] = "exact"
+    style: RepairStyle = "exact"
     #: reference style only: keep chords of earlier waypoints of the same path (the MATLAB bug).
     accumulate_chords: bool = True
 
