@@ -67,6 +67,15 @@ class Problem(ABC):
         """Move infeasible parts of each solution with the named operator; identity by default."""
         return population
 
+    @property
+    def repair_units(self) -> int:
+        """How many parts (waypoints) of a solution :meth:`repair_per_unit` chooses an operator for."""
+        return 1
+
+    def repair_per_unit(self, population: FloatArray, choice: NDArray[np.intp], rng: np.random.Generator) -> FloatArray:
+        """Repair part j of solution i with operator ``repair_operators[choice[i, j]]``; identity by default."""
+        return population
+
     def sample_uniform(self, size: int, rng: np.random.Generator) -> FloatArray:
         """``size`` points uniform in the box."""
         return rng.uniform(self.lower, self.upper, size=(size, self.dim))
@@ -141,6 +150,26 @@ class PathProblem(Problem):
         wps = self.encoding.decode(population)
         fixed = repair_waypoints(self.scenario, wps, operator, rng, self.repair_params)
         return self.encoding.encode(fixed)
+
+    @property
+    def repair_units(self) -> int:
+        """One operator choice per waypoint."""
+        return int(self.scenario.n_waypoints)
+
+    def repair_per_unit(self, population: FloatArray, choice: NDArray[np.intp], rng: np.random.Generator) -> FloatArray:
+        """Decode, move each infeasible waypoint with its own operator (``choice``, (m, n)), re-encode (clipped).
+
+        Every operator repairs the decoded population once and each waypoint keeps the result of its
+        own operator, so a waypoint's move does not depend on the operators drawn for the others.
+        """
+        wps = self.encoding.decode(population)
+        out = wps.copy()
+        for index, operator in enumerate(self.repair_operators):
+            chosen = choice == index
+            if chosen.any():
+                fixed = repair_waypoints(self.scenario, wps, operator, rng, self.repair_params)
+                out[chosen] = fixed[chosen]
+        return self.encoding.encode(out)
 
     def path_points(self, x: FloatArray) -> FloatArray:
         """Start, decoded waypoints and goal of one solution as (n + 2, 3), z above ground."""

@@ -7,7 +7,9 @@ One core with three switches, as the paper's ablation study reads:
 - ``random_walk`` (R, Eqs. 20-21): each coordinate takes a Gaussian step with probability
   p_r(i) = pf + (p0 - pf)·exp(-μ i) (i the guide's archive rank), else a Lévy step;
 - ``adaptive_repair`` (A, Alg. 1, Eqs. 22-23): after sampling, the population's infeasible
-  waypoints are repaired with an operator (x, y or z) drawn from experience-based probabilities.
+  waypoints are repaired with an operator (x, y or z) drawn from experience-based probabilities,
+  one per iteration (``repair_choice="iteration"``, the authors' code) or one per waypoint
+  (``"waypoint"``, Algorithm 1's loop read literally).
 
 The ``code`` profile switches reproduce the authors' MATLAB (constant q0, a guide and a
 Gaussian/Lévy coin per coordinate block, their Lévy generator).
@@ -65,6 +67,9 @@ class AcoParams:
     guide_granularity: Literal["ant", "block", "dim"] = "ant"
     exp_window: PositiveInt = 10
     exp_nwin: PositiveInt = 2
+    #: one repair operator drawn per iteration for every ant (the authors' code) or one per waypoint
+    #: of every ant (Algorithm 1 read literally); see algorithms.md §3.6 item 4.
+    repair_choice: Literal["iteration", "waypoint"] = "iteration"
 
 
 #: The authors' MATLAB behaviour (algorithms.md §3.6, §13).
@@ -125,17 +130,27 @@ class _Experience:
 
     def choose(self, t: int, rng: np.random.Generator) -> int:
         """Refresh the probabilities at the start of each window, then draw an operator."""
+        return int(self.choose_many(t, 1, rng)[0])
+
+    def choose_many(self, t: int, size: tuple[int, ...] | int, rng: np.random.Generator) -> IntArray:
+        """Refresh the probabilities at the start of each window, then draw ``size`` operators."""
         if (t - 1) % self.window == 0:
             self.prob = self.exp / self.exp.sum()
             self.exp = np.ones_like(self.exp)
-        return int(roulette(np.cumsum(self.prob), 1, rng)[0])
+        return roulette(np.cumsum(self.prob), size, rng)
 
     def credit(self, op: int, before: float, after: float) -> None:
         """Credit the operator used with the improvement of the best cost; reset after a long stall."""
+        shares = np.zeros_like(self.exp)
+        shares[op] = 1.0
+        self.credit_shares(shares, before, after)
+
+    def credit_shares(self, shares: FloatArray, before: float, after: float) -> None:
+        """Split the improvement of the best cost over the operators by ``shares``; reset after a long stall."""
         self.stall = self.stall + 1 if before <= after else 0
         if self.stall <= self.limit:
             gain = abs(before - after) if math.isfinite(before) and math.isfinite(after) else 0.0
-            self.exp[op] += gain
+            self.exp += gain * shares
         else:
             self.exp = np.ones_like(self.exp)
             self.prob = np.full_like(self.prob, 1.0 / self.prob.shape[0])
@@ -173,17 +188,27 @@ class AcoFamily(Optimiser):
                 mean, spread = archive[guides, cols], sigma[guides, cols]
             steps = self._steps(guides, n_blocks, rng)
             new = problem.clip(mean + spread * steps)
-            op = -1
-            if experience is not None:
+            op, choice = -1, None
+            if experience is not None and p.repair_choice == "waypoint":
+                choice = experience.choose_many(t, (n_ants, problem.repair_units), rng)
+                new = problem.repair_per_unit(new, choice, rng)
+            elif experience is not None:
                 op = experience.choose(t, rng)
                 new = problem.repair(new, ops[op], rng)
             f_new = run.evaluate(new)
-            before = float(fitness[0])
+            before, k_before = float(fitness[0]), archive.shape[0]
             merged_x = np.vstack([archive, new])
             merged_f = np.concatenate([fitness, f_new])
             keep = np.argsort(merged_f, kind="stable")[:k]
             archive, fitness = merged_x[keep], merged_f[keep]
-            if experience is not None:
+            if experience is not None and choice is not None:
+                # Eq. 23 credits "the operator used": per waypoint, the operators of the ant that became the
+                # best, in proportion to its waypoints each was drawn for (no gain when the best is old).
+                shares = np.zeros(len(ops))
+                if keep[0] >= k_before:
+                    shares = np.bincount(choice[keep[0] - k_before], minlength=len(ops)) / choice.shape[1]
+                experience.credit_shares(shares, before, float(fitness[0]))
+            elif experience is not None:
                 experience.credit(op, before, float(fitness[0]))
             run.end_iteration()
 
