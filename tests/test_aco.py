@@ -101,6 +101,19 @@ def test_random_walk_rank_schedule() -> None:
         assert (steps == gauss).mean() == pytest.approx(p, abs=0.005)
 
 
+def test_random_walk_per_ant_takes_one_rank_test_for_all_coordinates() -> None:
+    # step_mode "rank_ant" (§4.2.2's text): an ant's coordinates are all Gaussian or all Lévy, Gaussian
+    # with p_r of its guide's rank (0.88 at rank 1, 0.533 at rank 50).
+    n = 100_000
+    for rank, p in ((0, 0.880), (49, 0.533)):
+        guides = np.full((n, 30), rank, dtype=np.intp)
+        steps = AcoFamily(random_walk=True, step_mode="rank_ant")._steps(guides, 3, np.random.default_rng(rank))
+        gauss = np.random.default_rng(rank).standard_normal(guides.shape)
+        same = steps == gauss
+        assert np.all(same.all(axis=1) | ~same.any(axis=1))  # whole rows
+        assert same[:, 0].mean() == pytest.approx(p, abs=0.006)
+
+
 def test_levy_generators_are_heavy_tailed_and_seeded() -> None:
     a = levy_steps((1000,), 1.5, np.random.default_rng(2))
     b = levy_steps((1000,), 1.5, np.random.default_rng(2))

@@ -58,7 +58,9 @@ class AcoParams:
     q0_m: Probability = 0.5
     q0_lambda: NonNegative = 0.15
     q0_const: Probability = 0.5
-    step_mode: Literal["rank", "block_coin"] = "rank"
+    #: Gaussian-or-Lévy test: per coordinate with p_r (Alg. 2), per ant with p_r (§4.2.2's text: "a random
+    #: number to each solution ... each dimension"), or a fair coin per coordinate block (the authors' code).
+    step_mode: Literal["rank", "rank_ant", "block_coin"] = "rank"
     p0: Probability = 0.9
     pf: Probability = 0.5
     mu: NonNegative = 0.05
@@ -235,6 +237,10 @@ class AcoFamily(Optimiser):
         if p.step_mode == "block_coin":
             block_len = shape[1] // n_blocks
             use_gauss = np.repeat(rng.random((shape[0], n_blocks)) < 0.5, block_len, axis=1)
+        elif p.step_mode == "rank_ant":  # one test per ant, with p_r of its (first) guide's rank
+            first = guides[:, 0].astype(np.float64)
+            p_r = p.pf + (p.p0 - p.pf) * np.exp(-p.mu * (first + 1.0))
+            use_gauss = np.repeat((rng.random(shape[0]) < p_r)[:, None], shape[1], axis=1)
         else:
             # p_r depends on the guide's rank only: a table over ranks, then looked up.
             ranks = np.arange(int(guides.max()) + 1, dtype=np.float64)
