@@ -51,6 +51,12 @@ SPLIT: dict[str, dict[str, Any]] = {
     "q08": {"params": {"q": 0.8}},  # [C2]'s locality (Table 5 says 0.2)
 }
 
+#: Readings of the text that might explain what the code's elements gain (not parts of the code profile).
+TEXT: dict[str, dict[str, Any]] = {
+    "rankant": {"params": {"step_mode": "rank_ant"}},  # one p_r test per ant (§4.2.2), not per coordinate
+    "pr=0.5": {"params": {"p0": 0.5, "pf": 0.5}},  # a fair coin per coordinate (p0, pf are unstated)
+}
+
 #: The constants the paper leaves open (defaults p0 = 0.9, pf = 0.5, m = 0.5).
 SWEEP: dict[str, dict[str, Any]] = {
     "p0=0.7": {"params": {"p0": 0.7}},
@@ -83,6 +89,13 @@ def variant_groups() -> dict[str, dict[str, dict[str, Any]]]:
         "code": {"code": {"profile": "code"}, "code+repairwp": {"profile": "code", **FACTORS["repairwp"]}},
         "pairs": pairs,
         "sweep": SWEEP,
+        "text": {
+            **TEXT,
+            "rankant+pr=0.5": merge(TEXT["rankant"], TEXT["pr=0.5"]),
+            "rankant+levycode": merge(TEXT["rankant"], FACTORS["levycode"]),
+            "coinblock+levycode": merge(SPLIT["coinblock"], FACTORS["levycode"]),
+            "levycode+repairwp": merge(FACTORS["levycode"], FACTORS["repairwp"]),
+        },
     }
 
 
