@@ -89,6 +89,14 @@ def variant_groups() -> dict[str, dict[str, dict[str, Any]]]:
         "code": {"code": {"profile": "code"}, "code+repairwp": {"profile": "code", **FACTORS["repairwp"]}},
         "pairs": pairs,
         "sweep": SWEEP,
+        # The code profile with one element put back to the paper default (leave one out).
+        "loo": {
+            "code-phiref": {"profile": "code", "encoding": {"phi_axis": "x"}},
+            "code-levycode": {"profile": "code", "params": {"levy": "mantegna"}},
+            "code-repairref": {"profile": "code", "repair_style": "exact"},
+            "code-block": {"profile": "code", "params": {"guide_granularity": "ant", "step_mode": "rank"}},
+            "code-q0const": {"profile": "code", "params": {"q0_mode": "eq19"}},
+        },
         "text": {
             **TEXT,
             "rankant+pr=0.5": merge(TEXT["rankant"], TEXT["pr=0.5"]),
