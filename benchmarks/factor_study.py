@@ -243,6 +243,7 @@ def report(args: argparse.Namespace, names: list[str]) -> str:
     for r in rows:
         costs[(r["variant"], r["case"])].append(math.inf if r["cost"] is None else r["cost"])
     names = [v for v in names if any((v, c) in costs for c in args.cases)]
+    rows = [r for r in rows if r["variant"] in names]
     cases = list(args.cases)
     mean = {k: float(np.mean(v)) for k, v in costs.items()}
     ranks: dict[str, list[float]] = defaultdict(list)
@@ -283,6 +284,19 @@ def report(args: argparse.Namespace, names: list[str]) -> str:
         better = sum(significant(p, "+") for p in ps)
         worse = sum(significant(p, "-") for p in ps)
         lines.append(f"| {v} | " + " | ".join(ps) + f" | {better} | {worse} |")
+    # The costs are multimodal (a run ends in the good basin or in a clearly worse one): the share of runs
+    # within 1 % of the best cost any variant found in the case shows that directly.
+    lines += ["", "Share of runs within 1 % of the best cost seen in the case (any variant in this table):", ""]
+    lines += ["| variant | " + " | ".join(f"case {c}" for c in cases) + " | mean |", "|" + "---|" * (len(cases) + 2)]
+    floor = {c: min(min(costs[(v, c)]) for v in names if (v, c) in costs) for c in cases}
+    hit_rows = []
+    for v in names:
+        hits = [
+            float(np.mean(np.array(costs[(v, c)]) <= 1.01 * floor[c])) if (v, c) in costs else math.nan for c in cases
+        ]
+        hit_rows.append((float(np.nanmean(hits)), v, hits))
+    for mean_hit, v, hits in sorted(hit_rows, reverse=True):
+        lines.append(f"| {v} | " + " | ".join(f"{h:.0%}" for h in hits) + f" | {mean_hit:.0%} |")
     cpu = [r["cpu_s"] for r in rows]
     if cpu:
         lines += ["", f"{len(rows)} runs, {np.mean(cpu):.2f} s CPU per run on average (shared machine)."]
