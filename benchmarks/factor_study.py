@@ -1,7 +1,8 @@
 """Factor study of ACOSRA_R: which of the authors' code choices moves its cost on the paper's 9 cases?
 
-Every variant is the paper default (``acosrar``, ``--profile paper``) with one or two elements of the
-authors' code profile switched on, or one unspecified constant changed. Each runs on the 9 paper
+Every variant is the paper default as it was before this study (``acosrar``, ``--profile paper``,
+Mantegna Lévy steps: :data:`STUDY_BASE`) with one or two elements of the authors' code profile switched
+on, or one unspecified constant changed. Each runs on the 9 paper
 cases at n waypoints with the paper's budget, ``runs`` seeds per cell; run i of every variant and case
 is seeded with ``SeedSequence([base_seed, i])``, so all variants of a cell start from the same initial
 population. Finished runs are appended to ``OUT/runs.jsonl`` one line each; a restart skips them.
@@ -33,6 +34,11 @@ import numpy as np
 from scipy.stats import mannwhitneyu
 
 CASES = tuple(range(1, 10))
+
+#: The paper-profile default the variants are measured against: ``acosrar`` as it was when the study
+#: was made (Mantegna Lévy steps). The study found the authors' generator better and made it the
+#: default; pinning the old one here keeps "base" and every stored run meaning the same thing.
+STUDY_BASE: dict[str, Any] = {"levy": "mantegna"}
 
 #: Elements of the authors' code profile, each as planner overrides on top of the paper default.
 FACTORS: dict[str, dict[str, Any]] = {
@@ -127,6 +133,13 @@ def parse_variant(text: str) -> dict[str, Any]:
     return merge(*(known[p] for p in parts))
 
 
+def resolved_params(spec: dict[str, Any]) -> dict[str, Any]:
+    """Optimiser parameters of a variant: its own over :data:`STUDY_BASE` (the code profile sets its own)."""
+    if spec.get("profile", "paper") == "code":
+        return dict(spec.get("params", {}))
+    return {**STUDY_BASE, **spec.get("params", {})}
+
+
 def spec_key(spec: dict[str, Any], case: int, n: int, pop: int, iters: int, base_seed: int, run: int) -> str:
     """Identity of one run: the variant's resolved overrides and the cell."""
     body = json.dumps(
@@ -159,7 +172,7 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
             iterations=task["iters"],
             seed=np.random.SeedSequence([task["base_seed"], task["run"]]),
             profile=spec.get("profile", "paper"),
-            params=spec.get("params"),
+            params=resolved_params(spec),
             encoding=spec.get("encoding"),
             repair_style=spec.get("repair_style"),
             smoothing="none",
