@@ -235,7 +235,8 @@ def test_gauss_or_levy_follows_p_r_by_guide_rank(monkeypatch: pytest.MonkeyPatch
     # With S on, about half the guides are rank 1, so that bin is large enough to pin p_r(1) = 0.880.
     make_optimiser("acor-r", pop_size=k, state_transition=True).run(sphere(6), k * 21, np.random.default_rng(0))
     guides = np.concatenate([c[0][0] for c in steps]).ravel()
-    gauss = np.concatenate([c[1] != lv for c, lv in zip(steps, levy, strict=True)]).ravel()
+    # The default Lévy generator (the authors' levy.m) draws one row per coordinate block: reshape to the ants.
+    gauss = np.concatenate([c[1] != lv.reshape(c[1].shape) for c, lv in zip(steps, levy, strict=True)]).ravel()
     p_r = 0.5 + 0.4 * np.exp(-0.05 * (guides + 1.0))  # Eq. 21, rank i = archive index + 1
     # Bins of guide rank; the Gaussian fraction in each within 4.5 sd of the mean of p_r there.
     # The rank-1 bin alone: p_r(1) = 0.880.
@@ -284,7 +285,7 @@ def test_every_profile_switch_changes_the_run() -> None:
         "granularity=block": {"guide_granularity": "block"},
         "granularity=dim": {"guide_granularity": "dim"},
         "step_mode=block_coin": {"step_mode": "block_coin"},
-        "levy=code": {"levy": "code"},
+        "levy=mantegna": {"levy": "mantegna"},  # the default is "code" (docs/factor_study.md)
         "q0_mode=const": {"q0_mode": "const"},
     }
     xs = {

@@ -46,7 +46,7 @@ IntArray = NDArray[np.intp]
 
 @dataclass(frozen=True)
 class AcoParams:
-    """Parameters of the ACO_R family (defaults: the paper's Table 5 and algorithms.md's proposals)."""
+    """Parameters of the ACO_R family (defaults: the paper's Table 5, algorithms.md's proposals, the factor study)."""
 
     pop_size: PopSize = 500  # archive size k = ants per iteration N
     q: Positive = 0.2  # locality l of Eq. 14
@@ -64,7 +64,10 @@ class AcoParams:
     p0: Probability = 0.9
     pf: Probability = 0.5
     mu: NonNegative = 0.05
-    levy: Literal["mantegna", "code"] = "mantegna"
+    #: Lévy generator. The paper gives only "levy(α)", α "typically in [0, 2]". The default is the authors'
+    #: levy.m (a fresh β ~ U(0.1, 2) per block, u with std σ_u²), which the factor study found better than
+    #: Mantegna with β = 1.5 at 30 runs (docs/factor_study.md); "mantegna" uses ``levy_beta``.
+    levy: Literal["mantegna", "code"] = "code"
     levy_beta: LevyIndex = 1.5
     guide_granularity: Literal["ant", "block", "dim"] = "ant"
     exp_window: PositiveInt = 10
