@@ -12,7 +12,8 @@ One core with three switches, as the paper's ablation study reads:
   (``"waypoint"``, Algorithm 1's loop read literally).
 
 The ``code`` profile switches reproduce the authors' MATLAB (constant q0, a guide and a
-Gaussian/Lévy coin per coordinate block, their Lévy generator).
+Gaussian/Lévy coin per coordinate block, their Lévy generator). Their Lévy generator is also the
+default, which the factor study (docs/factor_study.md) supports; Mantegna's is ``levy="mantegna"``.
 """
 
 from __future__ import annotations
