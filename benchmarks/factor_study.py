@@ -33,6 +33,9 @@ from typing import Any
 import numpy as np
 from scipy.stats import mannwhitneyu
 
+# The experiment runner's JSON-lines reader (a torn last line is ignored) and its repair of such a line.
+from uavplan.experiments import _drop_partial_last_line, load_records
+
 CASES = tuple(range(1, 10))
 
 #: The paper-profile default the variants are measured against: ``acosrar`` as it was when the study
@@ -188,25 +191,13 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def load_done(path: Path) -> list[dict[str, Any]]:
-    """Finished runs in a JSON-lines file (a torn last line from a kill is ignored)."""
-    if not path.exists():
-        return []
-    rows = []
-    for line in path.read_text(encoding="utf-8").splitlines():
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
-    return rows
-
-
 def run_study(args: argparse.Namespace, variants: dict[str, dict[str, Any]]) -> None:
     """Run every missing (run, variant, case) task, appending results as they finish."""
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     store = out / "runs.jsonl"
-    done = {row["key"] for row in load_done(store)}
+    done = {row["key"] for row in load_records(store)}
+    _drop_partial_last_line(store)
     tasks = []
     # Run index outermost: a study stopped early still has the same number of runs for every variant.
     for run in range(args.runs):
@@ -251,7 +242,7 @@ def run_study(args: argparse.Namespace, variants: dict[str, dict[str, Any]]) -> 
 
 def report(args: argparse.Namespace, names: list[str]) -> str:
     """Markdown tables of the stored runs for the named variants (only runs with index < --runs)."""
-    rows = [r for r in load_done(Path(args.out) / "runs.jsonl") if r["run"] < args.runs and r["n"] == args.n]
+    rows = [r for r in load_records(Path(args.out) / "runs.jsonl") if r["run"] < args.runs and r["n"] == args.n]
     costs: dict[tuple[str, int], list[float]] = defaultdict(list)
     for r in rows:
         costs[(r["variant"], r["case"])].append(math.inf if r["cost"] is None else r["cost"])
