@@ -83,6 +83,18 @@ def rank_weights(k: int, q: float) -> FloatArray:
     return w / w.sum()
 
 
+def greedy_threshold(params: AcoParams, t: int, total_iters: int) -> float:
+    """q0 of iteration t of total_iters: Eq. 19, m·exp(-λ t/T), or the constant of the ``const`` mode."""
+    if params.q0_mode == "const":
+        return params.q0_const
+    return params.q0_m * math.exp(-params.q0_lambda * t / total_iters)
+
+
+def gaussian_step_probability(params: AcoParams, rank: FloatArray) -> FloatArray:
+    """p_r of Eq. 21 for 1-based archive ranks: pf + (p0 - pf)·exp(-μ·rank)."""
+    return params.pf + (params.p0 - params.pf) * np.exp(-params.mu * rank)
+
+
 def archive_deviations(archive: FloatArray) -> FloatArray:
     """For every archive member ℓ and dimension d, Σ_e |x_e^d - x_ℓ^d| (Eq. 17 without ξ/(k-1)).
 
@@ -195,7 +207,7 @@ class AcoFamily(Optimiser):
         per = {"ant": 1, "block": n_blocks, "dim": dim}[p.guide_granularity]
         picks = roulette(cum, (n_ants, per), rng)
         if p.state_transition:
-            q0 = p.q0_const if p.q0_mode == "const" else p.q0_m * math.exp(-p.q0_lambda * t / total_iters)
+            q0 = greedy_threshold(p, t, total_iters)
             greedy = rng.random((n_ants, per)) < q0
             picks = np.where(greedy, 0, picks)
         return np.repeat(picks, dim // per, axis=1)
@@ -213,7 +225,7 @@ class AcoFamily(Optimiser):
         else:
             # p_r depends on the guide's rank only: a table over ranks, then looked up.
             ranks = np.arange(int(guides.max()) + 1, dtype=np.float64)
-            p_r = (p.pf + (p.p0 - p.pf) * np.exp(-p.mu * (ranks + 1.0)))[guides]
+            p_r = gaussian_step_probability(p, ranks + 1.0)[guides]
             use_gauss = rng.random(shape) < p_r
         if p.levy == "code":
             block_len = shape[1] // n_blocks
