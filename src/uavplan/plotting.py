@@ -68,7 +68,8 @@ def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
         ax.plot(xs, ys, np.full_like(xs, o.top[k]), color=OBSTACLE_COLOUR, lw=0.8)
 
 
-def _finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
+def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
+    """Map extent, altitude range, axis labels and the paper's viewing angle of a 3-D axes."""
     ax.set_xlim(1, scenario.terrain.width)
     ax.set_ylim(1, scenario.terrain.height)
     ax.set_zlim(0, zmax)
@@ -107,16 +108,16 @@ def plot_3d(
     ax.scatter(*waypoints_abs[0], marker="s", color="k", s=60, label="start", zorder=12)
     ax.scatter(*waypoints_abs[-1], marker="o", color="k", s=60, label="goal", zorder=12)
     top = max(float(scenario.obstacles.top.max()) if scenario.obstacles.count else 0.0, float(curve[:, 2].max()))
-    _finish_3d(ax, scenario, top * 1.05)
+    finish_3d(ax, scenario, top * 1.05)
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
 
-def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True) -> Any:
+def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: int = CONTOUR_CELLS) -> Any:
     """Terrain contours and obstacle discs (with the R + D + L threat ring) in map coordinates."""
-    gx, gy, gz = _terrain_grid(scenario, max_cells=CONTOUR_CELLS)
+    gx, gy, gz = _terrain_grid(scenario, max_cells=max_cells)
     cs = ax.contourf(gx, gy, gz, levels=16, cmap=TERRAIN_CMAP, alpha=0.85)
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
     o, c = scenario.obstacles, scenario.cost

@@ -90,7 +90,9 @@ def table6() -> dict[tuple[int, int, str], PaperCell]:
 @cache
 def table7() -> dict[tuple[int, int, str], float]:
     """Table 7 (10,000 evaluations): (waypoints, case, algorithm) -> mean time per run in seconds."""
-    return {(int(r["waypoints"]), int(r["case"]), r["algorithm"]): float(r["time_s"]) for r in _rows("paper_table7.csv")}
+    return {
+        (int(r["waypoints"]), int(r["case"]), r["algorithm"]): float(r["time_s"]) for r in _rows("paper_table7.csv")
+    }
 
 
 def paper_name(algorithm: str) -> str:
