@@ -117,7 +117,7 @@ def rank_sum(a: ArrayLike, b: ArrayLike) -> RankSum | None:
 
 
 def pairwise_mark(a: ArrayLike, b: ArrayLike, alpha: float = ALPHA) -> str:
-    """Table 3's mark of 'A vs B': ``s*`` if B is significantly superior (lower cost) to A, ``i*`` inferior, else ``–``."""
+    """Table 3's mark of 'A vs B': ``s*`` if B is significantly lower (superior) than A, ``i*`` higher, else ``–``."""
     test = rank_sum(a, b)
     if test is None or test.p_value >= alpha:
         return NO_DIFFERENCE
