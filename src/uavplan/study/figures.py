@@ -117,6 +117,7 @@ def fig_convergence(cells: Cells, n: int, base: Path, formats: Sequence[str] = F
     fig = Figure(figsize=(4.2 * nc, 3.3 * nr))
     axes = np.atleast_1d(fig.subplots(nr, nc, squeeze=False)).ravel()
     colours = _colours(cells.labels)
+    drawn = 0
     for ax, row in zip(axes, rows, strict=False):
         for lb in cells.labels:
             h = st.histories(cells.runs(lb, n, row))
@@ -128,11 +129,14 @@ def fig_convergence(cells: Cells, n: int, base: Path, formats: Sequence[str] = F
             ax.plot(grid[ok], med[ok], color=colours[lb], lw=1.4, label=lb)
             band = np.isfinite(q1) & np.isfinite(q3)
             ax.fill_between(grid[band], q1[band], q3[band], color=colours[lb], alpha=0.18, lw=0)
+            drawn += 1
         ax.set_title(f"case {row_text(row)}", fontsize=10)
         ax.set_xlabel("evaluations", fontsize=8)
         ax.set_ylabel("best cost", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
+    if not drawn:
+        return []  # no run of this study kept its best-so-far history
     for ax in axes[len(rows) :]:
         ax.set_visible(False)
     handles, names = axes[0].get_legend_handles_labels()
@@ -290,6 +294,7 @@ def fig_best_paths(
         axt.tick_params(labelsize=6)
     fig3.suptitle(f"Fig. 9: best 3-D paths, case {row_text(row)}, {n} waypoints")
     figt.suptitle(f"Fig. 10: best paths from above, case {row_text(row)}, {n} waypoints")
-    fig3.tight_layout()
-    figt.tight_layout()
+    # fixed margins: tight_layout draws each many-panel figure once more just to measure it
+    fig3.subplots_adjust(left=0.02, right=0.98, bottom=0.03, top=0.9, wspace=0.05, hspace=0.15)
+    figt.subplots_adjust(left=0.06, right=0.98, bottom=0.06, top=0.9, wspace=0.25, hspace=0.3)
     return save(fig3, base_3d, formats) + save(figt, base_top, formats)

@@ -61,9 +61,18 @@ def _fallback(study: str) -> Callable[[RunRecord], bool]:
 
 
 def select(records: Sequence[RunRecord], study: str) -> list[RunRecord]:
-    """The runs of one study: by experiment name, else by what the study's runs look like."""
+    """The runs of one study: by experiment name, else by what the study's runs look like.
+
+    Without a named ablation study, the ablation algorithms' 10-waypoint runs stand in for it, but
+    only when at least one single-strategy variant (ACO_R-S, -R or -A) is among them.
+    """
     named = [r for r in records if study_of(r) == study]
-    return named if named else [r for r in records if _fallback(study)(r)]
+    if named:
+        return named
+    found = [r for r in records if _fallback(study)(r)]
+    if study == tb.ABLATION and not any(r.algorithm in ("acor-s", "acor-r", "acor-a") for r in found):
+        return []
+    return found
 
 
 @dataclass

@@ -13,6 +13,7 @@ import math
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -129,8 +130,8 @@ def _row_sort(row: Row) -> tuple[int, int, str]:
 
 
 def row_text(row: Row) -> str:
-    """A row's label in a table."""
-    return str(row)
+    """A row's label in a table: the case number, or a scenario file's name."""
+    return row if isinstance(row, str) and "/" not in row else Path(str(row)).name
 
 
 def _alg_rank(algorithm: str) -> int:
