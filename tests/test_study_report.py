@@ -6,7 +6,7 @@ import csv
 import io
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -70,7 +70,7 @@ def record(
     )
 
 
-def cell_runs(label: str, costs: Sequence[float], **kw: Any) -> list[RunRecord]:
+def cell_runs(label: str, costs: Iterable[float], **kw: Any) -> list[RunRecord]:
     return [record(label, c, run=i, **kw) for i, c in enumerate(costs)]
 
 

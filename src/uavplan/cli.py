@@ -446,6 +446,45 @@ def experiment(
 
 
 @app.command()
+def report(
+    store: Annotated[Path, typer.Argument(help="The results store of `uavplan experiment` (results.db).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for tables/, figures/ and report.md.")] = (
+        Path("report")
+    ),
+    runs: Annotated[
+        int | None, typer.Option("--runs", min=1, help="Runs of a complete cell (default: the most any cell has).")
+    ] = None,
+    figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Draw the figures (PNG and PDF).")] = True,
+    doc: Annotated[
+        Path | None, typer.Option("--doc", help="Also write the reproduction document (e.g. docs/reproduction.md).")
+    ] = None,
+    dem: DemOpt = None,
+) -> None:
+    """The paper's Tables 2, 3, 4, 6, 7 and Figs. 5, 6, 8-10 from a results store, beside the published values."""
+    from .errors import StoreError
+
+    if not store.is_file():  # before sqlite, which would create an empty store
+        raise StoreError(f"results store {store} does not exist")
+    from .study.report import write_report
+    from .study.reproduction import RunMetadata, write_reproduction
+    from .study.store import Store
+
+    records = Store(store).records()
+    rep = write_report(records, out, dem=str(dem) if dem else None, expected_runs=runs, figures=figures)
+    for line in rep.warnings:
+        typer.echo(f"warning: {line}", err=True)
+    if rep.gaps:
+        typer.echo(
+            f"warning: {len(rep.gaps)} cells are missing or short of runs (listed in {out / 'report.md'})", err=True
+        )
+    if doc is not None:
+        command = " ".join(["uavplan", *sys.argv[1:]])
+        write_reproduction(rep, doc, RunMetadata(commands=[command]))
+    n_figures = sum(1 for files in rep.figures.values() for f in files if f.suffix == ".png")
+    typer.echo(f"{len(records)} runs: {len(rep.tables)} tables and {n_figures} figures in {out}")
+
+
+@app.command()
 def fly(
     scenario: ScenarioOpt = "default",
     moving: Annotated[

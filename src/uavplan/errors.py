@@ -49,3 +49,7 @@ class ResourceLimitError(UavplanError):
 
 class OutputPathError(UavplanError):
     """An output folder that is an existing file, cannot be created or is not writable."""
+
+
+class StoreError(UavplanError):
+    """A results store that is missing, unreadable or from an incompatible version."""
