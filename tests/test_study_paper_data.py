@@ -57,9 +57,14 @@ def test_the_paper_stars_the_entries_that_differ_from_the_best_never_the_best() 
     rows: dict[tuple[int, int], list[tuple[str, pd.PaperCell]]] = defaultdict(list)
     for (n, case, alg), cell in pd.table6().items():
         rows[(n, case)].append((alg, cell))
+    for (case, alg), cell in pd.table2().items():
+        rows[(0, case)].append((alg, cell))
+    rows[(-1, 1)] = [(f"{mu},{lam}", cell) for (mu, lam), cell in pd.table4().items()]
     for cells in rows.values():
         best = min(cells, key=lambda ac: ac[1].mean)
         assert not best[1].star
+        # ... and nearly every other entry is starred (the paper found most differences significant)
+        assert sum(c.star for _a, c in cells) >= len(cells) - 4
     assert min(pd.table4().values(), key=lambda c: c.mean) == pd.PaperCell(5322, 389, False)
 
 
