@@ -267,6 +267,8 @@ def fig_best_paths(
     zmax = max([top_z, *[float(p[:, 2].max()) for p in paths.values()]]) * 1.05
     for i, (lb, pts) in enumerate(paths.items()):
         ax = fig3.add_subplot(nr, nc, i + 1, projection="3d")
+        # draw in call order: mplot3d's depth sort would hide the path behind the terrain as a whole
+        ax.computed_zorder = False
         plotting.draw_terrain_3d(ax, scenario, max_cells=terrain_cells)
         plotting.draw_cylinders_3d(ax, scenario)
         ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], color="#1f4fd1", lw=1.8, zorder=10)
