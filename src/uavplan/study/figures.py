@@ -54,32 +54,48 @@ def _panel_grid(count: int) -> tuple[int, int]:
     return math.ceil(count / cols), cols
 
 
+def _schedule_figure(
+    base: Path,
+    formats: Sequence[str],
+    x: np.ndarray,
+    curves: dict[float, np.ndarray],
+    tuned: float,
+    symbol: str,
+    labels: tuple[str, str, str],
+) -> list[Path]:
+    """One curve per parameter value, the tuned one bold; ``labels`` are the x label, y label and title."""
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
+    for value, y in sorted(curves.items()):
+        bold = value == tuned
+        ax.plot(
+            x,
+            y,
+            lw=2.2 if bold else 1.0,
+            alpha=1.0 if bold else 0.6,
+            label=f"{symbol} = {value:g}" + (" (tuned)" if bold else ""),
+        )
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_title(labels[2])
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save(fig, base, formats)
+
+
 def fig_q0(
     base: Path, params: AcoParams | None = None, iterations: int = 200, formats: Sequence[str] = FORMATS
 ) -> list[Path]:
     """Fig. 5: q0 of Eq. 19 over the iterations, for the tuned λ (bold) and the other λ of Table 4."""
     p = params or AcoParams()
     t = np.arange(1, iterations + 1)
-    fig = Figure(figsize=(6, 4))
-    ax = fig.subplots()
-    lams = sorted({lam for _mu, lam in paper_data.table4()} | {p.q0_lambda})
-    for lam in lams:
+    curves = {}
+    for lam in {lam for _mu, lam in paper_data.table4()} | {p.q0_lambda}:
         q = replace(p, q0_mode="eq19", q0_lambda=lam)
-        tuned = lam == p.q0_lambda
-        ax.plot(
-            t,
-            [greedy_threshold(q, int(k), iterations) for k in t],
-            lw=2.2 if tuned else 1.0,
-            alpha=1.0 if tuned else 0.6,
-            label=f"λ = {lam:g}" + (" (tuned)" if tuned else ""),
-        )
-    ax.set_xlabel("iteration k")
-    ax.set_ylabel("q0")
-    ax.set_title(f"Fig. 5: q0 = m·exp(-λ k/K), m = {p.q0_m:g}, K = {iterations}")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return save(fig, base, formats)
+        curves[lam] = np.array([greedy_threshold(q, int(k), iterations) for k in t])
+    title = f"Fig. 5: q0 = m·exp(-λ k/K), m = {p.q0_m:g}, K = {iterations}"
+    return _schedule_figure(base, formats, t, curves, p.q0_lambda, "λ", ("iteration k", "q0", title))
 
 
 def fig_pr(
@@ -88,34 +104,34 @@ def fig_pr(
     """Fig. 6: p_r of Eq. 21 against the archive rank, for the tuned μ (bold) and the other μ of Table 4."""
     p = params or AcoParams()
     k = np.arange(1, (ranks or p.pop_size) + 1, dtype=np.float64)
-    fig = Figure(figsize=(6, 4))
-    ax = fig.subplots()
-    for mu in sorted({mu for mu, _lam in paper_data.table4()} | {p.mu}):
-        tuned = mu == p.mu
-        ax.plot(
-            k,
-            gaussian_step_probability(replace(p, mu=mu), k),
-            lw=2.2 if tuned else 1.0,
-            alpha=1.0 if tuned else 0.6,
-            label=f"μ = {mu:g}" + (" (tuned)" if tuned else ""),
-        )
-    ax.set_xlabel("archive rank")
-    ax.set_ylabel("p_r (probability of a Gaussian step)")
-    ax.set_title(f"Fig. 6: p_r = pf + (p0 - pf)·exp(-μ k), p0 = {p.p0:g}, pf = {p.pf:g}")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return save(fig, base, formats)
+    curves = {
+        mu: gaussian_step_probability(replace(p, mu=mu), k) for mu in {mu for mu, _lam in paper_data.table4()} | {p.mu}
+    }
+    title = f"Fig. 6: p_r = pf + (p0 - pf)·exp(-μ k), p0 = {p.p0:g}, pf = {p.pf:g}"
+    return _schedule_figure(
+        base, formats, k, curves, p.mu, "μ", ("archive rank", "p_r (probability of a Gaussian step)", title)
+    )
+
+
+def _case_panels(cells: Cells, n: int, panel_size: tuple[float, float]) -> tuple[Figure, Any, list[Row]] | None:
+    """A figure with one axes per row (case) that has runs at ``n`` waypoints (None without any); spare axes hidden."""
+    rows = [row for row in cells.rows if any(cells.runs(lb, n, row) for lb in cells.labels)]
+    if not rows:
+        return None
+    nr, nc = _panel_grid(len(rows))
+    fig = Figure(figsize=(panel_size[0] * nc, panel_size[1] * nr))
+    axes = np.atleast_1d(fig.subplots(nr, nc, squeeze=False)).ravel()
+    for ax in axes[len(rows) :]:
+        ax.set_visible(False)
+    return fig, axes, rows
 
 
 def fig_convergence(cells: Cells, n: int, base: Path, formats: Sequence[str] = FORMATS) -> list[Path]:
     """Fig. 8: median best-so-far with its IQR band against evaluations, one panel per case, one line per algorithm."""
-    rows = [row for row in cells.rows if any(cells.runs(lb, n, row) for lb in cells.labels)]
-    if not rows:
+    panels = _case_panels(cells, n, (4.2, 3.3))
+    if panels is None:
         return []
-    nr, nc = _panel_grid(len(rows))
-    fig = Figure(figsize=(4.2 * nc, 3.3 * nr))
-    axes = np.atleast_1d(fig.subplots(nr, nc, squeeze=False)).ravel()
+    fig, axes, rows = panels
     colours = _colours(cells.labels)
     drawn = 0
     for ax, row in zip(axes, rows, strict=False):
@@ -137,8 +153,6 @@ def fig_convergence(cells: Cells, n: int, base: Path, formats: Sequence[str] = F
         ax.grid(alpha=0.3)
     if not drawn:
         return []  # no run of this study kept its best-so-far history
-    for ax in axes[len(rows) :]:
-        ax.set_visible(False)
     handles, names = axes[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=min(6, max(1, len(names))), fontsize=8)
     fig.suptitle(f"Fig. 8: convergence, {n} waypoints (median and IQR over runs)")
@@ -148,12 +162,10 @@ def fig_convergence(cells: Cells, n: int, base: Path, formats: Sequence[str] = F
 
 def fig_boxplots(cells: Cells, n: int, base: Path, formats: Sequence[str] = FORMATS) -> list[Path]:
     """Box plots of the feasible runs' costs per case (the count of infeasible runs under each box)."""
-    rows = [row for row in cells.rows if any(cells.runs(lb, n, row) for lb in cells.labels)]
-    if not rows:
+    panels = _case_panels(cells, n, (4.6, 3.6))
+    if panels is None:
         return []
-    nr, nc = _panel_grid(len(rows))
-    fig = Figure(figsize=(4.6 * nc, 3.6 * nr))
-    axes = np.atleast_1d(fig.subplots(nr, nc, squeeze=False)).ravel()
+    fig, axes, rows = panels
     colours = _colours(cells.labels)
     for ax, row in zip(axes, rows, strict=False):
         labels = [lb for lb in cells.labels if cells.runs(lb, n, row)]
@@ -178,8 +190,6 @@ def fig_boxplots(cells: Cells, n: int, base: Path, formats: Sequence[str] = FORM
         ax.set_title(f"case {row_text(row)}", fontsize=10)
         ax.tick_params(axis="y", labelsize=7)
         ax.grid(alpha=0.3, axis="y")
-    for ax in axes[len(rows) :]:
-        ax.set_visible(False)
     fig.suptitle(f"Cost per case, {n} waypoints (feasible runs)")
     fig.tight_layout()
     return save(fig, base, formats)
