@@ -465,7 +465,7 @@ def report(
 
     if not store.is_file():  # before sqlite, which would create an empty store
         raise StoreError(f"results store {store} does not exist")
-    from .study.report import write_report
+    from .study.report import cells_short, write_report
     from .study.reproduction import RunMetadata, write_reproduction
     from .study.store import Store
 
@@ -474,9 +474,7 @@ def report(
     for line in rep.warnings:
         typer.echo(f"warning: {line}", err=True)
     if rep.gaps:
-        typer.echo(
-            f"warning: {len(rep.gaps)} cells are missing or short of runs (listed in {out / 'report.md'})", err=True
-        )
+        typer.echo(f"warning: {cells_short(len(rep.gaps))} (listed in {out / 'report.md'})", err=True)
     if doc is not None:
         command = " ".join(["uavplan", *sys.argv[1:]])
         write_reproduction(rep, doc, RunMetadata(commands=[command]))

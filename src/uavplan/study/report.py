@@ -280,11 +280,16 @@ def gap_lines(found: Sequence[tb.Gap], limit: int = 40) -> list[str]:
     return lines
 
 
+def cells_short(count: int) -> str:
+    """'3 cells are missing or short of runs', singular for one."""
+    return f"{count} cell{'s are' if count != 1 else ' is'} missing or short of runs"
+
+
 def render_overview(report: Report) -> str:
     """report.md: what is missing, every table in Markdown and links to the figures."""
     lines = ["# uavplan report", ""]
     if report.gaps:
-        lines += [f"**Incomplete:** {len(report.gaps)} cells are missing or short of runs; the rest is rendered.", ""]
+        lines += [f"**Incomplete:** {cells_short(len(report.gaps))}; the rest is rendered.", ""]
         lines += gap_lines(report.gaps)
         lines.append("")
     for w in report.warnings:

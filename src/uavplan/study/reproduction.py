@@ -17,7 +17,7 @@ import numpy as np
 from . import paper_data
 from . import stats as st
 from . import tables as tb
-from .report import Report, gap_lines
+from .report import Report, cells_short, gap_lines
 
 DISCUSSION_PLACEHOLDER = (
     "_No discussion yet: write it in `{name}` next to this file (where ACOSRA_R is or is not the best, "
@@ -199,7 +199,7 @@ def render_reproduction(
     lines += [f"- {note}" for note in meta.notes]
     lines.append("")
     if report.gaps:
-        lines += ["## Missing runs", "", f"{len(report.gaps)} cells are missing or short of runs:", ""]
+        lines += ["## Missing runs", "", f"{cells_short(len(report.gaps))}:", ""]
         lines += [*gap_lines(report.gaps), ""]
     lines += ["## Tables beside the paper's", ""]
     for name in ("table2_vs_paper", "table3_vs_paper", "table4_vs_paper", "table6_vs_paper", "table7_vs_paper"):

@@ -231,14 +231,14 @@ def gaps(study: str, cells: Cells) -> list[Gap]:
     return out
 
 
-def mean_std_text(summary: st.CostSummary, expected: int, digits: int = 0) -> str:
-    """``mean ± std`` with the feasible count when some runs are infeasible and the run count when short."""
+def mean_std_text(summary: st.CostSummary, expected: int, mark: str = "", digits: int = 0) -> str:
+    """``mean ± std`` and its mark, with the feasible count if some runs are infeasible and the run count if short."""
     if summary.runs == 0:
         return MISSING
     if summary.feasible == 0:
-        text = f"inf (0/{summary.runs} feasible)"
+        text = f"inf{mark} (0/{summary.runs} feasible)"
     else:
-        text = f"{summary.mean:.{digits}f} ± {summary.std:.{digits}f}"
+        text = f"{summary.mean:.{digits}f} ± {summary.std:.{digits}f}{mark}"
         if summary.feasible < summary.runs:
             text += f" ({summary.feasible}/{summary.runs} feasible)"
     if summary.runs < expected:
@@ -275,10 +275,7 @@ def mean_std_tables(
         line = [f"{n}", row_text(row)]
         side = [f"{n}", row_text(row)]
         for j, lb in enumerate(cells.labels):
-            text = mean_std_text(st.summarise(cells.costs(lb, n, row)), cells.expected)
-            if text != MISSING:
-                text += _mark(verdict, lb)
-            line.append(text)
+            line.append(mean_std_text(st.summarise(cells.costs(lb, n, row)), cells.expected, _mark(verdict, lb)))
             if lb == verdict.best:
                 bold.add((i, j + 2))
         # beside the paper: our cell, then the paper's; bold our best and the paper's best
@@ -681,7 +678,7 @@ def table4(records: Sequence[RunRecord], expected: int | None = None) -> list[Ta
         for k in keys:
             mu, lam = mu_lambda(groups[k][0])
             name = k[2] + " | " + k[3]
-            text = mean_std_text(st.summarise(st.costs_of(groups[k])), exp) + _mark(verdict, name)
+            text = mean_std_text(st.summarise(st.costs_of(groups[k])), exp, _mark(verdict, name))
             head = [
                 f"{k[0]}",
                 row_text(k[1]),
