@@ -161,6 +161,14 @@ def test_table4_groups_by_sweep_and_meets_the_paper() -> None:
     assert beside.rows[1][7] == "5322 ± 389" and beside.rows[0][7] == "5588 ± 338*"
     assert tuned_params(recs).mu == 0.05 and tuned_params(recs).q0_lambda == 0.15
     assert tuned_params([]).mu == 0.05
+    # a store that swept q0_m as μ: read as μ, and said so
+    as_m = [
+        record("ACOSRA_R", 5000.0, run=i, experiment="tuning", sweep={"q0_m": 0.05, "q0_lambda": 0.15})
+        for i in range(3)
+    ]
+    ours, beside = tb.table4(select(as_m, tb.TUNING))
+    assert (ours.rows[0][3], beside.rows[0][7]) == ("0.05", "5322 ± 389")
+    assert tb.Q0_M_AS_MU in ours.notes
 
 
 def test_time_table_beside_the_paper() -> None:

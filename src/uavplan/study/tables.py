@@ -623,6 +623,10 @@ def time_tables(cells: Cells) -> list[Table]:
 # --- Table 4: the (μ, λ) tuning grid ------------------------------------------------------------
 
 MU_KEYS = ("mu", "u", "μ")
+Q0_M_AS_MU = (
+    "This store swept `q0_m` (m of Eq. 19) as μ; the paper's μ is the rate of Eq. 21 (`mu`, Table 5's u = 0.05): "
+    "its Table 4 values 0.02 and 0.05 lie outside m's stated range [0.1, 0.5]."
+)
 LAMBDA_KEYS = ("q0_lambda", "lam", "lambda", "λ")
 
 
@@ -631,8 +635,11 @@ def _first(d: dict[str, Any], keys: Sequence[str]) -> Any:
 
 
 def mu_lambda(record: RunRecord) -> tuple[float | None, float | None]:
-    """(μ of Eq. 21, λ of Eq. 19) of a tuning run: the swept values, else the resolved parameters."""
-    mu = _first(record.sweep, MU_KEYS)
+    """(μ of Eq. 21, λ of Eq. 19) of a tuning run: the swept values, else the resolved parameters.
+
+    A sweep of ``q0_m`` without ``mu`` is read as the study's μ (see :data:`Q0_M_AS_MU`).
+    """
+    mu = _first(record.sweep, (*MU_KEYS, "q0_m"))
     lam = _first(record.sweep, LAMBDA_KEYS)
     mu = _first(record.params, MU_KEYS) if mu is None else mu
     lam = _first(record.params, LAMBDA_KEYS) if lam is None else lam
@@ -701,6 +708,8 @@ def table4(records: Sequence[RunRecord], expected: int | None = None) -> list[Ta
         "μ is the decay rate of Eq. 21 (p_r, parameter `mu`), λ the decay of q0 in Eq. 19 (`q0_lambda`); "
         "the paper tunes them on case 1 with 10 waypoints and keeps μ = 0.05, λ = 0.15.",
     ]
+    if any("q0_m" in r.sweep and not any(k in r.sweep for k in MU_KEYS) for r in records):
+        notes.append(Q0_M_AS_MU)
     return [
         Table("table4", "Table 4. Total cost of ACOSRA_R per (μ, λ).", cols, rows, bold, notes),
         Table("table4_vs_paper", "Table 4 beside the paper's.", [*cols, "paper"], side_rows, side_bold, notes),
