@@ -370,3 +370,10 @@ def test_tiny_populations(name: str, update: str, pop: int) -> None:
     """Partners and distinct indices degrade gracefully below the algorithms' natural minimum sizes."""
     res = make_optimiser(name, pop_size=pop, update=update).run(sphere(3), 200, np.random.default_rng(0))
     assert res.evaluations == 200 and math.isfinite(res.cost) and not np.isnan(res.history).any()
+
+
+def test_hloa_distinct_indices_bounded_when_rejection_fails(monkeypatch: pytest.MonkeyPatch) -> None:
+    """k = m leaves rejection a tiny chance per round; with no rounds at all the fallback still gives distinct rows."""
+    monkeypatch.setattr(hloa_mod, "_REDRAW_ROUNDS", 0)
+    r = hloa_mod.distinct_indices(2000, 4, 4, np.random.default_rng(1))
+    assert np.all(np.sort(r, axis=1) == np.arange(4))

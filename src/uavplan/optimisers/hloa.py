@@ -58,17 +58,28 @@ class HloaParams:
     crypsis: Literal["code", "split"] = "code"  # c1 scales the whole bracket (MATLAB) or only its 1st term
 
 
+#: Rejection rounds before the remaining repeating rows are drawn as permutations.
+_REDRAW_ROUNDS = 64
+
+
 def distinct_indices(count: int, m: int, k: int, rng: np.random.Generator) -> IntArray:
     """``count`` rows of ``k`` pairwise distinct indices in [0, m) (repeats allowed only when m < k)."""
     r = rng.integers(0, m, (count, k))
     if m < k:
         return r
-    while True:
+    for _ in range(_REDRAW_ROUNDS):
         s = np.sort(r, axis=1)
         bad = (s[:, 1:] == s[:, :-1]).any(axis=1)
         if not bad.any():
             return r
         r[bad] = rng.integers(0, m, (int(bad.sum()), k))
+    # Rows still repeating after every redraw get k distinct indices directly (the leading k of a random
+    # permutation); rejection keeps the stream of the usual case, this bound keeps a tiny m from looping long.
+    s = np.sort(r, axis=1)
+    bad = (s[:, 1:] == s[:, :-1]).any(axis=1)
+    if bad.any():
+        r[bad] = np.argsort(rng.random((int(bad.sum()), m)), axis=1)[:, :k]
+    return r
 
 
 def signs(count: int, rng: np.random.Generator) -> FloatArray:
