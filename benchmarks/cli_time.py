@@ -7,7 +7,7 @@ Rows (medians over ``--repeat`` runs):
 - the same without ``--out`` (no figures, no files);
 - ``plan --out`` on a first run: an empty numba cache (``NUMBA_CACHE_DIR`` pointed at a new folder), as
   right after installation;
-- ``cost --json`` on ``--cost-paths`` random paths of n = 10 from a CSV (paths/s end to end);
+- ``cost --json`` on ``--cost-paths`` random paths of n = 10 from a CSV of repr floats (paths/s end to end);
 - ``experiment`` on a 2-worker grid (peak RSS summed over the processes is not measured; the largest one is).
 
 The baseline measured in the same run is Python's own start-up (``python -c pass``), printed with
@@ -108,10 +108,11 @@ def _write_paths(path: Path, m: int) -> None:
 
     problem = PathProblem(paper_scenario(1, 10))
     w = problem.encoding.decode(problem.sample_uniform(m, np.random.default_rng(0)))
-    rows = np.column_stack([np.repeat(np.arange(m), 10), w.reshape(-1, 3)])
-    with path.open("w") as fh:
+    ids = np.repeat(np.arange(m), 10).tolist()
+    xyz = w.reshape(-1, 3).tolist()
+    with path.open("w") as fh:  # repr floats (16-17 digits), as uavplan's own files are written
         fh.write("path,x,y,z\n")
-        np.savetxt(fh, rows, fmt=["%d", "%.6f", "%.6f", "%.6f"], delimiter=",")
+        fh.writelines(f"{i},{x!r},{y!r},{z!r}\n" for i, (x, y, z) in zip(ids, xyz, strict=True))
 
 
 def main() -> None:

@@ -46,6 +46,58 @@ def test_random_file_bit_identical(tmp_path: Path) -> None:
     _same(p)
 
 
+def test_repr_file_takes_the_fast_path_bit_identical(tmp_path: Path) -> None:
+    """Files as our own writers make them (repr, 16-17 digits) are parsed by the kernel, exactly."""
+    rng = np.random.default_rng(1)
+    m = 20_000
+    x = rng.uniform(1, SC.terrain.width, m)
+    y = rng.uniform(1, SC.terrain.height, m)
+    z = rng.uniform(-50, 400, m) * 10.0 ** rng.integers(-3, 3, m)
+    z[:10] = [2.0**60, 2.0**60 + 2**7, 123456789012345678.0, 0.1, 1e-5, 5e-324 * 0, 3.0, 1e15, 9007199254740993, 7.5]
+    rows = enumerate(zip(x.tolist(), y.tolist(), z.tolist(), strict=True))
+    lines = [f"{i // 5},{a!r},{b!r},{c!r}" for i, (a, b, c) in rows]
+    lines = [ln for ln in lines if "e" not in ln]  # exponents go to the line-by-line reader by design
+    p = _write(tmp_path, "path,x,y,z\n" + "\n".join(lines) + "\n")
+    assert _read_fast(p, SC.terrain) is not None
+    _same(p)
+
+
+def test_long_quotient_exact_or_declines() -> None:
+    """16-18 digit decimals: the kernel's quotient equals float() of the text, or it declines (NaN) near a midpoint."""
+    from decimal import Decimal
+
+    from uavplan._csv_numba import _POW10, long_quotient
+
+    rng = np.random.default_rng(2)
+    declined = 0
+    for _ in range(20_000):
+        digits = int(rng.integers(16, 19))
+        mant = int(rng.integers(10 ** (digits - 1), 10**digits))
+        frac = int(rng.integers(1, 23))
+        v = long_quotient(mant, _POW10[frac])
+        if np.isnan(v):
+            declined += 1
+        else:
+            assert v == float(Decimal(mant).scaleb(-frac)), (mant, frac)
+    assert declined < 100  # exact ties of large values (e.g. k + 0.5 near 2^53) are declined, rightly
+    # exact ties: k + 1/2 just below 2^53 (ulp 1) and k + 1/4, k + 3/4 below 2^52 (ulp 1/2)
+    for k in rng.integers(2**52, 2**53, 500).tolist():
+        got = long_quotient(k * 10 + 5, 10.0)
+        assert np.isnan(got) or got == float(f"{k}.5")
+    for k in rng.integers(2**51, 2**52, 500).tolist():
+        for tail in (25, 75):
+            got = long_quotient(k * 100 + tail, 100.0)
+            assert np.isnan(got) or got == float(f"{k}.{tail}")
+    # exact midpoints between neighbouring doubles, written with 17-18 digits: exact or declined, never wrong
+    for v in rng.uniform(1, 1e4, 2000).tolist():
+        mid = (Decimal(v) + Decimal(float(np.nextafter(v, np.inf)))) / 2
+        for digits in (17, 18):
+            frac = digits - 1 - mid.adjusted()
+            mant = int(mid.scaleb(frac).to_integral_value())
+            got = long_quotient(mant, _POW10[frac])
+            assert np.isnan(got) or got == float(Decimal(mant).scaleb(-frac))
+
+
 @pytest.mark.parametrize(
     "body",
     [
