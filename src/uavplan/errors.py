@@ -49,3 +49,15 @@ class ResourceLimitError(UavplanError):
 
 class OutputPathError(UavplanError):
     """An output folder that is an existing file, cannot be created or is not writable."""
+
+
+class GeoreferenceError(UavplanError):
+    """A map that cannot be placed on the Earth: no georeference and no origin, or a malformed origin."""
+
+
+class ExportError(UavplanError):
+    """A plan that cannot be exported: infeasible, unsafe, an unknown format or altitude frame."""
+
+
+class MissionFileError(UavplanError):
+    """A malformed mission file (QGC WPL, QGroundControl .plan) given to uavplan's readers."""

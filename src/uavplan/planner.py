@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from .errors import BudgetError, ParameterError
 from .files import prepare_output_dir, try_write
+from .georef import terrain_record
 from .limits import check_batch, check_budget
 from .optimisers import Optimiser, OptimiseResult, get_algorithm, make_optimiser
 from .optimisers.aco import CODE_PROFILE, AcoFamily
@@ -65,6 +66,8 @@ class PlanResult:
             "path_abs": self.points_abs.tolist(),
             "safety": self.flight.report(),
             "flight_path": self.flight_path.tolist(),
+            # For `uavplan export` and `uavplan view`: the DEM to reload and where the map lies on the Earth.
+            "terrain_record": terrain_record(self.scenario.terrain, self.scenario.geo_origin),
         }
 
 

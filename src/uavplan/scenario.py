@@ -90,6 +90,8 @@ class Scenario:
     obstacles: Cylinders = field(default_factory=lambda: Cylinders.from_rows([]))
     cost: CostParams = field(default_factory=CostParams)
     encoding: EncodingParams = field(default_factory=EncodingParams)
+    # Where the map lies on the Earth when its DEM has no CRS: [terrain] origin = [lat, lon, alt_amsl] (georef.py).
+    geo_origin: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", np.asarray(self.start, dtype=np.float64).reshape(3))
@@ -373,6 +375,9 @@ class _TerrainSpec(BaseModel):
     dem: str | None = None
     synthetic: _Synthetic | None = None
     fill_nodata: bool = False
+    origin: (
+        tuple[Annotated[float, Field(ge=-90, le=90)], Annotated[float, Field(ge=-180, le=180)], float] | None
+    ) = None  # latitude, longitude of the map's origin corner; AMSL altitude of the map's height 0
 
     @model_validator(mode="after")
     def _one_source(self) -> _TerrainSpec:
@@ -458,6 +463,7 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             obstacles=Cylinders.from_rows(rows),
             cost=CostParams(c.weights, c.uav_size, c.danger_distance, c.turn_max_deg, c.climb_max_deg),
             encoding=EncodingParams(spec.encoding.r_max_factor, spec.encoding.angle_range, spec.encoding.phi_axis),
+            geo_origin=t.origin,
         )
     except ScenarioError as exc:
         raise ScenarioError(f"{p}: {str(exc).split(': ', 1)[-1]}") from exc

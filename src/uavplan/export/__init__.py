@@ -1,0 +1,132 @@
+"""Mission export: a plan's verified flight path as QGroundControl .plan, MAVLink WPL, GeoJSON, KML or CSV.
+
+``export_plan`` reads result.json, places the path on the Earth (georef), builds the mission in the
+chosen altitude frame and writes the file atomically (a temporary file renamed into place), so a
+failed export never leaves a partial file. Needs the optional extra ``export`` (pyproj, pymap3d).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import ExportError, OutputPathError
+from ..georef import georef_from_record, terrain_record
+from ..resultfile import read_plan_file
+from .gis import geojson_text, kml_text
+from .mission import ALTITUDE_FRAMES, DEFAULT_SPACING, Mission, build_mission, check_frame, check_spacing
+from .qgc import plan_text
+from .wpl import wpl_text
+
+
+def csv_text(mission: Mission) -> str:
+    """One row per waypoint: map x, y, z (absolute), height above ground, latitude, longitude, AMSL, frame altitude."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    header = ["index", "kind", "x", "y", "z", "height_above_ground", "lat", "lon", "alt_amsl", "alt_frame", "alt"]
+    writer.writerow(header)
+    alt = mission.altitude
+    for i in range(mission.points.shape[0]):
+        x, y, z = (repr(float(v)) for v in mission.points[i])
+        writer.writerow(
+            [
+                i,
+                "takeoff" if i == 0 else "waypoint",
+                x,
+                y,
+                z,
+                repr(float(mission.above_ground[i])),
+                repr(float(mission.lat[i])),
+                repr(float(mission.lon[i])),
+                repr(float(mission.amsl[i])),
+                mission.frame,
+                repr(float(alt[i])),
+            ]
+        )
+    return buf.getvalue()
+
+
+WRITERS: dict[str, Callable[[Mission], str]] = {
+    "qgc": plan_text,
+    "wpl": wpl_text,
+    "geojson": geojson_text,
+    "kml": kml_text,
+    "csv": csv_text,
+}
+FORMATS: tuple[str, ...] = tuple(WRITERS)
+
+
+def check_format(fmt: str) -> str:
+    """An export format name, or :class:`ExportError` listing the formats."""
+    if fmt not in WRITERS:
+        raise ExportError(f"unknown export format '{fmt}'; expected one of {', '.join(FORMATS)}")
+    return fmt
+
+
+def write_atomic(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder, renamed into place."""
+    out = Path(path)
+    if out.is_dir():
+        raise OutputPathError(f"--out {out} is a folder; give a file name")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise OutputPathError(f"cannot write {out}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return out
+
+
+@dataclass(frozen=True)
+class ExportReport:
+    """What was exported: the file, the mission and its notes."""
+
+    path: Path
+    mission: Mission
+
+
+def export_plan(
+    result: str | os.PathLike[str],
+    fmt: str,
+    out: str | os.PathLike[str],
+    *,
+    origin: Sequence[float] | None = None,
+    altitude: str = "amsl",
+    spacing: float = DEFAULT_SPACING,
+) -> ExportReport:
+    """Export the verified flight path of ``result`` (a result.json) as ``fmt`` to ``out``.
+
+    Every argument is checked before anything is read; nothing is written unless all succeeds.
+    """
+    writer = WRITERS[check_format(fmt)]
+    check_frame(altitude)
+    check_spacing(spacing)
+    if fmt == "kml" and altitude != "amsl":
+        raise ExportError("KML is written with absolute altitudes (AMSL): use --altitude amsl")
+    plan = read_plan_file(result)
+    record = plan.doc.get("terrain_record") or terrain_record(plan.scenario.terrain, plan.scenario.geo_origin)
+    georef = georef_from_record(record, origin)
+    mission = build_mission(plan, georef, altitude, spacing)
+    return ExportReport(write_atomic(out, writer(mission)), mission)
+
+
+__all__ = [
+    "ALTITUDE_FRAMES",
+    "FORMATS",
+    "ExportReport",
+    "check_format",
+    "csv_text",
+    "export_plan",
+    "write_atomic",
+]

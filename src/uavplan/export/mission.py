@@ -1,0 +1,214 @@
+"""A plan as a mission: the verified flight path as waypoints, placed on the Earth, in a chosen altitude frame.
+
+Which path: the curve result.json says is safe. The polyline's own vertices are the waypoints;
+the smoothed curve is resampled at ``spacing`` along its length, and the straight legs between
+those samples are checked like any flight path (terrain band, obstacle solids, map) against the
+verified curve — the spacing is halved until they are as safe.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ExportError
+from ..georef import Georef
+from ..resultfile import PlanFile
+from ..trajectory import CurveSafety, compare_safety, curve_safety, densify_polyline, drop_repeated_points
+
+FloatArray = NDArray[np.float64]
+AltitudeFrame = Literal["terrain", "relative", "amsl"]
+ALTITUDE_FRAMES: tuple[str, ...] = ("terrain", "relative", "amsl")
+DEFAULT_SPACING = 20.0
+MIN_SPACING = 1.0
+RING_POINTS = 64
+
+
+@dataclass(frozen=True)
+class ObstacleZone:
+    """One cylinder on the Earth: centre, radius R + D (metres), base and top AMSL, a polygon ring."""
+
+    index: int
+    lat: float
+    lon: float
+    radius_m: float  # R + D: what the cost calls a collision
+    base_amsl: float
+    top_amsl: float
+    height: float
+    ring: FloatArray  # (RING_POINTS + 1, 2) lat, lon, closed, counter-clockwise on the map of the Earth
+    flown_over: bool  # the path passes horizontally within R + D (above the top): no 2-D exclusion fence
+
+
+@dataclass(frozen=True)
+class Mission:
+    """Waypoints (takeoff point first, goal last) with map, geodetic and frame altitudes, and the obstacles."""
+
+    name: str
+    points: FloatArray  # (n, 3) map x, y, absolute altitude
+    above_ground: FloatArray  # (n,) height above the DEM
+    lat: FloatArray
+    lon: FloatArray
+    amsl: FloatArray
+    frame: AltitudeFrame
+    home: tuple[float, float, float]  # lat, lon, AMSL of the ground under the start
+    obstacles: list[ObstacleZone]
+    source: str  # "polyline" or "smoothed"
+    spacing: float | None  # the resampling spacing used for a smoothed curve
+    georef: str
+    safety: CurveSafety  # of the exported legs, densely sampled
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def altitude(self) -> FloatArray:
+        """Altitudes in the mission's frame."""
+        if self.frame == "terrain":
+            return self.above_ground
+        if self.frame == "relative":
+            return self.amsl - self.home[2]
+        return self.amsl
+
+
+def check_frame(frame: str) -> AltitudeFrame:
+    """An altitude frame name, or :class:`ExportError` listing the frames."""
+    if frame not in ALTITUDE_FRAMES:
+        raise ExportError(f"unknown altitude frame '{frame}'; expected one of {', '.join(ALTITUDE_FRAMES)}")
+    return frame  # type: ignore[return-value]
+
+
+def check_spacing(spacing: float) -> float:
+    """A resampling spacing: a finite number of at least :data:`MIN_SPACING` map units."""
+    if not (isinstance(spacing, int | float) and math.isfinite(spacing) and spacing >= MIN_SPACING):
+        raise ExportError(f"--spacing must be a finite number >= {MIN_SPACING:g}, got {spacing}")
+    return float(spacing)
+
+
+def resample_curve(curve: FloatArray, spacing: float) -> FloatArray:
+    """Points on a dense curve at equal arc length, at most ``spacing`` apart; its first and last points kept."""
+    seg = np.linalg.norm(np.diff(curve, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    count = max(1, math.ceil(s[-1] / spacing))
+    targets = np.linspace(0.0, s[-1], count + 1)
+    out = np.stack([np.interp(targets, s, curve[:, k]) for k in range(3)], axis=1)
+    out[0], out[-1] = curve[0], curve[-1]
+    return out
+
+
+def _legs_safety(plan: PlanFile, points: FloatArray) -> CurveSafety:
+    return curve_safety(plan.scenario, densify_polyline(points))
+
+
+def mission_points(plan: PlanFile, spacing: float = DEFAULT_SPACING) -> tuple[FloatArray, str, float | None, list[str]]:
+    """The waypoints to fly (absolute altitude), which curve they come from, the spacing used, notes."""
+    if not plan.feasible:
+        raise ExportError(f"{plan.path}: the plan is infeasible (no collision-free path was found); nothing to export")
+    notes: list[str] = []
+    if plan.flight_choice != "smoothed":
+        pts = drop_repeated_points(plan.waypoints_abs, tol=1e-9)
+        return pts, "polyline", None, notes
+    curve = plan.flight_path
+    reference = curve_safety(plan.scenario, curve)
+    step = check_spacing(spacing)
+    while True:
+        pts = resample_curve(curve, step)
+        reasons = compare_safety(plan.scenario, reference, _legs_safety(plan, pts))
+        if not reasons:
+            break
+        if step <= MIN_SPACING:
+            raise ExportError(
+                f"{plan.path}: the smoothed curve's waypoints at {step:g} spacing are less safe than the curve: "
+                + "; ".join(reasons)
+            )
+        step = max(MIN_SPACING, step / 2.0)
+    if step < spacing:
+        notes.append(f"spacing reduced from {spacing:g} to {step:g} so the straight legs are as safe as the curve")
+    return pts, "smoothed", step, notes
+
+
+def _zones(plan: PlanFile, georef: Georef, legs: FloatArray) -> list[ObstacleZone]:
+    import pymap3d
+
+    o = plan.scenario.obstacles
+    inflate = plan.scenario.cost.uav_size
+    theta = np.linspace(0.0, 2.0 * math.pi, RING_POINTS + 1)
+    zones = []
+    for k in range(o.count):
+        r = float(o.radius[k] + inflate)
+        cx, cy = float(o.cx[k]), float(o.cy[k])
+        lat_c, lon_c, base = (float(v) for v in georef.to_geodetic(cx, cy, float(o.base[k])))
+        # Map +y is south: east, then north (-y), then west is counter-clockwise on the Earth (GeoJSON's rule).
+        ring_lat, ring_lon, _ = georef.to_geodetic(cx + r * np.cos(theta), cy - r * np.sin(theta), np.zeros_like(theta))
+        ring_lat[-1], ring_lon[-1] = ring_lat[0], ring_lon[0]
+        east, north, _ = pymap3d.geodetic2enu(ring_lat, ring_lon, 0.0 * ring_lat, lat_c, lon_c, 0.0)
+        horizontal = np.hypot(legs[:, 0] - cx, legs[:, 1] - cy)
+        zones.append(
+            ObstacleZone(
+                index=k,
+                lat=lat_c,
+                lon=lon_c,
+                radius_m=float(np.mean(np.hypot(east[:-1], north[:-1]))),
+                base_amsl=base,
+                top_amsl=base + float(o.height[k]),
+                height=float(o.height[k]),
+                ring=np.stack([ring_lat, ring_lon], axis=1),
+                flown_over=bool((horizontal <= r).any()),
+            )
+        )
+    return zones
+
+
+def build_mission(plan: PlanFile, georef: Georef, frame: str = "amsl", spacing: float = DEFAULT_SPACING) -> Mission:
+    """The mission of a plan: waypoints on the Earth in ``frame``, the obstacles as zones."""
+    chosen = check_frame(frame)
+    check_spacing(spacing)
+    pts, source, step, notes = mission_points(plan, spacing)
+    terrain = plan.scenario.terrain
+    if source == "polyline":
+        # The planner's own heights above ground at its waypoints, exactly as result.json has them.
+        rel = drop_repeated_points(plan.waypoints, tol=1e-9)
+        above = rel[:, 2] if rel.shape == pts.shape else pts[:, 2] - terrain.height_at(pts[:, 0], pts[:, 1])
+    else:
+        above = pts[:, 2] - terrain.height_at(pts[:, 0], pts[:, 1])
+    lat, lon, amsl = georef.to_geodetic(pts[:, 0], pts[:, 1], pts[:, 2])
+    ground = float(terrain.height_at(pts[0, 0], pts[0, 1]))
+    home_lat, home_lon, home_amsl = (float(v) for v in georef.to_geodetic(pts[0, 0], pts[0, 1], ground))
+    legs = densify_polyline(pts)
+    zones = _zones(plan, georef, legs)
+    over = [z.index for z in zones if z.flown_over]
+    if over:
+        notes.append(
+            "obstacles flown over (not fenced, a 2-D exclusion circle would forbid the path): "
+            + ", ".join(str(i) for i in over)
+        )
+    return Mission(
+        name=f"{plan.scenario.name} {plan.doc.get('algorithm', '')}".strip(),
+        points=pts,
+        above_ground=np.asarray(above, dtype=np.float64),
+        lat=lat,
+        lon=lon,
+        amsl=amsl,
+        frame=chosen,
+        home=(home_lat, home_lon, home_amsl),
+        obstacles=zones,
+        source=source,
+        spacing=step,
+        georef=georef.describe(),
+        safety=curve_safety(plan.scenario, legs),
+        notes=notes,
+    )
+
+
+__all__ = [
+    "ALTITUDE_FRAMES",
+    "DEFAULT_SPACING",
+    "Mission",
+    "ObstacleZone",
+    "build_mission",
+    "check_frame",
+    "check_spacing",
+    "mission_points",
+    "resample_curve",
+]
