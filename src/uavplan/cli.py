@@ -479,6 +479,8 @@ def fly(
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Write fly.png (and fly.gif).")] = True,
 ) -> None:
     """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11)."""
+    import importlib.util
+
     from .files import prepare_output_dir, try_write
     from .limits import check_flight_steps
     from .local.dwa import DwaParams
@@ -541,6 +543,10 @@ def fly(
         writers["fly.png"] = lambda: plot_flight(flight, out / "fly.png")
         if gif:
             writers["fly.gif"] = lambda: animate_flight(flight, out / "fly.gif")
+        if importlib.util.find_spec("plotly") is not None:  # the interactive view (extra 'view')
+            from .view import write_flight_view
+
+            writers["view.html"] = lambda: write_flight_view(sc, path.points, flight.log.pos, out / "view.html")
     failed = {name: reason for name, make in writers.items() if (reason := try_write(make)) is not None}
 
     m = flight.metrics
@@ -563,6 +569,63 @@ def fly(
     names = ["trajectory.csv", "flight.json", *(n for n in writers if n not in failed)]
     typer.echo(f"wrote {out}/" + ", ".join(names))
     _report_failures(failed)
+
+
+# --------------------------------------------------------------------------------------------
+# Mission export and the interactive view (issue 9).
+
+
+@app.command("export")
+def export_cmd(
+    result: Annotated[Path, typer.Argument(help="result.json written by 'uavplan plan --out'.")],
+    fmt: Annotated[str, typer.Option("--format", "-f", help="qgc (.plan), wpl, geojson, kml or csv.")] = "qgc",
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="File to write (required).")] = None,
+    origin: Annotated[
+        str | None, typer.Option("--origin", help="LAT,LON,ALT of the map's origin corner (a map without a CRS).")
+    ] = None,
+    altitude: Annotated[
+        str, typer.Option("--altitude", help="terrain (above ground), relative (to home) or amsl.")
+    ] = "amsl",
+    spacing: Annotated[
+        float, typer.Option("--spacing", help="Waypoint spacing along a smoothed curve, map units (>= 1).")
+    ] = 20.0,
+) -> None:
+    """Export a plan's verified flight path for a ground station (QGroundControl, Mission Planner) or a GIS."""
+    from .export import check_format, export_plan
+    from .export.mission import check_frame, check_spacing
+    from .georef import parse_origin
+
+    check_format(fmt)
+    check_frame(altitude)
+    check_spacing(spacing)
+    where = parse_origin(origin) if origin is not None else None
+    if out is None:
+        raise ParameterError("--out FILE is required")
+    report = export_plan(result, fmt, out, origin=where, altitude=altitude, spacing=spacing)
+    m = report.mission
+    spaced = f" at spacing {m.spacing:g}" if m.spacing else ""
+    typer.echo(
+        f"wrote {report.path}: {m.points.shape[0]} waypoints from the {m.source} flight path{spaced}, "
+        f"altitudes {m.frame}, placed through {m.georef}"
+    )
+    typer.echo(
+        f"legs: min clearance to obstacles {_metres(m.safety.min_obstacle_clearance)}, "
+        f"min height above ground {_metres(m.safety.min_ground_clearance)}"
+    )
+    for note in m.notes:
+        typer.echo(f"note: {note}")
+
+
+@app.command()
+def view(
+    results: Annotated[list[Path], typer.Argument(help="One or more result.json files (compared on one page).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="HTML file to write.")] = Path("plan.html"),
+) -> None:
+    """Write an interactive 3-D view (self-contained HTML) of one or more plans."""
+    from .view import write_view_files
+
+    path = write_view_files(results, out)
+    typer.echo(f"wrote {path}")
 
 
 def main() -> None:

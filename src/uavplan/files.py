@@ -48,3 +48,33 @@ def try_write(write: Callable[[], object]) -> str | None:
     except Exception as exc:  # a figure must never cost the user the plan it illustrates
         return f"{type(exc).__name__}: {exc}"
     return None
+
+
+def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` to the file ``path`` through a temporary file in its folder, renamed into place.
+
+    A failure (a full disk, an interrupt) leaves no partial file: the old file, if any, stays as it was.
+    """
+    out = Path(path)
+    if out.is_dir():
+        raise OutputPathError(f"{out} is a folder; give a file name")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise OutputPathError(f"cannot write {out}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes the file private; give it the usual permissions
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return out
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

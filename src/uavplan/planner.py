@@ -235,7 +235,24 @@ def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bo
                 files[name] = target
             else:
                 failed[target.name] = reason
+        _write_view(plan, out, files, failed)
     return WrittenPlan(files, failed)
+
+
+def _write_view(plan: PlanResult, out: Path, files: dict[str, Path], failed: dict[str, str]) -> None:
+    """view.html, the interactive 3-D view, when plotly (the extra ``view``) is installed."""
+    import importlib.util
+
+    if importlib.util.find_spec("plotly") is None:
+        return
+    from .view import write_plan_view
+
+    target = out / "view.html"
+    reason = try_write(lambda: write_plan_view(plan.scenario, plan.to_dict(), target))
+    if reason is None:
+        files["view"] = target
+    else:
+        failed[target.name] = reason
 
 
 __all__ = [

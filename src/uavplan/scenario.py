@@ -375,9 +375,9 @@ class _TerrainSpec(BaseModel):
     dem: str | None = None
     synthetic: _Synthetic | None = None
     fill_nodata: bool = False
-    origin: (
-        tuple[Annotated[float, Field(ge=-90, le=90)], Annotated[float, Field(ge=-180, le=180)], float] | None
-    ) = None  # latitude, longitude of the map's origin corner; AMSL altitude of the map's height 0
+    origin: tuple[Annotated[float, Field(ge=-90, le=90)], Annotated[float, Field(ge=-180, le=180)], float] | None = (
+        None  # latitude, longitude of the map's origin corner; AMSL altitude of the map's height 0
+    )
 
     @model_validator(mode="after")
     def _one_source(self) -> _TerrainSpec:

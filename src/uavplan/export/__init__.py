@@ -10,12 +10,12 @@ from __future__ import annotations
 import csv
 import io
 import os
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import ExportError, OutputPathError
+from ..errors import ExportError
+from ..files import write_text_atomic
 from ..georef import georef_from_record, terrain_record
 from ..resultfile import read_plan_file
 from .gis import geojson_text, kml_text
@@ -68,26 +68,6 @@ def check_format(fmt: str) -> str:
     return fmt
 
 
-def write_atomic(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder, renamed into place."""
-    out = Path(path)
-    if out.is_dir():
-        raise OutputPathError(f"--out {out} is a folder; give a file name")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise OutputPathError(f"cannot write {out}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return out
-
-
 @dataclass(frozen=True)
 class ExportReport:
     """What was exported: the file, the mission and its notes."""
@@ -118,7 +98,7 @@ def export_plan(
     record = plan.doc.get("terrain_record") or terrain_record(plan.scenario.terrain, plan.scenario.geo_origin)
     georef = georef_from_record(record, origin)
     mission = build_mission(plan, georef, altitude, spacing)
-    return ExportReport(write_atomic(out, writer(mission)), mission)
+    return ExportReport(write_text_atomic(out, writer(mission)), mission)
 
 
 __all__ = [
@@ -128,5 +108,4 @@ __all__ = [
     "check_format",
     "csv_text",
     "export_plan",
-    "write_atomic",
 ]

@@ -1,0 +1,270 @@
+"""The interactive 3-D view: a self-contained HTML page (plotly, its JavaScript embedded, no network needed).
+
+Terrain surface (downsampled), the cylinders and their R + D shells, the start and goal, and per
+plan its waypoints and flown path with hover read-outs of height above ground and clearance to
+the nearest obstacle. Several plans of one scenario share a page, to compare algorithms. The y
+axis is reversed so that north is up (map y runs south, as DEM rows do). plotly is the optional
+extra ``view``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import ExportError
+from .files import write_text_atomic
+from .scenario import Scenario
+from .trajectory import obstacle_clearance
+
+FloatArray = NDArray[np.float64]
+VIEW_HINT = "pip install 'uavplan[view]'"
+SURFACE_CELLS = 150
+CYLINDER_SIDES = 40
+COLOURS = ("#1f4fd1", "#d1371f", "#1fa34a", "#9b1fd1", "#d18a1f", "#1fb8c9", "#7a7a7a", "#c91f8c")
+#: Set on <body> once plotly has drawn the page: the number of traces (the browser test reads it).
+DRAWN_ATTRIBUTE = "data-uavplan-traces"
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One polyline to draw: its legend name, points (absolute altitude), whether to mark vertices, colour."""
+
+    name: str
+    points: FloatArray
+    markers: bool
+    colour: str
+    group: str
+
+
+def _plotly() -> Any:
+    try:
+        import plotly.graph_objects as go
+    except ImportError:
+        raise ExportError(f"the interactive view needs plotly ({VIEW_HINT})") from None
+    return go
+
+
+def _cylinder_mesh(scenario: Scenario, extra: float) -> tuple[FloatArray, NDArray[np.int64], list[str]]:
+    """Vertices, triangles and per-vertex hover text of every cylinder (radius R + extra), side and top."""
+    o = scenario.obstacles
+    theta = np.linspace(0.0, 2.0 * math.pi, CYLINDER_SIDES, endpoint=False)
+    verts, tris, text = [], [], []
+    base_index = 0
+    for k in range(o.count):
+        r = float(o.radius[k] + extra)
+        ring_x = o.cx[k] + r * np.cos(theta)
+        ring_y = o.cy[k] + r * np.sin(theta)
+        bottom = np.stack([ring_x, ring_y, np.full_like(theta, o.base[k])], axis=1)
+        top = np.stack([ring_x, ring_y, np.full_like(theta, o.top[k])], axis=1)
+        centre = np.array([[o.cx[k], o.cy[k], o.top[k]]])
+        verts.append(np.vstack([bottom, top, centre]))
+        n = CYLINDER_SIDES
+        i = np.arange(n)
+        j = (i + 1) % n
+        b, t, c = base_index + i, base_index + n + i, base_index + 2 * n
+        bj, tj = base_index + j, base_index + n + j
+        tris += [np.stack([b, bj, t], 1), np.stack([bj, tj, t], 1), np.stack([t, tj, np.full(n, c)], 1)]
+        label = (
+            f"obstacle {k}: radius {o.radius[k]:g}{f' (+{extra:g})' if extra else ''}, "
+            f"base {o.base[k]:g} m, top {o.top[k]:g} m"
+        )
+        text += [label] * (2 * n + 1)
+        base_index += 2 * n + 1
+    if not verts:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), []
+    return np.vstack(verts), np.vstack(tris).astype(np.int64), text
+
+
+def _hover(scenario: Scenario, pts: FloatArray) -> FloatArray:
+    """(n, 3) per point: height above ground, clearance to the nearest cylinder (R), to its R + D shell."""
+    terrain = scenario.terrain
+    x = np.clip(pts[:, 0], 1, terrain.width)
+    y = np.clip(pts[:, 1], 1, terrain.height)
+    above = pts[:, 2] - terrain.height_at(x, y, check=False)
+    clear = obstacle_clearance(scenario, pts)
+    nearest = clear.min(axis=1) if clear.shape[1] else np.full(pts.shape[0], np.nan)
+    return np.stack([above, nearest, nearest - scenario.cost.uav_size], axis=1)
+
+
+def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
+    """The plotly figure of a scenario and the curves drawn over it."""
+    go = _plotly()
+    from .plotting import TERRAIN_CMAP, _terrain_grid
+
+    gx, gy, gz = _terrain_grid(scenario, max_cells=SURFACE_CELLS)
+    traces: list[Any] = [
+        go.Surface(
+            x=gx[0],
+            y=gy[:, 0],
+            z=gz,
+            colorscale=TERRAIN_CMAP,
+            showscale=False,
+            opacity=0.95,
+            name="terrain",
+            hovertemplate="x %{x:.0f}, y %{y:.0f}<br>ground %{z:.1f} m<extra>terrain</extra>",
+        )
+    ]
+    if scenario.obstacles.count:
+        for extra, colour, opacity, name in (
+            (0.0, "#555555", 0.85, "obstacles (R)"),
+            (scenario.cost.uav_size, "#e0a000", 0.25, f"R + D shell (D = {scenario.cost.uav_size:g})"),
+        ):
+            v, tri, text = _cylinder_mesh(scenario, extra)
+            traces.append(
+                go.Mesh3d(
+                    x=v[:, 0],
+                    y=v[:, 1],
+                    z=v[:, 2],
+                    i=tri[:, 0],
+                    j=tri[:, 1],
+                    k=tri[:, 2],
+                    color=colour,
+                    opacity=opacity,
+                    name=name,
+                    showlegend=True,
+                    text=text,
+                    hovertemplate="%{text}<extra></extra>",
+                    flatshading=True,
+                )
+            )
+    ground = scenario.terrain.height_at(
+        np.array([scenario.start[0], scenario.goal[0]]), np.array([scenario.start[1], scenario.goal[1]])
+    )
+    ends = np.array([scenario.start, scenario.goal], dtype=np.float64)
+    ends[:, 2] += ground
+    traces.append(
+        go.Scatter3d(
+            x=ends[:, 0],
+            y=ends[:, 1],
+            z=ends[:, 2],
+            mode="markers+text",
+            text=["start", "goal"],
+            marker={"size": 7, "color": "black", "symbol": ["square", "circle"]},
+            name="start and goal",
+            hovertemplate="%{text}: x %{x:.1f}, y %{y:.1f}, %{z:.1f} m<extra></extra>",
+        )
+    )
+    hover = (
+        "x %{x:.1f}, y %{y:.1f}, altitude %{z:.1f} m<br>above ground %{customdata[0]:.1f} m"
+        "<br>clearance to obstacle %{customdata[1]:.1f} (to R + D %{customdata[2]:.1f})<extra>%{fullData.name}</extra>"
+    )
+    for c in curves:
+        traces.append(
+            go.Scatter3d(
+                x=c.points[:, 0],
+                y=c.points[:, 1],
+                z=c.points[:, 2],
+                mode="lines+markers" if c.markers else "lines",
+                line={"color": c.colour, "width": 3 if c.markers else 6, "dash": "dot" if c.markers else "solid"},
+                marker={"size": 3.5, "color": c.colour},
+                customdata=_hover(scenario, c.points),
+                name=c.name,
+                legendgroup=c.group,
+                hovertemplate=hover,
+            )
+        )
+    t = scenario.terrain
+    top = max(float(t.max_elevation), *(float(c.points[:, 2].max()) for c in curves))
+    if scenario.obstacles.count:
+        top = max(top, float(scenario.obstacles.top.max()))
+    fig = go.Figure(traces)
+    fig.update_layout(
+        title={"text": title},
+        margin={"l": 0, "r": 0, "t": 40, "b": 0},
+        legend={"x": 0.01, "y": 0.98},
+        scene={
+            "xaxis": {"title": {"text": "x"}, "range": [1, t.width]},
+            "yaxis": {"title": {"text": "y (north up)"}, "range": [t.height, 1]},
+            "zaxis": {"title": {"text": "altitude (m)"}, "range": [0, top * 1.05]},
+            "aspectmode": "manual",
+            "aspectratio": {"x": 1.0, "y": t.height / t.width, "z": 0.4},
+        },
+    )
+    return fig
+
+
+def write_html(fig: Any, path: str | os.PathLike[str]) -> Path:
+    """The figure as one HTML file with plotly.js embedded (written atomically); <body> gets the trace count."""
+    script = f"document.body.setAttribute('{DRAWN_ATTRIBUTE}', document.getElementById('{{plot_id}}').data.length);"
+    html = fig.to_html(
+        include_plotlyjs=True, full_html=True, config={"displaylogo": False, "responsive": True}, post_script=script
+    )
+    return write_text_atomic(path, html)
+
+
+def plan_curves(doc: dict[str, Any], label: str, colour: str) -> list[Curve]:
+    """The waypoint polyline and the flown (verified) path of one result.json document."""
+    which = str((doc.get("safety") or {}).get("flight_path", "polyline"))
+    return [
+        Curve(f"{label}: waypoints", np.asarray(doc["path_abs"], dtype=np.float64), True, colour, label),
+        Curve(
+            f"{label}: flight path ({which})", np.asarray(doc["flight_path"], dtype=np.float64), False, colour, label
+        ),
+    ]
+
+
+def _signature(scenario: Scenario) -> str:
+    digest = hashlib.sha256(scenario.terrain.elevation.tobytes())
+    digest.update(scenario.obstacles.rows().tobytes())
+    return digest.hexdigest()
+
+
+def write_view_files(results: Sequence[str | os.PathLike[str]], out: str | os.PathLike[str]) -> Path:
+    """``uavplan view``: the plans of one or more result.json files on one page."""
+    from .resultfile import read_plan_file
+
+    _plotly()
+    if not results:
+        raise ExportError("give at least one result.json")
+    plans = [read_plan_file(r) for r in results]
+    first = plans[0]
+    for p in plans[1:]:
+        if _signature(p.scenario) != _signature(first.scenario):
+            raise ExportError(
+                f"{p.path} is a plan of another map or obstacle set than {first.path}; one page shows one scenario"
+            )
+    curves: list[Curve] = []
+    for i, p in enumerate(plans):
+        label = f"{i + 1}. {p.doc.get('algorithm', '?')}" + (
+            f" (cost {p.doc['cost']:.1f})" if isinstance(p.doc.get("cost"), int | float) else " (infeasible)"
+        )
+        curves += plan_curves(p.doc, label, COLOURS[i % len(COLOURS)])
+    return write_html(figure(first.scenario, curves, f"{first.scenario.name}: {len(plans)} plan(s)"), out)
+
+
+def write_plan_view(scenario: Scenario, doc: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+    """view.html of a plan (``plan --out``)."""
+    label = str(doc.get("algorithm", "plan"))
+    return write_html(figure(scenario, plan_curves(doc, label, COLOURS[0]), f"{scenario.name} · {label}"), path)
+
+
+def write_flight_view(
+    scenario: Scenario, global_path: FloatArray, flown: FloatArray, path: str | os.PathLike[str]
+) -> Path:
+    """view.html of a simulated flight (``fly --out``): the global path and the trajectory flown by the DWA."""
+    curves = [
+        Curve("global path", np.asarray(global_path, dtype=np.float64), False, COLOURS[0], "global"),
+        Curve("flown (DWA)", np.asarray(flown, dtype=np.float64), False, COLOURS[1], "flown"),
+    ]
+    return write_html(figure(scenario, curves, f"{scenario.name} · DWA flight"), path)
+
+
+__all__ = [
+    "DRAWN_ATTRIBUTE",
+    "Curve",
+    "figure",
+    "plan_curves",
+    "write_flight_view",
+    "write_html",
+    "write_plan_view",
+    "write_view_files",
+]
