@@ -15,6 +15,7 @@ tifffile, so result.json records the georeference without them.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -194,12 +195,8 @@ class CrsGeoref:
     grid: MapGrid = MapGrid()
 
     def _transformer(self, inverse: bool) -> Any:
-        try:
-            from pyproj import Transformer
-        except ImportError:
-            raise GeoreferenceError(f"georeferencing through the DEM's CRS needs pyproj ({EXTRA_HINT})") from None
         src, dst = (WGS84, self.raster.crs) if inverse else (self.raster.crs, WGS84)
-        return Transformer.from_crs(src, dst, always_xy=True)
+        return _transformer(src, dst)
 
     def to_geodetic(self, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Latitude, longitude (WGS 84) and AMSL altitude of map points."""
@@ -265,6 +262,16 @@ class EnuGeoref:
     def describe(self) -> str:
         """Which origin."""
         return f"a local east-north-up plane at origin ({self.lat:.7f}, {self.lon:.7f}, {self.alt:g} m AMSL)"
+
+
+@functools.cache
+def _transformer(src: str, dst: str) -> Any:
+    """A pyproj transformer, built once per pair (building one takes about 0.1 s)."""
+    try:
+        from pyproj import Transformer
+    except ImportError:
+        raise GeoreferenceError(f"georeferencing through the DEM's CRS needs pyproj ({EXTRA_HINT})") from None
+    return Transformer.from_crs(src, dst, always_xy=True)
 
 
 def _pymap3d() -> Any:
