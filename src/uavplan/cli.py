@@ -227,7 +227,9 @@ def plan(
         str, typer.Option("--smoothing", help="auto (csaps, else bspline), csaps, bspline or none.")
     ] = "auto",
     param: Annotated[list[str] | None, typer.Option("--param", "-p", help="Optimiser parameter key=value.")] = None,
-    figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Write the PNG figures.")] = True,
+    figures: Annotated[
+        bool, typer.Option("--figures/--no-figures", help="Write the PNG figures (and view.html with plotly).")
+    ] = True,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
     from .files import prepare_output_dir

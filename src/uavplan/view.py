@@ -115,8 +115,8 @@ def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
     ]
     if scenario.obstacles.count:
         for extra, colour, opacity, name in (
-            (0.0, "#555555", 0.85, "obstacles (R)"),
-            (scenario.cost.uav_size, "#e0a000", 0.25, f"R + D shell (D = {scenario.cost.uav_size:g})"),
+            (0.0, "#555555", 0.6, "obstacles (R)"),
+            (scenario.cost.uav_size, "#e0a000", 0.15, f"R + D shell (D = {scenario.cost.uav_size:g})"),
         ):
             v, tri, text = _cylinder_mesh(scenario, extra)
             traces.append(
