@@ -408,3 +408,31 @@ def test_every_format_writes(default_result: Path, tmp_path: Path) -> None:
         path = export_plan(default_result, fmt, tmp_path / f"m.{fmt}", origin=ORIGIN).path
         assert path.stat().st_size > 0
     assert math.isfinite(float(read_wpl(tmp_path / "m.wpl")[1].alt))
+
+
+def test_scenario_origin_places_a_map_without_crs(tmp_path: Path) -> None:
+    """``[terrain] origin`` in a TOML scenario georeferences the export; --origin overrides it."""
+    from uavplan.georef import EnuGeoref
+    from uavplan.scenario import load_scenario_file
+
+    toml = tmp_path / "field.toml"
+    toml.write_text(
+        "[terrain]\nsynthetic = { seed = 3, width = 120, height = 100 }\norigin = [52.0, 5.0, 10.0]\n"
+        "[mission]\nstart = [10, 10, 120]\ngoal = [110, 90, 120]\nwaypoints = 3\n",
+        encoding="utf-8",
+    )
+    sc = load_scenario_file(toml)
+    assert sc.geo_origin == (52.0, 5.0, 10.0)
+    result = _plan(tmp_path, "plan", sc)
+    mission = export_plan(result, "csv", tmp_path / "m.csv").mission
+    expected = EnuGeoref(52.0, 5.0, 10.0, 1.0).to_geodetic(10.0, 10.0, mission.points[0, 2])
+    assert (float(mission.lat[0]), float(mission.lon[0]), float(mission.amsl[0])) == tuple(float(v) for v in expected)
+    assert "52.0000000" in mission.georef
+    moved = export_plan(result, "csv", tmp_path / "n.csv", origin=(-33.0, 151.0, 0.0)).mission
+    assert float(moved.lat[0]) < -32.9
+    bad = tmp_path / "bad.toml"
+    bad.write_text(toml.read_text(encoding="utf-8").replace("52.0, 5.0", "95.0, 5.0"), encoding="utf-8")
+    from uavplan.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="origin"):
+        load_scenario_file(bad)

@@ -187,6 +187,7 @@ def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
             "zaxis": {"title": {"text": "altitude (m)"}, "range": [0, top * 1.05]},
             "aspectmode": "manual",
             "aspectratio": {"x": 1.0, "y": t.height / t.width, "z": 0.4},
+            "camera": {"eye": {"x": -0.35, "y": -1.45, "z": 1.25}},  # from the south, above: paths over the cylinders
         },
     )
     return fig

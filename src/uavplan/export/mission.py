@@ -2,8 +2,8 @@
 
 Which path: the curve result.json says is safe. The polyline's own vertices are the waypoints;
 the smoothed curve is resampled at ``spacing`` along its length, and the straight legs between
-those samples are checked like any flight path (terrain band, obstacle solids, map) against the
-verified curve — the spacing is halved until they are as safe.
+those samples are checked like any flight path (terrain band, obstacle solids, map) by the rule that
+admitted the smoothed curve: as safe as the polyline. The spacing is halved until they are.
 """
 
 from __future__ import annotations
@@ -110,7 +110,8 @@ def mission_points(plan: PlanFile, spacing: float = DEFAULT_SPACING) -> tuple[Fl
         pts = drop_repeated_points(plan.waypoints_abs, tol=1e-9)
         return pts, "polyline", None, notes
     curve = plan.flight_path
-    reference = curve_safety(plan.scenario, curve)
+    # The legs must meet the standard the smoothed curve itself was admitted by: as safe as the polyline.
+    reference = _legs_safety(plan, plan.waypoints_abs)
     step = check_spacing(spacing)
     while True:
         pts = resample_curve(curve, step)
@@ -119,12 +120,12 @@ def mission_points(plan: PlanFile, spacing: float = DEFAULT_SPACING) -> tuple[Fl
             break
         if step <= MIN_SPACING:
             raise ExportError(
-                f"{plan.path}: the smoothed curve's waypoints at {step:g} spacing are less safe than the curve: "
+                f"{plan.path}: the smoothed curve's waypoints at {step:g} spacing are less safe than the polyline: "
                 + "; ".join(reasons)
             )
         step = max(MIN_SPACING, step / 2.0)
     if step < spacing:
-        notes.append(f"spacing reduced from {spacing:g} to {step:g} so the straight legs are as safe as the curve")
+        notes.append(f"spacing reduced from {spacing:g} to {step:g} so the straight legs are as safe as the polyline")
     return pts, "smoothed", step, notes
 
 
