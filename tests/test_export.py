@@ -7,14 +7,13 @@ import csv
 import json
 import math
 import os
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
+from test_cli_cost import run_main  # the in-process CLI runner the CLI tests share
 
-from uavplan import cli
 from uavplan.errors import ExportError, GeoreferenceError, OutputPathError
 from uavplan.files import write_text_atomic
 from uavplan.georef import georef_from_record
@@ -54,14 +53,6 @@ def paper3_results(tmp_path_factory: pytest.TempPathFactory, paper_dem: Path) ->
     tmp = tmp_path_factory.mktemp("paper3")
     sc = paper_scenario(3, dem=paper_dem)
     return {"smoothed": _plan(tmp, "smoothed", sc), "polyline": _plan(tmp, "polyline", sc, "none")}
-
-
-def run_main(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    monkeypatch.setattr(sys, "argv", ["uavplan", *args])
-    with pytest.raises(SystemExit) as info:
-        cli.main()
-    out = capsys.readouterr()
-    return int(info.value.code or 0), out.out, out.err
 
 
 # ------------------------------------------------------------------------------------------------

@@ -6,13 +6,12 @@ import json
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from test_cli_cost import run_main  # the in-process CLI runner the CLI tests share
 
-from uavplan import cli
 from uavplan.planner import plan_path, write_plan
 from uavplan.resultfile import read_plan_file
 from uavplan.scenario import default_scenario
@@ -36,14 +35,6 @@ def two_results(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
         write_plan(plan, tmp / algorithm, figures=False)
         out.append(tmp / algorithm / "result.json")
     return out
-
-
-def run_main(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    monkeypatch.setattr(sys, "argv", ["uavplan", *args])
-    with pytest.raises(SystemExit) as info:
-        cli.main()
-    out = capsys.readouterr()
-    return int(info.value.code or 0), out.out, out.err
 
 
 def test_traces_and_hover_read_outs(two_results: list[Path]) -> None:
@@ -104,6 +95,20 @@ def test_plan_out_writes_view_html(
     assert code == 0, err
     assert (out / "view.html").is_file() and "view.html" in stdout
     assert (out / "result.json").is_file() and (out / "path.csv").is_file()
+
+
+def test_fly_out_writes_view_html(
+    two_results: list[Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr("uavplan.local.plots.plot_flight", lambda *_, **__: None)  # fly.png is tested elsewhere
+    out = tmp_path / "fly"
+    code, stdout, err = run_main(
+        monkeypatch, capsys, "fly", "--plan", str(two_results[0]), "--no-gif", "--time-limit", "5", "--out", str(out)
+    )
+    assert code == 0, err
+    assert "view.html" in stdout and (out / "view.html").is_file() and (out / "flight.json").is_file()
+    html = (out / "view.html").read_text(encoding="utf-8")
+    assert "flown (DWA)" in html and "global path" in html
 
 
 def test_a_failing_view_never_costs_the_data_files(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
