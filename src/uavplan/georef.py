@@ -237,7 +237,7 @@ class EnuGeoref:
 
     def to_geodetic(self, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Latitude, longitude and AMSL altitude of map points (heights straight, not through the plane's up)."""
-        pm = _pymap3d()
+        pm = pymap3d_module()
         east, north = self._en(x, y)
         lat, lon, _ = pm.enu2geodetic(east, north, np.zeros_like(east), self.lat, self.lon, 0.0)
         return np.asarray(lat, np.float64), np.asarray(lon, np.float64), self.alt + np.asarray(z, dtype=np.float64)
@@ -246,7 +246,7 @@ class EnuGeoref:
         self, lat: ArrayLike, lon: ArrayLike, alt: ArrayLike
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Map x, y and absolute altitude of geodetic points on the plane."""
-        pm = _pymap3d()
+        pm = pymap3d_module()
         lat = np.asarray(lat, dtype=np.float64)
         lon = np.asarray(lon, dtype=np.float64)
         east, north, _ = pm.geodetic2enu(lat, lon, np.zeros_like(lat), self.lat, self.lon, 0.0)
@@ -274,11 +274,11 @@ def _transformer(src: str, dst: str) -> Any:
     return Transformer.from_crs(src, dst, always_xy=True)
 
 
-def _pymap3d() -> Any:
+def pymap3d_module() -> Any:
     try:
         import pymap3d
     except ImportError:
-        raise GeoreferenceError(f"georeferencing from an origin needs pymap3d ({EXTRA_HINT})") from None
+        raise GeoreferenceError(f"georeferencing needs pymap3d ({EXTRA_HINT})") from None
     return pymap3d
 
 
@@ -363,6 +363,7 @@ __all__ = [
     "georef_from_record",
     "map_grid",
     "parse_origin",
+    "pymap3d_module",
     "read_geotiff_georef",
     "terrain_record",
 ]

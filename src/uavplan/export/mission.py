@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ExportError
-from ..georef import Georef
+from ..georef import Georef, pymap3d_module
 from ..resultfile import PlanFile
 from ..trajectory import CurveSafety, compare_safety, curve_safety, densify_polyline, drop_repeated_points
 
@@ -130,8 +130,7 @@ def mission_points(plan: PlanFile, spacing: float = DEFAULT_SPACING) -> tuple[Fl
 
 
 def _zones(plan: PlanFile, georef: Georef, legs: FloatArray) -> list[ObstacleZone]:
-    import pymap3d
-
+    pymap3d = pymap3d_module()
     o = plan.scenario.obstacles
     inflate = plan.scenario.cost.uav_size
     theta = np.linspace(0.0, 2.0 * math.pi, RING_POINTS + 1)
