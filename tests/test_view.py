@@ -103,12 +103,23 @@ def test_fly_out_writes_view_html(
     monkeypatch.setattr("uavplan.local.plots.plot_flight", lambda *_, **__: None)  # fly.png is tested elsewhere
     out = tmp_path / "fly"
     code, stdout, err = run_main(
-        monkeypatch, capsys, "fly", "--plan", str(two_results[0]), "--no-gif", "--time-limit", "5", "--out", str(out)
+        monkeypatch,
+        capsys,
+        "fly",
+        "--plan",
+        str(two_results[0]),
+        "--no-gif",
+        "--time-limit",
+        "5",
+        "--obstacle",
+        "200,170,300,15,-3,0,0",
+        "--out",
+        str(out),
     )
     assert code == 0, err
     assert "view.html" in stdout and (out / "view.html").is_file() and (out / "flight.json").is_file()
     html = (out / "view.html").read_text(encoding="utf-8")
-    assert "flown (DWA)" in html and "global path" in html
+    assert "flown (DWA)" in html and "global path" in html and ": moving sphere centre (radius 15)" in html
 
 
 def test_a_failing_view_never_costs_the_data_files(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

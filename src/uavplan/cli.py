@@ -548,7 +548,7 @@ def fly(
         if importlib.util.find_spec("plotly") is not None:  # the interactive view (extra 'view')
             from .view import write_flight_view
 
-            writers["view.html"] = lambda: write_flight_view(sc, path.points, flight.log.pos, out / "view.html")
+            writers["view.html"] = lambda: write_flight_view(flight, out / "view.html")
     failed = {name: reason for name, make in writers.items() if (reason := try_write(make)) is not None}
 
     m = flight.metrics

@@ -248,15 +248,20 @@ def write_plan_view(scenario: Scenario, doc: dict[str, Any], path: str | os.Path
     return write_html(figure(scenario, plan_curves(doc, label, COLOURS[0]), f"{scenario.name} · {label}"), path)
 
 
-def write_flight_view(
-    scenario: Scenario, global_path: FloatArray, flown: FloatArray, path: str | os.PathLike[str]
-) -> Path:
-    """view.html of a simulated flight (``fly --out``): the global path and the trajectory flown by the DWA."""
+def write_flight_view(flight: Any, path: str | os.PathLike[str]) -> Path:
+    """view.html of a simulated flight (a ``uavplan.local.simulate.Flight``, ``fly --out``).
+
+    The global path, the trajectory the DWA flew, and each moving sphere's centre over the flight.
+    """
     curves = [
-        Curve("global path", np.asarray(global_path, dtype=np.float64), False, COLOURS[0], "global"),
-        Curve("flown (DWA)", np.asarray(flown, dtype=np.float64), False, COLOURS[1], "flown"),
+        Curve("global path", np.asarray(flight.path.points, dtype=np.float64), False, COLOURS[0], "global"),
+        Curve("flown (DWA)", np.asarray(flight.log.pos, dtype=np.float64), False, COLOURS[1], "flown"),
     ]
-    return write_html(figure(scenario, curves, f"{scenario.name} · DWA flight"), path)
+    tracks = np.asarray(flight.moving.positions(flight.log.t), dtype=np.float64)  # (steps, spheres, 3)
+    for i, name in enumerate(flight.moving.names):
+        label = f"{name}: moving sphere centre (radius {flight.moving.radius[i]:g})"
+        curves.append(Curve(label, tracks[:, i], False, COLOURS[(i + 2) % len(COLOURS)], f"moving {name}"))
+    return write_html(figure(flight.scenario, curves, f"{flight.scenario.name} · DWA flight"), path)
 
 
 __all__ = [
