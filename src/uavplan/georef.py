@@ -16,6 +16,7 @@ tifffile, so result.json records the georeference without them.
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -316,8 +317,6 @@ def terrain_record(terrain: Terrain, origin: Sequence[float] | None = None) -> d
     proves the reloaded DEM is the one planned on, ``raster`` is the GeoTIFF's georeference and
     ``origin`` the scenario's own (TOML ``[terrain] origin``).
     """
-    import hashlib
-
     record: dict[str, Any] = {"dem": None, "synthetic": None}
     match = _SYNTHETIC.match(terrain.source)
     if match:
@@ -325,7 +324,7 @@ def terrain_record(terrain: Terrain, origin: Sequence[float] | None = None) -> d
         record["synthetic"] = {"seed": seed, "width": width, "height": height}
     elif Path(terrain.source).is_file():
         record["dem"] = str(Path(terrain.source).resolve())
-    record["elevation_sha256"] = hashlib.sha256(terrain.elevation.tobytes()).hexdigest()
+    record["elevation_sha256"] = elevation_sha256(terrain)
     record["cell_size_m"] = terrain.cell_size_m
     grid = map_grid(terrain)
     record["map_grid"] = {"cells_per_unit": grid.cells_per_unit, "first_centre": grid.first_centre}
@@ -334,6 +333,11 @@ def terrain_record(terrain: Terrain, origin: Sequence[float] | None = None) -> d
     record["raster"] = raster.to_dict() if raster else None
     record["origin"] = list(origin) if origin is not None else None
     return record
+
+
+def elevation_sha256(terrain: Terrain) -> str:
+    """SHA-256 of a DEM's cells (float64, row-major): proves a reloaded DEM is the one planned on."""
+    return hashlib.sha256(terrain.elevation.tobytes()).hexdigest()
 
 
 def georef_from_record(record: Mapping[str, Any], origin: Sequence[float] | None = None) -> Georef:
@@ -360,6 +364,7 @@ __all__ = [
     "MapGrid",
     "RasterGeoref",
     "check_origin",
+    "elevation_sha256",
     "georef_from_record",
     "map_grid",
     "parse_origin",

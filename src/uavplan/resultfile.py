@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -15,6 +14,7 @@ from numpy.typing import NDArray
 
 from .errors import ExportError, TerrainError
 from .files import require_input_file
+from .georef import elevation_sha256
 from .scenario import CostParams, Cylinders, EncodingParams, Scenario, resolve_scenario
 from .terrain import Terrain, load_dem, synthetic_terrain
 
@@ -92,7 +92,7 @@ def _terrain_of(record: dict[str, Any]) -> Terrain:
     else:
         raise ExportError("result.json names no DEM file to reload (a DEM given as an array cannot be exported)")
     want = record.get("elevation_sha256")
-    if want and hashlib.sha256(terrain.elevation.tobytes()).hexdigest() != want:
+    if want and elevation_sha256(terrain) != want:
         raise ExportError(f"the DEM {terrain.source} is not the one the plan was made on (its cells changed)")
     return terrain
 

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from .errors import ExportError
 from .files import write_text_atomic
+from .georef import elevation_sha256
 from .scenario import Scenario
 from .trajectory import obstacle_clearance
 
@@ -214,9 +215,7 @@ def plan_curves(doc: dict[str, Any], label: str, colour: str) -> list[Curve]:
 
 
 def _signature(scenario: Scenario) -> str:
-    digest = hashlib.sha256(scenario.terrain.elevation.tobytes())
-    digest.update(scenario.obstacles.rows().tobytes())
-    return digest.hexdigest()
+    return elevation_sha256(scenario.terrain) + hashlib.sha256(scenario.obstacles.rows().tobytes()).hexdigest()
 
 
 def write_view_files(results: Sequence[str | os.PathLike[str]], out: str | os.PathLike[str]) -> Path:
