@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from .errors import BudgetError, ParameterError
 from .files import prepare_output_dir, try_write
+from .georef import terrain_record
 from .limits import check_batch, check_budget
 from .optimisers import Optimiser, OptimiseResult, get_algorithm, make_optimiser
 from .optimisers.aco import CODE_PROFILE, AcoFamily
@@ -65,6 +66,8 @@ class PlanResult:
             "path_abs": self.points_abs.tolist(),
             "safety": self.flight.report(),
             "flight_path": self.flight_path.tolist(),
+            # For `uavplan export` and `uavplan view`: the DEM to reload and where the map lies on the Earth.
+            "terrain_record": terrain_record(self.scenario.terrain, self.scenario.geo_origin),
         }
 
 
@@ -232,7 +235,24 @@ def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bo
                 files[name] = target
             else:
                 failed[target.name] = reason
+        _write_view(plan, out, files, failed)
     return WrittenPlan(files, failed)
+
+
+def _write_view(plan: PlanResult, out: Path, files: dict[str, Path], failed: dict[str, str]) -> None:
+    """view.html, the interactive 3-D view, when plotly (the extra ``view``) is installed."""
+    import importlib.util
+
+    if importlib.util.find_spec("plotly") is None:
+        return
+    from .view import write_plan_view
+
+    target = out / "view.html"
+    reason = try_write(lambda: write_plan_view(plan.scenario, plan.to_dict(), target))
+    if reason is None:
+        files["view"] = target
+    else:
+        failed[target.name] = reason
 
 
 __all__ = [
