@@ -228,6 +228,10 @@ def plan(
     ] = "auto",
     param: Annotated[list[str] | None, typer.Option("--param", "-p", help="Optimiser parameter key=value.")] = None,
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Write the PNG figures.")] = True,
+    planner_time: Annotated[
+        float | None,
+        typer.Option("--time", help="Planner time in s for ompl-* (default: the median ACOSRA_R time at n)."),
+    ] = None,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
     from .files import prepare_output_dir
@@ -238,6 +242,10 @@ def plan(
         raise ParameterError(f"--smoothing must be auto, csaps, bspline or none, got '{smoothing}'")
     check_profile(profile)
     params = _parse_params(param)
+    if planner_time is not None:
+        if not algorithm.strip().lower().startswith("ompl"):
+            raise ParameterError("--time is the budget of the ompl-* planners; the optimisers take --iters or --evals")
+        params["time"] = planner_time
     budget = budget_for(pop, iters, evals)
     if out is not None:
         prepare_output_dir(out)
@@ -266,7 +274,12 @@ def plan(
         )
     else:
         typer.echo("best cost inf: no feasible path found")
-    typer.echo(f"evaluations {res.evaluations} / {res.budget}, iterations {res.iterations}, time {res.wall_time:.2f} s")
+    if res.info.get("budget_kind") == "time":
+        typer.echo(f"budget: planner time {res.info['time_budget_s']:.2f} s, time {res.wall_time:.2f} s")
+    else:
+        typer.echo(
+            f"evaluations {res.evaluations} / {res.budget}, iterations {res.iterations}, time {res.wall_time:.2f} s"
+        )
     safety = result.flight.report()
     poly = safety["polyline"]
     typer.echo(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -142,7 +143,9 @@ def _optimiser_for(
     scenario.check_plannable()
     info = get_algorithm(algorithm)
     apply_profile(scenario, profile)
-    overrides: dict[str, Any] = {"pop_size": pop_size}
+    # Planners without a population (the OMPL ones) take no pop_size.
+    has_pop = any(f.name == "pop_size" for f in dataclasses.fields(info.cls.Params))
+    overrides: dict[str, Any] = {"pop_size": pop_size} if has_pop else {}
     if profile == "code" and issubclass(info.cls, AcoFamily):
         overrides.update(CODE_PROFILE)
     overrides.update(params or {})
@@ -160,6 +163,11 @@ def check_plan_request(
     params: dict[str, Any] | None = None,
 ) -> None:
     """Raise the error a :func:`plan_path` call with these settings would raise, without computing anything."""
+    init, params = _split_init(params)
+    if init is not None:
+        from .sampling.ompl_planner import planner_class
+
+        planner_class(init.planner)
     _optimiser_for(scenario, algorithm, pop_size, profile, params)
 
 
@@ -182,13 +190,38 @@ def plan_path(
 
     ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run).
     """
+    init, params = _split_init(params)
     optimiser = _optimiser_for(scenario, algorithm, pop_size, profile, params)
     budget = budget_for(pop_size, iterations, evaluations)
     problem = make_problem(scenario, profile, encoding=encoding, repair_style=repair_style)
-    result = optimiser.run(problem, budget, np.random.default_rng(seed), callback=callback)
-    points = problem.path_points(result.x)
+    rng = np.random.default_rng(seed)
+    initial, init_info = None, None
+    if init is not None:
+        from .sampling.hybrid import ompl_initial_population
+
+        seeded = ompl_initial_population(problem, optimiser.population_size, rng, init)
+        initial, init_info = seeded.population, {**dataclasses.asdict(init), "time_s": seeded.time_s}
+        init_info["seeds"] = seeded.seeds
+    result = optimiser.run(problem, budget, rng, initial=initial, callback=callback)
+    if init_info is not None:
+        result.info["init"] = init_info
+        result.wall_time += init_info["time_s"]  # the run's time includes planning its seeds
+    # Planners that score their own waypoints (OMPL) report them; the others' come from decoding x.
+    points = result.info["path"] if "path" in result.info else problem.path_points(result.x)
     result.info["path"] = points
-    return PlanResult(problem.scenario, result, profile, seed, points, flight_path(problem.scenario, points, smoothing))
+    # A planner's own polyline (OMPL) is its flight path; the waypoints are what the cost scores.
+    flown = result.info.get("flight_polyline", points)
+    return PlanResult(problem.scenario, result, profile, seed, points, flight_path(problem.scenario, flown, smoothing))
+
+
+def _split_init(params: dict[str, Any] | None) -> tuple[Any, dict[str, Any] | None]:
+    """The ``init=ompl`` settings (None: the optimiser's own start) and the optimiser's parameters."""
+    if not params or not any(k.startswith("init") for k in params):
+        return None, params
+    from .sampling.hybrid import split_init_params
+
+    spec, rest = split_init_params(params)
+    return (spec if spec.source == "ompl" else None), rest
 
 
 @dataclass
@@ -223,8 +256,9 @@ def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bo
         writers: dict[str, Callable[[Path], object]] = {
             "view3d": lambda p: plotting.plot_3d(plan.scenario, plan.points_abs, plan.flight_path, p, title),
             "top": lambda p: plotting.plot_top(plan.scenario, plan.points_abs, plan.flight_path, p, title),
-            "convergence": lambda p: plotting.plot_convergence(history, p, title),
         }
+        if plan.result.history.size > 1:  # a planner scored once (OMPL) has no convergence curve
+            writers["convergence"] = lambda p: plotting.plot_convergence(history, p, title)
         for name, write in writers.items():
             target = out / f"{name}.png"
             reason = try_write(partial(write, target))

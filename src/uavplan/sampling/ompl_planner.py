@@ -1,0 +1,231 @@
+"""OMPL's optimal sampling-based planners on a scenario: state space, validity callbacks, solve, simplify.
+
+Requires the optional extra (``pip install 'uavplan[ompl]'``). The planner searches absolute
+(x, y, z) for the shortest path (``PathLengthOptimizationObjective``, the 3-D length the flight
+cost calls F1) that :class:`~uavplan.sampling.validity.ValidityModel` accepts, for a wall-time
+budget or a number of motion checks. Motions are tested exactly by a ``MotionValidator``
+subclass (no interpolation resolution).
+
+Seeding: OMPL has one process-wide seed, settable only before its first random draw, so the
+seed of the first plan in a process takes effect and later plans in the same process continue
+OMPL's sequence. A plan bounded by time also depends on the machine's speed; a plan bounded by
+``checks`` in a fresh process is reproducible.
+"""
+
+from __future__ import annotations
+
+import atexit
+import functools
+import os
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ParameterError, UavplanError
+from ..scenario import Scenario
+from .validity import ValidityModel
+
+FloatArray = NDArray[np.float64]
+
+#: Registry name suffix -> OMPL geometric planner class name.
+PLANNERS: dict[str, str] = {
+    "rrtstar": "RRTstar",
+    "informedrrtstar": "InformedRRTstar",
+    "bitstar": "BITstar",
+    "aitstar": "AITstar",
+}
+
+INSTALL_HINT = "pip install 'uavplan[ompl]'"
+
+
+class OmplUnavailableError(UavplanError):
+    """The optional ``ompl`` package (or one of its planners) is not available."""
+
+
+@functools.cache
+def ompl_modules() -> tuple[Any, Any, Any]:
+    """``(ompl.base, ompl.geometric, ompl.util)``, imported once, with OMPL's console output at warnings."""
+    try:
+        from ompl import base as ob
+        from ompl import geometric as og
+        from ompl import util as ou
+    except ImportError:
+        raise OmplUnavailableError(f"the OMPL planners need the optional extra: {INSTALL_HINT}") from None
+    ou.setLogLevel(ou.LOG_ERROR)
+    _silence_leak_report()
+    return ob, og, ou
+
+
+def _silence_leak_report() -> None:
+    """Drop nanobind's reference-leak report that ompl's bindings print at interpreter exit.
+
+    The report comes from C++ after every Python atexit handler, so the only way to keep it off the
+    terminal is to point file descriptor 2 at /dev/null once Python's own shutdown output is done.
+    ``UAVPLAN_OMPL_LEAK_WARNINGS=1`` keeps it (for debugging the bindings).
+    """
+    if os.environ.get("UAVPLAN_OMPL_LEAK_WARNINGS", "") not in ("", "0"):
+        return
+
+    def mute() -> None:
+        import sys
+
+        try:
+            sys.stderr.flush()
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 2)
+        except OSError:  # pragma: no cover - nothing to silence then
+            pass
+
+    atexit.register(mute)
+
+
+def planner_class(key: str) -> Any:
+    """The OMPL planner class for a key of :data:`PLANNERS` (a clear error when these bindings lack it)."""
+    _, og, _ = ompl_modules()
+    name = PLANNERS[key]
+    cls = getattr(og, name, None)
+    if cls is None:
+        have = ", ".join(k for k, v in PLANNERS.items() if hasattr(og, v))
+        raise OmplUnavailableError(f"the installed ompl Python bindings do not expose {name} (available here: {have})")
+    return cls
+
+
+@dataclass
+class OmplSolution:
+    """A planner's answer: its polyline (absolute, start to goal) and how it was found."""
+
+    polyline: FloatArray  # (k, 3) absolute x, y, z; start and goal included
+    exact: bool  # reached the goal (an approximate solution stops short of it)
+    solve_s: float
+    simplify_s: float
+    state_checks: int
+    motion_checks: int
+    raw_vertices: int  # before simplification
+    seed: int  # OMPL's process-wide seed (set by the first plan of the process)
+
+    @property
+    def checks_per_s(self) -> float:
+        """State plus motion validity checks per second of planning."""
+        total = self.solve_s + self.simplify_s
+        return (self.state_checks + self.motion_checks) / total if total > 0 else 0.0
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-friendly facts (for result files)."""
+        return {
+            "exact_solution": self.exact,
+            "solve_s": self.solve_s,
+            "simplify_s": self.simplify_s,
+            "state_checks": self.state_checks,
+            "motion_checks": self.motion_checks,
+            "checks_per_s": self.checks_per_s,
+            "raw_vertices": self.raw_vertices,
+            "vertices": int(self.polyline.shape[0]),
+            "ompl_seed": self.seed,
+        }
+
+
+_SEEDED: list[int] = []
+
+
+def _seed_once(ou: Any, seed: int) -> int:
+    """Seed OMPL's process-wide generator on the first plan; return the seed in effect (0: OMPL's own)."""
+    if not _SEEDED:
+        ou.RNG.setSeed(max(int(seed), 1))
+        _SEEDED.append(int(ou.RNG.getSeed()))
+    return _SEEDED[0]
+
+
+def absolute_endpoints(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
+    """Start and goal with absolute altitude."""
+    ends = np.vstack([scenario.start, scenario.goal])
+    ends[:, 2] += scenario.terrain.height_at(ends[:, 0], ends[:, 1])
+    return ends[0], ends[1]
+
+
+def solve(
+    scenario: Scenario,
+    planner: str,
+    *,
+    time_s: float,
+    seed: int,
+    checks: int | None = None,
+    simplify_share: float = 0.1,
+    planner_range: float | None = None,
+    model: ValidityModel | None = None,
+) -> OmplSolution:
+    """Run one OMPL planner on ``scenario`` for ``time_s`` seconds in total (or ``checks`` motion checks).
+
+    ``simplify_share`` of the time goes to OMPL's path simplifier (shortcutting with the same
+    validity). Raises :class:`OmplUnavailableError` without the extra.
+    """
+    if planner not in PLANNERS:
+        raise ParameterError(f"unknown OMPL planner '{planner}'; expected one of {', '.join(PLANNERS)}")
+    if not time_s > 0:
+        raise ParameterError(f"the OMPL planner time must be > 0 s, got {time_s:g}")
+    ob, og, ou = ompl_modules()
+    cls = planner_class(planner)
+    seeded = _seed_once(ou, int(seed))
+    model = model or ValidityModel.of(scenario)
+    start, goal = absolute_endpoints(scenario)
+    model.motion_valid(*start, *goal)  # compiles (or loads) the numba kernels before the clock starts
+
+    space = ob.RealVectorStateSpace(3)
+    bounds = ob.RealVectorBounds(3)
+    zlo, zhi = model.z_bounds()
+    for i, (lo, hi) in enumerate(((1.0, float(model.width)), (1.0, float(model.height)), (zlo, zhi))):
+        bounds.setLow(i, lo)
+        bounds.setHigh(i, hi)
+    space.setBounds(bounds)
+    setup = og.SimpleSetup(space)
+    counts = [0, 0]
+    state_ok, motion_ok = model.state_valid, model.motion_valid
+
+    def state_valid(s: Any) -> bool:
+        counts[0] += 1
+        return state_ok(s[0], s[1], s[2])
+
+    setup.setStateValidityChecker(state_valid)
+    si = setup.getSpaceInformation()
+
+    class ExactMotions(ob.MotionValidator):  # type: ignore[name-defined]
+        """The exact segment test (no sampling resolution)."""
+
+        def checkMotion(self, a: Any, b: Any) -> bool:  # OMPL's method name
+            counts[1] += 1
+            return motion_ok(a[0], a[1], a[2], b[0], b[1], b[2])
+
+    validator = ExactMotions(si)
+    si.setMotionValidator(validator)
+    s0, s1 = space.allocState(), space.allocState()
+    for i in range(3):
+        s0[i], s1[i] = float(start[i]), float(goal[i])
+    setup.setStartAndGoalStates(s0, s1)
+    setup.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+    algo = cls(si)
+    if planner_range is not None and hasattr(algo, "setRange"):
+        algo.setRange(float(planner_range))
+    setup.setPlanner(algo)
+
+    t0 = time.perf_counter()
+    deadline = t0 + time_s * (1.0 - simplify_share)
+    if checks is not None:
+        limit = int(checks)
+        status = setup.solve(ob.PlannerTerminationCondition(lambda: counts[1] >= limit))
+    else:
+        status = setup.solve(ob.PlannerTerminationCondition(lambda: time.perf_counter() >= deadline))
+    solve_s = time.perf_counter() - t0
+    exact = bool(setup.haveExactSolutionPath())
+    if not bool(setup.haveSolutionPath()):
+        return OmplSolution(np.vstack([start, goal]), False, solve_s, 0.0, counts[0], counts[1], 0, seeded)
+    raw = setup.getSolutionPath().getStateCount()
+    t1 = time.perf_counter()
+    if exact and simplify_share > 0:
+        setup.simplifySolution(time_s * simplify_share)
+    simplify_s = time.perf_counter() - t1
+    path = setup.getSolutionPath()
+    poly = np.array([[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())])
+    del status
+    return OmplSolution(poly, exact, solve_s, simplify_s, counts[0], counts[1], int(raw), seeded)
