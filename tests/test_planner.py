@@ -169,7 +169,8 @@ def test_cli_algorithms_lists_registry(tmp_path: Path) -> None:
 def test_every_registered_algorithm_plans_and_shares_the_initial_population() -> None:
     from uavplan.optimisers import available
 
-    names = available()
+    # The OMPL planners spend planner time, not evaluations (tests/test_sampling.py covers them).
+    names = [n for n in available() if not n.startswith("ompl-")]
     assert {"pso", "spso", "acopar", "eefo", "hloa", "avoa", "ccoavoa", "cmaes", "de", "acosrar"} <= set(names)
     first_best = {}
     for name in names:

@@ -19,14 +19,16 @@ import functools
 import os
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ParameterError, UavplanError
 from ..scenario import Scenario
-from .validity import ValidityModel
+
+if TYPE_CHECKING:  # the numba kernels load with the first plan, not with the registry
+    from .validity import ValidityModel
 
 FloatArray = NDArray[np.float64]
 
@@ -167,6 +169,8 @@ def solve(
         raise ParameterError(f"the OMPL planner time must be > 0 s, got {time_s:g}")
     ob, og, ou = ompl_modules()
     cls = planner_class(planner)
+    from .validity import ValidityModel
+
     seeded = _seed_once(ou, int(seed))
     model = model or ValidityModel.of(scenario)
     start, goal = absolute_endpoints(scenario)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -32,9 +32,11 @@ from ..optimisers.base import (
 )
 from ..problem import PathProblem, Problem
 from ..scenario import Scenario
-from .convert import Waypoints, to_waypoints
 from .ompl_planner import PLANNERS, OmplSolution, planner_class, solve
-from .validity import ValidityModel
+
+if TYPE_CHECKING:  # numba kernels: loaded with the first plan, not with the registry
+    from .convert import Waypoints
+    from .validity import ValidityModel
 
 #: Median ACOSRA_R run time (s) at the paper budget (500 × 201 evaluations) by n, paper cases 1-9,
 #: seeds 1-5 at n = 10 (benchmarks/vs_ompl.py) and cases 1, 4, 7 seed 1 at n = 20, 30, on the shared
@@ -75,6 +77,9 @@ class OmplPlan:
 
 def plan_with_ompl(scenario: Scenario, params: OmplParams, seed: int, model: ValidityModel | None = None) -> OmplPlan:
     """Plan on ``scenario``, convert to exactly n waypoints and score them with the flight cost."""
+    from .convert import to_waypoints
+    from .validity import ValidityModel
+
     model = model or ValidityModel.of(scenario)
     budget = params.time if params.time is not None else default_time_s(scenario.n_waypoints)
     sol = solve(

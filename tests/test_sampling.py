@@ -1,0 +1,196 @@
+"""OMPL peers: the validity model against the flight cost, the n-waypoint conversion, OMPL plans and the hybrid."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uavplan.cost import evaluate_paths
+from uavplan.repair import infeasible_waypoints
+from uavplan.sampling.convert import pad_polyline, shortest_chord_chain, to_waypoints
+from uavplan.sampling.validity import ValidityModel
+from uavplan.scenario import Cylinders, Scenario, default_scenario
+
+
+def _random_states(model: ValidityModel, m: int, rng: np.random.Generator) -> np.ndarray:
+    zlo, zhi = model.z_bounds()
+    return np.column_stack([rng.uniform(1, model.width, m), rng.uniform(1, model.height, m), rng.uniform(zlo, zhi, m)])
+
+
+def _valid_states(model: ValidityModel, m: int, rng: np.random.Generator) -> np.ndarray:
+    pts = _random_states(model, 40 * m, rng)
+    return pts[model.states_valid(pts)][:m]
+
+
+def test_state_validity_is_the_costs_waypoint_feasibility() -> None:
+    sc = default_scenario()
+    model = ValidityModel.of(sc)
+    pts = _random_states(model, 4000, np.random.default_rng(1))
+    valid = model.states_valid(pts)
+    assert 0.05 < valid.mean() < 0.95
+    assert np.array_equal(valid, [model.state_valid(*p) for p in pts])
+    rel = pts.copy()
+    rel[:, 2] -= sc.terrain.height_at(rel[:, 0], rel[:, 1])
+    # The cost: a waypoint is feasible in the band and outside every cylinder of radius R + UAV size.
+    in_band = (rel[:, 2] >= sc.altitude[0]) & (rel[:, 2] <= sc.altitude[1])
+    assert np.array_equal(valid, in_band & ~infeasible_waypoints(sc, rel[:, None, :])[:, 0])
+
+
+def test_segment_validity_is_the_costs_feasibility() -> None:
+    """A segment a -> b scored by the cost as start -> midpoint -> goal is feasible exactly when the model clears it."""
+    sc = default_scenario()
+    model = ValidityModel.of(sc, band_along_segments=False)
+    rng = np.random.default_rng(2)
+    a = _valid_states(model, 150, rng)
+    b = _valid_states(model, 150, rng)
+    clear = model.segments_clear(a, b)
+    assert 0.1 < clear.mean() < 0.9
+    assert np.array_equal(clear, model.motions_valid(a, b))
+    for i in range(a.shape[0]):
+        ga, gb = (float(sc.terrain.height_at(p[0], p[1])) for p in (a[i], b[i]))
+        mid = 0.5 * (a[i] + b[i])
+        mid[2] -= float(sc.terrain.height_at(mid[0], mid[1]))
+        one = dataclasses.replace(
+            sc, start=a[i] - [0, 0, ga], goal=b[i] - [0, 0, gb], n_waypoints=1, altitude=(-1e9, 1e9)
+        )
+        cost = evaluate_paths(one, mid[None, None, :])
+        assert bool(np.isfinite(cost.threat[0])) == bool(clear[i])
+
+
+def test_band_along_segments_is_exact_on_cells_and_stricter() -> None:
+    sc = default_scenario()
+    model = ValidityModel.of(sc)
+    rng = np.random.default_rng(3)
+    a = _valid_states(model, 300, rng)
+    b = a + rng.normal(0, 40, a.shape)
+    b[:, :2] = np.clip(b[:, :2], 1, [model.width, model.height])
+    kernel = model.motions_valid(a, b)
+    assert np.array_equal(kernel, model.segments_valid(a, b))
+    assert np.array_equal(kernel, [model.motion_valid(*p, *q) for p, q in zip(a, b, strict=True)])
+    # Dense sampling never finds a point out of the band on a segment the exact test accepts.
+    t = np.linspace(0, 1, 400)[:, None]
+    for i in np.flatnonzero(kernel)[:50]:
+        pts = a[i] + t * (b[i] - a[i])
+        above = pts[:, 2] - sc.terrain.height_at(pts[:, 0], pts[:, 1])
+        assert above.min() >= sc.altitude[0] and above.max() <= sc.altitude[1]
+    loose = ValidityModel.of(sc, band_along_segments=False).motions_valid(a, b)
+    assert np.all(loose[kernel]) and loose.sum() > kernel.sum()
+
+
+def _flat_open_scenario() -> Scenario:
+    sc = default_scenario()
+    flat = dataclasses.replace(sc.terrain, elevation=np.zeros_like(sc.terrain.elevation))
+    return dataclasses.replace(sc, terrain=flat, obstacles=Cylinders.from_rows([]))
+
+
+def test_conversion_pads_and_shortens_polylines() -> None:
+    sc = _flat_open_scenario()
+    model = ValidityModel.of(sc)
+    start, goal = sc.start.copy(), sc.goal.copy()
+    poly = np.vstack([start, 0.5 * (start + goal) + [0, 0, 20], goal])
+    padded = pad_polyline(poly, 11)
+    assert padded.shape == (12, 3) and np.array_equal(padded[[0, -1]], poly[[0, -1]])
+    wps = to_waypoints(model, poly, 10)
+    assert wps.waypoints.shape == (10, 3) and wps.valid and wps.method == "padded"
+    long = np.vstack([start, start + (goal - start) * np.linspace(0, 1, 30)[1:-1, None], goal])
+    assert shortest_chord_chain(model, long, 3) is not None
+    short = to_waypoints(model, long, 2)
+    assert short.waypoints.shape == (2, 3) and short.valid and short.method == "chords"
+    assert np.isfinite(evaluate_paths(sc, short.waypoints[None]).total[0])
+
+
+# ------------------------------------------------------------------------------------------ OMPL
+
+ompl_required = pytest.mark.skipif(
+    __import__("importlib").util.find_spec("ompl") is None, reason="needs the ompl extra"
+)
+
+
+@ompl_required
+@pytest.mark.parametrize("n", [3, 10, 25])
+def test_conversion_of_an_ompl_path_keeps_feasibility(n: int) -> None:
+    from uavplan.sampling.ompl_planner import solve
+
+    sc = default_scenario(n)
+    model = ValidityModel.of(sc)
+    sol = solve(sc, "rrtstar", time_s=0.2, seed=1, model=model)
+    assert sol.exact and model.motions_valid(sol.polyline[:-1], sol.polyline[1:]).all()
+    wps = to_waypoints(model, sol.polyline, n)
+    assert wps.waypoints.shape == (n, 3)
+    if wps.method != "resampled":
+        assert wps.valid
+    assert np.isfinite(evaluate_paths(sc, wps.waypoints[None]).total[0]) == wps.valid
+
+
+@ompl_required
+def test_small_ompl_plan_on_default_is_feasible_and_scored(tmp_path: Path) -> None:
+    from uavplan.planner import plan_path, write_plan
+
+    plan = plan_path(default_scenario(), "ompl-bitstar", params={"time": 0.3}, seed=3)
+    res = plan.result
+    assert res.feasible and res.info["budget_kind"] == "time" and res.params["time"] == 0.3
+    assert plan.points.shape == (12, 3)
+    scored = evaluate_paths(plan.scenario, plan.points[None, 1:-1])
+    assert scored.total[0] == res.cost
+    assert res.info["ompl"]["checks_per_s"] > 0
+    # Its own polyline is the flight path (start and goal included).
+    assert np.allclose(plan.flight.polyline[[0, -1]], plan.points_abs[[0, -1]])
+    assert not plan.flight.polyline_safety.collides and plan.flight.polyline_safety.band_violations == 0
+    write_plan(plan, tmp_path, figures=False)
+    record = json.loads((tmp_path / "result.json").read_text())
+    assert record["budget_kind"] == "time" and record["ompl"]["planner"] == "BITstar"
+
+
+@ompl_required
+def test_hybrid_starts_no_worse_than_its_ompl_seed() -> None:
+    from uavplan.planner import plan_path
+
+    plan = plan_path(
+        default_scenario(), "acosrar", pop_size=30, iterations=3, seed=2, params={"init": "ompl", "init_time": 0.3}
+    )
+    seed = plan.result.info["init"]["seeds"][0]
+    assert seed["encodable"]
+    assert plan.result.history[0] <= seed["ompl_cost"] + 1e-9
+    assert plan.result.cost <= plan.result.history[0]
+
+
+def test_bad_init_parameters_are_one_line_errors() -> None:
+    from uavplan.errors import ParameterError
+    from uavplan.sampling.hybrid import split_init_params
+
+    for bad in ({"init": "best"}, {"init": "ompl", "init_time": -1}, {"init_paths": 2}):
+        with pytest.raises(ParameterError):
+            split_init_params(bad)
+    spec, rest = split_init_params({"init": "ompl", "q": 0.3})
+    assert spec.source == "ompl" and rest == {"q": 0.3}
+
+
+def test_without_the_extra_an_ompl_name_names_the_install_command(tmp_path: Path) -> None:
+    code = "import sys; sys.modules['ompl'] = None\nfrom uavplan.cli import main\nmain()\n"
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    r = subprocess.run(
+        [sys.executable, "-c", code, "plan", "-a", "ompl-bitstar", "--no-figures"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=tmp_path,
+        env=env,
+    )
+    assert r.returncode == 2
+    assert r.stderr.strip() == "error: the OMPL planners need the optional extra: pip install 'uavplan[ompl]'"
+
+
+def test_time_option_is_for_ompl_planners_only() -> None:
+    from typer.testing import CliRunner
+
+    from uavplan.cli import app
+
+    res = CliRunner().invoke(app, ["plan", "-a", "acosrar", "--time", "1"])
+    assert res.exit_code == 2 and res.stderr.startswith("error: --time is the budget of the ompl-* planners")
