@@ -194,3 +194,37 @@ def test_time_option_is_for_ompl_planners_only() -> None:
 
     res = CliRunner().invoke(app, ["plan", "-a", "acosrar", "--time", "1"])
     assert res.exit_code == 2 and res.stderr.startswith("error: --time is the budget of the ompl-* planners")
+
+
+def test_best_known_keeps_the_lowest_rescored_cost(
+    tmp_path: Path, paper_dem: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """benchmarks/best_known.py: the lowest re-scored cost per case and n, its path, a stale stated cost reported."""
+    import runpy
+
+    from uavplan.planner import plan_path
+    from uavplan.scenario import paper_scenario
+
+    plans = [plan_path(paper_scenario(4, 3, paper_dem), "acosrar", pop_size=20, iterations=3, seed=s) for s in (1, 2)]
+    assert all(p.result.feasible for p in plans)
+    lines = [
+        json.dumps({"scenario": "paper:4", "algorithm": f"a{i}", "cost": p.result.cost, "path": p.points.tolist()})
+        for i, p in enumerate(plans)
+    ]
+    lines.append(
+        json.dumps({"scenario": "paper:4", "algorithm": "stale", "cost": 1.0, "path": plans[0].points.tolist()})
+    )
+    lines.append(json.dumps({"scenario": "default", "algorithm": "x", "cost": 0.5, "path": plans[0].points.tolist()}))
+    (tmp_path / "runs.jsonl").write_text("\n".join(lines) + "\n{trunc", encoding="utf-8")
+    script = Path(__file__).parent.parent / "benchmarks" / "best_known.py"
+    mod = runpy.run_path(str(script))
+    cands = list(mod["from_files"]([tmp_path]))
+    assert len(cands) == 3  # the default-scenario record and the truncated line are not paper runs
+    best = mod["best_known"](iter(cands), str(paper_dem))
+    want = min(plans, key=lambda p: p.result.cost)
+    cost, cand = best[(4, 3)]
+    assert "stated cost 1.0, re-scored" in capsys.readouterr().err
+    assert cost == want.result.cost and cand.path == want.points.tolist()
+    out = tmp_path / "best_known.csv"
+    mod["write_csv"](best, out)
+    assert mod["read_best_known"](out) == {(4, 3): cost}

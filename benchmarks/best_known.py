@@ -1,0 +1,155 @@
+"""Best-known cost of every paper case and n: the lowest flight cost any planner reached in the given results.
+
+Reads ``result.json`` files (``uavplan plan --out``), JSON-lines files of run records
+(``uavplan experiment``'s ``results.jsonl``, ``benchmarks/vs_ompl.py``'s output), folders holding
+either (searched recursively), and study stores (``--store``, through ``uavplan.study.store.Store``
+when that module is installed). Every candidate's path is re-scored with the flight cost on its
+paper case, so a stale or edited record cannot set a best; a record whose stated cost differs
+from the re-scored one is reported. Writes ``case,n,cost,algorithm,source,path`` (the path as
+JSON, start to goal, z above ground; floats written by repr read back exactly).
+
+    python benchmarks/best_known.py results/ runs/ [--store study.db] [--out results/best_known.csv]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import re
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavplan.cost import evaluate_paths
+from uavplan.scenario import paper_scenario
+
+_PAPER = re.compile(r"^paper:(\d)$")
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One run's best path on a paper case."""
+
+    case: int
+    n: int
+    cost: float | None  # as the record states it
+    algorithm: str
+    source: str
+    path: list[list[float]]  # start, waypoints, goal (z above ground)
+
+
+def _case_of(scenario: Any) -> int | None:
+    name = scenario.get("name") if isinstance(scenario, dict) else scenario
+    m = _PAPER.match(str(name))
+    return int(m.group(1)) if m else None
+
+
+def _from_record(rec: dict[str, Any], source: str) -> Candidate | None:
+    """A candidate from a result.json dict or a JSON-lines run record (None when it is not a paper run)."""
+    case = rec.get("case") if isinstance(rec.get("case"), int) else _case_of(rec.get("scenario"))
+    path = rec.get("path")
+    if case is None or not path or rec.get("cost") is None:
+        return None
+    n = len(path) - 2
+    algo = str(rec.get("label") or rec.get("algorithm") or "?")
+    if rec.get("level", 1) != 1:
+        algo = f"{algo} ({rec['level']}x)"
+    return Candidate(case, n, float(rec["cost"]), algo, source, path)
+
+
+def from_files(paths: list[Path]) -> Iterator[Candidate]:
+    """Candidates of result.json and JSON-lines files, folders searched recursively."""
+    for p in paths:
+        if p.is_dir():
+            files = sorted([*p.rglob("result.json"), *p.rglob("*.jsonl")])
+            yield from from_files(files)
+            continue
+        text = p.read_text(encoding="utf-8")
+        if p.suffix == ".json":
+            cand = _from_record(json.loads(text), str(p))
+            if cand is not None:
+                yield cand
+            continue
+        for i, line in enumerate(text.splitlines(), 1):
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:  # a truncated last line of an interrupted run
+                continue
+            cand = _from_record(rec, f"{p}:{i}")
+            if cand is not None:
+                yield cand
+
+
+def from_stores(paths: list[Path]) -> Iterator[Candidate]:
+    """Candidates of study stores (``uavplan.study.store.Store(path).records()``)."""
+    if not paths:
+        return
+    try:
+        from uavplan.study.store import Store  # type: ignore[import-not-found,unused-ignore]
+    except ImportError:
+        sys.exit("error: --store needs uavplan.study.store, which this installation does not have")
+    for p in paths:
+        for r in Store(p).records():
+            if r.case is not None and r.feasible and math.isfinite(r.cost):
+                yield Candidate(r.case, r.waypoints, r.cost, r.label or r.algorithm, f"{p}:{r.run_id}", r.path)
+
+
+def best_known(cands: Iterator[Candidate], dem: str | None = None) -> dict[tuple[int, int], tuple[float, Candidate]]:
+    """The lowest re-scored cost per (case, n); a stated cost that differs from it is reported on stderr."""
+    best: dict[tuple[int, int], tuple[float, Candidate]] = {}
+    scenarios: dict[tuple[int, int], Any] = {}
+    for c in cands:
+        key = (c.case, c.n)
+        if key not in scenarios:
+            scenarios[key] = paper_scenario(c.case, c.n, dem)
+        wps = np.asarray(c.path, dtype=np.float64)[1:-1]
+        cost = float(evaluate_paths(scenarios[key], wps[None]).total[0])
+        if c.cost is not None and not math.isclose(cost, c.cost, rel_tol=1e-9, abs_tol=1e-9):
+            print(f"warning: {c.source}: stated cost {c.cost!r}, re-scored {cost!r}", file=sys.stderr)
+        if math.isfinite(cost) and (key not in best or cost < best[key][0]):
+            best[key] = (cost, c)
+    return best
+
+
+def write_csv(best: dict[tuple[int, int], tuple[float, Candidate]], out: Path) -> None:
+    """``case,n,cost,algorithm,source,path`` sorted by case and n."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with out.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["case", "n", "cost", "algorithm", "source", "path"])
+        for (case, n), (cost, c) in sorted(best.items()):
+            w.writerow([case, n, repr(cost), c.algorithm, c.source, json.dumps(c.path)])
+
+
+def read_best_known(path: Path) -> dict[tuple[int, int], float]:
+    """``results/best_known.csv`` as {(case, n): cost} (for a report's gap to best-known)."""
+    with path.open(newline="", encoding="utf-8") as fh:
+        return {(int(r["case"]), int(r["n"])): float(r["cost"]) for r in csv.DictReader(fh)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sources", nargs="*", type=Path, help="result.json / .jsonl files or folders")
+    ap.add_argument("--store", action="append", type=Path, default=[], help="a study store (repeatable)")
+    ap.add_argument("--out", type=Path, default=Path("results/best_known.csv"))
+    ap.add_argument("--dem", default=None)
+    args = ap.parse_args()
+    missing = [str(p) for p in args.sources if not p.exists()]
+    if missing:
+        sys.exit(f"error: no such file or folder: {', '.join(missing)}")
+    best = best_known(iter([*from_files(args.sources), *from_stores(args.store)]), args.dem)
+    write_csv(best, args.out)
+    print(f"{'case':>4} {'n':>3} {'best cost':>12}  algorithm")
+    for (case, n), (cost, c) in sorted(best.items()):
+        print(f"{case:>4} {n:>3} {cost:>12.3f}  {c.algorithm}")
+    print(f"wrote {args.out} ({len(best)} case/n cells)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,214 @@
+"""ACOSRA_R against OMPL's optimal planners and the hybrid (ACOSRA_R seeded with a BIT* path), at equal wall time.
+
+For every paper case, n and seed, ACOSRA_R runs first at L × the paper budget (500 × 201
+evaluations, L = 1 or 10); its optimiser wall time T is then every other planner's budget in the
+same (case, seed) cell, so machine load hits both alike:
+
+- ``ompl-rrtstar``, ``ompl-informedrrtstar``, ``ompl-bitstar`` (and ``ompl-aitstar`` when the
+  installed bindings expose it): planner time T, path converted to n waypoints, flight cost;
+- ``hybrid``: BIT* for ``--hybrid-share`` × T, then ACOSRA_R with the rest of the evaluations
+  ((1 - share) × the budget), so its total time is about T.
+
+Prints, per level and planner, the mean ± std of the paper's cost over the feasible runs, the
+feasible rate, the mean time and the Wilcoxon rank-sum p against ACOSRA_R (infeasible = worst),
+per case and pooled. Records are appended to ``--out`` (JSON lines) as they finish; a rerun skips
+what is there. OMPL runs are not reproducible (time budget; OMPL seeds once per process).
+
+    nice -n 10 python benchmarks/vs_ompl.py [--cases 1-9] [--n 10] [--seeds 5] [--levels 1,10]
+        [--out results/vs_ompl.jsonl] [--dem PATH]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from uavplan.experiments import load_records, summarise  # noqa: E402
+from uavplan.optimisers import make_optimiser  # noqa: E402
+from uavplan.planner import make_problem  # noqa: E402
+from uavplan.sampling.hybrid import InitSpec, ompl_initial_population  # noqa: E402
+from uavplan.sampling.ompl_planner import PLANNERS, OmplUnavailableError, planner_class  # noqa: E402
+from uavplan.sampling.planners import OmplParams, plan_with_ompl  # noqa: E402
+from uavplan.sampling.validity import ValidityModel  # noqa: E402
+from uavplan.scenario import paper_scenario  # noqa: E402
+
+PAPER_BUDGET = 500 * 201
+REFERENCE = "acosrar"
+
+
+def _cases(text: str) -> list[int]:
+    if "-" in text:
+        lo, hi = text.split("-")
+        return list(range(int(lo), int(hi) + 1))
+    return [int(c) for c in text.split(",")]
+
+
+def _record(level: int, case: int, n: int, seed: int, algorithm: str, **fields: Any) -> dict[str, Any]:
+    cost = fields.pop("cost")
+    return {
+        "level": level,
+        "scenario": f"paper:{case}",
+        "waypoints": n,
+        "seed": seed,
+        "algorithm": algorithm,
+        "cost": cost if math.isfinite(cost) else None,
+        "feasible": math.isfinite(cost),
+        **fields,
+    }
+
+
+def run_cell(level: int, case: int, n: int, seed: int, planners: list[str], share: float, dem: str | None):
+    """Every planner on one (level, case, n, seed): ACOSRA_R first, its time the others' budget."""
+    sc = paper_scenario(case, n, dem)
+    problem = make_problem(sc)
+    budget = level * PAPER_BUDGET
+    res = make_optimiser("acosrar", pop_size=500).run(problem, budget, np.random.default_rng(seed))
+    t_ref = res.wall_time
+    yield _record(
+        level,
+        case,
+        n,
+        seed,
+        REFERENCE,
+        cost=res.cost,
+        wall_time_s=t_ref,
+        evaluations=res.evaluations,
+        path=problem.path_points(res.x).tolist(),
+    )
+    model = ValidityModel.of(sc)
+    for key in planners:
+        tic = time.perf_counter()
+        plan = plan_with_ompl(sc, OmplParams(planner=key, time=t_ref), seed, model)  # type: ignore[arg-type]
+        yield _record(
+            level,
+            case,
+            n,
+            seed,
+            f"ompl-{key}",
+            cost=plan.cost,
+            wall_time_s=time.perf_counter() - tic,
+            budget_time_s=t_ref,
+            exact=plan.solution.exact,
+            conversion=plan.waypoints.method,
+            checks_per_s=plan.solution.checks_per_s,
+            path=np.vstack([sc.start, plan.waypoints.waypoints, sc.goal]).tolist(),
+        )
+    # Hybrid: BIT* seeds for share × T, ACOSRA_R with (1 - share) of the evaluations.
+    rng = np.random.default_rng(seed)
+    tic = time.perf_counter()
+    seeded = ompl_initial_population(problem, 500, rng, InitSpec("ompl", "bitstar", share * t_ref, 1))
+    rest = max(round((1 - share) * budget), seeded.population.evaluations + 1)
+    hyb = make_optimiser("acosrar", pop_size=500).run(problem, rest, rng, initial=seeded.population)
+    yield _record(
+        level,
+        case,
+        n,
+        seed,
+        "hybrid",
+        cost=hyb.cost,
+        wall_time_s=time.perf_counter() - tic,
+        budget_time_s=t_ref,
+        seed_cost=seeded.seeds[0]["cost_as_encoded"],
+        seed_encodable=seeded.seeds[0]["encodable"],
+        initial_best=float(hyb.history[0]),
+        evaluations=hyb.evaluations,
+        path=problem.path_points(hyb.x).tolist(),
+    )
+
+
+def _warm_up(planners: list[str], dem: str | None) -> None:
+    """Compile the numba kernels and load OMPL before any timed run (else the first cell's T includes it)."""
+    sc = paper_scenario(1, 3, dem)
+    problem = make_problem(sc)
+    make_optimiser("acosrar", pop_size=20).run(problem, 200, np.random.default_rng(0))
+    for key in planners:
+        plan_with_ompl(sc, OmplParams(planner=key, time=0.05), 1)  # type: ignore[arg-type]
+
+
+def print_tables(records: list[dict[str, Any]]) -> None:
+    """Per level: per case and pooled, mean ± std, feasible rate, mean time and rank-sum p against ACOSRA_R."""
+    from scipy.stats import ranksums
+
+    for level in sorted({r["level"] for r in records}):
+        rows = [r for r in records if r["level"] == level]
+        print(f"\n== level {level}x (ACOSRA_R budget {level * PAPER_BUDGET} evaluations; others at its time) ==")
+        print(f"{'planner':<22} {'case':<8} {'mean ± std':>18} {'feasible':>9} {'time s':>7} {'p vs ACOSRA_R':>14}")
+        for s in summarise(rows, REFERENCE):
+            feas = f"{s.feasible}/{s.runs}"
+            cell = f"{s.mean:.0f} ± {s.std:.0f}" if s.feasible else "inf"
+            p = "" if s.p_value is None else f"{s.p_value:.2g}"
+            print(f"{s.algorithm:<22} {s.scenario:<8} {cell:>18} {feas:>9} {s.mean_time_s:>7.2f} {p:>14}")
+        print("-- pooled over cases (cost relative to ACOSRA_R's mean in the same case) --")
+        ref_mean = {
+            sc: np.mean([r["cost"] for r in rows if r["algorithm"] == REFERENCE and r["scenario"] == sc and r["cost"]])
+            for sc in {r["scenario"] for r in rows}
+        }
+        ref_rel = [r["cost"] / ref_mean[r["scenario"]] for r in rows if r["algorithm"] == REFERENCE and r["cost"]]
+        for alg in sorted({r["algorithm"] for r in rows}):
+            mine = [r for r in rows if r["algorithm"] == alg]
+            rel = np.array([r["cost"] / ref_mean[r["scenario"]] if r["cost"] else np.inf for r in mine])
+            fin = rel[np.isfinite(rel)]
+            p = ""
+            if alg != REFERENCE:
+                p = f"{ranksums(np.where(np.isfinite(rel), rel, 1e300), ref_rel).pvalue:.2g}"
+            cell = f"{fin.mean():.3f} ± {fin.std(ddof=1):.3f}" if fin.size > 1 else "inf"
+            t = np.mean([r["wall_time_s"] for r in mine])
+            print(f"{alg:<22} {'all':<8} {cell:>18} {fin.size:>4}/{rel.size:<4} {t:>7.2f} {p:>14}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", default="1-9")
+    ap.add_argument("--n", type=int, default=10)
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--levels", default="1,10")
+    ap.add_argument("--level-cases", default="", help="per level, cases: e.g. '10:1,5,9' (default: --cases)")
+    ap.add_argument("--hybrid-share", type=float, default=0.25)
+    ap.add_argument("--out", default="results/vs_ompl.jsonl")
+    ap.add_argument("--dem", default=None)
+    ap.add_argument("--table-only", action="store_true")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not args.table_only:
+        planners = []
+        for key in PLANNERS:
+            try:
+                planner_class(key)
+                planners.append(key)
+            except OmplUnavailableError as exc:
+                print(f"skipping ompl-{key}: {exc}")
+        per_level = {int(k): _cases(v) for k, v in (i.split(":") for i in args.level_cases.split(";") if i)}
+        _warm_up(planners, args.dem)
+        done = {(r["level"], r["scenario"], r["waypoints"], r["seed"]) for r in load_records(out)}
+        with out.open("a", encoding="utf-8") as fh:
+            for level in (int(v) for v in args.levels.split(",")):
+                for case in per_level.get(level, _cases(args.cases)):
+                    for seed in range(1, args.seeds + 1):
+                        if (level, f"paper:{case}", args.n, seed) in done:
+                            continue
+                        cell = list(run_cell(level, case, args.n, seed, planners, args.hybrid_share, args.dem))
+                        for rec in cell:  # a cell is written whole, so a resumed run never mixes budgets
+                            fh.write(json.dumps(rec) + "\n")
+                        fh.flush()
+                        print(
+                            f"level {level} case {case} seed {seed}: "
+                            + ", ".join(f"{r['algorithm']} {r['cost'] or math.inf:.0f}" for r in cell),
+                            flush=True,
+                        )
+    print_tables(load_records(out))
+
+
+if __name__ == "__main__":
+    main()
