@@ -161,6 +161,20 @@ def test_hybrid_starts_no_worse_than_its_ompl_seed() -> None:
     assert plan.result.cost <= plan.result.history[0]
 
 
+@ompl_required
+def test_a_plan_bounded_by_checks_is_reproducible_in_a_fresh_process(tmp_path: Path) -> None:
+    def cost(seed: int) -> str:
+        args = ["plan", "-a", "ompl-rrtstar", "--param", "checks=3000", "--seed", str(seed), "--no-figures"]
+        r = subprocess.run(
+            [sys.executable, "-m", "uavplan.cli", *args], capture_output=True, text=True, timeout=60, cwd=tmp_path
+        )
+        assert r.returncode == 0 and r.stderr == "", r.stderr
+        return r.stdout.splitlines()[1]
+
+    first = cost(3)
+    assert first.startswith("best cost") and cost(3) == first
+
+
 def test_bad_init_parameters_are_one_line_errors() -> None:
     from uavplan.errors import ParameterError
     from uavplan.sampling.hybrid import split_init_params

@@ -227,7 +227,8 @@ def solve(
     raw = setup.getSolutionPath().getStateCount()
     t1 = time.perf_counter()
     if exact and simplify_share > 0:
-        setup.simplifySolution(time_s * simplify_share)
+        # Bounded by checks, simplify fully (0 = no time limit), so the whole plan is deterministic.
+        setup.simplifySolution(0.0 if checks is not None else time_s * simplify_share)
     simplify_s = time.perf_counter() - t1
     path = setup.getSolutionPath()
     poly = np.array([[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())])
