@@ -15,7 +15,8 @@ per case and pooled. Records are appended to ``--out`` (JSON lines) as they fini
 what is there. OMPL runs are not reproducible (time budget; OMPL seeds once per process).
 
     nice -n 10 python benchmarks/vs_ompl.py [--cases 1-9] [--n 10] [--seeds 5] [--levels 1,10]
-        [--out results/vs_ompl.jsonl] [--dem PATH]
+        [--level-cases '10:1,5,9'] [--out results/vs_ompl.jsonl] [--dem PATH]
+    nice -n 10 python benchmarks/vs_ompl.py --acosrar-times 10,20,30 --cases 1,4,7 --seeds 1   # default OMPL time
 """
 
 from __future__ import annotations
@@ -127,6 +128,19 @@ def run_cell(level: int, case: int, n: int, seed: int, planners: list[str], shar
     )
 
 
+def acosrar_times(cases: list[int], ns: list[int], seeds: int, dem: str | None) -> None:
+    """Median ACOSRA_R optimiser time per n at the paper budget (the OMPL planners' default time)."""
+    _warm_up([], dem)
+    for n in ns:
+        times = []
+        for case in cases:
+            problem = make_problem(paper_scenario(case, n, dem))
+            for seed in range(1, seeds + 1):
+                res = make_optimiser("acosrar", pop_size=500).run(problem, PAPER_BUDGET, np.random.default_rng(seed))
+                times.append(res.wall_time)
+        print(f"n = {n}: median {np.median(times):.2f} s over {len(times)} runs (min {min(times):.2f}, max {max(times):.2f})")
+
+
 def _warm_up(planners: list[str], dem: str | None) -> None:
     """Compile the numba kernels and load OMPL before any timed run (else the first cell's T includes it)."""
     sc = paper_scenario(1, 3, dem)
@@ -178,7 +192,13 @@ def main() -> None:
     ap.add_argument("--out", default="results/vs_ompl.jsonl")
     ap.add_argument("--dem", default=None)
     ap.add_argument("--table-only", action="store_true")
+    ap.add_argument(
+        "--acosrar-times", default="", help="only time ACOSRA_R at these n (e.g. 10,20,30) on --cases, --seeds"
+    )
     args = ap.parse_args()
+    if args.acosrar_times:
+        acosrar_times(_cases(args.cases), [int(v) for v in args.acosrar_times.split(",")], args.seeds, args.dem)
+        return
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     if not args.table_only:

@@ -38,9 +38,11 @@ if TYPE_CHECKING:  # numba kernels: loaded with the first plan, not with the reg
     from .convert import Waypoints
     from .validity import ValidityModel
 
-#: Median ACOSRA_R run time (s) at the paper budget (500 × 201 evaluations) by n, paper cases 1-9,
-#: seeds 1-5 at n = 10 (benchmarks/vs_ompl.py) and cases 1, 4, 7 seed 1 at n = 20, 30, on the shared
-#: 2-core machine of the project. Between the rows it is interpolated, beyond n = 30 scaled with n.
+#: Median ACOSRA_R optimiser time (s) at the paper budget (500 × 201 evaluations) by n: paper cases 1, 4, 7,
+#: seed 1, on the project's shared 2-core machine (``benchmarks/vs_ompl.py --acosrar-times 10,20,30
+#: --cases 1,4,7 --seeds 1``). Under heavier load the same runs take longer (the 45 runs of vs_ompl.py
+#: at n = 10 had a median of 1.19 s), which is why the comparison gives every planner the time ACOSRA_R
+#: took in the same cell. Between the rows it is interpolated, beyond n = 30 scaled with n.
 ACOSRAR_MEDIAN_TIME_S: dict[int, float] = {10: 0.49, 20: 0.71, 30: 1.46}
 
 
