@@ -138,7 +138,8 @@ def acosrar_times(cases: list[int], ns: list[int], seeds: int, dem: str | None) 
             for seed in range(1, seeds + 1):
                 res = make_optimiser("acosrar", pop_size=500).run(problem, PAPER_BUDGET, np.random.default_rng(seed))
                 times.append(res.wall_time)
-        print(f"n = {n}: median {np.median(times):.2f} s over {len(times)} runs (min {min(times):.2f}, max {max(times):.2f})")
+        spread = f"min {min(times):.2f}, max {max(times):.2f}"
+        print(f"n = {n}: median {np.median(times):.2f} s over {len(times)} runs ({spread})")
 
 
 def _warm_up(planners: list[str], dem: str | None) -> None:
