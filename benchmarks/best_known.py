@@ -9,6 +9,10 @@ from the re-scored one is reported. Writes ``case,n,cost,algorithm,source,path``
 JSON, start to goal, z above ground; floats written by repr read back exactly).
 
     python benchmarks/best_known.py results/ runs/ [--store study.db] [--out results/best_known.csv]
+    python benchmarks/best_known.py results/ --run de:10 --run acosrar:10 --cases 1-9 --n 10 --seeds 1
+
+``--run ALG:LEVEL`` first makes long runs (LEVEL × the paper budget) of registered optimisers and
+appends them to ``--runs-out`` (resumable), which is then read with the other sources.
 """
 
 from __future__ import annotations
@@ -133,13 +137,68 @@ def read_best_known(path: Path) -> dict[tuple[int, int], float]:
         return {(int(r["case"]), int(r["n"])): float(r["cost"]) for r in csv.DictReader(fh)}
 
 
+def long_runs(specs: list[str], cases: list[int], ns: list[int], seeds: int, out: Path, dem: str | None) -> None:
+    """Run ``ALG:LEVEL`` (LEVEL × the paper budget, population 500) on every case, n and seed, appending to ``out``.
+
+    Cells already in ``out`` are skipped, so an interrupted call resumes.
+    """
+    from uavplan.optimisers import make_optimiser
+    from uavplan.planner import make_problem
+
+    done = set()
+    if out.is_file():
+        for line in out.read_text(encoding="utf-8").splitlines():
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            done.add((r["algorithm"], r["level"], r["scenario"], r["waypoints"], r["seed"]))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with out.open("a", encoding="utf-8") as fh:
+        for spec in specs:
+            algo, _, level_text = spec.partition(":")
+            level = int(level_text or 1)
+            for case in cases:
+                for n in ns:
+                    problem = make_problem(paper_scenario(case, n, dem))
+                    for seed in range(1, seeds + 1):
+                        if (algo, level, f"paper:{case}", n, seed) in done:
+                            continue
+                        res = make_optimiser(algo, pop_size=500).run(
+                            problem, level * 500 * 201, np.random.default_rng(seed)
+                        )
+                        rec = {
+                            "algorithm": algo,
+                            "level": level,
+                            "scenario": f"paper:{case}",
+                            "waypoints": n,
+                            "seed": seed,
+                            "cost": res.cost if math.isfinite(res.cost) else None,
+                            "wall_time_s": res.wall_time,
+                            "path": problem.path_points(res.x).tolist(),
+                        }
+                        fh.write(json.dumps(rec) + "\n")
+                        fh.flush()
+                        print(f"{algo} {level}x paper:{case} n={n} seed {seed}: {res.cost:.1f} ({res.wall_time:.1f} s)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("sources", nargs="*", type=Path, help="result.json / .jsonl files or folders")
     ap.add_argument("--store", action="append", type=Path, default=[], help="a study store (repeatable)")
     ap.add_argument("--out", type=Path, default=Path("results/best_known.csv"))
     ap.add_argument("--dem", default=None)
+    ap.add_argument("--run", action="append", default=[], help="first run ALG:LEVEL long runs (e.g. de:10)")
+    ap.add_argument("--cases", default="1-9", help="cases of --run, e.g. 1-9 or 1,5,9")
+    ap.add_argument("--n", default="10", help="waypoint counts of --run, e.g. 10,20,30")
+    ap.add_argument("--seeds", type=int, default=1, help="seeds 1..K of --run")
+    ap.add_argument("--runs-out", type=Path, default=Path("results/long_runs.jsonl"), help="where --run appends")
     args = ap.parse_args()
+    if args.run:
+        lo, _, hi = args.cases.partition("-")
+        cases = list(range(int(lo), int(hi) + 1)) if hi else [int(c) for c in args.cases.split(",")]
+        long_runs(args.run, cases, [int(v) for v in args.n.split(",")], args.seeds, args.runs_out, args.dem)
+        args.sources.append(args.runs_out)
     missing = [str(p) for p in args.sources if not p.exists()]
     if missing:
         sys.exit(f"error: no such file or folder: {', '.join(missing)}")
