@@ -184,6 +184,10 @@ def test_bad_init_parameters_are_one_line_errors() -> None:
             split_init_params(bad)
     spec, rest = split_init_params({"init": "ompl", "q": 0.3})
     assert spec.source == "ompl" and rest == {"q": 0.3}
+    from uavplan.planner import check_plan_request
+
+    with pytest.raises(ParameterError, match="has none"):
+        check_plan_request(default_scenario(), "ompl-rrtstar", params={"init": "ompl"})
 
 
 def test_without_the_extra_an_ompl_name_names_the_install_command(tmp_path: Path) -> None:

@@ -164,6 +164,7 @@ def check_plan_request(
 ) -> None:
     """Raise the error a :func:`plan_path` call with these settings would raise, without computing anything."""
     init, params = _split_init(params)
+    _check_init(init, algorithm)
     if init is not None:
         from .sampling.ompl_planner import planner_class
 
@@ -191,6 +192,7 @@ def plan_path(
     ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run).
     """
     init, params = _split_init(params)
+    _check_init(init, algorithm)
     optimiser = _optimiser_for(scenario, algorithm, pop_size, profile, params)
     budget = budget_for(pop_size, iterations, evaluations)
     problem = make_problem(scenario, profile, encoding=encoding, repair_style=repair_style)
@@ -222,6 +224,11 @@ def _split_init(params: dict[str, Any] | None) -> tuple[Any, dict[str, Any] | No
 
     spec, rest = split_init_params(params)
     return (spec if spec.source == "ompl" else None), rest
+
+
+def _check_init(init: Any, algorithm: str) -> None:
+    if init is not None and get_algorithm(algorithm).name.startswith("ompl-"):
+        raise ParameterError(f"init=ompl seeds an optimiser's population; {algorithm} has none")
 
 
 @dataclass

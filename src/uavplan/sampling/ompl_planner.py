@@ -232,5 +232,7 @@ def solve(
     simplify_s = time.perf_counter() - t1
     path = setup.getSolutionPath()
     poly = np.array([[path.getState(i)[k] for k in range(3)] for i in range(path.getStateCount())])
+    if not exact:  # an approximate solution stops short of the goal: the cost scores the rest as a straight segment
+        poly = np.vstack([poly, goal])
     del status
     return OmplSolution(poly, exact, solve_s, simplify_s, counts[0], counts[1], int(raw), seeded)
