@@ -152,34 +152,58 @@ def _warm_up(planners: list[str], dem: str | None) -> None:
 
 
 def print_tables(records: list[dict[str, Any]]) -> None:
-    """Per level: per case and pooled, mean ± std, feasible rate, mean time and rank-sum p against ACOSRA_R."""
+    """Per level, a case × planner table of mean ± std, then feasible rate, time and rank-sum p against ACOSRA_R."""
     from scipy.stats import ranksums
 
     for level in sorted({r["level"] for r in records}):
         rows = [r for r in records if r["level"] == level]
-        print(f"\n== level {level}x (ACOSRA_R budget {level * PAPER_BUDGET} evaluations; others at its time) ==")
-        print(f"{'planner':<22} {'case':<8} {'mean ± std':>18} {'feasible':>9} {'time s':>7} {'p vs ACOSRA_R':>14}")
-        for s in summarise(rows, REFERENCE):
-            feas = f"{s.feasible}/{s.runs}"
-            cell = f"{s.mean:.0f} ± {s.std:.0f}" if s.feasible else "inf"
-            p = "" if s.p_value is None else f"{s.p_value:.2g}"
-            print(f"{s.algorithm:<22} {s.scenario:<8} {cell:>18} {feas:>9} {s.mean_time_s:>7.2f} {p:>14}")
-        print("-- pooled over cases (cost relative to ACOSRA_R's mean in the same case) --")
+        algs = [REFERENCE, *sorted({r["algorithm"] for r in rows} - {REFERENCE})]
+        cases = sorted({r["scenario"] for r in rows}, key=lambda c: int(c.split(":")[1]))
+        stats = {(s.algorithm, s.scenario): s for s in summarise(rows, REFERENCE)}
+        runs = len([r for r in rows if r["algorithm"] == REFERENCE])
+        print(f"\n== {level}x: ACOSRA_R {level * PAPER_BUDGET} evaluations, the others its time; {runs} cells ==")
+        print("mean ± std of the paper's cost over feasible runs; p: rank-sum against ACOSRA_R (* < 0.05)")
+        print(f"{'case':<8}" + "".join(f"{a:>26}" for a in algs))
+        for case in cases:
+            cells = []
+            for a in algs:
+                st = stats.get((a, case))
+                if st is None:
+                    cells.append("-")
+                    continue
+                cell = f"{st.mean:.0f} ± {st.std:.0f}" if st.feasible else "inf"
+                if st.feasible < st.runs:
+                    cell += f" ({st.feasible}/{st.runs})"
+                if st.p_value is not None:
+                    cell += f" p={st.p_value:.2g}{'*' if st.p_value < 0.05 else ''}"
+                cells.append(cell)
+            print(f"{case:<8}" + "".join(f"{c:>26}" for c in cells))
+        # Pooled: each cost relative to ACOSRA_R's mean in the same case, so cases weigh alike.
         ref_mean = {
-            sc: np.mean([r["cost"] for r in rows if r["algorithm"] == REFERENCE and r["scenario"] == sc and r["cost"]])
-            for sc in {r["scenario"] for r in rows}
+            c: np.mean([r["cost"] for r in rows if r["algorithm"] == REFERENCE and r["scenario"] == c and r["cost"]])
+            for c in cases
         }
-        ref_rel = [r["cost"] / ref_mean[r["scenario"]] for r in rows if r["algorithm"] == REFERENCE and r["cost"]]
-        for alg in sorted({r["algorithm"] for r in rows}):
-            mine = [r for r in rows if r["algorithm"] == alg]
-            rel = np.array([r["cost"] / ref_mean[r["scenario"]] if r["cost"] else np.inf for r in mine])
-            fin = rel[np.isfinite(rel)]
-            p = ""
-            if alg != REFERENCE:
-                p = f"{ranksums(np.where(np.isfinite(rel), rel, 1e300), ref_rel).pvalue:.2g}"
+
+        rel = {
+            a: np.array(
+                [r["cost"] / ref_mean[r["scenario"]] if r["cost"] else np.inf for r in rows if r["algorithm"] == a]
+            )
+            for a in algs
+        }
+        pooled, feas, times = [], [], []
+        for a in algs:
+            x = rel[a]
+            fin = x[np.isfinite(x)]
             cell = f"{fin.mean():.3f} ± {fin.std(ddof=1):.3f}" if fin.size > 1 else "inf"
-            t = np.mean([r["wall_time_s"] for r in mine])
-            print(f"{alg:<22} {'all':<8} {cell:>18} {fin.size:>4}/{rel.size:<4} {t:>7.2f} {p:>14}")
+            if a != REFERENCE:
+                p = ranksums(np.where(np.isfinite(x), x, 1e300), rel[REFERENCE]).pvalue
+                cell += f" p={p:.2g}{'*' if p < 0.05 else ''}"
+            pooled.append(cell)
+            feas.append(f"{fin.size}/{x.size}")
+            times.append(f"{np.mean([r['wall_time_s'] for r in rows if r['algorithm'] == a]):.2f}")
+        print(f"{'pooled':<8}" + "".join(f"{c:>26}" for c in pooled) + "   (cost / ACOSRA_R's case mean)")
+        print(f"{'feasible':<8}" + "".join(f"{c:>26}" for c in feas))
+        print(f"{'time s':<8}" + "".join(f"{c:>26}" for c in times) + "   (mean wall time per run)")
 
 
 def main() -> None:
