@@ -10,13 +10,15 @@ Seeding: OMPL has one process-wide seed, settable only before its first random d
 seed of the first plan in a process takes effect and later plans in the same process continue
 OMPL's sequence. A plan bounded by time also depends on the machine's speed; a plan bounded by
 ``checks`` in a fresh process is reproducible.
+
+nanobind prints a leak report at exit for every bound object still alive then. :func:`solve` keeps
+all OMPL objects (setup, space, planner, the Python validity callbacks) local and returns only
+numpy arrays, so they are freed when it returns and nothing is reported.
 """
 
 from __future__ import annotations
 
-import atexit
 import functools
-import os
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -57,31 +59,7 @@ def ompl_modules() -> tuple[Any, Any, Any]:
     except ImportError:
         raise OmplUnavailableError(f"the OMPL planners need the optional extra: {INSTALL_HINT}") from None
     ou.setLogLevel(ou.LOG_ERROR)
-    _silence_leak_report()
     return ob, og, ou
-
-
-def _silence_leak_report() -> None:
-    """Drop nanobind's reference-leak report that ompl's bindings print at interpreter exit.
-
-    The report comes from C++ after every Python atexit handler, so the only way to keep it off the
-    terminal is to point file descriptor 2 at /dev/null once Python's own shutdown output is done.
-    ``UAVPLAN_OMPL_LEAK_WARNINGS=1`` keeps it (for debugging the bindings).
-    """
-    if os.environ.get("UAVPLAN_OMPL_LEAK_WARNINGS", "") not in ("", "0"):
-        return
-
-    def mute() -> None:
-        import sys
-
-        try:
-            sys.stderr.flush()
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, 2)
-        except OSError:  # pragma: no cover - nothing to silence then
-            pass
-
-    atexit.register(mute)
 
 
 def planner_class(key: str) -> Any:
