@@ -162,17 +162,21 @@ def test_hybrid_starts_no_worse_than_its_ompl_seed() -> None:
 
 
 @ompl_required
-def test_a_plan_bounded_by_checks_is_reproducible_in_a_fresh_process(tmp_path: Path) -> None:
-    def cost(seed: int) -> str:
-        args = ["plan", "-a", "ompl-rrtstar", "--param", "checks=3000", "--seed", str(seed), "--no-figures"]
-        r = subprocess.run(
-            [sys.executable, "-m", "uavplan.cli", *args], capture_output=True, text=True, timeout=60, cwd=tmp_path
-        )
-        assert r.returncode == 0 and r.stderr == "", r.stderr
-        return r.stdout.splitlines()[1]
+def test_a_plan_bounded_by_checks_is_reproducible_in_a_fresh_process() -> None:
+    """OMPL seeds once per process: two fresh processes with the same seed give the same path, and no leak report."""
+    code = (
+        "from uavplan.scenario import default_scenario\n"
+        "from uavplan.sampling.ompl_planner import solve\n"
+        "print(solve(default_scenario(), 'rrtstar', time_s=30.0, checks=2000, seed=3).polyline.tolist())\n"
+    )
 
-    first = cost(3)
-    assert first.startswith("best cost") and cost(3) == first
+    def polyline() -> str:
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0 and r.stderr == "", r.stderr  # stderr would hold nanobind's leak report
+        return r.stdout
+
+    first = polyline()
+    assert first.startswith("[[") and polyline() == first
 
 
 def test_bad_init_parameters_are_one_line_errors() -> None:
