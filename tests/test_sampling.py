@@ -106,6 +106,27 @@ def test_conversion_pads_and_shortens_polylines() -> None:
     assert np.isfinite(evaluate_paths(sc, short.waypoints[None]).total[0])
 
 
+def test_conversion_falls_back_to_chords_the_cost_accepts() -> None:
+    """Over a valley and a hill a path in the band along all its length needs many segments; the cost does not."""
+    sc = _flat_open_scenario()
+    elev = np.zeros_like(sc.terrain.elevation)
+    elev[:, 120:180] = -90.0  # valley: band in absolute altitude [10, 110]
+    elev[:, 240:300] = 90.0  # hill: [190, 290]
+    sc = dataclasses.replace(sc, terrain=dataclasses.replace(sc.terrain, elevation=elev))
+    model = ValidityModel.of(sc)
+    y = float(sc.start[1])
+    goal = np.array([380.0, y, 150.0])
+    sc = dataclasses.replace(sc, goal=goal)
+    # x, absolute z: down to 105 before the valley, up to 195 before the hill, back to 150 after it.
+    profile = [(30, 150), (100, 105), (200, 105), (225, 195), (310, 195), (380, 150)]
+    poly = np.array([[x, y, z] for x, z in profile], dtype=np.float64)
+    assert model.motions_valid(poly[:-1], poly[1:]).all()
+    assert shortest_chord_chain(model, poly, 2) is None
+    one = to_waypoints(model, poly, 1)
+    assert one.method == "cost-chords" and one.valid
+    assert np.isfinite(evaluate_paths(sc, one.waypoints[None]).total[0])
+
+
 # ------------------------------------------------------------------------------------------ OMPL
 
 ompl_required = pytest.mark.skipif(

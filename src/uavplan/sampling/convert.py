@@ -1,15 +1,25 @@
-"""A planner's polyline as exactly n interior waypoints (z above ground), keeping it valid where it can.
+"""A planner's polyline as exactly n interior waypoints (z above ground), keeping it feasible where it can.
 
-A polyline with more than n interior vertices is shortened by the shortest chain of valid chords
-between its vertices that has at most n + 1 segments (dynamic programming over the vertices);
-one with fewer gets extra points spread along its segments (the longest first), and a point on
-a valid segment splits it into two valid ones. When no chain of n + 1 valid chords exists, the
-polyline is resampled evenly by arc length and the result says the conversion is not valid (its
-cost then says whether the flight cost accepts it).
+In order, the first that works:
+
+1. ``chords``: the shortest chain of valid chords between the polyline's vertices with at most n + 1
+   segments (dynamic programming), then extra points spread on its longest segments (a point on a
+   valid segment splits it into two valid ones); a polyline with at most n interior vertices is only
+   padded (``as-is`` / ``padded``). Every segment is then valid in the planner's sense (in the band
+   along its whole length).
+2. ``cost-chords``: the shortest chain of exactly n + 1 chords between vertices that the flight cost
+   accepts (clear of every cylinder; the band is checked at the waypoints only, as the cost does). A
+   planner that must stay in the band along every segment over rough terrain needs many short
+   segments, more than n + 1; the cost does not ask that.
+3. The same two on the polyline subdivided (each segment halved, up to a few times), for more
+   vertices to choose from.
+4. ``resampled``: n points evenly spaced by arc length; the result says it is not valid, and the
+   cost says whether it is feasible.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,15 +32,18 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class Waypoints:
-    """n interior waypoints (z above ground) and whether every segment of start-waypoints-goal is valid."""
+    """n interior waypoints (z above ground) and whether start-waypoints-goal is valid (see the module docstring)."""
 
     waypoints: FloatArray  # (n, 3)
-    valid: bool
-    method: str  # "chords", "as-is", "padded" or "resampled"
+    valid: bool  # every segment valid: in the planner's sense, or for cost-chords / resampled the cost's
+    method: str  # "as-is", "padded", "chords", "cost-chords" or "resampled"
 
 
-def shortest_chord_chain(model: ValidityModel, poly: FloatArray, max_segments: int) -> list[int] | None:
-    """Indices (0 and last included) of the shortest chain of valid chords with at most ``max_segments`` segments."""
+def shortest_chord_chain(
+    model: ValidityModel, poly: FloatArray, max_segments: int, *, exact: bool = False
+) -> list[int] | None:
+    """Indices (0 and last included) of the shortest chain of valid chords with at most (``exact``: exactly)
+    ``max_segments`` segments, or None."""
     k = poly.shape[0]
     i, j = np.triu_indices(k, 1)
     ok = np.zeros((k, k), dtype=bool)
@@ -46,6 +59,8 @@ def shortest_chord_chain(model: ValidityModel, poly: FloatArray, max_segments: i
         parent = np.argmin(cand, axis=0)
         best = cand[parent, np.arange(k)]
         parents.append(parent)
+        if exact and step < max_segments:
+            continue
         if np.isfinite(best[-1]) and (answer is None or best[-1] < answer[0]):
             answer = (float(best[-1]), step)
     if answer is None:
@@ -76,22 +91,32 @@ def resample_polyline(poly: FloatArray, count: int) -> FloatArray:
     return np.column_stack([np.interp(s, cum, poly[:, d]) for d in range(3)])
 
 
-def to_waypoints(model: ValidityModel, polyline_abs: FloatArray, n: int) -> Waypoints:
+def to_waypoints(model: ValidityModel, polyline_abs: FloatArray, n: int, *, refinements: int = 3) -> Waypoints:
     """Exactly ``n`` interior waypoints (z above ground) from a start-to-goal polyline in absolute altitude."""
     poly = np.asarray(polyline_abs, dtype=np.float64)
-    if poly.shape[0] - 2 > n:
-        chain = shortest_chord_chain(model, poly, n + 1)
-        if chain is None:
-            inner = resample_polyline(poly, n)
-            full = np.vstack([poly[:1], inner, poly[-1:]])
-            return Waypoints(_relative(model, inner), bool(model.motions_valid(full[:-1], full[1:]).all()), "resampled")
-        poly, method = poly[chain], "chords"
-    else:
-        method = "as-is"
-    if poly.shape[0] - 2 < n:
-        poly, method = pad_polyline(poly, n + 1), "padded" if method == "as-is" else method
-    valid = bool(model.motions_valid(poly[:-1], poly[1:]).all())
-    return Waypoints(_relative(model, poly[1:-1]), valid, method)
+    if poly.shape[0] - 2 <= n:
+        method = "as-is" if poly.shape[0] - 2 == n else "padded"
+        padded = pad_polyline(poly, n + 1)
+        return Waypoints(_relative(model, padded[1:-1]), _all_valid(model, padded), method)
+    cost_model = dataclasses.replace(model, band_along_segments=False)
+    candidates = poly
+    for _ in range(refinements + 1):
+        chain = shortest_chord_chain(model, candidates, n + 1)
+        if chain is not None:
+            padded = pad_polyline(candidates[chain], n + 1)
+            return Waypoints(_relative(model, padded[1:-1]), _all_valid(model, padded), "chords")
+        chain = shortest_chord_chain(cost_model, candidates, n + 1, exact=True)
+        if chain is not None:
+            chosen = candidates[chain]
+            return Waypoints(_relative(model, chosen[1:-1]), _all_valid(cost_model, chosen), "cost-chords")
+        candidates = pad_polyline(candidates, 2 * (candidates.shape[0] - 1))
+    inner = resample_polyline(poly, n)
+    full = np.vstack([poly[:1], inner, poly[-1:]])
+    return Waypoints(_relative(model, inner), _all_valid(cost_model, full), "resampled")
+
+
+def _all_valid(model: ValidityModel, poly: FloatArray) -> bool:
+    return bool(model.motions_valid(poly[:-1], poly[1:]).all())
 
 
 def _relative(model: ValidityModel, pts: FloatArray) -> FloatArray:
