@@ -133,7 +133,10 @@ def _metres(value: object, digits: int = 1) -> str:
 
 @app.command()
 def cost(
-    waypoints: Annotated[Path, typer.Option("--waypoints", "-w", help="CSV with header path,x,y,z (z above ground).")],
+    waypoints: Annotated[
+        Path,
+        typer.Option("--waypoints", "-w", help="CSV with header path,x,y,z (z above ground), or a plan's path.csv."),
+    ],
     scenario: ScenarioOpt = "default",
     dem: DemOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="One JSON object per path, one per line.")] = False,
@@ -144,7 +147,7 @@ def cost(
     from .scenario import resolve_scenario
 
     sc = resolve_scenario(scenario, dem=dem)
-    table = read_waypoint_table(waypoints, sc.terrain)
+    table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
     res = evaluate_grouped(sc, table.points, table.starts, table.counts)
     if as_json:
         typer.echo("\n".join(res.json_lines(table.ids)))

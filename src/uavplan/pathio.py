@@ -35,13 +35,26 @@ class WaypointTable:
         ]
 
 
-def read_waypoint_table(path: str | os.PathLike[str], terrain: Terrain) -> WaypointTable:
+PLAN_PATH_HEADER = ["x", "y", "z", "z_abs"]
+
+
+def read_waypoint_table(
+    path: str | os.PathLike[str],
+    terrain: Terrain,
+    *,
+    start: FloatArray | None = None,
+    goal: FloatArray | None = None,
+) -> WaypointTable:
     """Read ``path,x,y,z`` rows into a :class:`WaypointTable`; the same values and errors as :func:`read_waypoint_csv`.
 
     Large files of plain decimal numbers are parsed by a numba kernel (exactly, see ``_csv_numba``);
-    anything else, including every malformed file, goes through the line-by-line reader.
+    anything else, including every malformed file, goes through the line-by-line reader. Given the
+    scenario's ``start`` and ``goal``, a plan's own ``path.csv`` (header ``x,y,z,z_abs``) is read too,
+    as one path (id 1) without its first and last rows (see :func:`read_plan_path_csv`).
     """
     p = require_input_file(path, "waypoint file", WaypointFileError)
+    if start is not None and goal is not None and _header_of(p) == PLAN_PATH_HEADER:
+        return _table_of([(1, read_plan_path_csv(p, terrain, start, goal))])
     fast = _read_fast(p, terrain)
     if fast is not None:
         return fast
@@ -146,6 +159,50 @@ def _parse_waypoint_csv(p: Path, terrain: Terrain) -> list[tuple[int, FloatArray
     if not groups:
         raise WaypointFileError(f"{p}: no waypoints after the header")
     return [(pid, np.array(rows, dtype=np.float64)) for pid, rows in groups.items()]
+
+
+def _header_of(p: Path) -> list[str]:
+    """The first line of a text file split at commas, lower case (empty when unreadable)."""
+    with p.open("rb") as fh:
+        first = fh.readline(4096)
+    return [h.strip().lower() for h in first.decode("utf-8", errors="replace").split(",")]
+
+
+def read_plan_path_csv(
+    path: str | os.PathLike[str], terrain: Terrain, start: FloatArray, goal: FloatArray
+) -> FloatArray:
+    """Interior waypoints (n, 3) of a plan's ``path.csv`` (``x,y,z,z_abs`` rows from start to goal, z above ground).
+
+    The first and last rows must be the scenario's start and goal (the cost adds them itself), so a
+    file read against the wrong scenario is refused rather than scored.
+    """
+    p = require_input_file(path, "path file", WaypointFileError)
+    with p.open(newline="", encoding="utf-8") as fh:
+        rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    if not rows or [h.strip().lower() for h in rows[0]] != PLAN_PATH_HEADER:
+        raise WaypointFileError(f"{p}: the first line must be the header 'x,y,z,z_abs'")
+    values = []
+    for line_no, row in enumerate(rows[1:], start=2):
+        if len(row) != 4:
+            raise WaypointFileError(f"{p}: line {line_no}: expected 4 values (x,y,z,z_abs), got {len(row)}")
+        try:
+            xyz = [float(c) for c in row[:3]]
+        except ValueError:
+            raise WaypointFileError(f"{p}: line {line_no}: x, y, z must be numbers") from None
+        if not all(math.isfinite(v) for v in xyz):
+            raise WaypointFileError(f"{p}: line {line_no}: x, y, z must be finite numbers")
+        values.append(xyz)
+    pts = np.array(values, dtype=np.float64).reshape(-1, 3)
+    if pts.shape[0] < 3:
+        raise WaypointFileError(f"{p}: a path file holds start, at least one waypoint and goal ({pts.shape[0]} rows)")
+    for what, row, want in (("first", pts[0], start), ("last", pts[-1], goal)):
+        if not np.array_equal(row, np.asarray(want, dtype=np.float64)):
+            name = "start" if what == "first" else "goal"
+            expected = tuple(np.asarray(want).tolist())
+            got = tuple(row.tolist())
+            raise WaypointFileError(f"{p}: the {what} row {got} is not the scenario's {name} {expected}")
+    terrain.check_on_map(pts[:, 0], pts[:, 1], what=f"{p}: waypoint")
+    return pts[1:-1]
 
 
 def write_path_csv(path: str | os.PathLike[str], points: FloatArray, terrain: Terrain) -> None:

@@ -1,0 +1,57 @@
+"""Files that carry coordinates read back to the plan they came from (issue 9, "Exact files")."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uavplan import cli
+from uavplan.errors import WaypointFileError
+from uavplan.pathio import read_waypoint_table
+from uavplan.planner import plan_path, write_plan
+from uavplan.scenario import default_scenario, paper_scenario
+
+
+def _cost_json(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], *args: str) -> dict[str, object]:
+    """``uavplan cost ... --json`` run in-process; the one JSON line it prints."""
+    monkeypatch.setattr(sys, "argv", ["uavplan", "cost", *args, "--json"])
+    with pytest.raises(SystemExit) as info:
+        cli.main()
+    out = capsys.readouterr()
+    assert info.value.code in (0, None), out.err
+    lines = out.out.splitlines()
+    assert len(lines) == 1
+    return dict(json.loads(lines[0]))
+
+
+@pytest.mark.parametrize("case", range(1, 10))
+def test_path_csv_scores_exactly_as_planned_on_every_paper_case(
+    case: int, paper_dem: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sc = paper_scenario(case, 10, paper_dem)
+    plan = plan_path(sc, "acosrar", pop_size=50, iterations=3, seed=1, smoothing="none")
+    write_plan(plan, tmp_path, figures=False)
+    csv_file = str(tmp_path / "path.csv")
+    row = _cost_json(monkeypatch, capsys, "--scenario", f"paper:{case}", "--dem", str(paper_dem), "-w", csv_file)
+    terms = plan.result.info["terms"]
+    assert row["feasible"] == terms["feasible"]
+    # Identical doubles, not approximately equal ones (json writes repr).
+    assert row["total"] == terms["total"] and row["threat"] == terms["threat"]
+    saved = json.loads((tmp_path / "result.json").read_text())
+    np.testing.assert_array_equal(np.array(saved["path"]), plan.points)
+    assert saved["cost"] == (plan.result.cost if terms["feasible"] else None)
+
+
+def test_a_path_csv_of_another_scenario_is_refused(tmp_path: Path) -> None:
+    sc = default_scenario()
+    plan = plan_path(sc, "acor", pop_size=10, iterations=2, seed=2, smoothing="none")
+    write_plan(plan, tmp_path, figures=False)
+    table = read_waypoint_table(tmp_path / "path.csv", sc.terrain, start=sc.start, goal=sc.goal)
+    np.testing.assert_array_equal(table.points, plan.points[1:-1])
+    moved = sc.start + np.array([1.0, 0.0, 0.0])
+    with pytest.raises(WaypointFileError, match=r"first row .* not the scenario's start"):
+        read_waypoint_table(tmp_path / "path.csv", sc.terrain, start=moved, goal=sc.goal)
