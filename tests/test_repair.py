@@ -138,7 +138,8 @@ def test_path_problem_repair_is_the_waypoint_repair_where_encoding_allows() -> N
     # repair come back unchanged. (Bounds alone cannot fail: encode clips to them.) Calibration (seed 0):
     # 239 of the 300 random paths need repair, and for each operator only 5 of them re-encode unclipped:
     # a waypoint moved along its line or lifted usually leaves the spherical step's bounds.
-    prob = PathProblem(default_scenario())
+    # The paper's safety (no margin): the oracle below tests the R + D solids.
+    prob = PathProblem(default_scenario().with_safety(obstacle_margin=0.0, ground_clearance=None))
     x = prob.sample_uniform(300, np.random.default_rng(0))
     wps = prob.encoding.decode(x)
     bad_rows = oracle_inside(prob.scenario, wps).any(axis=1)

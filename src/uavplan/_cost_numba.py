@@ -9,17 +9,121 @@ from numba import njit
 
 
 @njit(cache=True)
-def _ground(elev: np.ndarray, x: float, y: float) -> float:
-    col = int(math.floor(x + 0.5)) - 1  # noqa: RUF046 (numba needs the explicit int)
-    row = int(math.floor(y + 0.5)) - 1  # noqa: RUF046
+def _ground(elev: np.ndarray, x: float, y: float, cell: float, shift: float) -> float:
+    """``Terrain.height_at``: column ⌊x / cell + shift⌋ - 1 clamped (cell 1, shift 0.5: MATLAB's round)."""
+    col = int(math.floor(x / cell + shift)) - 1  # noqa: RUF046 (numba needs the explicit int)
+    row = int(math.floor(y / cell + shift)) - 1  # noqa: RUF046
     col = min(max(col, 0), elev.shape[1] - 1)
     row = min(max(row, 0), elev.shape[0] - 1)
     return elev[row, col]
 
 
 @njit(cache=True)
-def cost_terms(w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, out):
-    """Fill out[0..3, i] with length, threat, altitude and smoothness of path i."""
+def _along(z0: float, z1: float, t: float) -> float:
+    """``geometry._along``: altitude at t, exact at both ends."""
+    if t <= 0.5:
+        return z0 + t * (z1 - z0)
+    return z1 - (1.0 - t) * (z1 - z0)
+
+
+@njit(cache=True)
+def _edge_t(edge: float, g0: float, g1: float) -> float:
+    t = (edge - g0) / (g1 - g0)
+    return min(max(t, 0.0), 1.0)
+
+
+@njit(cache=True)
+def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift):
+    """``geometry.segment_ground_profile`` for one segment: (lowest, highest) height above the ground.
+
+    An Amanatides–Woo walk: the next x and y cell-edge crossings are merged in order of t, and every
+    piece between two cuts is scored against the cell of its midpoint, with the same arithmetic as numpy.
+    """
+    off = shift - 1.0
+    gx0 = x0 / cell + off
+    gy0 = y0 / cell + off
+    gx1 = x1 / cell + off
+    gy1 = y1 / cell + off
+    kx0 = math.floor(gx0)
+    ky0 = math.floor(gy0)
+    nx = int(abs(math.floor(gx1) - kx0))
+    ny = int(abs(math.floor(gy1) - ky0))
+    upx = math.floor(gx1) > kx0
+    upy = math.floor(gy1) > ky0
+    dx = x1 - x0
+    dy = y1 - y0
+    low = math.inf
+    high = -math.inf
+    ix = 0
+    iy = 0
+    t_prev = 0.0
+    for _ in range(nx + ny + 1):
+        if ix < nx:
+            tx = _edge_t(kx0 + 1.0 + ix if upx else kx0 - ix, gx0, gx1)
+        else:
+            tx = math.inf
+        if iy < ny:
+            ty = _edge_t(ky0 + 1.0 + iy if upy else ky0 - iy, gy0, gy1)
+        else:
+            ty = math.inf
+        if ix >= nx and iy >= ny:
+            t_cut = 1.0
+        elif tx <= ty:
+            t_cut = tx
+            ix += 1
+        else:
+            t_cut = ty
+            iy += 1
+        mid = 0.5 * (t_prev + t_cut)
+        ground = _ground(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
+        za = _along(z0, z1, t_prev)
+        zb = _along(z0, z1, t_cut)
+        low = min(low, min(za, zb) - ground)
+        high = max(high, max(za, zb) - ground)
+        t_prev = t_cut
+    return low, high
+
+
+@njit(cache=True)
+def _hits_keep_out(keep_out, x0, y0, z0, dx, dy, dz):
+    """``geometry.segments_hit_cylinders`` for one segment and the (K', 5) margin solids."""
+    a = dx * dx + dy * dy
+    for c in range(keep_out.shape[0]):
+        base = keep_out[c, 2]
+        top = keep_out[c, 3]
+        if dz == 0.0:
+            if z0 < base or z0 > top:
+                continue
+            lo = 0.0
+            hi = 1.0
+        else:
+            ta = (base - z0) / dz
+            tb = (top - z0) / dz
+            lo = max(0.0, min(ta, tb))
+            hi = min(1.0, max(ta, tb))
+            if lo > hi:
+                continue
+        wx = x0 - keep_out[c, 0]
+        wy = y0 - keep_out[c, 1]
+        t = -(wx * dx + wy * dy) / a if a > 0.0 else 0.0
+        t = min(max(t, lo), hi)
+        ex = wx + t * dx
+        ey = wy + t * dy
+        if math.sqrt(ex * ex + ey * ey) <= keep_out[c, 4]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def cost_terms(
+    w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, keep_out, clear_lo, clear_hi, cell, shift, out
+):
+    """Fill out[0..3, i] with length, threat, altitude and smoothness of path i.
+
+    ``keep_out`` (K', 5) holds the margin solids (empty: none); ``clear_lo``/``clear_hi`` bound the height
+    above ground along every segment (±inf: the waypoint band only); ``cell``/``shift`` the DEM look-up.
+    """
+    profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
     npts = n + 2
     nseg = npts - 1
@@ -41,20 +145,20 @@ def cost_terms(w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, out):
     for i in range(m):
         px[0] = start[0]
         py[0] = start[1]
-        pz[0] = start[2] + _ground(elev, start[0], start[1])
+        pz[0] = start[2] + _ground(elev, start[0], start[1], cell, shift)
         altitude = 0.0
         for j in range(n):
             px[j + 1] = w[i, j, 0]
             py[j + 1] = w[i, j, 1]
             zr = w[i, j, 2]
-            pz[j + 1] = zr + _ground(elev, px[j + 1], py[j + 1])
+            pz[j + 1] = zr + _ground(elev, px[j + 1], py[j + 1], cell, shift)
             if zr >= zmin and zr <= zmax:
                 altitude += abs(zr - mid)
             else:
                 altitude = math.inf
         px[npts - 1] = goal[0]
         py[npts - 1] = goal[1]
-        pz[npts - 1] = goal[2] + _ground(elev, goal[0], goal[1])
+        pz[npts - 1] = goal[2] + _ground(elev, goal[0], goal[1], cell, shift)
 
         length = 0.0
         threat = 0.0
@@ -116,6 +220,19 @@ def cost_terms(w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, out):
                     threat += cyl[c, 5] - d
         if hit:
             threat = math.inf
+        if keep_out.shape[0] and not hit:
+            for s in range(nseg):
+                if _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s]):
+                    threat = math.inf
+                    break
+        if profile and altitude < math.inf:
+            for s in range(nseg):
+                low, high = segment_ground_profile(
+                    elev, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift
+                )
+                if low < clear_lo or high > clear_hi:
+                    altitude = math.inf
+                    break
 
         smooth = 0.0
         if nseg >= 2:

@@ -93,7 +93,7 @@ def assemble(horiz, dz, psi, phi, phi0, lower, upper, clip, out, clipped):
 
 
 @njit(cache=True)
-def infeasible(w, elev, cx, cy, radius, base, top, out):
+def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, out):
     """(m, n) mask: waypoint inside a cylinder of radius ``radius`` whose height band holds it."""
     k = cx.shape[0]
     count = 0
@@ -101,7 +101,7 @@ def infeasible(w, elev, cx, cy, radius, base, top, out):
         for j in range(w.shape[1]):
             x = w[i, j, 0]
             y = w[i, j, 1]
-            zabs = w[i, j, 2] + _ground(elev, x, y)
+            zabs = w[i, j, 2] + _ground(elev, x, y, cell, shift)
             bad = False
             for c in range(k):
                 if zabs < base[c] or zabs > top[c]:
@@ -177,11 +177,11 @@ def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo,
         before = cum[sel] - lengths[sel]
         pos = starts[sel] + (target - before)
         if total > 0.0:
-            w[i, j, axis] = min(max(pos, 1.0), hi)
+            w[i, j, axis] = min(max(pos, lo), hi)
 
 
 @njit(cache=True)
-def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, can_lift):
+def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, can_lift):
     """Lift waypoints (rows[p], cols[p]) to ground + zmax - u[p]·room above every covering top, in place.
 
     ``can_lift[p]`` is False where no room is left (the caller falls back to x or y there).
@@ -192,7 +192,7 @@ def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, can_lift):
         j = cols[p]
         x = w[i, j, 0]
         y = w[i, j, 1]
-        ground = _ground(elev, x, y)
+        ground = _ground(elev, x, y, cell, shift)
         zabs = w[i, j, 2] + ground
         ceiling = -math.inf
         for c in range(k):

@@ -19,8 +19,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from . import geometry
 from ._optional import numba_module
+from .geometry import Cylinders
 from .scenario import Scenario
+from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 Backend = Literal["auto", "numpy", "numba"]
@@ -89,11 +92,16 @@ class CostBreakdown:
         }
 
 
+#: Slack of the ground-clearance test: z above ground is recomputed as (z + ground) - ground, which may be
+#: an ulp off, and a waypoint at the band's lower bound must not fail a clearance equal to that bound.
+GROUND_TOLERANCE = 1e-9
+
+
 @dataclass(frozen=True, eq=False)
 class _Model:
     """Scenario constants laid out for the kernels."""
 
-    elevation: FloatArray
+    terrain: Terrain
     start: FloatArray
     goal: FloatArray
     cyl: FloatArray  # (K, 6): cx, cy, base, top, R + D, R + D + L
@@ -102,16 +110,33 @@ class _Model:
     turn_max: float
     climb_max: float
     weights: FloatArray
+    keep_out: FloatArray  # (K', 5): cx, cy, base, top, radius of the margin solids; empty with margin 0
+    clear_lo: float  # least height above ground along segments (-inf: waypoint band only)
+    clear_hi: float  # most height above ground along segments (inf: none)
+
+    @property
+    def elevation(self) -> FloatArray:
+        """The DEM's cells."""
+        return self.terrain.elevation
+
+    @property
+    def keep_out_cylinders(self) -> Cylinders:
+        """The margin solids as :class:`Cylinders` (height from base to top)."""
+        k = self.keep_out
+        return Cylinders(k[:, 0], k[:, 1], k[:, 2], k[:, 4], k[:, 3] - k[:, 2])
 
     @classmethod
     def of(cls, scenario: Scenario) -> _Model:
-        o, c = scenario.obstacles, scenario.cost
+        o, c, safe = scenario.obstacles, scenario.cost, scenario.safety
         cyl = np.stack(
             [o.cx, o.cy, o.base, o.top, o.radius + c.uav_size, o.radius + c.uav_size + c.danger_distance],
             axis=1,
         ).reshape(-1, 6)
+        # With a margin the collision solids grow; the threat ring stays R + D + L around the obstacle.
+        k = scenario.keep_out() if safe.obstacle_margin > 0.0 else Cylinders.from_rows([])
+        keep_out = np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1).reshape(-1, 5)
         return cls(
-            elevation=scenario.terrain.elevation,
+            terrain=scenario.terrain,
             start=scenario.start,
             goal=scenario.goal,
             cyl=np.ascontiguousarray(cyl),
@@ -120,6 +145,9 @@ class _Model:
             turn_max=c.turn_max_deg,
             climb_max=c.climb_max_deg,
             weights=np.asarray(c.weights, dtype=np.float64),
+            keep_out=np.ascontiguousarray(keep_out),
+            clear_lo=-np.inf if safe.ground_clearance is None else safe.ground_clearance - GROUND_TOLERANCE,
+            clear_hi=np.inf if safe.max_altitude is None else safe.max_altitude + GROUND_TOLERANCE,
         )
 
 
@@ -192,30 +220,32 @@ def _evaluate_numpy(model: _Model, w: FloatArray) -> FloatArray:
     return out
 
 
-def _ground(elev: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
-    col = np.clip(np.floor(x + 0.5).astype(np.intp) - 1, 0, elev.shape[1] - 1)
-    row = np.clip(np.floor(y + 0.5).astype(np.intp) - 1, 0, elev.shape[0] - 1)
-    return elev[row, col]
-
-
 def _terms_numpy(model: _Model, w: FloatArray) -> FloatArray:
     m, n = w.shape[0], w.shape[1]
     pts = np.empty((m, n + 2, 3))
     pts[:, 0] = model.start
     pts[:, 1:-1] = w
     pts[:, -1] = model.goal
-    zabs = pts[..., 2] + _ground(model.elevation, pts[..., 0], pts[..., 1])
-    x, y = pts[..., 0], pts[..., 1]
+    pts = geometry.absolute(model.terrain, pts)
+    x, y, zabs = pts[..., 0], pts[..., 1], pts[..., 2]
 
     sx, sy, sz = np.diff(x, axis=1), np.diff(y, axis=1), np.diff(zabs, axis=1)
     length = np.sqrt(sx * sx + sy * sy + sz * sz).sum(axis=1)
 
     threat = _threat_numpy(model.cyl, x[:, :-1], y[:, :-1], zabs[:, :-1], sx, sy, sz)
+    if model.keep_out.shape[0]:
+        hit = geometry.segments_hit_cylinders(model.keep_out_cylinders, pts[:, :-1], pts[:, 1:])
+        threat = np.where(hit.any(axis=1), np.inf, threat)
 
     zrel = w[..., 2]
     mid = 0.5 * (model.zmin + model.zmax)
     in_band = (zrel >= model.zmin) & (zrel <= model.zmax)
     altitude = np.where(in_band, np.abs(zrel - mid), np.inf).sum(axis=1)
+    if model.clear_lo > -np.inf or model.clear_hi < np.inf:
+        seg_from, seg_to = pts[:, :-1].reshape(-1, 3), pts[:, 1:].reshape(-1, 3)
+        low, high = geometry.segment_ground_profile(model.terrain, seg_from, seg_to)
+        bad = (low.reshape(m, -1) < model.clear_lo).any(axis=1) | (high.reshape(m, -1) > model.clear_hi).any(axis=1)
+        altitude = np.where(bad, np.inf, altitude)
 
     smooth = _smoothness_numpy(sx, sy, sz, model.turn_max, model.climb_max)
     return np.stack([length, threat, altitude, smooth])
@@ -230,24 +260,7 @@ def _threat_numpy(
     cx, cy, base, top, r_hit, r_threat = (cyl[:, i] for i in range(6))
     x0, y0, z0 = x0[..., None], y0[..., None], z0[..., None]
     sx, sy, sz = sx[..., None], sy[..., None], sz[..., None]
-    # Parameter interval [lo, hi] ⊂ [0, 1] on which the segment is inside the cylinder's height band.
-    flat = sz == 0.0
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ta = np.where(flat, -np.inf, (base - z0) / sz)
-        tb = np.where(flat, np.inf, (top - z0) / sz)
-    inside_flat = (z0 >= base) & (z0 <= top)
-    lo = np.where(flat, np.where(inside_flat, 0.0, 1.0), np.maximum(0.0, np.minimum(ta, tb)))
-    hi = np.where(flat, np.where(inside_flat, 1.0, 0.0), np.minimum(1.0, np.maximum(ta, tb)))
-    in_band = np.where(flat, inside_flat, lo <= hi)
-    # Closest horizontal approach to the axis over that interval (a clamped quadratic minimum).
-    wx, wy = x0 - cx, y0 - cy
-    a = sx * sx + sy * sy
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(a > 0.0, -(wx * sx + wy * sy) / a, 0.0)
-    t = np.minimum(np.maximum(t, lo), hi)
-    # Where the band interval is empty, t can be huge; those entries are masked out below.
-    with np.errstate(over="ignore", invalid="ignore"):
-        d = np.sqrt((wx + t * sx) ** 2 + (wy + t * sy) ** 2)
+    in_band, d = geometry.segment_band_approach(x0, y0, z0, sx, sy, sz, cx, cy, base, top)
     hit = in_band & (d <= r_hit)
     contrib = np.where(in_band & (d < r_threat), r_threat - d, 0.0)
     total = contrib.sum(axis=(1, 2))
@@ -293,6 +306,7 @@ def _smoothness_numpy(sx: FloatArray, sy: FloatArray, sz: FloatArray, turn_max: 
 # ----------------------------------------------------------------------------------------------
 # numba backend: the same arithmetic, one compiled loop over paths (no temporaries).
 
+
 def _numba_kernel() -> Any:
     module = numba_module("_cost_numba")
     return None if module is None else module.cost_terms
@@ -310,6 +324,11 @@ def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:
         model.zmax,
         model.turn_max,
         model.climb_max,
+        model.keep_out,
+        model.clear_lo,
+        model.clear_hi,
+        model.terrain.cell,
+        model.terrain.cell_shift,
         out,
     )
     return out

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from .errors import BudgetError, ParameterError
 from .files import prepare_output_dir, try_write
+from .geometry import absolute
 from .limits import check_batch, check_budget
 from .optimisers import Optimiser, OptimiseResult, get_algorithm, make_optimiser
 from .optimisers.aco import CODE_PROFILE, AcoFamily
@@ -24,7 +25,7 @@ from .pathio import write_path_csv
 from .problem import PathProblem
 from .repair import RepairParams, RepairStyle
 from .scenario import Scenario
-from .trajectory import FlightPath, Smoothing, flight_path, to_absolute
+from .trajectory import FlightPath, Smoothing, flight_path
 
 FloatArray = NDArray[np.float64]
 Profile = Literal["paper", "code"]
@@ -45,7 +46,7 @@ class PlanResult:
     @property
     def points_abs(self) -> FloatArray:
         """The waypoint polyline in absolute altitude."""
-        return to_absolute(self.scenario, self.points)
+        return absolute(self.scenario.terrain, self.points)
 
     @property
     def flight_path(self) -> FloatArray:

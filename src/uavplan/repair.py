@@ -23,6 +23,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from . import geometry
 from .encoding import path_kernels
 from .scenario import Scenario
 
@@ -47,15 +48,13 @@ class RepairParams:
 
 
 def infeasible_waypoints(scenario: Scenario, waypoints: FloatArray) -> BoolArray:
-    """(m, n) mask of waypoints inside a cylinder (radius R + D) whose height band holds them."""
+    """(m, n) mask of waypoints inside a keep-out solid (radius R + D + margin, its band widened by the margin)."""
     w = np.asarray(waypoints, dtype=np.float64)
-    o = scenario.obstacles
-    if o.count == 0:
+    k = scenario.keep_out()
+    if k.count == 0:
         return np.zeros(w.shape[:2], dtype=bool)
-    ground = scenario.terrain.height_at(w[..., 0], w[..., 1], check=False)
-    zabs = (w[..., 2] + ground)[..., None]
-    dist = np.hypot(w[..., 0, None] - o.cx, w[..., 1, None] - o.cy)
-    inside = (dist <= o.radius + scenario.cost.uav_size) & (zabs >= o.base) & (zabs <= o.top)
+    zabs = geometry.absolute(scenario.terrain, w)[..., 2]
+    inside = geometry.inside_cylinders(k, w[..., 0], w[..., 1], zabs)
     return np.asarray(inside.any(axis=-1))
 
 
@@ -137,28 +136,35 @@ def _sample_gaps(starts: FloatArray, ends: FloatArray, rng: np.random.Generator)
 
 
 def _exact_line(scenario: Scenario, w: FloatArray, bad: BoolArray, axis: int, rng: np.random.Generator) -> None:
-    """Move the flagged waypoints along ``axis`` (0: x, 1: y) into the free part of their line, in place."""
-    o = scenario.obstacles
-    radius = o.radius + scenario.cost.uav_size
+    """Move the flagged waypoints along ``axis`` (0: x, 1: y) into the free part of their line, in place.
+
+    The line is shrunk by every keep-out disc (radius R + D + margin), so a moved waypoint keeps the margin.
+    """
+    o = scenario.keep_out()
     pts = w[bad]
     across = 1 - axis
     centres_along = (o.cx, o.cy)[axis]
     centres_across = (o.cx, o.cy)[across]
-    hi = float(scenario.terrain.width if axis == 0 else scenario.terrain.height)
-    starts, ends = _free_intervals(centres_along, pts[:, across, None] - centres_across, radius, 1.0, hi)
+    lo, hi = _line_range(scenario, axis)
+    starts, ends = _free_intervals(centres_along, pts[:, across, None] - centres_across, o.radius, lo, hi)
     pos, ok = _sample_gaps(starts, ends, rng)
-    pts[ok, axis] = np.clip(pos[ok], 1.0, hi)
+    pts[ok, axis] = np.clip(pos[ok], lo, hi)
     w[bad] = pts
+
+
+def _line_range(scenario: Scenario, axis: int) -> tuple[float, float]:
+    """The map's extent along x (axis 0) or y (axis 1)."""
+    return scenario.terrain.x_range if axis == 0 else scenario.terrain.y_range
 
 
 def _exact_z(scenario: Scenario, w: FloatArray, bad: BoolArray, rng: np.random.Generator) -> None:
     """Lift flagged waypoints above the covering obstacles, or fall back to x/y where that is impossible."""
-    o = scenario.obstacles
+    o = scenario.keep_out()
     zmax = scenario.altitude[1]
     pts = w[bad]
     ground = scenario.terrain.height_at(pts[:, 0], pts[:, 1], check=False)
     zabs = pts[:, 2] + ground
-    covers = np.hypot(pts[:, 0, None] - o.cx, pts[:, 1, None] - o.cy) <= o.radius + scenario.cost.uav_size
+    covers = np.hypot(pts[:, 0, None] - o.cx, pts[:, 1, None] - o.cy) <= o.radius
     # Everything at or above the waypoint that covers it has to be cleared.
     relevant = covers & (o.top >= zabs[:, None])
     ceiling = np.where(relevant, o.top, -np.inf).max(axis=1)
@@ -181,25 +187,26 @@ def _exact_z(scenario: Scenario, w: FloatArray, bad: BoolArray, rng: np.random.G
 
 def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str, rng: np.random.Generator) -> None:
     """The exact style through the numba kernels, in place; the draws match ``_exact_line``/``_exact_z``."""
-    o = scenario.obstacles
-    radius = o.radius + scenario.cost.uav_size
+    o = scenario.keep_out()
+    radius = o.radius
     elev = scenario.terrain.elevation
+    cell, shift = scenario.terrain.cell, scenario.terrain.cell_shift
     mask = np.empty(w.shape[:2], dtype=np.bool_)
-    if kernels.infeasible(w, elev, o.cx, o.cy, radius, o.base, o.top, mask) == 0:
+    if kernels.infeasible(w, elev, o.cx, o.cy, radius, o.base, o.top, cell, shift, mask) == 0:
         return
     rows, cols = np.nonzero(mask)  # row-major: the order of w[bad] in the reference
 
     def line(axis: int, r: IntArray, c: IntArray) -> None:
         along, across = (o.cx, o.cy) if axis == 0 else (o.cy, o.cx)
-        hi = float(scenario.terrain.width if axis == 0 else scenario.terrain.height)
-        kernels.repair_line(w, r, c, axis, rng.random(r.shape[0]), along, across, radius, 1.0, hi)
+        lo, hi = _line_range(scenario, axis)
+        kernels.repair_line(w, r, c, axis, rng.random(r.shape[0]), along, across, radius, lo, hi)
 
     if operator != "z":
         line(0 if operator == "x" else 1, rows, cols)
         return
     can_lift = np.empty(rows.shape[0], dtype=np.bool_)
     zmax = float(scenario.altitude[1])
-    kernels.lift(w, rows, cols, rng.random(rows.shape[0]), elev, o.cx, o.cy, radius, o.top, zmax, can_lift)
+    kernels.lift(w, rows, cols, rng.random(rows.shape[0]), elev, o.cx, o.cy, radius, o.top, zmax, cell, shift, can_lift)
     if not can_lift.all():
         rest_r, rest_c = rows[~can_lift], cols[~can_lift]
         use_x = np.asarray(rng.random(rest_r.shape[0]) < 0.5)
@@ -219,8 +226,7 @@ def _reference_xy(
     across = 1 - axis
     c_along = (o.cx, o.cy)[axis]
     c_across = (o.cx, o.cy)[across]
-    hi = float(scenario.terrain.width if axis == 0 else scenario.terrain.height)
-    grid = np.linspace(1.0, hi, _REFERENCE_GRID)
+    grid = np.linspace(*_line_range(scenario, axis), _REFERENCE_GRID)
     m, n = w.shape[:2]
     excluded = np.zeros((m, _REFERENCE_GRID), dtype=bool)
     # Sequential over waypoints because excluded chords carry over from one waypoint to the next.

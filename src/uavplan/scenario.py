@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -14,42 +13,12 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, model_validator
 
 from .errors import ScenarioError, TerrainError
+from .geometry import Cylinders, first_cylinder_holding
 from .limits import MAX_WAYPOINTS
 from .terrain import Terrain, load_dem, load_paper_dem, synthetic_terrain
 from .tomlspec import read_toml, validate
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True, eq=False)
-class Cylinders:
-    """K vertical solid cylinders as parallel arrays (centre x, y; absolute base altitude; radius; height)."""
-
-    cx: FloatArray
-    cy: FloatArray
-    base: FloatArray
-    radius: FloatArray
-    height: FloatArray
-
-    @classmethod
-    def from_rows(cls, rows: Sequence[Sequence[float]]) -> Cylinders:
-        """Build from rows (x, y, base, radius, height) as in the paper's Table 1."""
-        arr = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
-        return cls(*(np.ascontiguousarray(arr[:, i]) for i in range(5)))
-
-    @property
-    def count(self) -> int:
-        """Number of cylinders."""
-        return int(self.cx.shape[0])
-
-    @property
-    def top(self) -> FloatArray:
-        """Absolute altitude of each top face."""
-        return self.base + self.height
-
-    def rows(self) -> FloatArray:
-        """(K, 5) array of (x, y, base, radius, height)."""
-        return np.stack([self.cx, self.cy, self.base, self.radius, self.height], axis=1)
 
 
 @dataclass(frozen=True)
@@ -77,6 +46,37 @@ class EncodingParams:
     phi_axis: Literal["x", "reference"] = "x"
 
 
+@dataclass(frozen=True)
+class SafetyParams:
+    """Hard safety constraints of a flight, beyond the paper's model (see docs/safety.md).
+
+    ``obstacle_margin`` (m) widens every cylinder's keep-out solid of radius R + D by the margin sideways
+    and above its top (and below its base). ``ground_clearance`` (m) is the least height above the ground
+    along the whole path, every DEM cell each segment crosses; ``None`` checks the altitude band at the
+    waypoints only, as the paper does. ``max_altitude`` (m above ground, optional) caps the path likewise.
+    """
+
+    obstacle_margin: float = 0.0
+    ground_clearance: float | None = None
+    max_altitude: float | None = None
+
+    @property
+    def along_segments(self) -> bool:
+        """True when the terrain is checked along the segments, not only at the waypoints."""
+        return self.ground_clearance is not None or self.max_altitude is not None
+
+
+#: The margin and ground clearance of ``default`` and TOML scenarios (the paper's keep 0 and waypoint-only checks).
+DEFAULT_OBSTACLE_MARGIN = 5.0
+
+
+def user_safety(altitude: tuple[float, float], **overrides: float | None) -> SafetyParams:
+    """The safety of ``default`` and TOML scenarios: a 5 m margin and the band's lower bound as ground clearance."""
+    values: dict[str, float | None] = {"obstacle_margin": DEFAULT_OBSTACLE_MARGIN, "ground_clearance": altitude[0]}
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return SafetyParams(**values)  # type: ignore[arg-type]
+
+
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """Everything a path is planned and scored against."""
@@ -90,6 +90,7 @@ class Scenario:
     obstacles: Cylinders = field(default_factory=lambda: Cylinders.from_rows([]))
     cost: CostParams = field(default_factory=CostParams)
     encoding: EncodingParams = field(default_factory=EncodingParams)
+    safety: SafetyParams = field(default_factory=SafetyParams)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", np.asarray(self.start, dtype=np.float64).reshape(3))
@@ -116,28 +117,59 @@ class Scenario:
             neg = np.flatnonzero(arr < 0)
             if neg.size:
                 raise ScenarioError(f"{self.name}: obstacles[{neg[0]}].{what}: must be >= 0, got {arr[neg[0]]:g}")
+        self._validate_safety()
+        margin = self.safety.obstacle_margin
         for what, point in (("start", self.start), ("goal", self.goal)):
             x, y, z = (float(v) for v in point)
             if not bool(self.terrain.contains(x, y)):
                 raise ScenarioError(
-                    f"{self.name}: mission.{what}: ({x:g}, {y:g}) is off the map "
-                    f"(x in [1, {self.terrain.width}], y in [1, {self.terrain.height}])"
+                    f"{self.name}: mission.{what}: ({x:g}, {y:g}) is off the map ({self.terrain.extent_text()})"
                 )
             ground = float(self.terrain.height_at(x, y))
             k = self._obstacle_holding(x, y, z + ground)
             if k is not None:
+                within = f" + obstacle margin {margin:g}" if margin > 0 else ""
                 raise ScenarioError(
                     f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside obstacles[{k}] "
                     f"(centre ({obs.cx[k]:g}, {obs.cy[k]:g}), radius {obs.radius[k]:g} "
-                    f"+ UAV size {self.cost.uav_size:g})"
+                    f"+ UAV size {self.cost.uav_size:g}{within})"
+                )
+            clearance, ceiling = self.safety.ground_clearance, self.safety.max_altitude
+            if clearance is not None and z < clearance:
+                raise ScenarioError(
+                    f"{self.name}: mission.{what}: {z:g} m above ground is below the ground clearance {clearance:g} m"
+                )
+            if ceiling is not None and z > ceiling:
+                raise ScenarioError(
+                    f"{self.name}: mission.{what}: {z:g} m above ground is above the maximum altitude {ceiling:g} m"
                 )
 
+    def _validate_safety(self) -> None:
+        s = self.safety
+        for what, value in (("obstacle_margin", s.obstacle_margin), ("ground_clearance", s.ground_clearance)):
+            if value is not None and not (math.isfinite(value) and value >= 0):
+                raise ScenarioError(f"{self.name}: safety.{what}: must be a finite number >= 0, got {value:g}")
+        if s.max_altitude is not None:
+            low = s.ground_clearance if s.ground_clearance is not None else 0.0
+            if not (math.isfinite(s.max_altitude) and s.max_altitude > low):
+                raise ScenarioError(
+                    f"{self.name}: safety.max_altitude: must be a finite number above {low:g}, got {s.max_altitude:g}"
+                )
+
+    def keep_out(self) -> Cylinders:
+        """The solids a path must not meet: radius R + D + margin, from base - margin to top + margin.
+
+        With margin 0 these are the paper's collision solids (R + D, base to top), bit for bit.
+        """
+        m = self.safety.obstacle_margin
+        return self.keep_out_paper().inflated(m, m)
+
+    def keep_out_paper(self) -> Cylinders:
+        """The paper's collision solids: radius R + D from base to top (no margin)."""
+        return self.obstacles.inflated(self.cost.uav_size)
+
     def _obstacle_holding(self, x: float, y: float, z_abs: float) -> int | None:
-        obs = self.obstacles
-        dist = np.hypot(x - obs.cx, y - obs.cy)
-        inside = (dist <= obs.radius + self.cost.uav_size) & (z_abs >= obs.base) & (z_abs <= obs.top)
-        hits = np.flatnonzero(inside)
-        return int(hits[0]) if hits.size else None
+        return first_cylinder_holding(self.keep_out(), x, y, z_abs)
 
     def check_plannable(self) -> None:
         """Raise :class:`ScenarioError` when no path can be planned: start and goal at one map position.
@@ -166,6 +198,14 @@ class Scenario:
         """The same scenario with some encoding parameters changed."""
         return replace(self, encoding=replace(self.encoding, **changes))
 
+    def with_safety(self, **changes: float | None) -> Scenario:
+        """The same scenario with some safety settings changed (``obstacle_margin``, ``ground_clearance``,
+        ``max_altitude``); raises :class:`ScenarioError` when start or goal then violate them."""
+        unknown = set(changes) - {"obstacle_margin", "ground_clearance", "max_altitude"}
+        if unknown:
+            raise ScenarioError(f"{self.name}: unknown safety setting(s) {', '.join(sorted(unknown))}")
+        return replace(self, safety=replace(self.safety, **changes))  # type: ignore[arg-type]
+
     def describe(self) -> dict[str, Any]:
         """A JSON-friendly summary (for result files)."""
         return {
@@ -188,6 +228,11 @@ class Scenario:
                 "r_max_factor": self.encoding.r_max_factor,
                 "angle_range": self.encoding.angle_range,
                 "phi_axis": self.encoding.phi_axis,
+            },
+            "safety": {
+                "obstacle_margin": self.safety.obstacle_margin,
+                "ground_clearance": self.safety.ground_clearance,
+                "max_altitude": self.safety.max_altitude,
             },
         }
 
@@ -351,6 +396,7 @@ def default_scenario(n_waypoints: int = 10) -> Scenario:
         goal=np.array(DEFAULT_CASE["goal"], dtype=np.float64),
         n_waypoints=n_waypoints,
         obstacles=Cylinders.from_rows(DEFAULT_CASE["obstacles"]),
+        safety=user_safety((100.0, 200.0)),
     )
 
 
@@ -419,6 +465,13 @@ class _Encoding(BaseModel):
     phi_axis: Literal["x", "reference"] = "x"
 
 
+class _Safety(BaseModel):
+    model_config = _Strict
+    obstacle_margin: Annotated[float, Field(ge=0)] = DEFAULT_OBSTACLE_MARGIN
+    ground_clearance: Annotated[float, Field(ge=0)] | None = None  # None: the band's lower bound
+    max_altitude: Annotated[float, Field(gt=0)] | None = None
+
+
 class _ScenarioFile(BaseModel):
     model_config = _Strict
     name: str | None = None
@@ -427,6 +480,7 @@ class _ScenarioFile(BaseModel):
     obstacles: list[_Obstacle] = []
     cost: _Cost = _Cost()
     encoding: _Encoding = _Encoding()
+    safety: _Safety = _Safety()
 
 
 def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = None) -> Scenario:
@@ -458,6 +512,12 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             obstacles=Cylinders.from_rows(rows),
             cost=CostParams(c.weights, c.uav_size, c.danger_distance, c.turn_max_deg, c.climb_max_deg),
             encoding=EncodingParams(spec.encoding.r_max_factor, spec.encoding.angle_range, spec.encoding.phi_axis),
+            safety=user_safety(
+                spec.mission.altitude,
+                obstacle_margin=spec.safety.obstacle_margin,
+                ground_clearance=spec.safety.ground_clearance,
+                max_altitude=spec.safety.max_altitude,
+            ),
         )
     except ScenarioError as exc:
         raise ScenarioError(f"{p}: {str(exc).split(': ', 1)[-1]}") from exc

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -25,23 +26,93 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True, eq=False)
 class Terrain:
-    """A DEM in map units: x in [1, width] indexes columns, y in [1, height] indexes rows.
+    """A DEM and its map coordinates; elevations are in metres.
 
-    One map unit is one cell (the paper's convention); elevations are in metres.
+    Two conventions for map x, y (x indexes columns, y rows):
+
+    - cell units (``metric = False``, the paper's): one map unit is one cell, x in [1, width], and the
+      point x lies in column round(x) (MATLAB ``round``), so cell centres sit on the integers;
+    - metres (``metric = True``): x in [0, width · cell_size_m] is metres from the map's origin corner
+      (the outer corner of the first row and column), and column ⌊x / cell_size_m⌋ holds it.
     """
 
     elevation: FloatArray
     source: str = "array"
     cell_size_m: float | None = None
+    metric: bool = False
     _max: float = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         elev = np.ascontiguousarray(self.elevation, dtype=np.float64)
         if elev.ndim != 2 or min(elev.shape) < 2:
             raise TerrainError(f"DEM {self.source}: expected a 2-D array of at least 2x2 cells, got shape {elev.shape}")
+        if self.metric and not (
+            self.cell_size_m is not None and math.isfinite(self.cell_size_m) and self.cell_size_m > 0
+        ):
+            raise TerrainError(f"DEM {self.source}: a metric map needs a cell size > 0 m, got {self.cell_size_m}")
         elev.setflags(write=False)
         object.__setattr__(self, "elevation", elev)
         object.__setattr__(self, "_max", float(elev.max()))
+
+    @property
+    def cell(self) -> float:
+        """Map units per cell: 1 in cell units, the cell size in metres on a metric map."""
+        return float(self.cell_size_m) if self.metric and self.cell_size_m is not None else 1.0
+
+    @property
+    def cell_shift(self) -> float:
+        """The look-up's offset: column = ⌊x / cell + shift⌋ - 1 (0.5 is MATLAB's round, 1 the floor of metres)."""
+        return 1.0 if self.metric else 0.5
+
+    @property
+    def x_range(self) -> tuple[float, float]:
+        """The map's x extent."""
+        return (0.0, self.width * self.cell) if self.metric else (1.0, float(self.width))
+
+    @property
+    def y_range(self) -> tuple[float, float]:
+        """The map's y extent."""
+        return (0.0, self.height * self.cell) if self.metric else (1.0, float(self.height))
+
+    def as_metric(self, cell_size_m: float | None = None) -> Terrain:
+        """The same DEM with map coordinates in metres (the cell size given, else the file's own)."""
+        size = self.cell_size_m if cell_size_m is None else float(cell_size_m)
+        if size is None:
+            raise TerrainError(f"DEM {self.source}: no cell size known; give one (e.g. [terrain] cell_size = 5)")
+        return Terrain(self.elevation, source=self.source, cell_size_m=size, metric=True)
+
+    def to_cells(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Map coordinates -> cell-unit coordinates (the paper's convention: cell centres on 1, 2, ...)."""
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        if not self.metric:
+            return x, y
+        return x / self.cell + 0.5, y / self.cell + 0.5
+
+    def from_cells(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Cell-unit coordinates -> map coordinates (the inverse of :meth:`to_cells`)."""
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        if not self.metric:
+            return x, y
+        return (x - 0.5) * self.cell, (y - 0.5) * self.cell
+
+    def cell_coordinates(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Continuous (column, row) coordinates whose floor is the cell index (before clamping to the map)."""
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        return x / self.cell + (self.cell_shift - 1.0), y / self.cell + (self.cell_shift - 1.0)
+
+    def cell_index(self, x: ArrayLike, y: ArrayLike) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """(row, column) of the cell holding each map point, clamped to the map (no check)."""
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        # In cell units x / 1 + 0.5 is exactly x + 0.5, and floor(v + 0.5) is MATLAB's round for the
+        # positive coordinates of the map; the numba kernels use the same two constants.
+        cell, shift = self.cell, self.cell_shift
+        col = np.clip(np.floor(x / cell + shift).astype(np.intp) - 1, 0, self.width - 1)
+        row = np.clip(np.floor(y / cell + shift).astype(np.intp) - 1, 0, self.height - 1)
+        return row, col
 
     @property
     def width(self) -> int:
@@ -62,11 +133,18 @@ class Terrain:
         """True where (x, y) lies on the map."""
         x = np.asarray(x, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
-        return (x >= 1.0) & (x <= self.width) & (y >= 1.0) & (y <= self.height)
+        (x0, x1), (y0, y1) = self.x_range, self.y_range
+        return (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+
+    def clamp(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Map points moved onto the map (the nearest point of its extent)."""
+        (x0, x1), (y0, y1) = self.x_range, self.y_range
+        return np.clip(np.asarray(x, dtype=np.float64), x0, x1), np.clip(np.asarray(y, dtype=np.float64), y0, y1)
 
     def height_at(self, x: ArrayLike, y: ArrayLike, *, check: bool = True) -> FloatArray:
-        """Ground elevation at map points, nearest cell, halves rounded away from zero (MATLAB ``round``).
+        """Ground elevation at map points: the elevation of the cell :meth:`cell_index` gives.
 
+        In cell units that is the nearest cell, halves rounded away from zero (MATLAB ``round``).
         Vectorised over any broadcastable shapes. With ``check`` a point off the map raises
         :class:`OffMapError`; without it the caller guarantees the points are on the map.
         """
@@ -74,9 +152,7 @@ class Terrain:
         y = np.asarray(y, dtype=np.float64)
         if check:
             self.check_on_map(x, y)
-        # floor(v + 0.5) is MATLAB's round for the positive coordinates of the map.
-        col = np.clip(np.floor(x + 0.5).astype(np.intp) - 1, 0, self.width - 1)
-        row = np.clip(np.floor(y + 0.5).astype(np.intp) - 1, 0, self.height - 1)
+        row, col = self.cell_index(x, y)
         return np.asarray(self.elevation[row, col])
 
     def check_on_map(self, x: ArrayLike, y: ArrayLike, what: str = "point") -> None:
@@ -88,9 +164,12 @@ class Terrain:
             bad = np.argwhere(~np.broadcast_to(inside, np.broadcast(x, y).shape))[0]
             bx = float(np.broadcast_to(x, inside.shape)[tuple(bad)])
             by = float(np.broadcast_to(y, inside.shape)[tuple(bad)])
-            raise OffMapError(
-                f"{what} ({bx:g}, {by:g}) is off the map (x must be in [1, {self.width}], y in [1, {self.height}])"
-            )
+            raise OffMapError(f"{what} ({bx:g}, {by:g}) is off the map ({self.extent_text()})")
+
+    def extent_text(self) -> str:
+        """The map's extent for messages: ``x in [1, 400], y in [1, 340]``."""
+        (x0, x1), (y0, y1) = self.x_range, self.y_range
+        return f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]"
 
 
 def _check_nodata(elev: NDArray[np.float64], nodata: float | None, source: str, fill: bool) -> FloatArray:

@@ -16,19 +16,15 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from . import geometry
 from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 Smoothing = Literal["auto", "csaps", "bspline", "none"]
 
 MAX_SPACING = 1.0
-
-
-def to_absolute(scenario: Scenario, points: FloatArray) -> FloatArray:
-    """Points with z above ground -> absolute altitude."""
-    pts = np.array(points, dtype=np.float64, copy=True)
-    pts[:, 2] += scenario.terrain.height_at(pts[:, 0], pts[:, 1], check=False)
-    return pts
+#: Slack of the margin tests on a curve (float noise on the ≤ 1 m samples, not a tolerance on safety).
+_SLACK = 1e-9
 
 
 def densify_polyline(points: FloatArray, spacing: float = MAX_SPACING) -> FloatArray:
@@ -123,10 +119,12 @@ class CurveSafety:
     min_obstacle_clearance: float  # Euclidean distance to the nearest obstacle solid (radius R); < 0 inside
     nearest_obstacle: int | None
     collides: bool  # meets a solid of radius R + D (what the cost calls a collision)
-    min_ground_clearance: float  # min height above ground
+    min_ground_clearance: float  # min height above ground, over every DEM cell the curve crosses
     max_height_above_ground: float
     band_violations: int  # samples whose height above ground is outside [zmin, zmax]
     off_map: int
+    violates_margin: bool = False  # meets a keep-out solid (R + D + obstacle margin)
+    below_clearance: bool = False  # comes below the scenario's ground clearance (or above its max altitude)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form."""
@@ -135,46 +133,46 @@ class CurveSafety:
 
 def obstacle_clearance(scenario: Scenario, pts: FloatArray) -> FloatArray:
     """(M, K) signed Euclidean distance from each point to each solid cylinder of radius R (negative inside)."""
-    o = scenario.obstacles
-    if o.count == 0:
-        return np.full((pts.shape[0], 0), np.inf)
-    rho = np.hypot(pts[:, 0, None] - o.cx, pts[:, 1, None] - o.cy)
-    z = pts[:, 2, None]
-    dh = np.maximum(rho - o.radius, 0.0)
-    dv = np.maximum(np.maximum(o.base - z, z - o.top), 0.0)
-    outside = np.hypot(dh, dv)
-    depth = np.minimum(np.minimum(o.radius - rho, z - o.base), o.top - z)
-    return np.where((dh > 0) | (dv > 0), outside, -depth)
+    return geometry.cylinder_clearance(pts, scenario.obstacles)
 
 
 def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
-    """Check a dense curve against the terrain band and every obstacle solid."""
-    on_map = np.asarray(scenario.terrain.contains(pts[:, 0], pts[:, 1]))
-    ground = scenario.terrain.height_at(pts[:, 0], pts[:, 1], check=False)
-    above = pts[:, 2] - ground
+    """Check a dense curve (absolute, straight between samples) against the terrain, band, obstacles and margins.
+
+    The height above ground is taken over every DEM cell each piece between samples crosses; obstacles are
+    checked at the samples (≤ 1 m apart).
+    """
+    terrain = scenario.terrain
+    on_map = np.asarray(terrain.contains(pts[:, 0], pts[:, 1]))
+    above = geometry.above_ground(terrain, pts)
+    low, high = geometry.polyline_ground_profile(terrain, pts)
     zmin, zmax = scenario.altitude
     clear = obstacle_clearance(scenario, pts)
+    safety = scenario.safety
     if clear.shape[1]:
         per_obstacle = clear.min(axis=0)
         k = int(np.argmin(per_obstacle))
         min_clear = float(per_obstacle[k])
         nearest: int | None = k
-        o = scenario.obstacles
-        rho = np.hypot(pts[:, 0, None] - o.cx, pts[:, 1, None] - o.cy)
-        in_band = (pts[:, 2, None] >= o.base) & (pts[:, 2, None] <= o.top)
-        collides = bool((in_band & (rho <= o.radius + scenario.cost.uav_size)).any())
+        collides = bool(geometry.inside_cylinders(scenario.keep_out_paper(), pts[:, 0], pts[:, 1], pts[:, 2]).any())
+        violates = bool(geometry.inside_cylinders(scenario.keep_out(), pts[:, 0], pts[:, 1], pts[:, 2]).any())
     else:
-        min_clear, nearest, collides = math.inf, None, False
+        min_clear, nearest, collides, violates = math.inf, None, False, False
+    below = (safety.ground_clearance is not None and low < safety.ground_clearance - _SLACK) or (
+        safety.max_altitude is not None and high > safety.max_altitude + _SLACK
+    )
     return CurveSafety(
         samples=int(pts.shape[0]),
         length=float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()),
         min_obstacle_clearance=min_clear,
         nearest_obstacle=nearest,
         collides=collides,
-        min_ground_clearance=float(above.min()),
-        max_height_above_ground=float(above.max()),
+        min_ground_clearance=low,
+        max_height_above_ground=high,
         band_violations=int(((above < zmin) | (above > zmax)).sum()),
         off_map=int((~on_map).sum()),
+        violates_margin=violates,
+        below_clearance=bool(below),
     )
 
 
@@ -209,7 +207,15 @@ class FlightPath:
 
 
 def compare_safety(scenario: Scenario, poly: CurveSafety, smooth: CurveSafety) -> list[str]:
-    """Reasons why the smoothed curve is less safe than the polyline (empty: it is as safe)."""
+    """Reasons why the smoothed curve is less safe than the polyline (empty: it is as safe).
+
+    A scenario with safety margins judges the smoothed curve by them: it must keep the obstacle margin and
+    the ground clearance (and maximum altitude) the polyline was planned to, and stay on the map and no
+    higher than the band or the polyline. Without margins (the paper's scenarios) it must be no worse than
+    the polyline in every respect, its closest approach to an obstacle included.
+    """
+    if scenario.safety.obstacle_margin > 0.0 or scenario.safety.along_segments:
+        return _margin_reasons(scenario, poly, smooth)
     zmin, zmax = scenario.altitude
     reasons = []
     if smooth.collides and not poly.collides:
@@ -234,6 +240,30 @@ def compare_safety(scenario: Scenario, poly: CurveSafety, smooth: CurveSafety) -
     return reasons
 
 
+def _margin_reasons(scenario: Scenario, poly: CurveSafety, smooth: CurveSafety) -> list[str]:
+    """Why the smoothed curve breaks the scenario's safety margins where the polyline does not."""
+    safety, reasons = scenario.safety, []
+    zmax = scenario.altitude[1]
+    if smooth.violates_margin and not poly.violates_margin:
+        reasons.append(
+            f"the smoothed curve passes {smooth.min_obstacle_clearance:.2f} m from an obstacle, inside the "
+            f"UAV size + obstacle margin ({scenario.cost.uav_size:g} + {safety.obstacle_margin:g} m)"
+        )
+    if smooth.off_map > poly.off_map:
+        reasons.append("the smoothed curve leaves the map")
+    if smooth.below_clearance and not poly.below_clearance:
+        reasons.append(
+            f"the smoothed curve comes down to {smooth.min_ground_clearance:.1f} m above ground "
+            f"(ground clearance {safety.ground_clearance} m, max altitude {safety.max_altitude} m)"
+        )
+    if smooth.max_height_above_ground > max(zmax, poly.max_height_above_ground) + _SLACK:
+        reasons.append(
+            f"the smoothed curve climbs to {smooth.max_height_above_ground:.1f} m above ground "
+            f"(polyline {poly.max_height_above_ground:.1f} m, band maximum {zmax:g} m)"
+        )
+    return reasons
+
+
 def flight_path(
     scenario: Scenario, points: FloatArray, method: Smoothing = "auto", smooth: float = 0.95, retries: int = 4
 ) -> FlightPath:
@@ -243,7 +273,7 @@ def flight_path(
     ``auto`` tries the paper's cubic smoothing spline first, then the corner-hugging B-spline. If no
     curve is as safe, the polyline is the flight path and the report says why.
     """
-    poly_abs = to_absolute(scenario, points)
+    poly_abs = geometry.absolute(scenario.terrain, points)
     poly = densify_polyline(poly_abs)
     poly_s = curve_safety(scenario, poly)
     if method == "none":

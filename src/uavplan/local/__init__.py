@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..geometry import cylinder_clearance
 from .dwa import Decision, DwaParams, DwaPlanner
 from .dynamics import UavLimits, brake_command, sample_window, step
 from .errors import FlightParameterError, MovingObstacleError, PlanFileError
@@ -9,7 +10,6 @@ from .globalpath import GlobalPath, absolute_point, global_path_for, load_plan_j
 from .obstacles import (
     MovingObstacles,
     MovingSphere,
-    cylinder_clearance,
     load_moving_file,
     parse_moving,
     parse_obstacle_flag,

@@ -37,6 +37,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import above_ground
 from ..limits import check_rollout_points
 from ..scenario import Scenario
 from .dynamics import UavLimits, brake_command, sample_window
@@ -152,7 +153,8 @@ class DwaPlanner:
         self._sigma = np.arange(self._stop_steps, dtype=np.float64) * lim.dt  # time braking, after the first step
         obs = scenario.obstacles
         self._cyl = np.stack([obs.cx, obs.cy, obs.base, obs.top, obs.radius], axis=1)
-        self._inflate = scenario.cost.uav_size + prm.static_margin
+        # The scenario's obstacle margin holds for the local planner too (when larger than its own).
+        self._inflate = scenario.cost.uav_size + max(prm.static_margin, scenario.safety.obstacle_margin)
         self._moving_req = scenario.cost.uav_size + prm.moving_margin + prm.moving_margin_rate * tau
         self._moving_req0 = scenario.cost.uav_size + prm.moving_margin
         # The corridor (60 m wide by default) is checked every ~0.75 s of the rollout, always at its end.
@@ -165,7 +167,7 @@ class DwaPlanner:
         # ``spacing`` metres of both, so within ``radius`` cells of each one's nearest cell. Checking the band
         # against the highest (lowest) ground that near covers the whole straight rollout, not just its points.
         spacing = lim.max_speed * float(np.max(np.diff(np.concatenate([[0.0], tau]))))
-        radius = math.floor(spacing) + 1
+        radius = math.floor(spacing / scenario.terrain.cell) + 1  # in cells
         from scipy import ndimage
 
         elev = scenario.terrain.elevation
@@ -228,19 +230,19 @@ class DwaPlanner:
         fams: list[FloatArray] = []
         now: list[float] = []
         extra: dict[str, FloatArray] = {}
-        fams.append(np.maximum(np.maximum(1.0 - x, x - terrain.width), np.maximum(1.0 - y, y - terrain.height)).max(1))
-        now.append(max(1.0 - p[0], p[0] - terrain.width, 1.0 - p[1], p[1] - terrain.height))
+        (x0, x1), (y0, y1) = terrain.x_range, terrain.y_range
+        fams.append(np.maximum(np.maximum(x0 - x, x - x1), np.maximum(y0 - y, y - y1)).max(1))
+        now.append(max(x0 - p[0], p[0] - x1, y0 - p[1], p[1] - y1))
         zmin, zmax = sc.altitude
         if envelope:
-            col = np.clip(np.floor(x + 0.5).astype(np.intp) - 1, 0, terrain.width - 1)
-            row = np.clip(np.floor(y + 0.5).astype(np.intp) - 1, 0, terrain.height - 1)
+            row, col = terrain.cell_index(x, y)
             h_lo = z - self._ground_hi[row, col]
             h_hi = z - self._ground_lo[row, col]
             h = h_lo
         else:
-            h = z - terrain.height_at(np.clip(x, 1.0, terrain.width), np.clip(y, 1.0, terrain.height), check=False)
+            h = above_ground(terrain, pts)
             h_lo = h_hi = h
-        ground = float(terrain.height_at(min(max(p[0], 1.0), terrain.width), min(max(p[1], 1.0), terrain.height)))
+        ground = float(terrain.height_at(*terrain.clamp(p[0], p[1])))
         if mission:
             fams.append(np.maximum(zmin - h_lo, h_hi - zmax).max(1))
             now.append(max(zmin - (p[2] - ground), (p[2] - ground) - zmax))
@@ -433,8 +435,8 @@ class DwaPlanner:
         sc, prm = self.scenario, self.params
         terrain = sc.terrain
         x, y, z = pts[..., 0], pts[..., 1], pts[..., 2]
-        ok = ((x >= 1.0) & (x <= terrain.width) & (y >= 1.0) & (y <= terrain.height)).all(axis=1)
-        h = z - terrain.height_at(np.clip(x, 1.0, terrain.width), np.clip(y, 1.0, terrain.height), check=False)
+        ok = terrain.contains(x, y).all(axis=1)
+        h = above_ground(terrain, pts)
         ok &= ((h >= sc.altitude[0]) & (h <= sc.altitude[1])).all(axis=1)
         cyl = self._cyl
         if cyl.shape[0]:

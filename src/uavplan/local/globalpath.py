@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..files import require_input_file
+from ..geometry import absolute
 from ..scenario import Scenario
 from .errors import PlanFileError
 
@@ -191,8 +192,8 @@ class GlobalPath:
 def absolute_point(scenario: Scenario, point: FloatArray) -> FloatArray:
     """A point given with z above ground (start, goal) with absolute altitude instead."""
     out = np.array(point, dtype=np.float64).reshape(3)
-    out[2] += float(scenario.terrain.height_at(out[0], out[1]))
-    return out
+    scenario.terrain.check_on_map(out[0], out[1])
+    return absolute(scenario.terrain, out)
 
 
 def load_plan_json(path: str | os.PathLike[str]) -> FloatArray:

@@ -1,4 +1,4 @@
-"""Moving spheres (back-and-forth or straight-line motion), their TOML file, and clearance helpers.
+"""Moving spheres (back-and-forth or straight-line motion) and their TOML file.
 
 Back-and-forth motion follows the authors' per-step rule o <- o + V dt sin(2 pi t / T) in closed form,
 so positions do not depend on the control step:
@@ -20,7 +20,6 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..scenario import Cylinders
 from ..tomlspec import read_toml, validate
 from .errors import MovingObstacleError
 
@@ -109,22 +108,6 @@ class MovingObstacles:
     def to_list(self) -> list[dict[str, Any]]:
         """JSON-friendly form of every sphere."""
         return [{**s.to_dict(), "name": n} for s, n in zip(self.spheres, self.names, strict=True)]
-
-
-def cylinder_clearance(points: FloatArray, cylinders: Cylinders) -> FloatArray:
-    """Signed 3-D distance from points (..., 3) to each solid cylinder (..., K); negative inside.
-
-    Flying above a cylinder's top (or below its base) is clear; the distance then includes the vertical gap.
-    """
-    p = np.asarray(points, dtype=np.float64)
-    dx = p[..., 0, None] - cylinders.cx
-    dy = p[..., 1, None] - cylinders.cy
-    z = p[..., 2, None]
-    radial = np.hypot(dx, dy) - cylinders.radius
-    vertical = np.maximum(cylinders.base - z, z - cylinders.top)
-    outside = np.hypot(np.maximum(radial, 0.0), np.maximum(vertical, 0.0))
-    inside = np.maximum(radial, vertical)  # both <= 0 inside: minus the depth
-    return np.where((radial < 0) & (vertical < 0), inside, outside)
 
 
 # --------------------------------------------------------------------------------------------

@@ -14,12 +14,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import above_ground, cylinder_clearance
 from ..limits import check_flight_steps
 from ..scenario import Scenario
 from .dwa import DwaParams, DwaPlanner
 from .dynamics import UavLimits, step
 from .globalpath import GlobalPath, absolute_point
-from .obstacles import MovingObstacles, cylinder_clearance
+from .obstacles import MovingObstacles
 
 FloatArray = NDArray[np.float64]
 
@@ -68,9 +69,7 @@ def _fill_clearances(log: FlightLog, scenario: Scenario, path: GlobalPath, movin
     pos = log.pos
     log.clear_static = cylinder_clearance(pos, scenario.obstacles).reshape(pos.shape[0], scenario.obstacles.count)
     log.clear_moving = moving.clearance(pos, log.t).reshape(pos.shape[0], moving.count)
-    log.clear_ground = pos[:, 2] - scenario.terrain.height_at(
-        np.clip(pos[:, 0], 1, scenario.terrain.width), np.clip(pos[:, 1], 1, scenario.terrain.height), check=False
-    )
+    log.clear_ground = above_ground(scenario.terrain, pos)
     log.deviation = path.exact_distances(pos)
 
 

@@ -1,0 +1,242 @@
+"""The geometry every module shares: absolute altitude, cylinder membership and clearance, segment–cylinder
+intersection, and the terrain under a segment, cell by cell.
+
+The cost (numpy backend), repair, the flight-path verification, the DWA and the figures call these; the numba
+kernels (``_cost_numba``, ``_path_numba``) keep their own copies, tested equal to these on random inputs.
+
+Conventions: points are ``(..., 3)`` arrays of map x, y and an altitude; "absolute" altitude is height above
+the datum (z above ground + the ground of the point's DEM cell, the cell chosen by :meth:`Terrain.cell_index`).
+A cylinder is solid: a disc of its radius between its base and top altitudes, both closed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .terrain import Terrain
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+@dataclass(frozen=True, eq=False)
+class Cylinders:
+    """K vertical solid cylinders as parallel arrays (centre x, y; absolute base altitude; radius; height)."""
+
+    cx: FloatArray
+    cy: FloatArray
+    base: FloatArray
+    radius: FloatArray
+    height: FloatArray
+
+    @classmethod
+    def from_rows(cls, rows: Sequence[Sequence[float]]) -> Cylinders:
+        """Build from rows (x, y, base, radius, height) as in the paper's Table 1."""
+        arr = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
+        return cls(*(np.ascontiguousarray(arr[:, i]) for i in range(5)))
+
+    @property
+    def count(self) -> int:
+        """Number of cylinders."""
+        return int(self.cx.shape[0])
+
+    @property
+    def top(self) -> FloatArray:
+        """Absolute altitude of each top face."""
+        return self.base + self.height
+
+    def rows(self) -> FloatArray:
+        """(K, 5) array of (x, y, base, radius, height)."""
+        return np.stack([self.cx, self.cy, self.base, self.radius, self.height], axis=1)
+
+    def inflated(self, sideways: float, vertical: float = 0.0) -> Cylinders:
+        """The cylinders grown by ``sideways`` in radius and ``vertical`` below the base and above the top.
+
+        Growing by zero returns the very same arrays (so results stay bit for bit the same).
+        """
+        if sideways == 0.0 and vertical == 0.0:
+            return self
+        if vertical == 0.0:
+            return Cylinders(self.cx, self.cy, self.base, self.radius + sideways, self.height)
+        return Cylinders(self.cx, self.cy, self.base - vertical, self.radius + sideways, self.height + 2.0 * vertical)
+
+
+# ----------------------------------------------------------------------------------------------
+# altitude
+
+
+def absolute(terrain: Terrain, points: ArrayLike) -> FloatArray:
+    """A copy of ``points`` (..., 3), z above ground -> absolute altitude (no map check)."""
+    pts = np.array(points, dtype=np.float64, copy=True)
+    pts[..., 2] += terrain.height_at(pts[..., 0], pts[..., 1], check=False)
+    return pts
+
+
+def above_ground(terrain: Terrain, points: ArrayLike) -> FloatArray:
+    """Height above the ground of absolute points (..., 3); points off the map use the nearest edge cell."""
+    pts = np.asarray(points, dtype=np.float64)
+    return np.asarray(pts[..., 2] - terrain.height_at(pts[..., 0], pts[..., 1], check=False))
+
+
+# ----------------------------------------------------------------------------------------------
+# points and solid cylinders (arrays of centre x, y, base, top, radius; broadcast against points)
+
+
+def inside_cylinders(cyl: Cylinders, x: ArrayLike, y: ArrayLike, z_abs: ArrayLike) -> BoolArray:
+    """(..., K) True where a point lies in the closed solid cylinder k (disc of its radius between base and top)."""
+    x, y, z = (np.asarray(v, dtype=np.float64)[..., None] for v in (x, y, z_abs))
+    dist = np.hypot(x - cyl.cx, y - cyl.cy)
+    return np.asarray((dist <= cyl.radius) & (z >= cyl.base) & (z <= cyl.top))
+
+
+def first_cylinder_holding(cyl: Cylinders, x: float, y: float, z_abs: float) -> int | None:
+    """Index of the first cylinder whose solid holds the point, or None."""
+    hits = np.flatnonzero(inside_cylinders(cyl, x, y, z_abs))
+    return int(hits[0]) if hits.size else None
+
+
+def cylinder_clearance(points: ArrayLike, cyl: Cylinders) -> FloatArray:
+    """(..., K) signed Euclidean distance from absolute points (..., 3) to each solid cylinder; negative inside.
+
+    Above a top face (or below a base) the distance includes the vertical gap; inside it is minus the depth
+    to the nearest face.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if cyl.count == 0:
+        return np.full((*p.shape[:-1], 0), np.inf)
+    radial = np.hypot(p[..., 0, None] - cyl.cx, p[..., 1, None] - cyl.cy) - cyl.radius
+    z = p[..., 2, None]
+    vertical = np.maximum(cyl.base - z, z - cyl.top)
+    outside = np.hypot(np.maximum(radial, 0.0), np.maximum(vertical, 0.0))
+    return np.where((radial < 0) & (vertical < 0), np.maximum(radial, vertical), outside)
+
+
+# ----------------------------------------------------------------------------------------------
+# segments and solid cylinders
+
+
+def segment_band_approach(
+    x0: FloatArray,
+    y0: FloatArray,
+    z0: FloatArray,
+    sx: FloatArray,
+    sy: FloatArray,
+    sz: FloatArray,
+    cx: FloatArray,
+    cy: FloatArray,
+    base: FloatArray,
+    top: FloatArray,
+) -> tuple[BoolArray, FloatArray]:
+    """Per segment and cylinder: does the segment reach the cylinder's height band, and its closest horizontal
+    approach to the axis while inside the band.
+
+    Segments are p0 + t·s, t in [0, 1], given as broadcastable arrays (the caller adds a trailing cylinder
+    axis); the segment meets the solid cylinder of radius r exactly when ``in_band & (d <= r)``. Where
+    ``in_band`` is False, ``d`` is meaningless (possibly inf or nan) and must be masked by the caller.
+    """
+    # Parameter interval [lo, hi] ⊂ [0, 1] on which the segment is inside the cylinder's height band.
+    flat = sz == 0.0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ta = np.where(flat, -np.inf, (base - z0) / sz)
+        tb = np.where(flat, np.inf, (top - z0) / sz)
+    inside_flat = (z0 >= base) & (z0 <= top)
+    lo = np.where(flat, np.where(inside_flat, 0.0, 1.0), np.maximum(0.0, np.minimum(ta, tb)))
+    hi = np.where(flat, np.where(inside_flat, 1.0, 0.0), np.minimum(1.0, np.maximum(ta, tb)))
+    in_band = np.where(flat, inside_flat, lo <= hi)
+    # Closest horizontal approach to the axis over that interval (a clamped quadratic minimum).
+    wx, wy = x0 - cx, y0 - cy
+    a = sx * sx + sy * sy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(a > 0.0, -(wx * sx + wy * sy) / a, 0.0)
+    t = np.minimum(np.maximum(t, lo), hi)
+    # Where the band interval is empty, t can be huge; those entries are masked by the caller.
+    with np.errstate(over="ignore", invalid="ignore"):
+        d = np.sqrt((wx + t * sx) ** 2 + (wy + t * sy) ** 2)
+    return np.asarray(in_band), np.asarray(d)
+
+
+def segments_hit_cylinders(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> BoolArray:
+    """(...,) True where the segment p0 -> p1 (absolute, (..., 3) each) meets any of the solid cylinders."""
+    a = np.asarray(p0, dtype=np.float64)
+    s = np.asarray(p1, dtype=np.float64) - a
+    if cyl.count == 0:
+        return np.zeros(a.shape[:-1], dtype=bool)
+    x0, y0, z0 = (a[..., i, None] for i in range(3))
+    sx, sy, sz = (s[..., i, None] for i in range(3))
+    in_band, d = segment_band_approach(x0, y0, z0, sx, sy, sz, cyl.cx, cyl.cy, cyl.base, cyl.top)
+    return np.asarray((in_band & (d <= cyl.radius)).any(axis=-1))
+
+
+# ----------------------------------------------------------------------------------------------
+# the terrain under a segment
+
+
+def segment_ground_profile(terrain: Terrain, p0: ArrayLike, p1: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Lowest and highest height above the ground along each straight segment p0 -> p1 (absolute, (S, 3)).
+
+    Exact over the DEM's cells: the segment's horizontal projection is cut where it crosses a cell edge
+    (the edges of :meth:`Terrain.cell_index`, an Amanatides–Woo traversal done for all segments at once);
+    on each piece the altitude is linear, so its extremes above that cell's ground are at the piece's ends.
+    Segments should lie on the map (cells off it are clamped to the edge, as the look-up does).
+    """
+    a = np.asarray(p0, dtype=np.float64).reshape(-1, 3)
+    b = np.asarray(p1, dtype=np.float64).reshape(-1, 3)
+    nseg = a.shape[0]
+    if nseg == 0:
+        return np.empty(0), np.empty(0)
+    ga = np.stack(terrain.cell_coordinates(a[:, 0], a[:, 1]), axis=1)  # continuous cell coordinates (col, row)
+    gb = np.stack(terrain.cell_coordinates(b[:, 0], b[:, 1]), axis=1)
+    ka, kb = np.floor(ga), np.floor(gb)
+    crossings = np.abs(kb - ka).astype(np.intp)  # (S, 2) edges crossed along each axis
+    per_seg = crossings.sum(axis=1)
+    # t of every edge crossing: for an increasing coordinate edges ka+1 .. kb, decreasing ka .. kb+1.
+    ts = [np.zeros(nseg), np.ones(nseg)]
+    owners = [np.arange(nseg), np.arange(nseg)]
+    for axis in (0, 1):
+        cnt = crossings[:, axis]
+        seg = np.repeat(np.arange(nseg), cnt)
+        step = np.arange(seg.shape[0]) - np.repeat(np.cumsum(cnt) - cnt, cnt)  # 0 .. cnt-1 within a segment
+        up = kb[seg, axis] > ka[seg, axis]
+        edge = np.where(up, ka[seg, axis] + 1.0 + step, ka[seg, axis] - step)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (edge - ga[seg, axis]) / (gb[seg, axis] - ga[seg, axis])
+        ts.append(np.clip(t, 0.0, 1.0))
+        owners.append(seg)
+    t_all = np.concatenate(ts)
+    owner = np.concatenate(owners)
+    order = np.lexsort((t_all, owner))
+    t_all, owner = t_all[order], owner[order]
+    # Pieces between consecutive cut points of the same segment: per_seg + 1 of them per segment.
+    t_lo, t_hi = t_all[:-1], t_all[1:]
+    keep = owner[:-1] == owner[1:]
+    t_lo, t_hi, seg = t_lo[keep], t_hi[keep], owner[:-1][keep]
+    mid = 0.5 * (t_lo + t_hi)
+    d = b - a
+    mx = a[seg, 0] + mid * d[seg, 0]
+    my = a[seg, 1] + mid * d[seg, 1]
+    ground = terrain.height_at(mx, my, check=False)
+    z_lo = _along(a[seg, 2], b[seg, 2], t_lo)
+    z_hi = _along(a[seg, 2], b[seg, 2], t_hi)
+    low = np.minimum(z_lo, z_hi) - ground
+    high = np.maximum(z_lo, z_hi) - ground
+    starts = np.cumsum(per_seg + 1) - (per_seg + 1)
+    return np.minimum.reduceat(low, starts), np.maximum.reduceat(high, starts)
+
+
+def _along(z0: FloatArray, z1: FloatArray, t: FloatArray) -> FloatArray:
+    """Altitude at parameter t of a segment, exact at both ends (t = 0 gives z0 and t = 1 gives z1)."""
+    return np.where(t <= 0.5, z0 + t * (z1 - z0), z1 - (1.0 - t) * (z1 - z0))
+
+
+def polyline_ground_profile(terrain: Terrain, points_abs: ArrayLike) -> tuple[float, float]:
+    """Lowest and highest height above the ground along a polyline (absolute (M, 3)), over every cell it crosses."""
+    pts = np.asarray(points_abs, dtype=np.float64).reshape(-1, 3)
+    if pts.shape[0] < 2:
+        h = above_ground(terrain, pts)
+        return (float(h.min()), float(h.max())) if h.size else (np.inf, -np.inf)
+    low, high = segment_ground_profile(terrain, pts[:-1], pts[1:])
+    return float(low.min()), float(high.max())
