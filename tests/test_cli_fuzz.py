@@ -224,8 +224,8 @@ def test_valid_scenarios_plan_or_say_none_exists(doc: dict[str, Any]) -> None:
     if res.exit_code == 0:
         assert "feasible" in res.stdout and "best cost" in res.stdout
         assert "flight path:" in res.stdout
-    else:
-        assert "no feasible path" in res.stderr
+    else:  # or a start or goal closer to the ground or an obstacle than the default safety margins
+        assert any(why in res.stderr for why in ("no feasible path", "below the ground clearance", "obstacle margin"))
 
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
@@ -481,6 +481,8 @@ def test_degenerate_missions_plan_plot_and_fly(tmp_path: Path, width, height, st
             {
                 "terrain": {"synthetic": {"seed": 3, "width": width, "height": height}},
                 "mission": {"start": list(start), "goal": list(goal)},
+                # the 3 x 3 map has a 450 m peak between start and goal: the band at the waypoints only
+                "safety": {"ground_clearance": "waypoints"},
             }
         )
     )

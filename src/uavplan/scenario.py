@@ -468,7 +468,8 @@ class _Encoding(BaseModel):
 class _Safety(BaseModel):
     model_config = _Strict
     obstacle_margin: Annotated[float, Field(ge=0)] = DEFAULT_OBSTACLE_MARGIN
-    ground_clearance: Annotated[float, Field(ge=0)] | None = None  # None: the band's lower bound
+    # None: the band's lower bound; "waypoints": the paper's check of the band at the waypoints only
+    ground_clearance: Annotated[float, Field(ge=0)] | Literal["waypoints"] | None = None
     max_altitude: Annotated[float, Field(gt=0)] | None = None
 
 
@@ -481,6 +482,18 @@ class _ScenarioFile(BaseModel):
     cost: _Cost = _Cost()
     encoding: _Encoding = _Encoding()
     safety: _Safety = _Safety()
+
+
+def _safety_of(spec: _Safety, altitude: tuple[float, float]) -> SafetyParams:
+    """The [safety] table with the defaults of user scenarios filled in."""
+    if spec.ground_clearance == "waypoints":
+        return SafetyParams(spec.obstacle_margin, None, spec.max_altitude)
+    return user_safety(
+        altitude,
+        obstacle_margin=spec.obstacle_margin,
+        ground_clearance=spec.ground_clearance,
+        max_altitude=spec.max_altitude,
+    )
 
 
 def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = None) -> Scenario:
@@ -512,12 +525,7 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             obstacles=Cylinders.from_rows(rows),
             cost=CostParams(c.weights, c.uav_size, c.danger_distance, c.turn_max_deg, c.climb_max_deg),
             encoding=EncodingParams(spec.encoding.r_max_factor, spec.encoding.angle_range, spec.encoding.phi_axis),
-            safety=user_safety(
-                spec.mission.altitude,
-                obstacle_margin=spec.safety.obstacle_margin,
-                ground_clearance=spec.safety.ground_clearance,
-                max_altitude=spec.safety.max_altitude,
-            ),
+            safety=_safety_of(spec.safety, spec.mission.altitude),
         )
     except ScenarioError as exc:
         raise ScenarioError(f"{p}: {str(exc).split(': ', 1)[-1]}") from exc
