@@ -97,9 +97,7 @@ def test_numba_ground_profile_equals_geometry_bit_for_bit(metric: bool) -> None:
     a, b = _random_segments(rng, terrain, 400)
     low, high = geometry.segment_ground_profile(terrain, a, b)
     for i in range(a.shape[0]):
-        got = numba_cost.segment_ground_profile(
-            terrain.elevation, *a[i], *b[i], terrain.cell, terrain.cell_shift
-        )
+        got = numba_cost.segment_ground_profile(terrain.elevation, *a[i], *b[i], terrain.cell, terrain.cell_shift)
         assert got == (low[i], high[i])
 
 

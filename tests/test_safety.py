@@ -135,7 +135,7 @@ def test_defaults_paper_none_default_and_toml_five_metres(tmp_path: Path) -> Non
     assert default_scenario().safety == SafetyParams(5.0, 100.0, None)
     toml = tmp_path / "s.toml"
     toml.write_text(
-        '[terrain]\nsynthetic = { seed = 1, width = 100, height = 100 }\n'
+        "[terrain]\nsynthetic = { seed = 1, width = 100, height = 100 }\n"
         "[mission]\nstart = [10, 10, 150]\ngoal = [90, 90, 150]\naltitude = [80, 200]\n"
     )
     assert load_scenario_file(toml).safety == SafetyParams(5.0, 80.0, None)

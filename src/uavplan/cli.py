@@ -122,6 +122,17 @@ DemOpt = Annotated[
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of the random generator (>= 0).")]
 PopOpt = Annotated[int, typer.Option("--pop", min=1, help="Population / archive size.")]
 ProfileOpt = Annotated[str, typer.Option("--profile", help="paper (default) or code (the authors' MATLAB).")]
+MarginOpt = Annotated[
+    float | None,
+    typer.Option("--margin", help="Obstacle margin (m) beyond R + D, sideways and above (default: the scenario's)."),
+]
+ClearanceOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--ground-clearance", help="Least height above ground along the whole path (m), or 'waypoints' (the paper)."
+    ),
+]
+MetricOpt = Annotated[bool, typer.Option("--metric", help="A paper:N case in metres (the DEM's 5 m cells).")]
 
 
 def _metres(value: object, digits: int = 1) -> str:
@@ -231,11 +242,14 @@ def plan(
     ] = "auto",
     param: Annotated[list[str] | None, typer.Option("--param", "-p", help="Optimiser parameter key=value.")] = None,
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Write the PNG figures.")] = True,
+    margin: MarginOpt = None,
+    ground_clearance: ClearanceOpt = None,
+    metric: MetricOpt = False,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, plan_path, write_plan
-    from .scenario import resolve_scenario
+    from .scenario import resolve_scenario, with_safety_options
 
     if smoothing not in ("auto", "csaps", "bspline", "none"):
         raise ParameterError(f"--smoothing must be auto, csaps, bspline or none, got '{smoothing}'")
@@ -244,7 +258,7 @@ def plan(
     budget = budget_for(pop, iters, evals)
     if out is not None:
         prepare_output_dir(out)
-    sc = resolve_scenario(scenario, waypoints, dem)
+    sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
     with _progress(budget) as callback:
         result = plan_path(
@@ -275,6 +289,12 @@ def plan(
     typer.echo(
         f"flight path: {safety['flight_path']} ({safety['smoothing']}); min clearance to obstacles "
         f"{_metres(poly['min_obstacle_clearance'])}, to ground {_metres(poly['min_ground_clearance'])} (polyline)"
+    )
+    flown, required = safety["clearance"]["flown"], safety["clearance"]["required"]
+    typer.echo(
+        f"  flown curve: min clearance to obstacles {_metres(flown['obstacle'])}, to ground "
+        f"{_metres(flown['ground'])}; required {_metres(required['obstacle'])} and "
+        f"{_metres(required['ground']) if required['ground'] is not None else 'the band at the waypoints'}"
     )
     if safety["why_polyline"] and safety["smoothing"] != "none":
         typer.echo("  smoothed curve not offered: " + "; ".join(safety["why_polyline"]))
@@ -480,6 +500,9 @@ def fly(
     ] = "constant_velocity",
     gif: Annotated[bool, typer.Option("--gif/--no-gif", help="Also write the fly.gif animation.")] = True,
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Write fly.png (and fly.gif).")] = True,
+    margin: MarginOpt = None,
+    ground_clearance: ClearanceOpt = None,
+    metric: MetricOpt = False,
 ) -> None:
     """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11)."""
     from .files import prepare_output_dir, try_write
@@ -490,7 +513,7 @@ def fly(
     from .local.globalpath import global_path_for
     from .local.obstacles import MovingObstacles, load_moving_file, parse_obstacle_flag
     from .local.simulate import simulate, write_flight_json, write_trajectory_csv
-    from .scenario import resolve_scenario
+    from .scenario import resolve_scenario, with_safety_options
 
     for flag, value, positive in (
         ("--dt", dt, True),
@@ -515,7 +538,7 @@ def fly(
         check_flight_steps(time_limit, dt)
 
     prepare_output_dir(out)
-    sc = resolve_scenario(scenario, dem=dem)
+    sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
     spheres = list(load_moving_file(moving).spheres) if moving is not None else []
     spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]
     obstacles = MovingObstacles(spheres)

@@ -54,8 +54,8 @@ class SphericalEncoding:
             phi0=math.atan2(dy, dx),
             angle_range=enc.angle_range,
             phi_axis=enc.phi_axis,
-            x_range=(1.0, float(scenario.terrain.width)),
-            y_range=(1.0, float(scenario.terrain.height)),
+            x_range=scenario.terrain.x_range,
+            y_range=scenario.terrain.y_range,
             z_range=scenario.altitude,
         )
 

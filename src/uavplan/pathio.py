@@ -153,7 +153,7 @@ def _parse_waypoint_csv(p: Path, terrain: Terrain) -> list[tuple[int, FloatArray
             if not bool(terrain.contains(x, y)):
                 raise WaypointFileError(
                     f"{p}: line {line_no} (path {pid}): waypoint ({x:g}, {y:g}) is off the map "
-                    f"(x in [1, {terrain.width}], y in [1, {terrain.height}])"
+                    f"({terrain.extent_text()})"
                 )
             groups.setdefault(pid, []).append((x, y, z))
     if not groups:

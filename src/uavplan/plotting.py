@@ -17,20 +17,24 @@ from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
 from .scenario import Scenario
+from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 TERRAIN_CMAP = "RdYlGn"  # low ground red, high ground green, as in the paper's figures
 OBSTACLE_COLOUR = "#7b3fa0"
 
 
-def _terrain_grid(scenario: Scenario, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
-    elev = scenario.terrain.elevation
+def terrain_grid(terrain: Terrain, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Map x, y (meshgrids of cell centres) and elevation of the DEM downsampled to at most ``max_cells`` a side."""
+    elev = terrain.elevation
     step = max(1, int(np.ceil(max(elev.shape) / max_cells)))
-    sub = elev[::step, ::step]
-    xs = np.arange(1, elev.shape[1] + 1, step, dtype=np.float64)
-    ys = np.arange(1, elev.shape[0] + 1, step, dtype=np.float64)
+    xs, ys = terrain.cell_centres(step)
     gx, gy = np.meshgrid(xs, ys)
-    return gx, gy, sub
+    return gx, gy, elev[::step, ::step]
+
+
+def _terrain_grid(scenario: Scenario, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
+    return terrain_grid(scenario.terrain, max_cells)
 
 
 #: Cells per side of the 3-D terrain surface. Every cell is one polygon that mplot3d sorts and draws
@@ -69,8 +73,8 @@ def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
 
 
 def _finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
-    ax.set_xlim(1, scenario.terrain.width)
-    ax.set_ylim(1, scenario.terrain.height)
+    ax.set_xlim(*scenario.terrain.x_range)
+    ax.set_ylim(*scenario.terrain.y_range)
     ax.set_zlim(0, zmax)
     ax.set_xlabel("x")
     ax.set_ylabel("y")
@@ -126,8 +130,8 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True) -> Any:
             ring = o.radius[k] + c.uav_size + c.danger_distance
             ax.add_patch(Circle((o.cx[k], o.cy[k]), ring, fill=False, ls="--", color=OBSTACLE_COLOUR, lw=0.9))
         ax.annotate(f"{o.height[k]:g}", (o.cx[k], o.cy[k]), ha="center", va="center", fontsize=7, color="w")
-    ax.set_xlim(1, scenario.terrain.width)
-    ax.set_ylim(1, scenario.terrain.height)
+    ax.set_xlim(*scenario.terrain.x_range)
+    ax.set_ylim(*scenario.terrain.y_range)
     ax.set_aspect("equal")
     ax.set_xlabel("x")
     ax.set_ylabel("y")

@@ -198,6 +198,25 @@ class Scenario:
         """The same scenario with some encoding parameters changed."""
         return replace(self, encoding=replace(self.encoding, **changes))
 
+    def to_metric(self, cell_size_m: float | None = None) -> Scenario:
+        """The same mission on the same DEM cells with map x, y in metres (the real-world version of a
+        scenario given in cell units): positions and radii scaled by the cell size (the DEM's own, unless
+        given); altitudes, UAV size, danger distance and margins are metres already and stay."""
+        if self.terrain.metric:
+            return self
+        terrain = self.terrain.as_metric(cell_size_m)
+        o = self.obstacles
+
+        def moved(point: FloatArray) -> FloatArray:
+            x, y = terrain.from_cells(point[0], point[1])
+            return np.array([float(x), float(y), point[2]])
+
+        cx, cy = terrain.from_cells(o.cx, o.cy)
+        metric_obstacles = Cylinders(cx, cy, o.base, o.radius * terrain.cell, o.height)
+        return replace(
+            self, terrain=terrain, start=moved(self.start), goal=moved(self.goal), obstacles=metric_obstacles
+        )
+
     def with_safety(self, **changes: float | None) -> Scenario:
         """The same scenario with some safety settings changed (``obstacle_margin``, ``ground_clearance``,
         ``max_altitude``); raises :class:`ScenarioError` when start or goal then violate them."""
@@ -212,6 +231,8 @@ class Scenario:
             "name": self.name,
             "terrain": self.terrain.source,
             "map_size": [self.terrain.width, self.terrain.height],
+            "map_units": "m" if self.terrain.metric else "cell",
+            "cell_size_m": self.terrain.cell_size_m,
             "start": self.start.tolist(),
             "goal": self.goal.tolist(),
             "altitude": list(self.altitude),
@@ -419,6 +440,8 @@ class _TerrainSpec(BaseModel):
     dem: str | None = None
     synthetic: _Synthetic | None = None
     fill_nodata: bool = False
+    # metres per cell (map x, y then in metres), or "geotiff": the GeoTIFF's own ModelPixelScale
+    cell_size: Annotated[float, Field(gt=0)] | Literal["geotiff"] | None = None
 
     @model_validator(mode="after")
     def _one_source(self) -> _TerrainSpec:
@@ -512,6 +535,11 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
     else:
         assert t.synthetic is not None
         terrain = synthetic_terrain(t.synthetic.seed, t.synthetic.width, t.synthetic.height)
+    if t.cell_size is not None:
+        try:
+            terrain = terrain.as_metric(None if t.cell_size == "geotiff" else t.cell_size)
+        except TerrainError as exc:
+            raise ScenarioError(f"{p}: terrain.cell_size: {exc}") from exc
     rows = [(o.center[0], o.center[1], o.base, o.radius, o.height) for o in spec.obstacles]
     c = spec.cost
     try:
@@ -531,13 +559,46 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
         raise ScenarioError(f"{p}: {str(exc).split(': ', 1)[-1]}") from exc
 
 
-def resolve_scenario(spec: str, n_waypoints: int | None = None, dem: str | os.PathLike[str] | None = None) -> Scenario:
-    """``paper:N``, ``default`` or a path to a TOML file."""
+def with_safety_options(scenario: Scenario, margin: float | None, ground_clearance: str | None) -> Scenario:
+    """The scenario with the command line's ``--margin`` (m) and ``--ground-clearance`` (m, or ``waypoints`` for
+    the paper's check of the band at the waypoints only); unset options keep the scenario's values."""
+    changes: dict[str, float | None] = {}
+    if margin is not None:
+        if not (math.isfinite(margin) and margin >= 0):
+            raise ScenarioError(f"--margin must be a finite number >= 0 (metres), got {margin:g}")
+        changes["obstacle_margin"] = float(margin)
+    if ground_clearance is not None:
+        text = ground_clearance.strip().lower()
+        if text == "waypoints":
+            changes["ground_clearance"] = None
+        else:
+            try:
+                value = float(text)
+            except ValueError:
+                value = math.nan
+            if not (math.isfinite(value) and value >= 0):
+                raise ScenarioError(
+                    f"--ground-clearance must be a number >= 0 (metres) or 'waypoints', got '{ground_clearance}'"
+                )
+            changes["ground_clearance"] = value
+    return scenario.with_safety(**changes) if changes else scenario
+
+
+def resolve_scenario(
+    spec: str, n_waypoints: int | None = None, dem: str | os.PathLike[str] | None = None, *, metric: bool = False
+) -> Scenario:
+    """``paper:N``, ``default`` or a path to a TOML file; ``metric`` gives a paper case in metres."""
+    if metric and not spec.startswith("paper:"):
+        raise ScenarioError(
+            f"scenario '{spec}': --metric converts the paper's scenarios; give a TOML scenario its "
+            "units with [terrain] cell_size"
+        )
     if spec.startswith("paper:"):
         tail = spec.removeprefix("paper:")
         if not tail.isdigit():
             raise ScenarioError(f"scenario '{spec}': expected paper:1 ... paper:9")
-        return paper_scenario(int(tail), n_waypoints if n_waypoints is not None else 10, dem)
+        sc = paper_scenario(int(tail), n_waypoints if n_waypoints is not None else 10, dem)
+        return sc.to_metric() if metric else sc
     if spec == "default":
         return default_scenario(n_waypoints if n_waypoints is not None else 10)
     if n_waypoints is not None and n_waypoints < 1:

@@ -97,6 +97,19 @@ class Terrain:
             return x, y
         return (x - 0.5) * self.cell, (y - 0.5) * self.cell
 
+    def cell_centres(self, step: int = 1) -> tuple[FloatArray, FloatArray]:
+        """Map x of every ``step``-th column's centre and map y of every ``step``-th row's (for figures)."""
+        cols = np.arange(1, self.width + 1, step, dtype=np.float64)
+        rows = np.arange(1, self.height + 1, step, dtype=np.float64)
+        xs, _ = self.from_cells(cols, np.zeros_like(cols))
+        _, ys = self.from_cells(np.zeros_like(rows), rows)
+        return xs, ys
+
+    def raster_extent(self) -> tuple[float, float, float, float]:
+        """(left, right, bottom, top) outer cell edges in map coordinates (matplotlib's ``imshow`` extent)."""
+        (x0, y0), (x1, y1) = (self.from_cells(v, w) for v, w in ((0.5, 0.5), (self.width + 0.5, self.height + 0.5)))
+        return float(x0), float(x1), float(y0), float(y1)
+
     def cell_coordinates(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Continuous (column, row) coordinates whose floor is the cell index (before clamping to the map)."""
         x = np.asarray(x, dtype=np.float64)

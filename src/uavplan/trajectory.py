@@ -188,6 +188,8 @@ class FlightPath:
     chosen: Literal["smoothed", "polyline"]
     parameter: float | None = None
     reasons: list[str] = field(default_factory=list)
+    #: the least clearances the scenario asks for: to an obstacle's solid (D + margin) and to the ground (None: none)
+    required: dict[str, float | None] = field(default_factory=dict)
 
     @property
     def points(self) -> FloatArray:
@@ -203,7 +205,21 @@ class FlightPath:
             "why_polyline": self.reasons or None,
             "polyline": self.polyline_safety.to_dict(),
             "smoothed": self.smoothed_safety.to_dict() if self.smoothed_safety else None,
+            "clearance": self.clearances(),
         }
+
+    def clearances(self) -> dict[str, dict[str, float | None]]:
+        """Achieved least clearances (to the obstacles' solids of radius R, to the ground) of the polyline and
+        of the flown curve, and the ones required."""
+        flown = self.smoothed_safety if self.chosen == "smoothed" and self.smoothed_safety else self.polyline_safety
+
+        def pair(c: CurveSafety) -> dict[str, float | None]:
+            return {
+                "obstacle": c.min_obstacle_clearance if math.isfinite(c.min_obstacle_clearance) else None,
+                "ground": c.min_ground_clearance if math.isfinite(c.min_ground_clearance) else None,
+            }
+
+        return {"polyline": pair(self.polyline_safety), "flown": pair(flown), "required": dict(self.required)}
 
 
 def compare_safety(scenario: Scenario, poly: CurveSafety, smooth: CurveSafety) -> list[str]:
@@ -276,8 +292,9 @@ def flight_path(
     poly_abs = geometry.absolute(scenario.terrain, points)
     poly = densify_polyline(poly_abs)
     poly_s = curve_safety(scenario, poly)
+    required = required_clearances(scenario)
     if method == "none":
-        return FlightPath(poly, None, poly_s, None, method, "polyline", None, ["smoothing disabled"])
+        return FlightPath(poly, None, poly_s, None, method, "polyline", None, ["smoothing disabled"], required)
     methods: list[Smoothing] = ["csaps", "bspline"] if method == "auto" else [method]
     for kind in methods:
         for param in tighter_smoothing(smooth, retries):
@@ -285,5 +302,14 @@ def flight_path(
             curve_s = curve_safety(scenario, curve)
             reasons = compare_safety(scenario, poly_s, curve_s)
             if not reasons:
-                return FlightPath(poly, curve, poly_s, curve_s, kind, "smoothed", param)
-    return FlightPath(poly, curve, poly_s, curve_s, kind, "polyline", param, reasons)
+                return FlightPath(poly, curve, poly_s, curve_s, kind, "smoothed", param, [], required)
+    return FlightPath(poly, curve, poly_s, curve_s, kind, "polyline", param, reasons, required)
+
+
+def required_clearances(scenario: Scenario) -> dict[str, float | None]:
+    """The least distance to an obstacle's solid (R) and height above ground a flight must keep (None: none)."""
+    safety = scenario.safety
+    return {
+        "obstacle": scenario.cost.uav_size + safety.obstacle_margin if scenario.obstacles.count else None,
+        "ground": safety.ground_clearance,
+    }

@@ -15,6 +15,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
+from ..plotting import terrain_grid
 from .globalpath import absolute_point
 from .simulate import Flight
 
@@ -47,13 +48,7 @@ def choose_moments(flight: Flight, count: int = 5) -> list[float]:
 
 
 def _terrain_grid(flight: Flight, cells: int = 70) -> tuple[FloatArray, FloatArray, FloatArray]:
-    elev = flight.scenario.terrain.elevation
-    stride = max(1, max(elev.shape) // cells)
-    z = elev[::stride, ::stride]
-    xs = np.arange(1, elev.shape[1] + 1)[::stride]
-    ys = np.arange(1, elev.shape[0] + 1)[::stride]
-    x, y = np.meshgrid(xs, ys)
-    return x.astype(np.float64), y.astype(np.float64), z
+    return terrain_grid(flight.scenario.terrain, cells)
 
 
 def _sphere_mesh(centre: FloatArray, radius: float, n: int = 14) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -90,8 +85,8 @@ def _draw_static_3d(ax: Any, flight: Flight, terrain: tuple[FloatArray, FloatArr
     ax.scatter(*start, color="green", s=25, depthshade=False, zorder=6)
     ax.scatter(*goal, color="magenta", marker="*", s=60, depthshade=False, zorder=6)
     sc = flight.scenario
-    ax.set_xlim(1, sc.terrain.width)
-    ax.set_ylim(1, sc.terrain.height)
+    ax.set_xlim(*sc.terrain.x_range)
+    ax.set_ylim(*sc.terrain.y_range)
     ax.set_zlim(float(z.min()), _z_top(flight))
     ax.set_xlabel("x (m)", fontsize=7, labelpad=-4)
     ax.set_ylabel("y (m)", fontsize=7, labelpad=-4)
@@ -110,7 +105,7 @@ def _z_top(flight: Flight) -> float:
 def _draw_top(ax: Any, flight: Flight, moments: list[float]) -> None:
     sc, log = flight.scenario, flight.log
     elev = sc.terrain.elevation
-    ax.imshow(elev, cmap="terrain", origin="lower", extent=(0.5, sc.terrain.width + 0.5, 0.5, sc.terrain.height + 0.5))
+    ax.imshow(elev, cmap="terrain", origin="lower", extent=sc.terrain.raster_extent())
     obs = sc.obstacles
     for i in range(obs.count):
         ax.add_patch(Circle((obs.cx[i], obs.cy[i]), obs.radius[i], facecolor="tab:gray", alpha=0.55, edgecolor="k"))
@@ -141,8 +136,8 @@ def _draw_top(ax: Any, flight: Flight, moments: list[float]) -> None:
     goal = absolute_point(sc, sc.goal)
     ax.plot(*start[:2], "s", color="green", ms=6, label="start")
     ax.plot(*goal[:2], "*", color="magenta", ms=10, label="goal")
-    ax.set_xlim(1, sc.terrain.width)
-    ax.set_ylim(1, sc.terrain.height)
+    ax.set_xlim(*sc.terrain.x_range)
+    ax.set_ylim(*sc.terrain.y_range)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)", fontsize=8)
     ax.set_ylabel("y (m)", fontsize=8)
@@ -203,14 +198,14 @@ def animate_flight(flight: Flight, path: str | os.PathLike[str], frames: int = 5
         sc.terrain.elevation,
         cmap="terrain",
         origin="lower",
-        extent=(0.5, sc.terrain.width + 0.5, 0.5, sc.terrain.height + 0.5),
+        extent=sc.terrain.raster_extent(),
     )
     obs = sc.obstacles
     for i in range(obs.count):
         ax2.add_patch(Circle((obs.cx[i], obs.cy[i]), obs.radius[i], facecolor="tab:gray", alpha=0.55, edgecolor="k"))
     ax2.plot(flight.path.points[:, 0], flight.path.points[:, 1], "k--", lw=1)
-    ax2.set_xlim(1, sc.terrain.width)
-    ax2.set_ylim(1, sc.terrain.height)
+    ax2.set_xlim(*sc.terrain.x_range)
+    ax2.set_ylim(*sc.terrain.y_range)
     ax2.set_aspect("equal")
     ax2.tick_params(labelsize=6)
     (line3,) = ax3.plot([], [], [], "b-", lw=2, zorder=5)
