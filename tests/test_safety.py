@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import json
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import flat_terrain, make_scenario
 
-from uavplan import geometry
+from uavplan import cli, geometry
 from uavplan._optional import numba_module
 from uavplan.cost import evaluate_paths
 from uavplan.errors import ScenarioError
@@ -157,3 +159,36 @@ def test_flight_path_keeps_the_margins() -> None:
     assert flown.min_obstacle_clearance >= 1.0 + 5.0 - 1e-9
     inside = curve_safety(sc, geometry.absolute(sc.terrain, np.array([[100.0, 136.0, 150.0], [100.0, 137.0, 150.0]])))
     assert inside.violates_margin and not inside.collides
+
+
+def _run(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    monkeypatch.setattr(sys, "argv", ["uavplan", *args])
+    with pytest.raises(SystemExit) as info:
+        cli.main()
+    out = capsys.readouterr()
+    return (0 if info.value.code is None else int(info.value.code)), out.out, out.err
+
+
+def test_cli_margin_options_and_clearance_report(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    fast = ["plan", "--pop", "30", "--iters", "5", "--no-figures"]
+    code, out, _ = _run(monkeypatch, capsys, *fast, "--margin", "8", "--ground-clearance", "110", "-o", str(tmp_path))
+    assert code == 0
+    assert "flown curve: min clearance to obstacles" in out and "required 9.0 m and 110.0 m" in out
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert data["scenario"]["safety"] == {"obstacle_margin": 8.0, "ground_clearance": 110.0, "max_altitude": None}
+    clear = data["safety"]["clearance"]
+    assert clear["required"] == {"obstacle": 9.0, "ground": 110.0}
+    for curve in ("polyline", "flown"):
+        assert clear[curve]["obstacle"] >= 9.0 - 1e-9 and clear[curve]["ground"] >= 110.0 - 1e-9
+    code, out, _ = _run(monkeypatch, capsys, *fast, "--margin", "0", "--ground-clearance", "waypoints")
+    assert code == 0 and "the band at the waypoints" in out
+    for bad, words in (
+        (["--margin", "-1"], "--margin must be"),
+        (["--ground-clearance", "low"], "--ground-clearance must be"),
+        (["--metric"], "--metric converts the paper"),
+        (["--margin", "200"], "mission.start"),
+    ):
+        code, _, err = _run(monkeypatch, capsys, *fast, *bad)
+        assert code == 2 and err.startswith("error: ") and words in err and len(err.splitlines()) == 1
