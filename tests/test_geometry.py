@@ -141,3 +141,26 @@ def test_absolute_and_above_ground_are_inverse() -> None:
     terrain = _random_dem(rng)
     pts = np.stack([rng.uniform(1, 23, 50), rng.uniform(1, 17, 50), rng.uniform(0, 100, 50)], axis=1)
     np.testing.assert_allclose(geometry.above_ground(terrain, geometry.absolute(terrain, pts)), pts[:, 2])
+
+
+@pytest.mark.skipif(numba_cost is None, reason="numba not importable")
+def test_numba_envelope_check_decides_as_the_exact_profile() -> None:
+    rng = np.random.default_rng(12)
+    terrain = Terrain(rng.uniform(0.0, 30.0, (120, 150)) + np.linspace(0, 80, 150), source="rough")
+    env_hi, env_lo = terrain.envelopes(numba_cost.ENVELOPE_RADIUS)
+    a, b = _random_segments(rng, terrain, 3000)
+    low, high = geometry.segment_ground_profile(terrain, a, b)
+    lo_req = rng.uniform(-40.0, 60.0, a.shape[0])
+    hi_req = np.where(rng.random(a.shape[0]) < 0.5, np.inf, rng.uniform(60.0, 140.0, a.shape[0]))
+    lo_req[:50] = low[:50]  # exactly at the bound: still clear
+    want = (low >= lo_req) & (high <= hi_req)
+    got = np.array(
+        [
+            numba_cost.segment_clear(
+                terrain.elevation, env_hi, env_lo, *a[i], *b[i], terrain.cell, terrain.cell_shift, lo_req[i], hi_req[i]
+            )
+            for i in range(a.shape[0])
+        ]
+    )
+    np.testing.assert_array_equal(got, want)
+    assert 0.2 < want.mean() < 0.8

@@ -9,12 +9,17 @@ from numba import njit
 
 
 @njit(cache=True)
-def _ground(elev: np.ndarray, x: float, y: float, cell: float, shift: float) -> float:
-    """``Terrain.height_at``: column ⌊x / cell + shift⌋ - 1 clamped (cell 1, shift 0.5: MATLAB's round)."""
+def _cell_of(elev: np.ndarray, x: float, y: float, cell: float, shift: float) -> tuple[int, int]:
+    """``Terrain.cell_index``: column ⌊x / cell + shift⌋ - 1 clamped (cell 1, shift 0.5: MATLAB's round)."""
     col = int(math.floor(x / cell + shift)) - 1  # noqa: RUF046 (numba needs the explicit int)
     row = int(math.floor(y / cell + shift)) - 1  # noqa: RUF046
-    col = min(max(col, 0), elev.shape[1] - 1)
-    row = min(max(row, 0), elev.shape[0] - 1)
+    return min(max(row, 0), elev.shape[0] - 1), min(max(col, 0), elev.shape[1] - 1)
+
+
+@njit(cache=True)
+def _ground(elev: np.ndarray, x: float, y: float, cell: float, shift: float) -> float:
+    """``Terrain.height_at``."""
+    row, col = _cell_of(elev, x, y, cell, shift)
     return elev[row, col]
 
 
@@ -33,11 +38,12 @@ def _edge_t(edge: float, g0: float, g1: float) -> float:
 
 
 @njit(cache=True)
-def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift):
+def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below=-math.inf, stop_above=math.inf):
     """``geometry.segment_ground_profile`` for one segment: (lowest, highest) height above the ground.
 
     An Amanatides–Woo walk: the next x and y cell-edge crossings are merged in order of t, and every
     piece between two cuts is scored against the cell of its midpoint, with the same arithmetic as numpy.
+    The walk stops early once the lowest height is below ``stop_below`` or the highest above ``stop_above``.
     """
     off = shift - 1.0
     gx0 = x0 / cell + off
@@ -80,8 +86,49 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift):
         zb = _along(z0, z1, t_cut)
         low = min(low, min(za, zb) - ground)
         high = max(high, max(za, zb) - ground)
+        if low < stop_below or high > stop_above:
+            break
         t_prev = t_cut
     return low, high
+
+
+#: Cells per chunk of the envelope pre-check, and the envelope radius that covers a chunk from its midpoint.
+ENVELOPE_CHUNK = 8
+ENVELOPE_RADIUS = ENVELOPE_CHUNK // 2 + 2
+_ENVELOPE_SLACK = 1e-9
+
+
+@njit(cache=True)
+def segment_clear(elev, env_hi, env_lo, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
+    """True when the segment keeps its height above the ground within [clear_lo, clear_hi] on every cell.
+
+    The same decision as :func:`segment_ground_profile`, usually much faster: the segment is cut into chunks
+    of at most ``ENVELOPE_CHUNK`` cells, and a chunk whose altitude clears the highest (lowest) ground within
+    ``ENVELOPE_RADIUS`` cells of its midpoint's cell, with a slack far above float noise, passes without
+    visiting its cells. Only when a chunk does not pass is the whole segment traversed exactly.
+    """
+    span = max(abs(x1 / cell - x0 / cell), abs(y1 / cell - y0 / cell))
+    chunks = max(1, int(math.ceil(span / ENVELOPE_CHUNK)))  # noqa: RUF046
+    dx = x1 - x0
+    dy = y1 - y0
+    passed = True
+    for c in range(chunks):
+        ta = c / chunks
+        tb = (c + 1) / chunks
+        mid = 0.5 * (ta + tb)
+        row, col = _cell_of(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
+        za = _along(z0, z1, ta)
+        zb = _along(z0, z1, tb)
+        if min(za, zb) - env_hi[row, col] < clear_lo + _ENVELOPE_SLACK:
+            passed = False
+            break
+        if max(za, zb) - env_lo[row, col] > clear_hi - _ENVELOPE_SLACK:
+            passed = False
+            break
+    if passed:
+        return True
+    low, high = segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi)
+    return low >= clear_lo and high <= clear_hi
 
 
 @njit(cache=True)
@@ -116,12 +163,14 @@ def _hits_keep_out(keep_out, x0, y0, z0, dx, dy, dz):
 
 @njit(cache=True)
 def cost_terms(
-    w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, keep_out, clear_lo, clear_hi, cell, shift, out
-):
+    w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, keep_out, clear_lo, clear_hi, cell, shift,
+    env_hi, env_lo, out,
+):  # fmt: skip
     """Fill out[0..3, i] with length, threat, altitude and smoothness of path i.
 
     ``keep_out`` (K', 5) holds the margin solids (empty: none); ``clear_lo``/``clear_hi`` bound the height
-    above ground along every segment (±inf: the waypoint band only); ``cell``/``shift`` the DEM look-up.
+    above ground along every segment (±inf: the waypoint band only); ``cell``/``shift`` the DEM look-up;
+    ``env_hi``/``env_lo`` the ground envelopes of radius ``ENVELOPE_RADIUS`` (see :func:`segment_clear`).
     """
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
@@ -220,17 +269,18 @@ def cost_terms(
                     threat += cyl[c, 5] - d
         if hit:
             threat = math.inf
-        if keep_out.shape[0] and not hit:
+        if keep_out.shape[0] and not hit and altitude < math.inf:
             for s in range(nseg):
                 if _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s]):
                     threat = math.inf
                     break
-        if profile and altitude < math.inf:
+        if profile and altitude < math.inf and threat < math.inf:
             for s in range(nseg):
-                low, high = segment_ground_profile(
-                    elev, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift
-                )
-                if low < clear_lo or high > clear_hi:
+                ok = segment_clear(
+                    elev, env_hi, env_lo, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
+                    clear_lo, clear_hi,
+                )  # fmt: skip
+                if not ok:
                     altitude = math.inf
                     break
 

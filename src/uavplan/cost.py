@@ -233,22 +233,35 @@ def _terms_numpy(model: _Model, w: FloatArray) -> FloatArray:
     length = np.sqrt(sx * sx + sy * sy + sz * sz).sum(axis=1)
 
     threat = _threat_numpy(model.cyl, x[:, :-1], y[:, :-1], zabs[:, :-1], sx, sy, sz)
-    if model.keep_out.shape[0]:
-        hit = geometry.segments_hit_cylinders(model.keep_out_cylinders, pts[:, :-1], pts[:, 1:])
-        threat = np.where(hit.any(axis=1), np.inf, threat)
 
     zrel = w[..., 2]
     mid = 0.5 * (model.zmin + model.zmax)
     in_band = (zrel >= model.zmin) & (zrel <= model.zmax)
     altitude = np.where(in_band, np.abs(zrel - mid), np.inf).sum(axis=1)
-    if model.clear_lo > -np.inf or model.clear_hi < np.inf:
-        seg_from, seg_to = pts[:, :-1].reshape(-1, 3), pts[:, 1:].reshape(-1, 3)
-        low, high = geometry.segment_ground_profile(model.terrain, seg_from, seg_to)
-        bad = (low.reshape(m, -1) < model.clear_lo).any(axis=1) | (high.reshape(m, -1) > model.clear_hi).any(axis=1)
-        altitude = np.where(bad, np.inf, altitude)
+    _apply_safety(model, pts, threat, altitude)
 
     smooth = _smoothness_numpy(sx, sy, sz, model.turn_max, model.climb_max)
     return np.stack([length, threat, altitude, smooth])
+
+
+def _apply_safety(model: _Model, pts: FloatArray, threat: FloatArray, altitude: FloatArray) -> None:
+    """The safety constraints, in place: a path that meets a margin solid gets threat ∞, one that leaves the
+    ground clearance (or max altitude) on some cell gets altitude ∞.
+
+    Each check runs only on the paths still feasible (as the numba kernel does), so an infeasible path keeps
+    the paper's terms and the two backends agree term by term.
+    """
+    if model.keep_out.shape[0]:
+        rows = np.flatnonzero(np.isfinite(threat) & np.isfinite(altitude))
+        hit = geometry.segments_hit_cylinders(model.keep_out_cylinders, pts[rows, :-1], pts[rows, 1:])
+        threat[rows[hit.any(axis=1)]] = np.inf
+    if model.clear_lo > -np.inf or model.clear_hi < np.inf:
+        rows = np.flatnonzero(np.isfinite(threat) & np.isfinite(altitude))
+        seg_from, seg_to = pts[rows, :-1].reshape(-1, 3), pts[rows, 1:].reshape(-1, 3)
+        low, high = geometry.segment_ground_profile(model.terrain, seg_from, seg_to)
+        shape = (rows.shape[0], pts.shape[1] - 1)
+        bad = (low.reshape(shape) < model.clear_lo).any(axis=1) | (high.reshape(shape) > model.clear_hi).any(axis=1)
+        altitude[rows[bad]] = np.inf
 
 
 def _threat_numpy(
@@ -307,8 +320,13 @@ def _smoothness_numpy(sx: FloatArray, sy: FloatArray, sz: FloatArray, turn_max: 
 # numba backend: the same arithmetic, one compiled loop over paths (no temporaries).
 
 
+def kernel_module() -> Any:
+    """The numba cost module (``_cost_numba``), or None when numba is not importable."""
+    return numba_module("_cost_numba")
+
+
 def _numba_kernel() -> Any:
-    module = numba_module("_cost_numba")
+    module = kernel_module()
     return None if module is None else module.cost_terms
 
 
@@ -329,6 +347,14 @@ def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:
         model.clear_hi,
         model.terrain.cell,
         model.terrain.cell_shift,
+        *_envelopes_for(kernel, model),
         out,
     )
     return out
+
+
+def _envelopes_for(kernel: Any, model: _Model) -> tuple[FloatArray, FloatArray]:
+    """The kernel's ground envelopes (only needed, and only computed, when the ground is checked along segments)."""
+    if model.clear_lo > -np.inf or model.clear_hi < np.inf:
+        return model.terrain.envelopes(kernel_module().ENVELOPE_RADIUS)
+    return model.elevation, model.elevation

@@ -41,6 +41,7 @@ class Terrain:
     cell_size_m: float | None = None
     metric: bool = False
     _max: float = field(init=False, repr=False)
+    _envelopes: dict[int, tuple[FloatArray, FloatArray]] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         elev = np.ascontiguousarray(self.elevation, dtype=np.float64)
@@ -53,6 +54,17 @@ class Terrain:
         elev.setflags(write=False)
         object.__setattr__(self, "elevation", elev)
         object.__setattr__(self, "_max", float(elev.max()))
+
+    def envelopes(self, radius: int) -> tuple[FloatArray, FloatArray]:
+        """Highest and lowest ground within ``radius`` cells (Chebyshev) of each cell; computed once per radius."""
+        if radius not in self._envelopes:
+            from scipy import ndimage
+
+            size = 2 * radius + 1
+            hi = ndimage.maximum_filter(self.elevation, size=size, mode="nearest")
+            lo = ndimage.minimum_filter(self.elevation, size=size, mode="nearest")
+            self._envelopes[radius] = (np.ascontiguousarray(hi), np.ascontiguousarray(lo))
+        return self._envelopes[radius]
 
     @property
     def cell(self) -> float:
