@@ -23,6 +23,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+from uavplan.errors import InfeasibleScenarioError
 from uavplan.planner import plan_path
 from uavplan.scenario import paper_scenario
 
@@ -32,7 +33,11 @@ def run_one(case: int, seed: int, config: str, args: argparse.Namespace) -> dict
     if config == "margin":
         sc = sc.with_safety(obstacle_margin=args.margin, ground_clearance=args.ground_clearance)
     tic = time.perf_counter()
-    plan = plan_path(sc, "acosrar", pop_size=args.pop, iterations=args.iters, seed=seed)
+    try:
+        plan = plan_path(sc, "acosrar", pop_size=args.pop, iterations=args.iters, seed=seed)
+    except InfeasibleScenarioError as exc:  # no feasible path among the repaired random starts
+        return {"label": args.label, "config": config, "case": case, "seed": seed, "cost": None,
+                "flight_path": None, "why_polyline": [str(exc)], "seconds": time.perf_counter() - tic}  # fmt: skip
     safety = plan.flight.report()
     flown = plan.flight.smoothed_safety if plan.flight.chosen == "smoothed" else plan.flight.polyline_safety
     assert flown is not None

@@ -175,13 +175,14 @@ def test_cli_margin_options_and_clearance_report(
     fast = ["plan", "--pop", "30", "--iters", "5", "--no-figures"]
     code, out, _ = _run(monkeypatch, capsys, *fast, "--margin", "8", "--ground-clearance", "110", "-o", str(tmp_path))
     assert code == 0
-    assert "flown curve: min clearance to obstacles" in out and "required 9.0 m and 110.0 m" in out
+    assert "flown curve: min clearance to obstacles" in out
+    assert "required 9.0 m sideways (8.0 m above a top) and 110.0 m" in out
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["scenario"]["safety"] == {"obstacle_margin": 8.0, "ground_clearance": 110.0, "max_altitude": None}
     clear = data["safety"]["clearance"]
-    assert clear["required"] == {"obstacle": 9.0, "ground": 110.0}
+    assert clear["required"] == {"obstacle": 9.0, "above_top": 8.0, "ground": 110.0}
     for curve in ("polyline", "flown"):
-        assert clear[curve]["obstacle"] >= 9.0 - 1e-9 and clear[curve]["ground"] >= 110.0 - 1e-9
+        assert clear[curve]["obstacle"] >= 8.0 - 1e-9 and clear[curve]["ground"] >= 110.0 - 1e-9
     code, out, _ = _run(monkeypatch, capsys, *fast, "--margin", "0", "--ground-clearance", "waypoints")
     assert code == 0 and "the band at the waypoints" in out
     for bad, words in (

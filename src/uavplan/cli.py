@@ -293,7 +293,8 @@ def plan(
     flown, required = safety["clearance"]["flown"], safety["clearance"]["required"]
     typer.echo(
         f"  flown curve: min clearance to obstacles {_metres(flown['obstacle'])}, to ground "
-        f"{_metres(flown['ground'])}; required {_metres(required['obstacle'])} and "
+        f"{_metres(flown['ground'])}; required {_metres(required['obstacle'])} sideways "
+        f"({_metres(required['above_top'])} above a top) and "
         f"{_metres(required['ground']) if required['ground'] is not None else 'the band at the waypoints'}"
     )
     if safety["why_polyline"] and safety["smoothing"] != "none":

@@ -188,7 +188,7 @@ class FlightPath:
     chosen: Literal["smoothed", "polyline"]
     parameter: float | None = None
     reasons: list[str] = field(default_factory=list)
-    #: the least clearances the scenario asks for: to an obstacle's solid (D + margin) and to the ground (None: none)
+    #: the least clearances the scenario asks for (see :func:`required_clearances`)
     required: dict[str, float | None] = field(default_factory=dict)
 
     @property
@@ -307,9 +307,12 @@ def flight_path(
 
 
 def required_clearances(scenario: Scenario) -> dict[str, float | None]:
-    """The least distance to an obstacle's solid (R) and height above ground a flight must keep (None: none)."""
-    safety = scenario.safety
+    """The least distance to an obstacle's solid (R) sideways and above its top, and the least height above the
+    ground, that a flight must keep (None: none)."""
+    safety, any_obstacle = scenario.safety, scenario.obstacles.count > 0
     return {
-        "obstacle": scenario.cost.uav_size + safety.obstacle_margin if scenario.obstacles.count else None,
+        "obstacle": scenario.cost.uav_size + safety.obstacle_margin if any_obstacle else None,
+        # the paper's solid is R + D wide but ends at the top face: above it the margin alone is kept
+        "above_top": safety.obstacle_margin if any_obstacle else None,
         "ground": safety.ground_clearance,
     }
