@@ -132,31 +132,37 @@ def segment_clear(elev, env_hi, env_lo, x0, y0, z0, x1, y1, z1, cell, shift, cle
 
 
 @njit(cache=True)
+def _band_approach(x0, y0, z0, dx, dy, dz, a, cx, cy, base, top):
+    """``geometry.segment_band_approach`` for one segment and cylinder: the closest horizontal approach to the
+    axis while inside the height band, or -1 when the segment never is (a = dx² + dy²)."""
+    if dz == 0.0:
+        if z0 < base or z0 > top:
+            return -1.0
+        lo = 0.0
+        hi = 1.0
+    else:
+        ta = (base - z0) / dz
+        tb = (top - z0) / dz
+        lo = max(0.0, min(ta, tb))
+        hi = min(1.0, max(ta, tb))
+        if lo > hi:
+            return -1.0
+    wx = x0 - cx
+    wy = y0 - cy
+    t = -(wx * dx + wy * dy) / a if a > 0.0 else 0.0
+    t = min(max(t, lo), hi)
+    ex = wx + t * dx
+    ey = wy + t * dy
+    return math.sqrt(ex * ex + ey * ey)
+
+
+@njit(cache=True)
 def _hits_keep_out(keep_out, x0, y0, z0, dx, dy, dz):
     """``geometry.segments_hit_cylinders`` for one segment and the (K', 5) margin solids."""
     a = dx * dx + dy * dy
     for c in range(keep_out.shape[0]):
-        base = keep_out[c, 2]
-        top = keep_out[c, 3]
-        if dz == 0.0:
-            if z0 < base or z0 > top:
-                continue
-            lo = 0.0
-            hi = 1.0
-        else:
-            ta = (base - z0) / dz
-            tb = (top - z0) / dz
-            lo = max(0.0, min(ta, tb))
-            hi = min(1.0, max(ta, tb))
-            if lo > hi:
-                continue
-        wx = x0 - keep_out[c, 0]
-        wy = y0 - keep_out[c, 1]
-        t = -(wx * dx + wy * dy) / a if a > 0.0 else 0.0
-        t = min(max(t, lo), hi)
-        ex = wx + t * dx
-        ey = wy + t * dy
-        if math.sqrt(ex * ex + ey * ey) <= keep_out[c, 4]:
+        d = _band_approach(x0, y0, z0, dx, dy, dz, a, keep_out[c, 0], keep_out[c, 1], keep_out[c, 2], keep_out[c, 3])
+        if d >= 0.0 and d <= keep_out[c, 4]:
             return True
     return False
 
@@ -240,28 +246,9 @@ def cost_terms(
                     continue
                 if cyl[c, 1] - yhi > reach or ylo - cyl[c, 1] > reach:
                     continue
-                base = cyl[c, 2]
-                top = cyl[c, 3]
-                z0 = pz[s]
-                if dz == 0.0:
-                    if z0 < base or z0 > top:
-                        continue
-                    lo = 0.0
-                    hi = 1.0
-                else:
-                    ta = (base - z0) / dz
-                    tb = (top - z0) / dz
-                    lo = max(0.0, min(ta, tb))
-                    hi = min(1.0, max(ta, tb))
-                    if lo > hi:
-                        continue
-                wx = px[s] - cyl[c, 0]
-                wy = py[s] - cyl[c, 1]
-                t = -(wx * dx + wy * dy) / a if a > 0.0 else 0.0
-                t = min(max(t, lo), hi)
-                ex = wx + t * dx
-                ey = wy + t * dy
-                d = math.sqrt(ex * ex + ey * ey)
+                d = _band_approach(px[s], py[s], pz[s], dx, dy, dz, a, cyl[c, 0], cyl[c, 1], cyl[c, 2], cyl[c, 3])
+                if d < 0.0:  # never inside the height band
+                    continue
                 if d <= cyl[c, 4]:
                     hit = True
                     break
