@@ -26,10 +26,13 @@ from typing import Any
 from uavplan.errors import InfeasibleScenarioError
 from uavplan.planner import plan_path
 from uavplan.scenario import paper_scenario
+from uavplan.trajectory import drop_repeated_points
 
 
 def run_one(case: int, seed: int, config: str, args: argparse.Namespace) -> dict[str, Any]:
     sc = paper_scenario(case, args.waypoints)
+    if args.r_min_factor:
+        sc = sc.with_encoding(r_min_factor=args.r_min_factor)
     if config == "margin":
         sc = sc.with_safety(obstacle_margin=args.margin, ground_clearance=args.ground_clearance)
     tic = time.perf_counter()
@@ -51,6 +54,8 @@ def run_one(case: int, seed: int, config: str, args: argparse.Namespace) -> dict
         "why_polyline": safety["why_polyline"],
         "flown_min_obstacle_clearance": flown.min_obstacle_clearance,
         "flown_min_ground_clearance": flown.min_ground_clearance,
+        # waypoints within 1 m of the previous kept one: dropped before smoothing, wasted for the search
+        "repeated_waypoints": int(plan.points.shape[0] - drop_repeated_points(plan.points_abs).shape[0]),
         "seconds": time.perf_counter() - tic,
     }
 
@@ -60,7 +65,7 @@ def summarise(rows: list[dict[str, Any]]) -> None:
     for r in rows:
         groups[(r["label"], r["config"])][r["case"]].append(r)
     keys = sorted(groups)
-    print("smoothed curve offered (runs) and mean best cost, per case:")
+    print("smoothed curve offered (runs), mean best cost and mean repeated waypoints, per case:")
     print(f"{'case':>4} " + " ".join(f"{f'{lab}/{cfg}':>26}" for lab, cfg in keys) + f" {'margin price':>14}")
     totals = defaultdict(lambda: [0, 0])
     prices: list[float] = []
@@ -73,7 +78,9 @@ def summarise(rows: list[dict[str, Any]]) -> None:
             totals[key][1] += len(runs)
             costs = [r["cost"] for r in runs if r["cost"] is not None]
             mean = sum(costs) / len(costs) if costs else math.nan
-            cells.append(f"{smooth}/{len(runs)} smoothed, {mean:9.1f}")
+            repeated = [r["repeated_waypoints"] for r in runs if r.get("repeated_waypoints") is not None]
+            wasted = f"{sum(repeated) / len(repeated):4.1f}" if repeated else "   -"
+            cells.append(f"{smooth}/{len(runs)} sm, {mean:8.1f}, {wasted} rep")
         price = _price(groups, case)
         if price is not None:
             prices.append(price)
@@ -101,6 +108,7 @@ def main() -> None:
     ap.add_argument("--margin", type=float, default=5.0)
     ap.add_argument("--ground-clearance", type=float, default=100.0)
     ap.add_argument("--label", default="new", help="'new' (this code) or 'today' (an older checkout)")
+    ap.add_argument("--r-min-factor", type=float, default=0.0, help="encoding: least step length / (|ST| / n)")
     ap.add_argument("--only", choices=["paper", "margin"], default=None)
     ap.add_argument("--cases", default="1,2,3,4,5,6,7,8,9")
     ap.add_argument("--out", type=Path, default=Path("runs/margin"))

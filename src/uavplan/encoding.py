@@ -40,10 +40,11 @@ class SphericalEncoding:
     x_range: tuple[float, float]
     y_range: tuple[float, float]
     z_range: tuple[float, float]
+    r_min: float = 0.0
 
     @classmethod
     def for_scenario(cls, scenario: Scenario) -> SphericalEncoding:
-        """Bounds from the scenario: r_max = factor·|ST|/n, ψ in ±range, φ in φ0 ± range."""
+        """Bounds from the scenario: r in [r_min, r_max] = factors·|ST|/n, ψ in ±range, φ in φ0 ± range."""
         enc = scenario.encoding
         dx, dy = (scenario.goal[:2] - scenario.start[:2]).tolist()
         n = scenario.n_waypoints
@@ -51,6 +52,7 @@ class SphericalEncoding:
             n=n,
             start=scenario.start.copy(),
             r_max=enc.r_max_factor * math.hypot(dx, dy) / n,
+            r_min=enc.r_min_factor * math.hypot(dx, dy) / n,
             phi0=math.atan2(dy, dx),
             angle_range=enc.angle_range,
             phi_axis=enc.phi_axis,
@@ -68,7 +70,7 @@ class SphericalEncoding:
     def lower(self) -> FloatArray:
         """Lower bound of each decision variable (read-only)."""
         n, a = self.n, self.angle_range
-        out = np.concatenate([np.zeros(n), np.full(n, -a), np.full(n, self.phi0 - a)])
+        out = np.concatenate([np.full(n, self.r_min), np.full(n, -a), np.full(n, self.phi0 - a)])
         out.setflags(write=False)
         return out
 

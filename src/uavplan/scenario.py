@@ -44,6 +44,9 @@ class EncodingParams:
     r_max_factor: float = 4.0
     angle_range: float = math.pi / 3
     phi_axis: Literal["x", "reference"] = "x"
+    #: lower bound of each step's length as a fraction of |ST| / n (0, the paper's: a waypoint may repeat the
+    #: previous one, which wastes it and makes the smoothed curve loop)
+    r_min_factor: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -111,6 +114,12 @@ class Scenario:
         if not 1 <= self.n_waypoints <= MAX_WAYPOINTS:
             raise ScenarioError(
                 f"{self.name}: mission.waypoints: must be between 1 and {MAX_WAYPOINTS}, got {self.n_waypoints}"
+            )
+        enc = self.encoding
+        if not 0.0 <= enc.r_min_factor < enc.r_max_factor:
+            raise ScenarioError(
+                f"{self.name}: encoding.r_min_factor: must be >= 0 and below r_max_factor ({enc.r_max_factor:g}), "
+                f"got {enc.r_min_factor:g}"
             )
         obs = self.obstacles
         for what, arr in (("radius", obs.radius), ("height", obs.height)):
@@ -249,6 +258,7 @@ class Scenario:
                 "r_max_factor": self.encoding.r_max_factor,
                 "angle_range": self.encoding.angle_range,
                 "phi_axis": self.encoding.phi_axis,
+                "r_min_factor": self.encoding.r_min_factor,
             },
             "safety": {
                 "obstacle_margin": self.safety.obstacle_margin,
@@ -484,6 +494,7 @@ class _Cost(BaseModel):
 class _Encoding(BaseModel):
     model_config = _Strict
     r_max_factor: Annotated[float, Field(gt=0)] = 4.0
+    r_min_factor: Annotated[float, Field(ge=0)] = 0.0
     angle_range: Annotated[float, Field(gt=0, le=math.pi)] = math.pi / 3
     phi_axis: Literal["x", "reference"] = "x"
 
@@ -552,7 +563,7 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             n_waypoints=n_waypoints if n_waypoints is not None else spec.mission.waypoints,
             obstacles=Cylinders.from_rows(rows),
             cost=CostParams(c.weights, c.uav_size, c.danger_distance, c.turn_max_deg, c.climb_max_deg),
-            encoding=EncodingParams(spec.encoding.r_max_factor, spec.encoding.angle_range, spec.encoding.phi_axis),
+            encoding=EncodingParams(**spec.encoding.model_dump()),
             safety=_safety_of(spec.safety, spec.mission.altitude),
         )
     except ScenarioError as exc:
