@@ -193,3 +193,14 @@ def test_cli_margin_options_and_clearance_report(
     ):
         code, _, err = _run(monkeypatch, capsys, *fast, *bad)
         assert code == 2 and err.startswith("error: ") and words in err and len(err.splitlines()) == 1
+
+
+def test_the_dwa_keeps_the_scenario_margin_to_static_cylinders() -> None:
+    from uavplan.local import DwaParams, GlobalPath, simulate
+
+    # The global path passes 5 m inside a tall cylinder; the DWA's own margin is 2 m, the scenario's 8 m.
+    sc = make_scenario((20, 100, 150), (580, 100, 150), obstacles=[(300, 115, 0, 20, 400)], terrain=flat_terrain(600))
+    path = GlobalPath(np.array([[20.0, 100.0, 150.0], [580.0, 100.0, 150.0]]))
+    flight = simulate(sc.with_safety(obstacle_margin=8.0), path, params=DwaParams(w_static=0.0))
+    assert flight.metrics["reached_goal"] and flight.metrics["collisions"] == 0
+    assert flight.log.clear_static.min() >= 1.0 + 8.0 - 1e-6

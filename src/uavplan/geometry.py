@@ -53,6 +53,10 @@ class Cylinders:
         """(K, 5) array of (x, y, base, radius, height)."""
         return np.stack([self.cx, self.cy, self.base, self.radius, self.height], axis=1)
 
+    def subset(self, keep: NDArray[np.bool_] | NDArray[np.intp]) -> Cylinders:
+        """The cylinders selected by a mask or index array."""
+        return Cylinders(self.cx[keep], self.cy[keep], self.base[keep], self.radius[keep], self.height[keep])
+
     def inflated(self, sideways: float, vertical: float = 0.0) -> Cylinders:
         """The cylinders grown by ``sideways`` in radius and ``vertical`` below the base and above the top.
 
@@ -99,6 +103,15 @@ def first_cylinder_holding(cyl: Cylinders, x: float, y: float, z_abs: float) -> 
     return int(hits[0]) if hits.size else None
 
 
+def cylinder_gaps(points: ArrayLike, cyl: Cylinders) -> tuple[FloatArray, FloatArray]:
+    """(..., K) radial gap (distance to the axis minus the radius) and vertical gap (above the top or below the
+    base; negative inside the band) from absolute points (..., 3) to each cylinder."""
+    p = np.asarray(points, dtype=np.float64)
+    radial = np.hypot(p[..., 0, None] - cyl.cx, p[..., 1, None] - cyl.cy) - cyl.radius
+    z = p[..., 2, None]
+    return radial, np.maximum(cyl.base - z, z - cyl.top)
+
+
 def cylinder_clearance(points: ArrayLike, cyl: Cylinders) -> FloatArray:
     """(..., K) signed Euclidean distance from absolute points (..., 3) to each solid cylinder; negative inside.
 
@@ -108,9 +121,7 @@ def cylinder_clearance(points: ArrayLike, cyl: Cylinders) -> FloatArray:
     p = np.asarray(points, dtype=np.float64)
     if cyl.count == 0:
         return np.full((*p.shape[:-1], 0), np.inf)
-    radial = np.hypot(p[..., 0, None] - cyl.cx, p[..., 1, None] - cyl.cy) - cyl.radius
-    z = p[..., 2, None]
-    vertical = np.maximum(cyl.base - z, z - cyl.top)
+    radial, vertical = cylinder_gaps(p, cyl)
     outside = np.hypot(np.maximum(radial, 0.0), np.maximum(vertical, 0.0))
     return np.where((radial < 0) & (vertical < 0), np.maximum(radial, vertical), outside)
 

@@ -37,7 +37,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import above_ground
+from ..geometry import above_ground, cylinder_gaps
 from ..limits import check_rollout_points
 from ..scenario import Scenario
 from .dynamics import UavLimits, brake_command, sample_window
@@ -151,8 +151,7 @@ class DwaPlanner:
         # Stopping rollout, checked at every multiple of dt until rest from full speed.
         self._stop_steps = 1 + math.ceil(lim.max_speed / lim.max_accel / lim.dt - 1e-9)
         self._sigma = np.arange(self._stop_steps, dtype=np.float64) * lim.dt  # time braking, after the first step
-        obs = scenario.obstacles
-        self._cyl = np.stack([obs.cx, obs.cy, obs.base, obs.top, obs.radius], axis=1)
+        self._cyl = scenario.obstacles
         # The scenario's obstacle margin holds for the local planner too (when larger than its own).
         self._inflate = scenario.cost.uav_size + max(prm.static_margin, scenario.safety.obstacle_margin)
         self._moving_req = scenario.cost.uav_size + prm.moving_margin + prm.moving_margin_rate * tau
@@ -251,17 +250,14 @@ class DwaPlanner:
             fams.append((self._inflate - h_lo).max(1))
             now.append(self._inflate - (p[2] - ground))
         cyl = self._cyl
-        if cyl.shape[0]:
-            near = np.hypot(cyl[:, 0] - p[0], cyl[:, 1] - p[1]) - cyl[:, 4] <= self._reach + prm.static_influence
-            cyl = cyl[near]
-        if cyl.shape[0]:
-            cx, cy, base, top, rad = (cyl[:, i] for i in range(5))
-            radial = np.hypot(x[..., None] - cx, y[..., None] - cy) - rad  # (S, K, C)
-            vertical = np.maximum(base - z[..., None], z[..., None] - top)
+        if cyl.count:
+            near = np.hypot(cyl.cx - p[0], cyl.cy - p[1]) - cyl.radius <= self._reach + prm.static_influence
+            cyl = cyl.subset(near)
+        if cyl.count:
+            radial, vertical = cylinder_gaps(pts, cyl)  # (S, K, C)
             infl = self._inflate
             fams.append(np.minimum(infl - radial, infl - vertical).max(axis=(1, 2)))
-            r0 = np.hypot(p[0] - cx, p[1] - cy) - rad
-            v0 = np.maximum(base - p[2], p[2] - top)
+            r0, v0 = cylinder_gaps(p, cyl)
             now.append(float(np.minimum(infl - r0, infl - v0).max()))
             extra["cyl_clear"] = np.hypot(np.maximum(radial, 0.0), np.maximum(vertical, 0.0)).min(axis=1)  # (S, C)
         if not mission:
@@ -434,14 +430,12 @@ class DwaPlanner:
         """For each row of points (R, L, 3): on the map, in the band, in the corridor, off the inflated cylinders."""
         sc, prm = self.scenario, self.params
         terrain = sc.terrain
-        x, y, z = pts[..., 0], pts[..., 1], pts[..., 2]
+        x, y = pts[..., 0], pts[..., 1]
         ok = terrain.contains(x, y).all(axis=1)
         h = above_ground(terrain, pts)
         ok &= ((h >= sc.altitude[0]) & (h <= sc.altitude[1])).all(axis=1)
-        cyl = self._cyl
-        if cyl.shape[0]:
-            radial = np.hypot(x[..., None] - cyl[:, 0], y[..., None] - cyl[:, 1]) - cyl[:, 4]
-            vertical = np.maximum(cyl[:, 2] - z[..., None], z[..., None] - cyl[:, 3])
+        if self._cyl.count:
+            radial, vertical = cylinder_gaps(pts, self._cyl)
             ok &= ~((radial < self._inflate) & (vertical < self._inflate)).any(axis=(1, 2))
         window = float(np.max(np.linalg.norm(pts - p, axis=-1))) + prm.corridor + 10.0
         ok &= (self.path.distances(pts, self.s - window, self.s + window) <= prm.corridor).all(axis=1)
