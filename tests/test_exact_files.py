@@ -55,3 +55,15 @@ def test_a_path_csv_of_another_scenario_is_refused(tmp_path: Path) -> None:
     moved = sc.start + np.array([1.0, 0.0, 0.0])
     with pytest.raises(WaypointFileError, match=r"first row .* not the scenario's start"):
         read_waypoint_table(tmp_path / "path.csv", sc.terrain, start=moved, goal=sc.goal)
+
+
+def test_trajectory_csv_positions_read_back_exactly(tmp_path: Path) -> None:
+    from conftest import flat_terrain, make_scenario
+
+    from uavplan.local import GlobalPath, simulate, write_trajectory_csv
+
+    sc = make_scenario((20, 100, 150), (120, 100, 150), terrain=flat_terrain(200))
+    flight = simulate(sc, GlobalPath(np.array([[20.0, 100.0, 150.0], [120.0, 100.0, 150.0]])))
+    rows = (write_trajectory_csv(flight, tmp_path / "trajectory.csv")).read_text().splitlines()
+    values = np.array([[float(v) for v in line.split(",")[1:7]] for line in rows[1:]])
+    np.testing.assert_array_equal(values, np.hstack([flight.log.pos, flight.log.vel]))

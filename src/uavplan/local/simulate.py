@@ -233,17 +233,14 @@ def write_trajectory_csv(flight: Flight, path: str | os.PathLike[str]) -> Path:
         cs = log.clear_static.min(axis=1) if log.clear_static.size else np.full(log.t.shape, np.inf)
         cm = log.clear_moving.min(axis=1) if log.clear_moving.size else np.full(log.t.shape, np.inf)
         clearance = log.clearance
+        # repr: the shortest text that reads back to the same double (positions are exact, as in path.csv)
         for i in range(log.t.shape[0]):
             w.writerow(
                 [
-                    f"{log.t[i]:.2f}",
-                    *(f"{v:.4f}" for v in log.pos[i]),
-                    *(f"{v:.4f}" for v in log.vel[i]),
-                    f"{clearance[i]:.3f}",
-                    f"{cs[i]:.3f}",
-                    f"{cm[i]:.3f}",
-                    f"{log.clear_ground[i]:.3f}",
-                    f"{log.deviation[i]:.3f}",
+                    repr(float(log.t[i])),
+                    *(repr(float(v)) for v in log.pos[i]),
+                    *(repr(float(v)) for v in log.vel[i]),
+                    *(repr(float(v)) for v in (clearance[i], cs[i], cm[i], log.clear_ground[i], log.deviation[i])),
                     int(log.admissible[i]),
                     int(log.feasible[i]),
                     int(log.tier[i]),
