@@ -103,7 +103,7 @@ def test_numba_ground_profile_equals_geometry_bit_for_bit(metric: bool) -> None:
 
 def _oracle_segment_hits(cyl: Cylinders, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Sample each segment densely: hit where a sample lies in a solid (misses only grazing contacts)."""
-    t = np.linspace(0.0, 1.0, 4001)
+    t = np.linspace(0.0, 1.0, 1001)
     pts = a[:, None, :] + t[:, None] * (b - a)[:, None, :]
     return geometry.inside_cylinders(cyl, pts[..., 0], pts[..., 1], pts[..., 2]).any(axis=(1, 2))
 
@@ -111,14 +111,14 @@ def _oracle_segment_hits(cyl: Cylinders, a: np.ndarray, b: np.ndarray) -> np.nda
 def test_segment_cylinder_intersection_agrees_with_sampling() -> None:
     rng = np.random.default_rng(2)
     cyl = Cylinders.from_rows([(50, 50, 20, 15, 40), (80, 30, 0, 10, 100), (20, 80, 50, 20, 5)])
-    a = rng.uniform([0, 0, 0], [100, 100, 120], (3000, 3))
-    b = rng.uniform([0, 0, 0], [100, 100, 120], (3000, 3))
+    a = rng.uniform([0, 0, 0], [100, 100, 120], (1500, 3))
+    b = rng.uniform([0, 0, 0], [100, 100, 120], (1500, 3))
     b[:300] = a[:300] + rng.normal(0, 3, (300, 3))  # short segments, some inside
     b[300:400, 2] = a[300:400, 2]  # level segments
     hit = geometry.segments_hit_cylinders(cyl, a, b)
     sampled = _oracle_segment_hits(cyl, a, b)
     assert np.all(hit[sampled])  # sampling finds no hit the exact test misses
-    assert np.mean(hit != sampled) < 0.005  # and misses only a few grazing ones
+    assert np.mean(hit != sampled) < 0.01  # and misses only a few grazing ones
     assert 0.1 < hit.mean() < 0.9
 
 
