@@ -110,7 +110,7 @@ class _Model:
     turn_max: float
     climb_max: float
     weights: FloatArray
-    keep_out: FloatArray  # (K', 5): cx, cy, base, top, radius of the margin solids; empty with margin 0
+    keep_out_cylinders: Cylinders  # the margin solids; none with margin 0
     clear_lo: float  # least height above ground along segments (-inf: waypoint band only)
     clear_hi: float  # most height above ground along segments (inf: none)
 
@@ -120,10 +120,10 @@ class _Model:
         return self.terrain.elevation
 
     @property
-    def keep_out_cylinders(self) -> Cylinders:
-        """The margin solids as :class:`Cylinders` (height from base to top)."""
-        k = self.keep_out
-        return Cylinders(k[:, 0], k[:, 1], k[:, 2], k[:, 4], k[:, 3] - k[:, 2])
+    def keep_out(self) -> FloatArray:
+        """(K', 5) array of the margin solids for the kernel: cx, cy, base, top, radius."""
+        k = self.keep_out_cylinders
+        return np.ascontiguousarray(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1).reshape(-1, 5))
 
     @classmethod
     def of(cls, scenario: Scenario) -> _Model:
@@ -133,8 +133,7 @@ class _Model:
             axis=1,
         ).reshape(-1, 6)
         # With a margin the collision solids grow; the threat ring stays R + D + L around the obstacle.
-        k = scenario.keep_out() if safe.obstacle_margin > 0.0 else Cylinders.from_rows([])
-        keep_out = np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1).reshape(-1, 5)
+        keep_out = scenario.keep_out() if safe.obstacle_margin > 0.0 else Cylinders.from_rows([])
         return cls(
             terrain=scenario.terrain,
             start=scenario.start,
@@ -145,7 +144,7 @@ class _Model:
             turn_max=c.turn_max_deg,
             climb_max=c.climb_max_deg,
             weights=np.asarray(c.weights, dtype=np.float64),
-            keep_out=np.ascontiguousarray(keep_out),
+            keep_out_cylinders=keep_out,
             clear_lo=-np.inf if safe.ground_clearance is None else safe.ground_clearance - GROUND_TOLERANCE,
             clear_hi=np.inf if safe.max_altitude is None else safe.max_altitude + GROUND_TOLERANCE,
         )
@@ -251,7 +250,7 @@ def _apply_safety(model: _Model, pts: FloatArray, threat: FloatArray, altitude: 
     Each check runs only on the paths still feasible (as the numba kernel does), so an infeasible path keeps
     the paper's terms and the two backends agree term by term.
     """
-    if model.keep_out.shape[0]:
+    if model.keep_out_cylinders.count:
         rows = np.flatnonzero(np.isfinite(threat) & np.isfinite(altitude))
         hit = geometry.segments_hit_cylinders(model.keep_out_cylinders, pts[rows, :-1], pts[rows, 1:])
         threat[rows[hit.any(axis=1)]] = np.inf
