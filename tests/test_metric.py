@@ -96,3 +96,26 @@ def test_paper_case_in_metres_uses_the_geotiff_cell_size(paper_dem: Path) -> Non
     assert m.terrain.x_range == (0.0, 1045 * 5.0)
     start_ground = geometry.absolute(m.terrain, m.start)[2] - m.start[2]
     assert start_ground == paper.terrain.height_at(220, 80)
+
+
+def test_plan_a_paper_case_in_metres_from_the_command_line(
+    paper_dem: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+    import sys
+
+    from uavplan import cli
+
+    args = ["plan", "-s", "paper:3", "--dem", str(paper_dem), "--metric", "--pop", "40", "--iters", "3"]
+    monkeypatch.setattr(
+        sys, "argv", ["uavplan", *args, "--margin", "5", "--ground-clearance", "100", "-o", str(tmp_path)]
+    )
+    with pytest.raises(SystemExit) as info:
+        cli.main()
+    out = capsys.readouterr()
+    assert info.value.code in (0, None), out.err
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert data["scenario"]["map_units"] == "m" and data["scenario"]["cell_size_m"] == 5.0
+    assert data["scenario"]["start"] == [1097.5, 397.5, 150.0]
+    path = np.array(data["path"])
+    assert path[:, 0].max() <= 5225.0 and data["safety"]["clearance"]["required"]["ground"] == 100.0

@@ -191,11 +191,12 @@ def scenarios(
     from .scenario import PAPER_CASES, resolve_scenario
 
     if scenario is None:
-        typer.echo("default    synthetic hills (no file needed), 6 cylinders")
+        typer.echo("default    synthetic hills (no file needed), 6 cylinders, margin 5 m, ground clearance 100 m")
         for case, spec in PAPER_CASES.items():
             typer.echo(
                 f"paper:{case}    {len(spec['obstacles'])} cylinders, start {spec['start']}, goal {spec['goal']}"
             )
+        typer.echo("(paper:N: one map unit per DEM cell and no safety margins, as in the paper; --metric for metres)")
         return
     typer.echo(json.dumps(resolve_scenario(scenario, dem=dem).describe(), indent=2))
 

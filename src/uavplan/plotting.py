@@ -119,16 +119,20 @@ def plot_3d(
 
 
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True) -> Any:
-    """Terrain contours and obstacle discs (with the R + D + L threat ring) in map coordinates."""
+    """Terrain contours and obstacle discs (with the R + D + L threat ring, and the keep-out ring R + D + margin
+    when the scenario has a margin) in map coordinates."""
     gx, gy, gz = _terrain_grid(scenario, max_cells=CONTOUR_CELLS)
     cs = ax.contourf(gx, gy, gz, levels=16, cmap=TERRAIN_CMAP, alpha=0.85)
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
     o, c = scenario.obstacles, scenario.cost
+    keep_out = scenario.keep_out() if scenario.safety.obstacle_margin > 0 else None
     for k in range(o.count):
         ax.add_patch(Circle((o.cx[k], o.cy[k]), o.radius[k], color=OBSTACLE_COLOUR, alpha=0.6, lw=0))
         if threat_ring:
             ring = o.radius[k] + c.uav_size + c.danger_distance
             ax.add_patch(Circle((o.cx[k], o.cy[k]), ring, fill=False, ls="--", color=OBSTACLE_COLOUR, lw=0.9))
+        if keep_out is not None:
+            ax.add_patch(Circle((o.cx[k], o.cy[k]), keep_out.radius[k], fill=False, ls=":", color="k", lw=0.8))
         ax.annotate(f"{o.height[k]:g}", (o.cx[k], o.cy[k]), ha="center", va="center", fontsize=7, color="w")
     ax.set_xlim(*scenario.terrain.x_range)
     ax.set_ylim(*scenario.terrain.y_range)
