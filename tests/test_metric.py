@@ -14,7 +14,7 @@ from uavplan.encoding import SphericalEncoding
 from uavplan.errors import ScenarioError, TerrainError
 from uavplan.problem import PathProblem
 from uavplan.repair import infeasible_waypoints, repair_waypoints
-from uavplan.scenario import default_scenario, load_scenario_file, paper_scenario, resolve_scenario
+from uavplan.scenario import SafetyParams, default_scenario, load_scenario_file, paper_scenario, resolve_scenario
 from uavplan.terrain import Terrain, synthetic_terrain
 
 
@@ -91,6 +91,7 @@ def test_toml_cell_size(tmp_path: Path) -> None:
 def test_paper_case_in_metres_uses_the_geotiff_cell_size(paper_dem: Path) -> None:
     paper = paper_scenario(3, 10, paper_dem)
     assert paper.terrain.cell_size_m == 5.0 and not paper.terrain.metric  # the paper: one unit per cell
+    assert paper.safety == SafetyParams()  # and no margins: its numbers stay the paper's
     m = resolve_scenario("paper:3", dem=paper_dem, metric=True)
     np.testing.assert_array_equal(m.start, [219.5 * 5, 79.5 * 5, 150.0])
     assert m.terrain.x_range == (0.0, 1045 * 5.0)
