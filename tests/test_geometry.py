@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -10,7 +12,7 @@ from uavplan._optional import numba_module
 from uavplan.geometry import Cylinders
 from uavplan.terrain import Terrain
 
-numba_cost = numba_module("_cost_numba")
+numba_cost: Any = numba_module("_cost_numba")
 
 
 def _random_dem(rng: np.random.Generator, width: int = 23, height: int = 17) -> Terrain:
@@ -105,7 +107,7 @@ def _oracle_segment_hits(cyl: Cylinders, a: np.ndarray, b: np.ndarray) -> np.nda
     """Sample each segment densely: hit where a sample lies in a solid (misses only grazing contacts)."""
     t = np.linspace(0.0, 1.0, 1001)
     pts = a[:, None, :] + t[:, None] * (b - a)[:, None, :]
-    return geometry.inside_cylinders(cyl, pts[..., 0], pts[..., 1], pts[..., 2]).any(axis=(1, 2))
+    return np.asarray(geometry.inside_cylinders(cyl, pts[..., 0], pts[..., 1], pts[..., 2]).any(axis=(1, 2)))
 
 
 def test_segment_cylinder_intersection_agrees_with_sampling() -> None:
@@ -150,7 +152,7 @@ def test_numba_envelope_check_decides_as_the_exact_profile() -> None:
     env_hi, env_lo = terrain.envelopes(numba_cost.ENVELOPE_RADIUS)
     a, b = _random_segments(rng, terrain, 3000)
     low, high = geometry.segment_ground_profile(terrain, a, b)
-    lo_req = rng.uniform(-40.0, 60.0, a.shape[0])
+    lo_req = np.asarray(rng.uniform(-40.0, 60.0, a.shape[0]))
     hi_req = np.where(rng.random(a.shape[0]) < 0.5, np.inf, rng.uniform(60.0, 140.0, a.shape[0]))
     lo_req[:50] = low[:50]  # exactly at the bound: still clear
     want = (low >= lo_req) & (high <= hi_req)

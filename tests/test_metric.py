@@ -63,7 +63,7 @@ def test_repair_and_backends_on_a_metric_map(operator: str) -> None:
     bad = infeasible_waypoints(sc, w)
     assert bad.any()
     for backend in ("auto", "numpy"):
-        out = repair_waypoints(sc, w, operator, np.random.default_rng(1), backend=backend)  # type: ignore[arg-type]
+        out = repair_waypoints(sc, w, operator, np.random.default_rng(1), backend=backend)
         assert sc.terrain.contains(out[..., 0], out[..., 1]).all()
         assert infeasible_waypoints(sc, out).mean() < 0.25 * bad.mean()
     if numba_module("_cost_numba") is not None:

@@ -12,7 +12,7 @@ from conftest import flat_terrain, make_scenario
 
 from uavplan import cli, geometry
 from uavplan._optional import numba_module
-from uavplan.cost import evaluate_paths
+from uavplan.cost import Backend, evaluate_paths
 from uavplan.errors import ScenarioError
 from uavplan.problem import PathProblem
 from uavplan.repair import infeasible_waypoints, repair_waypoints
@@ -20,7 +20,9 @@ from uavplan.scenario import SafetyParams, default_scenario, load_scenario_file
 from uavplan.terrain import Terrain
 from uavplan.trajectory import curve_safety, flight_path
 
-BACKENDS = ["numpy"] + (["numba"] if numba_module("_cost_numba") is not None else [])
+BACKENDS: list[Backend] = ["numpy"]
+if numba_module("_cost_numba") is not None:
+    BACKENDS.append("numba")
 
 # One cylinder of radius 20 (R + D = 21) at (100, 100) from 0 to 300 m; the path passes at y = 100 + gap.
 CYL = (100.0, 100.0, 0.0, 20.0, 300.0)
@@ -43,7 +45,7 @@ def test_obstacle_margin_is_a_hard_constraint_sideways() -> None:
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_obstacle_margin_above_the_top_face(backend: str) -> None:
+def test_obstacle_margin_above_the_top_face(backend: Backend) -> None:
     low = (100.0, 100.0, 0.0, 20.0, 147.0)  # top at 147 m; the path flies level at 150 m over its centre
     sc = make_scenario((20, 100, 150), (180, 100, 150), obstacles=[low])
     w = np.array([[[100.0, 100.0, 150.0]]])
@@ -60,7 +62,7 @@ def _ridge(height: float) -> Terrain:
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_ground_clearance_is_checked_on_every_cell_between_waypoints(backend: str) -> None:
+def test_ground_clearance_is_checked_on_every_cell_between_waypoints(backend: Backend) -> None:
     # Waypoints at x = 60 and 140 are 120 m above flat ground; the ridge between them comes to 30 m below.
     sc = make_scenario((20, 50, 120), (180, 50, 120), terrain=_ridge(30.0), n_waypoints=2)
     w = np.array([[[60.0, 50.0, 120.0], [140.0, 50.0, 120.0]]])
@@ -75,7 +77,7 @@ def test_ground_clearance_is_checked_on_every_cell_between_waypoints(backend: st
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_max_altitude_along_segments(backend: str) -> None:
+def test_max_altitude_along_segments(backend: Backend) -> None:
     valley = np.full((200, 200), 50.0)
     valley[:, 99] = 0.0
     sc = make_scenario((20, 50, 120), (180, 50, 120), terrain=Terrain(valley), n_waypoints=2)
@@ -115,7 +117,7 @@ def test_repair_moves_waypoints_out_of_the_margin(operator: str) -> None:
     bad = infeasible_waypoints(sc, w)
     assert bad.mean() > 0.5
     for backend in ("auto", "numpy"):
-        out = repair_waypoints(sc, w, operator, np.random.default_rng(1), backend=backend)  # type: ignore[arg-type]
+        out = repair_waypoints(sc, w, operator, np.random.default_rng(1), backend=backend)
         still = infeasible_waypoints(sc, out)
         assert still.mean() < 0.02  # only where no free position exists on the line (or no room to lift)
 
