@@ -67,3 +67,15 @@ def test_trajectory_csv_positions_read_back_exactly(tmp_path: Path) -> None:
     rows = (write_trajectory_csv(flight, tmp_path / "trajectory.csv")).read_text().splitlines()
     values = np.array([[float(v) for v in line.split(",")[1:7]] for line in rows[1:]])
     np.testing.assert_array_equal(values, np.hstack([flight.log.pos, flight.log.vel]))
+
+
+def test_path_csv_of_a_plan_with_margins_scores_the_same_with_the_same_options(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sc = default_scenario().with_safety(obstacle_margin=8.0, ground_clearance=110.0)
+    plan = plan_path(sc, "acosrar", pop_size=40, iterations=5, seed=4, smoothing="none")
+    write_plan(plan, tmp_path, figures=False)
+    csv_file = str(tmp_path / "path.csv")
+    row = _cost_json(monkeypatch, capsys, "-w", csv_file, "--margin", "8", "--ground-clearance", "110")
+    terms = plan.result.info["terms"]
+    assert row["feasible"] == terms["feasible"] and row["total"] == terms["total"]

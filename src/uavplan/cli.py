@@ -151,13 +151,16 @@ def cost(
     scenario: ScenarioOpt = "default",
     dem: DemOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="One JSON object per path, one per line.")] = False,
+    margin: MarginOpt = None,
+    ground_clearance: ClearanceOpt = None,
+    metric: MetricOpt = False,
 ) -> None:
     """Evaluate the flight cost of the paths in a waypoint CSV."""
     from .cost import evaluate_grouped
     from .pathio import read_waypoint_table
-    from .scenario import resolve_scenario
+    from .scenario import resolve_scenario, with_safety_options
 
-    sc = resolve_scenario(scenario, dem=dem)
+    sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
     table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
     res = evaluate_grouped(sc, table.points, table.starts, table.counts)
     if as_json:
