@@ -21,8 +21,9 @@ plotly = pytest.importorskip("plotly")
 from uavplan.view import DRAWN_ATTRIBUTE, figure, plan_curves, write_view_files  # noqa: E402
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-# Terrain, obstacle bodies, R + D shells, start and goal; then waypoints and flight path per plan.
-SCENE_TRACES = 4
+# Terrain, obstacle bodies, R + D shells, R + D + margin shells (default has a 5 m margin), start and goal;
+# then waypoints and flight path per plan.
+SCENE_TRACES = 5
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +44,7 @@ def test_traces_and_hover_read_outs(two_results: list[Path]) -> None:
     fig = figure(plan.scenario, curves)
     assert len(fig.data) == SCENE_TRACES + 2
     kinds = [t.type for t in fig.data]
-    assert kinds[:4] == ["surface", "mesh3d", "mesh3d", "scatter3d"]
+    assert kinds[:SCENE_TRACES] == ["surface", "mesh3d", "mesh3d", "mesh3d", "scatter3d"]
     waypoints = fig.data[SCENE_TRACES]
     custom = np.asarray(waypoints.customdata)
     # Height above ground at the waypoints is the planner's own z (path in result.json).
@@ -53,7 +54,7 @@ def test_traces_and_hover_read_outs(two_results: list[Path]) -> None:
     assert "above ground" in waypoints.hovertemplate and "clearance" in waypoints.hovertemplate
     # Terrain downsampled, north up (y reversed).
     assert max(np.asarray(fig.data[0].z).shape) <= 150
-    assert tuple(fig.layout.scene.yaxis.range) == (plan.scenario.terrain.height, 1)
+    assert tuple(fig.layout.scene.yaxis.range) == tuple(plan.scenario.terrain.y_range)[::-1]
 
 
 def test_view_page_is_self_contained(two_results: list[Path], tmp_path: Path) -> None:

@@ -122,6 +122,17 @@ DemOpt = Annotated[
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of the random generator (>= 0).")]
 PopOpt = Annotated[int, typer.Option("--pop", min=1, help="Population / archive size.")]
 ProfileOpt = Annotated[str, typer.Option("--profile", help="paper (default) or code (the authors' MATLAB).")]
+MarginOpt = Annotated[
+    float | None,
+    typer.Option("--margin", help="Obstacle margin (m) beyond R + D, sideways and above (default: the scenario's)."),
+]
+ClearanceOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--ground-clearance", help="Least height above ground along the whole path (m), or 'waypoints' (the paper)."
+    ),
+]
+MetricOpt = Annotated[bool, typer.Option("--metric", help="A paper:N case in metres (the DEM's 5 m cells).")]
 
 
 def _metres(value: object, digits: int = 1) -> str:
@@ -133,18 +144,24 @@ def _metres(value: object, digits: int = 1) -> str:
 
 @app.command()
 def cost(
-    waypoints: Annotated[Path, typer.Option("--waypoints", "-w", help="CSV with header path,x,y,z (z above ground).")],
+    waypoints: Annotated[
+        Path,
+        typer.Option("--waypoints", "-w", help="CSV with header path,x,y,z (z above ground), or a plan's path.csv."),
+    ],
     scenario: ScenarioOpt = "default",
     dem: DemOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="One JSON object per path, one per line.")] = False,
+    margin: MarginOpt = None,
+    ground_clearance: ClearanceOpt = None,
+    metric: MetricOpt = False,
 ) -> None:
     """Evaluate the flight cost of the paths in a waypoint CSV."""
     from .cost import evaluate_grouped
     from .pathio import read_waypoint_table
-    from .scenario import resolve_scenario
+    from .scenario import resolve_scenario, with_safety_options
 
-    sc = resolve_scenario(scenario, dem=dem)
-    table = read_waypoint_table(waypoints, sc.terrain)
+    sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
+    table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
     res = evaluate_grouped(sc, table.points, table.starts, table.counts)
     if as_json:
         typer.echo("\n".join(res.json_lines(table.ids)))
@@ -177,11 +194,12 @@ def scenarios(
     from .scenario import PAPER_CASES, resolve_scenario
 
     if scenario is None:
-        typer.echo("default    synthetic hills (no file needed), 6 cylinders")
+        typer.echo("default    synthetic hills (no file needed), 6 cylinders, margin 5 m, ground clearance 100 m")
         for case, spec in PAPER_CASES.items():
             typer.echo(
                 f"paper:{case}    {len(spec['obstacles'])} cylinders, start {spec['start']}, goal {spec['goal']}"
             )
+        typer.echo("(paper:N: one map unit per DEM cell and no safety margins, as in the paper; --metric for metres)")
         return
     typer.echo(json.dumps(resolve_scenario(scenario, dem=dem).describe(), indent=2))
 
@@ -234,11 +252,14 @@ def plan(
         float | None,
         typer.Option("--time", help="Planner time in s for ompl-* (default: the median ACOSRA_R time at n)."),
     ] = None,
+    margin: MarginOpt = None,
+    ground_clearance: ClearanceOpt = None,
+    metric: MetricOpt = False,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, plan_path, write_plan
-    from .scenario import resolve_scenario
+    from .scenario import resolve_scenario, with_safety_options
 
     if smoothing not in ("auto", "csaps", "bspline", "none"):
         raise ParameterError(f"--smoothing must be auto, csaps, bspline or none, got '{smoothing}'")
@@ -251,7 +272,7 @@ def plan(
     budget = budget_for(pop, iters, evals)
     if out is not None:
         prepare_output_dir(out)
-    sc = resolve_scenario(scenario, waypoints, dem)
+    sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
     with _progress(budget) as callback:
         result = plan_path(
@@ -287,6 +308,13 @@ def plan(
     typer.echo(
         f"flight path: {safety['flight_path']} ({safety['smoothing']}); min clearance to obstacles "
         f"{_metres(poly['min_obstacle_clearance'])}, to ground {_metres(poly['min_ground_clearance'])} (polyline)"
+    )
+    flown, required = safety["clearance"]["flown"], safety["clearance"]["required"]
+    typer.echo(
+        f"  flown curve: min clearance to obstacles {_metres(flown['obstacle'])}, to ground "
+        f"{_metres(flown['ground'])}; required {_metres(required['obstacle'])} sideways "
+        f"({_metres(required['above_top'])} above a top) and "
+        f"{_metres(required['ground']) if required['ground'] is not None else 'the band at the waypoints'}"
     )
     if safety["why_polyline"] and safety["smoothing"] != "none":
         typer.echo("  smoothed curve not offered: " + "; ".join(safety["why_polyline"]))
@@ -529,6 +557,9 @@ def fly(
     ] = "constant_velocity",
     gif: Annotated[bool, typer.Option("--gif/--no-gif", help="Also write the fly.gif animation.")] = True,
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Write fly.png (and fly.gif).")] = True,
+    margin: MarginOpt = None,
+    ground_clearance: ClearanceOpt = None,
+    metric: MetricOpt = False,
 ) -> None:
     """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11)."""
     import importlib.util
@@ -541,7 +572,7 @@ def fly(
     from .local.globalpath import global_path_for
     from .local.obstacles import MovingObstacles, load_moving_file, parse_obstacle_flag
     from .local.simulate import simulate, write_flight_json, write_trajectory_csv
-    from .scenario import resolve_scenario
+    from .scenario import resolve_scenario, with_safety_options
 
     for flag, value, positive in (
         ("--dt", dt, True),
@@ -566,7 +597,7 @@ def fly(
         check_flight_steps(time_limit, dt)
 
     prepare_output_dir(out)
-    sc = resolve_scenario(scenario, dem=dem)
+    sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
     spheres = list(load_moving_file(moving).spheres) if moving is not None else []
     spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]
     obstacles = MovingObstacles(spheres)

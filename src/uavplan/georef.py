@@ -62,8 +62,13 @@ class MapGrid:
 
 
 def map_grid(terrain: Terrain) -> MapGrid:
-    """The grid of a terrain: today every map is in cell units (the paper's convention)."""
-    return MapGrid()
+    """The grid of a terrain: cell units (the paper's convention), or metres from the map's outer corner.
+
+    The metric form matches :meth:`Terrain.to_cells`: cell centres sit at (k + 1/2) · cell metres.
+    """
+    if not terrain.metric:
+        return MapGrid()
+    return MapGrid(cells_per_unit=1.0 / terrain.cell, first_centre=0.5 * terrain.cell)
 
 
 @dataclass(frozen=True)

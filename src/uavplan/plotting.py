@@ -17,20 +17,24 @@ from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
 from .scenario import Scenario
+from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 TERRAIN_CMAP = "RdYlGn"  # low ground red, high ground green, as in the paper's figures
 OBSTACLE_COLOUR = "#7b3fa0"
 
 
-def _terrain_grid(scenario: Scenario, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
-    elev = scenario.terrain.elevation
+def terrain_grid(terrain: Terrain, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Map x, y (meshgrids of cell centres) and elevation of the DEM downsampled to at most ``max_cells`` a side."""
+    elev = terrain.elevation
     step = max(1, int(np.ceil(max(elev.shape) / max_cells)))
-    sub = elev[::step, ::step]
-    xs = np.arange(1, elev.shape[1] + 1, step, dtype=np.float64)
-    ys = np.arange(1, elev.shape[0] + 1, step, dtype=np.float64)
+    xs, ys = terrain.cell_centres(step)
     gx, gy = np.meshgrid(xs, ys)
-    return gx, gy, sub
+    return gx, gy, elev[::step, ::step]
+
+
+def _terrain_grid(scenario: Scenario, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
+    return terrain_grid(scenario.terrain, max_cells)
 
 
 #: Cells per side of the 3-D terrain surface. Every cell is one polygon that mplot3d sorts and draws
@@ -70,8 +74,8 @@ def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
 
 def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
     """Map extent, altitude range, axis labels and the paper's viewing angle of a 3-D axes."""
-    ax.set_xlim(1, scenario.terrain.width)
-    ax.set_ylim(1, scenario.terrain.height)
+    ax.set_xlim(*scenario.terrain.x_range)
+    ax.set_ylim(*scenario.terrain.y_range)
     ax.set_zlim(0, zmax)
     ax.set_xlabel("x")
     ax.set_ylabel("y")
@@ -116,19 +120,23 @@ def plot_3d(
 
 
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: int = CONTOUR_CELLS) -> Any:
-    """Terrain contours and obstacle discs (with the R + D + L threat ring) in map coordinates."""
+    """Terrain contours and obstacle discs (with the R + D + L threat ring, and the keep-out ring R + D + margin
+    when the scenario has a margin) in map coordinates."""
     gx, gy, gz = _terrain_grid(scenario, max_cells=max_cells)
     cs = ax.contourf(gx, gy, gz, levels=16, cmap=TERRAIN_CMAP, alpha=0.85)
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
     o, c = scenario.obstacles, scenario.cost
+    keep_out = scenario.keep_out() if scenario.safety.obstacle_margin > 0 else None
     for k in range(o.count):
         ax.add_patch(Circle((o.cx[k], o.cy[k]), o.radius[k], color=OBSTACLE_COLOUR, alpha=0.6, lw=0))
         if threat_ring:
             ring = o.radius[k] + c.uav_size + c.danger_distance
             ax.add_patch(Circle((o.cx[k], o.cy[k]), ring, fill=False, ls="--", color=OBSTACLE_COLOUR, lw=0.9))
+        if keep_out is not None:
+            ax.add_patch(Circle((o.cx[k], o.cy[k]), keep_out.radius[k], fill=False, ls=":", color="k", lw=0.8))
         ax.annotate(f"{o.height[k]:g}", (o.cx[k], o.cy[k]), ha="center", va="center", fontsize=7, color="w")
-    ax.set_xlim(1, scenario.terrain.width)
-    ax.set_ylim(1, scenario.terrain.height)
+    ax.set_xlim(*scenario.terrain.x_range)
+    ax.set_ylim(*scenario.terrain.y_range)
     ax.set_aspect("equal")
     ax.set_xlabel("x")
     ax.set_ylabel("y")

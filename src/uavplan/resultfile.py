@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from .errors import ExportError, TerrainError
 from .files import require_input_file
 from .georef import elevation_sha256
-from .scenario import CostParams, Cylinders, EncodingParams, Scenario, resolve_scenario
+from .scenario import CostParams, Cylinders, EncodingParams, SafetyParams, Scenario, resolve_scenario
 from .terrain import Terrain, load_dem, synthetic_terrain
 
 FloatArray = NDArray[np.float64]
@@ -109,6 +109,9 @@ def _scenario_of(doc: dict[str, Any]) -> Scenario:
     terrain = _terrain_of(record)
     if terrain.cell_size_m is None and record.get("cell_size_m") is not None:
         terrain = Terrain(terrain.elevation, terrain.source, float(record["cell_size_m"]))
+    if sc.get("map_units") == "m":
+        terrain = terrain.as_metric(sc.get("cell_size_m"))
+    safety = sc.get("safety") or {}
     cost = sc["cost"]
     enc = sc["encoding"]
     origin = record.get("origin")
@@ -128,8 +131,18 @@ def _scenario_of(doc: dict[str, Any]) -> Scenario:
             float(cost["turn_max_deg"]),
             float(cost["climb_max_deg"]),
         ),
-        encoding=EncodingParams(float(enc["r_max_factor"]), float(enc["angle_range"]), enc["phi_axis"]),
+        encoding=EncodingParams(
+            float(enc["r_max_factor"]),
+            float(enc["angle_range"]),
+            enc["phi_axis"],
+            r_min_factor=float(enc.get("r_min_factor", 0.0)),
+        ),
         geo_origin=(float(origin[0]), float(origin[1]), float(origin[2])) if origin else None,
+        safety=SafetyParams(
+            obstacle_margin=float(safety.get("obstacle_margin", 0.0)),
+            ground_clearance=None if safety.get("ground_clearance") is None else float(safety["ground_clearance"]),
+            max_altitude=None if safety.get("max_altitude") is None else float(safety["max_altitude"]),
+        ),
     )
 
 

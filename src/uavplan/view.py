@@ -88,8 +88,7 @@ def _cylinder_mesh(scenario: Scenario, extra: float) -> tuple[FloatArray, NDArra
 def _hover(scenario: Scenario, pts: FloatArray) -> FloatArray:
     """(n, 3) per point: height above ground, clearance to the nearest cylinder (R), to its R + D shell."""
     terrain = scenario.terrain
-    x = np.clip(pts[:, 0], 1, terrain.width)
-    y = np.clip(pts[:, 1], 1, terrain.height)
+    x, y = terrain.clamp(pts[:, 0], pts[:, 1])
     above = pts[:, 2] - terrain.height_at(x, y, check=False)
     clear = obstacle_clearance(scenario, pts)
     nearest = clear.min(axis=1) if clear.shape[1] else np.full(pts.shape[0], np.nan)
@@ -115,10 +114,16 @@ def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
         )
     ]
     if scenario.obstacles.count:
-        for extra, colour, opacity, name in (
+        shells = [
             (0.0, "#555555", 0.6, "obstacles (R)"),
             (scenario.cost.uav_size, "#e0a000", 0.15, f"R + D shell (D = {scenario.cost.uav_size:g})"),
-        ):
+        ]
+        margin = scenario.safety.obstacle_margin
+        if margin > 0:
+            shells.append(
+                (scenario.cost.uav_size + margin, "#d03030", 0.08, f"R + D + margin shell (margin = {margin:g} m)")
+            )
+        for extra, colour, opacity, name in shells:
             v, tri, text = _cylinder_mesh(scenario, extra)
             traces.append(
                 go.Mesh3d(
@@ -183,8 +188,8 @@ def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
         margin={"l": 0, "r": 0, "t": 40, "b": 0},
         legend={"x": 0.01, "y": 0.98},
         scene={
-            "xaxis": {"title": {"text": "x"}, "range": [1, t.width]},
-            "yaxis": {"title": {"text": "y (north up)"}, "range": [t.height, 1]},
+            "xaxis": {"title": {"text": "x"}, "range": list(t.x_range)},
+            "yaxis": {"title": {"text": "y (north up)"}, "range": list(t.y_range)[::-1]},
             "zaxis": {"title": {"text": "altitude (m)"}, "range": [0, top * 1.05]},
             "aspectmode": "manual",
             "aspectratio": {"x": 1.0, "y": t.height / t.width, "z": 0.4},

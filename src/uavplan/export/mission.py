@@ -132,7 +132,7 @@ def mission_points(plan: PlanFile, spacing: float = DEFAULT_SPACING) -> tuple[Fl
 def _zones(plan: PlanFile, georef: Georef, legs: FloatArray) -> list[ObstacleZone]:
     pymap3d = pymap3d_module()
     o = plan.scenario.obstacles
-    inflate = plan.scenario.cost.uav_size
+    inflate = plan.scenario.cost.uav_size + plan.scenario.safety.obstacle_margin  # the plan's own keep-out radius
     theta = np.linspace(0.0, 2.0 * math.pi, RING_POINTS + 1)
     zones = []
     for k in range(o.count):

@@ -14,12 +14,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import above_ground, cylinder_clearance
 from ..limits import check_flight_steps
 from ..scenario import Scenario
 from .dwa import DwaParams, DwaPlanner
 from .dynamics import UavLimits, step
 from .globalpath import GlobalPath, absolute_point
-from .obstacles import MovingObstacles, cylinder_clearance
+from .obstacles import MovingObstacles
 
 FloatArray = NDArray[np.float64]
 
@@ -68,9 +69,7 @@ def _fill_clearances(log: FlightLog, scenario: Scenario, path: GlobalPath, movin
     pos = log.pos
     log.clear_static = cylinder_clearance(pos, scenario.obstacles).reshape(pos.shape[0], scenario.obstacles.count)
     log.clear_moving = moving.clearance(pos, log.t).reshape(pos.shape[0], moving.count)
-    log.clear_ground = pos[:, 2] - scenario.terrain.height_at(
-        np.clip(pos[:, 0], 1, scenario.terrain.width), np.clip(pos[:, 1], 1, scenario.terrain.height), check=False
-    )
+    log.clear_ground = above_ground(scenario.terrain, pos)
     log.deviation = path.exact_distances(pos)
 
 
@@ -234,17 +233,14 @@ def write_trajectory_csv(flight: Flight, path: str | os.PathLike[str]) -> Path:
         cs = log.clear_static.min(axis=1) if log.clear_static.size else np.full(log.t.shape, np.inf)
         cm = log.clear_moving.min(axis=1) if log.clear_moving.size else np.full(log.t.shape, np.inf)
         clearance = log.clearance
+        # repr: the shortest text that reads back to the same double (positions are exact, as in path.csv)
         for i in range(log.t.shape[0]):
             w.writerow(
                 [
-                    f"{log.t[i]:.2f}",
-                    *(f"{v:.4f}" for v in log.pos[i]),
-                    *(f"{v:.4f}" for v in log.vel[i]),
-                    f"{clearance[i]:.3f}",
-                    f"{cs[i]:.3f}",
-                    f"{cm[i]:.3f}",
-                    f"{log.clear_ground[i]:.3f}",
-                    f"{log.deviation[i]:.3f}",
+                    repr(float(log.t[i])),
+                    *(repr(float(v)) for v in log.pos[i]),
+                    *(repr(float(v)) for v in log.vel[i]),
+                    *(repr(float(v)) for v in (clearance[i], cs[i], cm[i], log.clear_ground[i], log.deviation[i])),
                     int(log.admissible[i]),
                     int(log.feasible[i]),
                     int(log.tier[i]),

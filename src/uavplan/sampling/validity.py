@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from ..cost import _ground, _Model, _threat_numpy
+from ..cost import _Model, _threat_numpy
 from ..scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -66,7 +66,9 @@ class ValidityModel:
 
     def ground(self, x: FloatArray, y: FloatArray) -> FloatArray:
         """Ground elevation under map points (the cost's nearest-cell look-up)."""
-        return _ground(self.elevation, np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+        col = np.clip(np.floor(np.asarray(x, dtype=np.float64) + 0.5).astype(np.intp) - 1, 0, self.width - 1)
+        row = np.clip(np.floor(np.asarray(y, dtype=np.float64) + 0.5).astype(np.intp) - 1, 0, self.height - 1)
+        return np.asarray(self.elevation[row, col])
 
     # ------------------------------------------------------------------------------------------
     # batch reference (numpy)

@@ -20,9 +20,9 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
 from .. import plotting
+from ..geometry import absolute
 from ..optimisers.aco import AcoParams, gaussian_step_probability, greedy_threshold
 from ..scenario import Scenario
-from ..trajectory import to_absolute
 from . import paper_data
 from . import stats as st
 from .tables import Cells, Row, row_text
@@ -273,7 +273,7 @@ def fig_best_paths(
     fig3 = Figure(figsize=(4.2 * nc, 3.6 * nr))
     figt = Figure(figsize=(3.8 * nc, 3.4 * nr))
     top_z = float(scenario.obstacles.top.max()) if scenario.obstacles.count else 0.0
-    paths = {lb: to_absolute(scenario, np.asarray(r.path, dtype=np.float64)) for lb, r in best.items()}
+    paths = {lb: absolute(scenario.terrain, np.asarray(r.path, dtype=np.float64)) for lb, r in best.items()}
     zmax = max([top_z, *[float(p[:, 2].max()) for p in paths.values()]]) * 1.05
     for i, (lb, pts) in enumerate(paths.items()):
         ax = fig3.add_subplot(nr, nc, i + 1, projection="3d")
