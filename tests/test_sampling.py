@@ -20,8 +20,8 @@ from uavplan.scenario import Cylinders, Scenario, default_scenario
 
 
 def _random_states(model: ValidityModel, m: int, rng: np.random.Generator) -> np.ndarray:
-    zlo, zhi = model.z_bounds()
-    return np.column_stack([rng.uniform(1, model.width, m), rng.uniform(1, model.height, m), rng.uniform(zlo, zhi, m)])
+    ranges = (model.terrain.x_range, model.terrain.y_range, model.z_bounds())
+    return np.column_stack([rng.uniform(lo, hi, m) for lo, hi in ranges])
 
 
 def _valid_states(model: ValidityModel, m: int, rng: np.random.Generator) -> np.ndarray:
@@ -44,15 +44,20 @@ def test_state_validity_is_the_costs_waypoint_feasibility() -> None:
 
 
 def test_segment_validity_is_the_costs_feasibility() -> None:
-    """A segment a -> b scored by the cost as start -> midpoint -> goal is feasible exactly when the model clears it."""
+    """A segment a -> b scored by the cost as start -> midpoint -> goal: its threat is finite exactly when the
+    model clears it of the solids (R + D and the margin's), and it is feasible exactly when the model, in the
+    cost's own rule (``band_along_segments=False``: the ground clearance along it), accepts it."""
     sc = default_scenario()
+    assert sc.safety.obstacle_margin > 0 and sc.safety.ground_clearance is not None
     model = ValidityModel.of(sc, band_along_segments=False)
     rng = np.random.default_rng(2)
     a = _valid_states(model, 150, rng)
     b = _valid_states(model, 150, rng)
     clear = model.segments_clear(a, b)
+    valid = model.motions_valid(a, b)
     assert 0.1 < clear.mean() < 0.9
-    assert np.array_equal(clear, model.motions_valid(a, b))
+    assert np.array_equal(valid, model.segments_valid(a, b))
+    assert np.all(clear[valid]) and (clear & ~valid).any()  # the ground clearance rejects some clear segments
     for i in range(a.shape[0]):
         ga, gb = (float(sc.terrain.height_at(p[0], p[1])) for p in (a[i], b[i]))
         mid = 0.5 * (a[i] + b[i])
@@ -62,6 +67,7 @@ def test_segment_validity_is_the_costs_feasibility() -> None:
         )
         cost = evaluate_paths(one, mid[None, None, :])
         assert bool(np.isfinite(cost.threat[0])) == bool(clear[i])
+        assert bool(np.isfinite(cost.total[0])) == bool(valid[i])
 
 
 def test_band_along_segments_is_exact_on_cells_and_stricter() -> None:
@@ -70,7 +76,7 @@ def test_band_along_segments_is_exact_on_cells_and_stricter() -> None:
     rng = np.random.default_rng(3)
     a = _valid_states(model, 300, rng)
     b = a + rng.normal(0, 40, a.shape)
-    b[:, :2] = np.clip(b[:, :2], 1, [model.width, model.height])
+    b[:, 0], b[:, 1] = sc.terrain.clamp(b[:, 0], b[:, 1])
     kernel = model.motions_valid(a, b)
     assert np.array_equal(kernel, model.segments_valid(a, b))
     assert np.array_equal(kernel, [model.motion_valid(*p, *q) for p, q in zip(a, b, strict=True)])
@@ -80,8 +86,11 @@ def test_band_along_segments_is_exact_on_cells_and_stricter() -> None:
         pts = a[i] + t * (b[i] - a[i])
         above = pts[:, 2] - sc.terrain.height_at(pts[:, 0], pts[:, 1])
         assert above.min() >= sc.altitude[0] and above.max() <= sc.altitude[1]
+    # The cost's rule is looser (default: the 100 m clearance along segments, the ceiling at the ends only), and
+    # the paper's (the band at the ends only) looser still.
     loose = ValidityModel.of(sc, band_along_segments=False).motions_valid(a, b)
-    assert np.all(loose[kernel]) and loose.sum() > kernel.sum()
+    paper_rule = ValidityModel.of(sc.with_safety(ground_clearance=None), band_along_segments=False).motions_valid(a, b)
+    assert np.all(loose[kernel]) and np.all(paper_rule[loose]) and paper_rule.sum() > loose.sum()
 
 
 def _flat_open_scenario() -> Scenario:
@@ -107,8 +116,9 @@ def test_conversion_pads_and_shortens_polylines() -> None:
 
 
 def test_conversion_falls_back_to_chords_the_cost_accepts() -> None:
-    """Over a valley and a hill a path in the band along all its length needs many segments; the cost does not."""
-    sc = _flat_open_scenario()
+    """Over a valley and a hill a path in the band along all its length needs many segments; the cost with the
+    paper's waypoint-only band does not. With a ground clearance along the segments the cost needs them too."""
+    sc = _flat_open_scenario().with_safety(ground_clearance=None)
     elev = np.zeros_like(sc.terrain.elevation)
     elev[:, 120:180] = -90.0  # valley: band in absolute altitude [10, 110]
     elev[:, 240:300] = 90.0  # hill: [190, 290]
@@ -125,6 +135,53 @@ def test_conversion_falls_back_to_chords_the_cost_accepts() -> None:
     one = to_waypoints(model, poly, 1)
     assert one.method == "cost-chords" and one.valid
     assert np.isfinite(evaluate_paths(sc, one.waypoints[None]).total[0])
+    # A 100 m clearance along the segments: no 2 chords over the hill keep it (the chord that clears the
+    # hill's near edge ends too early to clear its far edge), so the conversion says the result is not valid.
+    cleared = sc.with_safety(ground_clearance=100.0)
+    strict = ValidityModel.of(cleared)
+    assert strict.motions_valid(poly[:-1], poly[1:]).all()
+    none = to_waypoints(strict, poly, 1)
+    assert none.method == "resampled" and not none.valid
+    assert not np.isfinite(evaluate_paths(cleared, none.waypoints[None]).total[0])
+
+
+def _kernel_cases(paper_dem: Path) -> dict[str, Scenario]:
+    from uavplan.scenario import paper_scenario
+
+    paper = paper_scenario(3, 10, paper_dem)
+    return {
+        "paper:3": paper,
+        "default": default_scenario(),
+        "default, clearance 120 m to 180 m": default_scenario().with_safety(ground_clearance=120.0, max_altitude=180.0),
+        "paper:3 metric": paper.to_metric(),
+    }
+
+
+@pytest.mark.parametrize("case", ["paper:3", "default", "default, clearance 120 m to 180 m", "paper:3 metric"])
+@pytest.mark.parametrize("along", [True, False])
+def test_numba_kernels_equal_the_numpy_reference(case: str, along: bool, paper_dem: Path) -> None:
+    """The scalar kernels and the compiled batch decide as geometry.py does, on random states and motions of
+    every length (some ends off the map), in cell units and in metres, with and without margins."""
+    sc = _kernel_cases(paper_dem)[case]
+    model = ValidityModel.of(sc, band_along_segments=along)
+    rng = np.random.default_rng(11)
+    cell = sc.terrain.cell
+    a = np.vstack([_valid_states(model, 1500, rng), _random_states(model, 1500, rng)])
+    b = a + rng.normal(0, 1, a.shape) * rng.choice([0.5, 5, 40, 150], (a.shape[0], 1)) * [cell, cell, 1.0]
+    b[::50, 0] = sc.terrain.x_range[1] + cell  # off the map
+    states = model.states_valid(a)
+    assert 0.2 < states.mean() < 0.9
+    assert np.array_equal(states, [model.state_valid(*p) for p in a])
+    ref = model.segments_valid(a, b)
+    assert ref.sum() > 200 and not ref.all()
+    assert np.array_equal(model.motions_valid(a, b), ref)
+    assert np.array_equal([model.motion_valid(*p, *q) for p, q in zip(a[:500], b[:500], strict=True)], ref[:500])
+    # What the model adds to the paper's rule is in force: margins, clearance and the map's own extent.
+    if sc.safety.obstacle_margin > 0:
+        assert model.solids.count == sc.obstacles.count and np.all(model.solids.radius > sc.keep_out_paper().radius)
+    if sc.terrain.metric:
+        assert model.z_bounds()[0] == sc.terrain.elevation.min() + sc.altitude[0]
+        assert states[a[:, 0] > sc.terrain.width].any()  # beyond x = width cells: metres, not cells
 
 
 # ------------------------------------------------------------------------------------------ OMPL

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import geometry
 from .validity import ValidityModel
 
 FloatArray = NDArray[np.float64]
@@ -121,5 +122,5 @@ def _all_valid(model: ValidityModel, poly: FloatArray) -> bool:
 
 def _relative(model: ValidityModel, pts: FloatArray) -> FloatArray:
     out = np.array(pts, dtype=np.float64, copy=True)
-    out[:, 2] -= model.ground(out[:, 0], out[:, 1])
+    out[:, 2] = geometry.above_ground(model.terrain, pts)
     return out

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import geometry
 from ..errors import ParameterError, UavplanError
 from ..scenario import Scenario
 
@@ -120,8 +121,7 @@ def _seed_once(ou: Any, seed: int) -> int:
 
 def absolute_endpoints(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
     """Start and goal with absolute altitude."""
-    ends = np.vstack([scenario.start, scenario.goal])
-    ends[:, 2] += scenario.terrain.height_at(ends[:, 0], ends[:, 1])
+    ends = geometry.absolute(scenario.terrain, np.vstack([scenario.start, scenario.goal]))
     return ends[0], ends[1]
 
 
@@ -156,8 +156,7 @@ def solve(
 
     space = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
-    zlo, zhi = model.z_bounds()
-    for i, (lo, hi) in enumerate(((1.0, float(model.width)), (1.0, float(model.height)), (zlo, zhi))):
+    for i, (lo, hi) in enumerate((scenario.terrain.x_range, scenario.terrain.y_range, model.z_bounds())):
         bounds.setLow(i, lo)
         bounds.setHigh(i, hi)
     space.setBounds(bounds)

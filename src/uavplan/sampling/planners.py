@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 import numpy as np
 from pydantic import Field
 
+from .. import geometry
 from ..cost import evaluate_paths
 from ..errors import ParameterError
 from ..optimisers.base import (
@@ -129,7 +130,7 @@ class OmplPlanner(Optimiser):
         if callback is not None:
             callback(Progress(1, 1, 1, plan.cost))
         polyline_rel = plan.solution.polyline.copy()
-        polyline_rel[:, 2] -= sc.terrain.height_at(polyline_rel[:, 0], polyline_rel[:, 1], check=False)
+        polyline_rel[:, 2] = geometry.above_ground(sc.terrain, plan.solution.polyline)
         params = {**dataclasses.asdict(self.params), "time": plan.time_s}
         info: dict[str, Any] = {
             "path": np.vstack([sc.start, plan.waypoints.waypoints, sc.goal]),

@@ -1,25 +1,28 @@
 """Where a UAV may be and fly, for sampling-based planners: the flight cost's own feasibility, per state and segment.
 
 States are absolute (x, y, z): a straight motion between two of them is then exactly the
-segment the cost scores (it joins waypoints in absolute altitude). The model is built on the
-cost's functions (its cylinder table of radius R + UAV size and its exact segment-cylinder test,
-the terrain's nearest-cell ground):
+segment the cost scores (it joins waypoints in absolute altitude). The model holds the cost's
+constants (:class:`~uavplan.cost._Model`: the solids, the band, the ground clearance) and tests
+them with :mod:`uavplan.geometry` and :class:`~uavplan.terrain.Terrain`:
 
 - a **state** is valid when it is on the map, its height above ground is inside the altitude band
-  and it is outside every solid cylinder of radius R + UAV size (closed, as the cost's hit test);
-- a **segment** is clear when it meets no such cylinder (the cost's exact test: threat finite);
-- with ``band_along_segments`` (the default for planning) a segment must also stay inside the band
-  over its whole length, tested exactly on the DEM's cells: the ground is constant on each cell,
-  so the height above ground is checked at every cell-boundary crossing. The cost itself only
-  checks the band at waypoints, so this is stricter, and it makes every point of a planned
-  polyline a valid waypoint.
+  (and at least the ground clearance, at most the maximum altitude, when the scenario sets them)
+  and it is outside every solid the cost forbids: the cylinders of radius R + UAV size and, with an
+  obstacle margin, the keep-out solids (R + D + margin, base - margin to top + margin);
+- a **segment** is clear when it meets none of those solids (the cost's exact test);
+- the ground along a segment is checked exactly over the DEM's cells
+  (:func:`~uavplan.geometry.segment_ground_profile`): with ``band_along_segments`` (the default for
+  planning) the height above ground stays inside the band (and the clearance) over the whole length,
+  which makes every point of a planned polyline a valid waypoint; without it only the scenario's own
+  along-segment limits (ground clearance, maximum altitude) are checked, which is the cost's rule.
 
-The batch functions (numpy, on the cost's code) are the reference; the scalar kernels (numba)
-answer one planner callback at a time, which is what OMPL asks for.
+The batch functions (numpy, on geometry.py) are the reference; the scalar kernels (numba, on the
+cost kernel's functions) answer one planner callback at a time, which is what OMPL asks for.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -27,246 +30,179 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from ..cost import _Model, _threat_numpy
+from .. import _cost_numba, geometry
+from ..cost import _Model
+from ..geometry import Cylinders
 from ..scenario import Scenario
+from ..terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+
+# Layout of the kernels' constants array (one array, so that a numba call checks few arguments).
+_X0, _X1, _Y0, _Y1, _CELL, _SHIFT, _STATE_LO, _STATE_HI, _SEG_LO, _SEG_HI, _ALONG = range(11)
 
 
 @dataclass(frozen=True, eq=False)
 class ValidityModel:
     """The scenario's constants for validity tests (absolute altitudes throughout)."""
 
-    elevation: FloatArray
-    cyl: FloatArray  # (K, 6) the cost's table: cx, cy, base, top, R + UAV size, R + UAV size + L
+    terrain: Terrain
+    solids: Cylinders  # what no state or segment may meet (see :meth:`of`)
     zmin: float
     zmax: float
+    clear_lo: float  # the cost's least height above ground along segments (-inf: none)
+    clear_hi: float  # the cost's most height above ground along segments (inf: none)
     band_along_segments: bool = True
 
     @classmethod
     def of(cls, scenario: Scenario, *, band_along_segments: bool = True) -> ValidityModel:
-        """The model of ``scenario`` (the cost's cylinder table and altitude band)."""
+        """The model of ``scenario``: the cost's solids, altitude band and ground clearance."""
         m = _Model.of(scenario)
-        return cls(m.elevation, m.cyl, m.zmin, m.zmax, band_along_segments)
+        # With a margin the keep-out solids hold the R + D cylinders (wider by the margin, taller by it at
+        # both ends), so meeting either is meeting the keep-out solid; without one they are the cylinders.
+        solids = m.keep_out_cylinders if m.keep_out_cylinders.count else scenario.keep_out_paper()
+        return cls(m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments)
 
     @property
-    def width(self) -> int:
-        """Map width in cells (x in [1, width])."""
-        return int(self.elevation.shape[1])
+    def state_bounds(self) -> tuple[float, float]:
+        """The heights above ground a valid state lies between (band and clearance)."""
+        return max(self.zmin, self.clear_lo), min(self.zmax, self.clear_hi)
 
     @property
-    def height(self) -> int:
-        """Map height in cells (y in [1, height])."""
-        return int(self.elevation.shape[0])
+    def segment_bounds(self) -> tuple[float, float]:
+        """The heights above ground a valid segment keeps along its whole length (±inf: not checked)."""
+        return self.state_bounds if self.band_along_segments else (self.clear_lo, self.clear_hi)
+
+    @property
+    def checks_along_segments(self) -> bool:
+        """True when the ground is checked along segments, not only at their ends."""
+        lo, hi = self.segment_bounds
+        return lo > -math.inf or hi < math.inf
 
     def z_bounds(self) -> tuple[float, float]:
         """The absolute altitudes any valid state lies between."""
-        return float(self.elevation.min()) + self.zmin, float(self.elevation.max()) + self.zmax
-
-    def ground(self, x: FloatArray, y: FloatArray) -> FloatArray:
-        """Ground elevation under map points (the cost's nearest-cell look-up)."""
-        col = np.clip(np.floor(np.asarray(x, dtype=np.float64) + 0.5).astype(np.intp) - 1, 0, self.width - 1)
-        row = np.clip(np.floor(np.asarray(y, dtype=np.float64) + 0.5).astype(np.intp) - 1, 0, self.height - 1)
-        return np.asarray(self.elevation[row, col])
+        lo, hi = self.state_bounds
+        elev = self.terrain.elevation
+        return float(elev.min()) + lo, float(elev.max()) + hi
 
     # ------------------------------------------------------------------------------------------
-    # batch reference (numpy)
+    # batch reference (numpy, on geometry.py)
 
     def states_valid(self, pts: FloatArray) -> BoolArray:
         """(m,) validity of absolute states (m, 3)."""
         p = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
-        x, y, z = p[:, 0], p[:, 1], p[:, 2]
-        on_map = (x >= 1.0) & (x <= self.width) & (y >= 1.0) & (y <= self.height)
-        above = z - self.ground(x, y)
-        in_band = (above >= self.zmin) & (above <= self.zmax)
-        c = self.cyl
-        inside = (np.hypot(x[:, None] - c[:, 0], y[:, None] - c[:, 1]) <= c[:, 4]) & (
-            (z[:, None] >= c[:, 2]) & (z[:, None] <= c[:, 3])
-        )
-        return np.asarray(on_map & in_band & ~inside.any(axis=1))
+        lo, hi = self.state_bounds
+        above = geometry.above_ground(self.terrain, p)
+        inside = geometry.inside_cylinders(self.solids, p[:, 0], p[:, 1], p[:, 2]).any(axis=-1)
+        return np.asarray(self.terrain.contains(p[:, 0], p[:, 1]) & (above >= lo) & (above <= hi) & ~inside)
 
     def segments_clear(self, a: FloatArray, b: FloatArray) -> BoolArray:
-        """(m,) True where the segment a -> b (absolute, (m, 3) each) meets no solid cylinder (the cost's test)."""
+        """(m,) True where the segment a -> b (absolute, (m, 3) each) meets no solid (the cost's exact test)."""
         a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
-        d = b - a
-        threat = _threat_numpy(
-            self.cyl, a[:, :1], a[:, 1:2], a[:, 2:], d[:, :1], d[:, 1:2], d[:, 2:]
-        )  # one segment per row
-        return np.asarray(np.isfinite(threat))
+        return np.asarray(~geometry.segments_hit_cylinders(self.solids, a, b))
 
     def segments_in_band(self, a: FloatArray, b: FloatArray) -> BoolArray:
-        """(m,) True where the height above ground stays in the band along the whole segment (exact on cells)."""
+        """(m,) True where the height above ground stays within :attr:`segment_bounds` along the whole segment
+        (exact on the DEM's cells; the segments must lie on the map)."""
         a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
-        out = np.empty(a.shape[0], dtype=bool)
-        for i in range(a.shape[0]):
-            t = _cell_breaks_numpy(a[i], b[i])
-            mid = 0.5 * (t[:-1] + t[1:])
-            d = b[i] - a[i]
-            g = self.ground(a[i, 0] + mid * d[0], a[i, 1] + mid * d[1])
-            z0, z1 = a[i, 2] + t[:-1] * d[2] - g, a[i, 2] + t[1:] * d[2] - g
-            lo, hi = np.minimum(z0, z1), np.maximum(z0, z1)
-            out[i] = bool((lo >= self.zmin).all() and (hi <= self.zmax).all())
-        return out
+        lo, hi = self.segment_bounds
+        low, high = geometry.segment_ground_profile(self.terrain, a, b)
+        return np.asarray((low >= lo) & (high <= hi))
 
     def segments_valid(self, a: FloatArray, b: FloatArray) -> BoolArray:
-        """(m,) validity of whole motions: both ends valid, clear of cylinders and (optionally) in band throughout."""
+        """(m,) validity of whole motions: both ends valid, clear of the solids and (when checked) in the
+        band or clearance throughout."""
+        a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
+        b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
         ok = self.states_valid(a) & self.states_valid(b) & self.segments_clear(a, b)
-        if self.band_along_segments and ok.any():
-            idx = np.flatnonzero(ok)
-            ok[idx] = self.segments_in_band(np.asarray(a).reshape(-1, 3)[idx], np.asarray(b).reshape(-1, 3)[idx])
+        if self.checks_along_segments and ok.any():
+            idx = np.flatnonzero(ok)  # both ends on the map, so the whole segment is
+            ok[idx] = self.segments_in_band(a[idx], b[idx])
         return np.asarray(ok)
 
     # ------------------------------------------------------------------------------------------
     # scalar kernels (one planner callback)
 
+    @functools.cached_property
+    def _kernel_args(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(elevation, envelope high, envelope low, solids (K, 5), constants) for the numba kernels."""
+        t = self.terrain
+        (x0, x1), (y0, y1) = t.x_range, t.y_range
+        (slo, shi), (glo, ghi) = self.state_bounds, self.segment_bounds
+        along = self.checks_along_segments
+        consts = np.array([x0, x1, y0, y1, t.cell, t.cell_shift, slo, shi, glo, ghi, float(along)])
+        s = self.solids
+        solids = np.ascontiguousarray(np.stack([s.cx, s.cy, s.base, s.top, s.radius], axis=1).reshape(-1, 5))
+        # The envelopes of the cost kernel's ground pre-test (computed only when the ground is checked).
+        env_hi, env_lo = t.envelopes(_cost_numba.ENVELOPE_RADIUS) if along else (t.elevation, t.elevation)
+        return t.elevation, env_hi, env_lo, solids, consts
+
     def state_valid(self, x: float, y: float, z: float) -> bool:
         """Validity of one absolute state (numba kernel, same rule as :meth:`states_valid`)."""
-        return bool(_state_ok(x, y, z, self.elevation, self.cyl, self.zmin, self.zmax))
+        elev, _, _, solids, consts = self._kernel_args
+        return bool(_state_ok(x, y, z, elev, solids, consts))
 
     def motion_valid(self, ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> bool:
         """Validity of one straight motion, both ends included (numba kernel, as :meth:`segments_valid`)."""
-        e, c, lo, hi = self.elevation, self.cyl, self.zmin, self.zmax
-        return bool(
-            _state_ok(ax, ay, az, e, c, lo, hi)
-            and _state_ok(bx, by, bz, e, c, lo, hi)
-            and _motion_ok(ax, ay, az, bx, by, bz, e, c, lo, hi, self.band_along_segments)
-        )
+        return bool(_motion_ok(ax, ay, az, bx, by, bz, *self._kernel_args))
 
     def motions_valid(self, a: FloatArray, b: FloatArray) -> BoolArray:
         """(m,) :meth:`motion_valid` for many motions, ends included (one compiled loop)."""
         a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
         out = np.empty(a.shape[0], dtype=np.bool_)
-        _motions_ok(a, b, self.elevation, self.cyl, self.zmin, self.zmax, self.band_along_segments, out)
+        _motions_ok(a, b, *self._kernel_args, out)
         return out
 
 
-def _cell_breaks_numpy(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Sorted segment parameters in [0, 1] where the nearest DEM cell changes (x or y + 0.5 crosses an integer)."""
-    ts = [np.array([0.0, 1.0])]
-    for k in (0, 1):
-        lo, hi = sorted((float(a[k]), float(b[k])))
-        d = float(b[k] - a[k])
-        if d != 0.0:
-            edges = np.arange(math.ceil(lo + 0.5), math.floor(hi + 0.5) + 1, dtype=np.float64) - 0.5
-            ts.append((edges - a[k]) / d)
-    t = np.unique(np.concatenate(ts))
-    return t[(t >= 0.0) & (t <= 1.0)]
-
-
 @njit(cache=True)
-def _ground_at(elev: np.ndarray, x: float, y: float) -> float:
-    col = min(max(int(math.floor(x + 0.5)) - 1, 0), elev.shape[1] - 1)  # noqa: RUF046 (numba needs the int)
-    row = min(max(int(math.floor(y + 0.5)) - 1, 0), elev.shape[0] - 1)  # noqa: RUF046
-    return elev[row, col]
-
-
-@njit(cache=True)
-def _state_ok(x: float, y: float, z: float, elev: np.ndarray, cyl: np.ndarray, zmin: float, zmax: float) -> bool:
-    if not (x >= 1.0 and x <= elev.shape[1] and y >= 1.0 and y <= elev.shape[0]):
+def _state_ok(x, y, z, elev, solids, consts):  # pragma: no cover - numba
+    """``states_valid`` for one state: on the map, in the bounds above ground, outside every solid."""
+    if not (x >= consts[_X0] and x <= consts[_X1] and y >= consts[_Y0] and y <= consts[_Y1]):
         return False
-    above = z - _ground_at(elev, x, y)
-    if above < zmin or above > zmax:
+    above = z - _cost_numba._ground(elev, x, y, consts[_CELL], consts[_SHIFT])
+    if not (above >= consts[_STATE_LO] and above <= consts[_STATE_HI]):
         return False
-    for c in range(cyl.shape[0]):
-        if z >= cyl[c, 2] and z <= cyl[c, 3] and math.hypot(x - cyl[c, 0], y - cyl[c, 1]) <= cyl[c, 4]:
+    for c in range(solids.shape[0]):
+        if z >= solids[c, 2] and z <= solids[c, 3] and math.hypot(x - solids[c, 0], y - solids[c, 1]) <= solids[c, 4]:
             return False
     return True
 
 
 @njit(cache=True)
-def _segment_clear(
-    ax: float, ay: float, az: float, bx: float, by: float, bz: float, cyl: np.ndarray
-) -> bool:  # pragma: no cover - numba
-    # The cost kernel's per-segment test (cost._threat_numpy / _cost_numba.cost_terms), without the threat sum.
+def _segment_meets_solids(ax, ay, az, bx, by, bz, solids):  # pragma: no cover - numba
+    """``geometry.segments_hit_cylinders`` for one segment, with a bounding-box rejection first."""
     dx, dy, dz = bx - ax, by - ay, bz - az
     a = dx * dx + dy * dy
     xlo, xhi, ylo, yhi = min(ax, bx), max(ax, bx), min(ay, by), max(ay, by)
-    for c in range(cyl.shape[0]):
-        r = cyl[c, 4]
-        if cyl[c, 0] - xhi > r or xlo - cyl[c, 0] > r or cyl[c, 1] - yhi > r or ylo - cyl[c, 1] > r:
+    for c in range(solids.shape[0]):
+        cx, cy, r = solids[c, 0], solids[c, 1], solids[c, 4]
+        if cx - xhi > r or xlo - cx > r or cy - yhi > r or ylo - cy > r:
             continue
-        base, top = cyl[c, 2], cyl[c, 3]
-        if dz == 0.0:
-            if az < base or az > top:
-                continue
-            lo, hi = 0.0, 1.0
-        else:
-            ta, tb = (base - az) / dz, (top - az) / dz
-            lo, hi = max(0.0, min(ta, tb)), min(1.0, max(ta, tb))
-            if lo > hi:
-                continue
-        wx, wy = ax - cyl[c, 0], ay - cyl[c, 1]
-        t = -(wx * dx + wy * dy) / a if a > 0.0 else 0.0
-        t = min(max(t, lo), hi)
-        ex, ey = wx + t * dx, wy + t * dy
-        if math.sqrt(ex * ex + ey * ey) <= r:
-            return False
-    return True
+        d = _cost_numba._band_approach(ax, ay, az, dx, dy, dz, a, cx, cy, solids[c, 2], solids[c, 3])
+        if d >= 0.0 and d <= r:
+            return True
+    return False
 
 
 @njit(cache=True)
-def _segment_in_band(
-    ax: float, ay: float, az: float, bx: float, by: float, bz: float, elev: np.ndarray, zmin: float, zmax: float
-) -> bool:  # pragma: no cover - numba
-    # Breakpoints where floor(x + 0.5) or floor(y + 0.5) changes; between them the ground is one cell.
-    dx, dy, dz = bx - ax, by - ay, bz - az
-    nx = 0 if dx == 0.0 else int(math.floor(max(ax, bx) + 0.5)) - int(math.ceil(min(ax, bx) + 0.5)) + 1  # noqa: RUF046
-    ny = 0 if dy == 0.0 else int(math.floor(max(ay, by) + 0.5)) - int(math.ceil(min(ay, by) + 0.5)) + 1  # noqa: RUF046
-    nx, ny = max(nx, 0), max(ny, 0)
-    t = np.empty(nx + ny + 2)
-    t[0], t[1] = 0.0, 1.0
-    k = 2
-    if nx:
-        e0 = math.ceil(min(ax, bx) + 0.5)
-        for i in range(nx):
-            t[k] = (e0 + i - 0.5 - ax) / dx
-            k += 1
-    if ny:
-        e0 = math.ceil(min(ay, by) + 0.5)
-        for i in range(ny):
-            t[k] = (e0 + i - 0.5 - ay) / dy
-            k += 1
-    t = np.sort(t)
-    for i in range(t.shape[0] - 1):
-        t0, t1 = min(max(t[i], 0.0), 1.0), min(max(t[i + 1], 0.0), 1.0)
-        if t1 <= t0:
-            continue
-        tm = 0.5 * (t0 + t1)
-        g = _ground_at(elev, ax + tm * dx, ay + tm * dy)
-        h0, h1 = az + t0 * dz - g, az + t1 * dz - g
-        if min(h0, h1) < zmin or max(h0, h1) > zmax:
-            return False
-    return True
-
-
-@njit(cache=True)
-def _motion_ok(
-    ax: float,
-    ay: float,
-    az: float,
-    bx: float,
-    by: float,
-    bz: float,
-    elev: np.ndarray,
-    cyl: np.ndarray,
-    zmin: float,
-    zmax: float,
-    along: bool,
-) -> bool:  # pragma: no cover - numba
-    if not _segment_clear(ax, ay, az, bx, by, bz, cyl):
+def _motion_ok(ax, ay, az, bx, by, bz, elev, env_hi, env_lo, solids, consts):  # pragma: no cover - numba
+    """``segments_valid`` for one motion: both ends, the solids, then (when checked) the ground along it."""
+    if not (_state_ok(ax, ay, az, elev, solids, consts) and _state_ok(bx, by, bz, elev, solids, consts)):
         return False
-    return (not along) or _segment_in_band(ax, ay, az, bx, by, bz, elev, zmin, zmax)
+    if _segment_meets_solids(ax, ay, az, bx, by, bz, solids):
+        return False
+    if consts[_ALONG] == 0.0:
+        return True
+    return _cost_numba.segment_clear(
+        elev, env_hi, env_lo, ax, ay, az, bx, by, bz, consts[_CELL], consts[_SHIFT], consts[_SEG_LO], consts[_SEG_HI]
+    )
 
 
 @njit(cache=True)
-def _motions_ok(a, b, elev, cyl, zmin, zmax, along, out):  # pragma: no cover - numba
+def _motions_ok(a, b, elev, env_hi, env_lo, solids, consts, out):  # pragma: no cover - numba
     for i in range(a.shape[0]):
-        out[i] = (
-            _state_ok(a[i, 0], a[i, 1], a[i, 2], elev, cyl, zmin, zmax)
-            and _state_ok(b[i, 0], b[i, 1], b[i, 2], elev, cyl, zmin, zmax)
-            and _motion_ok(a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2], elev, cyl, zmin, zmax, along)
-        )
+        out[i] = _motion_ok(a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2], elev, env_hi, env_lo, solids, consts)
