@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,7 +129,7 @@ class ValidityModel:
 
     @functools.cached_property
     def _kernel_args(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """(elevation, envelope high, envelope low, solids (K, 5), constants) for the numba kernels."""
+        """(elevation, envelope high, envelope low, solids (K, 5), constants): the numba kernels' first arguments."""
         t = self.terrain
         (x0, x1), (y0, y1) = t.x_range, t.y_range
         (slo, shi), (glo, ghi) = self.state_bounds, self.segment_bounds
@@ -140,26 +141,32 @@ class ValidityModel:
         env_hi, env_lo = t.envelopes(_cost_numba.ENVELOPE_RADIUS) if along else (t.elevation, t.elevation)
         return t.elevation, env_hi, env_lo, solids, consts
 
-    def state_valid(self, x: float, y: float, z: float) -> bool:
-        """Validity of one absolute state (numba kernel, same rule as :meth:`states_valid`)."""
-        elev, _, _, solids, consts = self._kernel_args
-        return bool(_state_ok(x, y, z, elev, solids, consts))
+    @functools.cached_property
+    def state_valid(self) -> Callable[[float, float, float], bool]:
+        """``state_valid(x, y, z)``: validity of one absolute state (numba kernel, same rule as :meth:`states_valid`).
 
-    def motion_valid(self, ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> bool:
-        """Validity of one straight motion, both ends included (numba kernel, as :meth:`segments_valid`)."""
-        return bool(_motion_ok(ax, ay, az, bx, by, bz, *self._kernel_args))
+        A compiled function with the model's arrays bound, so that a planner's callback pays one call.
+        """
+        elev, _, _, solids, consts = self._kernel_args
+        return functools.partial(_state_ok, elev, solids, consts)
+
+    @functools.cached_property
+    def motion_valid(self) -> Callable[[float, float, float, float, float, float], bool]:
+        """``motion_valid(ax, ay, az, bx, by, bz)``: validity of one straight motion, both ends included (numba
+        kernel, as :meth:`segments_valid`; bound like :attr:`state_valid`)."""
+        return functools.partial(_motion_ok, *self._kernel_args)
 
     def motions_valid(self, a: FloatArray, b: FloatArray) -> BoolArray:
-        """(m,) :meth:`motion_valid` for many motions, ends included (one compiled loop)."""
+        """(m,) :attr:`motion_valid` for many motions, ends included (one compiled loop)."""
         a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
         out = np.empty(a.shape[0], dtype=np.bool_)
-        _motions_ok(a, b, *self._kernel_args, out)
+        _motions_ok(*self._kernel_args, a, b, out)
         return out
 
 
 @njit(cache=True)
-def _state_ok(x, y, z, elev, solids, consts):  # pragma: no cover - numba
+def _state_ok(elev, solids, consts, x, y, z):  # pragma: no cover - numba
     """``states_valid`` for one state: on the map, in the bounds above ground, outside every solid."""
     if not (x >= consts[_X0] and x <= consts[_X1] and y >= consts[_Y0] and y <= consts[_Y1]):
         return False
@@ -189,9 +196,9 @@ def _segment_meets_solids(ax, ay, az, bx, by, bz, solids):  # pragma: no cover -
 
 
 @njit(cache=True)
-def _motion_ok(ax, ay, az, bx, by, bz, elev, env_hi, env_lo, solids, consts):  # pragma: no cover - numba
+def _motion_ok(elev, env_hi, env_lo, solids, consts, ax, ay, az, bx, by, bz):  # pragma: no cover - numba
     """``segments_valid`` for one motion: both ends, the solids, then (when checked) the ground along it."""
-    if not (_state_ok(ax, ay, az, elev, solids, consts) and _state_ok(bx, by, bz, elev, solids, consts)):
+    if not (_state_ok(elev, solids, consts, ax, ay, az) and _state_ok(elev, solids, consts, bx, by, bz)):
         return False
     if _segment_meets_solids(ax, ay, az, bx, by, bz, solids):
         return False
@@ -203,6 +210,6 @@ def _motion_ok(ax, ay, az, bx, by, bz, elev, env_hi, env_lo, solids, consts):  #
 
 
 @njit(cache=True)
-def _motions_ok(a, b, elev, env_hi, env_lo, solids, consts, out):  # pragma: no cover - numba
+def _motions_ok(elev, env_hi, env_lo, solids, consts, a, b, out):  # pragma: no cover - numba
     for i in range(a.shape[0]):
-        out[i] = _motion_ok(a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2], elev, env_hi, env_lo, solids, consts)
+        out[i] = _motion_ok(elev, env_hi, env_lo, solids, consts, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2])
