@@ -208,6 +208,22 @@ def test_conversion_of_an_ompl_path_keeps_feasibility(n: int) -> None:
 
 
 @ompl_required
+def test_ompl_searches_a_metric_map_in_metres(paper_dem: Path) -> None:
+    """The state space is the map's extent (metres here, x up to 5225), not [1, width] in cells."""
+    from uavplan.sampling.ompl_planner import solve
+    from uavplan.scenario import paper_scenario
+
+    sc = paper_scenario(3, 10, paper_dem).to_metric()
+    assert sc.start[0] > sc.terrain.width  # the start lies beyond x = width: out of cell-unit bounds
+    model = ValidityModel.of(sc)
+    sol = solve(sc, "rrtstar", time_s=0.5, seed=1, model=model)
+    assert sol.exact and model.motions_valid(sol.polyline[:-1], sol.polyline[1:]).all()
+    assert np.all(sc.terrain.contains(sol.polyline[:, 0], sol.polyline[:, 1]))
+    wps = to_waypoints(model, sol.polyline, sc.n_waypoints)
+    assert np.isfinite(evaluate_paths(sc, wps.waypoints[None]).total[0]) == wps.valid
+
+
+@ompl_required
 def test_small_ompl_plan_on_default_is_feasible_and_scored(tmp_path: Path) -> None:
     from uavplan.planner import plan_path, write_plan
 

@@ -8,13 +8,14 @@ In order, the first that works:
    padded (``as-is`` / ``padded``). Every segment is then valid in the planner's sense (in the band
    along its whole length).
 2. ``cost-chords``: the shortest chain of exactly n + 1 chords between vertices that the flight cost
-   accepts (clear of every cylinder; the band is checked at the waypoints only, as the cost does). A
-   planner that must stay in the band along every segment over rough terrain needs many short
-   segments, more than n + 1; the cost does not ask that.
+   accepts (the model with ``band_along_segments=False``: clear of every solid, margins included, and
+   the scenario's ground clearance along each chord when it sets one; the band itself at the waypoints
+   only, as the cost does). A planner that must stay in the band along every segment over rough terrain
+   needs many short segments, more than n + 1; the cost without a ground clearance does not ask that.
 3. The same two on the polyline subdivided (each segment halved, up to a few times), for more
    vertices to choose from.
-4. ``resampled``: n points evenly spaced by arc length; the result says it is not valid, and the
-   cost says whether it is feasible.
+4. ``resampled``: n points evenly spaced by arc length; ``valid`` then says whether the cost accepts
+   them (its feasibility, as for ``cost-chords``).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ class Waypoints:
     """n interior waypoints (z above ground) and whether start-waypoints-goal is valid (see the module docstring)."""
 
     waypoints: FloatArray  # (n, 3)
-    valid: bool  # every segment valid: in the planner's sense, or for cost-chords / resampled the cost's
+    valid: bool  # every segment valid: in the planner's sense, or for cost-chords / resampled the cost's (feasible)
     method: str  # "as-is", "padded", "chords", "cost-chords" or "resampled"
 
 
