@@ -122,6 +122,17 @@ DemOpt = Annotated[
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of the random generator (>= 0).")]
 PopOpt = Annotated[int, typer.Option("--pop", min=1, help="Population / archive size.")]
 ProfileOpt = Annotated[str, typer.Option("--profile", help="paper (default) or code (the authors' MATLAB).")]
+MarginOpt = Annotated[
+    float | None,
+    typer.Option("--margin", help="Obstacle margin (m) beyond R + D, sideways and above (default: the scenario's)."),
+]
+ClearanceOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--ground-clearance", help="Least height above ground along the whole path (m), or 'waypoints' (the paper)."
+    ),
+]
+MetricOpt = Annotated[bool, typer.Option("--metric", help="A paper:N case in metres (the DEM's 5 m cells).")]
 
 
 def _metres(value: object, digits: int = 1) -> str:
@@ -133,18 +144,24 @@ def _metres(value: object, digits: int = 1) -> str:
 
 @app.command()
 def cost(
-    waypoints: Annotated[Path, typer.Option("--waypoints", "-w", help="CSV with header path,x,y,z (z above ground).")],
+    waypoints: Annotated[
+        Path,
+        typer.Option("--waypoints", "-w", help="CSV with header path,x,y,z (z above ground), or a plan's path.csv."),
+    ],
     scenario: ScenarioOpt = "default",
     dem: DemOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="One JSON object per path, one per line.")] = False,
+    margin: MarginOpt = None,
+    ground_clearance: ClearanceOpt = None,
+    metric: MetricOpt = False,
 ) -> None:
     """Evaluate the flight cost of the paths in a waypoint CSV."""
     from .cost import evaluate_grouped
     from .pathio import read_waypoint_table
-    from .scenario import resolve_scenario
+    from .scenario import resolve_scenario, with_safety_options
 
-    sc = resolve_scenario(scenario, dem=dem)
-    table = read_waypoint_table(waypoints, sc.terrain)
+    sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
+    table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
     res = evaluate_grouped(sc, table.points, table.starts, table.counts)
     if as_json:
         typer.echo("\n".join(res.json_lines(table.ids)))
@@ -177,11 +194,12 @@ def scenarios(
     from .scenario import PAPER_CASES, resolve_scenario
 
     if scenario is None:
-        typer.echo("default    synthetic hills (no file needed), 6 cylinders")
+        typer.echo("default    synthetic hills (no file needed), 6 cylinders, margin 5 m, ground clearance 100 m")
         for case, spec in PAPER_CASES.items():
             typer.echo(
                 f"paper:{case}    {len(spec['obstacles'])} cylinders, start {spec['start']}, goal {spec['goal']}"
             )
+        typer.echo("(paper:N: one map unit per DEM cell and no safety margins, as in the paper; --metric for metres)")
         return
     typer.echo(json.dumps(resolve_scenario(scenario, dem=dem).describe(), indent=2))
 
@@ -227,21 +245,34 @@ def plan(
         str, typer.Option("--smoothing", help="auto (csaps, else bspline), csaps, bspline or none.")
     ] = "auto",
     param: Annotated[list[str] | None, typer.Option("--param", "-p", help="Optimiser parameter key=value.")] = None,
-    figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Write the PNG figures.")] = True,
+    figures: Annotated[
+        bool, typer.Option("--figures/--no-figures", help="Write the PNG figures (and view.html with plotly).")
+    ] = True,
+    planner_time: Annotated[
+        float | None,
+        typer.Option("--time", help="Planner time in s for ompl-* (default: the median ACOSRA_R time at n)."),
+    ] = None,
+    margin: MarginOpt = None,
+    ground_clearance: ClearanceOpt = None,
+    metric: MetricOpt = False,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, plan_path, write_plan
-    from .scenario import resolve_scenario
+    from .scenario import resolve_scenario, with_safety_options
 
     if smoothing not in ("auto", "csaps", "bspline", "none"):
         raise ParameterError(f"--smoothing must be auto, csaps, bspline or none, got '{smoothing}'")
     check_profile(profile)
     params = _parse_params(param)
+    if planner_time is not None:
+        if not algorithm.strip().lower().startswith("ompl"):
+            raise ParameterError("--time is the budget of the ompl-* planners; the optimisers take --iters or --evals")
+        params["time"] = planner_time
     budget = budget_for(pop, iters, evals)
     if out is not None:
         prepare_output_dir(out)
-    sc = resolve_scenario(scenario, waypoints, dem)
+    sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
     with _progress(budget) as callback:
         result = plan_path(
@@ -266,12 +297,24 @@ def plan(
         )
     else:
         typer.echo("best cost inf: no feasible path found")
-    typer.echo(f"evaluations {res.evaluations} / {res.budget}, iterations {res.iterations}, time {res.wall_time:.2f} s")
+    if res.info.get("budget_kind") == "time":
+        typer.echo(f"budget: planner time {res.info['time_budget_s']:.2f} s, time {res.wall_time:.2f} s")
+    else:
+        typer.echo(
+            f"evaluations {res.evaluations} / {res.budget}, iterations {res.iterations}, time {res.wall_time:.2f} s"
+        )
     safety = result.flight.report()
     poly = safety["polyline"]
     typer.echo(
         f"flight path: {safety['flight_path']} ({safety['smoothing']}); min clearance to obstacles "
         f"{_metres(poly['min_obstacle_clearance'])}, to ground {_metres(poly['min_ground_clearance'])} (polyline)"
+    )
+    flown, required = safety["clearance"]["flown"], safety["clearance"]["required"]
+    typer.echo(
+        f"  flown curve: min clearance to obstacles {_metres(flown['obstacle'])}, to ground "
+        f"{_metres(flown['ground'])}; required {_metres(required['obstacle'])} sideways "
+        f"({_metres(required['above_top'])} above a top) and "
+        f"{_metres(required['ground']) if required['ground'] is not None else 'the band at the waypoints'}"
     )
     if safety["why_polyline"] and safety["smoothing"] != "none":
         typer.echo("  smoothed curve not offered: " + "; ".join(safety["why_polyline"]))
@@ -446,6 +489,43 @@ def experiment(
 
 
 @app.command()
+def report(
+    store: Annotated[Path, typer.Argument(help="The results store of `uavplan experiment` (results.db).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for tables/, figures/ and report.md.")] = (
+        Path("report")
+    ),
+    runs: Annotated[
+        int | None, typer.Option("--runs", min=1, help="Runs of a complete cell (default: the most any cell has).")
+    ] = None,
+    figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Draw the figures (PNG and PDF).")] = True,
+    doc: Annotated[
+        Path | None, typer.Option("--doc", help="Also write the reproduction document (e.g. docs/reproduction.md).")
+    ] = None,
+    dem: DemOpt = None,
+) -> None:
+    """The paper's Tables 2, 3, 4, 6, 7 and Figs. 5, 6, 8-10 from a results store, beside the published values."""
+    from .errors import StoreError
+
+    if not store.is_file():  # before sqlite, which would create an empty store
+        raise StoreError(f"results store {store} does not exist")
+    from .study.report import cells_short, write_report
+    from .study.reproduction import RunMetadata, write_reproduction
+    from .study.store import Store
+
+    records = Store(store).records()
+    rep = write_report(records, out, dem=str(dem) if dem else None, expected_runs=runs, figures=figures)
+    for line in rep.warnings:
+        typer.echo(f"warning: {line}", err=True)
+    if rep.gaps:
+        typer.echo(f"warning: {cells_short(len(rep.gaps))} (listed in {out / 'report.md'})", err=True)
+    if doc is not None:
+        command = " ".join(["uavplan", *sys.argv[1:]])
+        write_reproduction(rep, doc, RunMetadata(commands=[command]))
+    n_figures = sum(1 for files in rep.figures.values() for f in files if f.suffix == ".png")
+    typer.echo(f"{len(records)} runs: {len(rep.tables)} tables and {n_figures} figures in {out}")
+
+
+@app.command()
 def fly(
     scenario: ScenarioOpt = "default",
     moving: Annotated[
@@ -477,8 +557,13 @@ def fly(
     ] = "constant_velocity",
     gif: Annotated[bool, typer.Option("--gif/--no-gif", help="Also write the fly.gif animation.")] = True,
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Write fly.png (and fly.gif).")] = True,
+    margin: MarginOpt = None,
+    ground_clearance: ClearanceOpt = None,
+    metric: MetricOpt = False,
 ) -> None:
     """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11)."""
+    import importlib.util
+
     from .files import prepare_output_dir, try_write
     from .limits import check_flight_steps
     from .local.dwa import DwaParams
@@ -487,7 +572,7 @@ def fly(
     from .local.globalpath import global_path_for
     from .local.obstacles import MovingObstacles, load_moving_file, parse_obstacle_flag
     from .local.simulate import simulate, write_flight_json, write_trajectory_csv
-    from .scenario import resolve_scenario
+    from .scenario import resolve_scenario, with_safety_options
 
     for flag, value, positive in (
         ("--dt", dt, True),
@@ -512,7 +597,7 @@ def fly(
         check_flight_steps(time_limit, dt)
 
     prepare_output_dir(out)
-    sc = resolve_scenario(scenario, dem=dem)
+    sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
     spheres = list(load_moving_file(moving).spheres) if moving is not None else []
     spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]
     obstacles = MovingObstacles(spheres)
@@ -541,6 +626,10 @@ def fly(
         writers["fly.png"] = lambda: plot_flight(flight, out / "fly.png")
         if gif:
             writers["fly.gif"] = lambda: animate_flight(flight, out / "fly.gif")
+        if importlib.util.find_spec("plotly") is not None:  # the interactive view (extra 'view')
+            from .view import write_flight_view
+
+            writers["view.html"] = lambda: write_flight_view(flight, out / "view.html")
     failed = {name: reason for name, make in writers.items() if (reason := try_write(make)) is not None}
 
     m = flight.metrics
@@ -563,6 +652,63 @@ def fly(
     names = ["trajectory.csv", "flight.json", *(n for n in writers if n not in failed)]
     typer.echo(f"wrote {out}/" + ", ".join(names))
     _report_failures(failed)
+
+
+# --------------------------------------------------------------------------------------------
+# Mission export and the interactive view (issue 9).
+
+
+@app.command("export")
+def export_cmd(
+    result: Annotated[Path, typer.Argument(help="result.json written by 'uavplan plan --out'.")],
+    fmt: Annotated[str, typer.Option("--format", "-f", help="qgc (.plan), wpl, geojson, kml or csv.")] = "qgc",
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="File to write (required).")] = None,
+    origin: Annotated[
+        str | None, typer.Option("--origin", help="LAT,LON,ALT of the map's origin corner (a map without a CRS).")
+    ] = None,
+    altitude: Annotated[
+        str, typer.Option("--altitude", help="terrain (above ground), relative (to home) or amsl.")
+    ] = "amsl",
+    spacing: Annotated[
+        float, typer.Option("--spacing", help="Waypoint spacing along a smoothed curve, map units (>= 1).")
+    ] = 20.0,
+) -> None:
+    """Export a plan's verified flight path for a ground station (QGroundControl, Mission Planner) or a GIS."""
+    from .export import check_format, export_plan
+    from .export.mission import check_frame, check_spacing
+    from .georef import parse_origin
+
+    check_format(fmt)
+    check_frame(altitude)
+    check_spacing(spacing)
+    where = parse_origin(origin) if origin is not None else None
+    if out is None:
+        raise ParameterError("--out FILE is required")
+    report = export_plan(result, fmt, out, origin=where, altitude=altitude, spacing=spacing)
+    m = report.mission
+    spaced = f" at spacing {m.spacing:g}" if m.spacing else ""
+    typer.echo(
+        f"wrote {report.path}: {m.points.shape[0]} waypoints from the {m.source} flight path{spaced}, "
+        f"altitudes {m.frame}, placed through {m.georef}"
+    )
+    typer.echo(
+        f"legs: min clearance to obstacles {_metres(m.safety.min_obstacle_clearance)}, "
+        f"min height above ground {_metres(m.safety.min_ground_clearance)}"
+    )
+    for note in m.notes:
+        typer.echo(f"note: {note}")
+
+
+@app.command()
+def view(
+    results: Annotated[list[Path], typer.Argument(help="One or more result.json files (compared on one page).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="HTML file to write.")] = Path("plan.html"),
+) -> None:
+    """Write an interactive 3-D view (self-contained HTML) of one or more plans."""
+    from .view import write_view_files
+
+    path = write_view_files(results, out)
+    typer.echo(f"wrote {path}")
 
 
 def main() -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -14,42 +13,12 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, model_validator
 
 from .errors import ScenarioError, TerrainError
+from .geometry import Cylinders, first_cylinder_holding
 from .limits import MAX_WAYPOINTS
 from .terrain import Terrain, load_dem, load_paper_dem, synthetic_terrain
 from .tomlspec import read_toml, validate
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True, eq=False)
-class Cylinders:
-    """K vertical solid cylinders as parallel arrays (centre x, y; absolute base altitude; radius; height)."""
-
-    cx: FloatArray
-    cy: FloatArray
-    base: FloatArray
-    radius: FloatArray
-    height: FloatArray
-
-    @classmethod
-    def from_rows(cls, rows: Sequence[Sequence[float]]) -> Cylinders:
-        """Build from rows (x, y, base, radius, height) as in the paper's Table 1."""
-        arr = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
-        return cls(*(np.ascontiguousarray(arr[:, i]) for i in range(5)))
-
-    @property
-    def count(self) -> int:
-        """Number of cylinders."""
-        return int(self.cx.shape[0])
-
-    @property
-    def top(self) -> FloatArray:
-        """Absolute altitude of each top face."""
-        return self.base + self.height
-
-    def rows(self) -> FloatArray:
-        """(K, 5) array of (x, y, base, radius, height)."""
-        return np.stack([self.cx, self.cy, self.base, self.radius, self.height], axis=1)
 
 
 @dataclass(frozen=True)
@@ -75,6 +44,40 @@ class EncodingParams:
     r_max_factor: float = 4.0
     angle_range: float = math.pi / 3
     phi_axis: Literal["x", "reference"] = "x"
+    #: lower bound of each step's length as a fraction of |ST| / n (0, the paper's: a waypoint may repeat the
+    #: previous one, which wastes it and makes the smoothed curve loop)
+    r_min_factor: float = 0.0
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Hard safety constraints of a flight, beyond the paper's model (see docs/safety.md).
+
+    ``obstacle_margin`` (m) widens every cylinder's keep-out solid of radius R + D by the margin sideways
+    and above its top (and below its base). ``ground_clearance`` (m) is the least height above the ground
+    along the whole path, every DEM cell each segment crosses; ``None`` checks the altitude band at the
+    waypoints only, as the paper does. ``max_altitude`` (m above ground, optional) caps the path likewise.
+    """
+
+    obstacle_margin: float = 0.0
+    ground_clearance: float | None = None
+    max_altitude: float | None = None
+
+    @property
+    def along_segments(self) -> bool:
+        """True when the terrain is checked along the segments, not only at the waypoints."""
+        return self.ground_clearance is not None or self.max_altitude is not None
+
+
+#: The margin and ground clearance of ``default`` and TOML scenarios (the paper's keep 0 and waypoint-only checks).
+DEFAULT_OBSTACLE_MARGIN = 5.0
+
+
+def user_safety(altitude: tuple[float, float], **overrides: float | None) -> SafetyParams:
+    """The safety of ``default`` and TOML scenarios: a 5 m margin and the band's lower bound as ground clearance."""
+    values: dict[str, float | None] = {"obstacle_margin": DEFAULT_OBSTACLE_MARGIN, "ground_clearance": altitude[0]}
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return SafetyParams(**values)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,6 +93,9 @@ class Scenario:
     obstacles: Cylinders = field(default_factory=lambda: Cylinders.from_rows([]))
     cost: CostParams = field(default_factory=CostParams)
     encoding: EncodingParams = field(default_factory=EncodingParams)
+    # Where the map lies on the Earth when its DEM has no CRS: [terrain] origin = [lat, lon, alt_amsl] (georef.py).
+    geo_origin: tuple[float, float, float] | None = None
+    safety: SafetyParams = field(default_factory=SafetyParams)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", np.asarray(self.start, dtype=np.float64).reshape(3))
@@ -111,33 +117,70 @@ class Scenario:
             raise ScenarioError(
                 f"{self.name}: mission.waypoints: must be between 1 and {MAX_WAYPOINTS}, got {self.n_waypoints}"
             )
+        enc = self.encoding
+        if not 0.0 <= enc.r_min_factor < enc.r_max_factor:
+            raise ScenarioError(
+                f"{self.name}: encoding.r_min_factor: must be >= 0 and below r_max_factor ({enc.r_max_factor:g}), "
+                f"got {enc.r_min_factor:g}"
+            )
         obs = self.obstacles
         for what, arr in (("radius", obs.radius), ("height", obs.height)):
             neg = np.flatnonzero(arr < 0)
             if neg.size:
                 raise ScenarioError(f"{self.name}: obstacles[{neg[0]}].{what}: must be >= 0, got {arr[neg[0]]:g}")
+        self._validate_safety()
+        margin = self.safety.obstacle_margin
         for what, point in (("start", self.start), ("goal", self.goal)):
             x, y, z = (float(v) for v in point)
             if not bool(self.terrain.contains(x, y)):
                 raise ScenarioError(
-                    f"{self.name}: mission.{what}: ({x:g}, {y:g}) is off the map "
-                    f"(x in [1, {self.terrain.width}], y in [1, {self.terrain.height}])"
+                    f"{self.name}: mission.{what}: ({x:g}, {y:g}) is off the map ({self.terrain.extent_text()})"
                 )
             ground = float(self.terrain.height_at(x, y))
             k = self._obstacle_holding(x, y, z + ground)
             if k is not None:
+                within = f" + obstacle margin {margin:g}" if margin > 0 else ""
                 raise ScenarioError(
                     f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside obstacles[{k}] "
                     f"(centre ({obs.cx[k]:g}, {obs.cy[k]:g}), radius {obs.radius[k]:g} "
-                    f"+ UAV size {self.cost.uav_size:g})"
+                    f"+ UAV size {self.cost.uav_size:g}{within})"
+                )
+            clearance, ceiling = self.safety.ground_clearance, self.safety.max_altitude
+            if clearance is not None and z < clearance:
+                raise ScenarioError(
+                    f"{self.name}: mission.{what}: {z:g} m above ground is below the ground clearance {clearance:g} m"
+                )
+            if ceiling is not None and z > ceiling:
+                raise ScenarioError(
+                    f"{self.name}: mission.{what}: {z:g} m above ground is above the maximum altitude {ceiling:g} m"
                 )
 
+    def _validate_safety(self) -> None:
+        s = self.safety
+        for what, value in (("obstacle_margin", s.obstacle_margin), ("ground_clearance", s.ground_clearance)):
+            if value is not None and not (math.isfinite(value) and value >= 0):
+                raise ScenarioError(f"{self.name}: safety.{what}: must be a finite number >= 0, got {value:g}")
+        if s.max_altitude is not None:
+            low = s.ground_clearance if s.ground_clearance is not None else 0.0
+            if not (math.isfinite(s.max_altitude) and s.max_altitude > low):
+                raise ScenarioError(
+                    f"{self.name}: safety.max_altitude: must be a finite number above {low:g}, got {s.max_altitude:g}"
+                )
+
+    def keep_out(self) -> Cylinders:
+        """The solids a path must not meet: radius R + D + margin, from base - margin to top + margin.
+
+        With margin 0 these are the paper's collision solids (R + D, base to top), bit for bit.
+        """
+        m = self.safety.obstacle_margin
+        return self.keep_out_paper().inflated(m, m)
+
+    def keep_out_paper(self) -> Cylinders:
+        """The paper's collision solids: radius R + D from base to top (no margin)."""
+        return self.obstacles.inflated(self.cost.uav_size)
+
     def _obstacle_holding(self, x: float, y: float, z_abs: float) -> int | None:
-        obs = self.obstacles
-        dist = np.hypot(x - obs.cx, y - obs.cy)
-        inside = (dist <= obs.radius + self.cost.uav_size) & (z_abs >= obs.base) & (z_abs <= obs.top)
-        hits = np.flatnonzero(inside)
-        return int(hits[0]) if hits.size else None
+        return first_cylinder_holding(self.keep_out(), x, y, z_abs)
 
     def check_plannable(self) -> None:
         """Raise :class:`ScenarioError` when no path can be planned: start and goal at one map position.
@@ -166,12 +209,41 @@ class Scenario:
         """The same scenario with some encoding parameters changed."""
         return replace(self, encoding=replace(self.encoding, **changes))
 
+    def to_metric(self, cell_size_m: float | None = None) -> Scenario:
+        """The same mission on the same DEM cells with map x, y in metres (the real-world version of a
+        scenario given in cell units): positions and radii scaled by the cell size (the DEM's own, unless
+        given); altitudes, UAV size, danger distance and margins are metres already and stay."""
+        if self.terrain.metric:
+            return self
+        terrain = self.terrain.as_metric(cell_size_m)
+        o = self.obstacles
+
+        def moved(point: FloatArray) -> FloatArray:
+            x, y = terrain.from_cells(point[0], point[1])
+            return np.array([float(x), float(y), point[2]])
+
+        cx, cy = terrain.from_cells(o.cx, o.cy)
+        metric_obstacles = Cylinders(cx, cy, o.base, o.radius * terrain.cell, o.height)
+        return replace(
+            self, terrain=terrain, start=moved(self.start), goal=moved(self.goal), obstacles=metric_obstacles
+        )
+
+    def with_safety(self, **changes: float | None) -> Scenario:
+        """The same scenario with some safety settings changed (``obstacle_margin``, ``ground_clearance``,
+        ``max_altitude``); raises :class:`ScenarioError` when start or goal then violate them."""
+        unknown = set(changes) - {"obstacle_margin", "ground_clearance", "max_altitude"}
+        if unknown:
+            raise ScenarioError(f"{self.name}: unknown safety setting(s) {', '.join(sorted(unknown))}")
+        return replace(self, safety=replace(self.safety, **changes))  # type: ignore[arg-type]
+
     def describe(self) -> dict[str, Any]:
         """A JSON-friendly summary (for result files)."""
         return {
             "name": self.name,
             "terrain": self.terrain.source,
             "map_size": [self.terrain.width, self.terrain.height],
+            "map_units": "m" if self.terrain.metric else "cell",
+            "cell_size_m": self.terrain.cell_size_m,
             "start": self.start.tolist(),
             "goal": self.goal.tolist(),
             "altitude": list(self.altitude),
@@ -188,6 +260,12 @@ class Scenario:
                 "r_max_factor": self.encoding.r_max_factor,
                 "angle_range": self.encoding.angle_range,
                 "phi_axis": self.encoding.phi_axis,
+                "r_min_factor": self.encoding.r_min_factor,
+            },
+            "safety": {
+                "obstacle_margin": self.safety.obstacle_margin,
+                "ground_clearance": self.safety.ground_clearance,
+                "max_altitude": self.safety.max_altitude,
             },
         }
 
@@ -351,6 +429,7 @@ def default_scenario(n_waypoints: int = 10) -> Scenario:
         goal=np.array(DEFAULT_CASE["goal"], dtype=np.float64),
         n_waypoints=n_waypoints,
         obstacles=Cylinders.from_rows(DEFAULT_CASE["obstacles"]),
+        safety=user_safety((100.0, 200.0)),
     )
 
 
@@ -373,6 +452,11 @@ class _TerrainSpec(BaseModel):
     dem: str | None = None
     synthetic: _Synthetic | None = None
     fill_nodata: bool = False
+    origin: tuple[Annotated[float, Field(ge=-90, le=90)], Annotated[float, Field(ge=-180, le=180)], float] | None = (
+        None  # latitude, longitude of the map's origin corner; AMSL altitude of the map's height 0
+    )
+    # metres per cell (map x, y then in metres), or "geotiff": the GeoTIFF's own ModelPixelScale
+    cell_size: Annotated[float, Field(gt=0)] | Literal["geotiff"] | None = None
 
     @model_validator(mode="after")
     def _one_source(self) -> _TerrainSpec:
@@ -415,8 +499,17 @@ class _Cost(BaseModel):
 class _Encoding(BaseModel):
     model_config = _Strict
     r_max_factor: Annotated[float, Field(gt=0)] = 4.0
+    r_min_factor: Annotated[float, Field(ge=0)] = 0.0
     angle_range: Annotated[float, Field(gt=0, le=math.pi)] = math.pi / 3
     phi_axis: Literal["x", "reference"] = "x"
+
+
+class _Safety(BaseModel):
+    model_config = _Strict
+    obstacle_margin: Annotated[float, Field(ge=0)] = DEFAULT_OBSTACLE_MARGIN
+    # None: the band's lower bound; "waypoints": the paper's check of the band at the waypoints only
+    ground_clearance: Annotated[float, Field(ge=0)] | Literal["waypoints"] | None = None
+    max_altitude: Annotated[float, Field(gt=0)] | None = None
 
 
 class _ScenarioFile(BaseModel):
@@ -427,6 +520,19 @@ class _ScenarioFile(BaseModel):
     obstacles: list[_Obstacle] = []
     cost: _Cost = _Cost()
     encoding: _Encoding = _Encoding()
+    safety: _Safety = _Safety()
+
+
+def _safety_of(spec: _Safety, altitude: tuple[float, float]) -> SafetyParams:
+    """The [safety] table with the defaults of user scenarios filled in."""
+    if spec.ground_clearance == "waypoints":
+        return SafetyParams(spec.obstacle_margin, None, spec.max_altitude)
+    return user_safety(
+        altitude,
+        obstacle_margin=spec.obstacle_margin,
+        ground_clearance=spec.ground_clearance,
+        max_altitude=spec.max_altitude,
+    )
 
 
 def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = None) -> Scenario:
@@ -445,6 +551,11 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
     else:
         assert t.synthetic is not None
         terrain = synthetic_terrain(t.synthetic.seed, t.synthetic.width, t.synthetic.height)
+    if t.cell_size is not None:
+        try:
+            terrain = terrain.as_metric(None if t.cell_size == "geotiff" else t.cell_size)
+        except TerrainError as exc:
+            raise ScenarioError(f"{p}: terrain.cell_size: {exc}") from exc
     rows = [(o.center[0], o.center[1], o.base, o.radius, o.height) for o in spec.obstacles]
     c = spec.cost
     try:
@@ -457,19 +568,54 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             n_waypoints=n_waypoints if n_waypoints is not None else spec.mission.waypoints,
             obstacles=Cylinders.from_rows(rows),
             cost=CostParams(c.weights, c.uav_size, c.danger_distance, c.turn_max_deg, c.climb_max_deg),
-            encoding=EncodingParams(spec.encoding.r_max_factor, spec.encoding.angle_range, spec.encoding.phi_axis),
+            encoding=EncodingParams(**spec.encoding.model_dump()),
+            geo_origin=t.origin,
+            safety=_safety_of(spec.safety, spec.mission.altitude),
         )
     except ScenarioError as exc:
         raise ScenarioError(f"{p}: {str(exc).split(': ', 1)[-1]}") from exc
 
 
-def resolve_scenario(spec: str, n_waypoints: int | None = None, dem: str | os.PathLike[str] | None = None) -> Scenario:
-    """``paper:N``, ``default`` or a path to a TOML file."""
+def with_safety_options(scenario: Scenario, margin: float | None, ground_clearance: str | None) -> Scenario:
+    """The scenario with the command line's ``--margin`` (m) and ``--ground-clearance`` (m, or ``waypoints`` for
+    the paper's check of the band at the waypoints only); unset options keep the scenario's values."""
+    changes: dict[str, float | None] = {}
+    if margin is not None:
+        if not (math.isfinite(margin) and margin >= 0):
+            raise ScenarioError(f"--margin must be a finite number >= 0 (metres), got {margin:g}")
+        changes["obstacle_margin"] = float(margin)
+    if ground_clearance is not None:
+        text = ground_clearance.strip().lower()
+        if text == "waypoints":
+            changes["ground_clearance"] = None
+        else:
+            try:
+                value = float(text)
+            except ValueError:
+                value = math.nan
+            if not (math.isfinite(value) and value >= 0):
+                raise ScenarioError(
+                    f"--ground-clearance must be a number >= 0 (metres) or 'waypoints', got '{ground_clearance}'"
+                )
+            changes["ground_clearance"] = value
+    return scenario.with_safety(**changes) if changes else scenario
+
+
+def resolve_scenario(
+    spec: str, n_waypoints: int | None = None, dem: str | os.PathLike[str] | None = None, *, metric: bool = False
+) -> Scenario:
+    """``paper:N``, ``default`` or a path to a TOML file; ``metric`` gives a paper case in metres."""
+    if metric and not spec.startswith("paper:"):
+        raise ScenarioError(
+            f"scenario '{spec}': --metric converts the paper's scenarios; give a TOML scenario its "
+            "units with [terrain] cell_size"
+        )
     if spec.startswith("paper:"):
         tail = spec.removeprefix("paper:")
         if not tail.isdigit():
             raise ScenarioError(f"scenario '{spec}': expected paper:1 ... paper:9")
-        return paper_scenario(int(tail), n_waypoints if n_waypoints is not None else 10, dem)
+        sc = paper_scenario(int(tail), n_waypoints if n_waypoints is not None else 10, dem)
+        return sc.to_metric() if metric else sc
     if spec == "default":
         return default_scenario(n_waypoints if n_waypoints is not None else 10)
     if n_waypoints is not None and n_waypoints < 1:
