@@ -254,8 +254,7 @@ class AcoFamily(Optimiser):
             block_len = shape[1] // n_blocks
             use_gauss = np.repeat(rng.random((shape[0], n_blocks)) < 0.5, block_len, axis=1)
         elif p.step_mode == "rank_ant":  # one test per ant, with p_r of its (first) guide's rank
-            first = guides[:, 0].astype(np.float64)
-            p_r = p.pf + (p.p0 - p.pf) * np.exp(-p.mu * (first + 1.0))
+            p_r = gaussian_step_probability(p, guides[:, 0].astype(np.float64) + 1.0)
             use_gauss = np.repeat((rng.random(shape[0]) < p_r)[:, None], shape[1], axis=1)
         else:
             # p_r depends on the guide's rank only: a table over ranks, then looked up.
