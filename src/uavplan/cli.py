@@ -368,81 +368,139 @@ def _waypoint_counts(text: str) -> list[int]:
 
 @app.command()
 def experiment(
-    algorithms: Annotated[str, typer.Option("--algorithms", "-a", help="Comma-separated names.")] = "acosrar",
+    config: Annotated[
+        Path | None, typer.Argument(help="Study file (TOML), e.g. examples/paper_grid.toml; flags override it.")
+    ] = None,
+    algorithms: Annotated[
+        str | None,
+        typer.Option("--algorithms", "-a", help="Comma-separated names (with a study file: keep only these)."),
+    ] = None,
     scenarios: Annotated[
-        str, typer.Option("--scenarios", "-s", help="Comma-separated: paper:1,paper:3 or 'paper'.")
-    ] = ("paper"),
-    waypoints: Annotated[str, typer.Option("--waypoints", "-n", help="Comma-separated waypoint counts.")] = "10",
-    seeds: Annotated[int, typer.Option("--seeds", min=1, help="Seeds 1..N per cell (the paper uses 30).")] = 30,
-    pop: PopOpt = 500,
-    iters: Annotated[int, typer.Option("--iters", min=1, help="Iterations after the initial population.")] = 200,
-    profile: ProfileOpt = "paper",
-    out: Annotated[Path, typer.Option("--out", "-o", help="Folder; results.jsonl there is appended and resumed.")] = (
-        Path("runs/experiment")
-    ),
-    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="Parallel processes.")] = 1,
-    reference: Annotated[str | None, typer.Option("--reference", help="Algorithm the rank-sum tests compare to.")] = (
+        str | None, typer.Option("--scenarios", "-s", help="Comma-separated: paper:1,paper:3, 'paper' or files.")
+    ] = None,
+    waypoints: Annotated[str | None, typer.Option("--waypoints", "-n", help="Comma-separated waypoint counts.")] = (
         None
     ),
+    runs: Annotated[
+        int | None, typer.Option("--runs", "--seeds", min=1, help="Runs per cell (the paper uses 30).")
+    ] = None,
+    base_seed: Annotated[
+        int | None, typer.Option("--base-seed", min=0, help="Run i uses SeedSequence([base seed, i]).")
+    ] = None,
+    pop: Annotated[int | None, typer.Option("--pop", min=1, help="Population / archive size.")] = None,
+    iters: Annotated[
+        int | None, typer.Option("--iters", min=1, help="Iterations after the initial population.")
+    ] = None,
+    evals: Annotated[
+        int | None, typer.Option("--evals", min=1, help="Budget in fitness evaluations (instead of --iters).")
+    ] = None,
+    profile: Annotated[str | None, typer.Option("--profile", help="paper (default) or code.")] = None,
+    name: Annotated[str | None, typer.Option("--name", help="Experiment name in the store.")] = None,
+    store: Annotated[Path | None, typer.Option("--store", help="Results store (SQLite), resumed.")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="Folder for the store (OUT/results.db) if --store is not given.")
+    ] = None,
+    jobs: Annotated[
+        int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: every core).")
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Run on a Dask cluster: tcp://HOST:PORT of its scheduler.")
+    ] = None,
+    reference: Annotated[
+        str | None, typer.Option("--reference", help="Variant the summary's rank-sum tests compare to.")
+    ] = None,
     dem: DemOpt = None,
+    export_jsonl: Annotated[
+        Path | None, typer.Option("--export-jsonl", help="Write the store's records as JSON lines, then stop.")
+    ] = None,
+    export_table: Annotated[
+        Path | None,
+        typer.Option("--export-csv", help="Write the records as CSV (a .parquet name: Parquet), then stop."),
+    ] = None,
+    import_jsonl: Annotated[
+        Path | None, typer.Option("--import-jsonl", help="Import an old results.jsonl (or its folder), then stop.")
+    ] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Check the study and count its runs; run nothing.")] = (
+        False
+    ),
 ) -> None:
-    """Run an algorithms × scenarios × seeds grid (resumable) and print mean ± std with Wilcoxon tests."""
-    from .experiments import RunSpec, record_key, run_grid, summarise
+    """Run a study (algorithms × scenarios × waypoints × runs) into a resumable store and print mean ± std per cell."""
     from .files import prepare_output_dir
-    from .optimisers import get_algorithm
-    from .planner import budget_for, check_plan_request, check_profile
-    from .scenario import resolve_scenario
+    from .study.config import load_study, study_from_flags
+    from .study.store import Store
+    from .study.summary import summarise
 
-    algs = [get_algorithm(a).name for a in _split(algorithms)]
-    if not algs:
-        raise ParameterError("--algorithms names no algorithm")
-    scs = [f"paper:{i}" for i in range(1, 10)] if scenarios == "paper" else _split(scenarios)
-    if not scs:
+    if store is None:
+        store = (prepare_output_dir(out) if out is not None else Path(".")) / "results.db"
+    if import_jsonl is not None or export_jsonl is not None or export_table is not None:
+        with Store(store, create=import_jsonl is not None) as db:
+            if import_jsonl is not None:
+                from .study.legacy import import_jsonl as do_import
+
+                count = do_import(import_jsonl, db, name, str(dem) if dem else None)
+                typer.echo(f"imported {count} runs from {import_jsonl} into {store}")
+            for target, write in ((export_jsonl, db.export_jsonl), (export_table, db.export_table)):
+                if target is not None:
+                    typer.echo(f"wrote {write(target, name)} records to {target}")
+        return
+
+    overrides: dict[str, Any] = {
+        "name": name,
+        "algorithms": _split(algorithms) if algorithms is not None else None,
+        "scenarios": _split(scenarios) if scenarios is not None else None,
+        "waypoints": _waypoint_counts(waypoints) if waypoints is not None else None,
+        "runs": runs,
+        "base_seed": base_seed,
+        "pop_size": pop,
+        "iterations": iters,
+        "evaluations": evals,
+        "profile": profile,
+    }
+    if overrides["scenarios"] == []:
         raise ParameterError("--scenarios names no scenario")
-    ns = _waypoint_counts(waypoints)
-    check_profile(profile)
-    budget_for(pop, iters, None)
-    ref = get_algorithm(reference).name if reference else algs[0]
-    if ref not in algs:
-        raise ParameterError(f"--reference {ref} is not one of --algorithms ({', '.join(algs)})")
-    for sc_name in scs:  # fail fast on a bad scenario, a missing DEM or an oversized batch, before any run starts
-        for n in ns:
-            sc = resolve_scenario(sc_name, n, str(dem) if dem else None)
-            for a in algs:
-                check_plan_request(sc, a, pop_size=pop, profile=profile)
-    prepare_output_dir(out)
-    specs = [
-        RunSpec(a, sc, n, seed, pop, iters, profile)
-        for sc in scs
-        for n in ns
-        for a in algs
-        for seed in range(1, seeds + 1)
-    ]
-    total = len(specs)
-    count = 0
+    if config is not None:
+        study = load_study(config).with_overrides(**overrides)
+    else:
+        chosen = overrides.pop("algorithms")
+        study = study_from_flags(["acosrar"] if chosen is None else chosen, **overrides)
+    from .study.runner import other_settings, records_of, run_tasks
+    from .study.tasks import expand
 
-    def tick(record: dict[str, object]) -> None:
-        nonlocal count
-        count += 1
-        cost = record["cost"]
-        typer.echo(
-            f"[{count}] {record['algorithm']} {record['scenario']} n={record['waypoints']} seed={record['seed']}: "
-            f"{cost if cost is None else round(float(cost), 2)} ({float(record['wall_time_s']):.2f} s)",  # type: ignore[arg-type]
-            err=True,
-        )
-
-    records = run_grid(specs, out / "results.jsonl", jobs=jobs, dem=str(dem) if dem else None, on_record=tick)
-    wanted = {s.key for s in specs}
-    records = [r for r in records if record_key(r) in wanted]
-    typer.echo(f"{len(records)} of {total} runs in {out / 'results.jsonl'}")
+    tasks = expand(study, str(dem) if dem else None)
+    labels = list(dict.fromkeys(t.label for t in tasks))
+    ref = reference or labels[0]
+    if ref not in labels and ref not in {t.algorithm for t in tasks}:
+        raise ParameterError(f"--reference {ref} is not one of the study's variants ({', '.join(labels)})")
+    distinct = len({t.run_id for t in tasks})
+    typer.echo(f"study {study.name}: {len(tasks)} runs ({distinct} distinct) in {store}", err=True)
+    if dry_run:
+        return
+    with Store(store) as db:
+        stale = other_settings(db, tasks)
+        if stale:
+            typer.echo(
+                f"warning: experiment {study.name} in {store} also holds {stale} runs of other settings; "
+                "give this study another --name to keep them apart",
+                err=True,
+            )
+        done = run_tasks(tasks, db, jobs=jobs, scheduler=scheduler)
+        records = records_of(db, tasks)
+    per_run = sum(r.wall_time_s for r in records) / len(records) if records else 0.0
+    typer.echo(
+        f"{len(records)} of {len(tasks)} runs in {store}: {done.ran} ran now, {done.skipped} were there, "
+        f"{done.failed} failed; {done.seconds:.1f} s, optimiser {per_run:.2f} s per run"
+    )
     rows = summarise(records, ref)
-    typer.echo(f"{'algorithm':<10} {'scenario':<9} {'n':>3} {'mean ± std':>22} {'best':>9} {'p':>9} {'time s':>7}")
+    width = max([len(r.label) for r in rows] + [9])
+    typer.echo(f"{'variant':<{width}} {'scenario':<9} {'n':>3} {'mean ± std':>22} {'best':>9} {'p':>9} {'time s':>7}")
     for r in rows:
         p = "" if r.p_value is None else f"{r.p_value:.2g}"
         typer.echo(
-            f"{r.algorithm:<10} {r.scenario:<9} {r.waypoints:>3} {r.cell():>22} {r.best:>9.1f} {p:>9} "
+            f"{r.label:<{width}} {r.scenario:<9} {r.waypoints:>3} {r.cell():>22} {r.best:>9.1f} {p:>9} "
             f"{r.mean_time_s:>7.2f}"
         )
+    if done.failed:
+        typer.echo(f"warning: {done.failed} runs failed (kept in the store; rerun to retry them)", err=True)
 
 
 @app.command()

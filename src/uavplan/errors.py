@@ -49,3 +49,11 @@ class ResourceLimitError(UavplanError):
 
 class OutputPathError(UavplanError):
     """An output folder that is an existing file, cannot be created or is not writable."""
+
+
+class StudyConfigError(UavplanError):
+    """A study file (TOML) or command-line grid with an unknown key, algorithm or a bad value."""
+
+
+class StoreError(UavplanError):
+    """A results store that cannot be used: not a uavplan store, or written by an incompatible version."""

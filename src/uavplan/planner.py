@@ -6,7 +6,7 @@ import json
 import math
 import os
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any, Literal
@@ -163,6 +163,18 @@ def check_plan_request(
     _optimiser_for(scenario, algorithm, pop_size, profile, params)
 
 
+def resolved_params(
+    scenario: Scenario,
+    algorithm: str,
+    *,
+    pop_size: int = 500,
+    profile: str = "paper",
+    params: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Every parameter the optimiser of a :func:`plan_path` call with these settings would run with (checked)."""
+    return asdict(_optimiser_for(scenario, algorithm, pop_size, profile, params).params)
+
+
 def plan_path(
     scenario: Scenario,
     algorithm: str = "acosrar",
@@ -245,5 +257,6 @@ __all__ = [
     "check_profile",
     "make_problem",
     "plan_path",
+    "resolved_params",
     "write_plan",
 ]

@@ -48,7 +48,8 @@ class RunRecord:
     scenario_hash: str  # content hash of DEM, obstacles and mission
     waypoints: int
     run_index: int  # 0-based index of the run within its cell; the seed derives from it
-    seed: int  # the seed material actually used (from SeedSequence(base_seed, run_index))
+    seed: int  # the study's base seed: the run's generator is default_rng(SeedSequence([seed, run_index]))
+    # (runs imported from old JSON-lines files used default_rng(seed); their config says seeding "legacy")
     pop_size: int
     budget: int  # evaluations
     profile: str
@@ -62,3 +63,5 @@ class RunRecord:
     path: list[list[float]]  # start, waypoints, goal (z above ground)
     history: tuple[float, ...] = field(default=())  # best-so-far at history_grid(budget)
     sweep: dict[str, Any] = field(default_factory=dict)  # values of swept parameters, e.g. {"mu": 0.5, "lam": 2}
+    repair_style: str = ""  # resolved repair style ("exact" or "reference"; "" when unknown, e.g. imported)
+    config: dict[str, Any] = field(default_factory=dict)  # the full effective configuration run_id hashes
