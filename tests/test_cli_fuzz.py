@@ -382,7 +382,7 @@ def test_experiment_options(seeds, jobs, waypoints, algorithms, reference) -> No
         args += ["--reference", reference]
     res = invoke(args)
     if res.exit_code == 0:
-        assert (out / "results.jsonl").is_file()
+        assert (out / "results.db").is_file()
 
 
 # ------------------------------------------------------------------------------------ fixed cases

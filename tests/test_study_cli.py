@@ -1,0 +1,73 @@
+"""``uavplan experiment``: a study file with flag overrides, the flag-only form, exports and one-line errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from typer.testing import CliRunner
+
+from uavplan.cli import app
+
+STUDY = """
+name = "cli"
+scenarios = ["default"]
+waypoints = [3]
+runs = 5
+pop_size = 8
+iterations = 2
+
+[[algorithms]]
+name = "acor"
+
+[[algorithms]]
+name = "acosrar"
+label = "ours"
+"""
+
+
+def _invoke(*args: str) -> Any:
+    return CliRunner().invoke(app, list(args))
+
+
+def test_study_file_with_overrides_then_exports(tmp_path: Path) -> None:
+    config = tmp_path / "study.toml"
+    config.write_text(STUDY, encoding="utf-8")
+    db = str(tmp_path / "r.db")
+    res = _invoke("experiment", str(config), "--store", db, "--runs", "2", "--jobs", "1", "--reference", "ours")
+    assert res.exit_code == 0, res.stderr
+    assert "4 of 4 runs in" in res.stdout and "4 ran now, 0 were there, 0 failed" in res.stdout
+    assert "ours" in res.stdout and "ACO_R" in res.stdout and "±" in res.stdout
+    assert "study cli: 4 runs" in res.stderr and "finished: 4/4 runs, 0 failed" in res.stderr
+    res = _invoke("experiment", str(config), "--store", db, "--runs", "2", "--dry-run")
+    assert res.exit_code == 0 and "study cli: 4 runs (4 distinct)" in res.stderr
+    jsonl, table = tmp_path / "r.jsonl", tmp_path / "r.csv"
+    res = _invoke("experiment", "--store", db, "--export-jsonl", str(jsonl), "--export-csv", str(table))
+    assert res.exit_code == 0 and "wrote 4 records" in res.stdout
+    rows = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    assert {r["label"] for r in rows} == {"ACO_R", "ours"} and len(table.read_text().splitlines()) == 5
+    # Another --pop is another set of runs in the same experiment: said, not mixed silently.
+    res = _invoke("experiment", str(config), "--store", db, "--runs", "1", "--pop", "9", "--jobs", "1")
+    assert res.exit_code == 0 and "also holds 4 runs of other settings" in res.stderr
+    assert "2 of 2 runs" in res.stdout
+
+
+def test_flag_only_form_and_one_line_errors(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = _invoke("experiment", "-a", "acor,pso", "-s", "default", "-n", "3", "--seeds", "2", "--pop", "8",
+                  "--iters", "2", "-j", "1", "-o", str(out))  # fmt: skip
+    assert res.exit_code == 0, res.stderr
+    assert (out / "results.db").is_file() and "4 of 4 runs" in res.stdout
+    bad = tmp_path / "bad.toml"
+    for text, message in (
+        ('runz = 1\n[[algorithms]]\nname = "acor"\n', "runz: unknown key"),
+        ('[[algorithms]]\nname = "acorr"\n', "algorithms[0].name: unknown algorithm 'acorr'"),
+    ):
+        bad.write_text(text, encoding="utf-8")
+        res = _invoke("experiment", str(bad), "--store", str(tmp_path / "x.db"))
+        assert res.exit_code == 2 and res.stderr.count("\n") == 1 and message in res.stderr, res.stderr
+    res = _invoke("experiment", "-a", "acor", "-s", "default", "--reference", "pso", "--dry-run")
+    assert res.exit_code == 2 and "--reference pso is not one of the study's variants (ACO_R)" in res.stderr
+    res = _invoke("experiment", "--store", str(tmp_path / "none.db"), "--export-jsonl", str(tmp_path / "o.jsonl"))
+    assert res.exit_code == 2 and "does not exist" in res.stderr

@@ -1,0 +1,134 @@
+"""Running a grid: the same store whatever runs it (1 or 2 processes, a Dask cluster, killed and resumed)."""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from study_helpers import contents, tiny_study
+
+from uavplan.study.progress import GridProgress
+from uavplan.study.runner import records_of, run_study, run_tasks
+from uavplan.study.store import Store
+from uavplan.study.tasks import expand
+from uavplan.study.worker import Failure
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The tiny grid run in this process, one run after the other."""
+    path = tmp_path_factory.mktemp("ref") / "r.db"
+    with Store(path) as store:
+        _, done = run_study(tiny_study(), store, jobs=1, progress=io.StringIO())
+        assert done.ran == 6 and done.failed == 0
+        return contents(store)
+
+
+def test_two_worker_processes_give_the_same_store(tmp_path: Path, reference: dict) -> None:
+    with Store(tmp_path / "r.db") as store:
+        _, done = run_study(tiny_study(), store, jobs=2, progress=io.StringIO())
+        assert done.ran == 6
+        assert contents(store) == reference
+        # Resuming does nothing; more runs per cell only add the new ones.
+        _, again = run_study(tiny_study(), store, jobs=2, progress=io.StringIO())
+        assert (again.ran, again.skipped) == (0, 6)
+        tasks, more = run_study(tiny_study(runs=4), store, jobs=1, progress=io.StringIO())
+        assert (more.ran, more.skipped) == (2, 6) and len(records_of(store, tasks)) == 8
+
+
+def test_a_failing_run_is_recorded_not_fatal(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from uavplan.study import worker
+
+    real = worker._plan
+
+    def flaky(task, sc, pop_size, budget):
+        if task.algorithm == "pso" and task.run_index == 1 and pop_size == task.pop_size:
+            raise RuntimeError("boom")
+        return real(task, sc, pop_size, budget)
+
+    monkeypatch.setattr(worker, "_plan", flaky)
+    seen: list = []
+    with Store(tmp_path / "r.db") as store:
+        done = run_tasks(expand(tiny_study()), store, jobs=1, progress=io.StringIO(), on_outcome=seen.append)
+        assert (done.ran, done.failed) == (5, 1)
+        (failure,) = store.failures()
+        assert failure.message == "RuntimeError: boom" and failure.label == "PSO"
+        assert sum(isinstance(o, Failure) for o in seen) == 1
+        monkeypatch.setattr(worker, "_plan", real)
+        done = run_tasks(expand(tiny_study()), store, jobs=1, progress=io.StringIO())
+        assert (done.ran, done.skipped, done.failed) == (1, 5, 0) and store.failures() == []
+
+
+def _grid_command(config: Path, store: Path, jobs: int) -> list[str]:
+    code = "from uavplan.cli import main; main()"
+    return [sys.executable, "-c", code, "experiment", str(config), "--store", str(store), "--jobs", str(jobs)]
+
+
+def _count(store: Path) -> int:
+    try:
+        db = sqlite3.connect(store, timeout=5)
+        try:
+            return int(db.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+        finally:
+            db.close()
+    except sqlite3.OperationalError:  # not created yet
+        return 0
+
+
+def test_sigkill_then_resume_gives_the_uninterrupted_store(tmp_path: Path) -> None:
+    config = tmp_path / "grid.toml"
+    config.write_text(
+        'name = "killed"\nscenarios = ["default"]\nwaypoints = [3]\nruns = 40\nbase_seed = 3\npop_size = 30\n'
+        'iterations = 12\n[[algorithms]]\nname = "acor"\n',
+        encoding="utf-8",
+    )
+    env = {**os.environ, "UAVPLAN_DEBUG": "1"}
+    killed = tmp_path / "killed.db"
+    proc = subprocess.Popen(
+        _grid_command(config, killed, 2), env=env, start_new_session=True, stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.monotonic() + 50
+    while _count(killed) < 3 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)  # the client and its workers, mid-grid
+    proc.wait()
+    at_kill = _count(killed)
+    assert 3 <= at_kill < 40, (
+        f"the grid was not killed mid-way ({at_kill} runs): {proc.stderr.read() if proc.stderr else ''}"
+    )
+    resumed = subprocess.run(_grid_command(config, killed, 1), env=env, capture_output=True, text=True, timeout=55)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{40 - at_kill} ran now, {at_kill} were there" in resumed.stdout
+    with Store(tmp_path / "whole.db") as whole, Store(killed) as store:
+        from uavplan.study.config import load_study
+
+        run_study(load_study(config), whole, jobs=1, progress=io.StringIO())
+        assert contents(store) == contents(whole) and len(contents(whole)) == 40
+
+
+def test_a_dask_cluster_gives_the_same_store(tmp_path: Path, reference: dict) -> None:
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster,
+        Store(tmp_path / "r.db") as store,
+    ):
+        _, done = run_study(tiny_study(), store, scheduler=cluster.scheduler_address, progress=io.StringIO())
+        assert done.ran == 6 and contents(store) == reference
+
+
+def test_progress_lines_when_not_a_terminal() -> None:
+    out = io.StringIO()
+    with GridProgress(3, stream=out, interval=0.0) as bar:
+        bar.advance()
+        bar.advance(failed=True)
+        bar.advance()
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("1/3 runs, 0 failed, elapsed 0:00, ETA ")
+    assert lines[-1].startswith("finished: 3/3 runs, 1 failed")
