@@ -20,6 +20,11 @@ from .tasks import Task, package_version, scenario_hash
 #: Warm-up size: enough for one initial population and one iteration of every optimiser.
 _WARM_POP = 8
 _warmed: set[tuple[Any, ...]] = set()
+#: Fields a record takes from its task unchanged.
+_SHARED_FIELDS = (
+    "run_id", "experiment", "label", "algorithm", "scenario", "case", "scenario_hash", "waypoints", "run_index",
+    "pop_size", "budget", "profile", "repair_style",
+)  # fmt: skip
 _scenarios: dict[tuple[str, int, str | None], tuple[Scenario, str]] = {}
 
 
@@ -124,21 +129,11 @@ def record_of(
     history: tuple[float, ...] = (),
 ) -> RunRecord:
     """The record of a finished task."""
+    shared = {name: getattr(task, name) for name in _SHARED_FIELDS}
     return RunRecord(
-        run_id=task.run_id,
-        experiment=task.experiment,
-        label=task.label,
-        algorithm=task.algorithm,
+        **shared,
         params=dict(task.params),
-        scenario=task.scenario,
-        case=task.case,
-        scenario_hash=task.scenario_hash,
-        waypoints=task.waypoints,
-        run_index=task.run_index,
         seed=task.base_seed,
-        pop_size=task.pop_size,
-        budget=task.budget,
-        profile=task.profile,
         encoding=dict(task.encoding_overrides),
         version=package_version(),
         cost=float(cost) if math.isfinite(cost) else math.inf,
@@ -149,6 +144,5 @@ def record_of(
         path=path,
         history=history,
         sweep=dict(task.sweep),
-        repair_style=task.repair_style,
         config=task.identity(),
     )
