@@ -47,10 +47,15 @@ def test_study_file_with_overrides_then_exports(tmp_path: Path) -> None:
     assert res.exit_code == 0 and "wrote 4 records" in res.stdout
     rows = [json.loads(line) for line in jsonl.read_text().splitlines()]
     assert {r["label"] for r in rows} == {"ACO_R", "ours"} and len(table.read_text().splitlines()) == 5
-    # Another --pop is another set of runs in the same experiment: said, not mixed silently.
+    # Another --pop is another set of runs: the experiment's cells now show them (said, not mixed silently).
     res = _invoke("experiment", str(config), "--store", db, "--runs", "1", "--pop", "9", "--jobs", "1")
-    assert res.exit_code == 0 and "also holds 4 runs of other settings" in res.stderr
+    assert res.exit_code == 0 and "2 runs replace runs of other settings" in res.stderr
     assert "2 of 2 runs" in res.stdout
+    res = _invoke("experiment", "--store", db, "--name", "cli", "--export-jsonl", str(jsonl))
+    rows = [json.loads(line) for line in jsonl.read_text().splitlines()]
+    assert sorted((r["label"], r["run_index"], r["pop_size"]) for r in rows) == [
+        ("ACO_R", 0, 9), ("ACO_R", 1, 8), ("ours", 0, 9), ("ours", 1, 8)
+    ]  # fmt: skip
 
 
 def test_flag_only_form_and_one_line_errors(tmp_path: Path) -> None:

@@ -173,3 +173,20 @@ def test_the_store_is_refused_cleanly_by_the_cli(tmp_path: Path) -> None:
     (tmp_path / "x.db").write_text("not sqlite " * 20)
     res = CliRunner().invoke(app, ["experiment", "--store", str(tmp_path / "x.db"), "--export-jsonl", "o.jsonl"])
     assert res.exit_code == 2 and res.stderr.startswith("error: ") and "not a uavplan results store" in res.stderr
+
+
+def test_a_cell_planned_again_with_other_settings_shows_the_new_run(tmp_path: Path) -> None:
+    first, second = expand(tiny_study(runs=1)), expand(tiny_study(runs=1, pop_size=9))
+    with Store(tmp_path / "r.db") as store:
+        assert store.plan(first) == 0
+        for t in first:
+            store.add(run(t))
+        assert store.plan(first) == 0 and store.plan(second) == 2
+        assert {p.status for p in store.planned("tiny")} == {"pending"}
+        for t in second:
+            store.add(run(t))
+        assert {r.pop_size for r in store.records("tiny")} == {9} and len(store.records()) == 2
+        # The first settings' runs are kept and come back without running when those settings do.
+        assert {t.run_id for t in first} <= store.done_ids()
+        assert store.plan(first) == 2 and {r.pop_size for r in store.records()} == {8}
+        assert all(r.host for r in store.records())

@@ -395,7 +395,9 @@ def experiment(
         int | None, typer.Option("--evals", min=1, help="Budget in fitness evaluations (instead of --iters).")
     ] = None,
     profile: Annotated[str | None, typer.Option("--profile", help="paper (default) or code.")] = None,
-    name: Annotated[str | None, typer.Option("--name", help="Experiment name in the store.")] = None,
+    name: Annotated[
+        str | None, typer.Option("--name", help="Experiment name in the store (with --export-*: export only it).")
+    ] = None,
     store: Annotated[Path | None, typer.Option("--store", help="Results store (SQLite), resumed.")] = None,
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help="Folder for the store (OUT/results.db) if --store is not given.")
@@ -463,7 +465,7 @@ def experiment(
     else:
         chosen = overrides.pop("algorithms")
         study = study_from_flags(["acosrar"] if chosen is None else chosen, **overrides)
-    from .study.runner import other_settings, records_of, run_tasks
+    from .study.runner import records_of, run_tasks
     from .study.tasks import expand
 
     tasks = expand(study, str(dem) if dem else None)
@@ -476,11 +478,11 @@ def experiment(
     if dry_run:
         return
     with Store(store) as db:
-        stale = other_settings(db, tasks)
-        if stale:
+        replaced = db.plan(tasks)
+        if replaced:
             typer.echo(
-                f"warning: experiment {study.name} in {store} also holds {stale} runs of other settings; "
-                "give this study another --name to keep them apart",
+                f"warning: experiment {study.name} in {store}: {replaced} runs replace runs of other settings "
+                "(those stay in the store; give this study another --name to keep both in view)",
                 err=True,
             )
         done = run_tasks(tasks, db, jobs=jobs, scheduler=scheduler)

@@ -65,3 +65,4 @@ class RunRecord:
     sweep: dict[str, Any] = field(default_factory=dict)  # values of swept parameters, e.g. {"mu": 0.5, "lam": 2}
     repair_style: str = ""  # resolved repair style ("exact" or "reference"; "" when unknown, e.g. imported)
     config: dict[str, Any] = field(default_factory=dict)  # the full effective configuration run_id hashes
+    host: str = ""  # machine that ran it (wall times of a cluster mix machines)

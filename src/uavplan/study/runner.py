@@ -203,14 +203,3 @@ def records_of(store: Store, tasks: Sequence[Task]) -> list[RunRecord]:
     wanted = {(t.experiment, t.label, t.run_id) for t in tasks}
     experiments = {t.experiment for t in tasks}
     return [r for e in sorted(experiments) for r in store.records(e) if (r.experiment, r.label, r.run_id) in wanted]
-
-
-def other_settings(store: Store, tasks: Sequence[Task]) -> int:
-    """How many runs the store's experiments of these tasks asked for earlier under other settings."""
-    wanted = {(t.experiment, t.label, t.run_id) for t in tasks}
-    return sum(
-        1
-        for e in sorted({t.experiment for t in tasks})
-        for p in store.planned(e)
-        if (p.experiment, p.label, p.run_id) not in wanted
-    )

@@ -5,8 +5,9 @@ Tables:
 - ``runs``: one row per finished run, keyed by run_id (the hash of its full configuration), with the
   resolved configuration as JSON, cost and terms, feasibility, evaluations, optimiser wall time, the
   best path and the best-so-far history on :func:`~uavplan.study.records.history_grid`;
-- ``tasks``: which runs each experiment asked for, under which label and sweep point (several
-  experiments can share a run: the ablation's ACO_R is Table 6's);
+- ``tasks``: the run each cell (experiment, label, scenario, waypoints, run index) of an experiment
+  asked for last, with its sweep point (several experiments can share a run: the ablation's ACO_R is
+  Table 6's);
 - ``failures``: runs that raised, with the message (retried when the grid is run again);
 - ``meta``: the schema version; a store of another version is refused with a clear message.
 
@@ -63,6 +64,7 @@ CREATE TABLE IF NOT EXISTS runs (
     path TEXT NOT NULL,
     history TEXT NOT NULL,
     config TEXT NOT NULL,
+    host TEXT NOT NULL,
     finished_at TEXT NOT NULL
 );
 CREATE TABLE IF NOT EXISTS tasks (
@@ -75,7 +77,7 @@ CREATE TABLE IF NOT EXISTS tasks (
     case_no INTEGER,
     waypoints INTEGER NOT NULL,
     run_index INTEGER NOT NULL,
-    PRIMARY KEY (experiment, label, run_id)
+    PRIMARY KEY (experiment, label, scenario, waypoints, run_index)
 );
 CREATE INDEX IF NOT EXISTS tasks_by_run ON tasks (run_id);
 CREATE TABLE IF NOT EXISTS failures (
@@ -91,7 +93,8 @@ CREATE TABLE IF NOT EXISTS failures (
 
 _RUN_COLUMNS = (
     "run_id, algorithm, params, scenario, case_no, scenario_hash, waypoints, run_index, seed, pop_size, budget, "
-    "profile, encoding, repair_style, version, cost, feasible, terms, evaluations, wall_time_s, path, history, config"
+    "profile, encoding, repair_style, version, cost, feasible, terms, evaluations, wall_time_s, path, history, config, "
+    "host"
 )
 
 
@@ -198,8 +201,15 @@ class Store:
 
     # ------------------------------------------------------------------------------------------ writing
 
-    def plan(self, tasks: Iterable[Task]) -> None:
-        """Record which runs an experiment asks for (idempotent), so a report can say what is missing."""
+    def plan(self, tasks: Iterable[Task]) -> int:
+        """Record which run each cell of an experiment asks for, so a report can say what is missing.
+
+        A cell (experiment, label, scenario, waypoints, run index) holds one run: planning it again
+        with other settings points it at the new run (the old run stays in ``runs``, under its run_id,
+        and is reused if those settings come back). Returns how many cells changed their run.
+        """
+        tasks = list(tasks)
+        before = self._cell_runs()
         rows = [
             (
                 t.experiment,
@@ -215,15 +225,24 @@ class Store:
             for t in tasks
         ]
         with self._db:
-            self._db.executemany("INSERT OR IGNORE INTO tasks VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
+            self._db.executemany("INSERT OR REPLACE INTO tasks VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
+        return sum(
+            1
+            for t in tasks
+            if before.get((t.experiment, t.label, t.scenario, t.waypoints, t.run_index), t.run_id) != t.run_id
+        )
+
+    def _cell_runs(self) -> dict[tuple[str, str, str, int, int], str]:
+        rows = self._db.execute("SELECT experiment, label, scenario, waypoints, run_index, run_id FROM tasks")
+        return {(e, lab, sc, n, i): rid for e, lab, sc, n, i, rid in rows}
 
     def add(self, record: RunRecord) -> None:
-        """Keep one finished run (one transaction): its row, its experiment's task row, no failure left."""
+        """Keep one finished run (one transaction): its row, its experiment's cell, no failure left."""
         r = record
         with self._db:
             self._db.execute(
                 f"INSERT OR REPLACE INTO runs ({_RUN_COLUMNS}, finished_at) "
-                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     r.run_id,
                     r.algorithm,
@@ -248,11 +267,12 @@ class Store:
                     _dumps(r.path),
                     _dumps(list(r.history)),
                     _dumps(r.config),
+                    r.host,
                     _now(),
                 ),
             )
             self._db.execute(
-                "INSERT OR IGNORE INTO tasks VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT OR REPLACE INTO tasks VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     r.experiment,
                     r.label,

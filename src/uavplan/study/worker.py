@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import socket
 import traceback
 from dataclasses import dataclass
 from typing import Any
@@ -145,4 +146,5 @@ def record_of(
         history=history,
         sweep=dict(task.sweep),
         config=task.identity(),
+        host=socket.gethostname(),
     )
