@@ -315,12 +315,8 @@ class Store:
             f"SELECT t.experiment, t.label, t.sweep, {', '.join('r.' + c.strip() for c in _RUN_COLUMNS.split(','))} "
             "FROM tasks t JOIN runs r ON r.run_id = t.run_id"
         )
-        args: tuple[Any, ...] = ()
-        if experiment is not None:
-            sql += " WHERE t.experiment = ?"
-            args = (experiment,)
-        sql += " ORDER BY t.experiment, t.label, r.scenario, r.waypoints, r.run_index, r.run_id"
-        return [_record(row) for row in self._db.execute(sql, args)]
+        order = "t.experiment, t.label, r.scenario, r.waypoints, r.run_index, r.run_id"
+        return [_record(row) for row in self._select(sql, "t.experiment", experiment, order)]
 
     def planned(self, experiment: str | None = None) -> list[PlannedRun]:
         """Every run the experiment asked for, with its status (``done``, ``failed`` or ``pending``)."""
@@ -330,25 +326,25 @@ class Store:
             "ELSE 'pending' END FROM tasks t LEFT JOIN runs r ON r.run_id = t.run_id "
             "LEFT JOIN failures f ON f.run_id = t.run_id"
         )
-        args: tuple[Any, ...] = ()
-        if experiment is not None:
-            sql += " WHERE t.experiment = ?"
-            args = (experiment,)
-        sql += " ORDER BY t.experiment, t.label, t.scenario, t.waypoints, t.run_index"
+        order = "t.experiment, t.label, t.scenario, t.waypoints, t.run_index"
         return [
             PlannedRun(e, lab, rid, alg, sc, case, n, idx, json.loads(sweep), status)
-            for e, lab, rid, alg, sc, case, n, idx, sweep, status in self._db.execute(sql, args)
+            for e, lab, rid, alg, sc, case, n, idx, sweep, status in self._select(
+                sql, "t.experiment", experiment, order
+            )
         ]
 
     def failures(self, experiment: str | None = None) -> list[FailedRun]:
         """Runs that raised and have not succeeded since."""
         sql = "SELECT run_id, experiment, label, message, detail, config FROM failures"
-        args: tuple[Any, ...] = ()
-        if experiment is not None:
-            sql += " WHERE experiment = ?"
-            args = (experiment,)
-        sql += " ORDER BY experiment, label, run_id"
-        return [FailedRun(a, b, c, d, e, json.loads(f)) for a, b, c, d, e, f in self._db.execute(sql, args)]
+        rows = self._select(sql, "experiment", experiment, "experiment, label, run_id")
+        return [FailedRun(a, b, c, d, e, json.loads(f)) for a, b, c, d, e, f in rows]
+
+    def _select(self, sql: str, column: str, experiment: str | None, order: str) -> list[tuple[Any, ...]]:
+        """Rows of ``sql``, only ``experiment``'s when given (``column`` holds the name), in ``order``."""
+        if experiment is None:
+            return list(self._db.execute(f"{sql} ORDER BY {order}"))
+        return list(self._db.execute(f"{sql} WHERE {column} = ? ORDER BY {order}", (experiment,)))
 
     # ------------------------------------------------------------------------------------------ flat files
 
