@@ -132,3 +132,16 @@ def test_progress_lines_when_not_a_terminal() -> None:
     lines = out.getvalue().splitlines()
     assert lines[0].startswith("1/3 runs, 0 failed, elapsed 0:00, ETA ")
     assert lines[-1].startswith("finished: 3/3 runs, 1 failed")
+    out = io.StringIO()
+    with pytest.raises(KeyboardInterrupt), GridProgress(3, stream=out, interval=60.0) as bar:
+        bar.advance()
+        raise KeyboardInterrupt
+    assert out.getvalue().startswith("stopped: 1/3 runs, 0 failed")
+
+
+def test_progress_bar_on_a_terminal() -> None:
+    out = io.StringIO()
+    with GridProgress(2, stream=out, bar=True) as bar:
+        bar.advance()
+        bar.advance(failed=True)
+    assert "2/2" in out.getvalue() and "failures 1" in out.getvalue()

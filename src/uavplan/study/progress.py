@@ -50,11 +50,11 @@ class GridProgress:
             self._bar.start()
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
         if self._bar is not None:
             self._bar.stop()
         elif self.total:
-            self._line(final=True)
+            self._line(final="finished" if exc_type is None else "stopped")
 
     def advance(self, failed: bool = False) -> None:
         """One run finished (or failed)."""
@@ -74,12 +74,12 @@ class GridProgress:
             return None
         return (time.monotonic() - self._t0) / self.done * (self.total - self.done)
 
-    def _line(self, final: bool = False) -> None:
+    def _line(self, final: str = "") -> None:
         elapsed = time.monotonic() - self._t0
         eta = self.eta()
         tail = "" if final or eta is None else f", ETA {_duration(eta)}"
         self.stream.write(
-            f"{'finished: ' if final else ''}{self.done}/{self.total} runs, {self.failed} failed, "
+            f"{final + ': ' if final else ''}{self.done}/{self.total} runs, {self.failed} failed, "
             f"elapsed {_duration(elapsed)}{tail}\n"
         )
         self.stream.flush()
