@@ -42,6 +42,7 @@ def test_study_file_with_overrides_then_exports(tmp_path: Path) -> None:
     assert "study cli: 4 runs" in res.stderr and "finished: 4/4 runs, 0 failed" in res.stderr
     res = _invoke("experiment", str(config), "--store", db, "--runs", "2", "--dry-run")
     assert res.exit_code == 0 and "study cli: 4 runs (4 distinct)" in res.stderr
+    assert "4 of the 4 distinct runs are in" in res.stdout
     jsonl, table = tmp_path / "r.jsonl", tmp_path / "r.csv"
     res = _invoke("experiment", "--store", db, "--export-jsonl", str(jsonl), "--export-csv", str(table))
     assert res.exit_code == 0 and "wrote 4 records" in res.stdout

@@ -422,9 +422,9 @@ def experiment(
     import_jsonl: Annotated[
         Path | None, typer.Option("--import-jsonl", help="Import an old results.jsonl (or its folder), then stop.")
     ] = None,
-    dry_run: Annotated[bool, typer.Option("--dry-run", help="Check the study and count its runs; run nothing.")] = (
-        False
-    ),
+    dry_run: Annotated[
+        bool, typer.Option("--dry-run", help="Check the study, count its runs and those done; run nothing.")
+    ] = (False),
 ) -> None:
     """Run a study (algorithms × scenarios × waypoints × runs) into a resumable store and print mean ± std per cell."""
     from .files import prepare_output_dir
@@ -476,6 +476,10 @@ def experiment(
     distinct = len({t.run_id for t in tasks})
     typer.echo(f"study {study.name}: {len(tasks)} runs ({distinct} distinct) in {store}", err=True)
     if dry_run:
+        if store.is_file():
+            with Store(store, create=False) as db:
+                there = len({t.run_id for t in tasks} & db.done_ids())
+            typer.echo(f"{there} of the {distinct} distinct runs are in {store}")
         return
     with Store(store) as db:
         replaced = db.plan(tasks)

@@ -180,8 +180,10 @@ class Store:
                     f"{self.path} has store schema version {found}; this uavplan reads version {SCHEMA_VERSION}. "
                     "Export it with the uavplan that wrote it (uavplan experiment --export-jsonl), or use a new store"
                 )
-        db.execute("PRAGMA journal_mode = WAL")
         db.execute("PRAGMA synchronous = NORMAL")  # with WAL: durable across a killed process, fast per commit
+        if "meta" in tables:
+            return  # an existing store of this schema: nothing to write (a reader takes no lock)
+        db.execute("PRAGMA journal_mode = WAL")  # persistent: stored in the file
         with db:
             db.executescript(_SCHEMA)
             db.execute(
