@@ -77,3 +77,36 @@ def test_flag_only_form_and_one_line_errors(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "--reference pso is not one of the study's variants (ACO_R)" in res.stderr
     res = _invoke("experiment", "--store", str(tmp_path / "none.db"), "--export-jsonl", str(tmp_path / "o.jsonl"))
     assert res.exit_code == 2 and "does not exist" in res.stderr
+
+
+def test_ctrl_c_stops_a_grid_keeping_what_finished(tmp_path: Path) -> None:
+    import os
+    import signal
+    import sqlite3
+    import subprocess
+    import sys
+    import time
+
+    store = tmp_path / "r.db"
+    args = ["experiment", "-a", "acor", "-s", "default", "-n", "3", "--runs", "400", "--pop", "30", "--iters", "12"]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from uavplan.cli import main; main()", *args, "--store", str(store), "-j", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    done = 0
+    deadline = time.monotonic() + 40
+    while done < 3 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+        if store.is_file():
+            try:
+                done = sqlite3.connect(store).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+            except sqlite3.OperationalError:
+                pass
+    os.kill(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and err.splitlines()[-1] == "interrupted", err
+    assert "stopped: " in err and "Traceback" not in err
+    kept = sqlite3.connect(store).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+    assert 3 <= kept < 400

@@ -69,6 +69,8 @@ class _Commands(TyperGroup):
             with _warnings_as_lines():
                 rv = super().main(argv, prog_name, complete_var, standalone_mode=False, **extra)
             code = rv if isinstance(rv, int) else 0
+            if code == EXIT_INTERRUPTED:  # typer turns Ctrl-C inside a command into this exit code
+                typer.echo("interrupted", err=True)
         except UavplanError as exc:
             if debug:
                 raise
