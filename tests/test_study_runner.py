@@ -15,7 +15,7 @@ import pytest
 from study_helpers import contents, tiny_study
 
 from uavplan.study.progress import GridProgress
-from uavplan.study.runner import records_of, run_study, run_tasks
+from uavplan.study.runner import pending, records_of, run_study, run_tasks
 from uavplan.study.store import Store
 from uavplan.study.tasks import expand
 from uavplan.study.worker import Failure
@@ -145,3 +145,10 @@ def test_progress_bar_on_a_terminal() -> None:
         bar.advance()
         bar.advance(failed=True)
     assert "2/2" in out.getvalue() and "failures 1" in out.getvalue()
+
+
+def test_pending_runs_go_run_index_by_run_index() -> None:
+    tasks = expand(tiny_study(runs=3))
+    todo = pending(tasks + tasks[:1], {tasks[0].run_id})
+    assert [t.run_index for t in todo] == [0, 1, 1, 2, 2]
+    assert [t.label for t in todo[:3]] == ["PSO", "ACO_R", "PSO"]

@@ -48,14 +48,18 @@ def default_jobs() -> int:
 
 
 def pending(tasks: Iterable[Task], done: set[str]) -> list[Task]:
-    """The tasks whose run is not in ``done``, one per run_id (first occurrence kept, order kept)."""
+    """The tasks whose run is not in ``done``, one per run_id, run index by run index.
+
+    Every cell's run 0 comes first, then every cell's run 1, and so on, so a grid stopped early has
+    about as many runs in every cell (the results do not depend on the order).
+    """
     seen = set(done)
     out = []
     for t in tasks:
         if t.run_id not in seen:
             seen.add(t.run_id)
             out.append(t)
-    return out
+    return sorted(out, key=lambda t: t.run_index)
 
 
 def run_tasks(
