@@ -154,10 +154,11 @@ def test_shipped_paper_studies(paper_dem: Path) -> None:
         "paper_ablation": 5 * 9 * 30,
         "paper_tuning": 10 * 30,
         "paper_time": 8 * 9 * 3 * 30,
+        "paper_grid_extra": 4 * 9 * 3 * 30,
     }
     for name, count in counts.items():
         study = load_study(EXAMPLES / f"{name}.toml")
-        assert study.name == name
+        assert study.name == name.removesuffix("_extra")
         tasks = expand(study.with_overrides(waypoints=[10]), str(paper_dem))
         assert len(tasks) * (3 if len(study.waypoints) == 3 else 1) == count
         assert all(t.pop_size == 500 for t in tasks)
