@@ -500,11 +500,14 @@ def experiment(
     )
     rows = summarise(records, ref)
     width = max([len(r.label) for r in rows] + [9])
-    typer.echo(f"{'variant':<{width}} {'scenario':<9} {'n':>3} {'mean ± std':>22} {'best':>9} {'p':>9} {'time s':>7}")
+    typer.echo(
+        f"{'variant':<{width}} {'scenario':<9} {'n':>3} {'runs':>4} {'mean ± std':>22} {'best':>9} {'p':>9} "
+        f"{'time s':>7}"
+    )
     for r in rows:
         p = "" if r.p_value is None else f"{r.p_value:.2g}"
         typer.echo(
-            f"{r.label:<{width}} {r.scenario:<9} {r.waypoints:>3} {r.cell():>22} {r.best:>9.1f} {p:>9} "
+            f"{r.label:<{width}} {r.scenario:<9} {r.waypoints:>3} {r.runs:>4} {r.cell():>22} {r.best:>9.1f} {p:>9} "
             f"{r.mean_time_s:>7.2f}"
         )
     if done.failed:
