@@ -140,7 +140,9 @@ def test_scenario_hash_is_content_not_name(paper_dem: Path) -> None:
 
 def test_every_algorithm_of_a_cell_starts_from_the_same_population() -> None:
     """With a budget of one population, the result is the best initial member: equal across algorithms."""
-    names = ["acosrar", "pso", "acor", "acopar", "spso", "eefo", "hloa", "ccoavoa", "acor-s", "acor-r", "acor-a"]
+    from uavplan.optimisers import available
+
+    names = available()  # the paper's eight, the ablations, and the modern baselines
     study = tiny_study(runs=2, iterations=None, evaluations=8, algorithms=[{"name": n} for n in names])
     by_run: dict[int, set[float]] = {0: set(), 1: set()}
     for task in expand(study):
