@@ -293,7 +293,6 @@ def _smoothness_numpy(sx: FloatArray, sy: FloatArray, sz: FloatArray, turn_max: 
 # ----------------------------------------------------------------------------------------------
 # numba backend: the same arithmetic, one compiled loop over paths (no temporaries).
 
-
 def _numba_kernel() -> Any:
     module = numba_module("_cost_numba")
     return None if module is None else module.cost_terms
