@@ -51,9 +51,21 @@ class OutputPathError(UavplanError):
     """An output folder that is an existing file, cannot be created or is not writable."""
 
 
-class StudyConfigError(UavplanError):
-    """A study file (TOML) or command-line grid with an unknown key, algorithm or a bad value."""
+class GeoreferenceError(UavplanError):
+    """A map that cannot be placed on the Earth: no georeference and no origin, or a malformed origin."""
+
+
+class ExportError(UavplanError):
+    """A plan that cannot be exported: infeasible, unsafe, an unknown format or altitude frame."""
+
+
+class MissionFileError(UavplanError):
+    """A malformed mission file (QGC WPL, QGroundControl .plan) given to uavplan's readers."""
 
 
 class StoreError(UavplanError):
-    """A results store that cannot be used: not a uavplan store, or written by an incompatible version."""
+    """A results store that is missing, unreadable or from an incompatible version."""
+
+
+class StudyConfigError(UavplanError):
+    """A study file (TOML) or command-line grid with an unknown key, algorithm or a bad value."""
