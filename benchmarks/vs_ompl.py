@@ -31,11 +31,11 @@ import json  # noqa: E402
 import math  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+from types import SimpleNamespace  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from uavplan.experiments import load_records, summarise  # noqa: E402
 from uavplan.optimisers import make_optimiser  # noqa: E402
 from uavplan.planner import make_problem  # noqa: E402
 from uavplan.sampling.hybrid import InitSpec, ompl_initial_population  # noqa: E402
@@ -43,6 +43,8 @@ from uavplan.sampling.ompl_planner import PLANNERS, OmplUnavailableError, planne
 from uavplan.sampling.planners import OmplParams, plan_with_ompl  # noqa: E402
 from uavplan.sampling.validity import ValidityModel  # noqa: E402
 from uavplan.scenario import paper_scenario  # noqa: E402
+from uavplan.study.legacy import read_jsonl as load_records  # noqa: E402
+from uavplan.study.summary import summarise  # noqa: E402
 
 PAPER_BUDGET = 500 * 201
 REFERENCE = "acosrar"
@@ -159,7 +161,18 @@ def print_tables(records: list[dict[str, Any]]) -> None:
         rows = [r for r in records if r["level"] == level]
         algs = [REFERENCE, *sorted({r["algorithm"] for r in rows} - {REFERENCE})]
         cases = sorted({r["scenario"] for r in rows}, key=lambda c: int(c.split(":")[1]))
-        stats = {(s.algorithm, s.scenario): s for s in summarise(rows, REFERENCE)}
+        runs_of = [
+            SimpleNamespace(
+                label=r["algorithm"],
+                algorithm=r["algorithm"],
+                scenario=r["scenario"],
+                waypoints=r["waypoints"],
+                cost=math.inf if r["cost"] is None else r["cost"],
+                wall_time_s=r["wall_time_s"],
+            )
+            for r in rows
+        ]
+        stats = {(s.label, s.scenario): s for s in summarise(runs_of, REFERENCE)}
         runs = len([r for r in rows if r["algorithm"] == REFERENCE])
         print(f"\n== {level}x: ACOSRA_R {level * PAPER_BUDGET} evaluations, the others its time; {runs} cells ==")
         print("mean ± std of the paper's cost over feasible runs; p: rank-sum against ACOSRA_R (* < 0.05)")

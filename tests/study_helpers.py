@@ -12,15 +12,15 @@ from uavplan.study.worker import execute
 
 
 def tiny_study(**changes: Any) -> StudyConfig:
-    """Two algorithms x 3 runs on the default scenario with 3 waypoints, population 8, 2 iterations."""
+    """Two algorithms x 3 runs on the default scenario with 10 waypoints, population 20, 2 iterations."""
     raw: dict[str, Any] = {
         "name": "tiny",
         "algorithms": [{"name": "acor"}, {"name": "pso"}],
         "scenarios": ["default"],
-        "waypoints": [3],
+        "waypoints": [10],
         "runs": 3,
         "base_seed": 5,
-        "pop_size": 8,
+        "pop_size": 20,
         "iterations": 2,
     }
     raw.update(changes)

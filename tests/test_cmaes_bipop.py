@@ -54,9 +54,10 @@ def test_bipop_runs_both_regimes_in_hansens_ranges() -> None:
             assert sigma0 / 100 <= r["sigma0"] <= sigma0
             assert r["evaluations"] <= 0.5 * spent_large + r["popsize"]
     # the regimes alternate by spent budget: the small one never runs far ahead of the large one
-    assert sum(r["evaluations"] for r in small) <= sum(r["evaluations"] for r in large) + max(
-        r["popsize"] for r in runs
-    ) + runs[0]["evaluations"]
+    assert (
+        sum(r["evaluations"] for r in small)
+        <= sum(r["evaluations"] for r in large) + max(r["popsize"] for r in runs) + runs[0]["evaluations"]
+    )
 
 
 def test_bipop_is_reproducible() -> None:

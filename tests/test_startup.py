@@ -23,4 +23,3 @@ def test_cli_import_and_help_load_no_numerics() -> None:
         "print(sorted(m for m in ('numpy', 'scipy', 'matplotlib', 'numba', 'pydantic') if m in sys.modules))\n"
     )
     assert _run(code).splitlines()[-1] == "[]"
-

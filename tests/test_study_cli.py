@@ -13,9 +13,9 @@ from uavplan.cli import app
 STUDY = """
 name = "cli"
 scenarios = ["default"]
-waypoints = [3]
+waypoints = [10]
 runs = 5
-pop_size = 8
+pop_size = 20
 iterations = 2
 
 [[algorithms]]
@@ -49,19 +49,19 @@ def test_study_file_with_overrides_then_exports(tmp_path: Path) -> None:
     rows = [json.loads(line) for line in jsonl.read_text().splitlines()]
     assert {r["label"] for r in rows} == {"ACO_R", "ours"} and len(table.read_text().splitlines()) == 5
     # Another --pop is another set of runs: the experiment's cells now show them (said, not mixed silently).
-    res = _invoke("experiment", str(config), "--store", db, "--runs", "1", "--pop", "9", "--jobs", "1")
+    res = _invoke("experiment", str(config), "--store", db, "--runs", "1", "--pop", "21", "--jobs", "1")
     assert res.exit_code == 0 and "2 runs replace runs of other settings" in res.stderr
     assert "2 of 2 runs" in res.stdout
     res = _invoke("experiment", "--store", db, "--name", "cli", "--export-jsonl", str(jsonl))
     rows = [json.loads(line) for line in jsonl.read_text().splitlines()]
     assert sorted((r["label"], r["run_index"], r["pop_size"]) for r in rows) == [
-        ("ACO_R", 0, 9), ("ACO_R", 1, 8), ("ours", 0, 9), ("ours", 1, 8)
+        ("ACO_R", 0, 21), ("ACO_R", 1, 20), ("ours", 0, 21), ("ours", 1, 20)
     ]  # fmt: skip
 
 
 def test_flag_only_form_and_one_line_errors(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    res = _invoke("experiment", "-a", "acor,pso", "-s", "default", "-n", "3", "--seeds", "2", "--pop", "8",
+    res = _invoke("experiment", "-a", "acor,pso", "-s", "default", "-n", "10", "--seeds", "2", "--pop", "20",
                   "--iters", "2", "-j", "1", "-o", str(out))  # fmt: skip
     assert res.exit_code == 0, res.stderr
     assert (out / "results.db").is_file() and "4 of 4 runs" in res.stdout
@@ -88,7 +88,7 @@ def test_ctrl_c_stops_a_grid_keeping_what_finished(tmp_path: Path) -> None:
     import time
 
     store = tmp_path / "r.db"
-    args = ["experiment", "-a", "acor", "-s", "default", "-n", "3", "--runs", "400", "--pop", "30", "--iters", "12"]
+    args = ["experiment", "-a", "acor", "-s", "default", "-n", "10", "--runs", "400", "--pop", "30", "--iters", "12"]
     proc = subprocess.Popen(
         [sys.executable, "-c", "from uavplan.cli import main; main()", *args, "--store", str(store), "-j", "1"],
         stdout=subprocess.PIPE,

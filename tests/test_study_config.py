@@ -47,7 +47,7 @@ def test_unknown_keys_and_algorithms_are_one_line_errors(tmp_path: Path) -> None
 
 
 def test_bad_parameters_fail_before_any_run_naming_the_variant() -> None:
-    with pytest.raises(StudyConfigError, match=r"ACO_R .* on default, n = 3: .*no parameter nope"):
+    with pytest.raises(StudyConfigError, match=r"ACO_R .* on default, n = 10: .*no parameter nope"):
         expand(tiny_study(algorithms=[{"name": "acor", "params": {"nope": 1}}]))
     with pytest.raises(StudyConfigError, match="q: Input should be greater than 0"):
         expand(tiny_study(algorithms=[{"name": "acor", "sweep": {"q": [0.2, -1.0]}}]))
@@ -115,7 +115,7 @@ def test_run_identity_covers_every_setting() -> None:
         {"base_seed": 6},
         {"pop_size": 9},
         {"iterations": 3},
-        {"waypoints": [4]},
+        {"waypoints": [9]},
         {"profile": "code"},
         {"encoding": {"phi_axis": "reference"}},
         {"repair_style": "reference"},
@@ -124,7 +124,7 @@ def test_run_identity_covers_every_setting() -> None:
         changed = {t.run_id for t in expand(tiny_study(**changes))}
         assert len(changed & base) < len(base), changes
     # Iterations and the equivalent evaluation budget are the same runs.
-    assert {t.run_id for t in expand(tiny_study(iterations=None, evaluations=24))} == base
+    assert {t.run_id for t in expand(tiny_study(iterations=None, evaluations=60))} == base
 
 
 def test_scenario_hash_is_content_not_name(paper_dem: Path) -> None:
@@ -139,11 +139,14 @@ def test_scenario_hash_is_content_not_name(paper_dem: Path) -> None:
 
 
 def test_every_algorithm_of_a_cell_starts_from_the_same_population() -> None:
-    """With a budget of one population, the result is the best initial member: equal across algorithms."""
+    """With a budget of one population, the result is the best initial member: equal across algorithms.
+
+    (Base seed 2: both runs' first population holds a feasible path on the default scenario's margins.)
+    """
     from uavplan.optimisers import available
 
-    names = available()  # the paper's eight, the ablations, and the modern baselines
-    study = tiny_study(runs=2, iterations=None, evaluations=8, algorithms=[{"name": n} for n in names])
+    names = [n for n in available() if not n.startswith("ompl-")]  # the population-based ones
+    study = tiny_study(runs=2, base_seed=2, iterations=None, evaluations=20, algorithms=[{"name": n} for n in names])
     by_run: dict[int, set[float]] = {0: set(), 1: set()}
     for task in expand(study):
         by_run[task.run_index].add(run(task).cost)

@@ -85,7 +85,7 @@ def _count(store: Path) -> int:
 def test_sigkill_then_resume_gives_the_uninterrupted_store(tmp_path: Path) -> None:
     config = tmp_path / "grid.toml"
     config.write_text(
-        'name = "killed"\nscenarios = ["default"]\nwaypoints = [3]\nruns = 40\nbase_seed = 3\npop_size = 30\n'
+        'name = "killed"\nscenarios = ["default"]\nwaypoints = [10]\nruns = 40\nbase_seed = 3\npop_size = 30\n'
         'iterations = 12\n[[algorithms]]\nname = "acor"\n',
         encoding="utf-8",
     )

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from study_helpers import run, tiny_study
+from study_helpers import outcome, run, tiny_study
 
 from uavplan.errors import StoreError
 from uavplan.study.legacy import LEGACY_SEEDING, import_jsonl
-from uavplan.study.records import HISTORY_POINTS, history_grid, history_on_grid
+from uavplan.study.records import HISTORY_POINTS, RunRecord, history_grid, history_on_grid
 from uavplan.study.store import SCHEMA_VERSION, Store
 from uavplan.study.tasks import expand
 from uavplan.study.worker import Failure
@@ -33,7 +33,7 @@ def test_records_round_trip_exactly(tmp_path: Path) -> None:
         back = store.records("tiny")
     assert sorted(back, key=lambda r: r.run_id) == sorted(records, key=lambda r: r.run_id)
     r = back[0]
-    assert len(r.history) == HISTORY_POINTS and r.history[-1] == r.cost and r.evaluations == 24
+    assert len(r.history) == HISTORY_POINTS and r.history[-1] == r.cost and r.evaluations == 60
     assert r.config["seeding"]["base_seed"] == 5 and r.config["algorithm"] == r.algorithm
     assert list(history_grid(r.budget))[-1] == r.budget
     # An infeasible run (cost inf, history inf before its first feasible point) survives the store as well.
@@ -118,14 +118,14 @@ def _old_record(algorithm: str, seed: int) -> dict:
     from uavplan.planner import plan_path
     from uavplan.scenario import resolve_scenario
 
-    plan = plan_path(resolve_scenario("default", 3), algorithm, pop_size=8, iterations=2, seed=seed)
+    plan = plan_path(resolve_scenario("default", 10), algorithm, pop_size=20, iterations=2, seed=seed)
     res = plan.result
     return {
         "algorithm": algorithm,
         "scenario": "default",
-        "waypoints": 3,
+        "waypoints": 10,
         "seed": seed,
-        "pop_size": 8,
+        "pop_size": 20,
         "iterations": 2,
         "profile": "paper",
         "cost": res.cost,
@@ -156,9 +156,9 @@ def test_old_json_lines_folders_are_imported(tmp_path: Path) -> None:
         r = by_key[(o["algorithm"], o["seed"])]
         assert r.cost == o["cost"] and r.path == o["path"] and r.terms == o["terms"] and r.run_index == o["seed"] - 1
         assert r.config["seeding"]["scheme"] == LEGACY_SEEDING and r.label in ("ACO_R", "PSO")
-        assert r.history[-1] == o["history"][-1] and r.budget == 24 and r.params["pop_size"] == 8
+        assert r.history[-1] == o["history"][-1] and r.budget == 60 and r.params["pop_size"] == 20
         # ACO_R and PSO spend one population per iteration, so the import's assumption places the history exactly.
-        true = history_on_grid(np.array(o["history"]), np.array(o["_evaluations"]), history_grid(24))
+        true = history_on_grid(np.array(o["history"]), np.array(o["_evaluations"]), history_grid(60))
         assert r.history == tuple(true.tolist())
     (tmp_path / "bad.jsonl").write_text('{"algorithm": "acor"}\n')
     with Store(tmp_path / "r.db") as store, pytest.raises(StoreError, match="record 1 has no scenario"):
@@ -176,7 +176,7 @@ def test_the_store_is_refused_cleanly_by_the_cli(tmp_path: Path) -> None:
 
 
 def test_a_cell_planned_again_with_other_settings_shows_the_new_run(tmp_path: Path) -> None:
-    first, second = expand(tiny_study(runs=1)), expand(tiny_study(runs=1, pop_size=9))
+    first, second = expand(tiny_study(runs=1)), expand(tiny_study(runs=1, pop_size=21))
     with Store(tmp_path / "r.db") as store:
         assert store.plan(first) == 0
         for t in first:
@@ -185,8 +185,42 @@ def test_a_cell_planned_again_with_other_settings_shows_the_new_run(tmp_path: Pa
         assert {p.status for p in store.planned("tiny")} == {"pending"}
         for t in second:
             store.add(run(t))
-        assert {r.pop_size for r in store.records("tiny")} == {9} and len(store.records()) == 2
+        assert {r.pop_size for r in store.records("tiny")} == {21} and len(store.records()) == 2
         # The first settings' runs are kept and come back without running when those settings do.
         assert {t.run_id for t in first} <= store.done_ids()
-        assert store.plan(first) == 2 and {r.pop_size for r in store.records()} == {8}
+        assert store.plan(first) == 2 and {r.pop_size for r in store.records()} == {20}
         assert all(r.host for r in store.records())
+
+
+def test_runs_of_an_older_identity_are_adopted_only_when_they_reproduce(tmp_path: Path) -> None:
+    from uavplan.study.adopt import adopt_runs
+
+    tasks = expand(tiny_study())
+    records = [run(t) for t in tasks]
+
+    def older(r: RunRecord, cost_shift: float = 0.0) -> RunRecord:
+        """The run as an older version would have keyed it: another scenario hash, one encoding element fewer."""
+        encoding = {k: v for k, v in r.config["encoding"].items() if k != "r_min_factor"}
+        return replace(
+            r,
+            run_id="old-" + r.run_id,
+            scenario_hash="old",
+            cost=r.cost + cost_shift,
+            config={**r.config, "encoding": encoding, "scenario_hash": "old"},
+        )
+
+    with Store(tmp_path / "bad.db") as store:
+        for r in records:
+            store.add(older(r, cost_shift=1.0))
+        with pytest.raises(StoreError, match="does not reproduce under this version; no runs adopted"):
+            adopt_runs(store, tasks)
+        assert all(i.startswith("old-") for i in store.done_ids())
+    with Store(tmp_path / "r.db") as store:
+        for r in records:
+            store.add(older(r))
+        store.add(replace(older(records[0]), experiment="other", label="shared"))  # a run two studies share
+        assert adopt_runs(store, tasks) == len(tasks)
+        assert store.done_ids() == {t.run_id for t in tasks}
+        assert {r.run_id: outcome(r) for r in store.records("tiny")} == {r.run_id: outcome(r) for r in records}
+        assert store.records("other")[0].run_id == tasks[0].run_id
+        assert adopt_runs(store, tasks) == 0

@@ -467,6 +467,12 @@ def experiment(
     import_jsonl: Annotated[
         Path | None, typer.Option("--import-jsonl", help="Import an old results.jsonl (or its folder), then stop.")
     ] = None,
+    adopt: Annotated[
+        bool,
+        typer.Option(
+            "--adopt", help="Re-key stored runs of the same settings made under an older identity (checked by re-runs)."
+        ),
+    ] = False,
     dry_run: Annotated[
         bool, typer.Option("--dry-run", help="Check the study, count its runs and those done; run nothing.")
     ] = (False),
@@ -527,6 +533,10 @@ def experiment(
             typer.echo(f"{there} of the {distinct} distinct runs are in {store}")
         return
     with Store(store) as db:
+        if adopt:
+            from .study.adopt import adopt_runs
+
+            typer.echo(f"adopted {adopt_runs(db, tasks)} runs of an older identity of the same settings", err=True)
         replaced = db.plan(tasks)
         if replaced:
             typer.echo(

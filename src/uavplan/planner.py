@@ -184,8 +184,14 @@ def resolved_params(
     profile: str = "paper",
     params: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Every parameter the optimiser of a :func:`plan_path` call with these settings would run with (checked)."""
-    return asdict(_optimiser_for(scenario, algorithm, pop_size, profile, params).params)
+    """Every parameter the optimiser of a :func:`plan_path` call with these settings would run with (checked).
+
+    ``init*`` settings (the OMPL-seeded start) are kept as given, after the optimiser's own.
+    """
+    init, rest = _split_init(params)
+    _check_init(init, algorithm)
+    resolved = asdict(_optimiser_for(scenario, algorithm, pop_size, profile, rest).params)
+    return {**resolved, **{k: v for k, v in (params or {}).items() if k.startswith("init")}}
 
 
 def plan_path(

@@ -32,7 +32,9 @@ _REQUIRED = ("algorithm", "scenario", "waypoints", "seed", "pop_size", "iteratio
 
 
 def read_jsonl(path: Path) -> list[dict[str, Any]]:
-    """Records of a results file; a truncated last line (an interrupted write) is skipped."""
+    """Records of a results file (none if it is missing); a truncated last line (an interrupted write) is skipped."""
+    if not path.is_file():
+        return []
     records = []
     for line in path.read_text(encoding="utf-8").splitlines():
         try:

@@ -238,9 +238,17 @@ class Store:
         rows = self._db.execute("SELECT experiment, label, scenario, waypoints, run_index, run_id FROM tasks")
         return {(e, lab, sc, n, i): rid for e, lab, sc, n, i, rid in rows}
 
-    def add(self, record: RunRecord) -> None:
-        """Keep one finished run (one transaction): its row, its experiment's cell, no failure left."""
+    def add(self, record: RunRecord, *, replaces: str | None = None) -> None:
+        """Keep one finished run (one transaction): its row, its experiment's cell, no failure left.
+
+        ``replaces`` names a run this one is (the same run under an older identity): every cell that
+        pointed at it points at ``record`` instead, the old row goes, and its finish time is kept.
+        """
         r = record
+        finished = _now()
+        if replaces is not None:
+            row = self._db.execute("SELECT finished_at FROM runs WHERE run_id = ?", (replaces,)).fetchone()
+            finished = row[0] if row else finished
         with self._db:
             self._db.execute(
                 f"INSERT OR REPLACE INTO runs ({_RUN_COLUMNS}, finished_at) "
@@ -270,9 +278,12 @@ class Store:
                     _dumps(list(r.history)),
                     _dumps(r.config),
                     r.host,
-                    _now(),
+                    finished,
                 ),
             )
+            if replaces is not None:
+                self._db.execute("UPDATE tasks SET run_id = ? WHERE run_id = ?", (r.run_id, replaces))
+                self._db.execute("DELETE FROM runs WHERE run_id = ?", (replaces,))
             self._db.execute(
                 "INSERT OR REPLACE INTO tasks VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (

@@ -8,10 +8,26 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
-from .records import RunRecord
+
+class Run(Protocol):
+    """What the summary reads of a run (a :class:`~uavplan.study.records.RunRecord` has it all)."""
+
+    @property
+    def label(self) -> str: ...
+    @property
+    def algorithm(self) -> str: ...
+    @property
+    def scenario(self) -> str: ...
+    @property
+    def waypoints(self) -> int: ...
+    @property
+    def cost(self) -> float: ...
+    @property
+    def wall_time_s(self) -> float: ...
 
 
 @dataclass(frozen=True)
@@ -37,21 +53,21 @@ class Summary:
         return f"{self.mean:.0f} ± {self.std:.0f}{star}"
 
 
-def summarise(records: Sequence[RunRecord], reference: str | None = None) -> list[Summary]:
+def summarise(records: Sequence[Run], reference: str | None = None) -> list[Summary]:
     """Per (label, scenario, waypoints): mean ± sample std (n - 1, as MATLAB's ``std``) and the rank-sum p-value.
 
     ``reference`` is a label (or an algorithm's registry name when that names one label).
     """
     from scipy.stats import ranksums
 
-    groups: dict[tuple[str, str, int], list[RunRecord]] = {}
+    groups: dict[tuple[str, str, int], list[Run]] = {}
     for r in records:
         groups.setdefault((r.label, r.scenario, r.waypoints), []).append(r)
     if reference is not None and reference not in {k[0] for k in groups}:
         labels = {r.label for r in records if r.algorithm == reference}
         reference = labels.pop() if len(labels) == 1 else reference
 
-    def costs(rows: list[RunRecord]) -> np.ndarray:
+    def costs(rows: list[Run]) -> np.ndarray:
         return np.array([r.cost for r in rows], dtype=float)
 
     out = []

@@ -68,7 +68,8 @@ def _scenario(task: Task) -> Scenario:
 def _plan(task: Task, sc: Scenario, pop_size: int, budget: int) -> Any:
     from ..planner import plan_path
 
-    params = {**task.params, "pop_size": pop_size}
+    # The warm-up shrinks the population; planners without one (OMPL) have no pop_size to shrink.
+    params = {**task.params, "pop_size": pop_size} if "pop_size" in task.params else dict(task.params)
     return plan_path(
         sc,
         task.algorithm,
