@@ -208,7 +208,7 @@ class Store:
 
         A cell (experiment, label, scenario, waypoints, run index) holds one run: planning it again
         with other settings points it at the new run (the old run stays in ``runs``, under its run_id,
-        and is reused if those settings come back). Returns how many cells changed their run.
+        and is reused if those settings come back). Returns how many cells left a finished run for another.
         """
         tasks = list(tasks)
         before = self._cell_runs()
@@ -228,11 +228,9 @@ class Store:
         ]
         with self._db:
             self._db.executemany("INSERT OR REPLACE INTO tasks VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
-        return sum(
-            1
-            for t in tasks
-            if before.get((t.experiment, t.label, t.scenario, t.waypoints, t.run_index), t.run_id) != t.run_id
-        )
+        done = self.done_ids()
+        previous = (before.get((t.experiment, t.label, t.scenario, t.waypoints, t.run_index)) for t in tasks)
+        return sum(1 for t, old in zip(tasks, previous, strict=True) if old not in (None, t.run_id) and old in done)
 
     def _cell_runs(self) -> dict[tuple[str, str, str, int, int], str]:
         rows = self._db.execute("SELECT experiment, label, scenario, waypoints, run_index, run_id FROM tasks")
