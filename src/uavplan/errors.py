@@ -65,3 +65,7 @@ class MissionFileError(UavplanError):
 
 class StoreError(UavplanError):
     """A results store that is missing, unreadable or from an incompatible version."""
+
+
+class StudyConfigError(UavplanError):
+    """A study file (TOML) or command-line grid with an unknown key, algorithm or a bad value."""

@@ -7,7 +7,7 @@ import json
 import math
 import os
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any, Literal
@@ -176,6 +176,24 @@ def check_plan_request(
     _optimiser_for(scenario, algorithm, pop_size, profile, params)
 
 
+def resolved_params(
+    scenario: Scenario,
+    algorithm: str,
+    *,
+    pop_size: int = 500,
+    profile: str = "paper",
+    params: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Every parameter the optimiser of a :func:`plan_path` call with these settings would run with (checked).
+
+    ``init*`` settings (the OMPL-seeded start) are kept as given, after the optimiser's own.
+    """
+    init, rest = _split_init(params)
+    _check_init(init, algorithm)
+    resolved = asdict(_optimiser_for(scenario, algorithm, pop_size, profile, rest).params)
+    return {**resolved, **{k: v for k, v in (params or {}).items() if k.startswith("init")}}
+
+
 def plan_path(
     scenario: Scenario,
     algorithm: str = "acosrar",
@@ -307,5 +325,6 @@ __all__ = [
     "check_profile",
     "make_problem",
     "plan_path",
+    "resolved_params",
     "write_plan",
 ]
