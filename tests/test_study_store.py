@@ -212,7 +212,7 @@ def test_runs_of_an_older_identity_are_adopted_only_when_they_reproduce(tmp_path
     with Store(tmp_path / "bad.db") as store:
         for r in records:
             store.add(older(r, cost_shift=1.0))
-        with pytest.raises(StoreError, match="does not reproduce under this version; no runs adopted"):
+        with pytest.raises(StoreError, match="do not reproduce under this version; no runs adopted"):
             adopt_runs(store, tasks)
         assert all(i.startswith("old-") for i in store.done_ids())
     with Store(tmp_path / "r.db") as store:

@@ -3,10 +3,13 @@
 A run's identity hashes every setting the code knows of. When a new version adds a setting whose
 default reproduces the old behaviour (an encoding element, a scenario field), every run_id changes
 and a resume would run the whole grid again. Adoption finds, for each task not in the store, the
-stored run of the same cell with the same algorithm, resolved parameters, seed, budget, population,
-profile, repair style and resolved encoding (new elements at their defaults), re-runs a few of
-them under this version, and only when those reproduce exactly (cost, terms, path, history) gives
-every match the task's identity.
+stored run of the same cell with the same algorithm, seed, budget, population, profile, repair
+style and resolved encoding (new elements at their defaults). Resolved parameters may differ: a
+new version may add a parameter at a default that reproduces the old behaviour, or change a
+default that some algorithms of a family never use (the ACO_R family's Lévy generator without the
+random walk). So matches are checked per variant (algorithm and label): a few of each are re-run
+under this version, and only a variant whose re-runs reproduce exactly (cost, terms, path,
+history) has every match given the task's identity; the others are left to run again.
 """
 
 from __future__ import annotations
@@ -24,8 +27,8 @@ from .tasks import Task, package_version
 from .worker import execute
 
 
-def _key(algorithm: str, scenario: str, waypoints: int, run_index: int, seed: int, params: dict[str, Any]) -> str:
-    return json.dumps([algorithm, scenario, waypoints, run_index, seed, params], sort_keys=True)
+def _key(algorithm: str, label: str, scenario: str, waypoints: int, run_index: int, seed: int) -> str:
+    return json.dumps([algorithm, label, scenario, waypoints, run_index, seed], sort_keys=True)
 
 
 def _same_settings(task: Task, old: RunRecord) -> bool:
@@ -49,33 +52,44 @@ def _outcome(r: RunRecord) -> tuple[Any, ...]:
 
 
 def adopt_runs(store: Store, tasks: Sequence[Task], verify: int = 2) -> int:
-    """Give matching older runs the identity of these tasks (after ``verify`` of them reproduce); returns how many.
+    """Give matching older runs the identity of these tasks, per variant after ``verify`` of its runs reproduce.
 
-    Raises :class:`StoreError`, adopting nothing, when a re-run differs from its stored result.
+    Returns how many were adopted. Raises :class:`StoreError`, adopting nothing, when no variant with
+    matches reproduces (the settings changed: run the grid again instead).
     """
     done = store.done_ids()
     stored: dict[str, RunRecord] = {}
     for r in store.records():
         if r.run_id not in done or r.config.get("seeding", {}).get("scheme", "").startswith("default_rng(seed)"):
             continue
-        stored.setdefault(_key(r.algorithm, r.scenario, r.waypoints, r.run_index, r.seed, r.params), r)
+        stored.setdefault(_key(r.algorithm, r.label, r.scenario, r.waypoints, r.run_index, r.seed), r)
     matches: dict[str, tuple[Task, RunRecord]] = {}
     for t in tasks:
         if t.run_id in done or t.run_id in matches:
             continue
-        old = stored.get(_key(t.algorithm, t.scenario, t.waypoints, t.run_index, t.base_seed, t.params))
+        old = stored.get(_key(t.algorithm, t.label, t.scenario, t.waypoints, t.run_index, t.base_seed))
         if old is not None and old.run_id != t.run_id and _same_settings(t, old):
             matches[t.run_id] = (t, old)
     if not matches:
         return 0
-    for run_id in sorted(matches)[:verify]:
-        task, old = matches[run_id]
-        new = execute(task)
-        if not isinstance(new, RunRecord) or _outcome(new) != _outcome(old):
-            raise StoreError(
-                f"run {old.run_id} ({old.label}, {old.scenario}, n = {old.waypoints}, run {old.run_index}) does not "
-                "reproduce under this version; no runs adopted (run the grid again instead)"
-            )
+    variants: dict[tuple[str, str], list[str]] = {}
+    for run_id, (task, _) in sorted(matches.items()):
+        variants.setdefault((task.algorithm, task.label), []).append(run_id)
+    refused: list[str] = []
+    for (algorithm, label), ids in variants.items():
+        for run_id in ids[:verify]:
+            task, old = matches[run_id]
+            new = execute(task)
+            if not isinstance(new, RunRecord) or _outcome(new) != _outcome(old):
+                refused.append(f"{label} ({algorithm})")
+                for other in ids:
+                    del matches[other]
+                break
+    if not matches:
+        raise StoreError(
+            f"the stored runs of {', '.join(refused)} do not reproduce under this version; no runs adopted "
+            "(run the grid again instead)"
+        )
     for task, old in matches.values():
         adopted = replace(
             old,
