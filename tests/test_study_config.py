@@ -120,6 +120,8 @@ def test_run_identity_covers_every_setting() -> None:
         {"encoding": {"phi_axis": "reference"}},
         {"repair_style": "reference"},
         {"algorithms": [{"name": "acor", "params": {"xi": 0.5}}, {"name": "pso"}]},
+        {"safety": {"obstacle_margin": 8}},
+        {"safety": {"ground_clearance": "waypoints"}},
     ):
         changed = {t.run_id for t in expand(tiny_study(**changes))}
         assert len(changed & base) < len(base), changes
@@ -191,3 +193,21 @@ def test_shipped_paper_studies(paper_dem: Path) -> None:
         t.run_id for t in expand(grid.with_overrides(runs=2, scenarios=["paper:1"], waypoints=[10]), str(paper_dem))
     }
     assert len(ablation & table6) == 2 * 2
+
+
+def test_safety_overrides_reach_the_runs() -> None:
+    """[safety] in a study (or --margin / --ground-clearance) is what the worker scores against."""
+    study = tiny_study(safety={"obstacle_margin": 8.0, "ground_clearance": 110.0})
+    task = expand(study)[0]
+    sc = task.resolve()
+    assert (sc.safety.obstacle_margin, sc.safety.ground_clearance) == (8.0, 110.0)
+    record = run(task)
+    assert record.scenario_hash == scenario_hash(sc)
+    flags = tiny_study().with_overrides(margin=8.0, ground_clearance="110")
+    assert [t.run_id for t in expand(flags)] == [t.run_id for t in expand(study)]
+    paperlike = expand(tiny_study().with_overrides(ground_clearance="waypoints"))[0].resolve()
+    assert paperlike.safety.ground_clearance is None
+    with pytest.raises(StudyConfigError, match="ground-clearance"):
+        tiny_study().with_overrides(ground_clearance="high")
+    with pytest.raises(StudyConfigError, match="obstacle_margin"):
+        tiny_study().with_overrides(margin=-1.0)

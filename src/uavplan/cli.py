@@ -476,6 +476,8 @@ def experiment(
     dry_run: Annotated[
         bool, typer.Option("--dry-run", help="Check the study, count its runs and those done; run nothing.")
     ] = (False),
+    margin: MarginOpt = None,
+    ground_clearance: ClearanceOpt = None,
 ) -> None:
     """Run a study (algorithms × scenarios × waypoints × runs) into a resumable store and print mean ± std per cell."""
     from .files import prepare_output_dir
@@ -508,6 +510,8 @@ def experiment(
         "iterations": iters,
         "evaluations": evals,
         "profile": profile,
+        "margin": margin,
+        "ground_clearance": ground_clearance,
     }
     if overrides["scenarios"] == []:
         raise ParameterError("--scenarios names no scenario")

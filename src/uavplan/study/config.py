@@ -65,6 +65,24 @@ class EncodingOverrides(BaseModel):
         return self.model_dump(exclude_none=True)
 
 
+class SafetyOverrides(BaseModel):
+    """Safety constraints applied to every scenario of a study (see :class:`~uavplan.scenario.SafetyParams`).
+
+    Unset values keep each scenario's own (none for ``paper:N``; 5 m and the band floor for ``default``
+    and TOML scenarios). ``ground_clearance = "waypoints"`` is the paper's check at the waypoints only.
+    """
+
+    model_config = _Strict
+
+    obstacle_margin: Annotated[float, Field(ge=0)] | None = None
+    ground_clearance: Annotated[float, Field(ge=0)] | Literal["waypoints"] | None = None
+
+    def options(self) -> tuple[float | None, str | None]:
+        """As the command line's ``--margin`` and ``--ground-clearance`` (``scenario.with_safety_options``)."""
+        gc = self.ground_clearance
+        return self.obstacle_margin, None if gc is None else str(gc)
+
+
 Sweep = dict[str, Annotated[list[Any], Field(min_length=1)]]
 
 
@@ -131,6 +149,7 @@ class StudyConfig(BaseModel):
     profile: Profile = "paper"
     encoding: EncodingOverrides = Field(default_factory=EncodingOverrides)
     repair_style: RepairStyleName | None = None
+    safety: SafetyOverrides = Field(default_factory=SafetyOverrides)
     sweep: Sweep = Field(default_factory=dict)
     sweep_mode: Literal["grid", "zip"] = "grid"
 
@@ -165,9 +184,21 @@ class StudyConfig(BaseModel):
         iterations: int | None = None,
         evaluations: int | None = None,
         profile: str | None = None,
+        margin: float | None = None,
+        ground_clearance: str | None = None,
     ) -> StudyConfig:
         """The study with command-line flags applied; ``algorithms`` keeps the variants of those names or labels."""
         raw = self.model_dump(exclude_none=True)
+        if margin is not None:
+            raw.setdefault("safety", {})["obstacle_margin"] = margin
+        if ground_clearance is not None:
+            text = ground_clearance.strip().lower()
+            try:
+                raw.setdefault("safety", {})["ground_clearance"] = text if text == "waypoints" else float(text)
+            except ValueError:
+                raise StudyConfigError(
+                    f"--ground-clearance must be a number >= 0 (metres) or 'waypoints', got '{ground_clearance}'"
+                ) from None
         for key, value in (
             ("name", name),
             ("scenarios", scenarios),

@@ -21,7 +21,7 @@ from pydantic import ValidationError
 
 from ..errors import StudyConfigError, UavplanError
 from ..planner import PROFILES, apply_profile, budget_for, resolved_params
-from ..scenario import Scenario, resolve_scenario
+from ..scenario import Scenario, resolve_scenario, with_safety_options
 from ..tomlspec import format_validation_error
 from .config import ENCODING_PREFIX, SETTING_KEYS, StudyConfig, variant_label, variant_points
 
@@ -90,6 +90,13 @@ class Task:
     repair_style: str
     sweep: dict[str, Any] = field(default_factory=dict)
     dem: str | None = None  # where this machine finds the paper DEM (not part of the identity)
+    # The study's safety overrides (--margin, --ground-clearance); the scenario hash covers their effect.
+    margin: float | None = None
+    ground_clearance: str | None = None
+
+    def resolve(self) -> Scenario:
+        """The task's scenario on this machine, with the study's safety overrides."""
+        return study_scenario(self.scenario, self.waypoints, self.dem, self.margin, self.ground_clearance)
 
     @property
     def seed(self) -> np.random.SeedSequence:
@@ -133,6 +140,13 @@ def _split_sweep(point: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any],
     return params, settings, encoding
 
 
+def study_scenario(
+    ref: str, waypoints: int, dem: str | None, margin: float | None, ground_clearance: str | None
+) -> Scenario:
+    """A scenario as a study runs it: resolved, then the study's safety overrides applied."""
+    return with_safety_options(resolve_scenario(ref, waypoints, dem), margin, ground_clearance)
+
+
 def expand(config: StudyConfig, dem: str | None = None) -> list[Task]:
     """Every run of the study, checked (scenarios load, parameters exist, budgets and batches fit) before any runs.
 
@@ -142,9 +156,10 @@ def expand(config: StudyConfig, dem: str | None = None) -> list[Task]:
 
     tasks: list[Task] = []
     budget = budget_for(config.pop_size, config.iterations, config.evaluations)
+    margin, clearance = config.safety.options()
     for ref in config.scenario_list:
         for n in config.waypoints:
-            sc = resolve_scenario(ref, n, dem)
+            sc = study_scenario(ref, n, dem, margin, clearance)
             sc_hash = scenario_hash(sc)
             for spec in config.algorithms:
                 for point in variant_points(config, spec):
@@ -190,6 +205,8 @@ def expand(config: StudyConfig, dem: str | None = None) -> list[Task]:
                             repair_style=repair_params.style,
                             sweep=point,
                             dem=dem,
+                            margin=margin,
+                            ground_clearance=clearance,
                         )
                         tasks.append(_with_id(task))
     return tasks

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import ScenarioError, UavplanError
-from ..scenario import Scenario, resolve_scenario
+from ..scenario import Scenario
 from .records import RunRecord, history_grid, history_on_grid
 from .tasks import Task, package_version, scenario_hash
 
@@ -26,7 +26,7 @@ _SHARED_FIELDS = (
     "run_id", "experiment", "label", "algorithm", "scenario", "case", "scenario_hash", "waypoints", "run_index",
     "pop_size", "budget", "profile", "repair_style",
 )  # fmt: skip
-_scenarios: dict[tuple[str, int, str | None], tuple[Scenario, str]] = {}
+_scenarios: dict[tuple[str, int, str | None, float | None, str | None], tuple[Scenario, str]] = {}
 
 
 @dataclass(frozen=True)
@@ -52,9 +52,9 @@ def limit_threads() -> None:
 
 def _scenario(task: Task) -> Scenario:
     """The task's scenario, loaded once per process and checked against the hash the client computed."""
-    key = (task.scenario, task.waypoints, task.dem)
+    key = (task.scenario, task.waypoints, task.dem, task.margin, task.ground_clearance)
     if key not in _scenarios:
-        sc = resolve_scenario(task.scenario, task.waypoints, task.dem)
+        sc = task.resolve()
         _scenarios[key] = (sc, scenario_hash(sc))
     sc, digest = _scenarios[key]
     if digest != task.scenario_hash:
