@@ -584,6 +584,11 @@ def report(
     doc: Annotated[
         Path | None, typer.Option("--doc", help="Also write the reproduction document (e.g. docs/reproduction.md).")
     ] = None,
+    made_by: Annotated[
+        list[str] | None,
+        typer.Option("--made-by", help="With --doc: a command that filled the store (repeat for each)."),
+    ] = None,
+    note: Annotated[list[str] | None, typer.Option("--note", help="With --doc: a note for the document.")] = None,
     dem: DemOpt = None,
 ) -> None:
     """The paper's Tables 2, 3, 4, 6, 7 and Figs. 5, 6, 8-10 from a results store, beside the published values."""
@@ -603,7 +608,7 @@ def report(
         typer.echo(f"warning: {cells_short(len(rep.gaps))} (listed in {out / 'report.md'})", err=True)
     if doc is not None:
         command = " ".join(["uavplan", *sys.argv[1:]])
-        write_reproduction(rep, doc, RunMetadata(commands=[command]))
+        write_reproduction(rep, doc, RunMetadata(commands=[*(made_by or []), command], notes=list(note or [])))
     n_figures = sum(1 for files in rep.figures.values() for f in files if f.suffix == ".png")
     typer.echo(f"{len(records)} runs: {len(rep.tables)} tables and {n_figures} figures in {out}")
 
