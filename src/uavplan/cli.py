@@ -607,7 +607,13 @@ def report(
     if rep.gaps:
         typer.echo(f"warning: {cells_short(len(rep.gaps))} (listed in {out / 'report.md'})", err=True)
     if doc is not None:
-        command = " ".join(["uavplan", *sys.argv[1:]])
+        args, skip = [], False
+        for a in sys.argv[1:]:  # the report command as run, without the document's own metadata
+            if skip or a in ("--made-by", "--note") or a.startswith(("--made-by=", "--note=")):
+                skip = a in ("--made-by", "--note")
+                continue
+            args.append(a)
+        command = " ".join(["uavplan", *args])
         write_reproduction(rep, doc, RunMetadata(commands=[*(made_by or []), command], notes=list(note or [])))
     n_figures = sum(1 for files in rep.figures.values() for f in files if f.suffix == ".png")
     typer.echo(f"{len(records)} runs: {len(rep.tables)} tables and {n_figures} figures in {out}")
