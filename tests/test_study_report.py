@@ -327,3 +327,22 @@ def test_a_path_figure_without_its_dem_is_a_warning(tmp_path: Path) -> None:
     assert any("no path figure for paper:1" in w for w in rep.warnings)
     assert "fig8_convergence_table6_n10" not in rep.figures  # the synthetic runs have no history
     assert "fig5_q0" in rep.figures
+
+
+def test_gap_to_best_known(tmp_path: Path) -> None:
+    """Each variant's mean and best gap to the best-known cost of its case and n, read from best_known.csv."""
+    from uavplan.study.report import read_best_known
+
+    csv_path = tmp_path / "best_known.csv"
+    csv_path.write_text("case,n,cost,algorithm,source,path\n1,10,1000.0,x,y,[]\n1,10,990.0,x,y,[]\n", encoding="utf-8")
+    known = read_best_known(csv_path)
+    assert known == {(1, 10): 990.0}  # the lowest of repeated rows
+    runs = cell_runs("ACOSRA_R", [1089.0, 1000.0, math.inf]) + cell_runs("PSO", [990.0, 1188.0])
+    runs += cell_runs("PSO", [500.0], case=2)  # no best-known cost for case 2
+    table = tb.best_known_table(tb.Cells.of(runs), known, "gap", "gap")
+    assert by_column(table, 0, "best known") == "990.0"
+    assert by_column(table, 0, "ACOSRA_R") == "+5.5 % (best +1.0 %)"  # mean of the feasible runs, 1044.5
+    assert by_column(table, 0, "PSO") == "+10.0 % (best +0.0 %)"
+    assert by_column(table, 1, "PSO") == tb.MISSING
+    rep = write_report(runs, tmp_path / "rep", figures=False, best_known=known)
+    assert "stats_best_known_table6" in rep.tables

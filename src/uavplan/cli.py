@@ -589,19 +589,27 @@ def report(
         typer.Option("--made-by", help="With --doc: a command that filled the store (repeat for each)."),
     ] = None,
     note: Annotated[list[str] | None, typer.Option("--note", help="With --doc: a note for the document.")] = None,
+    best_known: Annotated[
+        Path | None,
+        typer.Option("--best-known", help="best_known.csv (benchmarks/best_known.py): adds each variant's gap to it."),
+    ] = None,
     dem: DemOpt = None,
 ) -> None:
     """The paper's Tables 2, 3, 4, 6, 7 and Figs. 5, 6, 8-10 from a results store, beside the published values."""
     from .errors import StoreError
+    from .files import require_input_file
 
     if not store.is_file():  # before sqlite, which would create an empty store
         raise StoreError(f"results store {store} does not exist")
-    from .study.report import cells_short, write_report
+    from .study.report import cells_short, read_best_known, write_report
     from .study.reproduction import RunMetadata, write_reproduction
     from .study.store import Store
 
     records = Store(store).records()
-    rep = write_report(records, out, dem=str(dem) if dem else None, expected_runs=runs, figures=figures)
+    known = read_best_known(require_input_file(best_known, "best-known file", StoreError)) if best_known else None
+    rep = write_report(
+        records, out, dem=str(dem) if dem else None, expected_runs=runs, figures=figures, best_known=known
+    )
     for line in rep.warnings:
         typer.echo(f"warning: {line}", err=True)
     if rep.gaps:

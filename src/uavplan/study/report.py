@@ -8,8 +8,9 @@ table as Markdown, CSV and LaTeX under ``tables/``, the figures under ``figures/
 
 from __future__ import annotations
 
+import math
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
@@ -152,12 +153,14 @@ def write_report(
     formats: Sequence[str] = fg.FORMATS,
     path_waypoints: int | None = None,
     terrain_cells: int = fg.PANEL_TERRAIN_CELLS,
+    best_known: Mapping[tuple[int, int], float] | None = None,
 ) -> Report:
     """Write the tables, figures and ``report.md`` of a study's runs to ``out_dir``.
 
     ``expected_runs`` is the number of runs a complete cell has (default: the most any cell of the
     study has); ``path_waypoints`` the waypoint count of Figs. 9-10 (default: the smallest in the
-    grid, 10 in the paper); ``dem`` the DEM of the paper's scenarios for the path figures.
+    grid, 10 in the paper); ``dem`` the DEM of the paper's scenarios for the path figures; ``best_known``
+    the best-known cost per (case, n) (:func:`read_best_known`) for a table of gaps to it.
     """
     out = prepare_output_dir(out_dir)
     report = Report(out)
@@ -175,6 +178,10 @@ def write_report(
             tb.holm_best_table(grid, "stats_holm_table6", "Table 6's tests against each row's best, Holm-corrected.")
         )
         made += _stats_tables(grid, "table6", "Table 6's runs")
+        if best_known:
+            made.append(
+                tb.best_known_table(grid, best_known, "stats_best_known_table6", "Gap to the best-known cost, Table 6.")
+            )
         report.gaps += tb.gaps(tb.GRID, grid)
     if ablation is not None:
         report.cells[tb.ABLATION] = ablation
@@ -204,6 +211,18 @@ def write_report(
     overview.write_text(render_overview(report), encoding="utf-8")
     report.files.append(overview)
     return report
+
+
+def read_best_known(path: str | Path) -> dict[tuple[int, int], float]:
+    """The best-known cost per (case, n) from a ``best_known.csv`` (columns case, n, cost, ...)."""
+    import csv
+
+    out: dict[tuple[int, int], float] = {}
+    with Path(path).open(newline="", encoding="utf-8") as fh:
+        for row in csv.DictReader(fh):
+            key = (int(row["case"]), int(row["n"]))
+            out[key] = min(out.get(key, math.inf), float(row["cost"]))
+    return out
 
 
 def _figure(report: Report, name: str, make: Callable[[], list[Path]]) -> None:

@@ -11,7 +11,7 @@ import csv
 import io
 import math
 from collections import defaultdict
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -537,6 +537,38 @@ def evals_to_best_table(cells: Cells, name: str, title: str, tolerance: float = 
             f"Median evaluations to reach within {100 * tolerance:g} % of the best cost seen in the row "
             "(over the runs that reach it; the history is recorded on a fixed grid of evaluation counts), "
             "and how many runs reach it."
+        ],
+    )
+
+
+def best_known_table(cells: Cells, best_known: Mapping[tuple[int, int], float], name: str, title: str) -> Table:
+    """Each label's mean gap (%) to the best-known cost of the case and n (``best_known[(case, n)]``).
+
+    The best-known costs come from ``results/best_known.csv`` (``benchmarks/best_known.py``): the lowest
+    cost any planner reached in any store or run, long runs included. Means are over feasible runs.
+    """
+    rows = []
+    for n, row in cells.keys():
+        ref = best_known.get((row, n)) if isinstance(row, int) else None
+        line = [f"{n}", row_text(row), "—" if ref is None else f"{ref:.1f}"]
+        for lb in cells.labels:
+            c = cells.costs(lb, n, row)
+            fin = c[np.isfinite(c)]
+            if ref is None or not fin.size:
+                line.append(MISSING)
+            else:
+                mean_gap, best_gap = (100.0 * (float(v) - ref) / ref for v in (fin.mean(), fin.min()))
+                line.append(f"{mean_gap:+.1f} % (best {best_gap:+.1f} %)")
+        rows.append(line)
+    return Table(
+        name,
+        title,
+        ["n", "case", "best known", *cells.labels],
+        rows,
+        notes=[
+            "Gap of the mean (and of the best run) over the feasible runs to the best-known cost of the case, in %; "
+            "best-known costs from results/best_known.csv (benchmarks/best_known.py: the lowest cost any planner "
+            "reached in any store or run, long runs included)."
         ],
     )
 
