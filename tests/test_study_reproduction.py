@@ -39,6 +39,15 @@ def test_each_variant_is_judged_against_the_other_algorithms() -> None:
     assert counts == {"ACOSRA_R": (1, 1, 3), "ACOSRA_R (code)": (2, 2, 3)}
 
 
+def test_modern_baselines_are_counted_apart_from_the_paper_rivals() -> None:
+    """The paper's claim is against its seven algorithms; L-SHADE beating ACOSRA_R shows only in the second count."""
+    recs = _grid() + cell_runs("L-SHADE", 4000 + np.arange(8.0), case=1, algorithm="de")
+    paper_only = {c.label: c.best for c in best_counts(Cells.of(recs))}
+    with_all = {c.label: c.best for c in best_counts(Cells.of(recs), paper_rivals_only=False)}
+    assert paper_only == {"ACOSRA_R": 1, "ACOSRA_R (code)": 2}
+    assert with_all == {"ACOSRA_R": 0, "ACOSRA_R (code)": 1}
+
+
 def test_document_from_a_report(tmp_path: Path) -> None:
     recs = _grid()[:-3]  # one cell short
     rep = write_report(recs, tmp_path / "report", formats=("png",))
@@ -46,8 +55,9 @@ def test_document_from_a_report(tmp_path: Path) -> None:
     meta = RunMetadata(commands=["uavplan experiment examples/paper_grid.toml"], wall_time_s=5400.0, base_seed=1)
     doc = write_reproduction(rep, docs / "reproduction.md", meta)
     text = doc.read_text(encoding="utf-8")
-    assert "- ACOSRA_R, 10 waypoints: best mean in 1 of 3 cases (the paper: 8 of 9)" in text
-    assert "- ACOSRA_R (code), 10 waypoints: best mean in 2 of 3 cases" in text
+    head = "- ACOSRA_R, 10 waypoints: best mean among the paper's algorithms in 1 of 3 cases (the paper: 8 of 9)"
+    assert head in text
+    assert "- ACOSRA_R (code), 10 waypoints: best mean among the paper's algorithms in 2 of 3 cases" in text
     assert "uavplan experiment examples/paper_grid.toml" in text
     assert "Wall time of the grid: 1.50 h" in text and "SeedSequence(base seed 1, run index)" in text
     assert "ACOSRA_R (code), case 3, 10 waypoints: 5 of 8 runs" in text

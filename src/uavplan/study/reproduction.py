@@ -72,12 +72,21 @@ def paper_best_counts() -> dict[int, int]:
     return out
 
 
-def best_counts(cells: tb.Cells, algorithm: str = "acosrar") -> list[BestCount]:
+def best_counts(cells: tb.Cells, algorithm: str = "acosrar", *, paper_rivals_only: bool = True) -> list[BestCount]:
     """For each label of ``algorithm``: its wins per waypoint count against the other algorithms' standard labels.
 
-    Each variant (e.g. the code profile) is judged as if it were the only ACOSRA_R in the table.
+    Each variant (e.g. the code profile) is judged as if it were the only ACOSRA_R in the table. The
+    rivals are the paper's other seven algorithms, or with ``paper_rivals_only=False`` every other
+    algorithm of the store (the modern baselines CMA-ES and L-SHADE too).
     """
-    rivals = [lb for lb in cells.labels if cells.algorithm[lb] != algorithm and cells.is_primary(lb)]
+    paper_algorithms = set(paper_data.TABLE6_ALGORITHMS)
+    rivals = [
+        lb
+        for lb in cells.labels
+        if cells.algorithm[lb] != algorithm
+        and cells.is_primary(lb)
+        and (not paper_rivals_only or cells.algorithm[lb] in paper_algorithms)
+    ]
     out = []
     for focus in (lb for lb in cells.labels if cells.algorithm[lb] == algorithm):
         for n in cells.dims:
@@ -101,14 +110,20 @@ def headline(report: Report) -> list[str]:
         return ["No Table 6 runs in the store yet."]
     paper = paper_best_counts()
     lines = []
+    extra = {lb for lb in grid.labels if grid.algorithm[lb] not in paper_data.TABLE6_ALGORITHMS}
+    with_all = {(c.label, c.waypoints): c for c in best_counts(grid, paper_rivals_only=False)}
     for c in best_counts(grid):
         if c.rows == 0:
             continue
         ref = f" (the paper: {paper[c.waypoints]} of 9)" if c.waypoints in paper else ""
-        lines.append(
-            f"- {c.label}, {c.waypoints} waypoints: best mean in {c.best} of {c.rows} cases{ref}, "
-            f"significantly best (the * rule) in {c.starred}."
+        text = (
+            f"- {c.label}, {c.waypoints} waypoints: best mean among the paper's algorithms in {c.best} of {c.rows} "
+            f"cases{ref}, significantly best (the * rule) in {c.starred}"
         )
+        also = with_all.get((c.label, c.waypoints))
+        if extra and also is not None and also.rows:
+            text += f"; with the modern baselines as rivals too, best in {also.best} of {also.rows}"
+        lines.append(text + ".")
     return lines or ["No ACOSRA_R runs in the Table 6 study."]
 
 
