@@ -144,3 +144,22 @@ def test_malformed_origin(text: str, message: str) -> None:
 
 def test_origin_parses() -> None:
     assert parse_origin(" -10.5, 105.6 ,12") == (-10.5, 105.6, 12.0)
+
+
+def test_metric_map_grid_addresses_the_same_cells() -> None:
+    """A map in metres (cell size 5) and the paper's cell units reach the same raster cell for the same place."""
+    from uavplan.georef import map_grid
+    from uavplan.terrain import synthetic_terrain
+
+    cells = synthetic_terrain(3, 60, 40)
+    metres = cells.as_metric(5.0)
+    x_cell = np.array([1.0, 17.25, 60.0])
+    y_cell = np.array([1.0, 3.5, 40.0])
+    x_m, y_m = metres.from_cells(x_cell, y_cell)
+    col_c, row_c = map_grid(cells).cell(x_cell, y_cell)
+    col_m, row_m = map_grid(metres).cell(x_m, y_m)
+    np.testing.assert_allclose(col_m, col_c, atol=1e-12)
+    np.testing.assert_allclose(row_m, row_c, atol=1e-12)
+    back_x, back_y = map_grid(metres).map(col_m, row_m)
+    np.testing.assert_allclose(back_x, x_m, atol=1e-9)
+    np.testing.assert_allclose(back_y, y_m, atol=1e-9)
