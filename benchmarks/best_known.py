@@ -132,9 +132,10 @@ def write_csv(best: dict[tuple[int, int], tuple[float, Candidate]], out: Path) -
 
 
 def read_best_known(path: Path) -> dict[tuple[int, int], float]:
-    """``results/best_known.csv`` as {(case, n): cost} (for a report's gap to best-known)."""
-    with path.open(newline="", encoding="utf-8") as fh:
-        return {(int(r["case"]), int(r["n"])): float(r["cost"]) for r in csv.DictReader(fh)}
+    """``results/best_known.csv`` as {(case, n): cost}: the report's own reader."""
+    from uavplan.study.report import read_best_known as read
+
+    return read(path)
 
 
 def long_runs(specs: list[str], cases: list[int], ns: list[int], seeds: int, out: Path, dem: str | None) -> None:
