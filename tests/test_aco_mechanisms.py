@@ -319,8 +319,8 @@ def test_sampling_follows_eq16_17_in_the_loop(monkeypatch: pytest.MonkeyPatch) -
     devs: list[Any] = []
     original = aco_mod.archive_deviations
 
-    def spy(archive: FloatArray) -> FloatArray:
-        out = original(archive)
+    def spy(archive: FloatArray, order: Any = None) -> FloatArray:
+        out = original(archive, order)
         devs.append((archive.copy(), out))
         return out
 

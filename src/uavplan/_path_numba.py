@@ -240,3 +240,120 @@ def archive_deviations(archive, order, out):
             below = p + 1.0
             s = v * below - prefix[p] + (total - prefix[p]) - v * (k - below)
             out[idx[p], d] = max(s, 0.0)
+
+
+@njit(cache=True)
+def _before(a, b):
+    """a < b in numpy's sort order, where NaN comes after every number."""
+    return a < b or (b != b and a == a)
+
+
+@njit(cache=True)
+def merge_archive(archive, fitness, new, f_new, new_order, out_x, out_f, keep):
+    """The ``out_f.shape[0]`` best of archive ∪ new into out_x/out_f, best first; keep gets their merged indices.
+
+    ``fitness`` is sorted and ``new_order`` is a stable argsort of ``f_new``: merging the two with
+    ties going to the archive gives the order of a stable argsort of ``concatenate([fitness, f_new])``
+    (index k_old + j for new ant j), as ``aco.merge_archive_numpy``.
+    """
+    k_old = fitness.shape[0]
+    n_new = new_order.shape[0]
+    i = 0
+    j = 0
+    for p in range(out_f.shape[0]):
+        if j >= n_new or (i < k_old and not _before(f_new[new_order[j]], fitness[i])):
+            keep[p] = i
+            out_f[p] = fitness[i]
+            out_x[p, :] = archive[i, :]
+            i += 1
+        else:
+            q = new_order[j]
+            keep[p] = k_old + q
+            out_f[p] = f_new[q]
+            out_x[p, :] = new[q, :]
+            j += 1
+
+
+@njit(cache=True)
+def update_order(order, keep, k_old, archive, entrant_order, out):
+    """Per-column ascending orders out (dim, k) of the merged ``archive`` from the old archive's ``order``.
+
+    The survivors keep their relative order (renumbered by ``keep``); the entrants (the rows p with
+    keep[p] >= k_old, in row order) come sorted per column in ``entrant_order`` (dim, n_in) and are
+    merged in. Equal values may come in any order, which :func:`archive_deviations` accepts; NaN
+    goes last, as in numpy's argsort.
+    """
+    k_new = keep.shape[0]
+    dim = archive.shape[1]
+    new_pos = np.full(order.shape[1], -1, dtype=np.intp)
+    n_in = 0
+    for p in range(k_new):
+        if keep[p] < k_old:
+            new_pos[keep[p]] = p
+        else:
+            n_in += 1
+    entrants = np.empty(n_in, dtype=np.intp)
+    q = 0
+    for p in range(k_new):
+        if keep[p] >= k_old:
+            entrants[q] = p
+            q += 1
+    n_s = k_new - n_in
+    col = np.empty(k_new)
+    # One spare slot each: the merge below reads one past the end of a used-up list.
+    s_idx = np.zeros(order.shape[1] + 1, dtype=np.intp)
+    s_val = np.zeros(order.shape[1] + 1)
+    e_idx = np.zeros(n_in + 1, dtype=np.intp)
+    e_val = np.zeros(n_in + 1)
+    for d in range(dim):
+        for e in range(k_new):
+            col[e] = archive[e, d]
+        row = order[d]
+        q = 0
+        for a in range(row.shape[0]):
+            pos = new_pos[row[a]]
+            s_idx[q] = pos  # overwritten by the next survivor when pos < 0
+            s_val[q] = col[pos]
+            q += pos >= 0
+        eo = entrant_order[d]
+        for b in range(n_in):
+            e_idx[b] = entrants[eo[b]]
+            e_val[b] = col[e_idx[b]]
+        a = 0
+        b = 0
+        for p in range(k_new):
+            # Written so that LLVM makes selects, not branches (which mispredict on this data): twice as fast.
+            ev = e_val[b]
+            sv = s_val[a]
+            take = b < n_in and (a >= n_s or ev < sv or (sv != sv and ev == ev))
+            out[d, p] = e_idx[b] if take else s_idx[a]
+            b += take
+            a += 1 - take
+
+
+@njit(cache=True)
+def gauss_or_levy(gauss, coin, p_gauss, guides, levy, out):
+    """out = gauss where coin < p_gauss[guide rank] else levy, elementwise (the rank rule of Eq. 21)."""
+    for i in range(gauss.shape[0]):
+        for d in range(gauss.shape[1]):
+            if coin[i, d] < p_gauss[guides[i, d]]:
+                out[i, d] = gauss[i, d]
+            else:
+                out[i, d] = levy[i, d]
+
+
+@njit(cache=True)
+def sample_ants(archive, dev, xi, denom, guides, steps, lower, upper, clip, out):
+    """out = guide + σ·step with σ = ξ·dev[guide] / denom (Eqs. 16-17), clipped to the box as ``np.clip`` does."""
+    for i in range(guides.shape[0]):
+        for d in range(guides.shape[1]):
+            g = guides[i, d]
+            spread = xi * dev[g, d] / denom
+            v = archive[g, d] + spread * steps[i, d]
+            if clip:
+                # np.clip's order and NaN rule: min(max(v, lower), upper), a NaN kept.
+                if not (v != v or v > lower[d]):
+                    v = lower[d]
+                if not (v != v or v < upper[d]):
+                    v = upper[d]
+            out[i, d] = v

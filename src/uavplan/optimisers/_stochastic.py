@@ -36,6 +36,11 @@ def levy_steps_code(blocks: int, length: int, rng: np.random.Generator) -> Float
     """The authors' ``levy.m``: per block a fresh β ~ U(0.1, 2) and u drawn with std σ_u² (sic)."""
     beta = rng.uniform(0.1, 2.0, size=(blocks, 1))
     sigma = mantegna_sigma(beta)
-    u = rng.normal(0.0, 1.0, (blocks, length)) * sigma**2
+    # In place, in the order of u·σ²/|v|^(1/β) (the same bits as the plain expression, fewer temporaries).
+    u = rng.normal(0.0, 1.0, (blocks, length))
+    u *= sigma**2
     v = rng.normal(0.0, 1.0, (blocks, length))
-    return np.asarray(u / np.abs(v) ** (1.0 / beta))
+    np.abs(v, out=v)
+    np.power(v, 1.0 / beta, out=v)
+    u /= v
+    return u

@@ -106,18 +106,22 @@ def gaussian_step_probability(params: AcoParams, rank: FloatArray) -> FloatArray
     return params.pf + (params.p0 - params.pf) * np.exp(-params.mu * rank)
 
 
-def archive_deviations(archive: FloatArray) -> FloatArray:
+def archive_deviations(archive: FloatArray, order: IntArray | None = None) -> FloatArray:
     """For every archive member ℓ and dimension d, Σ_e |x_e^d - x_ℓ^d| (Eq. 17 without ξ/(k-1)).
 
     Sorting each column and using prefix sums makes this O(k·D·log k) instead of O(k²·D). Runs as a
     numba kernel when numba is importable (the same stable order and arithmetic, so the same bits).
+    ``order`` (dim, k), optional, is an ascending argsort of each column (ties in any order) that the
+    caller keeps up to date (:func:`merge_archive`); the kernel puts its ties in index order, in place.
     """
     kernels = path_kernels()
     if kernels is not None and archive.shape[0] > 0:
         a = np.ascontiguousarray(archive, dtype=np.float64)
         out = np.empty(a.shape)
-        # numpy's default argsort is several times faster than its stable one; the kernel restores stability.
-        kernels.archive_deviations(a, np.argsort(a.T, axis=1), out)
+        if order is None:
+            # numpy's default argsort is several times faster than its stable one; the kernel restores stability.
+            order = np.argsort(a.T, axis=1)
+        kernels.archive_deviations(a, order, out)
         return out
     return archive_deviations_numpy(archive)
 
@@ -134,6 +138,62 @@ def archive_deviations_numpy(archive: FloatArray) -> FloatArray:
     out = np.empty_like(archive)
     np.put_along_axis(out, order, np.maximum(sums, 0.0), axis=0)
     return out
+
+
+def merge_archive(
+    archive: FloatArray, fitness: FloatArray, new: FloatArray, f_new: FloatArray, k: int, order: IntArray | None = None
+) -> tuple[FloatArray, FloatArray, IntArray, IntArray | None]:
+    """The ``k`` best of the sorted archive and the new ants, best first (ties: archive first, then ant order).
+
+    Returns the new archive, its costs, the members' indices into ``[archive; new]`` and, when an
+    ``order`` of the old archive's columns is given, the order of the new one's (see
+    :func:`archive_deviations`): the survivors' order is kept and only the entrants are sorted.
+    With numba, a merge of the archive with the sorted ants; otherwise :func:`merge_archive_numpy`.
+    """
+    kernels = path_kernels()
+    if kernels is None:
+        return (*merge_archive_numpy(archive, fitness, new, f_new, k), None)
+    size = min(k, archive.shape[0] + new.shape[0])
+    x = np.empty((size, archive.shape[1]))
+    f = np.empty(size)
+    keep = np.empty(size, dtype=np.intp)
+    kernels.merge_archive(archive, fitness, new, f_new, np.argsort(f_new, kind="stable"), x, f, keep)
+    if order is None:
+        return x, f, keep, None
+    new_order = np.empty((archive.shape[1], size), dtype=np.intp)
+    entrants = x[keep >= archive.shape[0]]
+    kernels.update_order(order, keep, archive.shape[0], x, np.argsort(entrants.T, axis=1), new_order)
+    return x, f, keep, new_order
+
+
+def merge_archive_numpy(
+    archive: FloatArray, fitness: FloatArray, new: FloatArray, f_new: FloatArray, k: int
+) -> tuple[FloatArray, FloatArray, IntArray]:
+    """The numpy reference of :func:`merge_archive`: a stable argsort of all costs."""
+    merged_x = np.vstack([archive, new])
+    merged_f = np.concatenate([fitness, f_new])
+    keep = np.argsort(merged_f, kind="stable")[:k]
+    return merged_x[keep], merged_f[keep], keep
+
+
+def sample_ants(
+    problem: Problem, archive: FloatArray, dev: FloatArray, xi: float, guides: IntArray, steps: FloatArray
+) -> FloatArray:
+    """New ants guide + σ·step, σ = ξ·dev[guide]/(k - 1) (Eqs. 16-17), clipped to the problem's box.
+
+    One numba pass when numba is importable (clipping as ``np.clip`` when the problem keeps
+    :meth:`Problem.clip`), else numpy; the same arithmetic in the same order, so the same bits.
+    """
+    denom = max(archive.shape[0] - 1, 1)
+    kernels = path_kernels()
+    if kernels is None:
+        sigma = xi * dev / denom
+        cols = np.arange(archive.shape[1])
+        return problem.clip(archive[guides, cols] + sigma[guides, cols] * steps)
+    box = type(problem).clip is Problem.clip
+    out = np.empty(guides.shape)
+    kernels.sample_ants(archive, dev, xi, float(denom), guides, steps, problem.lower, problem.upper, box, out)
+    return out if box else problem.clip(out)
 
 
 class _Experience:
@@ -191,6 +251,8 @@ class AcoFamily(Optimiser):
         total_iters = max(1, math.ceil(run.remaining / k))
         ops = problem.repair_operators if p.adaptive_repair else ()
         experience = _Experience(len(ops), p.exp_window, p.exp_nwin) if ops else None
+        # Column orders of the archive, kept through the merges (numba only: the numpy path sorts afresh).
+        order = np.argsort(archive.T, axis=1) if path_kernels() is not None and archive.shape[0] > 0 else None
         t = 0
         while not run.exhausted:
             t += 1
@@ -198,14 +260,9 @@ class AcoFamily(Optimiser):
                 cum_weights = np.cumsum(rank_weights(archive.shape[0], p.q))
             n_ants = min(k, run.remaining)
             guides = self._guides(n_ants, dim, n_blocks, t, total_iters, cum_weights, rng)
-            sigma = p.xi * archive_deviations(archive) / max(archive.shape[0] - 1, 1)
-            if p.guide_granularity == "ant":  # one guide per ant: whole rows
-                mean, spread = archive[guides[:, 0]], sigma[guides[:, 0]]
-            else:
-                cols = np.arange(dim)
-                mean, spread = archive[guides, cols], sigma[guides, cols]
+            dev = archive_deviations(archive, order)
             steps = self._steps(guides, n_blocks, rng)
-            new = problem.clip(mean + spread * steps)
+            new = sample_ants(problem, archive, dev, p.xi, guides, steps)
             op, choice = -1, None
             if experience is not None and p.repair_choice == "waypoint":
                 choice = experience.choose_many(t, (n_ants, problem.repair_units), rng)
@@ -215,10 +272,7 @@ class AcoFamily(Optimiser):
                 new = problem.repair(new, ops[op], rng)
             f_new = run.evaluate(new)
             before, k_before = float(fitness[0]), archive.shape[0]
-            merged_x = np.vstack([archive, new])
-            merged_f = np.concatenate([fitness, f_new])
-            keep = np.argsort(merged_f, kind="stable")[:k]
-            archive, fitness = merged_x[keep], merged_f[keep]
+            archive, fitness, keep, order = merge_archive(archive, fitness, new, f_new, k, order)
             if experience is not None and choice is not None:
                 # Eq. 23 credits "the operator used": per waypoint, the operators of the ant that became the
                 # best, in proportion to its waypoints each was drawn for (no gain when the best is old).
@@ -259,13 +313,23 @@ class AcoFamily(Optimiser):
         else:
             # p_r depends on the guide's rank only: a table over ranks, then looked up.
             ranks = np.arange(int(guides.max()) + 1, dtype=np.float64)
-            p_r = gaussian_step_probability(p, ranks + 1.0)[guides]
-            use_gauss = rng.random(shape) < p_r
+            table = gaussian_step_probability(p, ranks + 1.0)
+            coin = rng.random(shape)
+            levy = self._levy(shape, n_blocks, rng)
+            kernels = path_kernels()
+            if kernels is None:
+                return np.where(coin < table[guides], gauss, levy)
+            kernels.gauss_or_levy(gauss, coin, table, guides, levy, gauss)  # in place: elementwise
+            return gauss
+        return np.where(use_gauss, gauss, self._levy(shape, n_blocks, rng))
+
+    def _levy(self, shape: tuple[int, ...], n_blocks: int, rng: np.random.Generator) -> FloatArray:
+        """Lévy steps of ``shape`` from the configured generator (the code's: one β per coordinate block)."""
+        p = self.params
         if p.levy == "code":
             block_len = shape[1] // n_blocks
-            levy = levy_steps_code(shape[0] * n_blocks, block_len, rng).reshape(shape)
-            return np.where(use_gauss, gauss, levy)
-        return np.where(use_gauss, gauss, levy_steps(shape, p.levy_beta, rng))
+            return levy_steps_code(shape[0] * n_blocks, block_len, rng).reshape(shape)
+        return levy_steps(shape, p.levy_beta, rng)
 
 
 _REF_ACOR = "Socha & Dorigo (2008), Ant colony optimization for continuous domains, EJOR 185:1155-1173"
