@@ -208,38 +208,41 @@ def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, can_lif
 
 @njit(cache=True)
 def archive_deviations(archive, order, out):
-    """out[ℓ, d] = Σ_e |x_e^d - x_ℓ^d|, as ``aco.archive_deviations_numpy``.
+    """out[d, ℓ] = Σ_e |x_e^d - x_ℓ^d| (transposed: its writes stay within a row), as ``aco.archive_deviations_numpy``.
 
     ``order`` (dim, k) holds any ascending argsort of each column (numpy's fast unstable one);
-    runs of equal values are put back in index order here, which is the stable order the numpy
-    reference uses, so the prefix sums and the result are the same bits.
+    runs of equal values are put back in index order here, in place, which is the stable order the
+    numpy reference uses, so the prefix sums and the result are the same bits.
     """
     k, dim = archive.shape
-    prefix = np.empty(k)
     col = np.empty(k)
+    vals = np.empty(k)  # the column in sorted order: the passes below read it sequentially
     for d in range(dim):
         idx = order[d]
         for e in range(k):
             col[e] = archive[e, d]
+        for p in range(k):
+            vals[p] = col[idx[p]]
         start = 0
         while start < k:
             stop = start + 1
-            v = col[idx[start]]
-            while stop < k and col[idx[stop]] == v:
+            while stop < k and vals[stop] == vals[start]:
                 stop += 1
             if stop - start > 1:
                 idx[start:stop] = np.sort(idx[start:stop])
+                for p in range(start, stop):  # equal, but -0.0 and 0.0 differ in bits
+                    vals[p] = col[idx[p]]
             start = stop
+        total = 0.0
+        for p in range(k):
+            total += vals[p]
         acc = 0.0
         for p in range(k):
-            acc += col[idx[p]]
-            prefix[p] = acc
-        total = prefix[k - 1]
-        for p in range(k):
-            v = col[idx[p]]
+            v = vals[p]
+            acc += v
             below = p + 1.0
-            s = v * below - prefix[p] + (total - prefix[p]) - v * (k - below)
-            out[idx[p], d] = max(s, 0.0)
+            s = v * below - acc + (total - acc) - v * (k - below)
+            out[d, idx[p]] = max(s, 0.0)
 
 
 @njit(cache=True)

@@ -117,12 +117,12 @@ def archive_deviations(archive: FloatArray, order: IntArray | None = None) -> Fl
     kernels = path_kernels()
     if kernels is not None and archive.shape[0] > 0:
         a = np.ascontiguousarray(archive, dtype=np.float64)
-        out = np.empty(a.shape)
+        out = np.empty(a.shape[::-1])
         if order is None:
             # numpy's default argsort is several times faster than its stable one; the kernel restores stability.
             order = np.argsort(a.T, axis=1)
         kernels.archive_deviations(a, order, out)
-        return out
+        return out.T
     return archive_deviations_numpy(archive)
 
 
