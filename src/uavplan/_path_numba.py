@@ -101,15 +101,19 @@ def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, out):
         for j in range(w.shape[1]):
             x = w[i, j, 0]
             y = w[i, j, 1]
-            zabs = w[i, j, 2] + _ground(elev, x, y, cell, shift)
+            zabs = 0.0
+            have_z = False
             bad = False
             for c in range(k):
-                if zabs < base[c] or zabs > top[c]:
-                    continue
                 ex = x - cx[c]
                 ey = y - cy[c]
                 # A cheap rejection well outside the disc; the decision itself uses hypot, as numpy does.
                 if ex * ex + ey * ey > 1.0001 * radius[c] * radius[c]:
+                    continue
+                if not have_z:  # the DEM look-up (a cache miss) only for waypoints near a cylinder
+                    zabs = w[i, j, 2] + _ground(elev, x, y, cell, shift)
+                    have_z = True
+                if zabs < base[c] or zabs > top[c]:
                     continue
                 if math.hypot(ex, ey) <= radius[c]:
                     bad = True
