@@ -4,7 +4,8 @@ On a shared machine the load changes within minutes, so two benchmark runs made 
 are not comparable. Here every (algorithm, n) cell runs the baseline version (``--baseline-src``, a
 ``src`` folder of another checkout) and the installed version in alternating fresh processes, each
 doing a warm-up run and then seeds 1..S; the table gives both medians and their ratio, measured in
-the same run.
+the same run, for wall and for CPU seconds (the process's own time: the steadier of the two when
+other work shares the core).
 
     taskset -c 1 python benchmarks/ab_time.py --baseline-src /path/to/old/src [--seeds 3] [--n 10]
         [--algorithms acosrar,pso] [--rounds 2]
@@ -21,7 +22,7 @@ import sys
 import numpy as np
 
 SNIPPET = """
-import json, sys
+import json, sys, time
 import numpy as np
 from uavplan.optimisers import make_optimiser
 from uavplan.problem import PathProblem
@@ -33,14 +34,15 @@ if name == "cmaes":
     import cma  # noqa: F401
 out = []
 for seed in range(1, seeds + 1):
+    c0 = time.process_time()
     res = make_optimiser(name).run(PathProblem(sc), 100_500, np.random.default_rng(seed))
-    out.append([res.wall_time, res.cost])
+    out.append([res.wall_time, time.process_time() - c0, res.cost])
 print(json.dumps(out))
 """
 
 
 def measure(src: str | None, name: str, n: int, seeds: int) -> list[list[float]]:
-    """[[seconds, cost] per seed] from a fresh process importing ``uavplan`` from ``src`` (None: installed)."""
+    """[[wall s, CPU s, cost] per seed] from a fresh process importing ``uavplan`` from ``src`` (None: installed)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     if src:
         env["PYTHONPATH"] = src
@@ -67,18 +69,23 @@ def main() -> None:
 
         names = available()
     print(f"paper:1, 100500 evaluations, seeds 1..{args.seeds}, {args.rounds} alternating rounds per cell")
-    print(f"{'n':>3} {'algorithm':>9} {'baseline s':>10} {'new s':>8} {'new/baseline':>12} {'same costs':>10}")
+    head = f"{'n':>3} {'algorithm':>9} {'baseline s':>10} {'new s':>8} {'new/baseline':>12}"
+    print(head + f" {'base cpu s':>10} {'new cpu s':>9} {'cpu ratio':>9} {'same costs':>10}")
     for n in [int(v) for v in args.n.split(",")]:
         for name in names:
-            old_t, new_t, same = [], [], True
+            old_runs, new_runs, same = [], [], True
             for _ in range(args.rounds):
                 old = measure(args.baseline_src, name, n, args.seeds)
                 new = measure(None, name, n, args.seeds)
-                old_t += [t for t, _ in old]
-                new_t += [t for t, _ in new]
-                same = same and [c for _, c in old] == [c for _, c in new]
-            mo, mn = float(np.median(old_t)), float(np.median(new_t))
-            print(f"{n:>3} {name:>9} {mo:>10.3f} {mn:>8.3f} {mn / mo:>12.2f} {'yes' if same else 'no':>10}", flush=True)
+                old_runs += old
+                new_runs += new
+                same = same and [c for *_, c in old] == [c for *_, c in new]
+            (mo, co), (mn, cn) = (np.median(np.asarray(r)[:, :2], axis=0).tolist() for r in (old_runs, new_runs))
+            print(
+                f"{n:>3} {name:>9} {mo:>10.3f} {mn:>8.3f} {mn / mo:>12.2f} {co:>10.3f} {cn:>9.3f} {cn / co:>9.2f}"
+                f" {'yes' if same else 'no':>10}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

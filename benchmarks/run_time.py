@@ -12,13 +12,7 @@ own numpy copy, so the baseline runs the same code against any version of the pa
 per ACOSRA_R run in MATLAB (its Table 7), printed for reference only (not measured here).
 
     taskset -c 1 python benchmarks/run_time.py [--dem PATH] [--case 1] [--seeds 3] [--n 10,20,30]
-        [--algorithms acosrar,acor,...] [--baseline-iters 3] [--baseline-src DIR [--rounds 3]]
-
-``--baseline-src DIR`` is an A/B comparison instead: worker processes with DIR (another version's
-``src``) and with this checkout's ``src`` on PYTHONPATH take turns, ``--rounds`` times each, every one
-running every optimiser, n and seed once; the table gives each side's median seconds per run (wall
-and CPU; CPU time is the steadier one on a shared machine) and their ratio, and whether the two
-versions found the same best costs (the same numbers for a fixed seed).
+        [--algorithms acosrar,acor,...] [--baseline-iters 3]
 """
 
 from __future__ import annotations
@@ -30,12 +24,8 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMB
 
 import argparse  # noqa: E402
 import functools  # noqa: E402
-import json  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
-from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -135,71 +125,6 @@ def per_ant_acor(prob: PathProblem, iterations: int, rng: np.random.Generator) -
     return time.perf_counter() - t0
 
 
-def measure(names: list[str], ns: list[int], seeds: int, case: int, dem: str | None) -> list[dict[str, Any]]:
-    """Per optimiser and n: wall and CPU seconds, best cost and stage seconds of every seed's run."""
-    rows = []
-    for n in ns:
-        sc = paper_scenario(case, n, dem)
-        for name in names:
-            for key in STAGES:
-                _clock[key] = 0.0
-            wall, cpu, best = [], [], []
-            for seed in range(1, seeds + 1):
-                c0 = time.process_time()
-                res = make_optimiser(name).run(PathProblem(sc), BUDGET, np.random.default_rng(seed))
-                cpu.append(time.process_time() - c0)
-                wall.append(res.wall_time)
-                best.append(res.cost)
-            rows.append({"n": n, "name": name, "wall": wall, "cpu": cpu, "best": best, "stages": dict(_clock)})
-    return rows
-
-
-def warm_up(names: list[str], case: int, dem: str | None) -> None:
-    """Load numba's compiled kernels (cached on disk after the first run), every code path and the one-off
-    imports (cma pulls in scipy.stats, seconds): none of that belongs to a run."""
-    warm = PathProblem(paper_scenario(case, 10, dem))
-    for name in names:
-        make_optimiser(name, pop_size=20).run(warm, 200, np.random.default_rng(0))
-
-
-def compare(args: argparse.Namespace, names: list[str]) -> None:
-    """A/B: worker processes of the baseline src and of this checkout's src, alternating round by round."""
-    this_src = str(Path(__file__).resolve().parents[1] / "src")
-    worker = [sys.executable, __file__, "--worker", "--case", str(args.case), "--seeds", str(args.seeds)]
-    worker += ["--n", args.n, "--algorithms", ",".join(names)] + (["--dem", args.dem] if args.dem else [])
-    runs: dict[str, list[dict[str, Any]]] = {"base": [], "new": []}
-    sides = [("base", args.baseline_src), ("new", this_src)]
-    for r in range(args.rounds):
-        for side, src in sides if r % 2 == 0 else sides[::-1]:
-            env = {**os.environ, "PYTHONPATH": src}
-            out = subprocess.run(worker, env=env, check=True, capture_output=True, text=True).stdout
-            runs[side].extend(json.loads(out))
-            print(f"round {r + 1}/{args.rounds}: {side} done", file=sys.stderr, flush=True)
-    print(f"paper:{args.case}, budget {BUDGET} evaluations, {args.rounds} rounds x seeds 1..{args.seeds} per side")
-    print(f"baseline {args.baseline_src}; new {this_src}")
-    head = f"{'n':>3} {'algorithm':>9} {'base s':>7} {'new s':>7} {'new/base':>8}"
-    print(head + f" {'base cpu':>8} {'new cpu':>8} {'cpu ratio':>9} {'same costs':>10}")
-    for n in [int(v) for v in args.n.split(",")]:
-        for name in names:
-            sel = {side: [row for row in rows if row["n"] == n and row["name"] == name] for side, rows in runs.items()}
-            med = {
-                (side, key): float(np.median([t for row in rows for t in row[key]]))
-                for side, rows in sel.items()
-                for key in ("wall", "cpu")
-            }
-            same = all(row["best"] == sel["base"][0]["best"] for rows in sel.values() for row in rows)
-            print(
-                f"{n:>3} {name:>9} {med['base', 'wall']:>7.3f} {med['new', 'wall']:>7.3f} "
-                f"{med['new', 'wall'] / med['base', 'wall']:>8.2f} {med['base', 'cpu']:>8.3f} "
-                f"{med['new', 'cpu']:>8.3f} {med['new', 'cpu'] / med['base', 'cpu']:>9.2f} "
-                f"{'yes' if same else 'NO':>10}",
-                flush=True,
-            )
-
-
-BUDGET = 500 * 201
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--dem", default=None)
@@ -208,45 +133,46 @@ def main() -> None:
     ap.add_argument("--n", default="10,20,30", help="comma-separated waypoint counts")
     ap.add_argument("--algorithms", default="", help="comma-separated names (default: every registered one)")
     ap.add_argument("--baseline-iters", type=int, default=3, help="0 skips the per-ant baseline")
-    ap.add_argument("--baseline-src", default=None, help="src folder of another version: an A/B comparison")
-    ap.add_argument("--rounds", type=int, default=3, help="A/B: worker runs per side, alternating")
-    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    budget = 500 * 201
     # The evaluation-budget optimisers; OMPL's planners run on a time budget (benchmarks/vs_ompl.py).
     names = [a for a in args.algorithms.split(",") if a] or [
         a for a in available() if "pop_size" in get_algorithm(a).defaults()
     ]
     ns = [int(v) for v in args.n.split(",")]
-    if args.baseline_src:
-        compare(args, names)
-        return
-    warm_up(names, args.case, args.dem)
+    # Warm up numba's compiled kernels (cached on disk after the first run), every code path and the
+    # one-off imports (cma pulls in scipy.stats, seconds): none of that belongs to a run.
+    warm = PathProblem(paper_scenario(args.case, 10, args.dem))
+    for name in names:
+        make_optimiser(name, pop_size=20).run(warm, 200, np.random.default_rng(0))
     instrument()
-    if args.worker:
-        print(json.dumps(measure(names, ns, args.seeds, args.case, args.dem)))
-        return
-    print(f"paper:{args.case}, budget {BUDGET} evaluations (500 x (1 + 200)), one core, seeds 1..{args.seeds}")
+    print(f"paper:{args.case}, budget {budget} evaluations (500 x (1 + 200)), one core, seeds 1..{args.seeds}")
     head = f"{'n':>3} {'algorithm':>9} {'mean s':>7} {'median s':>8} {'cost':>5} {'repair':>6} {'decode':>6}"
     print(head + f" {'rest':>5} {'mean best':>10} {'per-ant s':>9} {'speed-up':>8} {'MATLAB s':>8}")
     for n in ns:
+        sc = paper_scenario(args.case, n, args.dem)
         base = float("nan")
         if args.baseline_iters > 0:
-            base = per_ant_acor(
-                PathProblem(paper_scenario(args.case, n, args.dem)), args.baseline_iters, np.random.default_rng(0)
-            )
+            base = per_ant_acor(PathProblem(sc), args.baseline_iters, np.random.default_rng(0))
             base *= 200 / args.baseline_iters
-        for row in measure(names, [n], args.seeds, args.case, args.dem):
-            name, times = row["name"], row["wall"]
+        for name in names:
+            times, bests = [], []
+            for key in STAGES:
+                _clock[key] = 0.0
+            for seed in range(1, args.seeds + 1):
+                res = make_optimiser(name).run(PathProblem(sc), budget, np.random.default_rng(seed))
+                times.append(res.wall_time)
+                bests.append(res.cost)
             mean, median = float(np.mean(times)), float(np.median(times))
             total = float(np.sum(times))
-            shares = [row["stages"][s] / total for s in STAGES]
+            shares = [_clock[s] / total for s in STAGES]
             rest = 1.0 - sum(shares)
             matlab = f"{PAPER_MATLAB_S[n]:.2f}" if name == "acosrar" and args.case == 1 else "-"
             speed = f"{base / mean:.1f}x" if base == base else "-"
             print(
                 f"{n:>3} {name:>9} {mean:>7.3f} {median:>8.3f} "
                 + " ".join(f"{100 * s:>{w}.0f}%" for s, w in zip([*shares, rest], (4, 5, 5, 4), strict=True))
-                + f" {float(np.mean(row['best'])):>10.1f} {base:>9.2f} {speed:>8} {matlab:>8}",
+                + f" {float(np.mean(bests)):>10.1f} {base:>9.2f} {speed:>8} {matlab:>8}",
                 flush=True,
             )
 
