@@ -142,3 +142,72 @@ def test_grouped_cost_and_json_lines_match_per_path() -> None:
         one = evaluate_paths(SC, p[None])
         assert lines[i] == json.dumps({"path": int(ids[i]), **one.row(0)})
     assert any('"total": null' in line for line in lines)
+
+
+def _hard_doubles(rng: np.random.Generator, m: int) -> np.ndarray:
+    """Doubles that exercise every branch of the shortest-repr writer: any bit pattern, powers of two
+    (uneven rounding intervals), short decimals, integers past 2^53, subnormals, both zeros, inf, nan."""
+    bits = rng.integers(0, 2**64 - 1, m, dtype=np.uint64, endpoint=True)
+    exps = rng.integers(-1074, 1024, m)
+    parts = [
+        bits.view(np.float64),
+        np.ldexp(1.0, exps),
+        np.ldexp(rng.integers(1, 2**20, m).astype(float), exps - 20),
+        np.round(rng.uniform(-5000, 5000, m), 3),
+        rng.uniform(0, 2000, m),
+        10.0 ** rng.integers(-320, 309, m).astype(float),
+        rng.integers(-(2**62), 2**62, m).astype(float),
+        np.array(
+            [
+                0.0,
+                -0.0,
+                np.inf,
+                -np.inf,
+                np.nan,
+                5e-324,
+                2.2250738585072014e-308,
+                1.7976931348623157e308,
+                1e16,
+                1e15,
+                9999999999999998.0,
+                1e-4,
+                1e-5,
+                0.1,
+                200.0,
+                2.0**63,
+                1e22,
+                1e23,
+            ]
+        ),
+    ]
+    return np.concatenate(parts)
+
+
+def test_json_text_kernel_is_pythons_repr() -> None:
+    """The numba JSON writer gives exactly the bytes of the Python lines (floats as repr, null, true/false)."""
+    from uavplan.cost import CostBreakdown
+
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        values = _hard_doubles(rng, 40_000)
+        m = values.shape[0] // 5
+        cols = [rng.permutation(values)[:m] for _ in range(5)]
+        res = CostBreakdown(*cols)
+        ids = rng.integers(-(2**63), 2**63 - 1, m, dtype=np.int64, endpoint=True)
+        ids[:3] = [0, -1, 2**63 - 1]
+        expected = "".join(line + "\n" for line in res.json_lines(ids)).encode()
+        assert res.json_text(ids) == expected
+    assert CostBreakdown(*np.empty((5, 0))).json_text(np.empty(0, dtype=np.int64)) == b""
+
+
+def test_json_text_without_numba(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without the kernel module the same bytes come from the Python lines."""
+    import uavplan.cost as cost_mod
+    from uavplan.cost import CostBreakdown
+
+    rng = np.random.default_rng(8)
+    res = CostBreakdown(*rng.uniform(0, 1000, (5, 50)))
+    ids = np.arange(50, dtype=np.int64)
+    fast = res.json_text(ids)
+    monkeypatch.setattr(cost_mod, "numba_module", lambda name: None)
+    assert res.json_text(ids) == fast == "".join(line + "\n" for line in res.json_lines(ids)).encode()

@@ -1,4 +1,4 @@
-"""numba parser of ``path,x,y,z`` waypoint rows, for files of many paths.
+"""numba text kernels: the parser of ``path,x,y,z`` waypoint rows and the writer of cost JSON lines.
 
 Numbers are converted exactly, to what Python's ``float()`` gives for the text:
 
@@ -143,3 +143,317 @@ def parse_rows(buf, start, ids, xyz, pow10):
                 xyz[row, field - 1] = -v if neg else v
         row += 1
     return OK, row
+
+
+# ----------------------------------------------------------------------------------------------
+# Output: doubles as Python's ``repr`` writes them (the shortest text that reads back to the same
+# double, the closest such when there are several, ties to even), by Ryu (Adams 2018: d2s.c with
+# 64-bit halves instead of 128-bit integers), then laid out as ``float.__repr__`` does:
+# positional for decimal exponents -4 < e <= 16 with a ".0" for integers, else "d.ddde±XX".
+
+_POW5_INV_BITCOUNT = 125
+_POW5_BITCOUNT = 125
+
+
+def _ryu_tables() -> tuple[np.ndarray, np.ndarray]:
+    """Ryu's 5^-q and 5^i tables as (low, high) uint64 pairs, computed exactly with Python integers."""
+    inv = np.empty((342, 2), dtype=np.uint64)
+    for q in range(342):
+        p = 5**q
+        v = (1 << (p.bit_length() - 1 + _POW5_INV_BITCOUNT)) // p + 1
+        inv[q] = (v & (2**64 - 1), v >> 64)
+    pos = np.empty((326, 2), dtype=np.uint64)
+    for i in range(326):
+        p = 5**i
+        shift = p.bit_length() - _POW5_BITCOUNT
+        v = p >> shift if shift >= 0 else p << -shift
+        pos[i] = (v & (2**64 - 1), v >> 64)
+    return inv, pos
+
+
+POW5_INV_SPLIT, POW5_SPLIT = _ryu_tables()
+_U32 = np.uint64(0xFFFFFFFF)
+_U0 = np.uint64(0)
+_U1 = np.uint64(1)
+_U2 = np.uint64(2)
+_U4 = np.uint64(4)
+_U5 = np.uint64(5)
+_U10 = np.uint64(10)
+_U32S = np.uint64(32)
+_U64 = np.uint64(64)
+
+
+@njit(cache=True)
+def _mul_shift(m, lo, hi, j):
+    """floor(m · (hi·2^64 + lo) / 2^j) for 64 < j < 128 (the 192-bit product's bits j and up)."""
+    # m·lo: only its high 64 bits matter
+    m_lo = m & _U32
+    m_hi = m >> _U32S
+    a_lo = lo & _U32
+    a_hi = lo >> _U32S
+    b00 = m_lo * a_lo
+    b01 = m_lo * a_hi
+    b10 = m_hi * a_lo
+    b11 = m_hi * a_hi
+    mid1 = b10 + (b00 >> _U32S)
+    mid2 = b01 + (mid1 & _U32)
+    high0 = b11 + (mid1 >> _U32S) + (mid2 >> _U32S)
+    # m·hi as (high1, low1)
+    a_lo = hi & _U32
+    a_hi = hi >> _U32S
+    b00 = m_lo * a_lo
+    b01 = m_lo * a_hi
+    b10 = m_hi * a_lo
+    b11 = m_hi * a_hi
+    mid1 = b10 + (b00 >> _U32S)
+    mid2 = b01 + (mid1 & _U32)
+    high1 = b11 + (mid1 >> _U32S) + (mid2 >> _U32S)
+    low1 = (mid2 << _U32S) | (b00 & _U32)
+    total = high0 + low1
+    if total < high0:
+        high1 += _U1
+    dist = np.uint64(j - 64)
+    return (high1 << (_U64 - dist)) | (total >> dist)
+
+
+@njit(cache=True)
+def _pow5_factor(v):
+    count = 0
+    while v % _U5 == _U0:
+        v = v // _U5
+        count += 1
+    return count
+
+
+@njit(cache=True)
+def _pow5bits(e):
+    return ((e * 1217359) >> 19) + 1
+
+
+@njit(cache=True)
+def _shortest(bits, inv, pos):
+    """(digits, exponent): the shortest decimal digits·10^exponent that reads back to the positive finite double."""
+    ieee_mant = bits & np.uint64((1 << 52) - 1)
+    ieee_exp = int(bits >> np.uint64(52)) & 2047
+    if ieee_exp == 0:
+        e2 = 1 - 1023 - 52 - 2
+        m2 = ieee_mant
+    else:
+        e2 = ieee_exp - 1023 - 52 - 2
+        m2 = (_U1 << np.uint64(52)) | ieee_mant
+    even = (m2 & _U1) == _U0
+    mv = _U4 * m2
+    mm_shift = _U1 if (ieee_mant != _U0 or ieee_exp <= 1) else _U0
+    vm_trailing = False
+    vr_trailing = False
+    if e2 >= 0:
+        q = ((e2 * 78913) >> 18) - (1 if e2 > 3 else 0)
+        e10 = q
+        k = _POW5_INV_BITCOUNT + _pow5bits(q) - 1
+        i = -e2 + q + k
+        lo, hi = inv[q, 0], inv[q, 1]
+        vr = _mul_shift(mv, lo, hi, i)
+        vp = _mul_shift(mv + _U2, lo, hi, i)
+        vm = _mul_shift(mv - _U1 - mm_shift, lo, hi, i)
+        if q <= 21:
+            if mv % _U5 == _U0:
+                vr_trailing = _pow5_factor(mv) >= q
+            elif even:
+                vm_trailing = _pow5_factor(mv - _U1 - mm_shift) >= q
+            elif _pow5_factor(mv + _U2) >= q:
+                vp -= _U1
+    else:
+        q = ((-e2 * 732923) >> 20) - (1 if -e2 > 1 else 0)
+        e10 = q + e2
+        i = -e2 - q
+        k = _pow5bits(i) - _POW5_BITCOUNT
+        j = q - k
+        lo, hi = pos[i, 0], pos[i, 1]
+        vr = _mul_shift(mv, lo, hi, j)
+        vp = _mul_shift(mv + _U2, lo, hi, j)
+        vm = _mul_shift(mv - _U1 - mm_shift, lo, hi, j)
+        if q <= 1:
+            vr_trailing = True
+            if even:
+                vm_trailing = mm_shift == _U1
+            else:
+                vp -= _U1
+        elif q < 63:
+            vr_trailing = (mv & ((_U1 << np.uint64(q)) - _U1)) == _U0
+    removed = 0
+    last = _U0
+    if vm_trailing or vr_trailing:
+        while vp // _U10 > vm // _U10:
+            vm_trailing = vm_trailing and vm % _U10 == _U0
+            vr_trailing = vr_trailing and last == _U0
+            last = vr % _U10
+            vr //= _U10
+            vp //= _U10
+            vm //= _U10
+            removed += 1
+        if vm_trailing:
+            while vm % _U10 == _U0:
+                vr_trailing = vr_trailing and last == _U0
+                last = vr % _U10
+                vr //= _U10
+                vp //= _U10
+                vm //= _U10
+                removed += 1
+        if vr_trailing and last == _U5 and vr % _U2 == _U0:
+            last = _U4  # round half to even
+        up = (vr == vm and (not even or not vm_trailing)) or last >= _U5
+        out = vr + (_U1 if up else _U0)
+    else:
+        round_up = False
+        while vp // _U10 > vm // _U10:
+            round_up = vr % _U10 >= _U5
+            vr //= _U10
+            vp //= _U10
+            vm //= _U10
+            removed += 1
+        out = vr + (_U1 if (vr == vm or round_up) else _U0)
+    return out, e10 + removed
+
+
+@njit(cache=True)
+def _put_int(buf, at, v):
+    """Write the decimal digits of the integer ``v`` (any sign) at ``buf[at:]``; returns the new end."""
+    if v < 0:
+        buf[at] = 45
+        at += 1
+        u = np.uint64(-(v + 1)) + _U1  # -v without overflow for the most negative int64
+    else:
+        u = np.uint64(v)
+    n = 1
+    t = u
+    while t >= _U10:
+        t //= _U10
+        n += 1
+    for k in range(n - 1, -1, -1):
+        buf[at + k] = 48 + int(u % _U10)
+        u //= _U10
+    return at + n
+
+
+@njit(cache=True)
+def _put_digits(buf, at, digits, nd, dot_after):
+    """Write the ``nd`` digits of ``digits`` at ``buf[at:]``, a "." after the first ``dot_after`` (0 < it < nd)."""
+    dot = 0 < dot_after < nd
+    end = at + nd + (1 if dot else 0)
+    p = end - 1
+    for k in range(nd - 1, -1, -1):  # backwards, from the last digit
+        buf[p] = np.uint8(48 + (digits % _U10))
+        digits //= _U10
+        p -= 1
+        if dot and k == dot_after:
+            buf[p] = 46
+            p -= 1
+    return end
+
+
+@njit(cache=True)
+def put_repr(buf, at, bits, inv, pos):
+    """Write ``repr`` of the finite double with these ``bits`` at ``buf[at:]`` (<= 24 bytes); returns the new end."""
+    if bits >> np.uint64(63):
+        buf[at] = 45
+        at += 1
+        bits &= np.uint64((1 << 63) - 1)
+    if bits == _U0:
+        buf[at] = 48
+        buf[at + 1] = 46
+        buf[at + 2] = 48
+        return at + 3
+    digits, exp10 = _shortest(bits, inv, pos)
+    nd = 1
+    t = digits
+    while t >= _U10:
+        t //= _U10
+        nd += 1
+    decpt = exp10 + nd  # x = 0.d1d2...dn · 10^decpt
+    if -4 < decpt <= 16:
+        if decpt <= 0:
+            buf[at] = 48
+            buf[at + 1] = 46
+            at += 2
+            for _ in range(-decpt):
+                buf[at] = 48
+                at += 1
+            return _put_digits(buf, at, digits, nd, 0)
+        if decpt >= nd:
+            at = _put_digits(buf, at, digits, nd, 0)
+            for _ in range(decpt - nd):
+                buf[at] = 48
+                at += 1
+            buf[at] = 46
+            buf[at + 1] = 48
+            return at + 2
+        return _put_digits(buf, at, digits, nd, decpt)
+    at = _put_digits(buf, at, digits, nd, 1)
+    e = decpt - 1
+    buf[at] = 101
+    buf[at + 1] = 45 if e < 0 else 43
+    at += 2
+    e = abs(e)
+    if e < 10:
+        buf[at] = 48
+        at += 1
+    return _put_int(buf, at, e)
+
+
+_KEYS = ('{"path": ', ', "total": ', ', "length": ', ', "threat": ', ', "altitude": ', ', "smoothness": ')
+_KEYS += (', "feasible": ',)
+JSON_TEXT = np.frombuffer("".join(_KEYS).encode(), dtype=np.uint8).copy()
+JSON_ENDS = np.cumsum([len(k) for k in _KEYS]).astype(np.int64)
+_EXP_MASK = np.uint64(2047 << 52)
+
+
+@njit(cache=True)
+def _put_text(buf, at, text, lo, hi):
+    for k in range(lo, hi):
+        buf[at] = text[k]
+        at += 1
+    return at
+
+
+@njit(cache=True)
+def cost_json_lines(ids, bits, text, ends, inv, pos):
+    """``CostBreakdown.json_lines`` joined by newlines (with a final one) as bytes.
+
+    ``bits`` holds the five columns (total, length, threat, altitude, smoothness) as uint64 views of
+    the doubles; a non-finite value is written ``null``, and a path is feasible when its total is finite.
+    """
+    m = ids.shape[0]
+    buf = np.empty(m * 256, dtype=np.uint8)  # a line is at most ~230 bytes
+    at = 0
+    for i in range(m):
+        at = _put_text(buf, at, text, 0, ends[0])
+        at = _put_int(buf, at, ids[i])
+        for c in range(5):
+            at = _put_text(buf, at, text, ends[c], ends[c + 1])
+            b = bits[c, i]
+            if (b & _EXP_MASK) == _EXP_MASK:  # inf or nan
+                buf[at] = 110
+                buf[at + 1] = 117
+                buf[at + 2] = 108
+                buf[at + 3] = 108
+                at += 4
+            else:
+                at = put_repr(buf, at, b, inv, pos)
+        at = _put_text(buf, at, text, ends[5], ends[6])
+        if (bits[0, i] & _EXP_MASK) == _EXP_MASK:
+            buf[at] = 102
+            buf[at + 1] = 97
+            buf[at + 2] = 108
+            buf[at + 3] = 115
+            buf[at + 4] = 101
+            at += 5
+        else:
+            buf[at] = 116
+            buf[at + 1] = 114
+            buf[at + 2] = 117
+            buf[at + 3] = 101
+            at += 4
+        buf[at] = 125
+        buf[at + 1] = 10
+        at += 2
+    return buf[:at]

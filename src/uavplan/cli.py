@@ -166,7 +166,7 @@ def cost(
     table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
     res = evaluate_grouped(sc, table.points, table.starts, table.counts)
     if as_json:
-        typer.echo("\n".join(res.json_lines(table.ids)))
+        typer.echo(res.json_text(table.ids), nl=False)
         return
     ordered = [{"path": pid, **res.row(i)} for i, pid in enumerate(table.ids.tolist())]
     _print_cost_table(sc.name, ordered)

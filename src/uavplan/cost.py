@@ -76,6 +76,22 @@ class CostBreakdown:
             )
         ]
 
+    def json_text(self, ids: NDArray[np.int64]) -> bytes:
+        """The :meth:`json_lines`, each ended by a newline, as bytes (written by a numba kernel when there is one)."""
+        text = numba_module("_csv_numba")
+        if text is None or len(self) == 0:
+            return "".join(line + "\n" for line in self.json_lines(ids)).encode()
+        cols = np.ascontiguousarray(np.stack([self.total, self.length, self.threat, self.altitude, self.smoothness]))
+        out = text.cost_json_lines(
+            np.ascontiguousarray(ids, dtype=np.int64),
+            cols.view(np.uint64),
+            text.JSON_TEXT,
+            text.JSON_ENDS,
+            text.POW5_INV_SPLIT,
+            text.POW5_SPLIT,
+        )
+        return out.tobytes()
+
     def row(self, i: int) -> dict[str, Any]:
         """Path i as a JSON-friendly dict; infinite values become ``None``."""
 
