@@ -400,8 +400,7 @@ def put_repr(buf, at, bits, inv, pos):
     return _put_int(buf, at, e)
 
 
-_KEYS = ('{"path": ', ', "total": ', ', "length": ', ', "threat": ', ', "altitude": ', ', "smoothness": ')
-_KEYS += (', "feasible": ',)
+_KEYS = ['{"path": '] + [f', "{k}": ' for k in ("total", "length", "threat", "altitude", "smoothness", "feasible")]
 JSON_TEXT = np.frombuffer("".join(_KEYS).encode(), dtype=np.uint8).copy()
 JSON_ENDS = np.cumsum([len(k) for k in _KEYS]).astype(np.int64)
 _EXP_MASK = np.uint64(2047 << 52)
