@@ -16,12 +16,17 @@ this script once per version (``PYTHONPATH=/path/to/other/src``) back to back, o
 ``--baseline-src /path/to/other/src``: every row then alternates the two versions run by run and
 prints both medians and their ratio.
 
+``--cost-stages`` times only the ``cost --json`` run: end to end (paths/s, peak RSS) and split into its
+stages (imports, DEM, numba's first cache load, parsing, cost, JSON), each version in fresh processes.
+
     taskset -c 1 python benchmarks/cli_time.py [--repeat 3] [--cost-paths 100000] [--grid] [--baseline-src DIR]
+    taskset -c 1 python benchmarks/cli_time.py --cost-stages [--baseline-src DIR] [--repeat 5]
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import shutil
 import subprocess
@@ -115,16 +120,111 @@ def _write_paths(path: Path, m: int) -> None:
         fh.writelines(f"{i},{x!r},{y!r},{z!r}\n" for i, (x, y, z) in zip(ids, xyz, strict=True))
 
 
+STAGES = (
+    "import uavplan.cli",
+    "import cost, pathio",
+    "scenario + DEM",
+    "numba load (tiny file)",
+    "read CSV",
+    "cost",
+    "JSON text",
+    "write",
+)
+
+
+def _cost_stages(csv: Path) -> None:
+    """The ``cost --json`` command's steps one by one, printing their seconds (run in a fresh child process)."""
+    import tempfile as tf
+
+    t = [time.perf_counter()]
+    import uavplan.cli  # noqa: F401
+
+    t.append(time.perf_counter())
+    from uavplan.cost import evaluate_grouped
+    from uavplan.pathio import read_waypoint_table
+    from uavplan.scenario import resolve_scenario, with_safety_options
+
+    t.append(time.perf_counter())
+    sc = with_safety_options(resolve_scenario("paper:1"), None, None)
+    t.append(time.perf_counter())
+    with tf.TemporaryDirectory() as tmp:  # a two-row file: numba's import and first cache load, no parsing
+        tiny = Path(tmp) / "tiny.csv"
+        tiny.write_text("path,x,y,z\n" + "\n".join(csv.open().read(4096).splitlines()[1:3]) + "\n")
+        read_waypoint_table(tiny, sc.terrain, start=sc.start, goal=sc.goal)
+    t.append(time.perf_counter())
+    table = read_waypoint_table(csv, sc.terrain, start=sc.start, goal=sc.goal)
+    t.append(time.perf_counter())
+    res = evaluate_grouped(sc, table.points, table.starts, table.counts)
+    t.append(time.perf_counter())
+    if hasattr(res, "json_text"):
+        text = res.json_text(table.ids)
+    else:
+        text = ("\n".join(res.json_lines(table.ids)) + "\n").encode()
+    t.append(time.perf_counter())
+    with open(os.devnull, "wb") as fh:
+        fh.write(text)
+    t.append(time.perf_counter())
+    print(" ".join(f"{b - a:.6f}" for a, b in itertools.pairwise(t)))
+
+
+def cost_stages(args: argparse.Namespace) -> None:
+    """End-to-end ``cost --json`` (paths/s, RSS) and its stages, for this version and ``--baseline-src``."""
+    tmp = Path(tempfile.mkdtemp(prefix="uavplan-cost-"))
+    csv = tmp / "paths.csv"
+    write_paths(csv, args.cost_paths)
+    versions = {"new": ""} if not args.baseline_src else {"base": args.baseline_src, "new": ""}
+    envs = {k: {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "PYTHONPATH": v} for k, v in versions.items()}
+    cmd = [str(BIN), "cost", "-s", "paper:1", "-w", str(csv), "--json"]
+    child = [sys.executable, __file__, "--stages-child", str(csv)]
+    for env in envs.values():
+        run(cmd, env)  # warm the numba caches
+    walls: dict[str, list[float]] = {k: [] for k in envs}
+    rss: dict[str, list[float]] = {k: [] for k in envs}
+    stages: dict[str, list[list[float]]] = {k: [] for k in envs}
+    for _ in range(args.repeat):
+        for name, env in envs.items():
+            w, r = run(cmd, env)
+            walls[name].append(w)
+            rss[name].append(r)
+            out = subprocess.run(child, env={**os.environ, **env}, capture_output=True, text=True, check=True)
+            stages[name].append([float(v) for v in out.stdout.split()])
+    py, _ = median_of([sys.executable, "-c", "pass"], 5)
+    names = list(envs)
+    print(f"cost --json on {args.cost_paths} paths of n = 10, medians of {args.repeat} (python -c pass: {py:.3f} s)")
+    print(f"{'':<26}" + "".join(f"{n:>12}" for n in names) + ("   new/base" if len(names) == 2 else ""))
+
+    def line(label: str, vals: list[float], fmt: str = "{:>12.3f}") -> None:
+        ratio = f"   {vals[1] / vals[0]:>8.2f}" if len(vals) == 2 and vals[0] else ""
+        print(f"{label:<26}" + "".join(fmt.format(v) for v in vals) + ratio)
+
+    med = {n: float(np.median(walls[n])) for n in names}
+    line("end to end s", [med[n] for n in names])
+    line("paths/s end to end", [args.cost_paths / med[n] for n in names], "{:>12,.0f}")
+    line("peak RSS MB", [max(rss[n]) for n in names], "{:>12.0f}")
+    print("stages (in-process, s):")
+    for i, label in enumerate(STAGES):
+        line(f"  {label}", [float(np.median([s[i] for s in stages[n]])) for n in names])
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cost-paths", type=int, default=100_000)
     ap.add_argument("--grid", action="store_true", help="also time a 2-worker experiment grid (slow)")
     ap.add_argument("--baseline-src", default=None, help="src folder of another version to alternate with")
+    ap.add_argument("--cost-stages", action="store_true", help="only the cost --json run, split into its stages")
     ap.add_argument("--write-paths", nargs=2, metavar=("CSV", "M"), help=argparse.SUPPRESS)
+    ap.add_argument("--stages-child", metavar="CSV", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.write_paths:
         _write_paths(Path(args.write_paths[0]), int(args.write_paths[1]))
+        return
+    if args.stages_child:
+        _cost_stages(Path(args.stages_child))
+        return
+    if args.cost_stages:
+        cost_stages(args)
         return
     if args.baseline_src:
         compare(args)

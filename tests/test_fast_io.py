@@ -66,7 +66,13 @@ def test_long_quotient_exact_or_declines() -> None:
     """16-18 digit decimals: the kernel's quotient equals float() of the text, or it declines (NaN) near a midpoint."""
     from decimal import Decimal
 
-    from uavplan._csv_numba import _POW10, long_quotient
+    from uavplan._csv_numba import _POW10
+    from uavplan._csv_numba import long_quotient as quotient
+
+    box = np.empty(1)
+
+    def long_quotient(mant: int, scale: float) -> float:
+        return float(quotient(mant, scale, box, box.view(np.uint64)))
 
     rng = np.random.default_rng(2)
     declined = 0
@@ -109,6 +115,12 @@ def test_long_quotient_exact_or_declines() -> None:
         "+3,1.5e0,60.,150\n",
         "3,60,60,150",  # no final newline
         '3,"60",60,150\n',  # quoted: the csv module unquotes
+        "3,60,60,150\r",  # CR at the very end
+        "3,60,60,150\n   ",  # blanks after the last line
+        "3,60,60,150\n\r\n  \n",  # blank lines of every kind at the end
+        "3,60.00001234567890123,60,150\n",  # 21 digits of which 17 count: kernel
+        "3,60,60.0000123456789012345678,150\n",  # 19 significant digits: line-by-line reader
+        "3,60,60,1234.567890123456\n4,60,60,9007.199254740993\n",  # 16 digits around 2^53
     ],
 )
 def test_fast_reader_agrees_or_falls_back(tmp_path: Path, body: str) -> None:
@@ -117,7 +129,7 @@ def test_fast_reader_agrees_or_falls_back(tmp_path: Path, body: str) -> None:
 
 @pytest.mark.parametrize(
     "body",
-    ["3,60,60\n", "x,60,60,150\n", "3,60,60,nan\n", "3,9999,60,150\n", "3.5,60,60,150\n"],
+    ["3,60,60\n", "x,60,60,150\n", "3,60,60,nan\n", "3,9999,60,150\n", "3.5,60,60,150\n", "4,60\x00,60,150\n"],
 )
 def test_errors_are_the_line_by_line_readers(tmp_path: Path, body: str) -> None:
     p = _write(tmp_path, "path,x,y,z\n1,10,10,100\n" + body)
@@ -211,3 +223,22 @@ def test_json_text_without_numba(monkeypatch: pytest.MonkeyPatch) -> None:
     fast = res.json_text(ids)
     monkeypatch.setattr(cost_mod, "numba_module", lambda name: None)
     assert res.json_text(ids) == fast == "".join(line + "\n" for line in res.json_lines(ids)).encode()
+
+
+def test_kernels_load_without_scipy_linalg(tmp_path: Path) -> None:
+    """Reading a file through the kernel does not import scipy.linalg (numba's BLAS probe), and scipy still imports."""
+    import subprocess
+    import sys
+
+    p = _write(tmp_path, "path,x,y,z\n1,10,10,100\n")
+    code = (
+        "import sys\n"
+        "from uavplan.pathio import _read_fast\n"
+        "from uavplan.scenario import default_scenario\n"
+        f"assert _read_fast(__import__('pathlib').Path({str(p)!r}), default_scenario().terrain) is not None\n"
+        "print('scipy.linalg' in sys.modules)\n"
+        "import scipy.linalg\n"
+        "print(scipy.linalg.det([[2.0]]))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "2.0"]

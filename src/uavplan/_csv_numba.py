@@ -2,9 +2,9 @@
 
 Numbers are converted exactly, to what Python's ``float()`` gives for the text:
 
-- at most 15 significant digits (no exponent): an integer below 2^53 divided by an exact power of
-  ten, one correctly rounded division (Clinger's fast path);
-- 16 to 18 digits, as ``repr`` writes doubles (17 at most): the quotient is formed in double-double
+- digits that form an integer up to 2^53 (no exponent, at most 22 after the point): that integer
+  divided by an exact power of ten, one correctly rounded division (Clinger's fast path);
+- else up to 18 digits, as ``repr`` writes doubles (17 at most): the quotient is formed in double-double
   arithmetic (Dekker's error-free product), which is within ~2^-50 ulp of the true quotient, and
   the rounded result is accepted only when the true value is provably not within 2^-40 ulp of a
   rounding midpoint (integers convert directly). Closer cases fall back: about one in 2^39 of
@@ -35,6 +35,7 @@ def _skip_blanks(buf, i, end):
 _SPLIT = 134217729.0  # 2^27 + 1, Dekker's splitter for doubles
 _LOW_BITS = 2047  # an integer below 2^64 minus its low 11 bits has at most 53 significant bits
 _MIDPOINT_TOLERANCE = 2.0**-40  # the computed distance is within ~2^-50 ulp of the true one
+_EXACT = 2**53  # integers up to here are doubles exactly
 
 
 @njit(cache=True)
@@ -52,8 +53,11 @@ def _two_product(a, b):
 
 
 @njit(cache=True)
-def long_quotient(mant, scale):
-    """Correctly rounded ``mant / scale`` for 0 <= mant < 10^18 and scale = 10^k exact; NaN when too close to call."""
+def long_quotient(mant, scale, fbox, ubox):
+    """Correctly rounded ``mant / scale`` for 0 <= mant < 10^18 and scale = 10^k exact; NaN when too close to call.
+
+    ``fbox`` and ``ubox`` are one double and its uint64 view, to read and build a double's bits.
+    """
     q = float(mant) / scale
     high = float(mant - (mant & _LOW_BITS))  # exact: at most 53 significant bits
     low = float(mant & _LOW_BITS)
@@ -62,87 +66,121 @@ def long_quotient(mant, scale):
     c = residual / scale
     r = q + c
     d = (q - r) + c  # signed distance from r to the true quotient
-    if d >= 0.0:
-        half_gap = 0.5 * (np.nextafter(r, np.inf) - r)
-    else:
-        half_gap = 0.5 * (r - np.nextafter(r, -np.inf))
+    # the gap to r's neighbour on d's side from r's bits (r > 0 and normal here): 2^(e-52), halved below a power of 2
+    fbox[0] = r
+    bits = ubox[0]
+    expo = bits >> np.uint64(52)
+    ubox[0] = (expo - np.uint64(53)) << np.uint64(52)  # ulp(r) / 2
+    half_gap = fbox[0]
+    if d < 0.0 and (bits & np.uint64((1 << 52) - 1)) == np.uint64(0):
+        half_gap *= 0.5
     if abs(abs(d) - half_gap) <= half_gap * _MIDPOINT_TOLERANCE:
         return np.nan
     return r
 
 
 @njit(cache=True)
-def parse_rows(buf, start, ids, xyz, pow10):
-    """Parse rows from ``buf[start:]`` into ``ids`` (int64) and ``xyz`` (float64, 3 columns).
+def _field_digits(buf, i, j):
+    """Significant digits of the number text buf[i:j] (leading zeros and the point not counted)."""
+    n = 0
+    for k in range(i, j):
+        c = buf[k]
+        if 49 <= c <= 57 or (c == 48 and n > 0):
+            n += 1
+    return n
 
-    Returns (status, rows parsed). Blank lines are skipped.
+
+@njit(cache=True)
+def parse_rows(buf, start, pow10):
+    """Parse the rows of ``buf[start:-1]`` into path ids (int64) and waypoints (float64, 3 columns).
+
+    ``buf`` ends with a 0 byte that stops every scan (no bounds test per byte). Returns (status, ids,
+    xyz) with the rows parsed so far. Blank lines are skipped.
     """
-    end = buf.shape[0]
+    end = buf.shape[0] - 1
+    if end < start or buf[end] != 0:
+        return FALLBACK, np.empty(0, np.int64), np.empty((0, 3))
+    cap = 1
+    for k in range(start, end):
+        if buf[k] == 10:
+            cap += 1
+    ids = np.empty(cap, dtype=np.int64)
+    xyz = np.empty((cap, 3))
+    fbox = np.empty(1)
+    ubox = fbox.view(np.uint64)
     i = start
     row = 0
-    cap = ids.shape[0]
     while i < end:
-        j = _skip_blanks(buf, i, end)
-        if j >= end:
-            break
-        if buf[j] == 10 or buf[j] == 13:  # blank line
-            i = j + 1
+        c = buf[i]
+        while c == 32 or c == 9:
+            i += 1
+            c = buf[i]
+        if c == 10 or c == 13:  # blank line
+            i += 1
             continue
-        if row >= cap:
-            return FALLBACK, row
-        i = j
+        if c == 0:
+            if i == end:
+                break
+            return FALLBACK, ids[:row], xyz[:row]  # a NUL byte inside the text
         for field in range(4):
-            i = _skip_blanks(buf, i, end)
-            neg = False
-            if i < end and (buf[i] == 45 or buf[i] == 43):
-                neg = buf[i] == 45
+            c = buf[i]
+            while c == 32 or c == 9:
                 i += 1
+                c = buf[i]
+            neg = c == 45
+            if c == 45 or c == 43:
+                i += 1
+            first = i
             mant = 0
-            digits = 0
+            d = np.int64(buf[i]) - 48
+            while 0 <= d <= 9:
+                mant = mant * 10 + d
+                i += 1
+                d = np.int64(buf[i]) - 48
+            seen = i - first
             frac = 0
-            seen = 0
-            while i < end and 48 <= buf[i] <= 57:
-                if mant > 0 or buf[i] != 48:
-                    digits += 1
-                mant = mant * 10 + (buf[i] - 48)
-                seen += 1
+            if field > 0 and buf[i] == 46:
                 i += 1
-            if field > 0 and i < end and buf[i] == 46:
-                i += 1
-                while i < end and 48 <= buf[i] <= 57:
-                    if mant > 0 or buf[i] != 48:
-                        digits += 1
-                    mant = mant * 10 + (buf[i] - 48)
-                    frac += 1
-                    seen += 1
+                fs = i
+                d = np.int64(buf[i]) - 48
+                while 0 <= d <= 9:
+                    mant = mant * 10 + d
                     i += 1
-            if seen == 0 or digits > 18 or frac > 22:
-                return FALLBACK, row
-            i = _skip_blanks(buf, i, end)
+                    d = np.int64(buf[i]) - 48
+                frac = i - fs
+                seen += frac
+            if seen == 0 or frac > 22:
+                return FALLBACK, ids[:row], xyz[:row]
+            if seen > 18 and _field_digits(buf, first, i) > 18:
+                return FALLBACK, ids[:row], xyz[:row]
+            c = buf[i]
+            while c == 32 or c == 9:
+                i += 1
+                c = buf[i]
             if field < 3:
-                if i >= end or buf[i] != 44:
-                    return FALLBACK, row
+                if c != 44:
+                    return FALLBACK, ids[:row], xyz[:row]
                 i += 1
             else:
-                if i < end and buf[i] == 13:
+                if c == 13:
                     i += 1
-                if i < end and buf[i] != 10:
-                    return FALLBACK, row
-                i += 1
+                    c = buf[i]
+                if c == 10:
+                    i += 1
+                elif i != end:
+                    return FALLBACK, ids[:row], xyz[:row]
             if field == 0:
                 ids[row] = -mant if neg else mant
             else:
-                if digits <= 15:
-                    v = mant / pow10[frac]
-                elif frac == 0:
-                    v = float(mant)  # int64 to double rounds half to even, as float() of the text
+                if mant <= _EXACT or frac == 0:
+                    v = mant / pow10[frac]  # exact operands: one correctly rounded division (Clinger)
                 else:
-                    v = long_quotient(mant, pow10[frac])
+                    v = long_quotient(mant, pow10[frac], fbox, ubox)
                     if np.isnan(v):
-                        return FALLBACK, row
+                        return FALLBACK, ids[:row], xyz[:row]
                 xyz[row, field - 1] = -v if neg else v
         row += 1
-    return OK, row
+    return OK, ids[:row], xyz[:row]
 
 
 # ----------------------------------------------------------------------------------------------

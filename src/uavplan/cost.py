@@ -204,10 +204,15 @@ def evaluate_grouped(
 
     Paths with the same number of waypoints are evaluated together in one batch.
     """
-    out = np.empty((5, counts.shape[0]))
+    m = counts.shape[0]
+    out = np.empty((5, m))
     for c in np.unique(counts).tolist():
         members = np.flatnonzero(counts == c)
-        res = evaluate_paths(scenario, points[starts[members][:, None] + np.arange(c)])
+        if members.shape[0] == m and points.shape[0] == m * c and np.array_equal(starts, c * np.arange(m)):
+            w = points.reshape(m, c, 3)  # the usual file: every path as long, in order (no gathered copy)
+        else:
+            w = points[starts[members][:, None] + np.arange(c)]
+        res = evaluate_paths(scenario, w)
         out[:, members] = np.stack([res.total, res.length, res.threat, res.altitude, res.smoothness])
     return CostBreakdown(*out)
 

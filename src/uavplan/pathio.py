@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ._optional import numba_module
 from .errors import WaypointFileError
 from .files import require_input_file
 from .terrain import Terrain
@@ -73,24 +74,20 @@ def _table_of(paths: list[tuple[int, FloatArray]]) -> WaypointTable:
 
 def _read_fast(p: Path, terrain: Terrain) -> WaypointTable | None:
     """The numba reader, or None when the file needs the line-by-line one (or numba is missing)."""
-    try:
-        from . import _csv_numba
-    except ImportError:
+    kernels = numba_module("_csv_numba")
+    if kernels is None:
         return None
-    data = np.fromfile(p, dtype=np.uint8)
+    data = _bytes_with_sentinel(p)
     first_newline = bytes(data[:4096]).find(b"\n")
     if first_newline < 0:
         return None
     header = bytes(data[:first_newline]).decode("utf-8", errors="replace").strip()
     if [h.strip().lower() for h in header.split(",")] != ["path", "x", "y", "z"]:
         return None
-    cap = int(np.count_nonzero(data == 10)) + 1
-    ids = np.empty(cap, dtype=np.int64)
-    xyz = np.empty((cap, 3))
-    status, rows = _csv_numba.parse_rows(data, first_newline + 1, ids, xyz, _csv_numba._POW10)
-    if status != _csv_numba.OK or rows == 0:
+    status, ids, xyz = kernels.parse_rows(data, first_newline + 1, kernels._POW10)
+    rows = ids.shape[0]
+    if status != kernels.OK or rows == 0:
         return None
-    ids, xyz = ids[:rows], xyz[:rows]
     if not bool(np.all(terrain.contains(xyz[:, 0], xyz[:, 1]))):
         return None  # the line-by-line reader names the first offending line
     run_starts = np.flatnonzero(np.concatenate([[True], ids[1:] != ids[:-1]]))
@@ -111,6 +108,16 @@ def _read_fast(p: Path, terrain: Terrain) -> WaypointTable | None:
         counts=counts,
         points=np.ascontiguousarray(xyz[order]),
     )
+
+
+def _bytes_with_sentinel(p: Path) -> NDArray[np.uint8]:
+    """The file's bytes and one 0 byte after them (which ends every scan of the numba parser)."""
+    size = p.stat().st_size
+    data = np.empty(size + 1, dtype=np.uint8)
+    with p.open("rb") as fh:
+        got = fh.readinto(data[:size].data)
+    data[got] = 0
+    return data[: got + 1]
 
 
 def read_waypoint_csv(path: str | os.PathLike[str], terrain: Terrain) -> list[tuple[int, FloatArray]]:
