@@ -91,19 +91,18 @@ def _field_digits(buf, i, j):
 
 
 @njit(cache=True)
-def parse_rows(buf, start, pow10):
+def parse_rows(buf, start, pow10, bounds):
     """Parse the rows of ``buf[start:-1]`` into path ids (int64) and waypoints (float64, 3 columns).
 
-    ``buf`` ends with a 0 byte that stops every scan (no bounds test per byte). Returns (status, ids,
-    xyz) with the rows parsed so far. Blank lines are skipped.
+    ``buf`` ends with a 0 byte that stops every scan (no bounds test per byte). A waypoint outside
+    ``bounds`` (x0, x1, y0, y1: the map) stops the parser too. Returns (status, ids, xyz) with the rows
+    parsed so far. Blank lines are skipped.
     """
     end = buf.shape[0] - 1
     if end < start or buf[end] != 0:
         return FALLBACK, np.empty(0, np.int64), np.empty((0, 3))
-    cap = 1
-    for k in range(start, end):
-        if buf[k] == 10:
-            cap += 1
+    # a row takes at least 7 bytes ("0,0,0,0"); the pages past the rows read are never touched
+    cap = (end - start) // 7 + 1
     ids = np.empty(cap, dtype=np.int64)
     xyz = np.empty((cap, 3))
     fbox = np.empty(1)
@@ -179,6 +178,10 @@ def parse_rows(buf, start, pow10):
                     if np.isnan(v):
                         return FALLBACK, ids[:row], xyz[:row]
                 xyz[row, field - 1] = -v if neg else v
+        x = xyz[row, 0]
+        y = xyz[row, 1]
+        if not (bounds[0] <= x <= bounds[1] and bounds[2] <= y <= bounds[3]):
+            return FALLBACK, ids[:row], xyz[:row]  # the line-by-line reader names the line
         row += 1
     return OK, ids[:row], xyz[:row]
 

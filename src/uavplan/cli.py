@@ -164,7 +164,7 @@ def cost(
 
     sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
     table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
-    res = evaluate_grouped(sc, table.points, table.starts, table.counts)
+    res = evaluate_grouped(sc, table.points, table.starts, table.counts, check=False)  # checked on reading
     if as_json:
         typer.echo(res.json_text(table.ids), nl=False)
         return

@@ -198,11 +198,17 @@ def evaluate_paths(
 
 
 def evaluate_grouped(
-    scenario: Scenario, points: FloatArray, starts: NDArray[np.int64], counts: NDArray[np.int64]
+    scenario: Scenario,
+    points: FloatArray,
+    starts: NDArray[np.int64],
+    counts: NDArray[np.int64],
+    *,
+    check: bool = True,
 ) -> CostBreakdown:
     """Cost of paths of different lengths stored flat: path i is ``points[starts[i] : starts[i] + counts[i]]``.
 
-    Paths with the same number of waypoints are evaluated together in one batch.
+    Paths with the same number of waypoints are evaluated together in one batch. ``check`` as in
+    :func:`evaluate_paths` (a :class:`~uavplan.pathio.WaypointTable` is checked on reading).
     """
     m = counts.shape[0]
     out = np.empty((5, m))
@@ -212,7 +218,7 @@ def evaluate_grouped(
             w = points.reshape(m, c, 3)  # the usual file: every path as long, in order (no gathered copy)
         else:
             w = points[starts[members][:, None] + np.arange(c)]
-        res = evaluate_paths(scenario, w)
+        res = evaluate_paths(scenario, w, check=check)
         out[:, members] = np.stack([res.total, res.length, res.threat, res.altitude, res.smoothness])
     return CostBreakdown(*out)
 

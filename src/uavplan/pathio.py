@@ -84,12 +84,11 @@ def _read_fast(p: Path, terrain: Terrain) -> WaypointTable | None:
     header = bytes(data[:first_newline]).decode("utf-8", errors="replace").strip()
     if [h.strip().lower() for h in header.split(",")] != ["path", "x", "y", "z"]:
         return None
-    status, ids, xyz = kernels.parse_rows(data, first_newline + 1, kernels._POW10)
+    bounds = np.array([*terrain.x_range, *terrain.y_range], dtype=np.float64)
+    status, ids, xyz = kernels.parse_rows(data, first_newline + 1, kernels._POW10, bounds)
     rows = ids.shape[0]
     if status != kernels.OK or rows == 0:
-        return None
-    if not bool(np.all(terrain.contains(xyz[:, 0], xyz[:, 1]))):
-        return None  # the line-by-line reader names the first offending line
+        return None  # the line-by-line reader reads it, or names the first bad line
     run_starts = np.flatnonzero(np.concatenate([[True], ids[1:] != ids[:-1]]))
     run_ids = ids[run_starts]
     if np.unique(run_ids).shape[0] == run_ids.shape[0]:  # the usual file: each path's rows together
