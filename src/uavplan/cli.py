@@ -167,9 +167,14 @@ def cost(
     res = evaluate_grouped(sc, table.points, table.starts, table.counts, check=False)  # checked on reading
     if as_json:
         typer.echo(res.json_text(table.ids), nl=False)
-        return
-    ordered = [{"path": pid, **res.row(i)} for i, pid in enumerate(table.ids.tolist())]
-    _print_cost_table(sc.name, ordered)
+    else:
+        ordered = [{"path": pid, **res.row(i)} for i, pid in enumerate(table.ids.tolist())]
+        _print_cost_table(sc.name, ordered)
+    import gc
+
+    # Everything is written: leave numba's and LLVM's objects to the OS at exit, as collecting them
+    # at interpreter shutdown took ~0.2-0.4 s, a fifth to a third of the whole command.
+    gc.freeze()
 
 
 def _print_cost_table(title: str, rows: list[dict[str, object]]) -> None:
