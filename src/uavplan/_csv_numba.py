@@ -357,6 +357,17 @@ def _shortest(bits, inv, pos):
 
 
 @njit(cache=True)
+def _decimal_length(v):
+    """Number of decimal digits of ``v`` (uint64 below 10^19), by multiplications rather than divisions."""
+    n = 1
+    p = _U10
+    while v >= p and n < 19:
+        p *= _U10
+        n += 1
+    return n
+
+
+@njit(cache=True)
 def _put_int(buf, at, v):
     """Write the decimal digits of the integer ``v`` (any sign) at ``buf[at:]``; returns the new end."""
     if v < 0:
@@ -365,11 +376,7 @@ def _put_int(buf, at, v):
         u = np.uint64(-(v + 1)) + _U1  # -v without overflow for the most negative int64
     else:
         u = np.uint64(v)
-    n = 1
-    t = u
-    while t >= _U10:
-        t //= _U10
-        n += 1
+    n = _decimal_length(u)
     for k in range(n - 1, -1, -1):
         buf[at + k] = 48 + int(u % _U10)
         u //= _U10
@@ -405,11 +412,7 @@ def put_repr(buf, at, bits, inv, pos):
         buf[at + 2] = 48
         return at + 3
     digits, exp10 = _shortest(bits, inv, pos)
-    nd = 1
-    t = digits
-    while t >= _U10:
-        t //= _U10
-        nd += 1
+    nd = _decimal_length(digits)
     decpt = exp10 + nd  # x = 0.d1d2...dn · 10^decpt
     if -4 < decpt <= 16:
         if decpt <= 0:

@@ -91,7 +91,7 @@ def _read_fast(p: Path, terrain: Terrain) -> WaypointTable | None:
         return None  # the line-by-line reader reads it, or names the first bad line
     run_starts = np.flatnonzero(np.concatenate([[True], ids[1:] != ids[:-1]]))
     run_ids = ids[run_starts]
-    if np.unique(run_ids).shape[0] == run_ids.shape[0]:  # the usual file: each path's rows together
+    if _all_different(run_ids):  # the usual file: each path's rows together
         counts = np.diff(np.append(run_starts, rows)).astype(np.int64)
         return WaypointTable(ids=run_ids, starts=run_starts.astype(np.int64), counts=counts, points=xyz)
     uniq, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
@@ -107,6 +107,14 @@ def _read_fast(p: Path, terrain: Terrain) -> WaypointTable | None:
         counts=counts,
         points=np.ascontiguousarray(xyz[order]),
     )
+
+
+def _all_different(ids: NDArray[np.int64]) -> bool:
+    """True when no id repeats (at once for increasing ids, the usual order)."""
+    if bool(np.all(ids[1:] > ids[:-1])):
+        return True
+    s = np.sort(ids)
+    return bool(np.all(s[1:] != s[:-1]))
 
 
 def _bytes_with_sentinel(p: Path) -> NDArray[np.uint8]:
