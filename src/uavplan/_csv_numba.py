@@ -225,31 +225,26 @@ _U64 = np.uint64(64)
 
 
 @njit(cache=True)
+def _mul_64(a, b):
+    """(high, low) 64-bit halves of the 128-bit product a·b of two uint64, from 32-bit pieces."""
+    a_lo = a & _U32
+    a_hi = a >> _U32S
+    b_lo = b & _U32
+    b_hi = b >> _U32S
+    p00 = a_lo * b_lo
+    p01 = a_lo * b_hi
+    p10 = a_hi * b_lo
+    p11 = a_hi * b_hi
+    mid1 = p10 + (p00 >> _U32S)
+    mid2 = p01 + (mid1 & _U32)
+    return p11 + (mid1 >> _U32S) + (mid2 >> _U32S), (mid2 << _U32S) | (p00 & _U32)
+
+
+@njit(cache=True)
 def _mul_shift(m, lo, hi, j):
     """floor(m · (hi·2^64 + lo) / 2^j) for 64 < j < 128 (the 192-bit product's bits j and up)."""
-    # m·lo: only its high 64 bits matter
-    m_lo = m & _U32
-    m_hi = m >> _U32S
-    a_lo = lo & _U32
-    a_hi = lo >> _U32S
-    b00 = m_lo * a_lo
-    b01 = m_lo * a_hi
-    b10 = m_hi * a_lo
-    b11 = m_hi * a_hi
-    mid1 = b10 + (b00 >> _U32S)
-    mid2 = b01 + (mid1 & _U32)
-    high0 = b11 + (mid1 >> _U32S) + (mid2 >> _U32S)
-    # m·hi as (high1, low1)
-    a_lo = hi & _U32
-    a_hi = hi >> _U32S
-    b00 = m_lo * a_lo
-    b01 = m_lo * a_hi
-    b10 = m_hi * a_lo
-    b11 = m_hi * a_hi
-    mid1 = b10 + (b00 >> _U32S)
-    mid2 = b01 + (mid1 & _U32)
-    high1 = b11 + (mid1 >> _U32S) + (mid2 >> _U32S)
-    low1 = (mid2 << _U32S) | (b00 & _U32)
+    high0, _ = _mul_64(m, lo)  # only the high half of m·lo reaches bit 64
+    high1, low1 = _mul_64(m, hi)
     total = high0 + low1
     if total < high0:
         high1 += _U1
@@ -324,7 +319,9 @@ def _shortest(bits, inv, pos):
     removed = 0
     last = _U0
     if vm_trailing or vr_trailing:
-        while vp // _U10 > vm // _U10:
+        # Ryu's two loops in one: drop digits while the interval holds two candidates, then (vm exact)
+        # while vm ends in 0; the first condition cannot hold again once false.
+        while vp // _U10 > vm // _U10 or (vm_trailing and vm % _U10 == _U0):
             vm_trailing = vm_trailing and vm % _U10 == _U0
             vr_trailing = vr_trailing and last == _U0
             last = vr % _U10
@@ -332,14 +329,6 @@ def _shortest(bits, inv, pos):
             vp //= _U10
             vm //= _U10
             removed += 1
-        if vm_trailing:
-            while vm % _U10 == _U0:
-                vr_trailing = vr_trailing and last == _U0
-                last = vr % _U10
-                vr //= _U10
-                vp //= _U10
-                vm //= _U10
-                removed += 1
         if vr_trailing and last == _U5 and vr % _U2 == _U0:
             last = _U4  # round half to even
         up = (vr == vm and (not even or not vm_trailing)) or last >= _U5
