@@ -288,7 +288,12 @@ def compare(args: argparse.Namespace) -> None:
             new_w.append(w)
             new_r.append(r)
         mo, mn = float(np.median(old_w)), float(np.median(new_w))
-        print(f"{label:<44} {mo:>10.3f} {mn:>8.3f} {mn / mo:>8.2f} {max(old_r):>11.0f} {max(new_r):>10.0f}", flush=True)
+        n = args.cost_paths
+        rate = f"  paths/s {n / mo:,.0f} -> {n / mn:,.0f}" if label.startswith("cost") else ""
+        print(
+            f"{label:<44} {mo:>10.3f} {mn:>8.3f} {mn / mo:>8.2f} {max(old_r):>11.0f} {max(new_r):>10.0f}{rate}",
+            flush=True,
+        )
     shutil.rmtree(tmp, ignore_errors=True)
 
 
