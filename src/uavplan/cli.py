@@ -164,12 +164,17 @@ def cost(
 
     sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
     table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
-    res = evaluate_grouped(sc, table.points, table.starts, table.counts)
+    res = evaluate_grouped(sc, table.points, table.starts, table.counts, check=False)  # checked on reading
     if as_json:
-        typer.echo("\n".join(res.json_lines(table.ids)))
-        return
-    ordered = [{"path": pid, **res.row(i)} for i, pid in enumerate(table.ids.tolist())]
-    _print_cost_table(sc.name, ordered)
+        typer.echo(res.json_text(table.ids), nl=False)
+    else:
+        ordered = [{"path": pid, **res.row(i)} for i, pid in enumerate(table.ids.tolist())]
+        _print_cost_table(sc.name, ordered)
+    import gc
+
+    # Everything is written: leave numba's and LLVM's objects to the OS at exit, as collecting them
+    # at interpreter shutdown took ~0.2-0.4 s, a fifth to a third of the whole command.
+    gc.freeze()
 
 
 def _print_cost_table(title: str, rows: list[dict[str, object]]) -> None:

@@ -76,6 +76,22 @@ class CostBreakdown:
             )
         ]
 
+    def json_text(self, ids: NDArray[np.int64]) -> bytes:
+        """The :meth:`json_lines`, each ended by a newline, as bytes (written by a numba kernel when there is one)."""
+        text = numba_module("_csv_numba")
+        if text is None or len(self) == 0:
+            return "".join(line + "\n" for line in self.json_lines(ids)).encode()
+        cols = np.ascontiguousarray(np.stack([self.total, self.length, self.threat, self.altitude, self.smoothness]))
+        out = text.cost_json_lines(
+            np.ascontiguousarray(ids, dtype=np.int64),
+            cols.view(np.uint64),
+            text.JSON_TEXT,
+            text.JSON_ENDS,
+            text.POW5_INV_SPLIT,
+            text.POW5_SPLIT,
+        )
+        return out.tobytes()
+
     def row(self, i: int) -> dict[str, Any]:
         """Path i as a JSON-friendly dict; infinite values become ``None``."""
 
@@ -182,16 +198,27 @@ def evaluate_paths(
 
 
 def evaluate_grouped(
-    scenario: Scenario, points: FloatArray, starts: NDArray[np.int64], counts: NDArray[np.int64]
+    scenario: Scenario,
+    points: FloatArray,
+    starts: NDArray[np.int64],
+    counts: NDArray[np.int64],
+    *,
+    check: bool = True,
 ) -> CostBreakdown:
     """Cost of paths of different lengths stored flat: path i is ``points[starts[i] : starts[i] + counts[i]]``.
 
-    Paths with the same number of waypoints are evaluated together in one batch.
+    Paths with the same number of waypoints are evaluated together in one batch. ``check`` as in
+    :func:`evaluate_paths` (a :class:`~uavplan.pathio.WaypointTable` is checked on reading).
     """
-    out = np.empty((5, counts.shape[0]))
+    m = counts.shape[0]
+    out = np.empty((5, m))
     for c in np.unique(counts).tolist():
         members = np.flatnonzero(counts == c)
-        res = evaluate_paths(scenario, points[starts[members][:, None] + np.arange(c)])
+        if members.shape[0] == m and points.shape[0] == m * c and np.array_equal(starts, c * np.arange(m)):
+            w = points.reshape(m, c, 3)  # the usual file: every path as long, in order (no gathered copy)
+        else:
+            w = points[starts[members][:, None] + np.arange(c)]
+        res = evaluate_paths(scenario, w, check=check)
         out[:, members] = np.stack([res.total, res.length, res.threat, res.altitude, res.smoothness])
     return CostBreakdown(*out)
 
