@@ -79,8 +79,10 @@ def main() -> None:
             )
             print("      costs: " + " ".join(f"{c:.1f}" for c in costs))
             for seed, rr in enumerate(runs, 1):
-                desc = " ".join(f"{r['regime'][0]}{r['popsize']}:{r['evaluations']}" for r in rr)
-                print(f"      seed {seed} runs (regime λ:evaluations): {desc}")
+                desc = " ".join(
+                    f"{r['regime'][0]}{r['popsize']}:{r['evaluations']}>{r.get('best', np.nan):.0f}" for r in rr
+                )
+                print(f"      seed {seed} runs (regime λ:evaluations>best): {desc}")
 
 
 if __name__ == "__main__":

@@ -2,23 +2,61 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from conftest import record_batch_sizes
 
+from uavplan._optional import numba_module
 from uavplan.optimisers import make_optimiser
-from uavplan.optimisers.cmaes import _BatchCma, _PycmaEngine, linquad_unit
+from uavplan.optimisers.cmaes import _BatchCma, _PycmaEngine, linquad_unit, linquad_unit_numpy, strategy_params
 from uavplan.problem import FunctionProblem
 
 
-def test_linquad_unit_is_cmas_transformation() -> None:
+def _box_samples() -> np.ndarray:
+    y = np.random.default_rng(0).normal(0.5, 2.0, 20_000)
+    y[:16] = [0.0, 1.0, 0.05, 0.95, -0.05, 1.05, -0.6, 1.6, 2.2, -2.2, 1e6, -1e6, -0.55, 1.55, -1.2, 2.2 + 1e-12]
+    return y
+
+
+@pytest.mark.parametrize("impl", [linquad_unit, linquad_unit_numpy])
+def test_linquad_unit_is_cmas_transformation(impl: Callable[..., np.ndarray]) -> None:
     from cma.transformations import BoxConstraintsLinQuadTransformation
 
-    y = np.random.default_rng(0).normal(0.5, 2.0, 20_000)
-    y[:12] = [0.0, 1.0, 0.05, 0.95, -0.05, 1.05, -0.6, 1.6, 2.2, -2.2, 1e6, -1e6]
+    y = _box_samples()
     expected = BoxConstraintsLinQuadTransformation([[0.0, 1.0]])(y.copy())
-    np.testing.assert_array_equal(linquad_unit(y.reshape(100, 200)).ravel(), expected)
-    assert np.all((linquad_unit(y) >= 0.0) & (linquad_unit(y) <= 1.0))
+    np.testing.assert_array_equal(impl(y.reshape(100, 200)).ravel(), expected)
+    assert np.all((impl(y) >= 0.0) & (impl(y) <= 1.0))
+
+
+def test_linquad_kernel_agrees_with_the_numpy_reference_bit_for_bit() -> None:
+    kernels = numba_module("_cmaes_numba")
+    if kernels is None:
+        pytest.skip("numba is not available")
+    y = np.concatenate([_box_samples(), np.random.default_rng(1).uniform(-50.0, 50.0, 20_000)]).reshape(200, 200)
+    got = kernels.linquad_unit(y, 0.05, np.empty_like(y))
+    assert np.array_equal(got, linquad_unit_numpy(y))
+    assert np.array_equal(kernels.linquad_unit(y, 0.2, np.empty_like(y)), linquad_unit_numpy(y, 0.2))
+
+
+def test_strategy_parameters_are_cmas_and_cached() -> None:
+    import cma
+
+    es = cma.CMAEvolutionStrategy([0.1] * 12, 0.7, {"popsize": 30, "verbose": -9, "seed": 3})
+    es.sp.weights.finalize_negative_weights(12, es.sp.c1, es.sp.cmu, pos_def=True)
+    sp = strategy_params(12, 30)
+    assert strategy_params(12, 30) is sp  # built once per (dimension, λ)
+    np.testing.assert_array_equal(sp.weights, np.asarray(es.sp.weights))
+    assert (sp.mu, sp.mueff, sp.c1, sp.cmu, sp.cc) == (
+        es.sp.weights.mu,
+        es.sp.weights.mueff,
+        es.sp.c1,
+        es.sp.cmu,
+        es.sp.cc,
+    )
+    assert (sp.cs, sp.ds) == (es.adapt_sigma.cs, es.adapt_sigma.damps)
+    assert not sp.weights.flags.writeable
 
 
 def test_first_generation_matches_pycma() -> None:

@@ -46,6 +46,7 @@ imported on first use: it pulls in scipy.stats, which takes seconds to load.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -55,6 +56,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
+from .._optional import numba_module
 from ..errors import ParameterError
 from ..problem import Problem
 from .base import InitialPopulation, Optimiser, OptimiseResult, PopSize, Positive, Run, register
@@ -114,11 +116,12 @@ def penalised(f: FloatArray, u: FloatArray, u_best: FloatArray) -> FloatArray:
     return np.where(bad, base + 1.0 + abs(base) * 1e-9 + dist, f)
 
 
-def linquad_unit(y: FloatArray, margin: float = 0.05) -> FloatArray:
+def linquad_unit_numpy(y: FloatArray, margin: float = 0.05) -> FloatArray:
     """cma's ``BoxConstraintsLinQuadTransformation`` for the bounds [0, 1], elementwise on any array.
 
     The identity on [m, 1 - m], quadratic towards the bounds and periodic beyond (m = 0.05, cma's
-    margin for these bounds); cma's own implementation works on one vector at a time.
+    margin for these bounds); cma's own implementation works on one vector at a time. The numpy
+    reference of the numba kernel ``_cmaes_numba.linquad_unit``.
     """
     lb, ub, al, au = 0.0, 1.0, margin, margin
     y = np.array(y, dtype=np.float64, copy=True)
@@ -130,6 +133,59 @@ def linquad_unit(y: FloatArray, margin: float = 0.05) -> FloatArray:
     y = np.where(y < lb - al, y + 2.0 * (lb - al - y), y)
     y = np.where(y < lb + al, lb + (y - (lb - al)) ** 2 / 4.0 / al, y)
     return np.asarray(np.where(y > ub - au, ub - (y - (ub + au)) ** 2 / 4.0 / au, y))
+
+
+def linquad_unit(y: FloatArray, margin: float = 0.05) -> FloatArray:
+    """:func:`linquad_unit_numpy` through the numba kernel when numba is available (the same numbers)."""
+    kernels = numba_module("_cmaes_numba")
+    y = np.asarray(y, dtype=np.float64)
+    if kernels is None or y.ndim != 2:
+        return linquad_unit_numpy(y, margin)
+    y = np.ascontiguousarray(y)
+    return np.asarray(kernels.linquad_unit(y, float(margin), np.empty_like(y)))
+
+
+@dataclass(frozen=True)
+class _StrategyParams:
+    """cma's default strategy parameters for one (dimension, λ)."""
+
+    weights: FloatArray  # recombination weights, cma's negative weights included (read-only)
+    mu: int
+    mueff: float
+    c1: float
+    cmu: float
+    cc: float
+    cs: float
+    ds: float
+
+
+@functools.lru_cache(maxsize=64)
+def strategy_params(dim: int, popsize: int) -> _StrategyParams:
+    """Read cma's strategy parameters from a ``cma.CMAEvolutionStrategy`` of this dimension and λ.
+
+    Cached: building one takes milliseconds, and BIPOP's small regime restarts with the same λ
+    many times. The values depend on the dimension and λ only, not on the start point or σ₀.
+    """
+    import cma
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = cma.CMAEvolutionStrategy([0.5] * dim, 0.25, {"popsize": popsize, "verbose": -9, "seed": math.nan})
+    sp = ref.sp
+    sp.weights.finalize_negative_weights(dim, sp.c1, sp.cmu, pos_def=True)
+    ref.adapt_sigma.initialize(ref)
+    weights = np.asarray(sp.weights, dtype=np.float64).copy()
+    weights.flags.writeable = False
+    return _StrategyParams(
+        weights=weights,
+        mu=int(sp.weights.mu),
+        mueff=float(sp.weights.mueff),
+        c1=float(sp.c1),
+        cmu=float(sp.cmu),
+        cc=float(sp.cc),
+        cs=float(ref.adapt_sigma.cs),
+        ds=float(ref.adapt_sigma.damps),
+    )
 
 
 def _single_thread_blas() -> contextlib.AbstractContextManager[Any]:
@@ -153,22 +209,22 @@ class _BatchCma:
     def __init__(
         self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, maxiter: float = math.inf
     ) -> None:
-        import cma
-
         n = x0.shape[0]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            ref = cma.CMAEvolutionStrategy(list(x0), sigma0, {"popsize": popsize, "verbose": -9, "seed": math.nan})
-        sp = ref.sp
-        sp.weights.finalize_negative_weights(n, sp.c1, sp.cmu, pos_def=True)
-        ref.adapt_sigma.initialize(ref)
+        sp = strategy_params(n, popsize)
         self.n, self.lam, self.gen = n, popsize, gen
         self.maxiter = min(maxiter, 100 + 150 * (n + 3) ** 2 / math.sqrt(popsize))  # cma's default, or BIPOP's cap
-        self.weights = np.asarray(sp.weights, dtype=np.float64)
-        self.mu = int(sp.weights.mu)
-        self.mueff = float(sp.weights.mueff)
-        self.c1, self.cmu, self.cc = float(sp.c1), float(sp.cmu), float(sp.cc)
-        self.cs, self.ds = float(ref.adapt_sigma.cs), float(ref.adapt_sigma.damps)
+        self.weights = sp.weights
+        self.mu, self.mueff = sp.mu, sp.mueff
+        self.c1, self.cmu, self.cc = sp.c1, sp.cmu, sp.cc
+        self.cs, self.ds = sp.cs, sp.ds
+        # constants of the update, computed once exactly as the update would compute them
+        self.w_mu = self.weights[: sp.mu]
+        self.cmu_w = self.cmu * self.weights
+        self.neg = self.cmu_w < 0.0
+        self.cmu_w_sum = float(np.sum(self.cmu * self.weights))
+        self.sqrt_mueff = math.sqrt(self.mueff)
+        self.ps_norm = math.sqrt(self.cs * (2.0 - self.cs))
+        self.pc_norm = math.sqrt(self.cc * (2.0 - self.cc) * self.mueff)
         self.chi_n = math.sqrt(n) * (1.0 - 1.0 / (4.0 * n) + 1.0 / (21.0 * n * n))
         self.mean = x0.astype(np.float64).copy()
         self.sigma0 = self.sigma = float(sigma0)
@@ -199,23 +255,21 @@ class _BatchCma:
         fs = f[order]
         z = self.z[order]  # standard normal coordinates, best first
         y = (z * self.D) @ self.B.T  # (x - m) / σ
-        step = self.weights[:mu] @ y[:mu]  # (m_new - m) / σ
+        step = self.w_mu @ y[:mu]  # (m_new - m) / σ
         self.mean = self.mean + self.sigma * step
         self.countiter += 1
         # isotropic mean shift C^(-1/2) (m_new - m) / σ · sqrt(μ_eff)
-        iso = self.B @ (self.weights[:mu] @ z[:mu]) * math.sqrt(self.mueff)
-        self.ps = (1.0 - self.cs) * self.ps + math.sqrt(self.cs * (2.0 - self.cs)) * iso
+        iso = self.B @ (self.w_mu @ z[:mu]) * self.sqrt_mueff
+        self.ps = (1.0 - self.cs) * self.ps + self.ps_norm * iso
         sq = float(self.ps @ self.ps)
         hsig = sq / n / (1.0 - (1.0 - self.cs) ** (2 * self.countiter)) < 2.0 + 4.0 / (n + 1)
-        self.pc = (1.0 - self.cc) * self.pc + (
-            math.sqrt(self.cc * (2.0 - self.cc) * self.mueff) * step if hsig else 0.0
-        )
+        self.pc = (1.0 - self.cc) * self.pc + (self.pc_norm * step if hsig else 0.0)
         c1a = self.c1 * (1.0 - (0.0 if hsig else 1.0) * self.cc * (2.0 - self.cc))
-        w = self.cmu * self.weights
-        neg = w < 0.0
+        w = self.cmu_w.copy()
+        neg = self.neg
         # negative weights act on vectors rescaled to the length sqrt(n) in the metric of C (cma's rule)
         w[neg] *= n / (np.sqrt(np.sum(z[neg] ** 2, axis=1)) + 1e-9) ** 2
-        self.C *= 1.0 - c1a - float(np.sum(self.cmu * self.weights))
+        self.C *= 1.0 - c1a - self.cmu_w_sum
         self.C += self.c1 * np.outer(self.pc, self.pc) + (y.T * w) @ y
         self.sigma *= math.exp(min(1.0, (self.cs / self.ds) * (math.sqrt(sq) / self.chi_n - 1.0)))
         self.C = (self.C + self.C.T) / 2.0
@@ -237,29 +291,35 @@ class _BatchCma:
         n, lam, it = self.n, self.lam, self.countiter
         if it == 0:
             return False
-        sd = self.sigma * np.sqrt(np.diag(self.C))
+        # cheapest tests first; the result is the same as testing all of them
+        if it >= self.maxiter or self.flat > 1:  # maxiter, tolflatfitness
+            return True
         hrange = max(self.hist) - min(self.hist)
+        if (self.frange < 1e-11 and hrange < 1e-11) or (len(self.hist) > 9 and hrange < 1e-12):  # tolfun, tolfunhist
+            return True
+        d_max, d_min = float(self.D.max()), float(self.D.min())
+        if d_max > 1e7 * max(d_min, 1e-300):  # tolconditioncov 1e14
+            return True
+        sd = self.sigma * np.sqrt(np.diag(self.C))
+        if (
+            bool(np.all(sd < 1e-11) and np.all(self.sigma * self.pc < 1e-11))  # tolx
+            or bool(np.any(sd > self.sigma0 * 1e3))  # tolfacupx
+            or bool(np.any(self.mean == self.mean + 0.2 * sd))  # noeffectcoord
+        ):
+            return True
+        axis = it % n
+        if bool(np.all(self.mean == self.mean + 0.1 * self.sigma * self.D[axis] * self.B[:, axis])):  # noeffectaxis
+            return True
         stagnation = int(100 + 100 * n**1.5 / lam)
         half = int(max(stagnation / 10.0, len(self.histbest) / 10.0))
-        axis = it % n
-        checks = (
-            it >= self.maxiter,  # maxiter
-            bool(np.all(sd < 1e-11) and np.all(self.sigma * self.pc < 1e-11)),  # tolx
-            bool(np.any(sd > self.sigma0 * 1e3)),  # tolfacupx
-            self.frange < 1e-11 and hrange < 1e-11,  # tolfun
-            len(self.hist) > 9 and hrange < 1e-12,  # tolfunhist
+        return bool(  # tolstagnation
             it > n * (5 + 100 / lam)
             and it - self.best_iter > stagnation / 2
             and len(self.histbest) > 100
             and 2 * half < len(self.histbest)
             and np.median(self.histmedian[:half]) >= np.median(self.histmedian[half : 2 * half])
-            and np.median(self.histbest[:half]) >= np.median(self.histbest[half : 2 * half]),  # tolstagnation
-            bool(np.any(self.mean == self.mean + 0.2 * sd)),  # noeffectcoord
-            bool(np.all(self.mean == self.mean + 0.1 * self.sigma * self.D[axis] * self.B[:, axis])),  # noeffectaxis
-            self.D.max() > 1e7 * max(self.D.min(), 1e-300),  # tolconditioncov 1e14
-            self.flat > 1,  # tolflatfitness
+            and np.median(self.histbest[:half]) >= np.median(self.histbest[half : 2 * half])
         )
-        return any(checks)
 
 
 class _PycmaEngine:
@@ -358,7 +418,8 @@ class Cmaes(Optimiser):
             gen = np.random.default_rng(int(rng.integers(2**31 - 1)))
             es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, maxiter)
             start = run.used
-            log = {"regime": regime, "popsize": popsize, "sigma0": sigma0, "evaluations": 0}
+            log: dict[str, Any] = {"regime": regime, "popsize": popsize, "sigma0": sigma0, "evaluations": 0}
+            run_best = math.inf
             self.runs_log.append(log)
             generations = 0
             try:
@@ -367,17 +428,19 @@ class Cmaes(Optimiser):
                     u = linquad_unit(es.ask())
                     x = lb + u * width
                     if x.shape[0] > run.remaining:  # last, partial generation: evaluate what is left and stop
-                        run.evaluate(run.take(x))
+                        run_best = min(run_best, float(np.min(run.evaluate(run.take(x)))))
                         run.end_iteration()
                         return False
                     f = run.evaluate(x)
                     i = int(np.argmin(f))
+                    run_best = min(run_best, float(f[i]))
                     if f[i] < f_best:
                         f_best, u_best = float(f[i]), u[i].copy()
                     es.tell(penalised(f, u, u_best))
                     run.end_iteration()
             finally:
                 log["evaluations"] = run.used - start
+                log["best"] = run_best
             return not run.exhausted
 
         def restart_x0() -> FloatArray:
