@@ -43,6 +43,11 @@ SETTINGS = {
     "bipop-full": lambda n: {"restarts": "bipop", "bipop_first_share": 1.0},
     "bipop-tenth": lambda n: {"restarts": "bipop", "bipop_first_share": 0.1},
     "pycma500": lambda n: {"restarts": "ipop", "engine": "pycma"},
+    # cma's uncapped BIPOP with its tolfunrel criterion on (runs end once converged at the problem's scale)
+    "bipop-rel": lambda n: {"restarts": "bipop", "bipop_first_share": 1.0, "tolfunrel": 1e-4},
+    "bipop-rel3": lambda n: {"restarts": "bipop", "bipop_first_share": 1.0, "tolfunrel": 1e-3},
+    "bipop-rel5": lambda n: {"restarts": "bipop", "bipop_first_share": 1.0, "tolfunrel": 1e-5},
+    "ipop500-rel": lambda n: {"restarts": "ipop", "tolfunrel": 1e-4},
 }
 
 

@@ -83,3 +83,38 @@ def test_engines_solve_an_ill_conditioned_ellipsoid(engine: str) -> None:
     )
     res = make_optimiser("cmaes", pop_size=20, engine=engine).run(problem, 20_000, np.random.default_rng(2))
     assert res.cost < 1e-6
+
+
+@pytest.mark.parametrize(("dim", "lam", "every"), [(30, 14, 1), (90, 17, 2), (90, 500, 1)])
+def test_eigendecomposition_follows_cmas_lazy_update_gap(dim: int, lam: int, every: int) -> None:
+    """B and D are refreshed once 1 / (c1 + cμ) / D / 10 generations have passed (cma's rule): every
+    generation below a gap of 1, every second one for small λ at D = 90."""
+    sp = strategy_params(dim, lam)
+    assert (sp.eigen_gap < 1.0) == (every == 1)
+    es = _BatchCma(np.full(dim, 0.5), 0.25, lam, np.random.default_rng(3))
+    changed = []
+    for _ in range(8):
+        b_before = es.B.copy()
+        y = es.ask()
+        es.tell(np.sum((y - 0.3) ** 2, axis=1) + np.arange(lam) * 1e-9)
+        changed.append(not np.array_equal(b_before, es.B))
+    expected = [(g + 1) % every == 0 for g in range(8)]
+    assert changed == expected
+
+
+def test_tolfunrel_stops_a_run_converged_at_the_problems_scale() -> None:
+    """cma's tolfunrel: stop once a generation's values span less than tolfunrel × (first median - lowest median)."""
+
+    def shifted_sphere(x: np.ndarray) -> np.ndarray:
+        return np.asarray(5000.0 + 1000.0 * np.sum((x - 0.3) ** 2, axis=1))
+
+    def generations(tolfunrel: float) -> tuple[int, _BatchCma]:
+        es = _BatchCma(np.full(6, 0.9), 0.25, 10, np.random.default_rng(4), tolfunrel=tolfunrel)
+        while es.countiter == 0 or not es.stop():
+            es.tell(shifted_sphere(es.ask()))
+        return es.countiter, es
+
+    stopped, es = generations(1e-4)
+    assert es.frange < 1e-4 * (es.median0 - es.median_min)
+    assert es.best_f - 5000.0 < 1e-3 * (es.median0 - 5000.0)  # converged, not stuck
+    assert generations(0.0)[0] > 2 * stopped  # off (cma's default): only the absolute tolerances end the run

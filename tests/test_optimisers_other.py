@@ -228,3 +228,5 @@ def test_helpers_never_produce_nan() -> None:
     out = penalised(f, u, np.array([0.5, 0.5]))
     assert np.isfinite(out).all() and out[1] == 3.0 and out[0] > 3.0 and out[2] > 3.0
     assert np.isfinite(penalised(np.full(3, np.inf), u, u[0])).all()
+    # a batch without a finite cost ranks above the best cost found so far
+    assert (penalised(np.full(3, np.inf), u, u[0], 5000.0) > 5000.0).all()

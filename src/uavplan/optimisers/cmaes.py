@@ -82,6 +82,9 @@ class CmaesParams:
     # BIPOP: share of the remaining budget the first (small-λ) run may spend before the regimes alternate
     # (1: uncapped, as in cma; 0.25 measured fairest at the paper budget, where no run terminates by itself)
     bipop_first_share: Annotated[float, Field(gt=0, le=1)] = 0.25
+    # cma's tolfunrel: a run stops when the values of a generation span less than this share of
+    # (first median - lowest median); 0: off, as in cma
+    tolfunrel: Annotated[float, Field(ge=0)] = 0.0
 
     def __post_init__(self) -> None:
         if not self.sigma0 > 0.0:
@@ -90,6 +93,8 @@ class CmaesParams:
             raise ParameterError(f"cma_popsize must be at least 2, got {self.cma_popsize}")
         if self.bipop_large0 is not None and self.bipop_large0 < 2:
             raise ParameterError(f"bipop_large0 must be at least 2, got {self.bipop_large0}")
+        if not self.tolfunrel >= 0.0:
+            raise ParameterError(f"tolfunrel must be non-negative, got {self.tolfunrel}")
         if self.ipop_factor < 1.0:
             raise ParameterError(f"ipop_factor must be at least 1, got {self.ipop_factor}")
         if self.restart_x0 not in ("uniform", "best"):
@@ -105,13 +110,17 @@ def default_popsize(dim: int) -> int:
     return 4 + int(3.0 * math.log(dim))
 
 
-def penalised(f: FloatArray, u: FloatArray, u_best: FloatArray) -> FloatArray:
-    """Finite values for cma's ranking: +inf becomes (worst finite of the batch) + 1 + distance to ``u_best``."""
+def penalised(f: FloatArray, u: FloatArray, u_best: FloatArray, floor: float = 0.0) -> FloatArray:
+    """Finite values for cma's ranking: +inf becomes (worst finite of the batch) + 1 + distance to ``u_best``.
+
+    A batch without any finite cost uses ``floor`` (the best cost found so far, when finite) as its
+    worst finite cost, so that its values stay above every good value in the run's histories.
+    """
     bad = ~np.isfinite(f)
     if not bad.any():
         return f
     finite = f[~bad]
-    base = float(finite.max()) if finite.size else 0.0
+    base = float(finite.max()) if finite.size else (floor if math.isfinite(floor) else 0.0)
     dist = np.sqrt(np.sum((u - u_best) ** 2, axis=1))
     return np.where(bad, base + 1.0 + abs(base) * 1e-9 + dist, f)
 
@@ -157,6 +166,7 @@ class _StrategyParams:
     cc: float
     cs: float
     ds: float
+    eigen_gap: float  # cma's lazy_update_gap: generations between eigendecompositions, 1 / (c1 + cμ) / D / 10
 
 
 @functools.lru_cache(maxsize=64)
@@ -185,6 +195,7 @@ def strategy_params(dim: int, popsize: int) -> _StrategyParams:
         cc=float(sp.cc),
         cs=float(ref.adapt_sigma.cs),
         ds=float(ref.adapt_sigma.damps),
+        eigen_gap=float(ref.sm.lazy_update_gap),
     )
 
 
@@ -207,7 +218,13 @@ class _BatchCma:
     """
 
     def __init__(
-        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, maxiter: float = math.inf
+        self,
+        x0: FloatArray,
+        sigma0: float,
+        popsize: int,
+        gen: np.random.Generator,
+        maxiter: float = math.inf,
+        tolfunrel: float = 0.0,
     ) -> None:
         n = x0.shape[0]
         sp = strategy_params(n, popsize)
@@ -217,6 +234,8 @@ class _BatchCma:
         self.mu, self.mueff = sp.mu, sp.mueff
         self.c1, self.cmu, self.cc = sp.c1, sp.cmu, sp.cc
         self.cs, self.ds = sp.cs, sp.ds
+        self.eigen_gap = sp.eigen_gap
+        self.eigen_iter = 0  # generation of the last eigendecomposition
         # constants of the update, computed once exactly as the update would compute them
         self.w_mu = self.weights[: sp.mu]
         self.cmu_w = self.cmu * self.weights
@@ -241,6 +260,10 @@ class _BatchCma:
         self.best_iter = 0
         self.flat = 0
         self.frange = math.inf
+        self.tolfunrel = tolfunrel
+        self.feasible = False  # the last generation had no penalised member
+        self.median0 = math.nan  # the first generation's median and the lowest since (cma's fit.median0, median_min)
+        self.median_min = math.inf
         self.z = np.empty((0, n))
 
     def ask(self) -> FloatArray:
@@ -248,8 +271,8 @@ class _BatchCma:
         self.z = self.gen.standard_normal((self.lam, self.n))
         return np.asarray(self.mean + self.sigma * (self.z * self.D) @ self.B.T)
 
-    def tell(self, f: FloatArray) -> None:
-        """Update from the (finite) values of the last :meth:`ask`."""
+    def tell(self, f: FloatArray, feasible: bool = True) -> None:
+        """Update from the (finite) values of the last :meth:`ask`; ``feasible``: none of them is a penalty."""
         n, mu = self.n, self.mu
         order = np.argsort(f, kind="stable")
         fs = f[order]
@@ -273,18 +296,26 @@ class _BatchCma:
         self.C += self.c1 * np.outer(self.pc, self.pc) + (y.T * w) @ y
         self.sigma *= math.exp(min(1.0, (self.cs / self.ds) * (math.sqrt(sq) / self.chi_n - 1.0)))
         self.C = (self.C + self.C.T) / 2.0
-        eig, self.B = np.linalg.eigh(self.C)
-        self.D = np.sqrt(np.maximum(eig, 0.0))
+        # cma's lazy update: B and D are refreshed once gap generations have passed since the last
+        # refresh (the gap is below 1, i.e. every generation, except for small λ at D ≳ 90)
+        if self.countiter >= self.eigen_iter + self.eigen_gap:
+            eig, self.B = np.linalg.eigh(self.C)
+            self.D = np.sqrt(np.maximum(eig, 0.0))
+            self.eigen_iter = self.countiter
         # histories for the stop tests
         self.hist.insert(0, float(fs[0]))
         del self.hist[10 + math.ceil(30.0 * n / self.lam) :]
         self.histbest.insert(0, float(fs[0]))
         half = fs.shape[0] // 2  # fs is sorted: its median without np.median's overhead (same value)
         self.histmedian.insert(0, float(fs[half] if fs.shape[0] % 2 else (fs[half - 1] + fs[half]) / 2.0))
+        if self.countiter == 1:
+            self.median0 = self.histmedian[0]
+        self.median_min = min(self.median_min, self.histmedian[0])
         if fs[0] < self.best_f:
             self.best_f, self.best_iter = float(fs[0]), self.countiter
         self.flat = 0 if fs[0] < fs[int(0.75 * fs.shape[0])] else self.flat + 1
         self.frange = float(fs[-1] - fs[0])
+        self.feasible = feasible
 
     def stop(self) -> bool:
         """cma's termination criteria with its default tolerances."""
@@ -296,6 +327,8 @@ class _BatchCma:
             return True
         hrange = max(self.hist) - min(self.hist)
         if (self.frange < 1e-11 and hrange < 1e-11) or (len(self.hist) > 9 and hrange < 1e-12):  # tolfun, tolfunhist
+            return True
+        if self.feasible and self.frange < self.tolfunrel * (self.median0 - self.median_min):  # tolfunrel
             return True
         d_max, d_min = float(self.D.max()), float(self.D.min())
         if d_max > 1e7 * max(d_min, 1e-300):  # tolconditioncov 1e14
@@ -326,7 +359,13 @@ class _PycmaEngine:
     """The cma package's CMAEvolutionStrategy behind the same ask/tell/stop interface."""
 
     def __init__(
-        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, maxiter: float = math.inf
+        self,
+        x0: FloatArray,
+        sigma0: float,
+        popsize: int,
+        gen: np.random.Generator,
+        maxiter: float = math.inf,
+        tolfunrel: float = 0.0,
     ) -> None:
         import cma
         from cma.evolution_strategy import get_CMASolutionDict
@@ -352,18 +391,28 @@ class _PycmaEngine:
         # archive and repair would only cost time.
         self.es.sent_solutions = get_CMASolutionDict(False)()
         self.x = np.empty((0, x0.shape[0]))
+        # tolfunrel is tested here, on feasible generations only, as in the batched engine (cma's own
+        # test would also fire on a generation of penalties that lie close together)
+        self.tolfunrel, self.stop_rel = tolfunrel, False
+        self.median0, self.median_min = math.nan, math.inf
 
     def ask(self) -> FloatArray:
         self.x = np.asarray(self.es.ask(), dtype=np.float64)
         return self.x
 
-    def tell(self, f: FloatArray) -> None:
+    def tell(self, f: FloatArray, feasible: bool = True) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self.es.tell(self.x, list(f), check_points=False)
+        median = float(np.median(f))
+        if math.isnan(self.median0):
+            self.median0 = median
+        self.median_min = min(self.median_min, median)
+        frange = float(np.max(f) - np.min(f))
+        self.stop_rel = feasible and frange < self.tolfunrel * (self.median0 - self.median_min)
 
     def stop(self) -> bool:
-        return bool(self.es.stop())
+        return self.stop_rel or bool(self.es.stop())
 
 
 class Cmaes(Optimiser):
@@ -416,7 +465,7 @@ class Cmaes(Optimiser):
             """One CMA-ES run from ``x0`` (in [0, 1]^D) until it stops; False when the budget ran out."""
             nonlocal u_best, f_best
             gen = np.random.default_rng(int(rng.integers(2**31 - 1)))
-            es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, maxiter)
+            es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, maxiter, p.tolfunrel)
             start = run.used
             log: dict[str, Any] = {"regime": regime, "popsize": popsize, "sigma0": sigma0, "evaluations": 0}
             run_best = math.inf
@@ -436,7 +485,7 @@ class Cmaes(Optimiser):
                     run_best = min(run_best, float(f[i]))
                     if f[i] < f_best:
                         f_best, u_best = float(f[i]), u[i].copy()
-                    es.tell(penalised(f, u, u_best))
+                    es.tell(penalised(f, u, u_best, f_best), bool(np.isfinite(f).all()))
                     run.end_iteration()
             finally:
                 log["evaluations"] = run.used - start
