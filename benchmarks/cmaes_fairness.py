@@ -1,11 +1,15 @@
 """CMA-ES restart settings side by side at the paper budget: final cost per seed and seconds per run, one core.
 
-Settings (``--settings``): ``ipop500`` IPOP with λ₀ = the population size (the default before
-BIPOP); ``ipop-def`` IPOP with cma's λ₀ = 4 + ⌊3 ln D⌋ (5-11 s per run); ``bipop`` the default
-(BIPOP, first run at cma's λ capped at 1/4 of the budget, large regime from the population size);
-``bipop-half`` / ``bipop-tenth`` / ``bipop-full`` the same with the first run capped at 1/2, 1/10
-or not at all (as in cma); ``bipop-def`` large regime from 2 λ_def as in cma; ``pycma500`` the
-pycma engine, IPOP, λ₀ = 500. For every seed the CMA-ES runs (regime, λ, evaluations) are printed.
+Settings (``--settings``): ``bipop`` the default (cma's BIPOP, first run at cma's λ uncapped, large
+regime from the population size, cma's tolfun_rel = 1e-4 ending converged runs); ``bipop-rel3`` /
+``bipop-rel5`` the same with tolfun_rel 1e-3 / 1e-5; ``bipop-quarter`` the default before (first run
+capped at 1/4 of the budget, tolfun_rel off); ``bipop-half`` / ``bipop-tenth`` / ``bipop-full`` that
+with the cap at 1/2, 1/10 or none (cma's BIPOP with its absolute tolerances only); ``bipop-def`` large
+regime from 2 λ_def as in cma; ``ipop500`` IPOP with λ₀ = the population size (the default before
+BIPOP), ``ipop500-rel`` with tolfun_rel; ``ipop-def`` IPOP with cma's λ₀ = 4 + ⌊3 ln D⌋ (5-11 s per
+run); ``pycma500`` the pycma engine, IPOP, λ₀ = 500. "tolfun_rel off" settings give the numbers of
+the code before tolfun_rel for a fixed seed (except small-λ runs at n = 30: cma's lazy eigendecomposition).
+For every seed the CMA-ES runs (regime, λ, evaluations, best cost) are printed.
 
     taskset -c 1 python benchmarks/cmaes_fairness.py [--case 1] [--seeds 3] [--n 10,20,30] [--settings ...]
 """
@@ -34,20 +38,20 @@ def lam_default(n: int) -> int:
 
 
 # named settings: label -> overrides of make_optimiser("cmaes", ...), given n
+OFF = {"tolfun_rel": 0.0}  # cma's absolute tolerances only (every default before tolfun_rel)
 SETTINGS = {
-    "ipop500": lambda n: {"restarts": "ipop"},
-    "ipop-def": lambda n: {"restarts": "ipop", "cma_popsize": lam_default(n)},
+    "ipop500": lambda n: {"restarts": "ipop", **OFF},
+    "ipop500-rel": lambda n: {"restarts": "ipop"},
+    "ipop-def": lambda n: {"restarts": "ipop", "cma_popsize": lam_default(n), **OFF},
     "bipop": lambda n: {"restarts": "bipop"},
-    "bipop-def": lambda n: {"restarts": "bipop", "bipop_large0": 2 * lam_default(n)},
-    "bipop-half": lambda n: {"restarts": "bipop", "bipop_first_share": 0.5},
-    "bipop-full": lambda n: {"restarts": "bipop", "bipop_first_share": 1.0},
-    "bipop-tenth": lambda n: {"restarts": "bipop", "bipop_first_share": 0.1},
-    "pycma500": lambda n: {"restarts": "ipop", "engine": "pycma"},
-    # cma's uncapped BIPOP with its tolfunrel criterion on (runs end once converged at the problem's scale)
-    "bipop-rel": lambda n: {"restarts": "bipop", "bipop_first_share": 1.0, "tolfunrel": 1e-4},
-    "bipop-rel3": lambda n: {"restarts": "bipop", "bipop_first_share": 1.0, "tolfunrel": 1e-3},
-    "bipop-rel5": lambda n: {"restarts": "bipop", "bipop_first_share": 1.0, "tolfunrel": 1e-5},
-    "ipop500-rel": lambda n: {"restarts": "ipop", "tolfunrel": 1e-4},
+    "bipop-rel3": lambda n: {"restarts": "bipop", "tolfun_rel": 1e-3},
+    "bipop-rel5": lambda n: {"restarts": "bipop", "tolfun_rel": 1e-5},
+    "bipop-quarter": lambda n: {"restarts": "bipop", "bipop_first_share": 0.25, **OFF},
+    "bipop-def": lambda n: {"restarts": "bipop", "bipop_large0": 2 * lam_default(n), **OFF},
+    "bipop-half": lambda n: {"restarts": "bipop", "bipop_first_share": 0.5, **OFF},
+    "bipop-full": lambda n: {"restarts": "bipop", **OFF},
+    "bipop-tenth": lambda n: {"restarts": "bipop", "bipop_first_share": 0.1, **OFF},
+    "pycma500": lambda n: {"restarts": "ipop", "engine": "pycma", **OFF},
 }
 
 
@@ -59,7 +63,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument(
         "--settings",
-        default="ipop500,bipop",
+        default="ipop500,bipop-quarter,bipop",
         help=f"comma-separated, from {', '.join(SETTINGS)} (ipop-def: cma's λ₀ = 4 + ⌊3 ln D⌋, about 5-25 s/run)",
     )
     args = ap.parse_args()
@@ -78,7 +82,8 @@ def main() -> None:
                 secs.append(res.wall_time)
                 runs.append(res.info.get("cma_runs", []))
             print(
-                f"  {label:<10} mean(1-3) {np.mean(costs[:3]):8.1f}  mean(all) {np.mean(costs):8.1f}  "
+                f"  {label:<13} mean(1-3) {np.mean(costs[:3]):8.1f}  mean(all) {np.mean(costs):8.1f}  "
+                f"std {np.std(costs, ddof=1) if len(costs) > 1 else 0.0:7.1f}  "
                 f"median {np.median(costs):8.1f}  median s/run {np.median(secs):6.3f}",
                 flush=True,
             )

@@ -69,18 +69,22 @@ def test_bipop_is_reproducible() -> None:
 
 
 def test_bipop_first_share_caps_the_first_run() -> None:
-    res, _ = _bipop(10_020, 2, bipop_first_share=0.2)
+    res, _ = _bipop(10_020, 2, bipop_first_share=0.2, tolfun_rel=0.0)
     first = res.info["cma_runs"][0]
     lam = default_popsize(DIM)
     assert first["evaluations"] <= 0.2 * 10_000 + lam
 
 
-def test_default_is_bipop_with_cmas_first_lambda_and_a_capped_first_run() -> None:
+def test_default_is_uncapped_bipop_whose_first_run_ends_by_tolfun_rel() -> None:
+    """The default: cma's BIPOP (first run at cma's λ, uncapped) with tolfun_rel = 1e-4, which ends the
+    converged first run earlier than cma's absolute tolerances would and hands the budget to the large regime."""
     problem = shifted_rastrigin(DIM)
-    res = make_optimiser("cmaes", pop_size=POP).run(problem, 4_020, np.random.default_rng(4))
-    first = res.info["cma_runs"][0]
+    res = make_optimiser("cmaes", pop_size=POP).run(problem, 12_020, np.random.default_rng(4))
+    off = make_optimiser("cmaes", pop_size=POP, tolfun_rel=0.0).run(problem, 12_020, np.random.default_rng(4))
+    first, first_off = res.info["cma_runs"][0], off.info["cma_runs"][0]
     assert (first["regime"], first["popsize"]) == ("small", default_popsize(DIM))
-    assert first["evaluations"] <= 0.25 * 4_000 + default_popsize(DIM)
+    assert first["evaluations"] < 0.75 * first_off["evaluations"]
+    assert (res.info["cma_runs"][1]["regime"], res.info["cma_runs"][1]["popsize"]) == ("large", POP)
 
 
 def test_bipop_uncapped_first_run_follows_cma() -> None:
@@ -109,6 +113,8 @@ def test_ipop_is_still_available() -> None:
         {"bipop_first_share": 0.0},
         {"bipop_first_share": 1.5},
         {"bipop_first_share": "half"},
+        {"tolfun_rel": -1e-4},
+        {"tolfun_rel": "1e-4x"},
     ],
 )
 def test_bipop_parameters_are_checked(params: dict[str, Any]) -> None:

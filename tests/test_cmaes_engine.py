@@ -102,19 +102,20 @@ def test_eigendecomposition_follows_cmas_lazy_update_gap(dim: int, lam: int, eve
     assert changed == expected
 
 
-def test_tolfunrel_stops_a_run_converged_at_the_problems_scale() -> None:
-    """cma's tolfunrel: stop once a generation's values span less than tolfunrel × (first median - lowest median)."""
+def test_tolfun_rel_stops_a_run_whose_costs_agree_to_four_digits() -> None:
+    """tolfun_rel: stop once a feasible generation's costs span less than tolfun_rel × |median|."""
 
     def shifted_sphere(x: np.ndarray) -> np.ndarray:
         return np.asarray(5000.0 + 1000.0 * np.sum((x - 0.3) ** 2, axis=1))
 
-    def generations(tolfunrel: float) -> tuple[int, _BatchCma]:
-        es = _BatchCma(np.full(6, 0.9), 0.25, 10, np.random.default_rng(4), tolfunrel=tolfunrel)
-        while es.countiter == 0 or not es.stop():
-            es.tell(shifted_sphere(es.ask()))
-        return es.countiter, es
+    def run(tolfun_rel: float, feasible: bool = True) -> _BatchCma:
+        es = _BatchCma(np.full(6, 0.9), 0.25, 10, np.random.default_rng(4), tolfun_rel=tolfun_rel)
+        while (es.countiter == 0 or not es.stop()) and es.countiter < 5000:
+            es.tell(shifted_sphere(es.ask()), feasible)
+        return es
 
-    stopped, es = generations(1e-4)
-    assert es.frange < 1e-4 * (es.median0 - es.median_min)
-    assert es.best_f - 5000.0 < 1e-3 * (es.median0 - 5000.0)  # converged, not stuck
-    assert generations(0.0)[0] > 2 * stopped  # off (cma's default): only the absolute tolerances end the run
+    es = run(1e-4)
+    assert es.frange < 1e-4 * es.histmedian[0] <= es.frange * 10  # it stopped at this test, not much later
+    assert es.best_f - 5000.0 < 1.0  # converged, not stuck
+    assert run(0.0).countiter > 2 * es.countiter  # off: only cma's absolute tolerances end the run
+    assert run(1e-4, feasible=False).countiter > 2 * es.countiter  # never on generations with penalties

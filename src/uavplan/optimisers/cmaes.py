@@ -11,8 +11,14 @@ the best member of the initial population.
   run uses cma's default λ = 4 + ⌊3 ln D⌋ and is accounted as "small"; afterwards the restarts
   alternate between a large regime (λ from ``bipop_large0``, default the population size, times
   ``ipop_factor`` per large run) and a small regime (random λ and σ₀, at most half the large
-  regime's evaluations per run), whichever has spent less. At the paper budget no run terminates
-  by itself, so ``bipop_first_share`` caps the first run to that share of the budget.
+  regime's evaluations per run), whichever has spent less.
+
+A run ends when cma's termination criteria fire, or when the costs of a generation of feasible
+solutions agree to about four significant digits (``tolfun_rel``: range < 1e-4 × |median|). cma's
+tolerances are absolute (tolfun = 1e-11) and never fire on path costs of about 5,000 within the
+paper budget; with the relative one, a small run that has converged hands the rest of the budget to
+a large one, as BIPOP intends. ``bipop_first_share`` can cap the first run instead (the default
+before, 1/4, with ``tolfun_rel = 0``).
 
 Each generation is evaluated through the budget-keeping run; a last generation larger than what
 is left is evaluated partially and the search stops there. Every CMA-ES run (regime, λ, σ₀,
@@ -22,11 +28,12 @@ Two engines:
 
 - ``batch`` (default): the (μ/μ_w, λ)-CMA-ES of Hansen's tutorial (arXiv:1604.00772, Table 1 and
   its default parameters; rank-one and rank-μ updates, cumulative step-size adaptation, an
-  eigendecomposition per generation) written with whole-population numpy operations, with cma's
-  termination criteria (tolx, tolfun, tolfunhist, tolstagnation, noeffectaxis, noeffectcoord,
-  tolconditioncov, tolflatfitness, maxiter). pycma spends about 40 µs of Python per solution
-  in ask/tell, i.e. 8 ms per generation of 500 even with its archive and boundary repair off,
-  which alone is 1.6 s per paper-budget run; this engine needs well under 1 ms per generation.
+  eigendecomposition whenever cma's lazy-update gap has passed) written with whole-population
+  numpy operations, with cma's termination criteria (tolx, tolfun, tolfunhist, tolstagnation,
+  noeffectaxis, noeffectcoord, tolconditioncov, tolflatfitness, maxiter) and ``tolfun_rel``.
+  pycma spends about 40 µs of Python per solution in ask/tell, i.e. 8 ms per generation of 500
+  even with its archive and boundary repair off, which alone is 1.6 s per paper-budget run; this
+  engine needs well under 1 ms per generation.
 - ``pycma``: the ``cma`` package's ask/tell (its default active CMA), for cross-checking.
 
 Both sample unbounded genotypes and map them into [0, 1] with cma's own periodic lin-quad
@@ -80,11 +87,11 @@ class CmaesParams:
     # BIPOP: λ of the first large-regime run (then × ipop_factor each); None: pop_size
     bipop_large0: Annotated[int, Field(ge=2)] | None = None
     # BIPOP: share of the remaining budget the first (small-λ) run may spend before the regimes alternate
-    # (1: uncapped, as in cma; 0.25 measured fairest at the paper budget, where no run terminates by itself)
-    bipop_first_share: Annotated[float, Field(gt=0, le=1)] = 0.25
-    # cma's tolfunrel: a run stops when the values of a generation span less than this share of
-    # (first median - lowest median); 0: off, as in cma
-    tolfunrel: Annotated[float, Field(ge=0)] = 0.0
+    # (1: uncapped, as in cma; 0.25 was the default before tolfun_rel)
+    bipop_first_share: Annotated[float, Field(gt=0, le=1)] = 1.0
+    # a run also stops when the costs of a generation of feasible solutions span less than this share
+    # of their median's magnitude (0: cma's absolute tolerances only); docs/algorithms.md for the choice
+    tolfun_rel: Annotated[float, Field(ge=0)] = 1e-4
 
     def __post_init__(self) -> None:
         if not self.sigma0 > 0.0:
@@ -93,8 +100,8 @@ class CmaesParams:
             raise ParameterError(f"cma_popsize must be at least 2, got {self.cma_popsize}")
         if self.bipop_large0 is not None and self.bipop_large0 < 2:
             raise ParameterError(f"bipop_large0 must be at least 2, got {self.bipop_large0}")
-        if not self.tolfunrel >= 0.0:
-            raise ParameterError(f"tolfunrel must be non-negative, got {self.tolfunrel}")
+        if not self.tolfun_rel >= 0.0:
+            raise ParameterError(f"tolfun_rel must be non-negative, got {self.tolfun_rel}")
         if self.ipop_factor < 1.0:
             raise ParameterError(f"ipop_factor must be at least 1, got {self.ipop_factor}")
         if self.restart_x0 not in ("uniform", "best"):
@@ -214,7 +221,7 @@ class _BatchCma:
     The strategy parameters (recombination weights with cma's negative weights, c1, cμ, cc, cσ,
     dσ) are read from a ``cma.CMAEvolutionStrategy`` of the same dimension and λ, and the updates
     are cma's default ones (rank-one and active rank-μ covariance update, CSA, an
-    eigendecomposition per generation), written for the whole population at once.
+    eigendecomposition after cma's lazy-update gap), written for the whole population at once.
     """
 
     def __init__(
@@ -224,7 +231,7 @@ class _BatchCma:
         popsize: int,
         gen: np.random.Generator,
         maxiter: float = math.inf,
-        tolfunrel: float = 0.0,
+        tolfun_rel: float = 0.0,
     ) -> None:
         n = x0.shape[0]
         sp = strategy_params(n, popsize)
@@ -260,10 +267,8 @@ class _BatchCma:
         self.best_iter = 0
         self.flat = 0
         self.frange = math.inf
-        self.tolfunrel = tolfunrel
+        self.tolfun_rel = tolfun_rel
         self.feasible = False  # the last generation had no penalised member
-        self.median0 = math.nan  # the first generation's median and the lowest since (cma's fit.median0, median_min)
-        self.median_min = math.inf
         self.z = np.empty((0, n))
 
     def ask(self) -> FloatArray:
@@ -308,9 +313,6 @@ class _BatchCma:
         self.histbest.insert(0, float(fs[0]))
         half = fs.shape[0] // 2  # fs is sorted: its median without np.median's overhead (same value)
         self.histmedian.insert(0, float(fs[half] if fs.shape[0] % 2 else (fs[half - 1] + fs[half]) / 2.0))
-        if self.countiter == 1:
-            self.median0 = self.histmedian[0]
-        self.median_min = min(self.median_min, self.histmedian[0])
         if fs[0] < self.best_f:
             self.best_f, self.best_iter = float(fs[0]), self.countiter
         self.flat = 0 if fs[0] < fs[int(0.75 * fs.shape[0])] else self.flat + 1
@@ -328,7 +330,7 @@ class _BatchCma:
         hrange = max(self.hist) - min(self.hist)
         if (self.frange < 1e-11 and hrange < 1e-11) or (len(self.hist) > 9 and hrange < 1e-12):  # tolfun, tolfunhist
             return True
-        if self.feasible and self.frange < self.tolfunrel * (self.median0 - self.median_min):  # tolfunrel
+        if self.feasible and self.frange < self.tolfun_rel * abs(self.histmedian[0]):  # tolfun_rel
             return True
         d_max, d_min = float(self.D.max()), float(self.D.min())
         if d_max > 1e7 * max(d_min, 1e-300):  # tolconditioncov 1e14
@@ -365,7 +367,7 @@ class _PycmaEngine:
         popsize: int,
         gen: np.random.Generator,
         maxiter: float = math.inf,
-        tolfunrel: float = 0.0,
+        tolfun_rel: float = 0.0,
     ) -> None:
         import cma
         from cma.evolution_strategy import get_CMASolutionDict
@@ -391,10 +393,7 @@ class _PycmaEngine:
         # archive and repair would only cost time.
         self.es.sent_solutions = get_CMASolutionDict(False)()
         self.x = np.empty((0, x0.shape[0]))
-        # tolfunrel is tested here, on feasible generations only, as in the batched engine (cma's own
-        # test would also fire on a generation of penalties that lie close together)
-        self.tolfunrel, self.stop_rel = tolfunrel, False
-        self.median0, self.median_min = math.nan, math.inf
+        self.tolfun_rel, self.stop_rel = tolfun_rel, False  # not a cma option: tested here, as in the batched engine
 
     def ask(self) -> FloatArray:
         self.x = np.asarray(self.es.ask(), dtype=np.float64)
@@ -404,12 +403,8 @@ class _PycmaEngine:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self.es.tell(self.x, list(f), check_points=False)
-        median = float(np.median(f))
-        if math.isnan(self.median0):
-            self.median0 = median
-        self.median_min = min(self.median_min, median)
         frange = float(np.max(f) - np.min(f))
-        self.stop_rel = feasible and frange < self.tolfunrel * (self.median0 - self.median_min)
+        self.stop_rel = feasible and frange < self.tolfun_rel * abs(float(np.median(f)))
 
     def stop(self) -> bool:
         return self.stop_rel or bool(self.es.stop())
@@ -465,7 +460,7 @@ class Cmaes(Optimiser):
             """One CMA-ES run from ``x0`` (in [0, 1]^D) until it stops; False when the budget ran out."""
             nonlocal u_best, f_best
             gen = np.random.default_rng(int(rng.integers(2**31 - 1)))
-            es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, maxiter, p.tolfunrel)
+            es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, maxiter, p.tolfun_rel)
             start = run.used
             log: dict[str, Any] = {"regime": regime, "popsize": popsize, "sigma0": sigma0, "evaluations": 0}
             run_best = math.inf
