@@ -1,15 +1,21 @@
 """CMA-ES restart settings side by side at the paper budget: final cost per seed and seconds per run, one core.
 
-Settings (``--settings``): ``bipop`` the default (cma's BIPOP, first run at cma's λ uncapped, large
-regime from the population size, cma's tolfun_rel = 1e-4 ending converged runs); ``bipop-rel3`` /
-``bipop-rel5`` the same with tolfun_rel 1e-3 / 1e-5; ``bipop-quarter`` the default before (first run
-capped at 1/4 of the budget, tolfun_rel off); ``bipop-half`` / ``bipop-tenth`` / ``bipop-full`` that
-with the cap at 1/2, 1/10 or none (cma's BIPOP with its absolute tolerances only); ``bipop-def`` large
-regime from 2 λ_def as in cma; ``ipop500`` IPOP with λ₀ = the population size (the default before
-BIPOP), ``ipop500-rel`` with tolfun_rel; ``ipop-def`` IPOP with cma's λ₀ = 4 + ⌊3 ln D⌋ (5-11 s per
-run); ``pycma500`` the pycma engine, IPOP, λ₀ = 500. "tolfun_rel off" settings give the numbers of
-the code before tolfun_rel for a fixed seed (except small-λ runs at n = 30: cma's lazy eigendecomposition).
-For every seed the CMA-ES runs (regime, λ, evaluations, best cost) are printed.
+Settings (``--settings``):
+
+- ``bipop``: the default (cma's BIPOP: first run at cma's λ, uncapped; large regime from the
+  population size; runs also end when a feasible generation agrees to tolfun_rel = 1e-4);
+  ``bipop-rel3`` / ``bipop-rel5``: the same with tolfun_rel 1e-3 / 1e-5.
+- ``bipop-quarter``: the default before (first run capped at 1/4 of the budget, tolfun_rel off);
+  ``bipop-half`` / ``bipop-tenth`` / ``bipop-full``: the cap at 1/2, 1/10 or none (cma's BIPOP with
+  its absolute tolerances only); ``bipop-def``: large regime from 2 λ_def as in cma
+  (``bipop-def-rel``: with tolfun_rel).
+- ``ipop500``: IPOP with λ₀ = the population size (the default before BIPOP), ``ipop500-rel`` with
+  tolfun_rel; ``ipop-def``: IPOP with cma's λ₀ = 4 + ⌊3 ln D⌋ (5-11 s per run); ``pycma500``: the
+  pycma engine, IPOP, λ₀ = 500.
+
+Settings with tolfun_rel off give the numbers of the code before it for a fixed seed, except
+small-λ runs at n = 30 (cma's lazy eigendecomposition). For every seed the CMA-ES runs (regime, λ,
+evaluations, best cost) are printed.
 
     taskset -c 1 python benchmarks/cmaes_fairness.py [--case 1] [--seeds 3] [--n 10,20,30] [--settings ...]
 """
@@ -48,6 +54,7 @@ SETTINGS = {
     "bipop-rel5": lambda n: {"restarts": "bipop", "tolfun_rel": 1e-5},
     "bipop-quarter": lambda n: {"restarts": "bipop", "bipop_first_share": 0.25, **OFF},
     "bipop-def": lambda n: {"restarts": "bipop", "bipop_large0": 2 * lam_default(n), **OFF},
+    "bipop-def-rel": lambda n: {"restarts": "bipop", "bipop_large0": 2 * lam_default(n)},
     "bipop-half": lambda n: {"restarts": "bipop", "bipop_first_share": 0.5, **OFF},
     "bipop-full": lambda n: {"restarts": "bipop", **OFF},
     "bipop-tenth": lambda n: {"restarts": "bipop", "bipop_first_share": 0.1, **OFF},

@@ -215,6 +215,17 @@ def _single_thread_blas() -> contextlib.AbstractContextManager[Any]:
     return threadpool_limits(limits=1, user_api="blas")
 
 
+@dataclass(frozen=True)
+class Limits:
+    """Stops of a run besides cma's own criteria: BIPOP's generation cap and the relative cost tolerance."""
+
+    maxiter: float = math.inf
+    tolfun_rel: float = 0.0  # stop when a feasible generation's costs span less than this share of |median|
+
+
+_NONE = Limits()
+
+
 class _BatchCma:
     """Active (μ/μ_w, λ)-CMA-ES on unbounded genotypes, one generation at a time, vectorised over λ.
 
@@ -225,18 +236,14 @@ class _BatchCma:
     """
 
     def __init__(
-        self,
-        x0: FloatArray,
-        sigma0: float,
-        popsize: int,
-        gen: np.random.Generator,
-        maxiter: float = math.inf,
-        tolfun_rel: float = 0.0,
+        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, limits: Limits = _NONE
     ) -> None:
         n = x0.shape[0]
         sp = strategy_params(n, popsize)
         self.n, self.lam, self.gen = n, popsize, gen
-        self.maxiter = min(maxiter, 100 + 150 * (n + 3) ** 2 / math.sqrt(popsize))  # cma's default, or BIPOP's cap
+        self.maxiter = min(
+            limits.maxiter, 100 + 150 * (n + 3) ** 2 / math.sqrt(popsize)
+        )  # cma's default, or BIPOP's cap
         self.weights = sp.weights
         self.mu, self.mueff = sp.mu, sp.mueff
         self.c1, self.cmu, self.cc = sp.c1, sp.cmu, sp.cc
@@ -267,7 +274,7 @@ class _BatchCma:
         self.best_iter = 0
         self.flat = 0
         self.frange = math.inf
-        self.tolfun_rel = tolfun_rel
+        self.tolfun_rel = limits.tolfun_rel
         self.feasible = False  # the last generation had no penalised member
         self.z = np.empty((0, n))
 
@@ -361,13 +368,7 @@ class _PycmaEngine:
     """The cma package's CMAEvolutionStrategy behind the same ask/tell/stop interface."""
 
     def __init__(
-        self,
-        x0: FloatArray,
-        sigma0: float,
-        popsize: int,
-        gen: np.random.Generator,
-        maxiter: float = math.inf,
-        tolfun_rel: float = 0.0,
+        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, limits: Limits = _NONE
     ) -> None:
         import cma
         from cma.evolution_strategy import get_CMASolutionDict
@@ -384,8 +385,8 @@ class _PycmaEngine:
             "verb_disp": 0,
             "verb_filenameprefix": "",
         }
-        if math.isfinite(maxiter):
-            opts["maxiter"] = maxiter
+        if math.isfinite(limits.maxiter):
+            opts["maxiter"] = limits.maxiter
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self.es = cma.CMAEvolutionStrategy(list(x0), sigma0, opts)
@@ -393,7 +394,10 @@ class _PycmaEngine:
         # archive and repair would only cost time.
         self.es.sent_solutions = get_CMASolutionDict(False)()
         self.x = np.empty((0, x0.shape[0]))
-        self.tolfun_rel, self.stop_rel = tolfun_rel, False  # not a cma option: tested here, as in the batched engine
+        self.tolfun_rel, self.stop_rel = (
+            limits.tolfun_rel,
+            False,
+        )  # not a cma option: tested here, as in the batched engine
 
     def ask(self) -> FloatArray:
         self.x = np.asarray(self.es.ask(), dtype=np.float64)
@@ -460,7 +464,9 @@ class Cmaes(Optimiser):
             """One CMA-ES run from ``x0`` (in [0, 1]^D) until it stops; False when the budget ran out."""
             nonlocal u_best, f_best
             gen = np.random.default_rng(int(rng.integers(2**31 - 1)))
-            es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, maxiter, p.tolfun_rel)
+            es = engine(
+                np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, Limits(maxiter, p.tolfun_rel)
+            )
             start = run.used
             log: dict[str, Any] = {"regime": regime, "popsize": popsize, "sigma0": sigma0, "evaluations": 0}
             run_best = math.inf
