@@ -339,18 +339,18 @@ class _BatchCma:
             return True
         if self.feasible and self.frange < self.tolfun_rel * abs(self.histmedian[0]):  # tolfun_rel
             return True
-        d_max, d_min = float(self.D.max()), float(self.D.min())
-        if d_max > 1e7 * max(d_min, 1e-300):  # tolconditioncov 1e14
+        # (array methods rather than np.all / np.any: the same booleans without their dispatch overhead)
+        if float(self.D.max()) > 1e7 * max(float(self.D.min()), 1e-300):  # tolconditioncov 1e14
             return True
         sd = self.sigma * np.sqrt(np.diag(self.C))
         if (
-            bool(np.all(sd < 1e-11) and np.all(self.sigma * self.pc < 1e-11))  # tolx
-            or bool(np.any(sd > self.sigma0 * 1e3))  # tolfacupx
-            or bool(np.any(self.mean == self.mean + 0.2 * sd))  # noeffectcoord
+            bool((sd < 1e-11).all() and (self.sigma * self.pc < 1e-11).all())  # tolx
+            or bool((sd > self.sigma0 * 1e3).any())  # tolfacupx
+            or bool((self.mean == self.mean + 0.2 * sd).any())  # noeffectcoord
         ):
             return True
         axis = it % n
-        if bool(np.all(self.mean == self.mean + 0.1 * self.sigma * self.D[axis] * self.B[:, axis])):  # noeffectaxis
+        if bool((self.mean == self.mean + 0.1 * self.sigma * self.D[axis] * self.B[:, axis]).all()):  # noeffectaxis
             return True
         stagnation = int(100 + 100 * n**1.5 / lam)
         half = int(max(stagnation / 10.0, len(self.histbest) / 10.0))
