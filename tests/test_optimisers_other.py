@@ -9,14 +9,15 @@ random     4.67 / 12.4 / 16.2              67.0 / 76.9 / 80.8
 avoa       0 / 2e-311 / 3e-288             2.98 / 12.4 / 45.8
 ccoavoa    0 / 0 / 0                       7.99 / 20.4 / 41.8
 acopar     1.3e-40 / 3.2e-38 / 1.5e-36     2.98 / 4.97 / 23.4
-cmaes      5.7e-15 / 9.8e-15 / 3.2e-14     1.99 / 3.48 / 4.97
+cmaes      5.7e-15 / 9.8e-15 / 3.2e-14     1.99 / 2.98 / 3.98
 de         1.5e-47 / 6.7e-45 / 1.4e-41     0 / 0 / 0
 =========  ==============================  ===========================
 
 (AVOA's moves are drawn towards the origin, hence its sphere results; the shifted Rastrigin is the
 real check.) Half-infinite sphere below (optimum inside the finite half): max over seeds 0-9 of
 8.8e-10 (avoa), 4.4e-10 (ccoavoa), 1.2e-30 (acopar), 2.6e-14 (cmaes), 0 (de).
-The cmaes row is the default BIPOP-CMA-ES (measured 2026-12-15).
+The cmaes row is the default BIPOP-CMA-ES with tolfun_rel = 1e-4 (measured 2026-12-15; with the first run
+capped at 1/4 and tolfun_rel off, the default before, the Rastrigin column was 1.99 / 3.48 / 4.97).
 """
 
 from __future__ import annotations
