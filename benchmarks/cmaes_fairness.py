@@ -15,7 +15,8 @@ Settings (``--settings``):
 
 Settings with tolfun_rel off give the numbers of the code before it for a fixed seed, except
 small-λ runs at n = 30 (cma's lazy eigendecomposition). For every seed the CMA-ES runs (regime, λ,
-evaluations, best cost) are printed.
+evaluations, best cost) are printed. Seconds per run are wall time and, robust to the other users of
+a shared machine, the process's CPU time.
 
     taskset -c 1 python benchmarks/cmaes_fairness.py [--case 1] [--seeds 3] [--n 10,20,30] [--settings ...]
 """
@@ -28,6 +29,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMB
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import time  # noqa: E402
 
 import cma  # noqa: E402, F401  (imported up front: its import takes seconds and is not part of a run)
 import numpy as np  # noqa: E402
@@ -82,16 +84,18 @@ def main() -> None:
         print(f"paper:{args.case}, n = {n} (D = {3 * n}), budget 100500, seeds 1..{args.seeds}", flush=True)
         for label in args.settings.split(","):
             params = SETTINGS[label](n)
-            costs, secs, runs = [], [], []
+            costs, secs, cpu, runs = [], [], [], []
             for seed in range(1, args.seeds + 1):
+                t0 = time.process_time()
                 res = make_optimiser("cmaes", **params).run(PathProblem(sc), 100_500, np.random.default_rng(seed))
+                cpu.append(time.process_time() - t0)
                 costs.append(res.cost)
                 secs.append(res.wall_time)
                 runs.append(res.info.get("cma_runs", []))
             print(
                 f"  {label:<13} mean(1-3) {np.mean(costs[:3]):8.1f}  mean(all) {np.mean(costs):8.1f}  "
                 f"std {np.std(costs, ddof=1) if len(costs) > 1 else 0.0:7.1f}  "
-                f"median {np.median(costs):8.1f}  median s/run {np.median(secs):6.3f}",
+                f"median {np.median(costs):8.1f}  median s/run {np.median(secs):6.3f} (CPU {np.median(cpu):6.3f})",
                 flush=True,
             )
             print("      costs: " + " ".join(f"{c:.1f}" for c in costs))
