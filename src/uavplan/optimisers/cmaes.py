@@ -11,8 +11,14 @@ the best member of the initial population.
   run uses cma's default λ = 4 + ⌊3 ln D⌋ and is accounted as "small"; afterwards the restarts
   alternate between a large regime (λ from ``bipop_large0``, default the population size, times
   ``ipop_factor`` per large run) and a small regime (random λ and σ₀, at most half the large
-  regime's evaluations per run), whichever has spent less. At the paper budget no run terminates
-  by itself, so ``bipop_first_share`` caps the first run to that share of the budget.
+  regime's evaluations per run), whichever has spent less.
+
+A run ends when cma's termination criteria fire, or when the costs of a generation of feasible
+solutions agree to about four significant digits (``tolfun_rel``: range < 1e-4 × |median|). cma's
+tolerances are absolute (tolfun = 1e-11) and never fire on path costs of about 5,000 within the
+paper budget; with the relative one, a small run that has converged hands the rest of the budget to
+a large one, as BIPOP intends. ``bipop_first_share`` can cap the first run instead (the default
+before, 1/4, with ``tolfun_rel = 0``).
 
 Each generation is evaluated through the budget-keeping run; a last generation larger than what
 is left is evaluated partially and the search stops there. Every CMA-ES run (regime, λ, σ₀,
@@ -22,11 +28,12 @@ Two engines:
 
 - ``batch`` (default): the (μ/μ_w, λ)-CMA-ES of Hansen's tutorial (arXiv:1604.00772, Table 1 and
   its default parameters; rank-one and rank-μ updates, cumulative step-size adaptation, an
-  eigendecomposition per generation) written with whole-population numpy operations, with cma's
-  termination criteria (tolx, tolfun, tolfunhist, tolstagnation, noeffectaxis, noeffectcoord,
-  tolconditioncov, tolflatfitness, maxiter). pycma spends about 40 µs of Python per solution
-  in ask/tell, i.e. 8 ms per generation of 500 even with its archive and boundary repair off,
-  which alone is 1.6 s per paper-budget run; this engine needs well under 1 ms per generation.
+  eigendecomposition whenever cma's lazy-update gap has passed) written with whole-population
+  numpy operations, with cma's termination criteria (tolx, tolfun, tolfunhist, tolstagnation,
+  noeffectaxis, noeffectcoord, tolconditioncov, tolflatfitness, maxiter) and ``tolfun_rel``.
+  pycma spends about 40 µs of Python per solution in ask/tell, i.e. 8 ms per generation of 500
+  even with its archive and boundary repair off, which alone is 1.6 s per paper-budget run; this
+  engine needs well under 1 ms per generation.
 - ``pycma``: the ``cma`` package's ask/tell (its default active CMA), for cross-checking.
 
 Both sample unbounded genotypes and map them into [0, 1] with cma's own periodic lin-quad
@@ -46,6 +53,7 @@ imported on first use: it pulls in scipy.stats, which takes seconds to load.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -55,6 +63,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
+from .._optional import numba_module
 from ..errors import ParameterError
 from ..problem import Problem
 from .base import InitialPopulation, Optimiser, OptimiseResult, PopSize, Positive, Run, register
@@ -78,8 +87,11 @@ class CmaesParams:
     # BIPOP: λ of the first large-regime run (then × ipop_factor each); None: pop_size
     bipop_large0: Annotated[int, Field(ge=2)] | None = None
     # BIPOP: share of the remaining budget the first (small-λ) run may spend before the regimes alternate
-    # (1: uncapped, as in cma; 0.25 measured fairest at the paper budget, where no run terminates by itself)
-    bipop_first_share: Annotated[float, Field(gt=0, le=1)] = 0.25
+    # (1: uncapped, as in cma; 0.25 was the default before tolfun_rel)
+    bipop_first_share: Annotated[float, Field(gt=0, le=1)] = 1.0
+    # a run also stops when the costs of a generation of feasible solutions span less than this share
+    # of their median's magnitude (0: cma's absolute tolerances only); docs/algorithms.md for the choice
+    tolfun_rel: Annotated[float, Field(ge=0)] = 1e-4
 
     def __post_init__(self) -> None:
         if not self.sigma0 > 0.0:
@@ -88,6 +100,8 @@ class CmaesParams:
             raise ParameterError(f"cma_popsize must be at least 2, got {self.cma_popsize}")
         if self.bipop_large0 is not None and self.bipop_large0 < 2:
             raise ParameterError(f"bipop_large0 must be at least 2, got {self.bipop_large0}")
+        if not self.tolfun_rel >= 0.0:
+            raise ParameterError(f"tolfun_rel must be non-negative, got {self.tolfun_rel}")
         if self.ipop_factor < 1.0:
             raise ParameterError(f"ipop_factor must be at least 1, got {self.ipop_factor}")
         if self.restart_x0 not in ("uniform", "best"):
@@ -103,22 +117,27 @@ def default_popsize(dim: int) -> int:
     return 4 + int(3.0 * math.log(dim))
 
 
-def penalised(f: FloatArray, u: FloatArray, u_best: FloatArray) -> FloatArray:
-    """Finite values for cma's ranking: +inf becomes (worst finite of the batch) + 1 + distance to ``u_best``."""
+def penalised(f: FloatArray, u: FloatArray, u_best: FloatArray, floor: float = 0.0) -> FloatArray:
+    """Finite values for cma's ranking: +inf becomes (worst finite of the batch) + 1 + distance to ``u_best``.
+
+    A batch without any finite cost uses ``floor`` (the best cost found so far, when finite) as its
+    worst finite cost, so that its values stay above every good value in the run's histories.
+    """
     bad = ~np.isfinite(f)
     if not bad.any():
         return f
     finite = f[~bad]
-    base = float(finite.max()) if finite.size else 0.0
+    base = float(finite.max()) if finite.size else (floor if math.isfinite(floor) else 0.0)
     dist = np.sqrt(np.sum((u - u_best) ** 2, axis=1))
     return np.where(bad, base + 1.0 + abs(base) * 1e-9 + dist, f)
 
 
-def linquad_unit(y: FloatArray, margin: float = 0.05) -> FloatArray:
+def linquad_unit_numpy(y: FloatArray, margin: float = 0.05) -> FloatArray:
     """cma's ``BoxConstraintsLinQuadTransformation`` for the bounds [0, 1], elementwise on any array.
 
     The identity on [m, 1 - m], quadratic towards the bounds and periodic beyond (m = 0.05, cma's
-    margin for these bounds); cma's own implementation works on one vector at a time.
+    margin for these bounds); cma's own implementation works on one vector at a time. The numpy
+    reference of the numba kernel ``_cmaes_numba.linquad_unit``.
     """
     lb, ub, al, au = 0.0, 1.0, margin, margin
     y = np.array(y, dtype=np.float64, copy=True)
@@ -132,6 +151,61 @@ def linquad_unit(y: FloatArray, margin: float = 0.05) -> FloatArray:
     return np.asarray(np.where(y > ub - au, ub - (y - (ub + au)) ** 2 / 4.0 / au, y))
 
 
+def linquad_unit(y: FloatArray, margin: float = 0.05) -> FloatArray:
+    """:func:`linquad_unit_numpy` through the numba kernel when numba is available (the same numbers)."""
+    kernels = numba_module("_cmaes_numba")
+    y = np.asarray(y, dtype=np.float64)
+    if kernels is None or y.ndim != 2:
+        return linquad_unit_numpy(y, margin)
+    y = np.ascontiguousarray(y)
+    return np.asarray(kernels.linquad_unit(y, float(margin), np.empty_like(y)))
+
+
+@dataclass(frozen=True)
+class _StrategyParams:
+    """cma's default strategy parameters for one (dimension, λ)."""
+
+    weights: FloatArray  # recombination weights, cma's negative weights included (read-only)
+    mu: int
+    mueff: float
+    c1: float
+    cmu: float
+    cc: float
+    cs: float
+    ds: float
+    eigen_gap: float  # cma's lazy_update_gap: generations between eigendecompositions, 1 / (c1 + cμ) / D / 10
+
+
+@functools.lru_cache(maxsize=64)
+def strategy_params(dim: int, popsize: int) -> _StrategyParams:
+    """Read cma's strategy parameters from a ``cma.CMAEvolutionStrategy`` of this dimension and λ.
+
+    Cached: building one takes milliseconds, and BIPOP's small regime restarts with the same λ
+    many times. The values depend on the dimension and λ only, not on the start point or σ₀.
+    """
+    import cma
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = cma.CMAEvolutionStrategy([0.5] * dim, 0.25, {"popsize": popsize, "verbose": -9, "seed": math.nan})
+    sp = ref.sp
+    sp.weights.finalize_negative_weights(dim, sp.c1, sp.cmu, pos_def=True)
+    ref.adapt_sigma.initialize(ref)
+    weights = np.asarray(sp.weights, dtype=np.float64).copy()
+    weights.flags.writeable = False
+    return _StrategyParams(
+        weights=weights,
+        mu=int(sp.weights.mu),
+        mueff=float(sp.weights.mueff),
+        c1=float(sp.c1),
+        cmu=float(sp.cmu),
+        cc=float(sp.cc),
+        cs=float(ref.adapt_sigma.cs),
+        ds=float(ref.adapt_sigma.damps),
+        eigen_gap=float(ref.sm.lazy_update_gap),
+    )
+
+
 def _single_thread_blas() -> contextlib.AbstractContextManager[Any]:
     """Limit BLAS/LAPACK to one thread while cma runs, if threadpoolctl is available."""
     try:
@@ -141,34 +215,49 @@ def _single_thread_blas() -> contextlib.AbstractContextManager[Any]:
     return threadpool_limits(limits=1, user_api="blas")
 
 
+@dataclass(frozen=True)
+class Limits:
+    """Stops of a run besides cma's own criteria: BIPOP's generation cap and the relative cost tolerance."""
+
+    maxiter: float = math.inf
+    tolfun_rel: float = 0.0  # stop when a feasible generation's costs span less than this share of |median|
+
+
+_NONE = Limits()
+
+
 class _BatchCma:
     """Active (μ/μ_w, λ)-CMA-ES on unbounded genotypes, one generation at a time, vectorised over λ.
 
     The strategy parameters (recombination weights with cma's negative weights, c1, cμ, cc, cσ,
     dσ) are read from a ``cma.CMAEvolutionStrategy`` of the same dimension and λ, and the updates
     are cma's default ones (rank-one and active rank-μ covariance update, CSA, an
-    eigendecomposition per generation), written for the whole population at once.
+    eigendecomposition after cma's lazy-update gap), written for the whole population at once.
     """
 
     def __init__(
-        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, maxiter: float = math.inf
+        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, limits: Limits = _NONE
     ) -> None:
-        import cma
-
         n = x0.shape[0]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            ref = cma.CMAEvolutionStrategy(list(x0), sigma0, {"popsize": popsize, "verbose": -9, "seed": math.nan})
-        sp = ref.sp
-        sp.weights.finalize_negative_weights(n, sp.c1, sp.cmu, pos_def=True)
-        ref.adapt_sigma.initialize(ref)
+        sp = strategy_params(n, popsize)
         self.n, self.lam, self.gen = n, popsize, gen
-        self.maxiter = min(maxiter, 100 + 150 * (n + 3) ** 2 / math.sqrt(popsize))  # cma's default, or BIPOP's cap
-        self.weights = np.asarray(sp.weights, dtype=np.float64)
-        self.mu = int(sp.weights.mu)
-        self.mueff = float(sp.weights.mueff)
-        self.c1, self.cmu, self.cc = float(sp.c1), float(sp.cmu), float(sp.cc)
-        self.cs, self.ds = float(ref.adapt_sigma.cs), float(ref.adapt_sigma.damps)
+        self.maxiter = min(
+            limits.maxiter, 100 + 150 * (n + 3) ** 2 / math.sqrt(popsize)
+        )  # cma's default, or BIPOP's cap
+        self.weights = sp.weights
+        self.mu, self.mueff = sp.mu, sp.mueff
+        self.c1, self.cmu, self.cc = sp.c1, sp.cmu, sp.cc
+        self.cs, self.ds = sp.cs, sp.ds
+        self.eigen_gap = sp.eigen_gap
+        self.eigen_iter = 0  # generation of the last eigendecomposition
+        # constants of the update, computed once exactly as the update would compute them
+        self.w_mu = self.weights[: sp.mu]
+        self.cmu_w = self.cmu * self.weights
+        self.neg = self.cmu_w < 0.0
+        self.cmu_w_sum = float(np.sum(self.cmu * self.weights))
+        self.sqrt_mueff = math.sqrt(self.mueff)
+        self.ps_norm = math.sqrt(self.cs * (2.0 - self.cs))
+        self.pc_norm = math.sqrt(self.cc * (2.0 - self.cc) * self.mueff)
         self.chi_n = math.sqrt(n) * (1.0 - 1.0 / (4.0 * n) + 1.0 / (21.0 * n * n))
         self.mean = x0.astype(np.float64).copy()
         self.sigma0 = self.sigma = float(sigma0)
@@ -185,6 +274,8 @@ class _BatchCma:
         self.best_iter = 0
         self.flat = 0
         self.frange = math.inf
+        self.tolfun_rel = limits.tolfun_rel
+        self.feasible = False  # the last generation had no penalised member
         self.z = np.empty((0, n))
 
     def ask(self) -> FloatArray:
@@ -192,35 +283,37 @@ class _BatchCma:
         self.z = self.gen.standard_normal((self.lam, self.n))
         return np.asarray(self.mean + self.sigma * (self.z * self.D) @ self.B.T)
 
-    def tell(self, f: FloatArray) -> None:
-        """Update from the (finite) values of the last :meth:`ask`."""
+    def tell(self, f: FloatArray, feasible: bool = True) -> None:
+        """Update from the (finite) values of the last :meth:`ask`; ``feasible``: none of them is a penalty."""
         n, mu = self.n, self.mu
         order = np.argsort(f, kind="stable")
         fs = f[order]
         z = self.z[order]  # standard normal coordinates, best first
         y = (z * self.D) @ self.B.T  # (x - m) / σ
-        step = self.weights[:mu] @ y[:mu]  # (m_new - m) / σ
+        step = self.w_mu @ y[:mu]  # (m_new - m) / σ
         self.mean = self.mean + self.sigma * step
         self.countiter += 1
         # isotropic mean shift C^(-1/2) (m_new - m) / σ · sqrt(μ_eff)
-        iso = self.B @ (self.weights[:mu] @ z[:mu]) * math.sqrt(self.mueff)
-        self.ps = (1.0 - self.cs) * self.ps + math.sqrt(self.cs * (2.0 - self.cs)) * iso
+        iso = self.B @ (self.w_mu @ z[:mu]) * self.sqrt_mueff
+        self.ps = (1.0 - self.cs) * self.ps + self.ps_norm * iso
         sq = float(self.ps @ self.ps)
         hsig = sq / n / (1.0 - (1.0 - self.cs) ** (2 * self.countiter)) < 2.0 + 4.0 / (n + 1)
-        self.pc = (1.0 - self.cc) * self.pc + (
-            math.sqrt(self.cc * (2.0 - self.cc) * self.mueff) * step if hsig else 0.0
-        )
+        self.pc = (1.0 - self.cc) * self.pc + (self.pc_norm * step if hsig else 0.0)
         c1a = self.c1 * (1.0 - (0.0 if hsig else 1.0) * self.cc * (2.0 - self.cc))
-        w = self.cmu * self.weights
-        neg = w < 0.0
+        w = self.cmu_w.copy()
+        neg = self.neg
         # negative weights act on vectors rescaled to the length sqrt(n) in the metric of C (cma's rule)
         w[neg] *= n / (np.sqrt(np.sum(z[neg] ** 2, axis=1)) + 1e-9) ** 2
-        self.C *= 1.0 - c1a - float(np.sum(self.cmu * self.weights))
+        self.C *= 1.0 - c1a - self.cmu_w_sum
         self.C += self.c1 * np.outer(self.pc, self.pc) + (y.T * w) @ y
         self.sigma *= math.exp(min(1.0, (self.cs / self.ds) * (math.sqrt(sq) / self.chi_n - 1.0)))
         self.C = (self.C + self.C.T) / 2.0
-        eig, self.B = np.linalg.eigh(self.C)
-        self.D = np.sqrt(np.maximum(eig, 0.0))
+        # cma's lazy update: B and D are refreshed once gap generations have passed since the last
+        # refresh (the gap is below 1, i.e. every generation, except for small λ at D ≳ 90)
+        if self.countiter >= self.eigen_iter + self.eigen_gap:
+            eig, self.B = np.linalg.eigh(self.C)
+            self.D = np.sqrt(np.maximum(eig, 0.0))
+            self.eigen_iter = self.countiter
         # histories for the stop tests
         self.hist.insert(0, float(fs[0]))
         del self.hist[10 + math.ceil(30.0 * n / self.lam) :]
@@ -231,42 +324,51 @@ class _BatchCma:
             self.best_f, self.best_iter = float(fs[0]), self.countiter
         self.flat = 0 if fs[0] < fs[int(0.75 * fs.shape[0])] else self.flat + 1
         self.frange = float(fs[-1] - fs[0])
+        self.feasible = feasible
 
     def stop(self) -> bool:
         """cma's termination criteria with its default tolerances."""
         n, lam, it = self.n, self.lam, self.countiter
         if it == 0:
             return False
-        sd = self.sigma * np.sqrt(np.diag(self.C))
+        # cheapest tests first; the result is the same as testing all of them
+        if it >= self.maxiter or self.flat > 1:  # maxiter, tolflatfitness
+            return True
         hrange = max(self.hist) - min(self.hist)
+        if (self.frange < 1e-11 and hrange < 1e-11) or (len(self.hist) > 9 and hrange < 1e-12):  # tolfun, tolfunhist
+            return True
+        if self.feasible and self.frange < self.tolfun_rel * abs(self.histmedian[0]):  # tolfun_rel
+            return True
+        # (array methods rather than np.all / np.any: the same booleans without their dispatch overhead)
+        if float(self.D.max()) > 1e7 * max(float(self.D.min()), 1e-300):  # tolconditioncov 1e14
+            return True
+        sd = self.sigma * np.sqrt(np.diag(self.C))
+        if (
+            bool((sd < 1e-11).all() and (self.sigma * self.pc < 1e-11).all())  # tolx
+            or bool((sd > self.sigma0 * 1e3).any())  # tolfacupx
+            or bool((self.mean == self.mean + 0.2 * sd).any())  # noeffectcoord
+        ):
+            return True
+        axis = it % n
+        if bool((self.mean == self.mean + 0.1 * self.sigma * self.D[axis] * self.B[:, axis]).all()):  # noeffectaxis
+            return True
         stagnation = int(100 + 100 * n**1.5 / lam)
         half = int(max(stagnation / 10.0, len(self.histbest) / 10.0))
-        axis = it % n
-        checks = (
-            it >= self.maxiter,  # maxiter
-            bool(np.all(sd < 1e-11) and np.all(self.sigma * self.pc < 1e-11)),  # tolx
-            bool(np.any(sd > self.sigma0 * 1e3)),  # tolfacupx
-            self.frange < 1e-11 and hrange < 1e-11,  # tolfun
-            len(self.hist) > 9 and hrange < 1e-12,  # tolfunhist
+        return bool(  # tolstagnation
             it > n * (5 + 100 / lam)
             and it - self.best_iter > stagnation / 2
             and len(self.histbest) > 100
             and 2 * half < len(self.histbest)
             and np.median(self.histmedian[:half]) >= np.median(self.histmedian[half : 2 * half])
-            and np.median(self.histbest[:half]) >= np.median(self.histbest[half : 2 * half]),  # tolstagnation
-            bool(np.any(self.mean == self.mean + 0.2 * sd)),  # noeffectcoord
-            bool(np.all(self.mean == self.mean + 0.1 * self.sigma * self.D[axis] * self.B[:, axis])),  # noeffectaxis
-            self.D.max() > 1e7 * max(self.D.min(), 1e-300),  # tolconditioncov 1e14
-            self.flat > 1,  # tolflatfitness
+            and np.median(self.histbest[:half]) >= np.median(self.histbest[half : 2 * half])
         )
-        return any(checks)
 
 
 class _PycmaEngine:
     """The cma package's CMAEvolutionStrategy behind the same ask/tell/stop interface."""
 
     def __init__(
-        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, maxiter: float = math.inf
+        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, limits: Limits = _NONE
     ) -> None:
         import cma
         from cma.evolution_strategy import get_CMASolutionDict
@@ -283,8 +385,8 @@ class _PycmaEngine:
             "verb_disp": 0,
             "verb_filenameprefix": "",
         }
-        if math.isfinite(maxiter):
-            opts["maxiter"] = maxiter
+        if math.isfinite(limits.maxiter):
+            opts["maxiter"] = limits.maxiter
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self.es = cma.CMAEvolutionStrategy(list(x0), sigma0, opts)
@@ -292,18 +394,24 @@ class _PycmaEngine:
         # archive and repair would only cost time.
         self.es.sent_solutions = get_CMASolutionDict(False)()
         self.x = np.empty((0, x0.shape[0]))
+        self.tolfun_rel, self.stop_rel = (
+            limits.tolfun_rel,
+            False,
+        )  # not a cma option: tested here, as in the batched engine
 
     def ask(self) -> FloatArray:
         self.x = np.asarray(self.es.ask(), dtype=np.float64)
         return self.x
 
-    def tell(self, f: FloatArray) -> None:
+    def tell(self, f: FloatArray, feasible: bool = True) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self.es.tell(self.x, list(f), check_points=False)
+        frange = float(np.max(f) - np.min(f))
+        self.stop_rel = feasible and frange < self.tolfun_rel * abs(float(np.median(f)))
 
     def stop(self) -> bool:
-        return bool(self.es.stop())
+        return self.stop_rel or bool(self.es.stop())
 
 
 class Cmaes(Optimiser):
@@ -356,9 +464,12 @@ class Cmaes(Optimiser):
             """One CMA-ES run from ``x0`` (in [0, 1]^D) until it stops; False when the budget ran out."""
             nonlocal u_best, f_best
             gen = np.random.default_rng(int(rng.integers(2**31 - 1)))
-            es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, maxiter)
+            es = engine(
+                np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, Limits(maxiter, p.tolfun_rel)
+            )
             start = run.used
-            log = {"regime": regime, "popsize": popsize, "sigma0": sigma0, "evaluations": 0}
+            log: dict[str, Any] = {"regime": regime, "popsize": popsize, "sigma0": sigma0, "evaluations": 0}
+            run_best = math.inf
             self.runs_log.append(log)
             generations = 0
             try:
@@ -367,17 +478,19 @@ class Cmaes(Optimiser):
                     u = linquad_unit(es.ask())
                     x = lb + u * width
                     if x.shape[0] > run.remaining:  # last, partial generation: evaluate what is left and stop
-                        run.evaluate(run.take(x))
+                        run_best = min(run_best, float(np.min(run.evaluate(run.take(x)))))
                         run.end_iteration()
                         return False
                     f = run.evaluate(x)
                     i = int(np.argmin(f))
+                    run_best = min(run_best, float(f[i]))
                     if f[i] < f_best:
                         f_best, u_best = float(f[i]), u[i].copy()
-                    es.tell(penalised(f, u, u_best))
+                    es.tell(penalised(f, u, u_best, f_best), bool(np.isfinite(f).all()))
                     run.end_iteration()
             finally:
                 log["evaluations"] = run.used - start
+                log["best"] = run_best
             return not run.exhausted
 
         def restart_x0() -> FloatArray:
