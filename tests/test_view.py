@@ -18,7 +18,14 @@ from uavplan.scenario import default_scenario
 
 plotly = pytest.importorskip("plotly")
 
-from uavplan.view import DRAWN_ATTRIBUTE, figure, plan_curves, write_view_files  # noqa: E402
+from uavplan.view import (  # noqa: E402
+    DRAWN_ATTRIBUTE,
+    figure,
+    figure_spec,
+    plan_curves,
+    write_html,
+    write_view_files,
+)
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 # Terrain, obstacle bodies, R + D shells, R + D + margin shells (default has a 5 m margin), start and goal;
@@ -55,6 +62,35 @@ def test_traces_and_hover_read_outs(two_results: list[Path]) -> None:
     # Terrain downsampled, north up (y reversed).
     assert max(np.asarray(fig.data[0].z).shape) <= 150
     assert tuple(fig.layout.scene.yaxis.range) == tuple(plan.scenario.terrain.y_range)[::-1]
+
+
+def _page_figure(html: str) -> tuple[object, object, object]:
+    """The data, layout and config a page hands to Plotly.newPlot, parsed."""
+    dec = json.JSONDecoder()
+    rest = html[html.index("Plotly.newPlot(") + len("Plotly.newPlot(") :]
+    rest = rest[rest.index(",") + 1 :]
+    out = []
+    for _ in range(3):
+        value, end = dec.raw_decode(rest.lstrip())
+        out.append(value)
+        rest = rest.lstrip()[end:].lstrip()[1:]
+    return out[0], out[1], out[2]
+
+
+def test_page_holds_exactly_what_plotly_makes_of_the_figure(two_results: list[Path], tmp_path: Path) -> None:
+    """The page is written from plain dicts: plotly's validation and JSON encoder would change nothing in it."""
+    from plotly.io.json import to_json_plotly
+
+    plan = read_plan_file(two_results[0])
+    spec = figure_spec(plan.scenario, plan_curves(plan.doc, "a <b>", "#000000"), "title </script>")
+    html = write_html(spec, tmp_path / "p.html").read_text(encoding="utf-8")
+    data, layout, config = _page_figure(html)
+    validated = figure(plan.scenario, plan_curves(plan.doc, "a <b>", "#000000"), "title </script>").to_dict()
+    assert data == json.loads(to_json_plotly(validated["data"]))
+    assert layout == json.loads(to_json_plotly(validated["layout"]))  # the default template included
+    assert config == {"displaylogo": False, "responsive": True}
+    assert html.count("</script>") == 3  # the title's closing tag is escaped
+    assert (Path(plotly.__file__).parent / "package_data" / "plotly.min.js").read_text(encoding="utf-8") in html
 
 
 def test_view_page_is_self_contained(two_results: list[Path], tmp_path: Path) -> None:

@@ -17,24 +17,10 @@ from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
 from .scenario import Scenario
-from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 TERRAIN_CMAP = "RdYlGn"  # low ground red, high ground green, as in the paper's figures
 OBSTACLE_COLOUR = "#7b3fa0"
-
-
-def terrain_grid(terrain: Terrain, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Map x, y (meshgrids of cell centres) and elevation of the DEM downsampled to at most ``max_cells`` a side."""
-    elev = terrain.elevation
-    step = max(1, int(np.ceil(max(elev.shape) / max_cells)))
-    xs, ys = terrain.cell_centres(step)
-    gx, gy = np.meshgrid(xs, ys)
-    return gx, gy, elev[::step, ::step]
-
-
-def _terrain_grid(scenario: Scenario, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
-    return terrain_grid(scenario.terrain, max_cells)
 
 
 #: Cells per side of the 3-D terrain surface. Every cell is one polygon that mplot3d sorts and draws
@@ -46,7 +32,7 @@ CONTOUR_CELLS = 200
 
 def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS) -> None:
     """Shaded terrain surface coloured by altitude, from a downsampled grid."""
-    gx, gy, gz = _terrain_grid(scenario, max_cells)
+    gx, gy, gz = scenario.terrain.grid(max_cells)
     cmap = colormaps[TERRAIN_CMAP]
     shade = LightSource(azdeg=315, altdeg=45).shade(gz, cmap=cmap, vert_exag=2.0, blend_mode="soft")
     ax.plot_surface(gx, gy, gz, facecolors=shade, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=False)
@@ -122,7 +108,7 @@ def plot_3d(
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: int = CONTOUR_CELLS) -> Any:
     """Terrain contours and obstacle discs (with the R + D + L threat ring, and the keep-out ring R + D + margin
     when the scenario has a margin) in map coordinates."""
-    gx, gy, gz = _terrain_grid(scenario, max_cells=max_cells)
+    gx, gy, gz = scenario.terrain.grid(max_cells)
     cs = ax.contourf(gx, gy, gz, levels=16, cmap=TERRAIN_CMAP, alpha=0.85)
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
     o, c = scenario.obstacles, scenario.cost

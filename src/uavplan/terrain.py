@@ -117,6 +117,14 @@ class Terrain:
         _, ys = self.from_cells(np.zeros_like(rows), rows)
         return xs, ys
 
+    def grid(self, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Map x, y (meshgrids of cell centres) and elevation of the DEM downsampled to at most ``max_cells`` a
+        side (for figures)."""
+        step = max(1, int(np.ceil(max(self.elevation.shape) / max_cells)))
+        xs, ys = self.cell_centres(step)
+        gx, gy = np.meshgrid(xs, ys)
+        return gx, gy, self.elevation[::step, ::step]
+
     def raster_extent(self) -> tuple[float, float, float, float]:
         """(left, right, bottom, top) outer cell edges in map coordinates (matplotlib's ``imshow`` extent)."""
         (x0, y0), (x1, y1) = (self.from_cells(v, w) for v, w in ((0.5, 0.5), (self.width + 0.5, self.height + 0.5)))

@@ -5,11 +5,18 @@ plan its waypoints and flown path with hover read-outs of height above ground an
 the nearest obstacle. Several plans of one scenario share a page, to compare algorithms. The y
 axis is reversed so that north is up (map y runs south, as DEM rows do). plotly is the optional
 extra ``view``.
+
+The page is written from plain dicts and the plotly.js bundle of the installed plotly package: the
+figure is exactly what plotly's own validation would make of it (a test checks that), but building
+and validating ``plotly.graph_objects`` costs more than the rest of ``plan --out`` put together.
 """
 
 from __future__ import annotations
 
+import base64
 import hashlib
+import importlib.util
+import json
 import math
 import os
 from collections.abc import Sequence
@@ -33,6 +40,14 @@ CYLINDER_SIDES = 40
 COLOURS = ("#1f4fd1", "#d1371f", "#1fa34a", "#9b1fd1", "#d18a1f", "#1fb8c9", "#7a7a7a", "#c91f8c")
 #: Set on <body> once plotly has drawn the page: the number of traces (the browser test reads it).
 DRAWN_ATTRIBUTE = "data-uavplan-traces"
+#: plotly's "RdYlGn" (ColorBrewer), the terrain colours of the PNG figures (``plotting.TERRAIN_CMAP``).
+_RDYLGN = "165,0,38 215,48,39 244,109,67 253,174,97 254,224,139 255,255,191 217,239,139 166,217,106 102,189,99"
+TERRAIN_COLOURSCALE = [[i / 10, f"rgb({c})"] for i, c in enumerate(f"{_RDYLGN} 26,152,80 0,104,55".split())]
+PAGE_CONFIG = {"displaylogo": False, "responsive": True}
+PLOT_ID = "uavplan-view"
+#: plotly.js's short names of the numpy dtypes it reads as typed arrays.
+_TYPED = {"int8": "i1", "uint8": "u1", "int16": "i2", "uint16": "u2", "int32": "i4", "uint32": "u4"}
+_TYPED |= {"float32": "f4", "float64": "f8"}
 
 
 @dataclass(frozen=True)
@@ -46,12 +61,30 @@ class Curve:
     group: str
 
 
-def _plotly() -> Any:
+def _plotly_package() -> Path:
+    """The installed plotly package's folder (found without importing it), or a one-line error."""
+    spec = importlib.util.find_spec("plotly")
+    if spec is None or not spec.submodule_search_locations:
+        raise ExportError(f"the interactive view needs plotly ({VIEW_HINT})")
+    return Path(next(iter(spec.submodule_search_locations)))
+
+
+def plotly_js() -> str:
+    """plotly.js as the installed plotly package bundles it (what ``include_plotlyjs=True`` embeds)."""
+    path = _plotly_package() / "package_data" / "plotly.min.js"
     try:
-        import plotly.graph_objects as go
-    except ImportError:
-        raise ExportError(f"the interactive view needs plotly ({VIEW_HINT})") from None
-    return go
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ExportError(f"cannot read plotly.js from {path}: {exc.strerror or exc} ({VIEW_HINT})") from None
+
+
+def plotly_template() -> dict[str, Any]:
+    """plotly's default template ("plotly"), which a validated figure carries in its layout."""
+    path = _plotly_package() / "package_data" / "templates" / "plotly.json"
+    try:
+        return dict(json.loads(path.read_text(encoding="utf-8")))
+    except (OSError, ValueError) as exc:
+        raise ExportError(f"cannot read plotly's template {path}: {exc} ({VIEW_HINT})") from None
 
 
 def _cylinder_mesh(scenario: Scenario, extra: float) -> tuple[FloatArray, NDArray[np.int64], list[str]]:
@@ -95,23 +128,21 @@ def _hover(scenario: Scenario, pts: FloatArray) -> FloatArray:
     return np.stack([above, nearest, nearest - scenario.cost.uav_size], axis=1)
 
 
-def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
-    """The plotly figure of a scenario and the curves drawn over it."""
-    go = _plotly()
-    from .plotting import TERRAIN_CMAP, _terrain_grid
-
-    gx, gy, gz = _terrain_grid(scenario, max_cells=SURFACE_CELLS)
-    traces: list[Any] = [
-        go.Surface(
-            x=gx[0],
-            y=gy[:, 0],
-            z=gz,
-            colorscale=TERRAIN_CMAP,
-            showscale=False,
-            opacity=0.95,
-            name="terrain",
-            hovertemplate="x %{x:.0f}, y %{y:.0f}<br>ground %{z:.1f} m<extra>terrain</extra>",
-        )
+def figure_spec(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> dict[str, Any]:
+    """The plotly figure of a scenario and the curves drawn over it, as plain dicts (arrays as numpy arrays)."""
+    gx, gy, gz = scenario.terrain.grid(SURFACE_CELLS)
+    traces: list[dict[str, Any]] = [
+        {
+            "type": "surface",
+            "x": gx[0],
+            "y": gy[:, 0],
+            "z": gz,
+            "colorscale": TERRAIN_COLOURSCALE,
+            "showscale": False,
+            "opacity": 0.95,
+            "name": "terrain",
+            "hovertemplate": "x %{x:.0f}, y %{y:.0f}<br>ground %{z:.1f} m<extra>terrain</extra>",
+        }
     ]
     if scenario.obstacles.count:
         shells = [
@@ -126,21 +157,22 @@ def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
         for extra, colour, opacity, name in shells:
             v, tri, text = _cylinder_mesh(scenario, extra)
             traces.append(
-                go.Mesh3d(
-                    x=v[:, 0],
-                    y=v[:, 1],
-                    z=v[:, 2],
-                    i=tri[:, 0],
-                    j=tri[:, 1],
-                    k=tri[:, 2],
-                    color=colour,
-                    opacity=opacity,
-                    name=name,
-                    showlegend=True,
-                    text=text,
-                    hovertemplate="%{text}<extra></extra>",
-                    flatshading=True,
-                )
+                {
+                    "type": "mesh3d",
+                    "x": v[:, 0],
+                    "y": v[:, 1],
+                    "z": v[:, 2],
+                    "i": tri[:, 0],
+                    "j": tri[:, 1],
+                    "k": tri[:, 2],
+                    "color": colour,
+                    "opacity": opacity,
+                    "name": name,
+                    "showlegend": True,
+                    "text": text,
+                    "hovertemplate": "%{text}<extra></extra>",
+                    "flatshading": True,
+                }
             )
     ground = scenario.terrain.height_at(
         np.array([scenario.start[0], scenario.goal[0]]), np.array([scenario.start[1], scenario.goal[1]])
@@ -148,16 +180,17 @@ def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
     ends = np.array([scenario.start, scenario.goal], dtype=np.float64)
     ends[:, 2] += ground
     traces.append(
-        go.Scatter3d(
-            x=ends[:, 0],
-            y=ends[:, 1],
-            z=ends[:, 2],
-            mode="markers+text",
-            text=["start", "goal"],
-            marker={"size": 7, "color": "black", "symbol": ["square", "circle"]},
-            name="start and goal",
-            hovertemplate="%{text}: x %{x:.1f}, y %{y:.1f}, %{z:.1f} m<extra></extra>",
-        )
+        {
+            "type": "scatter3d",
+            "x": ends[:, 0],
+            "y": ends[:, 1],
+            "z": ends[:, 2],
+            "mode": "markers+text",
+            "text": ["start", "goal"],
+            "marker": {"size": 7, "color": "black", "symbol": ["square", "circle"]},
+            "name": "start and goal",
+            "hovertemplate": "%{text}: x %{x:.1f}, y %{y:.1f}, %{z:.1f} m<extra></extra>",
+        }
     )
     hover = (
         "x %{x:.1f}, y %{y:.1f}, altitude %{z:.1f} m<br>above ground %{customdata[0]:.1f} m"
@@ -165,45 +198,109 @@ def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
     )
     for c in curves:
         traces.append(
-            go.Scatter3d(
-                x=c.points[:, 0],
-                y=c.points[:, 1],
-                z=c.points[:, 2],
-                mode="lines+markers" if c.markers else "lines",
-                line={"color": c.colour, "width": 3 if c.markers else 6, "dash": "dot" if c.markers else "solid"},
-                marker={"size": 3.5, "color": c.colour},
-                customdata=_hover(scenario, c.points),
-                name=c.name,
-                legendgroup=c.group,
-                hovertemplate=hover,
-            )
+            {
+                "type": "scatter3d",
+                "x": c.points[:, 0],
+                "y": c.points[:, 1],
+                "z": c.points[:, 2],
+                "mode": "lines+markers" if c.markers else "lines",
+                "line": {"color": c.colour, "width": 3 if c.markers else 6, "dash": "dot" if c.markers else "solid"},
+                "marker": {"size": 3.5, "color": c.colour},
+                "customdata": _hover(scenario, c.points),
+                "name": c.name,
+                "legendgroup": c.group,
+                "hovertemplate": hover,
+            }
         )
     t = scenario.terrain
     top = max(float(t.max_elevation), *(float(c.points[:, 2].max()) for c in curves))
     if scenario.obstacles.count:
         top = max(top, float(scenario.obstacles.top.max()))
-    fig = go.Figure(traces)
-    fig.update_layout(
-        title={"text": title},
-        margin={"l": 0, "r": 0, "t": 40, "b": 0},
-        legend={"x": 0.01, "y": 0.98},
-        scene={
-            "xaxis": {"title": {"text": "x"}, "range": list(t.x_range)},
-            "yaxis": {"title": {"text": "y (north up)"}, "range": list(t.y_range)[::-1]},
+    layout = {
+        "template": plotly_template(),
+        "title": {"text": title},
+        "margin": {"l": 0, "r": 0, "t": 40, "b": 0},
+        "legend": {"x": 0.01, "y": 0.98},
+        "scene": {
+            "xaxis": {"title": {"text": "x"}, "range": [float(v) for v in t.x_range]},
+            "yaxis": {"title": {"text": "y (north up)"}, "range": [float(v) for v in t.y_range][::-1]},
             "zaxis": {"title": {"text": "altitude (m)"}, "range": [0, top * 1.05]},
             "aspectmode": "manual",
             "aspectratio": {"x": 1.0, "y": t.height / t.width, "z": 0.4},
             "camera": {"eye": {"x": -0.35, "y": -1.45, "z": 1.25}},  # from the south, above: paths over the cylinders
         },
-    )
-    return fig
+    }
+    return {"data": traces, "layout": layout}
+
+
+def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
+    """The same figure as a validated ``plotly.graph_objects.Figure`` (for a notebook; the page needs none)."""
+    try:
+        import plotly.graph_objects as go
+    except ImportError:
+        raise ExportError(f"the interactive view needs plotly ({VIEW_HINT})") from None
+    return go.Figure(figure_spec(scenario, curves, title))
+
+
+def _typed_array(v: np.ndarray) -> Any:
+    """A numpy array as plotly.js reads it: base64 of its bytes (as plotly's own JSON encoder writes it)."""
+    if v.size == 0:
+        return v.tolist()
+    if v.dtype.kind in "iu" and v.dtype.itemsize == 8:  # plotly.js has no 64-bit integers: the smallest that fits
+        lo, hi = int(v.min()), int(v.max())
+        signed = v.dtype.kind == "i"
+        for bits in (8, 16, 32):
+            small = np.dtype(f"{'i' if signed else 'u'}{bits // 8}")
+            if np.iinfo(small).min <= lo and hi <= np.iinfo(small).max:
+                v = v.astype(small)
+                break
+        else:
+            return v.tolist()
+    short = _TYPED.get(str(v.dtype))
+    if short is None:
+        return v.tolist()
+    spec = {"dtype": short, "bdata": base64.b64encode(np.ascontiguousarray(v).tobytes()).decode("ascii")}
+    if v.ndim > 1:
+        spec["shape"] = str(v.shape)[1:-1]
+    return spec
+
+
+def _json_value(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return _typed_array(v)
+    if isinstance(v, np.generic):
+        return v.item()
+    raise TypeError(f"cannot write {type(v).__name__} into the page")
+
+
+def _page_json(obj: Any) -> str:
+    """Compact JSON for a <script>: '<', '>' and '/' escaped, so no string can close the script tag."""
+    text = json.dumps(obj, separators=(",", ":"), default=_json_value, allow_nan=False)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("/", "\\u002f")
 
 
 def write_html(fig: Any, path: str | os.PathLike[str]) -> Path:
-    """The figure as one HTML file with plotly.js embedded (written atomically); <body> gets the trace count."""
-    script = f"document.body.setAttribute('{DRAWN_ATTRIBUTE}', document.getElementById('{{plot_id}}').data.length);"
-    html = fig.to_html(
-        include_plotlyjs=True, full_html=True, config={"displaylogo": False, "responsive": True}, post_script=script
+    """The figure (a :func:`figure_spec` dict or a plotly Figure) as one HTML file with plotly.js embedded
+    (written atomically); <body> gets the trace count once plotly has drawn."""
+    spec = fig if isinstance(fig, dict) else fig.to_plotly_json()
+    script = f"document.body.setAttribute('{DRAWN_ATTRIBUTE}', document.getElementById('{PLOT_ID}').data.length);"
+    html = "".join(
+        [
+            '<!doctype html>\n<html>\n<head>\n    <meta charset="utf-8" />\n',
+            "    <style>html, body {height: 100%;}</style>\n</head>\n<body>\n",
+            '    <div style="height:100%; width:100%;">\n',
+            "<script>window.PlotlyConfig = {MathJaxConfig: 'local'};</script>\n<script>",
+            plotly_js(),
+            "</script>\n",
+            f'<div id="{PLOT_ID}" class="plotly-graph-div" style="height:100%; width:100%;"></div>\n',
+            f'<script>\nPlotly.newPlot(\n"{PLOT_ID}",\n',
+            _page_json(spec.get("data", [])),
+            ",\n",
+            _page_json(spec.get("layout", {})),
+            ",\n",
+            json.dumps(PAGE_CONFIG),
+            f"\n).then(function(){{\n{script}\n}});\n</script>\n    </div>\n</body>\n</html>\n",
+        ]
     )
     return write_text_atomic(path, html)
 
@@ -227,7 +324,7 @@ def write_view_files(results: Sequence[str | os.PathLike[str]], out: str | os.Pa
     """``uavplan view``: the plans of one or more result.json files on one page."""
     from .resultfile import read_plan_file
 
-    _plotly()
+    _plotly_package()
     if not results:
         raise ExportError("give at least one result.json")
     plans = [read_plan_file(r) for r in results]
@@ -243,13 +340,13 @@ def write_view_files(results: Sequence[str | os.PathLike[str]], out: str | os.Pa
             f" (cost {p.doc['cost']:.1f})" if isinstance(p.doc.get("cost"), int | float) else " (infeasible)"
         )
         curves += plan_curves(p.doc, label, COLOURS[i % len(COLOURS)])
-    return write_html(figure(first.scenario, curves, f"{first.scenario.name}: {len(plans)} plan(s)"), out)
+    return write_html(figure_spec(first.scenario, curves, f"{first.scenario.name}: {len(plans)} plan(s)"), out)
 
 
 def write_plan_view(scenario: Scenario, doc: dict[str, Any], path: str | os.PathLike[str]) -> Path:
     """view.html of a plan (``plan --out``)."""
     label = str(doc.get("algorithm", "plan"))
-    return write_html(figure(scenario, plan_curves(doc, label, COLOURS[0]), f"{scenario.name} · {label}"), path)
+    return write_html(figure_spec(scenario, plan_curves(doc, label, COLOURS[0]), f"{scenario.name} · {label}"), path)
 
 
 def write_flight_view(flight: Any, path: str | os.PathLike[str]) -> Path:
@@ -265,14 +362,16 @@ def write_flight_view(flight: Any, path: str | os.PathLike[str]) -> Path:
     for i, name in enumerate(flight.moving.names):
         label = f"{name}: moving sphere centre (radius {flight.moving.radius[i]:g})"
         curves.append(Curve(label, tracks[:, i], False, COLOURS[(i + 2) % len(COLOURS)], f"moving {name}"))
-    return write_html(figure(flight.scenario, curves, f"{flight.scenario.name} · DWA flight"), path)
+    return write_html(figure_spec(flight.scenario, curves, f"{flight.scenario.name} · DWA flight"), path)
 
 
 __all__ = [
     "DRAWN_ATTRIBUTE",
     "Curve",
     "figure",
+    "figure_spec",
     "plan_curves",
+    "plotly_js",
     "write_flight_view",
     "write_html",
     "write_plan_view",

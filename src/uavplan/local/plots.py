@@ -15,7 +15,6 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
-from ..plotting import terrain_grid
 from .globalpath import absolute_point
 from .simulate import Flight
 
@@ -48,7 +47,7 @@ def choose_moments(flight: Flight, count: int = 5) -> list[float]:
 
 
 def _terrain_grid(flight: Flight, cells: int = 70) -> tuple[FloatArray, FloatArray, FloatArray]:
-    return terrain_grid(flight.scenario.terrain, cells)
+    return flight.scenario.terrain.grid(cells)
 
 
 def _sphere_mesh(centre: FloatArray, radius: float, n: int = 14) -> tuple[FloatArray, FloatArray, FloatArray]:
