@@ -14,6 +14,7 @@ from matplotlib import colormaps
 from matplotlib.colors import LightSource
 from matplotlib.figure import Figure  # not pyplot: the figures are only saved, and pyplot takes long to import
 from matplotlib.patches import Circle
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from numpy.typing import NDArray
 
 from .scenario import Scenario
@@ -28,6 +29,8 @@ OBSTACLE_COLOUR = "#7b3fa0"
 SURFACE_CELLS = 64
 #: Cells per side of the top view's contour grid.
 CONTOUR_CELLS = 200
+#: savefig settings of the PNGs: zlib level 3 encodes in about half the time of PIL's 6, files ~6 % larger.
+PNG: dict[str, Any] = {"dpi": 110, "pil_kwargs": {"compress_level": 3}}
 
 
 def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS) -> None:
@@ -35,7 +38,16 @@ def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS)
     gx, gy, gz = scenario.terrain.grid(max_cells)
     cmap = colormaps[TERRAIN_CMAP]
     shade = LightSource(azdeg=315, altdeg=45).shade(gz, cmap=cmap, vert_exag=2.0, blend_mode="soft")
-    ax.plot_surface(gx, gy, gz, facecolors=shade, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=False)
+    # The quads plot_surface(facecolors=shade, rstride=1, cstride=1) makes, built in numpy: plot_surface
+    # makes them one by one in Python and converts each colour separately, which costs more than drawing them.
+    quads = np.stack(
+        [np.stack([a[:-1, :-1], a[:-1, 1:], a[1:, 1:], a[1:, :-1]], axis=-1) for a in (gx, gy, gz)], axis=-1
+    ).reshape(-1, 4, 3)
+    colours = shade[:-1, :-1].reshape(-1, 4)
+    surface = Poly3DCollection(
+        quads, facecolors=colours, edgecolors=colours, linewidth=0, antialiased=False, shade=False, zorder=1
+    )
+    ax.add_collection3d(surface)
 
 
 def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
@@ -54,8 +66,9 @@ def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
             alpha=alpha,
             linewidth=0,
             shade=True,
+            zorder=2,
         )
-        ax.plot(xs, ys, np.full_like(xs, o.top[k]), color=OBSTACLE_COLOUR, lw=0.8)
+        ax.plot(xs, ys, np.full_like(xs, o.top[k]), color=OBSTACLE_COLOUR, lw=0.8, zorder=2)
 
 
 def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
@@ -79,6 +92,9 @@ def plot_3d(
     """Paper Fig. 9: terrain, cylinders, the flight path and its coloured waypoints."""
     fig = Figure(figsize=(9, 7))
     ax = fig.add_subplot(projection="3d")
+    # Layers in zorder (terrain, cylinders, path, markers), as in the flight figures: mplot3d's own depth order
+    # of whole artists would hide most of the path under the terrain surface.
+    ax.computed_zorder = False
     draw_terrain_3d(ax, scenario)
     draw_cylinders_3d(ax, scenario)
     curve = flight if flight is not None else waypoints_abs
@@ -101,8 +117,9 @@ def plot_3d(
     finish_3d(ax, scenario, top * 1.05)
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # What tight_layout finds for a 3-D axes with a one-line title, without its extra layout pass.
+    fig.subplots_adjust(left=0.017, right=0.983, bottom=0.021, top=0.948)
+    fig.savefig(path, **PNG)
 
 
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: int = CONTOUR_CELLS) -> Any:
@@ -150,7 +167,7 @@ def plot_top(
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, **PNG)
 
 
 def plot_convergence(
@@ -179,4 +196,4 @@ def plot_convergence(
     ax.legend()
     ax.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, **PNG)
