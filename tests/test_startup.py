@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import json
+import re
 import subprocess
 import sys
 
+import pytest
+from test_cli_cost import run_main  # the in-process CLI runner the CLI tests share
 
-def _run(code: str) -> str:
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+
+def _run(code: str, timeout: float = 60) -> str:
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout, check=True)
     return out.stdout.strip()
 
 
@@ -23,3 +28,33 @@ def test_cli_import_and_help_load_no_numerics() -> None:
         "print(sorted(m for m in ('numpy', 'scipy', 'matplotlib', 'numba', 'pydantic') if m in sys.modules))\n"
     )
     assert _run(code).splitlines()[-1] == "[]"
+
+
+def test_warmup_compiles_every_kernel_signature_a_plan_and_a_cost_evaluation_use() -> None:
+    """After ``warm_up`` a plan (paper settings and the default's) and a cost evaluation add no kernel signature,
+    so the very first ``uavplan plan`` after ``uavplan warmup`` finds everything in numba's cache."""
+    code = (
+        "import json, numpy as np\n"
+        "from uavplan.warmup import kernel_signatures, warm_up\n"
+        "from uavplan.cost import evaluate_paths\n"
+        "from uavplan.planner import plan_path\n"
+        "from uavplan.scenario import default_scenario, with_safety_options\n"
+        "warm_up()\n"
+        "before = kernel_signatures()\n"
+        "sc = default_scenario()\n"
+        "paper_like = with_safety_options(sc, 0.0, 'waypoints')  # no margin, the band at the waypoints only\n"
+        "for s in (paper_like, sc):\n"
+        "    plan = plan_path(s, 'acosrar', pop_size=100, iterations=20, seed=3)\n"
+        "    evaluate_paths(s, plan.points[None, 1:-1])\n"
+        "print(json.dumps([len(before), before == kernel_signatures()]))\n"
+    )
+    count, unchanged = json.loads(_run(code).splitlines()[-1])
+    assert count >= 8 and unchanged
+
+
+def test_warmup_command_says_it_in_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, out, err = run_main(monkeypatch, capsys, "warmup")
+    assert code == 0, err
+    assert re.fullmatch(r"numba kernels: \d+ compiled into numba's cache, \d+ loaded from it \(\d+\.\d s\)\n", out)

@@ -813,6 +813,18 @@ def view(
     typer.echo(f"wrote {path}")
 
 
+@app.command()
+def warmup() -> None:
+    """Compile the numba kernels into numba's cache once after installing, so the first plan starts fast."""
+    from .warmup import warm_up
+
+    done = warm_up()
+    typer.echo(
+        f"numba kernels: {done.compiled} compiled into numba's cache, {done.loaded} loaded from it "
+        f"({done.seconds:.1f} s)"
+    )
+
+
 def main() -> None:
     """Entry point of the ``uavplan`` script (exit codes: 0 done, 2 bad input, 70 internal error, 130 interrupted)."""
     app()

@@ -194,7 +194,9 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     mask = np.empty(w.shape[:2], dtype=np.bool_)
     if kernels.infeasible(w, elev, o.cx, o.cy, radius, o.base, o.top, cell, shift, mask) == 0:
         return
-    rows, cols = np.nonzero(mask)  # row-major: the order of w[bad] in the reference
+    # Row-major: the order of w[bad] in the reference. Contiguous copies, because np.nonzero's are strided
+    # views and the subsets below are not: one compiled signature of repair_line and lift instead of two.
+    rows, cols = (np.ascontiguousarray(a) for a in np.nonzero(mask))
 
     def line(axis: int, r: IntArray, c: IntArray) -> None:
         along, across = (o.cx, o.cy) if axis == 0 else (o.cy, o.cx)

@@ -63,7 +63,12 @@ class Terrain:
             size = 2 * radius + 1
             hi = ndimage.maximum_filter(self.elevation, size=size, mode="nearest")
             lo = ndimage.minimum_filter(self.elevation, size=size, mode="nearest")
-            self._envelopes[radius] = (np.ascontiguousarray(hi), np.ascontiguousarray(lo))
+            hi, lo = np.ascontiguousarray(hi), np.ascontiguousarray(lo)
+            # Read-only like the elevation itself: numba types arrays by their flags too, so the cost kernel then
+            # has one compiled signature for scenarios with and without a ground check, not two.
+            hi.setflags(write=False)
+            lo.setflags(write=False)
+            self._envelopes[radius] = (hi, lo)
         return self._envelopes[radius]
 
     @property

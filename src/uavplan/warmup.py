@@ -1,0 +1,88 @@
+"""``uavplan warmup``: compile the numba kernels into numba's on-disk cache once, right after installing.
+
+numba compiles a kernel on its first call and, with ``cache=True``, keeps the machine code on disk;
+later processes load it in milliseconds. Compiling all the kernels of a plan takes several seconds,
+so without this step the very first ``uavplan plan`` after installing pays for it. The warm-up runs
+a tiny plan and a tiny cost evaluation on the default scenario: the kernels see the same argument
+types (dtypes, layouts, read-only flags) as in any paper-budget plan or ``uavplan cost`` call, so
+every signature those need is then in the cache (``tests/test_startup.py`` checks that).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+#: The kernel modules a plan or a cost evaluation uses (``uavplan.<name>``).
+KERNEL_MODULES = ("_path_numba", "_cost_numba", "_csv_numba")
+
+
+@dataclass(frozen=True)
+class WarmUp:
+    """What a warm-up did: seconds, and how many kernel signatures it compiled and how many it loaded from the cache."""
+
+    seconds: float
+    compiled: int
+    loaded: int
+
+
+def kernel_signatures() -> dict[str, list[str]]:
+    """Every compiled signature of every numba kernel loaded so far in this process, by ``module.kernel``."""
+    out: dict[str, list[str]] = {}
+    for module in _loaded_kernel_modules():
+        for name, obj in vars(module).items():
+            sigs = getattr(obj, "signatures", None)
+            if sigs and getattr(obj, "__module__", None) == module.__name__:
+                out[f"{module.__name__}.{name}"] = [str(s) for s in sigs]
+    return out
+
+
+def _loaded_kernel_modules() -> list[ModuleType]:
+    from ._optional import numba_module
+
+    return [m for m in (numba_module(name) for name in KERNEL_MODULES) if m is not None]
+
+
+def _cache_counts() -> tuple[int, int]:
+    """Signatures compiled (cache misses, nested kernels included) and loaded from the cache, in this process."""
+    stats = [
+        obj.stats
+        for module in _loaded_kernel_modules()
+        for obj in vars(module).values()
+        if hasattr(obj, "stats") and getattr(obj, "__module__", None) == module.__name__
+    ]
+    return sum(sum(s.cache_misses.values()) for s in stats), sum(sum(s.cache_hits.values()) for s in stats)
+
+
+def warm_up() -> WarmUp:
+    """Run every kernel a plan and a cost evaluation use once, so that numba compiles (or loads) and caches them."""
+    from .cost import evaluate_grouped
+    from .pathio import read_waypoint_table
+    from .planner import plan_path
+    from .repair import repair_waypoints
+    from .scenario import default_scenario
+
+    tic = time.perf_counter()
+    scenario = default_scenario()
+    plan = plan_path(scenario, "acosrar", pop_size=20, iterations=3, seed=1, smoothing="none")
+    # Which repair operators a tiny plan draws is chance: run each on waypoints inside the cylinders.
+    o = scenario.obstacles
+    inside = np.stack([o.cx, o.cy, np.full(o.count, float(np.mean(scenario.altitude)))], axis=1)[None]
+    for operator in ("x", "y", "z"):
+        repair_waypoints(scenario, inside, operator, np.random.default_rng(0))
+    with tempfile.TemporaryDirectory(prefix="uavplan-warmup-") as tmp:
+        csv = Path(tmp) / "paths.csv"
+        rows = [f"1,{x!r},{y!r},{z!r}" for x, y, z in np.asarray(plan.points[1:-1]).tolist()]
+        csv.write_text("path,x,y,z\n" + "\n".join(rows) + "\n", encoding="utf-8")
+        table = read_waypoint_table(csv, scenario.terrain, start=scenario.start, goal=scenario.goal)
+    evaluate_grouped(scenario, table.points, table.starts, table.counts)
+    compiled, loaded = _cache_counts()
+    return WarmUp(time.perf_counter() - tic, compiled, loaded)
+
+
+__all__ = ["KERNEL_MODULES", "WarmUp", "kernel_signatures", "warm_up"]
