@@ -14,7 +14,7 @@ import sys
 import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -26,6 +26,7 @@ from .errors import ParameterError, UavplanError
 
 if TYPE_CHECKING:
     from .optimisers.base import Progress
+    from .planner import PlanResult
 
 EXIT_USAGE = 2
 EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
@@ -259,6 +260,7 @@ def plan(
     metric: MetricOpt = False,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
+    from .figure_worker import FigureWorker
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, plan_path, write_plan
     from .scenario import resolve_scenario, with_safety_options
@@ -276,7 +278,9 @@ def plan(
         prepare_output_dir(out)
     sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
-    with _progress(budget) as callback:
+    # On a second core, matplotlib loads while the search runs (uavplan.figure_worker).
+    worker = FigureWorker.start(sc) if out is not None and figures else None
+    with worker or nullcontext(), _progress(budget) as callback:
         result = plan_path(
             sc,
             algorithm,
@@ -289,6 +293,16 @@ def plan(
             smoothing=smoothing,  # type: ignore[arg-type]
             callback=callback,
         )
+        _print_plan(result, seed, profile)
+        if out is not None:
+            written = write_plan(result, out, figures=figures, worker=worker)
+            typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
+            _report_failures(written.failed)
+
+
+def _print_plan(result: PlanResult, seed: int, profile: str) -> None:
+    """The summary of a plan: cost and its terms, budget, and the safety of the flight path."""
+    sc = result.scenario
     res = result.result
     terms = res.info.get("terms", {})
     typer.echo(f"scenario {sc.name} (n = {sc.n_waypoints}), {res.algorithm}, seed {seed}, profile {profile}")
@@ -320,10 +334,6 @@ def plan(
     )
     if safety["why_polyline"] and safety["smoothing"] != "none":
         typer.echo("  smoothed curve not offered: " + "; ".join(safety["why_polyline"]))
-    if out is not None:
-        written = write_plan(result, out, figures=figures)
-        typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
-        _report_failures(written.failed)
 
 
 def _report_failures(failed: dict[str, str]) -> None:

@@ -6,9 +6,8 @@ import dataclasses
 import json
 import math
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from functools import partial
 from pathlib import Path
 from typing import Any, Literal
 
@@ -16,6 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import BudgetError, ParameterError
+from .figure_worker import FigureJob, FigureWorker
+from .figure_worker import draw as draw_figure
 from .files import prepare_output_dir, try_write
 from .geometry import absolute
 from .georef import terrain_record
@@ -261,46 +262,66 @@ class WrittenPlan:
     failed: dict[str, str]
 
 
-def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bool = True) -> WrittenPlan:
-    """Write path.csv and result.json, then (optionally) view3d.png, top.png and convergence.png to ``out_dir``.
+def write_plan(
+    plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bool = True, worker: FigureWorker | None = None
+) -> WrittenPlan:
+    """Write path.csv and result.json, then (optionally) view3d.png, top.png, convergence.png and view.html.
 
     The data files come first and a figure that fails is reported in ``failed`` rather than raised,
-    so a finished search is never lost to a plotting problem.
+    so a finished search is never lost to a plotting problem. With a ``worker`` (see
+    :mod:`uavplan.figure_worker`) the PNGs are drawn there while view.html is written here; the files
+    and failures are the same as without one.
     """
-    from . import plotting
-
     out = prepare_output_dir(out_dir)
     files = {"path": out / "path.csv", "result": out / "result.json"}
     write_path_csv(files["path"], plan.points, plan.scenario.terrain)
-    files["result"].write_text(json.dumps(plan.to_dict(), indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    doc = plan.to_dict()
+    files["result"].write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
     failed: dict[str, str] = {}
     if figures:
-        cost = plan.result.cost
-        title = (
-            f"{plan.scenario.name} · {plan.result.algorithm} · n = {plan.scenario.n_waypoints} · cost {cost:.1f}"
-            if math.isfinite(cost)
-            else f"{plan.scenario.name} · {plan.result.algorithm} · infeasible"
-        )
-        history = [(plan.result.algorithm, plan.result.history_evaluations.astype(float), plan.result.history)]
-        writers: dict[str, Callable[[Path], object]] = {
-            "view3d": lambda p: plotting.plot_3d(plan.scenario, plan.points_abs, plan.flight_path, p, title),
-            "top": lambda p: plotting.plot_top(plan.scenario, plan.points_abs, plan.flight_path, p, title),
-        }
-        if plan.result.history.size > 1:  # a planner scored once (OMPL) has no convergence curve
-            writers["convergence"] = lambda p: plotting.plot_convergence(history, p, title)
-        for name, write in writers.items():
-            target = out / f"{name}.png"
-            reason = try_write(partial(write, target))
+        jobs = _figure_jobs(plan)
+        if worker is not None:
+            worker.draw(jobs, out)
+        view_files: dict[str, Path] = {}
+        view_failed: dict[str, str] = {}
+        _write_view(plan, doc, out, view_files, view_failed)
+        done = worker.results() if worker is not None else {}
+        for job in jobs:
+            target = out / f"{job[0]}.png"
+            reason = done[job[0]] if job[0] in done else draw_figure(job, target)
             if reason is None:
-                files[name] = target
+                files[job[0]] = target
             else:
                 failed[target.name] = reason
-        _write_view(plan, out, files, failed)
+        files.update(view_files)
+        failed.update(view_failed)
     return WrittenPlan(files, failed)
 
 
-def _write_view(plan: PlanResult, out: Path, files: dict[str, Path], failed: dict[str, str]) -> None:
-    """view.html, the interactive 3-D view, when plotly (the extra ``view``) is installed."""
+def _figure_jobs(plan: PlanResult) -> list[FigureJob]:
+    """The PNG figures of a plan: view3d, top and (for a search with a history) convergence."""
+    cost = plan.result.cost
+    title = (
+        f"{plan.scenario.name} · {plan.result.algorithm} · n = {plan.scenario.n_waypoints} · cost {cost:.1f}"
+        if math.isfinite(cost)
+        else f"{plan.scenario.name} · {plan.result.algorithm} · infeasible"
+    )
+    points, flown = plan.points_abs, plan.flight_path
+    jobs: list[FigureJob] = [
+        ("view3d", "plot_3d", (plan.scenario, points, flown), title),
+        ("top", "plot_top", (plan.scenario, points, flown), title),
+    ]
+    if plan.result.history.size > 1:  # a planner scored once (OMPL) has no convergence curve
+        history = [(plan.result.algorithm, plan.result.history_evaluations.astype(float), plan.result.history)]
+        jobs.append(("convergence", "plot_convergence", (history,), title))
+    return jobs
+
+
+def _write_view(
+    plan: PlanResult, doc: dict[str, Any], out: Path, files: dict[str, Path], failed: dict[str, str]
+) -> None:
+    """view.html, the interactive 3-D view (of the plan's result.json document ``doc``), when plotly (the extra
+    ``view``) is installed."""
     import importlib.util
 
     if importlib.util.find_spec("plotly") is None:
@@ -308,7 +329,7 @@ def _write_view(plan: PlanResult, out: Path, files: dict[str, Path], failed: dic
     from .view import write_plan_view
 
     target = out / "view.html"
-    reason = try_write(lambda: write_plan_view(plan.scenario, plan.to_dict(), target))
+    reason = try_write(lambda: write_plan_view(plan.scenario, doc, target))
     if reason is None:
         files["view"] = target
     else:
