@@ -6,12 +6,18 @@ Rows (medians over ``--repeat`` runs):
 - ``plan --scenario paper:1 --out DIR`` with the numba cache warm (cold process, as every CLI call is);
 - the same without ``--out`` (no figures, no files);
 - ``plan --out`` on a first run: an empty numba cache (``NUMBA_CACHE_DIR`` pointed at a new folder), as
-  right after installation;
+  right after installation without ``uavplan warmup``;
+- ``uavplan warmup`` on an empty cache (the README's installation step; the first plan after it is a
+  warm-cache one);
 - ``cost --json`` on ``--cost-paths`` random paths of n = 10 from a CSV of repr floats (paths/s end to end);
 - ``experiment`` on a 2-worker grid (peak RSS summed over the processes is not measured; the largest one is).
 
 The baseline measured in the same run is Python's own start-up (``python -c pass``), printed with
-every row's ratio to it. Peak RSS is the child's ``ru_maxrss``. Compare two versions by running
+every row's ratio to it. Peak RSS is the child's ``ru_maxrss``. With two or more usable CPUs
+``plan --out`` draws its PNGs in a second process (``uavplan.figure_worker``), so the last row,
+measured once and untimed, is the peak of the proportional set size (PSS, shared pages counted
+once) summed over the command and its worker, sampled every 20 ms. Run under ``taskset -c N`` to
+measure on one core (no worker), ``taskset -c N,M`` for two. Compare two versions by running
 this script once per version (``PYTHONPATH=/path/to/other/src``) back to back, or better with
 ``--baseline-src /path/to/other/src``: every row then alternates the two versions run by run and
 prints both medians and their ratio.
@@ -35,8 +41,8 @@ import numpy as np
 BIN = Path(sys.executable).with_name("uavplan")
 
 
-def _tree_rss_mb(root: int) -> float:
-    """Resident memory of ``root`` and its descendants now (Linux /proc), MB."""
+def _tree_rss_mb(root: int, pss: bool = False) -> float:
+    """Resident memory of ``root`` and its descendants now (Linux /proc), MB; ``pss``: proportional set size."""
     parent: dict[int, int] = {}
     rss: dict[int, float] = {}
     for entry in Path("/proc").iterdir():
@@ -54,7 +60,31 @@ def _tree_rss_mb(root: int) -> float:
         frontier.pop()
         tree.update(kids)
         frontier.extend(kids)
+    if pss:
+        return sum(_pss_mb(pid) for pid in tree)
     return sum(rss.get(pid, 0.0) for pid in tree)
+
+
+def _pss_mb(pid: int) -> float:
+    try:
+        for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+            if line.startswith("Pss:"):
+                return int(line.split()[1]) / 1024.0
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0.0
+
+
+def tree_pss_peak(cmd: list[str], env: dict[str, str]) -> float:
+    """Peak PSS (MB) of a command and its descendants together, sampled every 20 ms (the run is not timed)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, **env})
+    peak = 0.0
+    while proc.poll() is None:
+        peak = max(peak, _tree_rss_mb(proc.pid, pss=True))
+        time.sleep(0.02)
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed")
+    return peak
 
 
 def run(cmd: list[str], env: dict[str, str] | None = None, tree: bool = False) -> tuple[float, float]:
@@ -132,7 +162,8 @@ def main() -> None:
     env = {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     tmp = Path(tempfile.mkdtemp(prefix="uavplan-cli-"))
     base, _ = median_of([sys.executable, "-c", "pass"], max(5, args.repeat))
-    print(f"uavplan = {BIN}; python start-up baseline {base:.3f} s (median)")
+    cpus = len(os.sched_getaffinity(0))
+    print(f"uavplan = {BIN}; {cpus} usable CPUs; python start-up baseline {base:.3f} s (median)")
     print(f"{'command':<44} {'median s':>9} {'x python':>9} {'peak RSS MB':>12}")
 
     def row(label: str, wall: float, rss: float, extra: str = "") -> None:
@@ -144,10 +175,13 @@ def main() -> None:
     row("plan paper:1 --out (warm numba cache)", *median_of([*plan, "--out", str(tmp / "o")], args.repeat, env))
     row("plan paper:1, no --out (warm numba cache)", *median_of(plan, args.repeat, env))
     row("plan paper:1 --out, first run (empty cache)", *median_of([*plan, "--out", str(tmp / "f")], 1, env, True))
+    row("uavplan warmup (empty cache)", *median_of([str(BIN), "warmup"], 1, env, True))
     csv = tmp / "paths.csv"
     write_paths(csv, args.cost_paths)
     wall, rss = median_of([str(BIN), "cost", "--scenario", "paper:1", "--waypoints", str(csv), "--json"], 1, env)
     row(f"cost --json, {args.cost_paths} paths", wall, rss, f"{args.cost_paths / wall:,.0f} paths/s")
+    pss = tree_pss_peak([*plan, "--out", str(tmp / "m")], env)
+    print(f"{'plan paper:1 --out, PSS of all its processes':<44} {'':>9} {'':>9} {pss:>12.0f} (peak, sampled)")
     if args.grid:
         grid = [str(BIN), "experiment", "-a", "acosrar,pso", "-s", "paper:1", "--seeds", "2", "--jobs", "2"]
         wall, rss = run([*grid, "--out", str(tmp / "g")], env, tree=True)
@@ -170,6 +204,7 @@ def compare(args: argparse.Namespace) -> None:
         ("plan paper:1 --out (warm numba cache)", [*plan, "--out", str(tmp / "o")], args.repeat, False),
         ("plan paper:1, no --out (warm numba cache)", plan, args.repeat, False),
         ("plan paper:1 --out, first run (empty cache)", [*plan, "--out", str(tmp / "f")], 1, True),
+        ("uavplan warmup (empty cache)", [str(BIN), "warmup"], 1, True),
         (
             f"cost --json, {args.cost_paths} paths",
             [str(BIN), "cost", "-s", "paper:1", "-w", str(csv), "--json"],
@@ -177,8 +212,13 @@ def compare(args: argparse.Namespace) -> None:
             False,
         ),
     ]
+    print(f"{len(os.sched_getaffinity(0))} usable CPUs")
     print(f"{'command':<44} {'baseline s':>10} {'new s':>8} {'new/base':>8} {'base RSS MB':>11} {'new RSS MB':>10}")
     for label, cmd, repeat, fresh in rows:
+        if cmd[1] == "warmup" and not _has_warmup(env_old):
+            w, r = median_of(cmd, 1, env_new, fresh)
+            print(f"{label:<44} {'(none)':>10} {w:>8.3f} {'':>8} {'':>11} {r:>10.0f}", flush=True)
+            continue
         old_w, new_w, old_r, new_r = [], [], [], []
         for _ in range(repeat):
             w, r = median_of(cmd, 1, env_old, fresh)
@@ -189,7 +229,16 @@ def compare(args: argparse.Namespace) -> None:
             new_r.append(r)
         mo, mn = float(np.median(old_w)), float(np.median(new_w))
         print(f"{label:<44} {mo:>10.3f} {mn:>8.3f} {mn / mo:>8.2f} {max(old_r):>11.0f} {max(new_r):>10.0f}", flush=True)
+    old_p, new_p = (tree_pss_peak([*plan, "--out", str(tmp / "m")], env) for env in (env_old, env_new))
+    label = "plan paper:1 --out, PSS of all its processes"
+    print(f"{label:<44} {'':>10} {'':>8} {new_p / old_p:>8.2f} {old_p:>11.0f} {new_p:>10.0f} (peak, sampled)")
     shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _has_warmup(env: dict[str, str]) -> bool:
+    """Whether the version on ``env``'s PYTHONPATH has the ``warmup`` command."""
+    src = env.get("PYTHONPATH") or str(Path(__file__).resolve().parents[1] / "src")
+    return (Path(src) / "uavplan" / "warmup.py").is_file()
 
 
 if __name__ == "__main__":

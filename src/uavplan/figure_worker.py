@@ -142,14 +142,60 @@ def _serve(conn: Any, shared: object) -> None:
         jobs = conn.recv()
     except (EOFError, OSError):
         return
-    results = {}
-    for (name, fn, args, title), target in jobs:
-        job = (name, fn, tuple(shared if isinstance(a, _Shared) else a for a in args), title)
-        results[name] = draw(job, target)
+    jobs = [((name, fn, tuple(shared if isinstance(a, _Shared) else a for a in args), title), target)
+            for (name, fn, args, title), target in jobs]  # fmt: skip
+    # The search is over and the caller waits: draw on two cores, the top view in a fork of this process
+    # (matplotlib is loaded already) and the other figures here. What the fork does not report is redrawn.
+    split = [(job, target) for job, target in jobs if job[0] == "top"] if len(jobs) > 1 else []
+    helper = _fork_drawing(split) if split else None
+    forked = {job[0] for job, _ in split} if helper is not None else set()
+    results = {job[0]: draw(job, target) for job, target in jobs if job[0] not in forked}
+    if helper is not None:
+        results.update(_collect(*helper))
     try:
         conn.send(results)
     except (OSError, ValueError):
         pass
+
+
+def _fork_drawing(jobs: list[tuple[FigureJob, Path]]) -> tuple[int, int] | None:
+    """Draw ``jobs`` in a forked child; its pid and the pipe its results come through, or None (draw here)."""
+    import pickle
+
+    try:
+        read, write = os.pipe()
+        pid = os.fork()
+    except OSError:
+        return None
+    if pid == 0:  # the child: draw, report, and leave without any clean-up of the parent's
+        code = 0
+        try:
+            os.close(read)
+            with os.fdopen(write, "wb") as out:
+                pickle.dump({job[0]: draw(job, target) for job, target in jobs}, out)
+        except BaseException:
+            code = 1
+        os._exit(code)
+    os.close(write)
+    return pid, read
+
+
+def _collect(pid: int, read: int) -> dict[str, str | None]:
+    """The results of a :func:`_fork_drawing` child (empty if it died before it said)."""
+    import pickle
+
+    try:
+        with os.fdopen(read, "rb") as fh:
+            data = fh.read()
+        got = pickle.loads(data) if data else {}
+    except (OSError, EOFError, pickle.UnpicklingError):
+        got = {}
+    finally:
+        try:
+            os.waitpid(pid, 0)
+        except OSError:
+            pass
+    return dict(got) if isinstance(got, dict) else {}
 
 
 __all__ = ["ENV", "FigureJob", "FigureWorker", "draw", "usable"]
