@@ -166,7 +166,8 @@ def plot_top(
     ax.scatter(waypoints_abs[-1, 0], waypoints_abs[-1, 1], marker="o", color="k", s=50, label="goal", zorder=6)
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
+    # Margins as tight_layout leaves them (with room for 5-digit tick labels), without its layout pass.
+    fig.subplots_adjust(left=0.11, right=0.981, bottom=0.021, top=0.979)
     fig.savefig(path, **PNG)
 
 
@@ -195,5 +196,6 @@ def plot_convergence(
         sec.set_xlabel("fitness evaluations")
     ax.legend()
     ax.set_title(title)
-    fig.tight_layout()
+    # tight_layout's margins for tick labels of up to 6 digits on both x axes, without its layout pass.
+    fig.subplots_adjust(left=0.15, right=0.94, bottom=0.13, top=0.83)
     fig.savefig(path, **PNG)
