@@ -77,9 +77,26 @@ def test_a_figure_failing_in_the_worker_is_one_line_and_the_others_are_written(
     )
 
 
-def test_no_worker_where_it_cannot_help(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv(figure_worker.ENV, "0")
+def test_no_worker_unless_asked_for_and_where_it_cannot_help(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(figure_worker.ENV, raising=False)
     assert not figure_worker.usable() and FigureWorker.start() is None
-    monkeypatch.delenv(figure_worker.ENV)
+    monkeypatch.setenv(figure_worker.ENV, "1")
+    monkeypatch.setattr(figure_worker.os, "sched_getaffinity", lambda _pid: {0, 1})
+    assert figure_worker.usable()
     monkeypatch.setattr(figure_worker.os, "sched_getaffinity", lambda _pid: {0})
     assert not figure_worker.usable()
+
+
+def test_plan_out_through_the_worker_writes_every_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from test_cli_cost import run_main  # the in-process CLI runner the CLI tests share
+
+    monkeypatch.setenv(figure_worker.ENV, "1")
+    monkeypatch.setattr(figure_worker.os, "sched_getaffinity", lambda _pid: {0, 1})
+    in_here: list[str] = []  # figures drawn in this process: none, when the worker drew them all
+    monkeypatch.setattr("uavplan.planner.draw_figure", lambda job, _target: in_here.append(job[0]))
+    code, out, err = run_main(monkeypatch, capsys, "plan", "--pop", "20", "--iters", "3", "--out", str(tmp_path))
+    assert code == 0, err
+    assert in_here == []
+    assert all(name in out and (tmp_path / name).stat().st_size > 0 for name in PNGS)

@@ -278,7 +278,7 @@ def plan(
         prepare_output_dir(out)
     sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
-    # On a second core, matplotlib loads while the search runs (uavplan.figure_worker).
+    # Opt-in: matplotlib loads on a second core while the search runs (uavplan.figure_worker).
     worker = FigureWorker.start(sc) if out is not None and figures else None
     with worker or nullcontext(), _progress(budget) as callback:
         result = plan_path(

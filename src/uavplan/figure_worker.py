@@ -7,8 +7,11 @@ hands it once the result is there (and meanwhile writes view.html itself). Every
 does not report as written, because it failed, died or never answered, is drawn again in the
 calling process, so the outcome (files and one-line failures) is the same as drawing them in order.
 
-Used only where it can help and is safe: Linux (fork), two or more CPUs this process may run on,
-and ``UAVPLAN_FIGURE_WORKER`` not set to ``0``.
+Opt-in (``UAVPLAN_FIGURE_WORKER=1``), and then used only where it can help and is safe: Linux (fork)
+and two or more CPUs this process may run on. It pays only when the second core is idle: on the
+shared 2-core development machine (load ~3) ``plan --out`` took 2.66 s with it and 2.48 s without
+(medians of 7, alternating), and the PSS of both processes together peaks at ~310 MB against
+~250 MB for one process, so it is off by default.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ def draw(job: FigureJob, target: Path) -> str | None:
 
 def usable() -> bool:
     """Whether a figure worker can run here and could save time (see the module docstring)."""
-    if os.environ.get(ENV, "1").strip() == "0" or not sys.platform.startswith("linux"):
+    if os.environ.get(ENV, "0").strip() != "1" or not sys.platform.startswith("linux"):
         return False
     try:
         return len(os.sched_getaffinity(0)) >= 2
