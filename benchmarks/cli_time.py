@@ -88,6 +88,11 @@ def tree_pss_peak(cmd: list[str], env: dict[str, str]) -> float:
     return peak
 
 
+#: CPU seconds (user + system) of every child :func:`run` waited for, in order: on a shared machine the CPU
+#: time of a single-threaded command varies far less than its wall time (the compare table prints both).
+CPU_SECONDS: list[float] = []
+
+
 def run(cmd: list[str], env: dict[str, str] | None = None, tree: bool = False) -> tuple[float, float]:
     """Wall seconds and peak RSS (MB) of one child process (with ``tree``: of it and its workers together)."""
     t0 = time.perf_counter()
@@ -101,6 +106,7 @@ def run(cmd: list[str], env: dict[str, str] | None = None, tree: bool = False) -
     else:
         _, status, usage = os.wait4(proc.pid, 0)
         code, peak = os.waitstatus_to_exitcode(status), usage.ru_maxrss / 1024.0
+        CPU_SECONDS.append(usage.ru_utime + usage.ru_stime)
     wall = time.perf_counter() - t0
     if code != 0:
         err = proc.stderr.read().decode() if proc.stderr else ""
@@ -214,22 +220,32 @@ def compare(args: argparse.Namespace) -> None:
         ),
     ]
     print(f"{len(os.sched_getaffinity(0))} usable CPUs")
-    print(f"{'command':<44} {'baseline s':>10} {'new s':>8} {'new/base':>8} {'base RSS MB':>11} {'new RSS MB':>10}")
+    print(
+        f"{'command':<44} {'baseline s':>10} {'new s':>8} {'new/base':>8} {'base RSS MB':>11} {'new RSS MB':>10} "
+        f"{'base CPU s':>10} {'new CPU s':>9} {'CPU new/base':>12}"
+    )
     for label, cmd, repeat, fresh in rows:
         if cmd[1] == "warmup" and not _has_warmup(env_old):
             w, r = median_of(cmd, 1, env_new, fresh)
             print(f"{label:<44} {'(none)':>10} {w:>8.3f} {'':>8} {'':>11} {r:>10.0f}", flush=True)
             continue
-        old_w, new_w, old_r, new_r = [], [], [], []
+        old_w, new_w, old_r, new_r, old_c, new_c = [], [], [], [], [], []
         for _ in range(repeat):
             w, r = median_of(cmd, 1, env_old, fresh)
             old_w.append(w)
             old_r.append(r)
+            old_c.append(CPU_SECONDS[-1])
             w, r = median_of(cmd, 1, env_new, fresh)
             new_w.append(w)
             new_r.append(r)
+            new_c.append(CPU_SECONDS[-1])
         mo, mn = float(np.median(old_w)), float(np.median(new_w))
-        print(f"{label:<44} {mo:>10.3f} {mn:>8.3f} {mn / mo:>8.2f} {max(old_r):>11.0f} {max(new_r):>10.0f}", flush=True)
+        co, cn = float(np.median(old_c)), float(np.median(new_c))
+        print(
+            f"{label:<44} {mo:>10.3f} {mn:>8.3f} {mn / mo:>8.2f} {max(old_r):>11.0f} {max(new_r):>10.0f} "
+            f"{co:>10.3f} {cn:>9.3f} {cn / co:>12.2f}",
+            flush=True,
+        )
     old_p, new_p = (tree_pss_peak([*plan, "--out", str(tmp / "m")], env) for env in (env_old, env_new))
     label = "plan paper:1 --out, PSS of all its processes"
     print(f"{label:<44} {'':>10} {'':>8} {new_p / old_p:>8.2f} {old_p:>11.0f} {new_p:>10.0f} (peak, sampled)")
