@@ -14,27 +14,14 @@ from matplotlib import colormaps
 from matplotlib.colors import LightSource
 from matplotlib.figure import Figure  # not pyplot: the figures are only saved, and pyplot takes long to import
 from matplotlib.patches import Circle
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from numpy.typing import NDArray
 
 from .scenario import Scenario
-from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 TERRAIN_CMAP = "RdYlGn"  # low ground red, high ground green, as in the paper's figures
 OBSTACLE_COLOUR = "#7b3fa0"
-
-
-def terrain_grid(terrain: Terrain, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Map x, y (meshgrids of cell centres) and elevation of the DEM downsampled to at most ``max_cells`` a side."""
-    elev = terrain.elevation
-    step = max(1, int(np.ceil(max(elev.shape) / max_cells)))
-    xs, ys = terrain.cell_centres(step)
-    gx, gy = np.meshgrid(xs, ys)
-    return gx, gy, elev[::step, ::step]
-
-
-def _terrain_grid(scenario: Scenario, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
-    return terrain_grid(scenario.terrain, max_cells)
 
 
 #: Cells per side of the 3-D terrain surface. Every cell is one polygon that mplot3d sorts and draws
@@ -42,14 +29,25 @@ def _terrain_grid(scenario: Scenario, max_cells: int = 160) -> tuple[FloatArray,
 SURFACE_CELLS = 64
 #: Cells per side of the top view's contour grid.
 CONTOUR_CELLS = 200
+#: savefig settings of the PNGs: zlib level 3 encodes in about half the time of PIL's 6, files ~6 % larger.
+PNG: dict[str, Any] = {"dpi": 110, "pil_kwargs": {"compress_level": 3}}
 
 
 def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS) -> None:
     """Shaded terrain surface coloured by altitude, from a downsampled grid."""
-    gx, gy, gz = _terrain_grid(scenario, max_cells)
+    gx, gy, gz = scenario.terrain.grid(max_cells)
     cmap = colormaps[TERRAIN_CMAP]
     shade = LightSource(azdeg=315, altdeg=45).shade(gz, cmap=cmap, vert_exag=2.0, blend_mode="soft")
-    ax.plot_surface(gx, gy, gz, facecolors=shade, rstride=1, cstride=1, linewidth=0, antialiased=False, shade=False)
+    # The quads plot_surface(facecolors=shade, rstride=1, cstride=1) makes, built in numpy: plot_surface
+    # makes them one by one in Python and converts each colour separately, which costs more than drawing them.
+    quads = np.stack(
+        [np.stack([a[:-1, :-1], a[:-1, 1:], a[1:, 1:], a[1:, :-1]], axis=-1) for a in (gx, gy, gz)], axis=-1
+    ).reshape(-1, 4, 3)
+    colours = shade[:-1, :-1].reshape(-1, 4)
+    surface = Poly3DCollection(
+        quads, facecolors=colours, edgecolors=colours, linewidth=0, antialiased=False, shade=False, zorder=1
+    )
+    ax.add_collection3d(surface)
 
 
 def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
@@ -68,8 +66,9 @@ def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
             alpha=alpha,
             linewidth=0,
             shade=True,
+            zorder=2,
         )
-        ax.plot(xs, ys, np.full_like(xs, o.top[k]), color=OBSTACLE_COLOUR, lw=0.8)
+        ax.plot(xs, ys, np.full_like(xs, o.top[k]), color=OBSTACLE_COLOUR, lw=0.8, zorder=2)
 
 
 def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
@@ -93,6 +92,9 @@ def plot_3d(
     """Paper Fig. 9: terrain, cylinders, the flight path and its coloured waypoints."""
     fig = Figure(figsize=(9, 7))
     ax = fig.add_subplot(projection="3d")
+    # Layers in zorder (terrain, cylinders, path, markers), as in the flight figures: mplot3d's own depth order
+    # of whole artists would hide most of the path under the terrain surface.
+    ax.computed_zorder = False
     draw_terrain_3d(ax, scenario)
     draw_cylinders_3d(ax, scenario)
     curve = flight if flight is not None else waypoints_abs
@@ -115,14 +117,15 @@ def plot_3d(
     finish_3d(ax, scenario, top * 1.05)
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # What tight_layout finds for a 3-D axes with a one-line title, without its extra layout pass.
+    fig.subplots_adjust(left=0.017, right=0.983, bottom=0.021, top=0.948)
+    fig.savefig(path, **PNG)
 
 
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: int = CONTOUR_CELLS) -> Any:
     """Terrain contours and obstacle discs (with the R + D + L threat ring, and the keep-out ring R + D + margin
     when the scenario has a margin) in map coordinates."""
-    gx, gy, gz = _terrain_grid(scenario, max_cells=max_cells)
+    gx, gy, gz = scenario.terrain.grid(max_cells)
     cs = ax.contourf(gx, gy, gz, levels=16, cmap=TERRAIN_CMAP, alpha=0.85)
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
     o, c = scenario.obstacles, scenario.cost
@@ -163,8 +166,9 @@ def plot_top(
     ax.scatter(waypoints_abs[-1, 0], waypoints_abs[-1, 1], marker="o", color="k", s=50, label="goal", zorder=6)
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # Margins as tight_layout leaves them (with room for 5-digit tick labels), without its layout pass.
+    fig.subplots_adjust(left=0.11, right=0.981, bottom=0.021, top=0.979)
+    fig.savefig(path, **PNG)
 
 
 def plot_convergence(
@@ -192,5 +196,6 @@ def plot_convergence(
         sec.set_xlabel("fitness evaluations")
     ax.legend()
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # tight_layout's margins for tick labels of up to 6 digits on both x axes, without its layout pass.
+    fig.subplots_adjust(left=0.15, right=0.94, bottom=0.13, top=0.83)
+    fig.savefig(path, **PNG)

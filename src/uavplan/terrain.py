@@ -63,7 +63,12 @@ class Terrain:
             size = 2 * radius + 1
             hi = ndimage.maximum_filter(self.elevation, size=size, mode="nearest")
             lo = ndimage.minimum_filter(self.elevation, size=size, mode="nearest")
-            self._envelopes[radius] = (np.ascontiguousarray(hi), np.ascontiguousarray(lo))
+            hi, lo = np.ascontiguousarray(hi), np.ascontiguousarray(lo)
+            # Read-only like the elevation itself: numba types arrays by their flags too, so the cost kernel then
+            # has one compiled signature for scenarios with and without a ground check, not two.
+            hi.setflags(write=False)
+            lo.setflags(write=False)
+            self._envelopes[radius] = (hi, lo)
         return self._envelopes[radius]
 
     @property
@@ -116,6 +121,14 @@ class Terrain:
         xs, _ = self.from_cells(cols, np.zeros_like(cols))
         _, ys = self.from_cells(np.zeros_like(rows), rows)
         return xs, ys
+
+    def grid(self, max_cells: int = 160) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Map x, y (meshgrids of cell centres) and elevation of the DEM downsampled to at most ``max_cells`` a
+        side (for figures)."""
+        step = max(1, int(np.ceil(max(self.elevation.shape) / max_cells)))
+        xs, ys = self.cell_centres(step)
+        gx, gy = np.meshgrid(xs, ys)
+        return gx, gy, self.elevation[::step, ::step]
 
     def raster_extent(self) -> tuple[float, float, float, float]:
         """(left, right, bottom, top) outer cell edges in map coordinates (matplotlib's ``imshow`` extent)."""
