@@ -13,11 +13,9 @@ Rows (medians over ``--repeat`` runs):
 - ``experiment`` on a 2-worker grid (peak RSS summed over the processes is not measured; the largest one is).
 
 The baseline measured in the same run is Python's own start-up (``python -c pass``), printed with
-every row's ratio to it. Peak RSS is the child's ``ru_maxrss``. With ``UAVPLAN_FIGURE_WORKER=1``
-and two or more usable CPUs ``plan --out`` draws its PNGs in a second process
-(``uavplan.figure_worker``), so the last row, measured once and untimed, is the peak of the
-proportional set size (PSS, shared pages counted once) summed over the command and its
-descendants, sampled every 20 ms. Run under ``taskset -c N`` to measure on one core,
+every row's ratio to it. Peak RSS is the child's ``ru_maxrss``. The last row, measured once and
+untimed, is the peak of the proportional set size (PSS, shared pages counted once) of ``plan --out``
+summed over the command and any descendants, sampled every 20 ms. Run under ``taskset -c N`` to measure on one core,
 ``taskset -c N,M`` for two. Compare two versions by running
 this script once per version (``PYTHONPATH=/path/to/other/src``) back to back, or better with
 ``--baseline-src /path/to/other/src``: every row then alternates the two versions run by run and

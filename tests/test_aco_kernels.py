@@ -208,3 +208,19 @@ def test_levy_code_in_place_gives_the_plain_expression() -> None:
     u = rng.normal(0.0, 1.0, (300, 30)) * mantegna_sigma(beta) ** 2
     v = rng.normal(0.0, 1.0, (300, 30))
     np.testing.assert_array_equal(got, u / np.abs(v) ** (1.0 / beta))
+
+
+@pytest.mark.parametrize("size", [1, 2, 3, 9, 24, 150, 1000])
+def test_tie_run_sort_equals_numpy_sort(size: int) -> None:
+    """The hand-written sort of archive_deviations' tie runs (by index) is np.sort on any slice."""
+    from uavplan import _path_numba
+
+    rng = np.random.default_rng(size)
+    for _ in range(10):
+        a = rng.permutation(3 * size)[:size].astype(np.intp)
+        start = int(rng.integers(0, size))
+        stop = int(rng.integers(start, size + 1))
+        got, want = a.copy(), a.copy()
+        want[start:stop] = np.sort(a[start:stop])
+        _path_numba._sort_ints(got, start, stop)
+        assert np.array_equal(got, want)

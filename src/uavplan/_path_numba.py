@@ -211,6 +211,23 @@ def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, can_lif
 
 
 @njit(cache=True)
+def _sort_ints(a, start, stop):
+    """Sort a[start:stop] in place (Shell sort with Ciura's gaps).
+
+    Distinct integers have one sorted order, so this equals ``np.sort``; it is hand-written because
+    numba's ``np.sort`` took about 3 s of the kernel's first compilation.
+    """
+    for gap in (701, 301, 132, 57, 23, 10, 4, 1):
+        for i in range(start + gap, stop):
+            v = a[i]
+            j = i
+            while j - gap >= start and a[j - gap] > v:
+                a[j] = a[j - gap]
+                j -= gap
+            a[j] = v
+
+
+@njit(cache=True)
 def archive_deviations(archive, order, out):
     """out[d, ℓ] = Σ_e |x_e^d - x_ℓ^d| (transposed: its writes stay within a row), as ``aco.archive_deviations_numpy``.
 
@@ -233,7 +250,7 @@ def archive_deviations(archive, order, out):
             while stop < k and vals[stop] == vals[start]:
                 stop += 1
             if stop - start > 1:
-                idx[start:stop] = np.sort(idx[start:stop])
+                _sort_ints(idx, start, stop)
                 for p in range(start, stop):  # equal, but -0.0 and 0.0 differ in bits
                     vals[p] = col[idx[p]]
             start = stop

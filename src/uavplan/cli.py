@@ -14,7 +14,7 @@ import sys
 import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager, nullcontext
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -265,7 +265,6 @@ def plan(
     metric: MetricOpt = False,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
-    from .figure_worker import FigureWorker
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, plan_path, write_plan
     from .scenario import resolve_scenario, with_safety_options
@@ -283,9 +282,7 @@ def plan(
         prepare_output_dir(out)
     sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
-    # Opt-in: matplotlib loads on a second core while the search runs (uavplan.figure_worker).
-    worker = FigureWorker.start(sc) if out is not None and figures else None
-    with worker or nullcontext(), _progress(budget) as callback:
+    with _progress(budget) as callback:
         result = plan_path(
             sc,
             algorithm,
@@ -300,7 +297,7 @@ def plan(
         )
         _print_plan(result, seed, profile)
         if out is not None:
-            written = write_plan(result, out, figures=figures, worker=worker)
+            written = write_plan(result, out, figures=figures)
             typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
             _report_failures(written.failed)
 

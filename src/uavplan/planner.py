@@ -8,6 +8,7 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any, Literal
 
@@ -15,8 +16,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import BudgetError, ParameterError
-from .figure_worker import FigureJob, FigureWorker
-from .figure_worker import draw as draw_figure
 from .files import prepare_output_dir, try_write
 from .geometry import absolute
 from .georef import terrain_record
@@ -262,15 +261,11 @@ class WrittenPlan:
     failed: dict[str, str]
 
 
-def write_plan(
-    plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bool = True, worker: FigureWorker | None = None
-) -> WrittenPlan:
+def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bool = True) -> WrittenPlan:
     """Write path.csv and result.json, then (optionally) view3d.png, top.png, convergence.png and view.html.
 
     The data files come first and a figure that fails is reported in ``failed`` rather than raised,
-    so a finished search is never lost to a plotting problem. With a ``worker`` (see
-    :mod:`uavplan.figure_worker`) the PNGs are drawn there while view.html is written here; the files
-    and failures are the same as without one.
+    so a finished search is never lost to a plotting problem.
     """
     out = prepare_output_dir(out_dir)
     files = {"path": out / "path.csv", "result": out / "result.json"}
@@ -279,23 +274,26 @@ def write_plan(
     files["result"].write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
     failed: dict[str, str] = {}
     if figures:
-        jobs = _figure_jobs(plan)
-        if worker is not None:
-            worker.draw(jobs, out)
-        view_files: dict[str, Path] = {}
-        view_failed: dict[str, str] = {}
-        _write_view(plan, doc, out, view_files, view_failed)
-        done = worker.results() if worker is not None else {}
-        for job in jobs:
-            target = out / f"{job[0]}.png"
-            reason = done[job[0]] if job[0] in done else draw_figure(job, target)
+        for name, function, args, title in _figure_jobs(plan):
+            target = out / f"{name}.png"
+            reason = try_write(partial(_draw, function, args, target, title))
             if reason is None:
-                files[job[0]] = target
+                files[name] = target
             else:
                 failed[target.name] = reason
-        files.update(view_files)
-        failed.update(view_failed)
+        _write_view(plan, doc, out, files, failed)
     return WrittenPlan(files, failed)
+
+
+#: A PNG of a plan: file stem, the :mod:`uavplan.plotting` function, its leading arguments, the title.
+FigureJob = tuple[str, str, tuple[Any, ...], str]
+
+
+def _draw(function: str, args: tuple[Any, ...], target: Path, title: str) -> None:
+    """Draw one figure with a :mod:`uavplan.plotting` function (matplotlib loads with the first figure)."""
+    from . import plotting
+
+    getattr(plotting, function)(*args, target, title)
 
 
 def _figure_jobs(plan: PlanResult) -> list[FigureJob]:
