@@ -282,19 +282,24 @@ def merge_archive(archive, fitness, new, f_new, new_order, out_x, out_f, keep):
     """
     k_old = fitness.shape[0]
     n_new = new_order.shape[0]
+    dim = out_x.shape[1]
     i = 0
     j = 0
+    # Rows are copied element by element: a slice assignment makes numba compile its shape-mismatch
+    # error message (string formatting), about 2 s of this kernel's first compilation.
     for p in range(out_f.shape[0]):
         if j >= n_new or (i < k_old and not _before(f_new[new_order[j]], fitness[i])):
             keep[p] = i
             out_f[p] = fitness[i]
-            out_x[p, :] = archive[i, :]
+            for c in range(dim):
+                out_x[p, c] = archive[i, c]
             i += 1
         else:
             q = new_order[j]
             keep[p] = k_old + q
             out_f[p] = f_new[q]
-            out_x[p, :] = new[q, :]
+            for c in range(dim):
+                out_x[p, c] = new[q, c]
             j += 1
 
 
