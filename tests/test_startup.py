@@ -58,3 +58,25 @@ def test_warmup_command_says_it_in_one_line(
     code, out, err = run_main(monkeypatch, capsys, "warmup")
     assert code == 0, err
     assert re.fullmatch(r"numba kernels: \d+ compiled into numba's cache, \d+ loaded from it \(\d+\.\d s\)\n", out)
+
+
+def test_the_script_freezes_the_collector_on_exit_and_in_process_callers_do_not() -> None:
+    """``uavplan`` (cli.main) skips the exit-time collection of numba's objects; ``app`` (tests, notebooks) does not."""
+    code = (
+        "import gc, sys\n"
+        "from uavplan import cli\n"
+        "calls = []\n"
+        "gc.freeze = lambda: calls.append(1)\n"
+        "sys.argv = ['uavplan', '--help']\n"
+        "try:\n"
+        "    cli.app(['--help'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "after_app = len(calls)\n"
+        "try:\n"
+        "    cli.main()\n"
+        "except SystemExit as exc:\n"
+        "    code = exc.code\n"
+        "print(after_app, len(calls), code)\n"
+    )
+    assert _run(code).splitlines()[-1] == "0 1 0"

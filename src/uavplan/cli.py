@@ -171,11 +171,6 @@ def cost(
     else:
         ordered = [{"path": pid, **res.row(i)} for i, pid in enumerate(table.ids.tolist())]
         _print_cost_table(sc.name, ordered)
-    import gc
-
-    # Everything is written: leave numba's and LLVM's objects to the OS at exit, as collecting them
-    # at interpreter shutdown took ~0.2-0.4 s, a fifth to a third of the whole command.
-    gc.freeze()
 
 
 def _print_cost_table(title: str, rows: list[dict[str, object]]) -> None:
@@ -839,7 +834,15 @@ def warmup() -> None:
 
 def main() -> None:
     """Entry point of the ``uavplan`` script (exit codes: 0 done, 2 bad input, 70 internal error, 130 interrupted)."""
-    app()
+    try:
+        app()
+    finally:
+        import gc
+
+        # The command is done and its files are closed: leave numba's, LLVM's and matplotlib's objects to
+        # the OS instead of collecting them at interpreter exit (0.2 s of a plan, a fifth of a cost call).
+        # Only here, in the script: in-process callers (tests, notebooks) keep a normal collector.
+        gc.freeze()
 
 
 if __name__ == "__main__":
