@@ -290,11 +290,11 @@ def plan(
             smoothing=smoothing,  # type: ignore[arg-type]
             callback=callback,
         )
-        _print_plan(result, seed, profile)
-        if out is not None:
-            written = write_plan(result, out, figures=figures)
-            typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
-            _report_failures(written.failed)
+    _print_plan(result, seed, profile)  # after the (transient) progress bar is gone
+    if out is not None:
+        written = write_plan(result, out, figures=figures)
+        typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
+        _report_failures(written.failed)
 
 
 def _print_plan(result: PlanResult, seed: int, profile: str) -> None:

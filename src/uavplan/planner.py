@@ -6,7 +6,7 @@ import dataclasses
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from functools import partial
 from pathlib import Path
@@ -274,45 +274,30 @@ def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bo
     files["result"].write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
     failed: dict[str, str] = {}
     if figures:
-        for name, function, args, title in _figure_jobs(plan):
+        from . import plotting  # matplotlib loads only when figures are written
+
+        cost = plan.result.cost
+        title = (
+            f"{plan.scenario.name} · {plan.result.algorithm} · n = {plan.scenario.n_waypoints} · cost {cost:.1f}"
+            if math.isfinite(cost)
+            else f"{plan.scenario.name} · {plan.result.algorithm} · infeasible"
+        )
+        history = [(plan.result.algorithm, plan.result.history_evaluations.astype(float), plan.result.history)]
+        writers: dict[str, Callable[[Path], object]] = {
+            "view3d": lambda p: plotting.plot_3d(plan.scenario, plan.points_abs, plan.flight_path, p, title),
+            "top": lambda p: plotting.plot_top(plan.scenario, plan.points_abs, plan.flight_path, p, title),
+        }
+        if plan.result.history.size > 1:  # a planner scored once (OMPL) has no convergence curve
+            writers["convergence"] = lambda p: plotting.plot_convergence(history, p, title)
+        for name, write in writers.items():
             target = out / f"{name}.png"
-            reason = try_write(partial(_draw, function, args, target, title))
+            reason = try_write(partial(write, target))
             if reason is None:
                 files[name] = target
             else:
                 failed[target.name] = reason
         _write_view(plan, doc, out, files, failed)
     return WrittenPlan(files, failed)
-
-
-#: A PNG of a plan: file stem, the :mod:`uavplan.plotting` function, its leading arguments, the title.
-FigureJob = tuple[str, str, tuple[Any, ...], str]
-
-
-def _draw(function: str, args: tuple[Any, ...], target: Path, title: str) -> None:
-    """Draw one figure with a :mod:`uavplan.plotting` function (matplotlib loads with the first figure)."""
-    from . import plotting
-
-    getattr(plotting, function)(*args, target, title)
-
-
-def _figure_jobs(plan: PlanResult) -> list[FigureJob]:
-    """The PNG figures of a plan: view3d, top and (for a search with a history) convergence."""
-    cost = plan.result.cost
-    title = (
-        f"{plan.scenario.name} · {plan.result.algorithm} · n = {plan.scenario.n_waypoints} · cost {cost:.1f}"
-        if math.isfinite(cost)
-        else f"{plan.scenario.name} · {plan.result.algorithm} · infeasible"
-    )
-    points, flown = plan.points_abs, plan.flight_path
-    jobs: list[FigureJob] = [
-        ("view3d", "plot_3d", (plan.scenario, points, flown), title),
-        ("top", "plot_top", (plan.scenario, points, flown), title),
-    ]
-    if plan.result.history.size > 1:  # a planner scored once (OMPL) has no convergence curve
-        history = [(plan.result.algorithm, plan.result.history_evaluations.astype(float), plan.result.history)]
-        jobs.append(("convergence", "plot_convergence", (history,), title))
-    return jobs
 
 
 def _write_view(

@@ -6,14 +6,13 @@ the nearest obstacle. Several plans of one scenario share a page, to compare alg
 axis is reversed so that north is up (map y runs south, as DEM rows do). plotly is the optional
 extra ``view``.
 
-The page is written from plain dicts and the plotly.js bundle of the installed plotly package: the
-figure is exactly what plotly's own validation would make of it (a test checks that), but building
-and validating ``plotly.graph_objects`` costs more than the rest of ``plan --out`` put together.
+The figure is built as plain dicts and written by ``plotly.io.to_html`` without validation: the dicts
+are exactly what plotly's validation would make of them (a test checks that), but building and
+validating ``plotly.graph_objects`` costs more than the rest of ``plan --out`` put together.
 """
 
 from __future__ import annotations
 
-import base64
 import hashlib
 import importlib.util
 import json
@@ -45,9 +44,6 @@ _RDYLGN = "165,0,38 215,48,39 244,109,67 253,174,97 254,224,139 255,255,191 217,
 TERRAIN_COLOURSCALE = [[i / 10, f"rgb({c})"] for i, c in enumerate(f"{_RDYLGN} 26,152,80 0,104,55".split())]
 PAGE_CONFIG = {"displaylogo": False, "responsive": True}
 PLOT_ID = "uavplan-view"
-#: plotly.js's short names of the numpy dtypes it reads as typed arrays.
-_TYPED = {"int8": "i1", "uint8": "u1", "int16": "i2", "uint16": "u2", "int32": "i4", "uint32": "u4"}
-_TYPED |= {"float32": "f4", "float64": "f8"}
 
 
 @dataclass(frozen=True)
@@ -67,15 +63,6 @@ def _plotly_package() -> Path:
     if spec is None or not spec.submodule_search_locations:
         raise ExportError(f"the interactive view needs plotly ({VIEW_HINT})")
     return Path(next(iter(spec.submodule_search_locations)))
-
-
-def plotly_js() -> str:
-    """plotly.js as the installed plotly package bundles it (what ``include_plotlyjs=True`` embeds)."""
-    path = _plotly_package() / "package_data" / "plotly.min.js"
-    try:
-        return path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ExportError(f"cannot read plotly.js from {path}: {exc.strerror or exc} ({VIEW_HINT})") from None
 
 
 def plotly_template() -> dict[str, Any]:
@@ -242,65 +229,24 @@ def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
     return go.Figure(figure_spec(scenario, curves, title))
 
 
-def _typed_array(v: np.ndarray) -> Any:
-    """A numpy array as plotly.js reads it: base64 of its bytes (as plotly's own JSON encoder writes it)."""
-    if v.size == 0:
-        return v.tolist()
-    if v.dtype.kind in "iu" and v.dtype.itemsize == 8:  # plotly.js has no 64-bit integers: the smallest that fits
-        lo, hi = int(v.min()), int(v.max())
-        signed = v.dtype.kind == "i"
-        for bits in (8, 16, 32):
-            small = np.dtype(f"{'i' if signed else 'u'}{bits // 8}")
-            if np.iinfo(small).min <= lo and hi <= np.iinfo(small).max:
-                v = v.astype(small)
-                break
-        else:
-            return v.tolist()
-    short = _TYPED.get(str(v.dtype))
-    if short is None:
-        return v.tolist()
-    spec = {"dtype": short, "bdata": base64.b64encode(np.ascontiguousarray(v).tobytes()).decode("ascii")}
-    if v.ndim > 1:
-        spec["shape"] = str(v.shape)[1:-1]
-    return spec
-
-
-def _json_value(v: Any) -> Any:
-    if isinstance(v, np.ndarray):
-        return _typed_array(v)
-    if isinstance(v, np.generic):
-        return v.item()
-    raise TypeError(f"cannot write {type(v).__name__} into the page")
-
-
-def _page_json(obj: Any) -> str:
-    """Compact JSON for a <script>: '<', '>' and '/' escaped, so no string can close the script tag."""
-    text = json.dumps(obj, separators=(",", ":"), default=_json_value, allow_nan=False)
-    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("/", "\\u002f")
-
-
 def write_html(fig: Any, path: str | os.PathLike[str]) -> Path:
     """The figure (a :func:`figure_spec` dict or a plotly Figure) as one HTML file with plotly.js embedded
     (written atomically); <body> gets the trace count once plotly has drawn."""
+    try:
+        import plotly.io  # light: plotly's own page writer, without building plotly.graph_objects
+    except ImportError:
+        raise ExportError(f"the interactive view needs plotly ({VIEW_HINT})") from None
+
     spec = fig if isinstance(fig, dict) else fig.to_plotly_json()
-    script = f"document.body.setAttribute('{DRAWN_ATTRIBUTE}', document.getElementById('{PLOT_ID}').data.length);"
-    html = "".join(
-        [
-            '<!doctype html>\n<html>\n<head>\n    <meta charset="utf-8" />\n',
-            "    <style>html, body {height: 100%;}</style>\n</head>\n<body>\n",
-            '    <div style="height:100%; width:100%;">\n',
-            "<script>window.PlotlyConfig = {MathJaxConfig: 'local'};</script>\n<script>",
-            plotly_js(),
-            "</script>\n",
-            f'<div id="{PLOT_ID}" class="plotly-graph-div" style="height:100%; width:100%;"></div>\n',
-            f'<script>\nPlotly.newPlot(\n"{PLOT_ID}",\n',
-            _page_json(spec.get("data", [])),
-            ",\n",
-            _page_json(spec.get("layout", {})),
-            ",\n",
-            json.dumps(PAGE_CONFIG),
-            f"\n).then(function(){{\n{script}\n}});\n</script>\n    </div>\n</body>\n</html>\n",
-        ]
+    script = f"document.body.setAttribute('{DRAWN_ATTRIBUTE}', document.getElementById('{{plot_id}}').data.length);"
+    html = plotly.io.to_html(
+        spec,
+        validate=False,  # the dicts are what validation would make of them (tests/test_view.py checks that)
+        include_plotlyjs=True,
+        full_html=True,
+        config=PAGE_CONFIG,
+        post_script=script,
+        div_id=PLOT_ID,
     )
     return write_text_atomic(path, html)
 
@@ -371,7 +317,6 @@ __all__ = [
     "figure",
     "figure_spec",
     "plan_curves",
-    "plotly_js",
     "write_flight_view",
     "write_html",
     "write_plan_view",

@@ -46,10 +46,6 @@ def choose_moments(flight: Flight, count: int = 5) -> list[float]:
     return [round(m / flight.limits.dt) * flight.limits.dt for m in moments]
 
 
-def _terrain_grid(flight: Flight, cells: int = 70) -> tuple[FloatArray, FloatArray, FloatArray]:
-    return flight.scenario.terrain.grid(cells)
-
-
 def _sphere_mesh(centre: FloatArray, radius: float, n: int = 14) -> tuple[FloatArray, FloatArray, FloatArray]:
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0, np.pi, n // 2 + 1))
     return (
@@ -148,7 +144,7 @@ def plot_flight(flight: Flight, path: str | os.PathLike[str], dpi: int = 110) ->
     """fly.png: the flight at five moments Ta..Te in 3-D, and a top view of the whole flight."""
     moments = choose_moments(flight)
     log = flight.log
-    terrain = _terrain_grid(flight)
+    terrain = flight.scenario.terrain.grid(70)
     fig = plt.figure(figsize=(15, 9.5))
     m = flight.metrics
     fig.suptitle(
@@ -190,7 +186,7 @@ def animate_flight(flight: Flight, path: str | os.PathLike[str], frames: int = 5
     idx = np.unique(np.linspace(0, log.t.shape[0] - 1, max(2, frames)).round().astype(int))
     fig = plt.figure(figsize=(10, 4.6))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-    _draw_static_3d(ax3, flight, _terrain_grid(flight, cells=35))
+    _draw_static_3d(ax3, flight, flight.scenario.terrain.grid(35))
     ax2 = fig.add_subplot(1, 2, 2)
     sc = flight.scenario
     ax2.imshow(
