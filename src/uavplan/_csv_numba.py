@@ -25,13 +25,6 @@ FALLBACK = 1
 _POW10 = np.array([10.0**k for k in range(23)])
 
 
-@njit(cache=True)
-def _skip_blanks(buf, i, end):
-    while i < end and (buf[i] == 32 or buf[i] == 9):
-        i += 1
-    return i
-
-
 _SPLIT = 134217729.0  # 2^27 + 1, Dekker's splitter for doubles
 _LOW_BITS = 2047  # an integer below 2^64 minus its low 11 bits has at most 53 significant bits
 _MIDPOINT_TOLERANCE = 2.0**-40  # the computed distance is within ~2^-50 ulp of the true one
