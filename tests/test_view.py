@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import base64
 import json
 import re
 import shutil
@@ -78,20 +77,6 @@ def _page_figure(html: str) -> tuple[object, object, object]:
     return out[0], out[1], out[2]
 
 
-def _plain(value: object) -> object:
-    """JSON with plotly's typed arrays ({dtype, bdata[, shape]}, base64) decoded into nested lists."""
-    if isinstance(value, dict):
-        if set(value) in ({"dtype", "bdata"}, {"dtype", "bdata", "shape"}):
-            arr = np.frombuffer(base64.b64decode(value["bdata"]), dtype=np.dtype(value["dtype"]))
-            if "shape" in value:
-                arr = arr.reshape([int(v) for v in str(value["shape"]).split(",")])
-            return arr.tolist()
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_plain(v) for v in value]
-    return value
-
-
 def test_page_holds_exactly_what_plotly_makes_of_the_figure(two_results: list[Path], tmp_path: Path) -> None:
     """The page is written from plain dicts: plotly's validation and JSON encoder would change nothing in it."""
     from plotly.io.json import to_json_plotly
@@ -101,8 +86,8 @@ def test_page_holds_exactly_what_plotly_makes_of_the_figure(two_results: list[Pa
     html = write_html(spec, tmp_path / "p.html").read_text(encoding="utf-8")
     data, layout, config = _page_figure(html)
     validated = figure(plan.scenario, plan_curves(plan.doc, "a <b>", "#000000"), "title </script>").to_dict()
-    assert data == _plain(json.loads(to_json_plotly(validated["data"])))
-    assert layout == _plain(json.loads(to_json_plotly(validated["layout"])))  # the default template included
+    assert data == json.loads(to_json_plotly(validated["data"]))
+    assert layout == json.loads(to_json_plotly(validated["layout"]))  # the default template included
     assert config == {"displaylogo": False, "responsive": True}
     assert html.count("</script>") == 3  # the title's closing tag is escaped
     assert (Path(plotly.__file__).parent / "package_data" / "plotly.min.js").read_text(encoding="utf-8") in html

@@ -229,6 +229,19 @@ def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
     return go.Figure(figure_spec(scenario, curves, title))
 
 
+def _typed_arrays(value: Any) -> Any:
+    """``value`` with its numeric numpy arrays as plotly.js typed arrays, as plotly's validation makes them."""
+    from _plotly_utils.utils import to_typed_array_spec  # plotly's own converter (installed with plotly)
+
+    if isinstance(value, dict):
+        return {k: _typed_arrays(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_typed_arrays(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_typed_array_spec(value) if value.dtype.kind in "iuf" and value.size else value.tolist()
+    return value
+
+
 def write_html(fig: Any, path: str | os.PathLike[str]) -> Path:
     """The figure (a :func:`figure_spec` dict or a plotly Figure) as one HTML file with plotly.js embedded
     (written atomically); <body> gets the trace count once plotly has drawn."""
@@ -237,7 +250,7 @@ def write_html(fig: Any, path: str | os.PathLike[str]) -> Path:
     except ImportError:
         raise ExportError(f"the interactive view needs plotly ({VIEW_HINT})") from None
 
-    spec = fig if isinstance(fig, dict) else fig.to_plotly_json()
+    spec = _typed_arrays(fig if isinstance(fig, dict) else fig.to_plotly_json())
     script = f"document.body.setAttribute('{DRAWN_ATTRIBUTE}', document.getElementById('{{plot_id}}').data.length);"
     html = plotly.io.to_html(
         spec,
