@@ -19,7 +19,7 @@ from types import ModuleType
 import numpy as np
 
 #: The kernel modules a plan or a cost evaluation uses (``uavplan.<name>``).
-KERNEL_MODULES = ("_path_numba", "_cost_numba", "_csv_numba")
+KERNEL_MODULES = ("_path_numba", "_cost_numba", "_csv_numba", "_random_numba")
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,7 @@ def _cache_counts() -> tuple[int, int]:
 def warm_up() -> WarmUp:
     """Run every kernel a plan and a cost evaluation use once, so that numba compiles (or loads) and caches them."""
     from .cost import evaluate_grouped
+    from .optimisers._stochastic import _KERNEL_MIN_DRAWS, standard_normal
     from .pathio import read_waypoint_table
     from .planner import plan_path
     from .repair import repair_waypoints
@@ -75,6 +76,7 @@ def warm_up() -> WarmUp:
     inside = np.stack([o.cx, o.cy, np.full(o.count, float(np.mean(scenario.altitude)))], axis=1)[None]
     for operator in ("x", "y", "z"):
         repair_waypoints(scenario, inside, operator, np.random.default_rng(0))
+    standard_normal(np.random.default_rng(0), _KERNEL_MIN_DRAWS)  # a tiny plan's draws are all below the threshold
     with tempfile.TemporaryDirectory(prefix="uavplan-warmup-") as tmp:
         csv = Path(tmp) / "paths.csv"
         rows = [f"1,{x!r},{y!r},{z!r}" for x, y, z in np.asarray(plan.points[1:-1]).tolist()]

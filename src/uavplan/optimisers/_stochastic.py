@@ -1,4 +1,4 @@
-"""Random draws shared by several optimisers: roulette-wheel selection and Lévy-stable steps."""
+"""Random draws shared by several optimisers: Gaussian arrays, roulette-wheel selection and Lévy-stable steps."""
 
 from __future__ import annotations
 
@@ -6,8 +6,46 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import gamma
 
+from .._optional import numba_module
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+
+#: Below this many draws numpy's own fill is quicker than a call into the kernel (both give the same bits).
+_KERNEL_MIN_DRAWS = 2048
+#: The distributions ``_random_numba.fill`` draws from, by its codes.
+_STANDARD_NORMAL, _NORMAL, _STANDARD_CAUCHY = 0, 1, 2
+
+
+def normal(rng: np.random.Generator, loc: float, scale: float, shape: tuple[int, ...] | int) -> FloatArray:
+    """``rng.normal(loc, scale, shape)``, bit for bit and from the same stream (by a numba kernel when it pays)."""
+    return _draw(rng, _NORMAL, shape, loc, scale)
+
+
+def standard_normal(rng: np.random.Generator, shape: tuple[int, ...] | int) -> FloatArray:
+    """``rng.standard_normal(shape)``, bit for bit and from the same stream (by a numba kernel when it pays)."""
+    return _draw(rng, _STANDARD_NORMAL, shape)
+
+
+def standard_cauchy(rng: np.random.Generator, shape: tuple[int, ...] | int) -> FloatArray:
+    """``rng.standard_cauchy(shape)``, bit for bit and from the same stream (by a numba kernel when it pays)."""
+    return _draw(rng, _STANDARD_CAUCHY, shape)
+
+
+def _draw(
+    rng: np.random.Generator, kind: int, shape: tuple[int, ...] | int, loc: float = 0.0, scale: float = 1.0
+) -> FloatArray:
+    """Draws of ``kind`` into a new array of ``shape``."""
+    out = np.empty(shape)
+    kernels = numba_module("_random_numba") if out.size >= _KERNEL_MIN_DRAWS else None
+    if kernels is not None:
+        kernels.fill(rng, kind, float(loc), float(scale), out.reshape(-1))
+        return out
+    if kind == _STANDARD_NORMAL:
+        return rng.standard_normal(shape)
+    if kind == _NORMAL:
+        return rng.normal(loc, scale, shape)
+    return rng.standard_cauchy(shape)
 
 
 def roulette(cum: FloatArray, size: tuple[int, ...] | int, rng: np.random.Generator) -> IntArray:
@@ -27,8 +65,8 @@ def mantegna_sigma(beta: float | FloatArray) -> FloatArray:
 def levy_steps(shape: tuple[int, ...], beta: float, rng: np.random.Generator) -> FloatArray:
     """Mantegna Lévy steps u/|v|^(1/β), u ~ N(0, σ_u²), v ~ N(0, 1)."""
     sigma = float(mantegna_sigma(beta))
-    u = rng.normal(0.0, sigma, shape)
-    v = rng.normal(0.0, 1.0, shape)
+    u = normal(rng, 0.0, sigma, shape)
+    v = normal(rng, 0.0, 1.0, shape)
     return np.asarray(u / np.abs(v) ** (1.0 / beta))
 
 
@@ -37,9 +75,9 @@ def levy_steps_code(blocks: int, length: int, rng: np.random.Generator) -> Float
     beta = rng.uniform(0.1, 2.0, size=(blocks, 1))
     sigma = mantegna_sigma(beta)
     # In place, in the order of u·σ²/|v|^(1/β) (the same bits as the plain expression, fewer temporaries).
-    u = rng.normal(0.0, 1.0, (blocks, length))
+    u = normal(rng, 0.0, 1.0, (blocks, length))
     u *= sigma**2
-    v = rng.normal(0.0, 1.0, (blocks, length))
+    v = normal(rng, 0.0, 1.0, (blocks, length))
     np.abs(v, out=v)
     np.power(v, 1.0 / beta, out=v)
     u /= v

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from ..encoding import path_kernels
 from ..problem import Problem
-from ._stochastic import levy_steps, levy_steps_code, roulette
+from ._stochastic import levy_steps, levy_steps_code, roulette, standard_normal
 from .base import (
     InitialPopulation,
     LevyIndex,
@@ -301,7 +301,7 @@ class AcoFamily(Optimiser):
         """Standardised steps: Gaussian, or Gaussian/Lévy per the random-walk rule."""
         p = self.params
         shape = guides.shape
-        gauss = rng.standard_normal(shape)
+        gauss = standard_normal(rng, shape)
         if not p.random_walk:
             return gauss
         if p.step_mode == "block_coin":

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from ..errors import ParameterError
 from ..problem import Problem
-from ._stochastic import roulette
+from ._stochastic import roulette, standard_cauchy, standard_normal
 from .aco import _Experience, archive_deviations, rank_weights
 from .base import InitialPopulation, Optimiser, PopSize, Positive, PositiveInt, Probability, Run, register
 
@@ -87,7 +87,7 @@ class Acopar(Optimiser):
             guides = roulette(cum, n_ants, rng)
             sigma = p.xi * archive_deviations(archive) / max(size - 1, 1)
             steps = np.where(
-                cauchy_flag[guides], rng.standard_cauchy((n_ants, dim)), rng.standard_normal((n_ants, dim))
+                cauchy_flag[guides], standard_cauchy(rng, (n_ants, dim)), standard_normal(rng, (n_ants, dim))
             )
             new = problem.clip(archive[guides] + sigma[guides] * steps)
             if experience is not None:
@@ -129,7 +129,7 @@ class Acopar(Optimiser):
         if dup.size == 0:
             return x, f
         std = 2.0 * np.sqrt((problem.upper - problem.lower) / m)
-        moved = problem.clip(x[dup] + std * rng.standard_normal((dup.size, x.shape[1])))
+        moved = problem.clip(x[dup] + std * standard_normal(rng, (dup.size, x.shape[1])))
         x, f = x.copy(), f.copy()
         x[dup] = moved
         f[dup] = run.evaluate(moved)

@@ -66,6 +66,7 @@ from pydantic import Field
 from .._optional import numba_module
 from ..errors import ParameterError
 from ..problem import Problem
+from ._stochastic import standard_normal
 from .base import InitialPopulation, Optimiser, OptimiseResult, PopSize, Positive, Run, register
 
 FloatArray = NDArray[np.float64]
@@ -280,7 +281,7 @@ class _BatchCma:
 
     def ask(self) -> FloatArray:
         """λ genotypes, m + σ B D z with z ~ N(0, I) from the private generator."""
-        self.z = self.gen.standard_normal((self.lam, self.n))
+        self.z = standard_normal(self.gen, (self.lam, self.n))
         return np.asarray(self.mean + self.sigma * (self.z * self.D) @ self.B.T)
 
     def tell(self, f: FloatArray, feasible: bool = True) -> None:
@@ -374,7 +375,7 @@ class _PycmaEngine:
         from cma.evolution_strategy import get_CMASolutionDict
 
         def randn(*shape: int) -> FloatArray:
-            return gen.standard_normal(shape)
+            return standard_normal(gen, shape)
 
         opts = {
             "popsize": popsize,
