@@ -2,8 +2,9 @@
 
 The optimiser scores waypoints and straight segments; a UAV flies a smooth curve. Here the
 polyline (start, waypoints, goal in absolute altitude) is smoothed with a cubic smoothing spline
-(MATLAB ``csaps`` semantics, as the paper's figures) or a clamped cubic B-spline, sampled at
-≤ 1 m spacing, and both curves are checked against the terrain band and every obstacle solid.
+(MATLAB ``csaps`` semantics, as the paper's figures; see :mod:`uavplan.spline`) or a clamped cubic
+B-spline, sampled at ≤ 1 m spacing, and both curves are checked against the terrain band and every
+obstacle solid.
 The smoothed curve is offered only when it is as safe as the polyline.
 """
 
@@ -18,6 +19,7 @@ from numpy.typing import NDArray
 
 from . import geometry
 from .scenario import Scenario
+from .spline import smoothing_spline
 
 FloatArray = NDArray[np.float64]
 Smoothing = Literal["auto", "csaps", "bspline", "none"]
@@ -80,13 +82,11 @@ def smooth_polyline(points_abs: FloatArray, method: Smoothing = "csaps", smooth:
     if method == "none" or pts.shape[0] < 3:
         return densify_polyline(pts)
     if method == "csaps":
-        from csaps import CubicSmoothingSpline
-
         idx = np.arange(1.0, pts.shape[0] + 1.0)
         weights = np.ones(pts.shape[0])
         weights[[0, -1]] = 1e6
-        spline = CubicSmoothingSpline(idx, pts.T, weights=weights, smooth=smooth)
-        out = _sample_curve(lambda t: spline(t).T, 1.0, float(pts.shape[0]), length, MAX_SPACING)
+        spline = smoothing_spline(idx, pts, weights, smooth)
+        out = _sample_curve(spline, 1.0, float(pts.shape[0]), length, MAX_SPACING)
     elif method == "bspline":
         from scipy.interpolate import BSpline
 
