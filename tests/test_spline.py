@@ -4,6 +4,8 @@ flight-path smoothing of a paper:1 plan."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -179,3 +181,17 @@ def test_paper1_flight_path_as_with_csaps(paper_dem: Path, monkeypatch: pytest.M
     fp_old = trajectory.flight_path(sc, PAPER1_PLAN)
     assert fp_old.parameter == fp_new.parameter == 0.995 and fp_new.chosen == "smoothed"
     _same_figures(fp_new.report(), fp_old.report())
+
+
+def test_flight_path_smoothing_imports_neither_csaps_nor_scipy_interpolate() -> None:
+    """The default smoothing is numpy only: csaps pulled in scipy.interpolate (0.2 s of every `uavplan plan`)."""
+    code = (
+        "import sys\n"
+        "from uavplan.scenario import default_scenario\n"
+        "from uavplan.trajectory import flight_path\n"
+        "sc = default_scenario()\n"
+        "fp = flight_path(sc, __import__('numpy').array([sc.start, [60.0, 90.0, 120.0], sc.goal]), 'csaps')\n"
+        "print(fp.method, sorted(m for m in ('csaps', 'scipy.interpolate') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.split() == ["csaps", "[]"]
