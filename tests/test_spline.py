@@ -195,3 +195,13 @@ def test_flight_path_smoothing_imports_neither_csaps_nor_scipy_interpolate() -> 
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.split() == ["csaps", "[]"]
+
+
+def test_evaluation_is_ppolys_bit_for_bit() -> None:
+    """Given csaps' own coefficients, the evaluation (piece search, extrapolation, summation order) is its PPoly's."""
+    rng = np.random.default_rng(7)
+    x, y, w = _case(rng, 17, False)
+    ref = CubicSmoothingSpline(x, y.T, weights=w, smooth=0.9).spline  # a PPoly of coefficients (4, 16, 3)
+    ours = PiecewiseCubic(x, np.ascontiguousarray(ref.c))
+    t = np.concatenate([np.linspace(x[0] - 2.0, x[-1] + 2.0, 1001), x, np.nextafter(x, np.inf)])
+    np.testing.assert_array_equal(ours(t), ref(t).T)
