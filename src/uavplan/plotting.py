@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+import struct
+import zlib
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import matplotlib
@@ -11,10 +13,12 @@ import matplotlib
 matplotlib.use("Agg")
 import numpy as np
 from matplotlib import colormaps
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import QuadMesh
 from matplotlib.colors import LightSource
 from matplotlib.figure import Figure  # not pyplot: the figures are only saved, and pyplot takes long to import
 from matplotlib.patches import Circle
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from mpl_toolkits.mplot3d import proj3d
 from numpy.typing import NDArray
 
 from .scenario import Scenario
@@ -24,13 +28,81 @@ TERRAIN_CMAP = "RdYlGn"  # low ground red, high ground green, as in the paper's 
 OBSTACLE_COLOUR = "#7b3fa0"
 
 
-#: Cells per side of the 3-D terrain surface. Every cell is one polygon that mplot3d sorts and draws
-#: in Python; 64 x 64 draws in a fraction of the time of 160 x 160 and looks the same at figure size.
-SURFACE_CELLS = 64
+#: Cells per side of the 3-D terrain surface. The surface is one quad mesh that Agg draws in a single call,
+#: so the cost hardly depends on it; 100 shows the DEM's relief where 64 showed visible facets.
+SURFACE_CELLS = 100
 #: Cells per side of the top view's contour grid.
 CONTOUR_CELLS = 200
-#: savefig settings of the PNGs: zlib level 3 encodes in about half the time of PIL's 6, files ~6 % larger.
-PNG: dict[str, Any] = {"dpi": 110, "pil_kwargs": {"compress_level": 3}}
+#: Resolution of the PNGs.
+DPI = 110
+#: zlib level of the PNGs: 3 is the knee of time against size for these flat-coloured images.
+PNG_COMPRESSION = 3
+
+
+def write_png(rgba: NDArray[np.uint8], path: str | os.PathLike[str], dpi: float) -> None:
+    """An (h, w, 4) 8-bit image as a PNG: RGB when it is opaque (as figures are), else RGBA; dpi in pHYs.
+
+    Rows are left unfiltered: for these flat-coloured figures zlib alone encodes about three times faster than
+    PIL's adaptive row filters, and into smaller files.
+    """
+    height, width = rgba.shape[:2]
+    opaque = bool((rgba[..., 3] == 255).all())
+    pixels = rgba[..., :3] if opaque else rgba
+    rows = np.empty((height, 1 + width * pixels.shape[2]), dtype=np.uint8)
+    rows[:, 0] = 0  # PNG filter type 0 (None) on every row
+    rows[:, 1:] = pixels.reshape(height, -1)
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    per_metre = int(dpi / 0.0254 + 0.5)
+    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"  # as savefig writes it
+    png = b"".join(
+        (
+            b"\x89PNG\r\n\x1a\n",
+            chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2 if opaque else 6, 0, 0, 0)),
+            chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)),
+            chunk(b"tEXt", b"Software\0" + software.encode("latin-1")),
+            chunk(b"IDAT", zlib.compress(rows.data, PNG_COMPRESSION)),
+            chunk(b"IEND", b""),
+        )
+    )
+    with open(path, "wb") as fh:
+        fh.write(png)
+
+
+def save_png(fig: Figure, path: str | os.PathLike[str]) -> None:
+    """Draw ``fig`` with Agg at its own dpi and write it with :func:`write_png` (the pixels ``savefig`` makes)."""
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    write_png(np.asarray(canvas.buffer_rgba()), path, fig.dpi)
+
+
+class TerrainMesh(QuadMesh):
+    """A height field in a 3-D axes as one flat-shaded quad mesh, projected at draw time.
+
+    Agg draws a quad mesh in one call, where a Poly3DCollection of the same quads makes and depth-sorts
+    one path per quad in Python. Drawn in grid order, rows and columns each running from the far side to
+    the near one: along any line of sight the nearer cell of a height field seen from above comes later
+    in both, so the painter's order is right without a sort.
+    """
+
+    def __init__(self, gx: FloatArray, gy: FloatArray, gz: FloatArray, colours: FloatArray, **kwargs: Any) -> None:
+        self._shape = gz.shape
+        self._xyz = np.stack([gx.ravel(), gy.ravel(), gz.ravel()])
+        self._colours = np.asarray(colours, dtype=np.float64)  # (rows - 1, cols - 1, 4), one per quad
+        super().__init__(np.zeros((*gz.shape, 2)), antialiased=False, linewidth=0, edgecolor="none", **kwargs)
+
+    def do_3d_projection(self) -> float:
+        """Project the vertices with the axes' current view and order the grid far to near (mplot3d calls this)."""
+        axes: Any = self.axes
+        px, py, pz = (v.reshape(self._shape) for v in proj3d.proj_transform(*self._xyz, axes.M))
+        # Larger projected z is farther (mplot3d draws the largest first); the far side goes first.
+        rows = slice(None, None, -1) if pz[0].mean() < pz[-1].mean() else slice(None)
+        cols = slice(None, None, -1) if pz[:, 0].mean() < pz[:, -1].mean() else slice(None)
+        self._coordinates = np.stack([px[rows, cols], py[rows, cols]], axis=-1)
+        self.set_facecolor(self._colours[rows, cols].reshape(-1, 4))  # type: ignore[arg-type]
+        return float(pz.min())
 
 
 def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS) -> None:
@@ -38,16 +110,8 @@ def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS)
     gx, gy, gz = scenario.terrain.grid(max_cells)
     cmap = colormaps[TERRAIN_CMAP]
     shade = LightSource(azdeg=315, altdeg=45).shade(gz, cmap=cmap, vert_exag=2.0, blend_mode="soft")
-    # The quads plot_surface(facecolors=shade, rstride=1, cstride=1) makes, built in numpy: plot_surface
-    # makes them one by one in Python and converts each colour separately, which costs more than drawing them.
-    quads = np.stack(
-        [np.stack([a[:-1, :-1], a[:-1, 1:], a[1:, 1:], a[1:, :-1]], axis=-1) for a in (gx, gy, gz)], axis=-1
-    ).reshape(-1, 4, 3)
-    colours = shade[:-1, :-1].reshape(-1, 4)
-    surface = Poly3DCollection(
-        quads, facecolors=colours, edgecolors=colours, linewidth=0, antialiased=False, shade=False, zorder=1
-    )
-    ax.add_collection3d(surface)
+    # Each quad takes the colour of its first corner, as plot_surface(facecolors=shade) colours them.
+    ax.add_collection(TerrainMesh(gx, gy, gz, shade[:-1, :-1], zorder=1), autolim=False)
 
 
 def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
@@ -82,15 +146,9 @@ def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
     ax.view_init(elev=38, azim=-125)
 
 
-def plot_3d(
-    scenario: Scenario,
-    waypoints_abs: FloatArray,
-    flight: FloatArray | None,
-    path: str | os.PathLike[str],
-    title: str = "",
-) -> None:
+def figure_3d(scenario: Scenario, waypoints_abs: FloatArray, flight: FloatArray | None, title: str = "") -> Figure:
     """Paper Fig. 9: terrain, cylinders, the flight path and its coloured waypoints."""
-    fig = Figure(figsize=(9, 7))
+    fig = Figure(figsize=(9, 7), dpi=DPI)
     ax = fig.add_subplot(projection="3d")
     # Layers in zorder (terrain, cylinders, path, markers), as in the flight figures: mplot3d's own depth order
     # of whole artists would hide most of the path under the terrain surface.
@@ -119,7 +177,7 @@ def plot_3d(
     ax.set_title(title)
     # What tight_layout finds for a 3-D axes with a one-line title, without its extra layout pass.
     fig.subplots_adjust(left=0.017, right=0.983, bottom=0.021, top=0.948)
-    fig.savefig(path, **PNG)
+    return fig
 
 
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: int = CONTOUR_CELLS) -> Any:
@@ -146,15 +204,9 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: i
     return cs
 
 
-def plot_top(
-    scenario: Scenario,
-    waypoints_abs: FloatArray,
-    flight: FloatArray | None,
-    path: str | os.PathLike[str],
-    title: str = "",
-) -> None:
+def figure_top(scenario: Scenario, waypoints_abs: FloatArray, flight: FloatArray | None, title: str = "") -> Figure:
     """Paper Fig. 10: contours, obstacle discs with the threat ring (label: height), the path."""
-    fig = Figure(figsize=(8, 7))
+    fig = Figure(figsize=(8, 7), dpi=DPI)
     ax = fig.subplots()
     cs = draw_top(ax, scenario)
     fig.colorbar(cs, ax=ax, label="ground elevation (m)", shrink=0.8)
@@ -168,14 +220,30 @@ def plot_top(
     ax.set_title(title)
     # Margins as tight_layout leaves them (with room for 5-digit tick labels), without its layout pass.
     fig.subplots_adjust(left=0.11, right=0.981, bottom=0.021, top=0.979)
-    fig.savefig(path, **PNG)
+    return fig
 
 
-def plot_convergence(
-    curves: Sequence[tuple[str, FloatArray, FloatArray]], path: str | os.PathLike[str], title: str = ""
-) -> None:
+def extrapolating(xp: FloatArray, fp: FloatArray) -> Callable[[Any], FloatArray]:
+    """``np.interp(x, xp, fp)`` for increasing ``xp``, continued beyond both ends along the line through the end points.
+
+    A secondary axis maps every tick of the view, margins included: clamped at the ends, the evaluation
+    ticks beyond the last iteration all land on it, one label over the other.
+    """
+    slope = (fp[-1] - fp[0]) / (xp[-1] - xp[0])
+
+    def f(x: Any) -> FloatArray:
+        x = np.asarray(x, dtype=np.float64)
+        inside = np.interp(x, xp, fp)
+        below = fp[0] + (x - xp[0]) * slope
+        above = fp[-1] + (x - xp[-1]) * slope
+        return np.where(x < xp[0], below, np.where(x > xp[-1], above, inside))
+
+    return f
+
+
+def figure_convergence(curves: Sequence[tuple[str, FloatArray, FloatArray]], title: str = "") -> Figure:
     """Paper Fig. 8: best-so-far cost against iterations (and evaluations on the top axis)."""
-    fig = Figure(figsize=(7, 4.5))
+    fig = Figure(figsize=(7, 4.5), dpi=DPI)
     ax = fig.subplots()
     for label, _evals, best in curves:
         finite = np.isfinite(best)
@@ -183,19 +251,42 @@ def plot_convergence(
     ax.set_xlabel("iteration")
     ax.set_ylabel("best cost")
     ax.grid(alpha=0.3)
-    if len(curves) == 1:
-        evals = np.asarray(curves[0][1], dtype=np.float64)
+    evals = np.asarray(curves[0][1], dtype=np.float64) if len(curves) == 1 else np.zeros(0)
+    if evals.size > 1 and evals[-1] > evals[0]:
         iters = np.arange(evals.size, dtype=np.float64)
-        sec = ax.secondary_xaxis(
-            "top",
-            functions=(
-                lambda it: np.interp(np.asarray(it, dtype=np.float64), iters, evals),
-                lambda ev: np.interp(np.asarray(ev, dtype=np.float64), evals, iters),
-            ),
-        )
+        sec = ax.secondary_xaxis("top", functions=(extrapolating(iters, evals), extrapolating(evals, iters)))
         sec.set_xlabel("fitness evaluations")
     ax.legend()
     ax.set_title(title)
     # tight_layout's margins for tick labels of up to 6 digits on both x axes, without its layout pass.
     fig.subplots_adjust(left=0.15, right=0.94, bottom=0.13, top=0.83)
-    fig.savefig(path, **PNG)
+    return fig
+
+
+def plot_3d(
+    scenario: Scenario,
+    waypoints_abs: FloatArray,
+    flight: FloatArray | None,
+    path: str | os.PathLike[str],
+    title: str = "",
+) -> None:
+    """view3d.png: :func:`figure_3d` as a PNG."""
+    save_png(figure_3d(scenario, waypoints_abs, flight, title), path)
+
+
+def plot_top(
+    scenario: Scenario,
+    waypoints_abs: FloatArray,
+    flight: FloatArray | None,
+    path: str | os.PathLike[str],
+    title: str = "",
+) -> None:
+    """top.png: :func:`figure_top` as a PNG."""
+    save_png(figure_top(scenario, waypoints_abs, flight, title), path)
+
+
+def plot_convergence(
+    curves: Sequence[tuple[str, FloatArray, FloatArray]], path: str | os.PathLike[str], title: str = ""
+) -> None:
+    """convergence.png: :func:`figure_convergence` as a PNG."""
+    save_png(figure_convergence(curves, title), path)
