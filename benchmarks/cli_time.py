@@ -24,8 +24,13 @@ prints both medians and their ratio.
 ``--cost-stages`` times only the ``cost --json`` run: end to end (paths/s, peak RSS) and split into its
 stages (imports, DEM, numba's first cache load, parsing, cost, JSON), each version in fresh processes.
 
+``--figure-stages`` times only the figures of ``plan --out`` (paper:1, seed 1), each version in fresh processes:
+importing ``uavplan.plotting``, view3d.png, top.png, convergence.png and view.html one by one, in the order
+``write_plan`` makes them (wall and CPU seconds).
+
     taskset -c 1 python benchmarks/cli_time.py [--repeat 3] [--cost-paths 100000] [--grid] [--baseline-src DIR]
     taskset -c 1 python benchmarks/cli_time.py --cost-stages [--baseline-src DIR] [--repeat 5]
+    taskset -c 1 python benchmarks/cli_time.py --figure-stages [--baseline-src DIR] [--repeat 7]
 """
 
 from __future__ import annotations
@@ -242,6 +247,74 @@ def cost_stages(args: argparse.Namespace) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
+FIGURE_STAGES = ("import uavplan.plotting", "view3d.png", "top.png", "convergence.png", "view.html")
+
+
+def _figure_stages(out: Path) -> None:
+    """The figures of ``plan --out`` one by one after planning paper:1, printing wall and CPU seconds of each."""
+    from uavplan.planner import plan_path
+    from uavplan.scenario import resolve_scenario
+
+    plan = plan_path(resolve_scenario("paper:1"))
+    res, sc = plan.result, plan.scenario
+    doc = plan.to_dict()
+    title = f"{sc.name} · {res.algorithm} · n = {sc.n_waypoints} · cost {res.cost:.1f}"
+    history = [(res.algorithm, res.history_evaluations.astype(float), res.history)]
+    wall, cpu = [time.perf_counter()], [time.process_time()]
+
+    def mark() -> None:
+        wall.append(time.perf_counter())
+        cpu.append(time.process_time())
+
+    from uavplan import plotting
+
+    mark()
+    plotting.plot_3d(sc, plan.points_abs, plan.flight_path, out / "view3d.png", title)
+    mark()
+    plotting.plot_top(sc, plan.points_abs, plan.flight_path, out / "top.png", title)
+    mark()
+    plotting.plot_convergence(history, out / "convergence.png", title)
+    mark()
+    from uavplan.view import write_plan_view
+
+    write_plan_view(sc, doc, out / "view.html")
+    mark()
+    print(" ".join(f"{b - a:.6f}" for a, b in itertools.pairwise(wall)))
+    print(" ".join(f"{b - a:.6f}" for a, b in itertools.pairwise(cpu)))
+
+
+def figure_stages(args: argparse.Namespace) -> None:
+    """The figure stages of ``plan --out`` for this version and ``--baseline-src``, alternating run by run."""
+    tmp = Path(tempfile.mkdtemp(prefix="uavplan-figures-"))
+    versions = {"new": ""} if not args.baseline_src else {"base": args.baseline_src, "new": ""}
+    envs = {k: {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "PYTHONPATH": v} for k, v in versions.items()}
+    wall: dict[str, list[list[float]]] = {k: [] for k in envs}
+    cpu: dict[str, list[list[float]]] = {k: [] for k in envs}
+    for i in range(args.repeat + 1):  # the first round warms the numba caches and the page cache; not counted
+        for name, env in envs.items():
+            out = tmp / f"{name}{i}"
+            out.mkdir()
+            child = [sys.executable, __file__, "--figures-child", str(out)]
+            res = subprocess.run(child, env={**os.environ, **env}, capture_output=True, text=True, check=True)
+            w, c = ([float(v) for v in line.split()] for line in res.stdout.strip().splitlines()[-2:])
+            if i:
+                wall[name].append(w)
+                cpu[name].append(c)
+    names = list(envs)
+    print(f"plan --out figures of paper:1, seed 1: medians of {args.repeat} fresh processes per version")
+    head = "".join(f"{n + ' wall':>12}{n + ' CPU':>11}" for n in names)
+    print(f"{'stage (s)':<26}{head}" + ("  new/base wall  new/base CPU" if len(names) == 2 else ""))
+    for i, label in enumerate([*FIGURE_STAGES, "all figures"]):
+
+        def med(runs: list[list[float]], i: int = i) -> float:
+            return float(np.median([sum(r) if i == len(FIGURE_STAGES) else r[i] for r in runs]))
+
+        vals = [(med(wall[n]), med(cpu[n])) for n in names]
+        ratio = f"{vals[1][0] / vals[0][0]:>15.2f}{vals[1][1] / vals[0][1]:>14.2f}" if len(vals) == 2 else ""
+        print(f"{label:<26}" + "".join(f"{w:>12.3f}{c:>11.3f}" for w, c in vals) + ratio)
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -251,6 +324,8 @@ def main() -> None:
     ap.add_argument("--cost-stages", action="store_true", help="only the cost --json run, split into its stages")
     ap.add_argument("--write-paths", nargs=2, metavar=("CSV", "M"), help=argparse.SUPPRESS)
     ap.add_argument("--stages-child", metavar="CSV", help=argparse.SUPPRESS)
+    ap.add_argument("--figure-stages", action="store_true", help="only the figures of plan --out, stage by stage")
+    ap.add_argument("--figures-child", metavar="DIR", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.write_paths:
         _write_paths(Path(args.write_paths[0]), int(args.write_paths[1]))
@@ -260,6 +335,12 @@ def main() -> None:
         return
     if args.cost_stages:
         cost_stages(args)
+        return
+    if args.figures_child:
+        _figure_stages(Path(args.figures_child))
+        return
+    if args.figure_stages:
+        figure_stages(args)
         return
     if args.baseline_src:
         compare(args)
