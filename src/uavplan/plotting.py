@@ -146,7 +146,13 @@ def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
     ax.view_init(elev=38, azim=-125)
 
 
-def figure_3d(scenario: Scenario, waypoints_abs: FloatArray, flight: FloatArray | None, title: str = "") -> Figure:
+def plot_3d(
+    scenario: Scenario,
+    waypoints_abs: FloatArray,
+    flight: FloatArray | None,
+    path: str | os.PathLike[str],
+    title: str = "",
+) -> None:
     """Paper Fig. 9: terrain, cylinders, the flight path and its coloured waypoints."""
     fig = Figure(figsize=(9, 7), dpi=DPI)
     ax = fig.add_subplot(projection="3d")
@@ -177,7 +183,7 @@ def figure_3d(scenario: Scenario, waypoints_abs: FloatArray, flight: FloatArray 
     ax.set_title(title)
     # What tight_layout finds for a 3-D axes with a one-line title, without its extra layout pass.
     fig.subplots_adjust(left=0.017, right=0.983, bottom=0.021, top=0.948)
-    return fig
+    save_png(fig, path)
 
 
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: int = CONTOUR_CELLS) -> Any:
@@ -204,7 +210,13 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: i
     return cs
 
 
-def figure_top(scenario: Scenario, waypoints_abs: FloatArray, flight: FloatArray | None, title: str = "") -> Figure:
+def plot_top(
+    scenario: Scenario,
+    waypoints_abs: FloatArray,
+    flight: FloatArray | None,
+    path: str | os.PathLike[str],
+    title: str = "",
+) -> None:
     """Paper Fig. 10: contours, obstacle discs with the threat ring (label: height), the path."""
     fig = Figure(figsize=(8, 7), dpi=DPI)
     ax = fig.subplots()
@@ -220,7 +232,7 @@ def figure_top(scenario: Scenario, waypoints_abs: FloatArray, flight: FloatArray
     ax.set_title(title)
     # Margins as tight_layout leaves them (with room for 5-digit tick labels), without its layout pass.
     fig.subplots_adjust(left=0.11, right=0.981, bottom=0.021, top=0.979)
-    return fig
+    save_png(fig, path)
 
 
 def extrapolating(xp: FloatArray, fp: FloatArray) -> Callable[[Any], FloatArray]:
@@ -261,28 +273,6 @@ def figure_convergence(curves: Sequence[tuple[str, FloatArray, FloatArray]], tit
     # tight_layout's margins for tick labels of up to 6 digits on both x axes, without its layout pass.
     fig.subplots_adjust(left=0.15, right=0.94, bottom=0.13, top=0.83)
     return fig
-
-
-def plot_3d(
-    scenario: Scenario,
-    waypoints_abs: FloatArray,
-    flight: FloatArray | None,
-    path: str | os.PathLike[str],
-    title: str = "",
-) -> None:
-    """view3d.png: :func:`figure_3d` as a PNG."""
-    save_png(figure_3d(scenario, waypoints_abs, flight, title), path)
-
-
-def plot_top(
-    scenario: Scenario,
-    waypoints_abs: FloatArray,
-    flight: FloatArray | None,
-    path: str | os.PathLike[str],
-    title: str = "",
-) -> None:
-    """top.png: :func:`figure_top` as a PNG."""
-    save_png(figure_top(scenario, waypoints_abs, flight, title), path)
 
 
 def plot_convergence(
