@@ -166,3 +166,38 @@ def test_extrapolating_is_interp_inside_and_linear_outside() -> None:
     np.testing.assert_allclose(f([-1.0, 4.0]), [10.0 - 40.0 / 3.0, 50.0 + 40.0 / 3.0])
     g = plotting.extrapolating(fp, xp)
     np.testing.assert_allclose(g(f(np.linspace(-5.0, 8.0, 27))), np.linspace(-5.0, 8.0, 27))
+
+
+def test_cylinders_look_as_plot_surface_drew_them() -> None:
+    """draw_cylinders_3d builds the side quads itself: the picture is plot_surface's, pixel for pixel."""
+    sc = default_scenario()
+
+    def picture(draw) -> np.ndarray:
+        fig = Figure(figsize=(4, 3.5), dpi=80)
+        ax: Any = fig.add_subplot(projection="3d")
+        ax.computed_zorder = False
+        draw(ax)
+        plotting.finish_3d(ax, sc, float(sc.obstacles.top.max()) * 1.05)
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())
+
+    def surfaces(ax: Any) -> None:
+        o = sc.obstacles
+        theta = np.linspace(0, 2 * np.pi, 25)
+        for k in range(o.count):
+            xs = o.cx[k] + o.radius[k] * np.cos(theta)
+            ys = o.cy[k] + o.radius[k] * np.sin(theta)
+            zz = np.repeat(np.array([o.base[k], o.top[k]])[:, None], theta.size, axis=1)
+            ax.plot_surface(
+                *(np.tile(xs, (2, 1)), np.tile(ys, (2, 1)), zz),
+                color=plotting.OBSTACLE_COLOUR,
+                alpha=0.55,
+                linewidth=0,
+                shade=True,
+                zorder=2,
+            )
+            ax.plot(xs, ys, np.full_like(xs, o.top[k]), color=plotting.OBSTACLE_COLOUR, lw=0.8, zorder=2)
+
+    assert sc.obstacles.count >= 2
+    np.testing.assert_array_equal(picture(lambda ax: plotting.draw_cylinders_3d(ax, sc)), picture(surfaces))

@@ -19,6 +19,7 @@ from matplotlib.colors import LightSource
 from matplotlib.figure import Figure  # not pyplot: the figures are only saved, and pyplot takes long to import
 from matplotlib.patches import Circle
 from mpl_toolkits.mplot3d import proj3d
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from numpy.typing import NDArray
 
 from .scenario import Scenario
@@ -115,24 +116,20 @@ def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS)
 
 
 def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
-    """The obstacles as closed cylinders from their base to their top."""
+    """The obstacles as cylinders from their base to their top: shaded sides and the top rim."""
     o = scenario.obstacles
     theta = np.linspace(0, 2 * np.pi, 25)
+    xs = o.cx[:, None] + o.radius[:, None] * np.cos(theta)
+    ys = o.cy[:, None] + o.radius[:, None] * np.sin(theta)
     for k in range(o.count):
-        xs = o.cx[k] + o.radius[k] * np.cos(theta)
-        ys = o.cy[k] + o.radius[k] * np.sin(theta)
-        zz = np.array([o.base[k], o.top[k]])
-        ax.plot_surface(
-            np.tile(xs, (2, 1)),
-            np.tile(ys, (2, 1)),
-            np.repeat(zz[:, None], theta.size, axis=1),
-            color=OBSTACLE_COLOUR,
-            alpha=alpha,
-            linewidth=0,
-            shade=True,
-            zorder=2,
-        )
-        ax.plot(xs, ys, np.full_like(xs, o.top[k]), color=OBSTACLE_COLOUR, lw=0.8, zorder=2)
+        bottom = np.stack([xs[k], ys[k], np.full_like(theta, o.base[k])], axis=1)
+        top = np.stack([xs[k], ys[k], np.full_like(theta, o.top[k])], axis=1)
+        # The side quads plot_surface makes of the two rings (same corner order, so the same normals and
+        # shading), without its Python polygon loop and its rescaling of the view (finish_3d sets the limits).
+        sides = np.stack([bottom[:-1], bottom[1:], top[1:], top[:-1]], axis=1)
+        body = Poly3DCollection(sides, facecolors=OBSTACLE_COLOUR, alpha=alpha, linewidth=0, shade=True, zorder=2)
+        ax.add_collection3d(body, autolim=False)
+        ax.plot(top[:, 0], top[:, 1], top[:, 2], color=OBSTACLE_COLOUR, lw=0.8, zorder=2)
 
 
 def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
