@@ -191,14 +191,15 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: i
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
     o, c = scenario.obstacles, scenario.cost
     keep_out = scenario.keep_out() if scenario.safety.obstacle_margin > 0 else None
+    # add_artist, not add_patch: the limits are set below, and add_patch would grow the data limits per circle.
     for k in range(o.count):
-        ax.add_patch(Circle((o.cx[k], o.cy[k]), o.radius[k], color=OBSTACLE_COLOUR, alpha=0.6, lw=0))
+        ax.add_artist(Circle((o.cx[k], o.cy[k]), o.radius[k], color=OBSTACLE_COLOUR, alpha=0.6, lw=0))
         if threat_ring:
             ring = o.radius[k] + c.uav_size + c.danger_distance
-            ax.add_patch(Circle((o.cx[k], o.cy[k]), ring, fill=False, ls="--", color=OBSTACLE_COLOUR, lw=0.9))
+            ax.add_artist(Circle((o.cx[k], o.cy[k]), ring, fill=False, ls="--", color=OBSTACLE_COLOUR, lw=0.9))
         if keep_out is not None:
-            ax.add_patch(Circle((o.cx[k], o.cy[k]), keep_out.radius[k], fill=False, ls=":", color="k", lw=0.8))
-        ax.annotate(f"{o.height[k]:g}", (o.cx[k], o.cy[k]), ha="center", va="center", fontsize=7, color="w")
+            ax.add_artist(Circle((o.cx[k], o.cy[k]), keep_out.radius[k], fill=False, ls=":", color="k", lw=0.8))
+        ax.text(o.cx[k], o.cy[k], f"{o.height[k]:g}", ha="center", va="center", fontsize=7, color="w")
     ax.set_xlim(*scenario.terrain.x_range)
     ax.set_ylim(*scenario.terrain.y_range)
     ax.set_aspect("equal")
