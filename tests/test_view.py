@@ -93,32 +93,6 @@ def test_page_holds_exactly_what_plotly_makes_of_the_figure(two_results: list[Pa
     assert (Path(plotly.__file__).parent / "package_data" / "plotly.min.js").read_text(encoding="utf-8") in html
 
 
-@pytest.mark.parametrize(
-    "array",
-    [
-        np.linspace(0.0, 1.0, 7),
-        np.arange(12.0).reshape(3, 4)[:, ::2],  # 2-D and not contiguous
-        np.arange(6, dtype=np.float32),
-        np.array([-200, 5]),  # int64 -> int16
-        np.array([2**40, 1]),  # int64 beyond int32: left as an array
-        np.array([70_000], dtype=np.uint64),  # -> uint32
-        np.arange(4, dtype=np.uint8),
-        np.array([1.5], dtype=np.float16),  # no typed array: left as an array
-    ],
-)
-def test_typed_arrays_are_plotlys_own(array: np.ndarray) -> None:
-    """view.typed_array_spec, plotly's to_typed_array_spec without narwhals, encodes every array as plotly does."""
-    from _plotly_utils.utils import to_typed_array_spec
-
-    from uavplan.view import typed_array_spec
-
-    ours, theirs = typed_array_spec(array), to_typed_array_spec(array)
-    if isinstance(theirs, dict):
-        assert ours == theirs
-    else:
-        assert isinstance(ours, np.ndarray) and ours.dtype == theirs.dtype and np.array_equal(ours, theirs)
-
-
 def test_view_page_is_self_contained(two_results: list[Path], tmp_path: Path) -> None:
     out = write_view_files(two_results, tmp_path / "plan.html")
     html = out.read_text(encoding="utf-8")

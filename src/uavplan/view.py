@@ -13,7 +13,6 @@ validating ``plotly.graph_objects`` costs more than the rest of ``plan --out`` p
 
 from __future__ import annotations
 
-import base64
 import hashlib
 import importlib.util
 import json
@@ -230,41 +229,16 @@ def figure(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> Any:
     return go.Figure(figure_spec(scenario, curves, title))
 
 
-#: plotly.js's typed-array dtypes (plotly's ``_plotly_utils.utils.plotlyjsShortTypes``).
-_TYPED = {"int8": "i1", "uint8": "u1", "int16": "i2", "uint16": "u2", "int32": "i4", "uint32": "u4", "float32": "f4"}
-_TYPED["float64"] = "f8"
-
-
-def typed_array_spec(v: NDArray[Any]) -> Any:
-    """A numeric numpy array as a plotly.js typed array, as plotly's ``to_typed_array_spec`` makes it.
-
-    plotly's own function goes through narwhals for every array (and imports it first); this is its numpy
-    branch (tests/test_view.py checks the two agree).
-    """
-    if v.dtype.kind in "iu" and v.dtype.itemsize == 8:
-        # 64-bit integers shrink to the smallest type that holds them (plotly.js has no 64-bit typed arrays).
-        lo, hi = int(v.min()), int(v.max())
-        fits = [t for t in (f"{v.dtype.kind}{n}" for n in (1, 2, 4)) if np.iinfo(t).min <= lo and hi <= np.iinfo(t).max]
-        if not fits:
-            return v
-        v = v.astype(fits[0])
-    code = _TYPED.get(str(v.dtype))
-    if code is None:
-        return v
-    spec = {"dtype": code, "bdata": base64.b64encode(np.ascontiguousarray(v).tobytes()).decode("ascii")}
-    if v.ndim > 1:
-        spec["shape"] = str(v.shape)[1:-1]
-    return spec
-
-
 def _typed_arrays(value: Any) -> Any:
     """``value`` with its numeric numpy arrays as plotly.js typed arrays, as plotly's validation makes them."""
+    from _plotly_utils.utils import to_typed_array_spec  # plotly's own converter (installed with plotly)
+
     if isinstance(value, dict):
         return {k: _typed_arrays(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_typed_arrays(v) for v in value]
     if isinstance(value, np.ndarray):
-        return typed_array_spec(value) if value.dtype.kind in "iuf" and value.size else value.tolist()
+        return to_typed_array_spec(value) if value.dtype.kind in "iuf" and value.size else value.tolist()
     return value
 
 
