@@ -79,3 +79,45 @@ def test_path_csv_of_a_plan_with_margins_scores_the_same_with_the_same_options(
     row = _cost_json(monkeypatch, capsys, "-w", csv_file, "--margin", "8", "--ground-clearance", "110")
     terms = plan.result.info["terms"]
     assert row["feasible"] == terms["feasible"] and row["total"] == terms["total"]
+
+
+def test_json_text_reads_back_exactly_with_a_point_per_line() -> None:
+    from uavplan.files import json_text
+
+    rng = np.random.default_rng(7)
+    points = (rng.standard_normal((50, 3)) * 10.0 ** rng.integers(-300, 300, (50, 3))).tolist()
+    doc = {
+        "name": "x",
+        "n": 3,
+        "flag": True,
+        "nothing": None,
+        "start": [0.1, 1e-320, -2.5e300],
+        "path": points,
+        "mixed": [1, "a", {"k": [1.5]}],
+        "empty": [],
+        "rows": [[], [1]],
+        "nested": {"deep": {"p": [[1, 2.0]]}},
+        7: "int key",
+    }
+    text = json_text(doc)
+    back = json.loads(text)
+    want = json.loads(json.dumps(doc))  # json's own reading, int keys as strings
+    assert back == want
+    assert back["path"] == points  # every float bit for bit
+    lines = text.splitlines()
+    assert sum(line.strip().startswith("[") and line.strip().rstrip(",").endswith("]") for line in lines) >= 50
+    assert f"  {json.dumps(points[0])}," in lines  # one point per line, indented inside its list
+    for bad in ({"a": float("nan")}, {"p": [[1.0, float("inf")]]}, [float("-inf")]):
+        with pytest.raises(ValueError):
+            json_text(bad)
+
+
+def test_result_json_lists_the_flight_path_a_sample_per_line(tmp_path: Path) -> None:
+    plan = plan_path(default_scenario(), "acosrar", pop_size=20, iterations=3, seed=1)
+    write_plan(plan, tmp_path, figures=False)
+    text = (tmp_path / "result.json").read_text()
+    saved = json.loads(text)
+    samples = saved["flight_path"]
+    assert len(samples) > 100
+    assert text.count("\n") < 2 * len(samples) + 400  # not a number per line
+    assert np.array_equal(np.asarray(samples), np.asarray(plan.flight_path))

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from .errors import OutputPathError, UavplanError
 
@@ -72,6 +74,39 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return out
+
+
+def json_text(doc: Any) -> str:
+    """``doc`` as JSON text for people and programs: objects indented, each list of numbers on one line.
+
+    A list of points (lists of numbers) gets one point per line. Floats are written as ``repr``, so they
+    read back exactly; NaN and infinities raise ValueError, as ``json.dumps(..., allow_nan=False)``.
+    Numeric lists go through json's C encoder in one call each (``indent`` makes json use its
+    Python encoder for everything: a plan's 16,000-sample flight path took 60 ms that way).
+    """
+    return _json_value(doc, "") + "\n"
+
+
+def _json_value(value: Any, pad: str) -> str:
+    inner = pad + " "
+    if isinstance(value, dict):
+        if not value:
+            return "{}"
+        # json's own spelling of a key (it turns numbers and booleans into strings)
+        items = (f"{inner}{json.dumps({k: 0})[1:-4]}: {_json_value(v, inner)}" for k, v in value.items())
+        return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+    if isinstance(value, list | tuple) and value:
+        if all(_is_number(v) for v in value):
+            return json.dumps(value, allow_nan=False)
+        if all(isinstance(v, list | tuple) and v and all(_is_number(u) for u in v) for v in value):
+            rows = json.dumps(value, allow_nan=False)[1:-1]  # "[a, b], [c, d]": no strings, so "], [" splits rows
+            return "[\n" + inner + rows.replace("], [", "],\n" + inner + "[") + "\n" + pad + "]"
+        return "[\n" + ",\n".join(inner + _json_value(v, inner) for v in value) + "\n" + pad + "]"
+    return json.dumps(value, allow_nan=False)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def _umask() -> int:

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from typing import Any
 from xml.sax.saxutils import escape
 
 from ..errors import ExportError
+from ..files import json_text
 from .mission import Mission
 
 
@@ -68,7 +68,7 @@ def geojson_document(mission: Mission) -> dict[str, Any]:
 
 def geojson_text(mission: Mission) -> str:
     """The GeoJSON file's text (floats as repr)."""
-    return json.dumps(geojson_document(mission), indent=1, allow_nan=False) + "\n"
+    return json_text(geojson_document(mission))
 
 
 def _coords(points: list[tuple[float, float, float]]) -> str:
