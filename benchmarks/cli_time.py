@@ -21,6 +21,9 @@ this script once per version (``PYTHONPATH=/path/to/other/src``) back to back, o
 ``--baseline-src /path/to/other/src``: every row then alternates the two versions run by run and
 prints both medians and their ratio.
 
+Both versions' ``.pyc`` files are written before anything is timed (as an installation has them,
+also where ``PYTHONDONTWRITEBYTECODE`` is set).
+
 ``--cost-stages`` times only the ``cost --json`` run: end to end (paths/s, peak RSS) and split into its
 stages (imports, DEM, numba's first cache load, parsing, cost, JSON), each version in fresh processes.
 
@@ -315,6 +318,18 @@ def figure_stages(args: argparse.Namespace) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
+def compile_bytecode(baseline_src: str | None) -> None:
+    """Write the .pyc files of the measured versions first, as a user's installation has them.
+
+    Under ``PYTHONDONTWRITEBYTECODE`` (set on some machines) every process would otherwise compile
+    the sources it imports again, 0.05-0.1 s of each measured call and more for an edited tree.
+    """
+    import uavplan
+
+    trees = [*uavplan.__path__, *([baseline_src] if baseline_src else [])]
+    subprocess.run([sys.executable, "-m", "compileall", "-q", *map(str, trees)], check=True, stdout=subprocess.DEVNULL)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -330,6 +345,8 @@ def main() -> None:
     if args.write_paths:
         _write_paths(Path(args.write_paths[0]), int(args.write_paths[1]))
         return
+    if not (args.stages_child or args.figures_child):
+        compile_bytecode(args.baseline_src)
     if args.stages_child:
         _cost_stages(Path(args.stages_child))
         return
