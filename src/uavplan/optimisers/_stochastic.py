@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import gamma
@@ -36,9 +38,9 @@ def _draw(
     rng: np.random.Generator, kind: int, shape: tuple[int, ...] | int, loc: float = 0.0, scale: float = 1.0
 ) -> FloatArray:
     """Draws of ``kind`` into a new array of ``shape``."""
-    out = np.empty(shape)
-    kernels = numba_module("_random_numba") if out.size >= _KERNEL_MIN_DRAWS else None
+    kernels = numba_module("_random_numba") if math.prod(np.atleast_1d(shape)) >= _KERNEL_MIN_DRAWS else None
     if kernels is not None:
+        out = np.empty(shape)
         kernels.fill(rng, kind, float(loc), float(scale), out.reshape(-1))
         return out
     if kind == _STANDARD_NORMAL:
