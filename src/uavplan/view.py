@@ -39,9 +39,6 @@ CYLINDER_SIDES = 40
 COLOURS = ("#1f4fd1", "#d1371f", "#1fa34a", "#9b1fd1", "#d18a1f", "#1fb8c9", "#7a7a7a", "#c91f8c")
 #: Set on <body> once plotly has drawn the page: the number of traces (the browser test reads it).
 DRAWN_ATTRIBUTE = "data-uavplan-traces"
-#: plotly's "RdYlGn" (ColorBrewer), the terrain colours of the PNG figures (``plotting.TERRAIN_CMAP``).
-_RDYLGN = "165,0,38 215,48,39 244,109,67 253,174,97 254,224,139 255,255,191 217,239,139 166,217,106 102,189,99"
-TERRAIN_COLOURSCALE = [[i / 10, f"rgb({c})"] for i, c in enumerate(f"{_RDYLGN} 26,152,80 0,104,55".split())]
 PAGE_CONFIG = {"displaylogo": False, "responsive": True}
 PLOT_ID = "uavplan-view"
 
@@ -117,14 +114,19 @@ def _hover(scenario: Scenario, pts: FloatArray) -> FloatArray:
 
 def figure_spec(scenario: Scenario, curves: Sequence[Curve], title: str = "") -> dict[str, Any]:
     """The plotly figure of a scenario and the curves drawn over it, as plain dicts (arrays as numpy arrays)."""
+    # plotly's ColorBrewer "RdYlGn", the terrain colours of the PNG figures (plotting.TERRAIN_CMAP), spelled out
+    # because the page is written unvalidated and plotly.js itself knows no such name.
+    from _plotly_utils.colors.colorbrewer import RdYlGn
+
     gx, gy, gz = scenario.terrain.grid(SURFACE_CELLS)
+    terrain_colours = [[i / (len(RdYlGn) - 1), c] for i, c in enumerate(RdYlGn)]
     traces: list[dict[str, Any]] = [
         {
             "type": "surface",
             "x": gx[0],
             "y": gy[:, 0],
             "z": gz,
-            "colorscale": TERRAIN_COLOURSCALE,
+            "colorscale": terrain_colours,
             "showscale": False,
             "opacity": 0.95,
             "name": "terrain",
