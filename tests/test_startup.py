@@ -31,8 +31,8 @@ def test_cli_import_and_help_load_no_numerics() -> None:
 
 
 def test_warmup_compiles_every_kernel_signature_a_plan_and_a_cost_evaluation_use() -> None:
-    """After ``warm_up`` a plan (paper settings and the default's) and a cost evaluation add no kernel signature,
-    so the very first ``uavplan plan`` after ``uavplan warmup`` finds everything in numba's cache."""
+    """After ``warm_up`` a plan (paper settings and the default's), a cost evaluation and ``cost --json``'s reading
+    and writing add no kernel signature, so the first command after ``uavplan warmup`` finds everything cached."""
     code = (
         "import json, numpy as np\n"
         "from uavplan.warmup import kernel_signatures, warm_up\n"
@@ -46,6 +46,15 @@ def test_warmup_compiles_every_kernel_signature_a_plan_and_a_cost_evaluation_use
         "for s in (paper_like, sc):\n"
         "    plan = plan_path(s, 'acosrar', pop_size=100, iterations=20, seed=3)\n"
         "    evaluate_paths(s, plan.points[None, 1:-1])\n"
+        "# uavplan cost --json: the CSV reader and the JSON writer\n"
+        "import pathlib, tempfile\n"
+        "from uavplan.cost import evaluate_grouped\n"
+        "from uavplan.pathio import read_waypoint_table\n"
+        "csv = pathlib.Path(tempfile.mkdtemp()) / 'p.csv'\n"
+        "csv.write_text('path,x,y,z\\n' + ''.join(f'{i},{x!r},{y!r},{z!r}\\n' for i in (1, 2)\n"
+        "                for x, y, z in plan.points[1:-1].tolist()))\n"
+        "t = read_waypoint_table(csv, sc.terrain, start=sc.start, goal=sc.goal)\n"
+        "evaluate_grouped(sc, t.points, t.starts, t.counts).json_text(t.ids)\n"
         "print(json.dumps([len(before), before == kernel_signatures()]))\n"
     )
     count, unchanged = json.loads(_run(code).splitlines()[-1])

@@ -82,7 +82,7 @@ def warm_up() -> WarmUp:
         rows = [f"1,{x!r},{y!r},{z!r}" for x, y, z in np.asarray(plan.points[1:-1]).tolist()]
         csv.write_text("path,x,y,z\n" + "\n".join(rows) + "\n", encoding="utf-8")
         table = read_waypoint_table(csv, scenario.terrain, start=scenario.start, goal=scenario.goal)
-    evaluate_grouped(scenario, table.points, table.starts, table.counts)
+    evaluate_grouped(scenario, table.points, table.starts, table.counts).json_text(table.ids)  # cost --json's writer
     compiled, loaded = _cache_counts()
     return WarmUp(time.perf_counter() - tic, compiled, loaded)
 
