@@ -20,10 +20,10 @@ def fill(rng, kind, loc, scale, out):
     One kernel for the three (one compilation). numpy's normal(0, 1) is not standard_normal in one
     case: it turns a draw of -0.0 into 0.0 + 1.0 * -0.0 = +0.0, so the two stay apart here too.
     """
-    if kind == 0:
+    if kind == STANDARD_NORMAL:
         for i in range(out.size):
             out[i] = rng.standard_normal()
-    elif kind == 1:
+    elif kind == NORMAL:
         for i in range(out.size):
             out[i] = loc + scale * rng.standard_normal()
     else:
