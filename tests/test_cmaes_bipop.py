@@ -88,8 +88,8 @@ def test_default_is_uncapped_bipop_whose_first_run_ends_by_tolfun_rel() -> None:
 
 
 def test_bipop_uncapped_first_run_follows_cma() -> None:
-    """bipop_first_share = 1: the first run stops only by cma's criteria (here: it converges early)."""
-    res, _ = _bipop(12_000, 1, bipop_first_share=1.0)
+    """bipop_first_share = 1 and tolfun_rel off: the first run stops only by cma's criteria (it converges early)."""
+    res, _ = _bipop(12_000, 1, bipop_first_share=1.0, tolfun_rel=0.0)
     runs = res.info["cma_runs"]
     assert runs[0]["popsize"] == default_popsize(DIM) and len(runs) > 2
     assert {r["regime"] for r in runs} == {"small", "large"}

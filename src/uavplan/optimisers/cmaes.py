@@ -536,7 +536,7 @@ class Cmaes(Optimiser):
                 popsize = max(2, round(lam_large * p.ipop_factor**large_runs))
                 lam_last_large = popsize
                 large_runs += 1
-                sigma0, maxiter = p.sigma0, math.inf  # a large run stops by cma's own criteria only
+                sigma0, maxiter = p.sigma0, math.inf  # a large run has no iteration cap: cma's criteria and tolfun_rel stop it
 
 
 register(
