@@ -6,6 +6,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from test_cli_cost import run_main  # the in-process CLI runner the CLI tests share
@@ -31,8 +32,9 @@ def test_cli_import_and_help_load_no_numerics() -> None:
 
 
 def test_warmup_compiles_every_kernel_signature_a_plan_and_a_cost_evaluation_use() -> None:
-    """After ``warm_up`` a plan (paper settings and the default's), a cost evaluation and ``cost --json``'s reading
-    and writing add no kernel signature, so the first command after ``uavplan warmup`` finds everything cached."""
+    """After ``warm_up`` an ACOSRA_R plan (paper settings and the default's), a CMA-ES plan, a cost evaluation
+    and ``cost --json``'s reading and writing add no kernel signature: the first command after ``uavplan warmup``
+    finds everything in numba's cache."""
     code = (
         "import json, numpy as np\n"
         "from uavplan.warmup import kernel_signatures, warm_up\n"
@@ -46,6 +48,7 @@ def test_warmup_compiles_every_kernel_signature_a_plan_and_a_cost_evaluation_use
         "for s in (paper_like, sc):\n"
         "    plan = plan_path(s, 'acosrar', pop_size=100, iterations=20, seed=3)\n"
         "    evaluate_paths(s, plan.points[None, 1:-1])\n"
+        "plan_path(sc, 'cmaes', pop_size=20, iterations=3, seed=3)\n"
         "# uavplan cost --json: the CSV reader and the JSON writer\n"
         "import pathlib, tempfile\n"
         "from uavplan.cost import evaluate_grouped\n"
@@ -59,6 +62,14 @@ def test_warmup_compiles_every_kernel_signature_a_plan_and_a_cost_evaluation_use
     )
     count, unchanged = json.loads(_run(code).splitlines()[-1])
     assert count >= 8 and unchanged
+
+
+def test_warmup_knows_every_kernel_module() -> None:
+    """Every numba kernel module of the package is one ``warm_up`` compiles and counts."""
+    import uavplan.warmup
+
+    package = Path(uavplan.warmup.__file__).parent
+    assert sorted(p.stem for p in package.glob("_*_numba.py")) == sorted(uavplan.warmup.KERNEL_MODULES)
 
 
 def test_warmup_command_says_it_in_one_line(

@@ -18,8 +18,8 @@ from types import ModuleType
 
 import numpy as np
 
-#: The kernel modules a plan or a cost evaluation uses (``uavplan.<name>``).
-KERNEL_MODULES = ("_path_numba", "_cost_numba", "_csv_numba", "_random_numba")
+#: The kernel modules a plan (ACOSRA_R and the other optimisers) or a cost evaluation uses (``uavplan.<name>``).
+KERNEL_MODULES = ("_path_numba", "_cost_numba", "_csv_numba", "_random_numba", "_cmaes_numba")
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,7 @@ def warm_up() -> WarmUp:
     """Run every kernel a plan and a cost evaluation use once, so that numba compiles (or loads) and caches them."""
     from .cost import evaluate_grouped
     from .optimisers._stochastic import _KERNEL_MIN_DRAWS, standard_normal
+    from .optimisers.cmaes import linquad_unit
     from .pathio import read_waypoint_table
     from .planner import plan_path
     from .repair import repair_waypoints
@@ -77,6 +78,7 @@ def warm_up() -> WarmUp:
     for operator in ("x", "y", "z"):
         repair_waypoints(scenario, inside, operator, np.random.default_rng(0))
     standard_normal(np.random.default_rng(0), _KERNEL_MIN_DRAWS)  # a tiny plan's draws are all below the threshold
+    linquad_unit(np.zeros((2, scenario.n_waypoints * 3)))  # CMA-ES's box transformation, the type its ask gives
     with tempfile.TemporaryDirectory(prefix="uavplan-warmup-") as tmp:
         csv = Path(tmp) / "paths.csv"
         rows = [f"1,{x!r},{y!r},{z!r}" for x, y, z in np.asarray(plan.points[1:-1]).tolist()]

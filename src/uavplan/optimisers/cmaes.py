@@ -159,7 +159,8 @@ def linquad_unit(y: FloatArray, margin: float = 0.05) -> FloatArray:
     if kernels is None or y.ndim != 2:
         return linquad_unit_numpy(y, margin)
     y = np.ascontiguousarray(y)
-    return np.asarray(kernels.linquad_unit(y, float(margin), np.empty_like(y)))
+    out: FloatArray = kernels.linquad_unit(y, float(margin), np.empty_like(y))
+    return out
 
 
 @dataclass(frozen=True)
@@ -536,7 +537,8 @@ class Cmaes(Optimiser):
                 popsize = max(2, round(lam_large * p.ipop_factor**large_runs))
                 lam_last_large = popsize
                 large_runs += 1
-                sigma0, maxiter = p.sigma0, math.inf  # a large run has no iteration cap: cma's criteria and tolfun_rel stop it
+                # a large run has no iteration cap: cma's criteria and tolfun_rel stop it
+                sigma0, maxiter = p.sigma0, math.inf
 
 
 register(
