@@ -4,6 +4,7 @@ flight-path smoothing of a paper:1 plan."""
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -103,7 +104,9 @@ def test_two_sites_give_the_segment() -> None:
     ("x", "y", "w", "p", "needle"),
     [
         ([1.0], [[0.0, 0.0, 0.0]], None, 0.5, "at least 2"),
-        ([1.0, 2.0, 3.0], np.zeros((2, 3)), None, 0.5, "3 rows"),
+        ([1.0, 2.0, 3.0], np.zeros((2, 3)), None, 0.5, "N = 3 rows"),
+        ([1.0, 2.0, 3.0], np.zeros((3, 2, 3)), None, 0.5, "(N,) or (N, d)"),
+        ([1.0, 2.0, 3.0], 0.0, None, 0.5, "(N,) or (N, d)"),
         ([1.0, 2.0, 2.0], np.zeros((3, 3)), None, 0.5, "strictly increasing"),
         ([1.0, 2.0, 3.0], np.zeros((3, 3)), [1.0, 0.0, 1.0], 0.5, "positive weights"),
         ([1.0, 2.0, 3.0], np.zeros((3, 3)), [1.0, 1.0], 0.5, "positive weights"),
@@ -112,7 +115,7 @@ def test_two_sites_give_the_segment() -> None:
     ],
 )
 def test_bad_input_is_refused(x: Any, y: Any, w: Any, p: float, needle: str) -> None:
-    with pytest.raises(ValueError, match=needle.replace("[", r"\[").replace("]", r"\]")):
+    with pytest.raises(ValueError, match=re.escape(needle)):
         smoothing_spline(x, y, w, p)
 
 

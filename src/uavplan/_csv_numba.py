@@ -165,7 +165,9 @@ def parse_rows(buf, start, pow10, bounds):
                 ids[row] = -mant if neg else mant
             else:
                 if mant <= _EXACT or frac == 0:
-                    v = mant / pow10[frac]  # exact operands: one correctly rounded division (Clinger)
+                    # One correctly rounded division of exact operands (Clinger); for frac == 0 a mantissa
+                    # above 2**53 is rounded once, half to even, as float() rounds it.
+                    v = mant / pow10[frac]
                 else:
                     v = long_quotient(mant, pow10[frac], fbox, ubox)
                     if np.isnan(v):
@@ -367,7 +369,8 @@ def _put_int(buf, at, v):
 
 @njit(cache=True)
 def _put_digits(buf, at, digits, nd, dot_after):
-    """Write the ``nd`` digits of ``digits`` at ``buf[at:]``, a "." after the first ``dot_after`` (0 < it < nd)."""
+    """Write the ``nd`` digits of ``digits`` at ``buf[at:]``, with a "." after the first ``dot_after`` of them
+    when 0 < dot_after < nd (no dot otherwise)."""
     dot = 0 < dot_after < nd
     end = at + nd + (1 if dot else 0)
     p = end - 1

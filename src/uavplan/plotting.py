@@ -43,8 +43,9 @@ PNG_COMPRESSION = 3
 def write_png(rgba: NDArray[np.uint8], path: str | os.PathLike[str], dpi: float) -> None:
     """An (h, w, 4) 8-bit image as a PNG: RGB when it is opaque (as figures are), else RGBA; dpi in pHYs.
 
-    Rows are left unfiltered: for these flat-coloured figures zlib alone encodes about three times faster than
-    PIL's adaptive row filters, and into smaller files.
+    Rows are left unfiltered: for these flat-coloured figures zlib alone encodes about twice as fast as PIL's
+    adaptive row filters, into files of about the same size (plan's three figures: 222/158/33 kB against PIL's
+    227/186/26 kB).
     """
     height, width = rgba.shape[:2]
     opaque = bool((rgba[..., 3] == 255).all())

@@ -62,12 +62,12 @@ def smoothing_spline(x: ArrayLike, y: ArrayLike, weights: ArrayLike | None = Non
     xs = np.asarray(x, dtype=np.float64)
     ys = np.asarray(y, dtype=np.float64)
     scalar = ys.ndim == 1
-    ys = ys.reshape(ys.shape[0], -1) if ys.ndim else ys
     n = xs.shape[0] if xs.ndim == 1 else 0
     if xs.ndim != 1 or n < 2:
         raise ValueError(f"smoothing spline: the sites must be a vector of at least 2 values, got shape {xs.shape}")
-    if ys.ndim != 2 or ys.shape[0] != n:
-        raise ValueError(f"smoothing spline: the data must have {n} rows (one per site), got shape {ys.shape}")
+    if ys.ndim not in (1, 2) or ys.shape[0] != n:
+        raise ValueError(f"smoothing spline: the data must be (N,) or (N, d) with N = {n} rows, got shape {ys.shape}")
+    ys = ys.reshape(n, -1)
     w = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
     if w.shape[0] != n or not np.all(w > 0.0) or not np.all(np.isfinite(w)):
         raise ValueError(f"smoothing spline: need {n} finite positive weights, got {w.shape[0]}")
