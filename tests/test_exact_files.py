@@ -81,8 +81,8 @@ def test_path_csv_of_a_plan_with_margins_scores_the_same_with_the_same_options(
     assert row["feasible"] == terms["feasible"] and row["total"] == terms["total"]
 
 
-def test_json_text_reads_back_exactly_with_a_point_per_line() -> None:
-    from uavplan.files import json_text
+def test_readable_json_reads_back_exactly_with_a_point_per_line() -> None:
+    from uavplan.files import readable_json
 
     rng = np.random.default_rng(7)
     points = (rng.standard_normal((50, 3)) * 10.0 ** rng.integers(-300, 300, (50, 3))).tolist()
@@ -99,7 +99,7 @@ def test_json_text_reads_back_exactly_with_a_point_per_line() -> None:
         "nested": {"deep": {"p": [[1, 2.0]]}},
         7: "int key",
     }
-    text = json_text(doc)
+    text = readable_json(doc)
     back = json.loads(text)
     want = json.loads(json.dumps(doc))  # json's own reading, int keys as strings
     assert back == want
@@ -109,7 +109,7 @@ def test_json_text_reads_back_exactly_with_a_point_per_line() -> None:
     assert f"  {json.dumps(points[0])}," in lines  # one point per line, indented inside its list
     for bad in ({"a": float("nan")}, {"p": [[1.0, float("inf")]]}, [float("-inf")]):
         with pytest.raises(ValueError):
-            json_text(bad)
+            readable_json(bad)
 
 
 def test_result_json_lists_the_flight_path_a_sample_per_line(tmp_path: Path) -> None:

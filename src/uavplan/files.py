@@ -76,7 +76,7 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     return out
 
 
-def json_text(doc: Any) -> str:
+def readable_json(doc: Any) -> str:
     """``doc`` as JSON text for people and programs: objects indented, each list of numbers on one line.
 
     A list of points (lists of numbers) gets one point per line. Floats are written as ``repr``, so they

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import BudgetError, ParameterError
-from .files import json_text, prepare_output_dir, try_write
+from .files import prepare_output_dir, readable_json, try_write
 from .geometry import absolute
 from .georef import terrain_record
 from .limits import check_batch, check_budget
@@ -270,7 +270,7 @@ def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bo
     files = {"path": out / "path.csv", "result": out / "result.json"}
     write_path_csv(files["path"], plan.points, plan.scenario.terrain)
     doc = plan.to_dict()
-    files["result"].write_text(json_text(doc), encoding="utf-8")
+    files["result"].write_text(readable_json(doc), encoding="utf-8")
     failed: dict[str, str] = {}
     if figures:
         from . import plotting  # matplotlib loads only when figures are written

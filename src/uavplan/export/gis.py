@@ -6,7 +6,7 @@ from typing import Any
 from xml.sax.saxutils import escape
 
 from ..errors import ExportError
-from ..files import json_text
+from ..files import readable_json
 from .mission import Mission
 
 
@@ -68,7 +68,7 @@ def geojson_document(mission: Mission) -> dict[str, Any]:
 
 def geojson_text(mission: Mission) -> str:
     """The GeoJSON file's text (floats as repr)."""
-    return json_text(geojson_document(mission))
+    return readable_json(geojson_document(mission))
 
 
 def _coords(points: list[tuple[float, float, float]]) -> str:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 import time
@@ -14,6 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..files import readable_json
 from ..geometry import above_ground, cylinder_clearance
 from ..limits import check_flight_steps
 from ..scenario import Scenario
@@ -263,5 +263,5 @@ def write_flight_json(flight: Flight, path: str | os.PathLike[str], extra: dict[
             return [clean(v) for v in obj]
         return obj
 
-    out.write_text(json.dumps(clean(flight_record(flight, extra)), indent=2) + "\n", encoding="utf-8")
+    out.write_text(readable_json(clean(flight_record(flight, extra))), encoding="utf-8")
     return out
