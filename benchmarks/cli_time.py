@@ -215,8 +215,7 @@ def cost_stages(args: argparse.Namespace) -> None:
     tmp = Path(tempfile.mkdtemp(prefix="uavplan-cost-"))
     csv = tmp / "paths.csv"
     write_paths(csv, args.cost_paths)
-    versions = {"new": ""} if not args.baseline_src else {"base": args.baseline_src, "new": ""}
-    envs = {k: {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "PYTHONPATH": v} for k, v in versions.items()}
+    envs = version_envs(args.baseline_src)
     cmd = [str(BIN), "cost", "-s", "paper:1", "-w", str(csv), "--json"]
     child = [sys.executable, __file__, "--stages-child", str(csv)]
     for env in envs.values():
@@ -289,8 +288,7 @@ def _figure_stages(out: Path) -> None:
 def figure_stages(args: argparse.Namespace) -> None:
     """The figure stages of ``plan --out`` for this version and ``--baseline-src``, alternating run by run."""
     tmp = Path(tempfile.mkdtemp(prefix="uavplan-figures-"))
-    versions = {"new": ""} if not args.baseline_src else {"base": args.baseline_src, "new": ""}
-    envs = {k: {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "PYTHONPATH": v} for k, v in versions.items()}
+    envs = version_envs(args.baseline_src)
     wall: dict[str, list[list[float]]] = {k: [] for k in envs}
     cpu: dict[str, list[list[float]]] = {k: [] for k in envs}
     for i in range(args.repeat + 1):  # the first round warms the numba caches and the page cache; not counted
@@ -318,6 +316,17 @@ def figure_stages(args: argparse.Namespace) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
+def version_envs(baseline_src: str | None) -> dict[str, dict[str, str]]:
+    """The environment of each measured version: "new" and, given ``baseline_src``, "base" from it.
+
+    Without a baseline, "new" keeps the caller's PYTHONPATH (to measure another version, set it).
+    """
+    single_threaded = {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    if not baseline_src:
+        return {"new": single_threaded}
+    return {"base": {**single_threaded, "PYTHONPATH": baseline_src}, "new": {**single_threaded, "PYTHONPATH": ""}}
+
+
 def compile_bytecode(baseline_src: str | None) -> None:
     """Write the .pyc files of the measured versions first, as a user's installation has them.
 
@@ -342,19 +351,18 @@ def main() -> None:
     ap.add_argument("--figure-stages", action="store_true", help="only the figures of plan --out, stage by stage")
     ap.add_argument("--figures-child", metavar="DIR", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    if args.write_paths:
+    if args.write_paths:  # the child modes, run by the parent ones below
         _write_paths(Path(args.write_paths[0]), int(args.write_paths[1]))
         return
-    if not (args.stages_child or args.figures_child):
-        compile_bytecode(args.baseline_src)
     if args.stages_child:
         _cost_stages(Path(args.stages_child))
         return
-    if args.cost_stages:
-        cost_stages(args)
-        return
     if args.figures_child:
         _figure_stages(Path(args.figures_child))
+        return
+    compile_bytecode(args.baseline_src)
+    if args.cost_stages:
+        cost_stages(args)
         return
     if args.figure_stages:
         figure_stages(args)
@@ -362,7 +370,7 @@ def main() -> None:
     if args.baseline_src:
         compare(args)
         return
-    env = {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    env = version_envs(None)["new"]
     tmp = Path(tempfile.mkdtemp(prefix="uavplan-cli-"))
     base, _ = median_of([sys.executable, "-c", "pass"], max(5, args.repeat))
     cpus = len(os.sched_getaffinity(0))
@@ -394,8 +402,8 @@ def main() -> None:
 
 def compare(args: argparse.Namespace) -> None:
     """Each row for the baseline version and the installed one, alternating run by run."""
-    env_new = {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "PYTHONPATH": ""}
-    env_old = {**env_new, "PYTHONPATH": args.baseline_src}
+    envs = version_envs(args.baseline_src)
+    env_old, env_new = envs["base"], envs["new"]
     tmp = Path(tempfile.mkdtemp(prefix="uavplan-cli-"))
     plan = [str(BIN), "plan", "--scenario", "paper:1"]
     for env in (env_old, env_new):
