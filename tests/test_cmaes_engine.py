@@ -11,9 +11,9 @@ from conftest import record_batch_sizes
 from uavplan._optional import numba_module
 from uavplan.optimisers import make_optimiser
 from uavplan.optimisers.cmaes import (
-    Limits,
     _BatchCma,
     _PycmaEngine,
+    converged,
     linquad_unit,
     linquad_unit_numpy,
     strategy_params,
@@ -116,9 +116,13 @@ def test_tolfun_rel_stops_a_run_whose_costs_agree_to_four_digits() -> None:
         return np.asarray(5000.0 + 1000.0 * np.sum((x - 0.3) ** 2, axis=1))
 
     def run(tolfun_rel: float, feasible: bool = True) -> _BatchCma:
-        es = _BatchCma(np.full(6, 0.9), 0.25, 10, np.random.default_rng(4), Limits(tolfun_rel=tolfun_rel))
-        while (es.countiter == 0 or not es.stop()) and es.countiter < 5000:
-            es.tell(shifted_sphere(es.ask()), feasible)
+        """The driver's loop: cma's criteria or ``converged`` on the raw costs (one infinite when not feasible)."""
+        es, done = _BatchCma(np.full(6, 0.9), 0.25, 10, np.random.default_rng(4)), False
+        while (es.countiter == 0 or not (done or es.stop())) and es.countiter < 5000:
+            f = shifted_sphere(es.ask())
+            raw = f if feasible else np.append(f[:-1], np.inf)
+            es.tell(f)
+            done = converged(raw, tolfun_rel)
         return es
 
     es = run(1e-4)

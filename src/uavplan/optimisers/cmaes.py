@@ -217,15 +217,10 @@ def _single_thread_blas() -> contextlib.AbstractContextManager[Any]:
     return threadpool_limits(limits=1, user_api="blas")
 
 
-@dataclass(frozen=True)
-class Limits:
-    """Stops of a run besides cma's own criteria: BIPOP's generation cap and the relative cost tolerance."""
-
-    maxiter: float = math.inf
-    tolfun_rel: float = 0.0  # stop when a feasible generation's costs span less than this share of |median|
-
-
-_NONE = Limits()
+def converged(f: FloatArray, tolfun_rel: float) -> bool:
+    """``tolfun_rel``'s stop (ours, not cma's): a generation without penalties whose costs span less than
+    ``tolfun_rel`` × |their median|."""
+    return bool(np.isfinite(f).all()) and float(f.max() - f.min()) < tolfun_rel * abs(float(np.median(f)))
 
 
 class _BatchCma:
@@ -238,14 +233,12 @@ class _BatchCma:
     """
 
     def __init__(
-        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, limits: Limits = _NONE
+        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, maxiter: float = math.inf
     ) -> None:
         n = x0.shape[0]
         sp = strategy_params(n, popsize)
         self.n, self.lam, self.gen = n, popsize, gen
-        self.maxiter = min(
-            limits.maxiter, 100 + 150 * (n + 3) ** 2 / math.sqrt(popsize)
-        )  # cma's default, or BIPOP's cap
+        self.maxiter = min(maxiter, 100 + 150 * (n + 3) ** 2 / math.sqrt(popsize))  # cma's default, or BIPOP's cap
         self.weights = sp.weights
         self.mu, self.mueff = sp.mu, sp.mueff
         self.c1, self.cmu, self.cc = sp.c1, sp.cmu, sp.cc
@@ -276,8 +269,6 @@ class _BatchCma:
         self.best_iter = 0
         self.flat = 0
         self.frange = math.inf
-        self.tolfun_rel = limits.tolfun_rel
-        self.feasible = False  # the last generation had no penalised member
         self.z = np.empty((0, n))
 
     def ask(self) -> FloatArray:
@@ -285,8 +276,8 @@ class _BatchCma:
         self.z = standard_normal(self.gen, (self.lam, self.n))
         return np.asarray(self.mean + self.sigma * (self.z * self.D) @ self.B.T)
 
-    def tell(self, f: FloatArray, feasible: bool = True) -> None:
-        """Update from the (finite) values of the last :meth:`ask`; ``feasible``: none of them is a penalty."""
+    def tell(self, f: FloatArray) -> None:
+        """Update from the (finite) values of the last :meth:`ask`."""
         n, mu = self.n, self.mu
         order = np.argsort(f, kind="stable")
         fs = f[order]
@@ -326,7 +317,6 @@ class _BatchCma:
             self.best_f, self.best_iter = float(fs[0]), self.countiter
         self.flat = 0 if fs[0] < fs[int(0.75 * fs.shape[0])] else self.flat + 1
         self.frange = float(fs[-1] - fs[0])
-        self.feasible = feasible
 
     def stop(self) -> bool:
         """cma's termination criteria with its default tolerances."""
@@ -338,8 +328,6 @@ class _BatchCma:
             return True
         hrange = max(self.hist) - min(self.hist)
         if (self.frange < 1e-11 and hrange < 1e-11) or (len(self.hist) > 9 and hrange < 1e-12):  # tolfun, tolfunhist
-            return True
-        if self.feasible and self.frange < self.tolfun_rel * abs(self.histmedian[0]):  # tolfun_rel
             return True
         # (array methods rather than np.all / np.any: the same booleans without their dispatch overhead)
         if float(self.D.max()) > 1e7 * max(float(self.D.min()), 1e-300):  # tolconditioncov 1e14
@@ -370,7 +358,7 @@ class _PycmaEngine:
     """The cma package's CMAEvolutionStrategy behind the same ask/tell/stop interface."""
 
     def __init__(
-        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, limits: Limits = _NONE
+        self, x0: FloatArray, sigma0: float, popsize: int, gen: np.random.Generator, maxiter: float = math.inf
     ) -> None:
         import cma
         from cma.evolution_strategy import get_CMASolutionDict
@@ -387,8 +375,8 @@ class _PycmaEngine:
             "verb_disp": 0,
             "verb_filenameprefix": "",
         }
-        if math.isfinite(limits.maxiter):
-            opts["maxiter"] = limits.maxiter
+        if math.isfinite(maxiter):
+            opts["maxiter"] = maxiter
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self.es = cma.CMAEvolutionStrategy(list(x0), sigma0, opts)
@@ -396,24 +384,18 @@ class _PycmaEngine:
         # archive and repair would only cost time.
         self.es.sent_solutions = get_CMASolutionDict(False)()
         self.x = np.empty((0, x0.shape[0]))
-        self.tolfun_rel, self.stop_rel = (
-            limits.tolfun_rel,
-            False,
-        )  # not a cma option: tested here, as in the batched engine
 
     def ask(self) -> FloatArray:
         self.x = np.asarray(self.es.ask(), dtype=np.float64)
         return self.x
 
-    def tell(self, f: FloatArray, feasible: bool = True) -> None:
+    def tell(self, f: FloatArray) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self.es.tell(self.x, list(f), check_points=False)
-        frange = float(np.max(f) - np.min(f))
-        self.stop_rel = feasible and frange < self.tolfun_rel * abs(float(np.median(f)))
 
     def stop(self) -> bool:
-        return self.stop_rel or bool(self.es.stop())
+        return bool(self.es.stop())
 
 
 class Cmaes(Optimiser):
@@ -466,16 +448,14 @@ class Cmaes(Optimiser):
             """One CMA-ES run from ``x0`` (in [0, 1]^D) until it stops; False when the budget ran out."""
             nonlocal u_best, f_best
             gen = np.random.default_rng(int(rng.integers(2**31 - 1)))
-            es = engine(
-                np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, Limits(maxiter, p.tolfun_rel)
-            )
+            es = engine(np.asarray(unit.inverse(x0), dtype=np.float64), sigma0, popsize, gen, maxiter)
             start = run.used
             log: dict[str, Any] = {"regime": regime, "popsize": popsize, "sigma0": sigma0, "evaluations": 0}
             run_best = math.inf
             self.runs_log.append(log)
-            generations = 0
+            generations, done = 0, False
             try:
-                while not run.exhausted and (generations == 0 or not es.stop()):
+                while not run.exhausted and (generations == 0 or not (done or es.stop())):
                     generations += 1
                     u = linquad_unit(es.ask())
                     x = lb + u * width
@@ -488,7 +468,8 @@ class Cmaes(Optimiser):
                     run_best = min(run_best, float(f[i]))
                     if f[i] < f_best:
                         f_best, u_best = float(f[i]), u[i].copy()
-                    es.tell(penalised(f, u, u_best, f_best), bool(np.isfinite(f).all()))
+                    es.tell(penalised(f, u, u_best, f_best))
+                    done = converged(f, p.tolfun_rel)
                     run.end_iteration()
             finally:
                 log["evaluations"] = run.used - start
