@@ -1,4 +1,4 @@
-"""The ACO_R loop's numba kernels (merge, column orders, sampling, step choice) give the numpy reference's bits.
+"""The ACO_R loop's numba kernels (merge, column orders, sampling) give the numpy reference's bits.
 
 Also pins a few runs to the values the code gave before these kernels existed (recorded with the
 numpy-only loop), on the platform those values were recorded on.
@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 from scipy.special import gamma
 
-from uavplan import _path_numba as kernels_mod
 from uavplan.encoding import SphericalEncoding, path_kernels
 from uavplan.optimisers import aco as aco_mod
 from uavplan.optimisers import make_optimiser
@@ -189,16 +188,6 @@ def test_sampling_kernel_equals_numpy(own_clip: bool, monkeypatch: pytest.Monkey
     ref = sample_ants(prob, archive, dev, 0.6, guides, steps)
     np.testing.assert_array_equal(fast, ref)
     assert np.array_equal(np.signbit(fast), np.signbit(ref))
-
-
-def test_gauss_or_levy_kernel_equals_where() -> None:
-    rng = np.random.default_rng(1)
-    gauss, coin, levy = rng.standard_normal((40, 9)), rng.random((40, 9)), rng.standard_normal((40, 9))
-    guides = rng.integers(0, 20, (40, 9))
-    table = rng.random(20)
-    out = np.empty((40, 9))
-    kernels_mod.gauss_or_levy(gauss, coin, table, guides, levy, out)
-    np.testing.assert_array_equal(out, np.where(coin < table[guides], gauss, levy))
 
 
 def test_levy_code_in_place_gives_the_plain_expression() -> None:

@@ -361,17 +361,6 @@ def update_order(order, keep, k_old, archive, entrant_order, out):
 
 
 @njit(cache=True)
-def gauss_or_levy(gauss, coin, p_gauss, guides, levy, out):
-    """out = gauss where coin < p_gauss[guide rank] else levy, elementwise (the rank rule of Eq. 21)."""
-    for i in range(gauss.shape[0]):
-        for d in range(gauss.shape[1]):
-            if coin[i, d] < p_gauss[guides[i, d]]:
-                out[i, d] = gauss[i, d]
-            else:
-                out[i, d] = levy[i, d]
-
-
-@njit(cache=True)
 def sample_ants(archive, dev, xi, denom, guides, steps, lower, upper, clip, out):
     """out = guide + σ·step with σ = ξ·dev[guide] / denom (Eqs. 16-17), clipped to the box as ``np.clip`` does."""
     for i in range(guides.shape[0]):

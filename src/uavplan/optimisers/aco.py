@@ -314,13 +314,7 @@ class AcoFamily(Optimiser):
             # p_r depends on the guide's rank only: a table over ranks, then looked up.
             ranks = np.arange(int(guides.max()) + 1, dtype=np.float64)
             table = gaussian_step_probability(p, ranks + 1.0)
-            coin = rng.random(shape)
-            levy = self._levy(shape, n_blocks, rng)
-            kernels = path_kernels()
-            if kernels is None:
-                return np.where(coin < table[guides], gauss, levy)
-            kernels.gauss_or_levy(gauss, coin, table, guides, levy, gauss)  # in place: elementwise
-            return gauss
+            use_gauss = rng.random(shape) < table[guides]
         return np.where(use_gauss, gauss, self._levy(shape, n_blocks, rng))
 
     def _levy(self, shape: tuple[int, ...], n_blocks: int, rng: np.random.Generator) -> FloatArray:
