@@ -65,10 +65,10 @@ def main() -> None:
     if args.algorithms:
         names = args.algorithms.split(",")
     else:
-        from uavplan.optimisers import available, get_algorithm
+        from uavplan.optimisers import available
 
-        # The evaluation-budget optimisers; OMPL's planners run on a time budget (benchmarks/vs_ompl.py).
-        names = [a for a in available() if "pop_size" in get_algorithm(a).defaults()]
+        # OMPL's planners run on a time budget (benchmarks/vs_ompl.py).
+        names = available(evaluation_budget=True)
     print(f"paper:1, 100500 evaluations, seeds 1..{args.seeds}, {args.rounds} alternating rounds per cell")
     head = f"{'n':>3} {'algorithm':>9} {'baseline s':>10} {'new s':>8} {'new/baseline':>12}"
     print(head + f" {'base cpu s':>10} {'new cpu s':>9} {'cpu ratio':>9} {'same costs':>10}")

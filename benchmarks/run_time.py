@@ -32,7 +32,7 @@ import numpy as np  # noqa: E402
 
 from uavplan import encoding, problem  # noqa: E402
 from uavplan.cost import evaluate_paths  # noqa: E402
-from uavplan.optimisers import available, get_algorithm, initial_population, make_optimiser  # noqa: E402
+from uavplan.optimisers import available, initial_population, make_optimiser  # noqa: E402
 from uavplan.optimisers.aco import rank_weights  # noqa: E402
 from uavplan.problem import PathProblem  # noqa: E402
 from uavplan.scenario import paper_scenario  # noqa: E402
@@ -136,9 +136,7 @@ def main() -> None:
     args = ap.parse_args()
     budget = 500 * 201
     # The evaluation-budget optimisers; OMPL's planners run on a time budget (benchmarks/vs_ompl.py).
-    names = [a for a in args.algorithms.split(",") if a] or [
-        a for a in available() if "pop_size" in get_algorithm(a).defaults()
-    ]
+    names = [a for a in args.algorithms.split(",") if a] or available(evaluation_budget=True)
     ns = [int(v) for v in args.n.split(",")]
     # Warm up numba's compiled kernels (cached on disk after the first run), every code path and the
     # one-off imports (cma pulls in scipy.stats, seconds): none of that belongs to a run.

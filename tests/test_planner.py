@@ -170,7 +170,7 @@ def test_every_registered_algorithm_plans_and_shares_the_initial_population() ->
     from uavplan.optimisers import available
 
     # The OMPL planners spend planner time, not evaluations (tests/test_sampling.py covers them).
-    names = [n for n in available() if not n.startswith("ompl-")]
+    names = available(evaluation_budget=True)
     assert {"pso", "spso", "acopar", "eefo", "hloa", "avoa", "ccoavoa", "cmaes", "de", "acosrar"} <= set(names)
     first_best = {}
     for name in names:

@@ -147,7 +147,7 @@ def test_every_algorithm_of_a_cell_starts_from_the_same_population() -> None:
     """
     from uavplan.optimisers import available
 
-    names = [n for n in available() if not n.startswith("ompl-")]  # the population-based ones
+    names = available(evaluation_budget=True)  # the population-based ones
     study = tiny_study(runs=2, base_seed=2, iterations=None, evaluations=20, algorithms=[{"name": n} for n in names])
     by_run: dict[int, set[float]] = {0: set(), 1: set()}
     for task in expand(study):

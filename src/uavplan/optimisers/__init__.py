@@ -32,10 +32,12 @@ def _ensure_loaded() -> None:
         _loaded = True
 
 
-def available() -> list[str]:
-    """Names of every registered optimiser."""
+def available(evaluation_budget: bool = False) -> list[str]:
+    """Names of every registered optimiser; ``evaluation_budget``: only those whose budget is a number of
+    evaluations of a population (not OMPL's time-budgeted planners)."""
     _ensure_loaded()
-    return sorted(REGISTRY)
+    names = sorted(REGISTRY)
+    return [n for n in names if "pop_size" in REGISTRY[n].defaults()] if evaluation_budget else names
 
 
 __all__ = [
