@@ -249,7 +249,7 @@ class _BatchCma:
         self.w_mu = self.weights[: sp.mu]
         self.cmu_w = self.cmu * self.weights
         self.neg = self.cmu_w < 0.0
-        self.cmu_w_sum = float(np.sum(self.cmu * self.weights))
+        self.cmu_w_sum = float(np.sum(self.cmu_w))
         self.sqrt_mueff = math.sqrt(self.mueff)
         self.ps_norm = math.sqrt(self.cs * (2.0 - self.cs))
         self.pc_norm = math.sqrt(self.cc * (2.0 - self.cc) * self.mueff)
