@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -33,29 +34,24 @@ class WarmUp:
 
 def kernel_signatures() -> dict[str, list[str]]:
     """Every compiled signature of every numba kernel loaded so far in this process, by ``module.kernel``."""
-    out: dict[str, list[str]] = {}
-    for module in _loaded_kernel_modules():
-        for name, obj in vars(module).items():
-            sigs = getattr(obj, "signatures", None)
-            if sigs and getattr(obj, "__module__", None) == module.__name__:
-                out[f"{module.__name__}.{name}"] = [str(s) for s in sigs]
-    return out
+    return {name: [str(sig) for sig in kernel.signatures] for name, kernel in _kernels() if kernel.signatures}
 
 
-def _loaded_kernel_modules() -> list[ModuleType]:
+def _kernels() -> Iterator[tuple[str, Any]]:
+    """``(module.kernel, dispatcher)`` for every numba kernel defined in the loaded kernel modules."""
     from ._optional import numba_module
 
-    return [m for m in (numba_module(name) for name in KERNEL_MODULES) if m is not None]
+    for module in (numba_module(name) for name in KERNEL_MODULES):
+        if module is None:
+            continue
+        for name, obj in vars(module).items():
+            if hasattr(obj, "stats") and getattr(obj, "__module__", None) == module.__name__:
+                yield f"{module.__name__}.{name}", obj
 
 
 def _cache_counts() -> tuple[int, int]:
     """Signatures compiled (cache misses, nested kernels included) and loaded from the cache, in this process."""
-    stats = [
-        obj.stats
-        for module in _loaded_kernel_modules()
-        for obj in vars(module).values()
-        if hasattr(obj, "stats") and getattr(obj, "__module__", None) == module.__name__
-    ]
+    stats = [kernel.stats for _, kernel in _kernels()]
     return sum(sum(s.cache_misses.values()) for s in stats), sum(sum(s.cache_hits.values()) for s in stats)
 
 
