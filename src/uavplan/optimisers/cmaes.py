@@ -220,7 +220,14 @@ def _single_thread_blas() -> contextlib.AbstractContextManager[Any]:
 def converged(f: FloatArray, tolfun_rel: float) -> bool:
     """``tolfun_rel``'s stop (ours, not cma's): a generation without penalties whose costs span less than
     ``tolfun_rel`` × |their median|."""
-    return bool(np.isfinite(f).all()) and float(f.max() - f.min()) < tolfun_rel * abs(float(np.median(f)))
+    if tolfun_rel <= 0.0 or not np.isfinite(f).all():
+        return False
+    lo, hi = float(f.min()), float(f.max())
+    # |median| <= max |f| (also as rounded): most generations fail this cheaper test, and np.median costs
+    # more than the rest of a small-λ generation's bookkeeping
+    if hi - lo >= tolfun_rel * max(abs(lo), abs(hi)):
+        return False
+    return hi - lo < tolfun_rel * abs(float(np.median(f)))
 
 
 class _BatchCma:
