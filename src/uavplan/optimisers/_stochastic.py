@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.special import gamma
 
 from .._optional import numba_module
+from ..special import gamma
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
