@@ -33,7 +33,13 @@ importing ``uavplan.plotting``, view3d.png, top.png, convergence.png and view.ht
 
     taskset -c 1 python benchmarks/cli_time.py [--repeat 3] [--cost-paths 100000] [--grid] [--baseline-src DIR]
     taskset -c 1 python benchmarks/cli_time.py --cost-stages [--baseline-src DIR] [--repeat 5]
+``--compile-stages`` times numba's compilation on an empty cache (``NUMBA_CACHE_DIR`` a new folder per run) of
+``plan --scenario paper:1 --out DIR`` and of ``uavplan warmup``, each run in a fresh process with the command called
+in-process: per kernel the CPU seconds of its first compilation (the kernels it calls included), their sum, the
+command's wall and CPU time, and how many signatures were compiled (every dispatcher, numba's own included).
+
     taskset -c 1 python benchmarks/cli_time.py --figure-stages [--baseline-src DIR] [--repeat 7]
+    taskset -c 1 python benchmarks/cli_time.py --compile-stages [--baseline-src DIR] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -316,6 +323,88 @@ def figure_stages(args: argparse.Namespace) -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _compile_stages(argv: list[str]) -> None:
+    """Run ``uavplan ARGV`` in this process, timing every top-level numba compilation (a child of :func:`compile_stages`)."""
+    import json
+
+    from numba.core import dispatcher
+
+    seconds: dict[str, float] = {}
+    signatures = [0]
+    compile_for_args, compile_one = dispatcher.Dispatcher._compile_for_args, dispatcher.Dispatcher.compile
+
+    def timed(self: Any, *args: Any, **kws: Any) -> Any:
+        tic = time.process_time()
+        try:
+            return compile_for_args(self, *args, **kws)
+        finally:
+            name = f"{self.py_func.__module__.rsplit('.', 1)[-1]}.{self.py_func.__name__}"
+            seconds[name] = seconds.get(name, 0.0) + time.process_time() - tic
+
+    def counted(self: Any, sig: Any) -> Any:
+        before = len(self.overloads)
+        try:
+            return compile_one(self, sig)
+        finally:
+            signatures[0] += len(self.overloads) - before
+
+    dispatcher.Dispatcher._compile_for_args = timed  # type: ignore[method-assign]
+    dispatcher.Dispatcher.compile = counted  # type: ignore[method-assign]
+    from uavplan.cli import app
+
+    wall, cpu = time.perf_counter(), time.process_time()
+    try:
+        app(argv)
+    except SystemExit as exc:
+        if exc.code:
+            raise
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    print(json.dumps({"kernels": seconds, "wall": wall, "cpu": cpu, "signatures": signatures[0]}))
+
+
+def compile_stages(args: argparse.Namespace) -> None:
+    """numba's compile seconds per kernel on an empty cache, for ``plan --out`` and ``warmup``, alternating versions."""
+    import json
+
+    envs = version_envs(args.baseline_src)
+    names = list(envs)
+    tmp = Path(tempfile.mkdtemp(prefix="uavplan-compile-"))
+    for label, argv in (("plan --scenario paper:1 --out DIR", ["plan", "--scenario", "paper:1"]), ("warmup", ["warmup"])):
+        runs: dict[str, list[dict[str, Any]]] = {n: [] for n in names}
+        for i in range(args.repeat):
+            for name, env in envs.items():
+                cache = tempfile.mkdtemp(prefix="numba-cache-")
+                extra = ["--out", str(tmp / f"{name}{i}")] if argv[0] == "plan" else []
+                child = [sys.executable, __file__, "--compile-child", json.dumps([*argv, *extra])]
+                try:
+                    res = subprocess.run(
+                        child, env={**os.environ, **env, "NUMBA_CACHE_DIR": cache}, capture_output=True, text=True
+                    )
+                finally:
+                    shutil.rmtree(cache, ignore_errors=True)
+                if res.returncode:
+                    raise SystemExit(f"{label} ({name}) failed: {res.stderr}")
+                runs[name].append(json.loads(res.stdout.strip().splitlines()[-1]))
+        print(f"\n{label}, empty numba cache: medians of {args.repeat} fresh processes per version (CPU s)")
+        print(f"{'':<38}" + "".join(f"{n:>10}" for n in names) + ("   new/base" if len(names) == 2 else ""))
+
+        def line(text: str, vals: list[float], fmt: str = "{:>10.3f}") -> None:
+            ratio = f"   {vals[1] / vals[0]:>8.2f}" if len(vals) == 2 and vals[0] else ""
+            print(f"{text:<38}" + "".join(fmt.format(v) for v in vals) + ratio)
+
+        kernels = sorted(
+            {k for n in names for r in runs[n] for k in r["kernels"]},
+            key=lambda k: -max(float(np.median([r["kernels"].get(k, 0.0) for r in runs[n]])) for n in names),
+        )
+        for k in kernels:
+            line(f"  {k}", [float(np.median([r["kernels"].get(k, 0.0) for r in runs[n]])) for n in names])
+        line("compile, all kernels", [float(np.median([sum(r["kernels"].values()) for r in runs[n]])) for n in names])
+        line("command CPU", [float(np.median([r["cpu"] for r in runs[n]])) for n in names])
+        line("command wall", [float(np.median([r["wall"] for r in runs[n]])) for n in names])
+        line("signatures compiled", [float(np.median([r["signatures"] for r in runs[n]])) for n in names], "{:>10.0f}")
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
 def version_envs(baseline_src: str | None) -> dict[str, dict[str, str]]:
     """The environment of each measured version: "new" and, given ``baseline_src``, "base" from it.
 
@@ -350,6 +439,8 @@ def main() -> None:
     ap.add_argument("--stages-child", metavar="CSV", help=argparse.SUPPRESS)
     ap.add_argument("--figure-stages", action="store_true", help="only the figures of plan --out, stage by stage")
     ap.add_argument("--figures-child", metavar="DIR", help=argparse.SUPPRESS)
+    ap.add_argument("--compile-stages", action="store_true", help="only numba's compile time per kernel, empty cache")
+    ap.add_argument("--compile-child", metavar="ARGV", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.write_paths:  # the child modes, run by the parent ones below
         _write_paths(Path(args.write_paths[0]), int(args.write_paths[1]))
@@ -360,12 +451,20 @@ def main() -> None:
     if args.figures_child:
         _figure_stages(Path(args.figures_child))
         return
+    if args.compile_child:
+        import json
+
+        _compile_stages(json.loads(args.compile_child))
+        return
     compile_bytecode(args.baseline_src)
     if args.cost_stages:
         cost_stages(args)
         return
     if args.figure_stages:
         figure_stages(args)
+        return
+    if args.compile_stages:
+        compile_stages(args)
         return
     if args.baseline_src:
         compare(args)
