@@ -324,7 +324,7 @@ def figure_stages(args: argparse.Namespace) -> None:
 
 
 def _compile_stages(argv: list[str]) -> None:
-    """Run ``uavplan ARGV`` in this process, timing every top-level numba compilation (a child of :func:`compile_stages`)."""
+    """``uavplan ARGV`` in this process, timing each top-level numba compilation (child of :func:`compile_stages`)."""
     import json
 
     from numba.core import dispatcher
@@ -369,7 +369,8 @@ def compile_stages(args: argparse.Namespace) -> None:
     envs = version_envs(args.baseline_src)
     names = list(envs)
     tmp = Path(tempfile.mkdtemp(prefix="uavplan-compile-"))
-    for label, argv in (("plan --scenario paper:1 --out DIR", ["plan", "--scenario", "paper:1"]), ("warmup", ["warmup"])):
+    commands = (("plan --scenario paper:1 --out DIR", ["plan", "--scenario", "paper:1"]), ("warmup", ["warmup"]))
+    for label, argv in commands:
         runs: dict[str, list[dict[str, Any]]] = {n: [] for n in names}
         for i in range(args.repeat):
             for name, env in envs.items():

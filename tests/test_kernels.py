@@ -98,3 +98,50 @@ def test_archive_deviations_agree_with_ties(k: int) -> None:
     a[:, :10] = np.round(a[:, :10], 1)  # many ties
     a[:, 10:15] = 1.0  # a whole column tied
     np.testing.assert_array_equal(archive_deviations(a), archive_deviations_numpy(a))
+
+
+def test_kernels_compile_once_on_an_empty_cache_no_literal_specialisations() -> None:
+    """On an empty numba cache, the ACO archive kernels and the JSON writer compile no nested kernel per literal
+    argument (``_sort_ints(idx, 0, ...)``, ``_put_digits(..., 0)`` each were one more compilation) and no
+    ``np.zeros`` / ``np.full`` overload (``update_order`` fills ``np.empty`` arrays itself)."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+
+    code = (
+        "import json, numpy as np\n"
+        "from numba.core.typing import templates\n"
+        "from uavplan import _csv_numba, _path_numba\n"
+        "from uavplan.cost import CostBreakdown\n"
+        "from uavplan.warmup import kernel_signatures\n"
+        "built = []\n"
+        "orig = templates._OverloadFunctionTemplate._build_impl\n"
+        "def build(self, *a):\n"
+        "    built.append(self._overload_func.__name__)\n"
+        "    return orig(self, *a)\n"
+        "templates._OverloadFunctionTemplate._build_impl = build\n"
+        "a = np.repeat(np.random.default_rng(0).random((5, 3)), 4, axis=0)  # ties: _sort_ints runs\n"
+        "order = np.argsort(a, axis=0).T.copy()\n"
+        "_path_numba.archive_deviations(a, order, np.empty((3, 20)))\n"
+        "keep = np.arange(20, dtype=np.int64)\n"
+        "_path_numba.update_order(order, keep, 20, a, np.zeros((3, 0), dtype=np.int64), np.empty((3, 20), np.int64))\n"
+        "x = np.array([1.5, 1e-7, 123456.0, 0.0, np.inf])\n"
+        "CostBreakdown(x, x, x, x, x).json_text(np.arange(5))\n"
+        "print(json.dumps([kernel_signatures(), built]))\n"
+    )
+    with tempfile.TemporaryDirectory() as cache:
+        out = subprocess.run(
+            [sys.executable, "-c", code],
+            env={**__import__("os").environ, "NUMBA_CACHE_DIR": cache},
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=300,
+        )
+    signatures, built = json.loads(out.stdout.strip().splitlines()[-1])
+    assert "uavplan._path_numba.archive_deviations" in signatures
+    literal = {name: sigs for name, sigs in signatures.items() if any("Literal" in s for s in sigs)}
+    assert literal == {}
+    assert all(len(sigs) == 1 for sigs in signatures.values()), signatures
+    assert not {"ol_np_zeros", "impl_np_full"} & set(built)

@@ -351,7 +351,9 @@ def _decimal_length(v):
     return n
 
 
-@njit(cache=True)
+# _put_int, _put_digits and _put_text are inlined (numba IR): called with literal arguments (at = 0, dot_after = 0
+# or 1), a kernel of their own was compiled once per literal value on an empty cache (tests/test_kernels.py).
+@njit(cache=True, inline="always")
 def _put_int(buf, at, v):
     """Write the decimal digits of the integer ``v`` (any sign) at ``buf[at:]``; returns the new end."""
     if v < 0:
@@ -367,7 +369,7 @@ def _put_int(buf, at, v):
     return at + n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _put_digits(buf, at, digits, nd, dot_after):
     """Write the ``nd`` digits of ``digits`` at ``buf[at:]``, with a "." after the first ``dot_after`` of them
     when 0 < dot_after < nd (no dot otherwise)."""
@@ -435,7 +437,7 @@ JSON_ENDS = np.cumsum([len(k) for k in _KEYS]).astype(np.int64)
 _EXP_MASK = np.uint64(2047 << 52)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _put_text(buf, at, text, lo, hi):
     for k in range(lo, hi):
         buf[at] = text[k]

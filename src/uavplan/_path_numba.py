@@ -210,7 +210,9 @@ def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, can_lif
             w[i, j, 2] = new_abs - ground
 
 
-@njit(cache=True)
+# Inlined (numba IR): as a kernel of its own it was compiled twice on an empty cache, for start = Literal 0 and
+# for an int64 (tests/test_kernels.py), which took a third of archive_deviations' first compilation.
+@njit(cache=True, inline="always")
 def _sort_ints(a, start, stop):
     """Sort a[start:stop] in place (Shell sort with Ciura's gaps).
 
@@ -314,14 +316,18 @@ def update_order(order, keep, k_old, archive, entrant_order, out):
     """
     k_new = keep.shape[0]
     dim = archive.shape[1]
-    new_pos = np.full(order.shape[1], -1, dtype=np.intp)
+    # np.empty and loops rather than np.full / np.zeros: each of those is one more numba overload to compile
+    # (with its fill kernel) on an empty cache, for arrays filled here anyway.
+    new_pos = np.empty(order.shape[1], dtype=np.int64)
+    for e in range(order.shape[1]):
+        new_pos[e] = -1
     n_in = 0
     for p in range(k_new):
         if keep[p] < k_old:
             new_pos[keep[p]] = p
         else:
             n_in += 1
-    entrants = np.empty(n_in, dtype=np.intp)
+    entrants = np.empty(n_in, dtype=np.int64)
     q = 0
     for p in range(k_new):
         if keep[p] >= k_old:
@@ -330,10 +336,16 @@ def update_order(order, keep, k_old, archive, entrant_order, out):
     n_s = k_new - n_in
     col = np.empty(k_new)
     # One spare slot each: the merge below reads one past the end of a used-up list.
-    s_idx = np.zeros(order.shape[1] + 1, dtype=np.intp)
-    s_val = np.zeros(order.shape[1] + 1)
-    e_idx = np.zeros(n_in + 1, dtype=np.intp)
-    e_val = np.zeros(n_in + 1)
+    s_idx = np.empty(order.shape[1] + 1, dtype=np.int64)
+    s_val = np.empty(order.shape[1] + 1)
+    e_idx = np.empty(n_in + 1, dtype=np.int64)
+    e_val = np.empty(n_in + 1)
+    for e in range(order.shape[1] + 1):
+        s_idx[e] = 0
+        s_val[e] = 0.0
+    for e in range(n_in + 1):
+        e_idx[e] = 0
+        e_val[e] = 0.0
     for d in range(dim):
         for e in range(k_new):
             col[e] = archive[e, d]
