@@ -105,6 +105,7 @@ def test_kernels_compile_once_on_an_empty_cache_no_literal_specialisations() -> 
     argument (``_sort_ints(idx, 0, ...)``, ``_put_digits(..., 0)`` each were one more compilation) and no
     ``np.zeros`` / ``np.full`` overload (``update_order`` fills ``np.empty`` arrays itself)."""
     import json
+    import os
     import subprocess
     import sys
     import tempfile
@@ -133,7 +134,7 @@ def test_kernels_compile_once_on_an_empty_cache_no_literal_specialisations() -> 
     with tempfile.TemporaryDirectory() as cache:
         out = subprocess.run(
             [sys.executable, "-c", code],
-            env={**__import__("os").environ, "NUMBA_CACHE_DIR": cache},
+            env={**os.environ, "NUMBA_CACHE_DIR": cache},
             capture_output=True,
             text=True,
             check=True,
