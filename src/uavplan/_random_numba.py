@@ -3,7 +3,9 @@
 numba's Generator support implements numpy's distributions on the same bit generator, so these
 consume the stream exactly as ``Generator.standard_normal`` / ``normal`` / ``standard_cauchy`` do
 and give the same bits (``tests/test_random_kernels.py``), about three times faster: numpy calls
-its ziggurat through a function pointer per draw, numba inlines it.
+its ziggurat through a function pointer per draw, numba inlines it. ``coins_below``,
+``levy_code_parts`` and ``levy_merge`` are ACO_R's rank-rule steps with the authors' Lévy generator
+(``AcoFamily._steps``): the same draws in the same order, the Lévy arithmetic only where it is used.
 """
 
 from __future__ import annotations
@@ -29,3 +31,48 @@ def fill(rng, kind, loc, scale, out):
     else:
         for i in range(out.size):
             out[i] = rng.standard_cauchy()
+
+
+@njit(cache=True)
+def coins_below(rng, table, guides, out):
+    """``out = rng.random(guides.shape) < table[guides]`` (2-D, drawn in C order); returns how many are False."""
+    rest = 0
+    for i in range(guides.shape[0]):
+        for d in range(guides.shape[1]):
+            hit = rng.random() < table[guides[i, d]]
+            out[i, d] = hit
+            rest += not hit
+    return rest
+
+
+@njit(cache=True)
+def levy_code_parts(rng, use_gauss, length, sigma_sq, inv_beta, u, v, e):
+    """The draws of ``levy_steps_code`` (all u, then all v, each ``normal(0, 1)``), kept where ``use_gauss`` is False.
+
+    Flat position f is in block f // length. For the q-th kept position: u[q] = u·σ², v[q] = |v| and
+    e[q] = 1/β of its block, so that ``u / np.power(v, e)`` is the Lévy step there (numpy's power:
+    its SIMD build differs from libm's in the last bit, so the caller raises the power).
+    """
+    q = 0
+    for f in range(use_gauss.size):
+        z = 0.0 + 1.0 * rng.standard_normal()
+        if not use_gauss[f]:
+            u[q] = z * sigma_sq[f // length]
+            q += 1
+    q = 0
+    for f in range(use_gauss.size):
+        z = 0.0 + 1.0 * rng.standard_normal()
+        if not use_gauss[f]:
+            v[q] = abs(z)
+            e[q] = inv_beta[f // length]
+            q += 1
+
+
+@njit(cache=True)
+def levy_merge(steps, use_gauss, u, powered):
+    """steps[f] = u[q] / powered[q] at the q-th position where ``use_gauss`` is False (flat, in place)."""
+    q = 0
+    for f in range(steps.size):
+        if not use_gauss[f]:
+            steps[f] = u[q] / powered[q]
+            q += 1

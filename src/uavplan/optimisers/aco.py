@@ -20,14 +20,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .._optional import numba_module
 from ..encoding import path_kernels
 from ..problem import Problem
-from ._stochastic import levy_steps, levy_steps_code, roulette, standard_normal
+from ._stochastic import levy_steps, levy_steps_code, mantegna_sigma, roulette, standard_normal
 from .base import (
     InitialPopulation,
     LevyIndex,
@@ -301,6 +302,10 @@ class AcoFamily(Optimiser):
         """Standardised steps: Gaussian, or Gaussian/Lévy per the random-walk rule."""
         p = self.params
         shape = guides.shape
+        if p.random_walk and p.step_mode == "rank" and p.levy == "code" and path_kernels() is not None:
+            kernels = numba_module("_random_numba")
+            if kernels is not None:
+                return self._rank_code_steps(kernels, guides, n_blocks, rng)
         gauss = standard_normal(rng, shape)
         if not p.random_walk:
             return gauss
@@ -316,6 +321,27 @@ class AcoFamily(Optimiser):
             table = gaussian_step_probability(p, ranks + 1.0)
             use_gauss = rng.random(shape) < table[guides]
         return np.where(use_gauss, gauss, self._levy(shape, n_blocks, rng))
+
+    def _rank_code_steps(self, kernels: Any, guides: IntArray, n_blocks: int, rng: np.random.Generator) -> FloatArray:
+        """:meth:`_steps` for the rank rule with the code's Lévy generator, by the ``_random_numba`` kernels.
+
+        The same draws in the same order and the same arithmetic (numpy's power included), so the same
+        bits; but the Lévy step is computed only where the Gaussian test fails, with no temporaries.
+        """
+        p = self.params
+        shape = guides.shape
+        steps = standard_normal(rng, shape)
+        table = gaussian_step_probability(p, np.arange(int(guides.max()) + 1, dtype=np.float64) + 1.0)
+        use_gauss = np.empty(shape, dtype=np.bool_)
+        n_levy = kernels.coins_below(rng, table, guides, use_gauss)
+        beta = rng.uniform(0.1, 2.0, size=(shape[0] * n_blocks, 1))  # levy_steps_code's draws from here on
+        sigma_sq = (mantegna_sigma(beta) ** 2).reshape(-1)
+        u, v, e = np.empty(n_levy), np.empty(n_levy), np.empty(n_levy)
+        flat = use_gauss.reshape(-1)
+        kernels.levy_code_parts(rng, flat, shape[1] // n_blocks, sigma_sq, (1.0 / beta).reshape(-1), u, v, e)
+        np.power(v, e, out=v)
+        kernels.levy_merge(steps.reshape(-1), flat, u, v)
+        return steps
 
     def _levy(self, shape: tuple[int, ...], n_blocks: int, rng: np.random.Generator) -> FloatArray:
         """Lévy steps of ``shape`` from the configured generator (the code's: one β per coordinate block)."""
