@@ -16,7 +16,7 @@ from scipy.special import gamma
 from uavplan.encoding import SphericalEncoding, path_kernels
 from uavplan.optimisers import aco as aco_mod
 from uavplan.optimisers import make_optimiser
-from uavplan.optimisers._stochastic import levy_steps_code, mantegna_sigma
+from uavplan.optimisers._stochastic import levy_steps_code, mantegna_sigma, standard_normal
 from uavplan.optimisers.aco import (
     archive_deviations,
     archive_deviations_numpy,
@@ -213,3 +213,22 @@ def test_tie_run_sort_equals_numpy_sort(size: int) -> None:
         want[start:stop] = np.sort(a[start:stop])
         _path_numba._sort_ints(got, start, stop)
         assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize(("n_ants", "dim", "n_blocks"), [(500, 90, 3), (40, 7, 1), (3, 9, 3), (1, 3, 3)])
+def test_rank_code_steps_kernels_equal_numpy(
+    n_ants: int, dim: int, n_blocks: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The rank rule's Gaussian/Lévy steps by _random_numba: numpy's bits, and the stream left where numpy leaves it."""
+    rng = np.random.default_rng(dim)
+    guides = np.repeat(np.minimum(rng.geometric(0.01, (n_ants, 1)) - 1, 499), dim, axis=1).astype(np.intp)
+    guides[0] = 0
+    opt = make_optimiser("acor-r")
+    fast_rng, ref_rng = np.random.default_rng(3), np.random.default_rng(3)
+    fast = opt._steps(guides, n_blocks, fast_rng)
+    monkeypatch.setattr(aco_mod, "path_kernels", lambda: None)
+    ref = opt._steps(guides, n_blocks, ref_rng)
+    assert fast.tobytes() == ref.tobytes()
+    if fast.size > 100:  # both kinds of step occur
+        assert 0 < np.count_nonzero(fast == standard_normal(np.random.default_rng(3), guides.shape)) < fast.size
+    assert fast_rng.integers(1 << 62) == ref_rng.integers(1 << 62)

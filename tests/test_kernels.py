@@ -98,3 +98,26 @@ def test_archive_deviations_agree_with_ties(k: int) -> None:
     a[:, :10] = np.round(a[:, :10], 1)  # many ties
     a[:, 10:15] = 1.0  # a whole column tied
     np.testing.assert_array_equal(archive_deviations(a), archive_deviations_numpy(a))
+
+
+def test_remainder_fast_path_equals_the_float_remainder() -> None:
+    """encode's φ window: the fmod-free branches of ``_remainder`` give ``%``'s bits, edges included."""
+    from numba import njit
+
+    from uavplan import _path_numba
+
+    @njit
+    def both(x, y, fast, slow):
+        for i in range(x.size):
+            fast[i] = _path_numba._remainder(x[i], y)
+            slow[i] = x[i] % y
+
+    two_pi = 2.0 * np.pi
+    edges = [0.0, -0.0, two_pi, -two_pi, 2 * two_pi, 5e-324, -5e-324, 1e300, -1e300, np.inf, -np.inf, np.nan]
+    edges += [np.nextafter(v, t) for v in (two_pi, -two_pi) for t in (0.0, np.inf, -np.inf)]
+    x = np.concatenate([np.random.default_rng(0).uniform(-3 * two_pi, 3 * two_pi, 200_000), edges])
+    fast, slow = np.empty_like(x), np.empty_like(x)
+    both(x, two_pi, fast, slow)
+    assert fast.tobytes() == slow.tobytes()
+    with np.errstate(invalid="ignore"):
+        np.testing.assert_array_equal(fast, np.remainder(x, two_pi))

@@ -47,19 +47,35 @@ def decode(g, n, start, reference_axis, xr0, xr1, yr0, yr1, zr0, zr1, out):
 
 
 @njit(cache=True)
-def steps(w, start, out):
-    """Waypoint differences out (m, n, 3): each waypoint minus its predecessor (the start for the first)."""
+def steps(w, start, dx, dy, dz, horiz):
+    """Steps between waypoints (m, n, 3; the first from the start) as dx, dy, dz and hypot(dx, dy), each (m, n).
+
+    ``math.hypot`` is libm's hypot, as numpy's (scalar) ``np.hypot``: the same bits.
+    """
     for i in range(w.shape[0]):
         px = start[0]
         py = start[1]
         pz = start[2]
         for j in range(w.shape[1]):
-            out[i, j, 0] = w[i, j, 0] - px
-            out[i, j, 1] = w[i, j, 1] - py
-            out[i, j, 2] = w[i, j, 2] - pz
+            ex = w[i, j, 0] - px
+            ey = w[i, j, 1] - py
+            dx[i, j] = ex
+            dy[i, j] = ey
+            dz[i, j] = w[i, j, 2] - pz
+            horiz[i, j] = math.hypot(ex, ey)
             px = w[i, j, 0]
             py = w[i, j, 1]
             pz = w[i, j, 2]
+
+
+@njit(cache=True)
+def _remainder(x, y):
+    """``x % y`` (numpy's remainder, CPython's float %) for y > 0, without fmod when 0 < |x| < y."""
+    if 0.0 < x < y:
+        return x  # fmod gives x, positive: kept
+    if -y < x < 0.0:
+        return x + y  # fmod gives x, negative: moved by y, as CPython does
+    return x % y
 
 
 @njit(cache=True)
@@ -73,8 +89,7 @@ def assemble(horiz, dz, psi, phi, phi0, lower, upper, clip, out, clipped):
     for i in range(m):
         changed = False
         for j in range(n):
-            # numba's float % is CPython's (fmod moved to the divisor's sign), which is numpy's remainder.
-            rem = (phi[i, j] - phi0 + math.pi) % two_pi
+            rem = _remainder(phi[i, j] - phi0 + math.pi, two_pi)
             for b in range(3):
                 if b == 0:
                     v = math.sqrt(horiz[i, j] ** 2 + dz[i, j] ** 2)

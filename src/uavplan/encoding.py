@@ -143,18 +143,13 @@ class SphericalEncoding:
         w = np.ascontiguousarray(waypoints, dtype=np.float64)
         single = w.ndim == 2
         w = w.reshape(-1, self.n, 3)
-        d = np.empty_like(w)
-        kernels.steps(w, self.start, d)
-        # numpy's hypot and arctan2 (SIMD) are kept so that the result is bit-identical to encode_numpy.
-        horiz = np.hypot(d[..., 0], d[..., 1])
-        psi = np.arctan2(d[..., 2], horiz)
-        if self.phi_axis == "reference":
-            phi = np.arctan2(d[..., 0], d[..., 1])
-        else:
-            phi = np.arctan2(d[..., 1], d[..., 0])
+        dx, dy, dz, horiz = (np.empty(w.shape[:2]) for _ in range(4))
+        kernels.steps(w, self.start, dx, dy, dz, horiz)
+        # numpy's arctan2 (SIMD) is kept so that the result is bit-identical to encode_numpy.
+        psi = np.arctan2(dz, horiz)
+        phi = np.arctan2(dx, dy) if self.phi_axis == "reference" else np.arctan2(dy, dx)
         g = np.empty((w.shape[0], 3 * self.n))
         clipped = np.empty(w.shape[0], dtype=np.bool_)
-        dz = np.ascontiguousarray(d[..., 2])
         kernels.assemble(horiz, dz, psi, phi, self.phi0, self.lower, self.upper, clip, g, clipped)
         return (g[0], clipped[:1]) if single else (g, clipped)
 
