@@ -34,45 +34,50 @@ def fill(rng, kind, loc, scale, out):
 
 
 @njit(cache=True)
-def coins_below(rng, table, guides, out):
-    """``out = rng.random(guides.shape) < table[guides]`` (2-D, drawn in C order); returns how many are False."""
+def coins_below(rng, table, guides, out, positions):
+    """``out = rng.random(guides.shape) < table[guides]`` (2-D, drawn in C order).
+
+    Returns how many are False; their flat positions, in order, go to the start of ``positions``.
+    """
     rest = 0
+    f = 0
     for i in range(guides.shape[0]):
         for d in range(guides.shape[1]):
             hit = rng.random() < table[guides[i, d]]
             out[i, d] = hit
+            positions[rest] = f  # kept only when the coin fails (overwritten otherwise)
             rest += not hit
+            f += 1
     return rest
 
 
 @njit(cache=True)
-def levy_code_parts(rng, use_gauss, length, sigma_sq, inv_beta, u, v, e):
+def levy_code_parts(rng, use_gauss, sigma_sq, inv_beta, u, v, e):
     """The draws of ``levy_steps_code`` (all u, then all v, each ``normal(0, 1)``), kept where ``use_gauss`` is False.
 
-    Flat position f is in block f // length. For the q-th kept position: u[q] = u·σ², v[q] = |v| and
-    e[q] = 1/β of its block, so that ``u / np.power(v, e)`` is the Lévy step there (numpy's power:
-    its SIMD build differs from libm's in the last bit, so the caller raises the power).
+    ``use_gauss`` is (blocks, length), one β per row. For the q-th kept position u[q] = u·σ², v[q] = |v|
+    and e[q] = 1/β, so that ``u / np.power(v, e)`` is the Lévy step there (numpy's power: its SIMD build
+    differs from libm's in the last bit, so the caller raises it). u, v and e have one spare slot: every
+    draw is stored and only a kept one advances q (no branch to mispredict on the coin).
     """
+    blocks, length = use_gauss.shape
     q = 0
-    for f in range(use_gauss.size):
-        z = 0.0 + 1.0 * rng.standard_normal()
-        if not use_gauss[f]:
-            u[q] = z * sigma_sq[f // length]
-            q += 1
+    for b in range(blocks):
+        s = sigma_sq[b]
+        for j in range(length):
+            u[q] = (0.0 + 1.0 * rng.standard_normal()) * s
+            q += not use_gauss[b, j]
     q = 0
-    for f in range(use_gauss.size):
-        z = 0.0 + 1.0 * rng.standard_normal()
-        if not use_gauss[f]:
-            v[q] = abs(z)
-            e[q] = inv_beta[f // length]
-            q += 1
+    for b in range(blocks):
+        inv = inv_beta[b]
+        for j in range(length):
+            v[q] = abs(0.0 + 1.0 * rng.standard_normal())
+            e[q] = inv
+            q += not use_gauss[b, j]
 
 
 @njit(cache=True)
-def levy_merge(steps, use_gauss, u, powered):
-    """steps[f] = u[q] / powered[q] at the q-th position where ``use_gauss`` is False (flat, in place)."""
-    q = 0
-    for f in range(steps.size):
-        if not use_gauss[f]:
-            steps[f] = u[q] / powered[q]
-            q += 1
+def levy_merge(steps, positions, u, powered):
+    """steps[positions[q]] = u[q] / powered[q] for every q of ``powered`` (flat, in place)."""
+    for q in range(powered.shape[0]):
+        steps[positions[q]] = u[q] / powered[q]

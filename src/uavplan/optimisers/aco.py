@@ -333,14 +333,15 @@ class AcoFamily(Optimiser):
         steps = standard_normal(rng, shape)
         table = gaussian_step_probability(p, np.arange(int(guides.max()) + 1, dtype=np.float64) + 1.0)
         use_gauss = np.empty(shape, dtype=np.bool_)
-        n_levy = kernels.coins_below(rng, table, guides, use_gauss)
+        positions = np.empty(use_gauss.size + 1, dtype=np.intp)  # of the Lévy steps (one spare slot)
+        n_levy = kernels.coins_below(rng, table, guides, use_gauss, positions)
         beta = rng.uniform(0.1, 2.0, size=(shape[0] * n_blocks, 1))  # levy_steps_code's draws from here on
         sigma_sq = (mantegna_sigma(beta) ** 2).reshape(-1)
-        u, v, e = np.empty(n_levy), np.empty(n_levy), np.empty(n_levy)
-        flat = use_gauss.reshape(-1)
-        kernels.levy_code_parts(rng, flat, shape[1] // n_blocks, sigma_sq, (1.0 / beta).reshape(-1), u, v, e)
-        np.power(v, e, out=v)
-        kernels.levy_merge(steps.reshape(-1), flat, u, v)
+        u, v, e = np.empty(n_levy + 1), np.empty(n_levy + 1), np.empty(n_levy + 1)  # one spare slot each
+        blocks = use_gauss.reshape(beta.shape[0], -1)
+        kernels.levy_code_parts(rng, blocks, sigma_sq, (1.0 / beta).reshape(-1), u, v, e)
+        powered = np.power(v[:n_levy], e[:n_levy], out=v[:n_levy])
+        kernels.levy_merge(steps.reshape(-1), positions, u, powered)
         return steps
 
     def _levy(self, shape: tuple[int, ...], n_blocks: int, rng: np.random.Generator) -> FloatArray:
