@@ -170,7 +170,8 @@ class _OwnClip(FunctionProblem):
 
 
 @pytest.mark.parametrize("own_clip", [False, True])
-def test_sampling_kernel_equals_numpy(own_clip: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("one_guide_per_ant", [False, True])
+def test_sampling_kernel_equals_numpy(own_clip: bool, one_guide_per_ant: bool, monkeypatch: pytest.MonkeyPatch) -> None:
     rng = np.random.default_rng(0)
     k, dim, m = 30, 12, 50
     base = sphere(dim)
@@ -180,6 +181,9 @@ def test_sampling_kernel_equals_numpy(own_clip: bool, monkeypatch: pytest.Monkey
     archive[4, 0] = -0.0
     dev = archive_deviations(archive)
     guides = rng.integers(0, k, (m, dim))
+    if one_guide_per_ant:  # the kernel's contiguous rows; one ant with two guides takes the general loop
+        guides = np.repeat(guides[:, :1], dim, axis=1)
+        guides[7, -1] = (guides[7, 0] + 1) % k
     steps = rng.standard_normal((m, dim)) * 3.0
     steps[0, :3] = [np.inf, -np.inf, np.nan]
     steps[1, :2] = [0.0, -0.0]

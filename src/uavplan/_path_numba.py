@@ -377,16 +377,40 @@ def update_order(order, keep, k_old, archive, entrant_order, out):
 
 @njit(cache=True)
 def sample_ants(archive, dev, xi, denom, guides, steps, lower, upper, clip, out):
-    """out = guide + σ·step with σ = ξ·dev[guide] / denom (Eqs. 16-17), clipped to the box as ``np.clip`` does."""
+    """out = guide + σ·step with σ = ξ·dev[guide] / denom (Eqs. 16-17), clipped to the box as ``np.clip`` does.
+
+    A row whose coordinates share one guide (``guide_granularity="ant"``) reads that guide's rows of
+    ``archive`` and ``dev`` contiguously, a loop LLVM vectorises (about five times faster); the
+    arithmetic per coordinate is the same either way.
+    """
+    dim = guides.shape[1]
     for i in range(guides.shape[0]):
-        for d in range(guides.shape[1]):
-            g = guides[i, d]
-            spread = xi * dev[g, d] / denom
-            v = archive[g, d] + spread * steps[i, d]
-            if clip:
-                # np.clip's order and NaN rule: min(max(v, lower), upper), a NaN kept.
-                if not (v != v or v > lower[d]):
-                    v = lower[d]
-                if not (v != v or v < upper[d]):
-                    v = upper[d]
-            out[i, d] = v
+        g0 = guides[i, 0]
+        one_guide = True
+        for d in range(1, dim):
+            one_guide &= guides[i, d] == g0
+        if one_guide:
+            a = archive[g0]
+            s = dev[g0]
+            st = steps[i]
+            o = out[i]
+            for d in range(dim):
+                o[d] = _sample_one(a[d], s[d], st[d], xi, denom, lower[d], upper[d], clip)
+        else:
+            for d in range(dim):
+                g = guides[i, d]
+                out[i, d] = _sample_one(archive[g, d], dev[g, d], steps[i, d], xi, denom, lower[d], upper[d], clip)
+
+
+@njit(cache=True, inline="always")
+def _sample_one(centre, deviation, step, xi, denom, lower, upper, clip):
+    """One coordinate of :func:`sample_ants`."""
+    spread = xi * deviation / denom
+    v = centre + spread * step
+    if clip:
+        # np.clip's order and NaN rule: min(max(v, lower), upper), a NaN kept.
+        if not (v != v or v > lower):
+            v = lower
+        if not (v != v or v < upper):
+            v = upper
+    return v

@@ -123,7 +123,8 @@ def archive_deviations(archive: FloatArray, order: IntArray | None = None) -> Fl
             # numpy's default argsort is several times faster than its stable one; the kernel restores stability.
             order = np.argsort(a.T, axis=1)
         kernels.archive_deviations(a, order, out)
-        return out.T
+        # Row-major like the archive: sample_ants reads a guide's row (a copy of ~10 µs at 500 x 90).
+        return np.ascontiguousarray(out.T)
     return archive_deviations_numpy(archive)
 
 
