@@ -216,6 +216,9 @@ def test_constant_q0_of_the_code_profile_is_flat(monkeypatch: pytest.MonkeyPatch
 def _levy_mask(monkeypatch: pytest.MonkeyPatch) -> tuple[list[Any], list[FloatArray]]:
     """Record the loop's _steps calls and the Lévy arrays it drew: a step equal to its Lévy draw is a Lévy step."""
     steps = _record(monkeypatch, "_steps")
+    # The numpy steps: the rank rule's kernels (_rank_code_steps) give the same bits (test_aco_kernels.py)
+    # but form the Lévy steps only where they are used, so there is no whole Lévy array to compare with.
+    monkeypatch.setattr(aco_mod, "path_kernels", lambda: None)
     levy: list[FloatArray] = []
     for name in ("levy_steps", "levy_steps_code"):
         original = getattr(aco_mod, name)
