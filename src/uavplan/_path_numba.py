@@ -47,19 +47,35 @@ def decode(g, n, start, reference_axis, xr0, xr1, yr0, yr1, zr0, zr1, out):
 
 
 @njit(cache=True)
-def steps(w, start, out):
-    """Waypoint differences out (m, n, 3): each waypoint minus its predecessor (the start for the first)."""
+def steps(w, start, dx, dy, dz, horiz):
+    """Steps between waypoints (m, n, 3; the first from the start) as dx, dy, dz and hypot(dx, dy), each (m, n).
+
+    ``math.hypot`` is libm's hypot, as numpy's (scalar) ``np.hypot``: the same bits.
+    """
     for i in range(w.shape[0]):
         px = start[0]
         py = start[1]
         pz = start[2]
         for j in range(w.shape[1]):
-            out[i, j, 0] = w[i, j, 0] - px
-            out[i, j, 1] = w[i, j, 1] - py
-            out[i, j, 2] = w[i, j, 2] - pz
+            ex = w[i, j, 0] - px
+            ey = w[i, j, 1] - py
+            dx[i, j] = ex
+            dy[i, j] = ey
+            dz[i, j] = w[i, j, 2] - pz
+            horiz[i, j] = math.hypot(ex, ey)
             px = w[i, j, 0]
             py = w[i, j, 1]
             pz = w[i, j, 2]
+
+
+@njit(cache=True)
+def _remainder(x, y):
+    """``x % y`` (numpy's remainder, CPython's float %) for y > 0, without fmod when 0 < |x| < y."""
+    if 0.0 < x < y:
+        return x  # fmod gives x, positive: kept
+    if -y < x < 0.0:
+        return x + y  # fmod gives x, negative: moved by y, as CPython does
+    return x % y
 
 
 @njit(cache=True)
@@ -73,8 +89,7 @@ def assemble(horiz, dz, psi, phi, phi0, lower, upper, clip, out, clipped):
     for i in range(m):
         changed = False
         for j in range(n):
-            # numba's float % is CPython's (fmod moved to the divisor's sign), which is numpy's remainder.
-            rem = (phi[i, j] - phi0 + math.pi) % two_pi
+            rem = _remainder(phi[i, j] - phi0 + math.pi, two_pi)
             for b in range(3):
                 if b == 0:
                     v = math.sqrt(horiz[i, j] ** 2 + dz[i, j] ** 2)
@@ -374,16 +389,40 @@ def update_order(order, keep, k_old, archive, entrant_order, out):
 
 @njit(cache=True)
 def sample_ants(archive, dev, xi, denom, guides, steps, lower, upper, clip, out):
-    """out = guide + σ·step with σ = ξ·dev[guide] / denom (Eqs. 16-17), clipped to the box as ``np.clip`` does."""
+    """out = guide + σ·step with σ = ξ·dev[guide] / denom (Eqs. 16-17), clipped to the box as ``np.clip`` does.
+
+    A row whose coordinates share one guide (``guide_granularity="ant"``) reads that guide's rows of
+    ``archive`` and ``dev`` contiguously, a loop LLVM vectorises (about five times faster); the
+    arithmetic per coordinate is the same either way.
+    """
+    dim = guides.shape[1]
     for i in range(guides.shape[0]):
-        for d in range(guides.shape[1]):
-            g = guides[i, d]
-            spread = xi * dev[g, d] / denom
-            v = archive[g, d] + spread * steps[i, d]
-            if clip:
-                # np.clip's order and NaN rule: min(max(v, lower), upper), a NaN kept.
-                if not (v != v or v > lower[d]):
-                    v = lower[d]
-                if not (v != v or v < upper[d]):
-                    v = upper[d]
-            out[i, d] = v
+        g0 = guides[i, 0]
+        one_guide = True
+        for d in range(1, dim):
+            one_guide &= guides[i, d] == g0
+        if one_guide:
+            a = archive[g0]
+            s = dev[g0]
+            st = steps[i]
+            o = out[i]
+            for d in range(dim):
+                o[d] = _sample_one(a[d], s[d], st[d], xi, denom, lower[d], upper[d], clip)
+        else:
+            for d in range(dim):
+                g = guides[i, d]
+                out[i, d] = _sample_one(archive[g, d], dev[g, d], steps[i, d], xi, denom, lower[d], upper[d], clip)
+
+
+@njit(cache=True, inline="always")
+def _sample_one(centre, deviation, step, xi, denom, lower, upper, clip):
+    """One coordinate of :func:`sample_ants`."""
+    spread = xi * deviation / denom
+    v = centre + spread * step
+    if clip:
+        # np.clip's order and NaN rule: min(max(v, lower), upper), a NaN kept.
+        if not (v != v or v > lower):
+            v = lower
+        if not (v != v or v < upper):
+            v = upper
+    return v
