@@ -41,12 +41,11 @@ if TYPE_CHECKING:  # numba kernels: loaded with the first plan, not with the reg
 
 #: Median ACOSRA_R optimiser time (s) at the paper budget (500 × 201 evaluations) by n: paper cases 1, 4, 7,
 #: seed 1, on the project's shared 2-core machine, one core (``taskset -c 1 python benchmarks/vs_ompl.py
-#: --acosrar-times 10,20,30 --cases 1,4,7 --seeds 1``; 0.34-0.36, 0.60-0.63, 0.88-0.90 s in two calls,
-#: against 0.42, 0.77, 1.10 s for the code of 2026-12-14 in the same session; until then the table held
-#: 0.49, 0.71, 1.46 s). Under load the same runs take longer, which is why the comparison gives every
-#: planner the time ACOSRA_R took in the same cell. Between the rows it is interpolated, beyond n = 30
-#: scaled with n.
-ACOSRAR_MEDIAN_TIME_S: dict[int, float] = {10: 0.35, 20: 0.61, 30: 0.89}
+#: --acosrar-times 10,20,30 --cases 1,4,7 --seeds 1``; 0.30-0.32, 0.52-0.56, 0.75-0.79 s in two calls of
+#: 2026-12-15; the table held 0.35, 0.61, 0.89 s before that day's kernels, and 0.49, 0.71, 1.46 s before
+#: 2026-12-14's). Under load the same runs take longer, which is why the comparison gives every planner the
+#: time ACOSRA_R took in the same cell. Between the rows it is interpolated, beyond n = 30 scaled with n.
+ACOSRAR_MEDIAN_TIME_S: dict[int, float] = {10: 0.31, 20: 0.54, 30: 0.77}
 
 
 def default_time_s(n: int) -> float:
