@@ -4,6 +4,8 @@ Rows (medians over ``--repeat`` runs):
 
 - ``--help``;
 - ``plan --scenario paper:1 --out DIR`` with the numba cache warm (cold process, as every CLI call is);
+- the same on 2 cores (the child's affinity set to CPUs 0 and 1 whatever ``taskset`` pinned this script to),
+  as a user's machine runs it: the PNGs are drawn in a second process (``uavplan.figure_process``);
 - the same without ``--out`` (no figures, no files);
 - ``plan --out`` on a first run: an empty numba cache (``NUMBA_CACHE_DIR`` pointed at a new folder), as
   right after installation without ``uavplan warmup``;
@@ -111,10 +113,25 @@ def tree_pss_peak(cmd: list[str], env: dict[str, str]) -> float:
 CPU_SECONDS: list[float] = []
 
 
-def run(cmd: list[str], env: dict[str, str] | None = None, tree: bool = False) -> tuple[float, float]:
-    """Wall seconds and peak RSS (MB) of one child process (with ``tree``: of it and its workers together)."""
+#: The cores of the "2 cores" rows: the child may use them whatever this script was pinned to with taskset.
+TWO_CORES = set(range(min(2, os.cpu_count() or 1)))
+
+
+def run(
+    cmd: list[str], env: dict[str, str] | None = None, tree: bool = False, cores: set[int] | None = None
+) -> tuple[float, float]:
+    """Wall seconds and peak RSS (MB) of one child process (with ``tree``: of it and its workers together).
+
+    ``cores``: the CPUs the child runs on, instead of this process's own.
+    """
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env={**os.environ, **(env or {})})
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env={**os.environ, **(env or {})},
+        preexec_fn=(lambda: os.sched_setaffinity(0, cores)) if cores else None,
+    )
     peak = 0.0
     if tree:
         while proc.poll() is None:
@@ -133,14 +150,18 @@ def run(cmd: list[str], env: dict[str, str] | None = None, tree: bool = False) -
 
 
 def median_of(
-    cmd: list[str], repeat: int, env: dict[str, str] | None = None, fresh: bool = False
+    cmd: list[str],
+    repeat: int,
+    env: dict[str, str] | None = None,
+    fresh: bool = False,
+    cores: set[int] | None = None,
 ) -> tuple[float, float]:
     """Median wall time and the largest peak RSS over ``repeat`` runs (``fresh``: each with an empty numba cache)."""
     walls, rss = [], []
     for _ in range(repeat):
         cache = tempfile.mkdtemp(prefix="numba-cache-") if fresh else None
         try:
-            w, r = run(cmd, {**(env or {}), **({"NUMBA_CACHE_DIR": cache} if cache else {})})
+            w, r = run(cmd, {**(env or {}), **({"NUMBA_CACHE_DIR": cache} if cache else {})}, cores=cores)
         finally:
             if cache:
                 shutil.rmtree(cache, ignore_errors=True)
@@ -484,6 +505,9 @@ def main() -> None:
     plan = [str(BIN), "plan", "--scenario", "paper:1"]
     run([*plan, "--iters", "2"], env)  # make sure the numba cache is warm
     row("plan paper:1 --out (warm numba cache)", *median_of([*plan, "--out", str(tmp / "o")], args.repeat, env))
+    if len(TWO_CORES) == 2:
+        out2 = [*plan, "--out", str(tmp / "o2")]
+        row("plan paper:1 --out (warm cache, 2 cores)", *median_of(out2, args.repeat, env, cores=TWO_CORES))
     row("plan paper:1, no --out (warm numba cache)", *median_of(plan, args.repeat, env))
     row("plan paper:1 --out, first run (empty cache)", *median_of([*plan, "--out", str(tmp / "f")], 1, env, True))
     row("uavplan warmup (empty cache)", *median_of([str(BIN), "warmup"], 1, env, True))
@@ -513,6 +537,7 @@ def compare(args: argparse.Namespace) -> None:
     rows = [
         ("uavplan --help", [str(BIN), "--help"], max(5, args.repeat), False),
         ("plan paper:1 --out (warm numba cache)", [*plan, "--out", str(tmp / "o")], args.repeat, False),
+        ("plan paper:1 --out (warm cache, 2 cores)", [*plan, "--out", str(tmp / "o2")], args.repeat, False),
         ("plan paper:1, no --out (warm numba cache)", plan, args.repeat, False),
         ("plan paper:1 --out, first run (empty cache)", [*plan, "--out", str(tmp / "f")], 1, True),
         ("uavplan warmup (empty cache)", [str(BIN), "warmup"], 1, True),
@@ -533,13 +558,16 @@ def compare(args: argparse.Namespace) -> None:
             w, r = median_of(cmd, 1, env_new, fresh)
             print(f"{label:<44} {'(none)':>10} {w:>8.3f} {'':>8} {'':>11} {r:>10.0f}", flush=True)
             continue
+        if "2 cores" in label and len(TWO_CORES) < 2:
+            continue
+        cores = TWO_CORES if "2 cores" in label else None
         old_w, new_w, old_r, new_r, old_c, new_c = [], [], [], [], [], []
         for _ in range(repeat):
-            w, r = median_of(cmd, 1, env_old, fresh)
+            w, r = median_of(cmd, 1, env_old, fresh, cores)
             old_w.append(w)
             old_r.append(r)
             old_c.append(CPU_SECONDS[-1])
-            w, r = median_of(cmd, 1, env_new, fresh)
+            w, r = median_of(cmd, 1, env_new, fresh, cores)
             new_w.append(w)
             new_r.append(r)
             new_c.append(CPU_SECONDS[-1])

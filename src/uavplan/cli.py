@@ -260,6 +260,7 @@ def plan(
     metric: MetricOpt = False,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
+    from .figure_process import FigureProcess
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, plan_path, write_plan
     from .scenario import resolve_scenario, with_safety_options
@@ -275,26 +276,32 @@ def plan(
     budget = budget_for(pop, iters, evals)
     if out is not None:
         prepare_output_dir(out)
-    sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
-    check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
-    with _progress(budget) as callback:
-        result = plan_path(
-            sc,
-            algorithm,
-            pop_size=pop,
-            iterations=iters,
-            evaluations=evals,
-            seed=seed,
-            profile=profile,
-            params=params,
-            smoothing=smoothing,  # type: ignore[arg-type]
-            callback=callback,
-        )
-    _print_plan(result, seed, profile)  # after the (transient) progress bar is gone
-    if out is not None:
-        written = write_plan(result, out, figures=figures)
-        typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
-        _report_failures(written.failed)
+    # Started first: it imports matplotlib on another core while the scenario loads and the search runs.
+    figure_process = FigureProcess.start() if out is not None and figures else None
+    try:
+        sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
+        check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
+        with _progress(budget) as callback:
+            result = plan_path(
+                sc,
+                algorithm,
+                pop_size=pop,
+                iterations=iters,
+                evaluations=evals,
+                seed=seed,
+                profile=profile,
+                params=params,
+                smoothing=smoothing,  # type: ignore[arg-type]
+                callback=callback,
+            )
+        _print_plan(result, seed, profile)  # after the (transient) progress bar is gone
+        if out is not None:
+            written = write_plan(result, out, figures=figures, figure_process=figure_process)
+            typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
+            _report_failures(written.failed)
+    finally:
+        if figure_process is not None:
+            figure_process.close()
 
 
 def _print_plan(result: PlanResult, seed: int, profile: str) -> None:

@@ -5,11 +5,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from functools import partial
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +26,9 @@ from .problem import PathProblem
 from .repair import RepairParams, RepairStyle
 from .scenario import Scenario
 from .trajectory import FlightPath, Smoothing, flight_path
+
+if TYPE_CHECKING:
+    from .figure_process import FigureProcess
 
 FloatArray = NDArray[np.float64]
 Profile = Literal["paper", "code"]
@@ -260,12 +262,21 @@ class WrittenPlan:
     failed: dict[str, str]
 
 
-def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bool = True) -> WrittenPlan:
+def write_plan(
+    plan: PlanResult,
+    out_dir: str | os.PathLike[str],
+    *,
+    figures: bool = True,
+    figure_process: FigureProcess | None = None,
+) -> WrittenPlan:
     """Write path.csv and result.json, then (optionally) view3d.png, top.png, convergence.png and view.html.
 
     The data files come first and a figure that fails is reported in ``failed`` rather than raised,
-    so a finished search is never lost to a plotting problem.
+    so a finished search is never lost to a plotting problem. With a started ``figure_process`` the PNGs
+    are drawn there, beside view.html (the same files; see :mod:`uavplan.figure_process`).
     """
+    from .figure_process import FigureJob, draw
+
     out = prepare_output_dir(out_dir)
     files = {"path": out / "path.csv", "result": out / "result.json"}
     write_path_csv(files["path"], plan.points, plan.scenario.terrain)
@@ -273,29 +284,36 @@ def write_plan(plan: PlanResult, out_dir: str | os.PathLike[str], *, figures: bo
     files["result"].write_text(readable_json(doc), encoding="utf-8")
     failed: dict[str, str] = {}
     if figures:
-        from . import plotting  # matplotlib loads only when figures are written
-
         cost = plan.result.cost
         title = (
             f"{plan.scenario.name} · {plan.result.algorithm} · n = {plan.scenario.n_waypoints} · cost {cost:.1f}"
             if math.isfinite(cost)
             else f"{plan.scenario.name} · {plan.result.algorithm} · infeasible"
         )
-        history = [(plan.result.algorithm, plan.result.history_evaluations.astype(float), plan.result.history)]
-        writers: dict[str, Callable[[Path], object]] = {
-            "view3d": lambda p: plotting.plot_3d(plan.scenario, plan.points_abs, plan.flight_path, p, title),
-            "top": lambda p: plotting.plot_top(plan.scenario, plan.points_abs, plan.flight_path, p, title),
-        }
+        drawn = (plan.scenario, plan.points_abs, plan.flight_path)
+        jobs = [
+            FigureJob("view3d", "plot_3d", drawn, out / "view3d.png", title),
+            FigureJob("top", "plot_top", drawn, out / "top.png", title),
+        ]
         if plan.result.history.size > 1:  # a planner scored once (OMPL) has no convergence curve
-            writers["convergence"] = lambda p: plotting.plot_convergence(history, p, title)
-        for name, write in writers.items():
-            target = out / f"{name}.png"
-            reason = try_write(partial(write, target))
+            history = [(plan.result.algorithm, plan.result.history_evaluations.astype(float), plan.result.history)]
+            jobs.append(FigureJob("convergence", "plot_convergence", (history,), out / "convergence.png", title))
+        view_files: dict[str, Path] = {}
+        view_failed: dict[str, str] = {}
+        if figure_process is not None and figure_process.submit(jobs):
+            _write_view(plan, doc, out, view_files, view_failed)  # while the other process draws the PNGs
+            reasons = figure_process.collect()
+        else:
+            reasons = {job.name: draw(job) for job in jobs}
+            _write_view(plan, doc, out, view_files, view_failed)
+        for job in jobs:
+            reason = reasons[job.name]
             if reason is None:
-                files[name] = target
+                files[job.name] = job.target
             else:
-                failed[target.name] = reason
-        _write_view(plan, doc, out, files, failed)
+                failed[job.target.name] = reason
+        files.update(view_files)
+        failed.update(view_failed)
     return WrittenPlan(files, failed)
 
 
