@@ -276,11 +276,11 @@ def plan(
     budget = budget_for(pop, iters, evals)
     if out is not None:
         prepare_output_dir(out)
-    # Started first: it imports matplotlib on another core while the scenario loads and the search runs.
+    sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
+    check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
+    # Started before the search, once the request is known to be good: it imports matplotlib meanwhile.
     figure_process = FigureProcess.start() if out is not None and figures else None
     try:
-        sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
-        check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
         with _progress(budget) as callback:
             result = plan_path(
                 sc,
