@@ -1,7 +1,7 @@
 """A second process for ``plan --out``'s PNG figures, started before the search.
 
 Importing matplotlib and drawing the three PNGs take about 0.6 s, more than a paper-budget search. On a
-machine where the command may use two or more cores, a process started when the command starts
+machine where the command may use two or more cores, a process started before the search (once the request is checked)
 imports matplotlib while the search runs, then draws the PNGs while the main process writes the data
 files and view.html. The PNGs are the same bytes either way: the same functions draw them. With one
 usable core, or if the process cannot start or dies, the main process draws them itself.
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import importlib
 import multiprocessing
-import os
 import signal
 from dataclasses import dataclass, field
 from functools import partial
@@ -20,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .files import try_write
+from .machine import usable_cores
 
 #: How long the main process waits for the figures before it draws them itself (a hung process).
 RESULT_TIMEOUT_S = 120.0
@@ -44,14 +44,6 @@ def draw(job: FigureJob) -> str | None:
 def _call_plotting(job: FigureJob) -> None:
     plotting = importlib.import_module(f"{__package__}.plotting")  # in the writer: a failed import is a reason too
     getattr(plotting, job.function)(*job.args, job.target, job.title)
-
-
-def usable_cores() -> int:
-    """How many cores this process may run on (its CPU affinity, where the system has one)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # no affinity on macOS or Windows
-        return os.cpu_count() or 1
 
 
 @dataclass

@@ -18,6 +18,7 @@ from multiprocessing import get_context
 from typing import IO, Any
 
 from ..errors import UavplanError
+from ..machine import usable_cores
 from .config import StudyConfig
 from .progress import GridProgress
 from .records import RunRecord
@@ -41,10 +42,7 @@ class GridOutcome:
 
 def default_jobs() -> int:
     """Every core this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+    return usable_cores()
 
 
 def pending(tasks: Iterable[Task], done: set[str]) -> list[Task]:
