@@ -100,3 +100,15 @@ def test_the_script_freezes_the_collector_on_exit_and_in_process_callers_do_not(
         "print(after_app, len(calls), code)\n"
     )
     assert _run(code).splitlines()[-1] == "0 1 0"
+
+
+def test_a_plan_that_compiles_says_so_and_a_warm_one_does_not(tmp_path: Path) -> None:
+    """On an empty numba cache the reported time is mostly compiling: the summary says it, once."""
+    import os
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    cmd = [sys.executable, "-m", "uavplan.cli", "plan", "--algorithm", "pso", "--pop", "6", "--iters", "1"]
+    first, second = (subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300) for _ in range(2))
+    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
+    assert re.search(r"the time includes numba compiling \d+ kernel signatures", first.stdout)
+    assert "numba compiling" not in second.stdout

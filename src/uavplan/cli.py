@@ -306,6 +306,7 @@ def plan(
 
 def _print_plan(result: PlanResult, seed: int, profile: str) -> None:
     """The summary of a plan: cost and its terms, budget, and the safety of the flight path."""
+    from .warmup import compiled_here
     sc = result.scenario
     res = result.result
     terms = res.info.get("terms", {})
@@ -322,6 +323,12 @@ def _print_plan(result: PlanResult, seed: int, profile: str) -> None:
     else:
         typer.echo(
             f"evaluations {res.evaluations} / {res.budget}, iterations {res.iterations}, time {res.wall_time:.2f} s"
+        )
+    compiled = compiled_here()
+    if compiled:  # the first run after installing: say why its time is several seconds, once
+        typer.echo(
+            f"  the time includes numba compiling {compiled} kernel signatures into its cache, once after installing "
+            "(`uavplan warmup` does it ahead)"
         )
     safety = result.flight.report()
     poly = safety["polyline"]

@@ -10,6 +10,7 @@ every signature those need is then in the cache (``tests/test_startup.py`` check
 
 from __future__ import annotations
 
+import sys
 import tempfile
 import time
 from collections.abc import Iterator
@@ -37,11 +38,13 @@ def kernel_signatures() -> dict[str, list[str]]:
     return {name: [str(sig) for sig in kernel.signatures] for name, kernel in _kernels() if kernel.signatures}
 
 
-def _kernels() -> Iterator[tuple[str, Any]]:
-    """``(module.kernel, dispatcher)`` for every numba kernel defined in the loaded kernel modules."""
+def _kernels(imported_only: bool = False) -> Iterator[tuple[str, Any]]:
+    """``(module.kernel, dispatcher)`` for every numba kernel of the kernel modules (``imported_only``: of those
+    this process has imported already, importing none)."""
     from ._optional import numba_module
 
-    for module in (numba_module(name) for name in KERNEL_MODULES):
+    names = [n for n in KERNEL_MODULES if not imported_only or f"{__package__}.{n}" in sys.modules]
+    for module in (numba_module(name) for name in names):
         if module is None:
             continue
         for name, obj in vars(module).items():
@@ -49,10 +52,15 @@ def _kernels() -> Iterator[tuple[str, Any]]:
                 yield f"{module.__name__}.{name}", obj
 
 
-def _cache_counts() -> tuple[int, int]:
+def _cache_counts(imported_only: bool = False) -> tuple[int, int]:
     """Signatures compiled (cache misses, nested kernels included) and loaded from the cache, in this process."""
-    stats = [kernel.stats for _, kernel in _kernels()]
+    stats = [kernel.stats for _, kernel in _kernels(imported_only)]
     return sum(sum(s.cache_misses.values()) for s in stats), sum(sum(s.cache_hits.values()) for s in stats)
+
+
+def compiled_here() -> int:
+    """How many kernel signatures numba has compiled in this process, not loaded from its cache (0 once warm)."""
+    return _cache_counts(imported_only=True)[0]
 
 
 def warm_up() -> WarmUp:
@@ -85,4 +93,4 @@ def warm_up() -> WarmUp:
     return WarmUp(time.perf_counter() - tic, compiled, loaded)
 
 
-__all__ = ["KERNEL_MODULES", "WarmUp", "kernel_signatures", "warm_up"]
+__all__ = ["KERNEL_MODULES", "WarmUp", "compiled_here", "kernel_signatures", "warm_up"]
