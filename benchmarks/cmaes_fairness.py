@@ -100,9 +100,7 @@ def main() -> None:
             )
             print("      costs: " + " ".join(f"{c:.1f}" for c in costs))
             for seed, rr in enumerate(runs, 1):
-                desc = " ".join(
-                    f"{r['regime'][0]}{r['popsize']}:{r['evaluations']}>{r['best']:.0f}" for r in rr
-                )
+                desc = " ".join(f"{r['regime'][0]}{r['popsize']}:{r['evaluations']}>{r['best']:.0f}" for r in rr)
                 print(f"      seed {seed} runs (regime λ:evaluations>best): {desc}")
 
 
