@@ -307,6 +307,7 @@ def plan(
 def _print_plan(result: PlanResult, seed: int, profile: str) -> None:
     """The summary of a plan: cost and its terms, budget, and the safety of the flight path."""
     from .warmup import compiled_here
+
     sc = result.scenario
     res = result.result
     terms = res.info.get("terms", {})
