@@ -107,6 +107,11 @@ def gaussian_step_probability(params: AcoParams, rank: FloatArray) -> FloatArray
     return params.pf + (params.p0 - params.pf) * np.exp(-params.mu * rank)
 
 
+def rank_step_table(params: AcoParams, guides: IntArray) -> FloatArray:
+    """p_r by 0-based archive index up to the largest guide: the rank rule looks each guide's up."""
+    return gaussian_step_probability(params, np.arange(int(guides.max()) + 1, dtype=np.float64) + 1.0)
+
+
 def archive_deviations(archive: FloatArray, order: IntArray | None = None) -> FloatArray:
     """For every archive member ℓ and dimension d, Σ_e |x_e^d - x_ℓ^d| (Eq. 17 without ξ/(k-1)).
 
@@ -318,9 +323,7 @@ class AcoFamily(Optimiser):
             use_gauss = np.repeat((rng.random(shape[0]) < p_r)[:, None], shape[1], axis=1)
         else:
             # p_r depends on the guide's rank only: a table over ranks, then looked up.
-            ranks = np.arange(int(guides.max()) + 1, dtype=np.float64)
-            table = gaussian_step_probability(p, ranks + 1.0)
-            use_gauss = rng.random(shape) < table[guides]
+            use_gauss = rng.random(shape) < rank_step_table(p, guides)[guides]
         return np.where(use_gauss, gauss, self._levy(shape, n_blocks, rng))
 
     def _rank_code_steps(self, kernels: Any, guides: IntArray, n_blocks: int, rng: np.random.Generator) -> FloatArray:
@@ -332,7 +335,7 @@ class AcoFamily(Optimiser):
         p = self.params
         shape = guides.shape
         steps = standard_normal(rng, shape)
-        table = gaussian_step_probability(p, np.arange(int(guides.max()) + 1, dtype=np.float64) + 1.0)
+        table = rank_step_table(p, guides)
         use_gauss = np.empty(shape, dtype=np.bool_)
         positions = np.empty(use_gauss.size + 1, dtype=np.intp)  # of the Lévy steps (one spare slot)
         n_levy = kernels.coins_below(rng, table, guides, use_gauss, positions)
