@@ -5,7 +5,7 @@ Rows (medians over ``--repeat`` runs):
 - ``--help``;
 - ``plan --scenario paper:1 --out DIR`` with the numba cache warm (cold process, as every CLI call is);
 - the same on 2 cores (the child's affinity set to CPUs 0 and 1 whatever ``taskset`` pinned this script to),
-  as a user's machine runs it: the PNGs are drawn in a second process (``uavplan.figure_process``);
+  as a user's machine runs it: the PNGs are drawn in a second process (``uavplan.figure_worker``);
 - the same without ``--out`` (no figures, no files);
 - ``plan --out`` on a first run: an empty numba cache (``NUMBA_CACHE_DIR`` pointed at a new folder), as
   right after installation without ``uavplan warmup``;
@@ -534,33 +534,43 @@ def compare(args: argparse.Namespace) -> None:
         run([*plan, "--iters", "2"], env)  # warm numba caches of both versions
     csv = tmp / "paths.csv"
     write_paths(csv, args.cost_paths)
-    rows = [
-        ("uavplan --help", [str(BIN), "--help"], max(5, args.repeat), False),
-        ("plan paper:1 --out (warm numba cache)", [*plan, "--out", str(tmp / "o")], args.repeat, False),
-        ("plan paper:1 --out (warm cache, 2 cores)", [*plan, "--out", str(tmp / "o2")], args.repeat, False),
-        ("plan paper:1, no --out (warm numba cache)", plan, args.repeat, False),
-        ("plan paper:1 --out, first run (empty cache)", [*plan, "--out", str(tmp / "f")], 1, True),
-        ("uavplan warmup (empty cache)", [str(BIN), "warmup"], 1, True),
+    rows: list[
+        tuple[str, list[str], int, bool, set[int] | None]
+    ] = [  # label, command, repeat, empty numba cache, the CPUs the command runs on (None: this script's)
+        ("uavplan --help", [str(BIN), "--help"], max(5, args.repeat), False, None),
+        ("plan paper:1 --out (warm numba cache)", [*plan, "--out", str(tmp / "o")], args.repeat, False, None),
+        ("plan paper:1, no --out (warm numba cache)", plan, args.repeat, False, None),
+        ("plan paper:1 --out, first run (empty cache)", [*plan, "--out", str(tmp / "f")], 1, True, None),
+        ("uavplan warmup (empty cache)", [str(BIN), "warmup"], 1, True, None),
         (
             f"cost --json, {args.cost_paths} paths",
             [str(BIN), "cost", "-s", "paper:1", "-w", str(csv), "--json"],
             1,
             False,
+            None,
         ),
     ]
+    if len(TWO_CORES) == 2:
+        rows.insert(
+            2,
+            (
+                "plan paper:1 --out (warm cache, 2 cores)",
+                [*plan, "--out", str(tmp / "o2")],
+                args.repeat,
+                False,
+                TWO_CORES,
+            ),
+        )
     print(f"{len(os.sched_getaffinity(0))} usable CPUs")
     print(
         f"{'command':<44} {'baseline s':>10} {'new s':>8} {'new/base':>8} {'base RSS MB':>11} {'new RSS MB':>10} "
         f"{'base CPU s':>10} {'new CPU s':>9} {'CPU new/base':>12}"
     )
-    for label, cmd, repeat, fresh in rows:
+    for label, cmd, repeat, fresh, cores in rows:
         if cmd[1] == "warmup" and not _has_warmup(env_old):
             w, r = median_of(cmd, 1, env_new, fresh)
             print(f"{label:<44} {'(none)':>10} {w:>8.3f} {'':>8} {'':>11} {r:>10.0f}", flush=True)
             continue
-        if "2 cores" in label and len(TWO_CORES) < 2:
-            continue
-        cores = TWO_CORES if "2 cores" in label else None
         old_w, new_w, old_r, new_r, old_c, new_c = [], [], [], [], [], []
         for _ in range(repeat):
             w, r = median_of(cmd, 1, env_old, fresh, cores)
