@@ -446,15 +446,15 @@ def test_internal_errors_are_one_line_with_exit_70(monkeypatch: pytest.MonkeyPat
 
 def test_figure_failure_keeps_the_plan(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A figure that cannot be drawn is reported by name; path.csv and result.json are still written."""
-    import uavplan.figure_process
+    import uavplan.figure_worker
     import uavplan.plotting
 
     def broken(*args: Any, **kwargs: Any) -> None:
         raise RuntimeError("no display")
 
     monkeypatch.setattr(uavplan.plotting, "plot_top", broken)
-    # Drawn in this process, where the patch is (tests/test_figure_process.py fails a figure in the other one).
-    monkeypatch.setattr(uavplan.figure_process, "usable_cores", lambda: 1)
+    # Drawn in this process, where the patch is (tests/test_figure_worker.py fails a figure in the worker).
+    monkeypatch.setattr(uavplan.figure_worker, "spare_core", lambda: False)
     res = runner.invoke(app, ["plan", "--pop", "6", "--iters", "1", "-o", str(tmp_path)])
     assert res.exit_code == 0, res.stderr
     assert res.stderr.strip() == "warning: top.png was not written: RuntimeError: no display"

@@ -121,7 +121,7 @@ def test_view_refuses_plans_of_different_scenarios(
 def _no_png_figures(monkeypatch: pytest.MonkeyPatch) -> None:
     for name in ("plot_3d", "plot_top", "plot_convergence"):  # the PNG figures are tested elsewhere
         monkeypatch.setattr(f"uavplan.plotting.{name}", lambda *_, **__: None)
-    monkeypatch.setattr("uavplan.figure_process.usable_cores", lambda: 1)  # in this process, where the patch is
+    monkeypatch.setattr("uavplan.figure_worker.spare_core", lambda: False)  # in this process, where the patch is
 
 
 def test_plan_out_writes_view_html(

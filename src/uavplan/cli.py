@@ -260,7 +260,7 @@ def plan(
     metric: MetricOpt = False,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
-    from .figure_process import FigureProcess
+    from .figure_worker import FigureWorker
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, plan_path, write_plan
     from .scenario import resolve_scenario, with_safety_options
@@ -279,7 +279,7 @@ def plan(
     sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
     # Started before the search, once the request is known to be good: it imports matplotlib meanwhile.
-    figure_process = FigureProcess.start() if out is not None and figures else None
+    figure_worker = FigureWorker.start() if out is not None and figures else None
     try:
         with _progress(budget) as callback:
             result = plan_path(
@@ -296,12 +296,12 @@ def plan(
             )
         _print_plan(result, seed, profile)  # after the (transient) progress bar is gone
         if out is not None:
-            written = write_plan(result, out, figures=figures, figure_process=figure_process)
+            written = write_plan(result, out, figures=figures, figure_worker=figure_worker)
             typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
             _report_failures(written.failed)
     finally:
-        if figure_process is not None:
-            figure_process.close()
+        if figure_worker is not None:
+            figure_worker.close()
 
 
 def _print_plan(result: PlanResult, seed: int, profile: str) -> None:

@@ -28,7 +28,7 @@ from .scenario import Scenario
 from .trajectory import FlightPath, Smoothing, flight_path
 
 if TYPE_CHECKING:
-    from .figure_process import FigureProcess
+    from .figure_worker import FigureWorker
 
 FloatArray = NDArray[np.float64]
 Profile = Literal["paper", "code"]
@@ -267,15 +267,15 @@ def write_plan(
     out_dir: str | os.PathLike[str],
     *,
     figures: bool = True,
-    figure_process: FigureProcess | None = None,
+    figure_worker: FigureWorker | None = None,
 ) -> WrittenPlan:
     """Write path.csv and result.json, then (optionally) view3d.png, top.png, convergence.png and view.html.
 
     The data files come first and a figure that fails is reported in ``failed`` rather than raised,
-    so a finished search is never lost to a plotting problem. With a started ``figure_process`` the PNGs
-    are drawn there, beside view.html (the same files; see :mod:`uavplan.figure_process`).
+    so a finished search is never lost to a plotting problem. With a started ``figure_worker`` the PNGs
+    are drawn there, beside view.html (the same files; see :mod:`uavplan.figure_worker`).
     """
-    from .figure_process import FigureJob, draw
+    from .figure_worker import FigureJob, draw
 
     out = prepare_output_dir(out_dir)
     files = {"path": out / "path.csv", "result": out / "result.json"}
@@ -300,12 +300,11 @@ def write_plan(
             jobs.append(FigureJob("convergence", "plot_convergence", (history,), out / "convergence.png", title))
         view_files: dict[str, Path] = {}
         view_failed: dict[str, str] = {}
-        if figure_process is not None and figure_process.submit(jobs):
-            _write_view(plan, doc, out, view_files, view_failed)  # while the other process draws the PNGs
-            reasons = figure_process.collect()
-        else:
-            reasons = {job.name: draw(job) for job in jobs}
-            _write_view(plan, doc, out, view_files, view_failed)
+        worker = figure_worker if figure_worker is not None and figure_worker.submit(jobs) else None
+        reasons = {job.name: draw(job) for job in jobs} if worker is None else {}
+        _write_view(plan, doc, out, view_files, view_failed)  # while the worker, if any, draws the PNGs
+        if worker is not None:
+            reasons = worker.collect()
         for job in jobs:
             reason = reasons[job.name]
             if reason is None:

@@ -1,4 +1,4 @@
-"""plan --out's figure process: the same PNG files as drawing in-process, and every way it can fail falls back."""
+"""plan --out's figure worker: the same PNG files as drawing in-process, and every way it can fail falls back."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from uavplan import figure_process
-from uavplan.figure_process import FigureJob, FigureProcess
+from uavplan import figure_worker, machine
+from uavplan.figure_worker import FigureJob, FigureWorker
 from uavplan.planner import plan_path, write_plan
 from uavplan.scenario import default_scenario
 
@@ -19,11 +19,11 @@ def small_plan():
 
 @pytest.fixture
 def two_cores(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(figure_process, "usable_cores", lambda: 2)  # CI machines may have one
+    monkeypatch.setattr(figure_worker, "spare_core", lambda: True)  # CI machines may have one core, or a busy one
 
 
-def _started() -> FigureProcess:
-    process = FigureProcess.start()
+def _started() -> FigureWorker:
+    process = FigureWorker.start()
     assert process is not None
     return process
 
@@ -32,7 +32,7 @@ def test_the_process_writes_the_files_drawing_here_writes(tmp_path: Path, small_
     here = write_plan(small_plan, tmp_path / "here")
     process = _started()
     try:
-        there = write_plan(small_plan, tmp_path / "there", figure_process=process)
+        there = write_plan(small_plan, tmp_path / "there", figure_worker=process)
     finally:
         process.close()
     assert not process._process.is_alive()
@@ -67,15 +67,26 @@ def test_a_process_that_died_has_its_figures_drawn_here(tmp_path: Path, small_pl
     process = _started()
     process._process.kill()
     process._process.join()
-    written = write_plan(small_plan, tmp_path, figure_process=process)
+    written = write_plan(small_plan, tmp_path, figure_worker=process)
     process.close()
     assert {"view3d", "top", "convergence"} <= set(written.files)
     assert written.failed == {}
 
 
-def test_no_process_on_one_core(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(figure_process, "usable_cores", lambda: 1)
-    assert FigureProcess.start() is None
+def test_no_worker_without_a_spare_core(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(figure_worker, "spare_core", lambda: False)
+    assert FigureWorker.start() is None
+
+
+@pytest.mark.parametrize(
+    ("cores", "load", "spare"), [(1, 0.0, False), (2, 0.0, True), (2, 1.4, True), (2, 1.6, False), (4, 3.0, True)]
+)
+def test_a_spare_core_is_a_second_usable_core_idle_enough(
+    cores: int, load: float, spare: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(machine, "usable_cores", lambda: cores)
+    monkeypatch.setattr(machine.os, "getloadavg", lambda: (load, load, load))
+    assert machine.spare_core() is spare
 
 
 def test_closing_before_submitting_ends_the_process(two_cores: None) -> None:

@@ -1,16 +1,21 @@
 """A second process for ``plan --out``'s PNG figures, started before the search.
 
-Importing matplotlib and drawing the three PNGs take about 0.6 s, more than a paper-budget search. On a
-machine where the command may use two or more cores, a process started before the search (once the request is checked)
-imports matplotlib while the search runs, then draws the PNGs while the main process writes the data
-files and view.html. The PNGs are the same bytes either way: the same functions draw them. With one
-usable core, or if the process cannot start or dies, the main process draws them itself.
+Importing matplotlib and drawing the three PNGs take about 0.6 s, more than a paper-budget search. Where
+a second core is usable and idle enough (:func:`uavplan.machine.spare_core`), a worker started before
+the search (once the request is checked) imports matplotlib while the search runs, then draws the PNGs
+while the main process writes the data files and view.html. The PNGs are the same bytes either way: the
+same functions draw them. Without a spare core, or if the worker cannot start or dies, the main process
+draws them itself.
+
+An earlier, forked and opt-in worker was removed (commit baa3cdc) when no gain could be measured on a
+loaded machine; this one is spawned, and used by default where :func:`spare_core` says it pays.
 """
 
 from __future__ import annotations
 
 import importlib
 import multiprocessing
+import os
 import signal
 from dataclasses import dataclass, field
 from functools import partial
@@ -19,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from .files import try_write
-from .machine import usable_cores
+from .machine import spare_core
 
 #: How long the main process waits for the figures before it draws them itself (a hung process).
 RESULT_TIMEOUT_S = 120.0
@@ -47,17 +52,17 @@ def _call_plotting(job: FigureJob) -> None:
 
 
 @dataclass
-class FigureProcess:
-    """A started figure process: :meth:`submit` the jobs once, then :meth:`collect` what each gave."""
+class FigureWorker:
+    """A started figure worker: :meth:`submit` the jobs once, then :meth:`collect` what each gave."""
 
     _conn: Connection
     _process: Any  # multiprocessing's SpawnProcess
     _submitted: list[FigureJob] = field(default_factory=list)
 
     @classmethod
-    def start(cls) -> FigureProcess | None:
-        """A figure process when two or more cores are usable and it starts; None means: draw in-process."""
-        if usable_cores() < 2:
+    def start(cls) -> FigureWorker | None:
+        """A figure worker where a spare core is usable and it starts; None means: draw in-process."""
+        if not spare_core():
             return None
         # spawn, not fork: the parent may already run threads (OpenBLAS, numba), which a fork would not carry.
         context = multiprocessing.get_context("spawn")
@@ -72,7 +77,7 @@ class FigureProcess:
         return cls(parent_end, process)
 
     def submit(self, jobs: list[FigureJob]) -> bool:
-        """Send the jobs; False (nothing sent) when the process is gone."""
+        """Send the jobs; False (nothing sent) when the worker is gone."""
         try:
             self._conn.send(jobs)
         except (OSError, ValueError):
@@ -81,17 +86,17 @@ class FigureProcess:
         return True
 
     def collect(self) -> dict[str, str | None]:
-        """Each submitted job's result, by name; the process's unfinished jobs drawn here instead."""
+        """Each submitted job's result, by name; the worker's unfinished jobs drawn here instead."""
         reasons: dict[str, str | None] = {}
         try:
             if self._conn.poll(RESULT_TIMEOUT_S):
                 reasons = self._conn.recv()
-        except (EOFError, OSError):  # the process died: draw what it did not
-            reasons = {}
+        except (EOFError, OSError):  # the worker died: draw what it did not
+            pass
         return {job.name: reasons[job.name] if job.name in reasons else draw(job) for job in self._submitted}
 
     def close(self) -> None:
-        """End the process at once: its PNGs are written before it answers, and its interpreter's exit (matplotlib
+        """End the worker at once: its PNGs are written before it answers, and its interpreter's exit (matplotlib
         loaded) would take a tenth of a second longer for nothing."""
         self._conn.close()
         if self._process.is_alive():
@@ -114,7 +119,10 @@ class _sigint_ignored:
 
 
 def _serve(conn: Connection) -> None:
-    """The figure process: import matplotlib at once, then draw one list of jobs and send back the results."""
+    """The figure worker: import matplotlib at once, then draw one list of jobs and send back the results."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)  # nothing of the worker's on the user's terminal or in a pipe they read: reasons go back
+    os.dup2(devnull, 2)
     try:
         importlib.import_module(f"{__package__}.plotting")  # the point: loaded while the parent searches
     except Exception:  # each job's draw then reports the reason
