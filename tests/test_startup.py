@@ -103,12 +103,25 @@ def test_the_script_freezes_the_collector_on_exit_and_in_process_callers_do_not(
 
 
 def test_a_plan_that_compiles_says_so_and_a_warm_one_does_not(tmp_path: Path) -> None:
-    """On an empty numba cache the reported time is mostly compiling: the summary says it, once."""
+    """On an empty numba cache the reported time is mostly compiling: the summary says it for that plan only,
+    not for a later plan in the same process (a notebook, the tests) nor in a later process."""
     import os
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    cmd = [sys.executable, "-m", "uavplan.cli", "plan", "--algorithm", "pso", "--pop", "6", "--iters", "1"]
-    first, second = (subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300) for _ in range(2))
-    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
-    assert re.search(r"the time includes numba compiling \d+ kernel signatures", first.stdout)
-    assert "numba compiling" not in second.stdout
+    argv = ["plan", "--algorithm", "pso", "--pop", "6", "--iters", "1"]
+    code = (
+        "import json\n"
+        "from typer.testing import CliRunner\n"
+        "from uavplan.cli import app\n"
+        f"runs = [CliRunner().invoke(app, {argv!r}) for _ in range(2)]\n"
+        "print(json.dumps([[r.exit_code, r.stdout] for r in runs]))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    (first_code, first), (second_code, second) = json.loads(out.stdout.strip().splitlines()[-1])
+    assert first_code == second_code == 0
+    assert re.search(r"the time includes numba compiling \d+ kernel signatures", first)
+    assert "numba compiling" not in second
+    later = subprocess.run([sys.executable, "-m", "uavplan.cli", *argv], capture_output=True, text=True, env=env)
+    assert later.returncode == 0, later.stderr
+    assert "numba compiling" not in later.stdout

@@ -264,6 +264,7 @@ def plan(
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, plan_path, write_plan
     from .scenario import resolve_scenario, with_safety_options
+    from .warmup import compiled_here
 
     if smoothing not in ("auto", "csaps", "bspline", "none"):
         raise ParameterError(f"--smoothing must be auto, csaps, bspline or none, got '{smoothing}'")
@@ -281,6 +282,7 @@ def plan(
     # Started before the search, once the request is known to be good: it imports matplotlib meanwhile.
     figure_worker = FigureWorker.start() if out is not None and figures else None
     try:
+        compiled_before = compiled_here()  # the process may have compiled before (a notebook, the tests)
         with _progress(budget) as callback:
             result = plan_path(
                 sc,
@@ -294,7 +296,7 @@ def plan(
                 smoothing=smoothing,  # type: ignore[arg-type]
                 callback=callback,
             )
-        _print_plan(result, seed, profile)  # after the (transient) progress bar is gone
+        _print_plan(result, seed, profile, compiled_here() - compiled_before)  # after the (transient) progress bar
         if out is not None:
             written = write_plan(result, out, figures=figures, figure_worker=figure_worker)
             typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
@@ -304,10 +306,9 @@ def plan(
             figure_worker.close()
 
 
-def _print_plan(result: PlanResult, seed: int, profile: str) -> None:
-    """The summary of a plan: cost and its terms, budget, and the safety of the flight path."""
-    from .warmup import compiled_here
-
+def _print_plan(result: PlanResult, seed: int, profile: str, compiled: int) -> None:
+    """The summary of a plan: cost and its terms, budget (``compiled``: kernel signatures numba compiled during
+    it), and the safety of the flight path."""
     sc = result.scenario
     res = result.result
     terms = res.info.get("terms", {})
@@ -325,7 +326,6 @@ def _print_plan(result: PlanResult, seed: int, profile: str) -> None:
         typer.echo(
             f"evaluations {res.evaluations} / {res.budget}, iterations {res.iterations}, time {res.wall_time:.2f} s"
         )
-    compiled = compiled_here()
     if compiled:  # the first run after installing: say why its time is several seconds, once
         typer.echo(
             f"  the time includes numba compiling {compiled} kernel signatures into its cache, once after installing "
