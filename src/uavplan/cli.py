@@ -604,7 +604,12 @@ def report(
     ] = None,
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Draw the figures (PNG and PDF).")] = True,
     doc: Annotated[
-        Path | None, typer.Option("--doc", help="Also write the reproduction document (e.g. docs/reproduction.md).")
+        Path | None,
+        typer.Option(
+            "--doc",
+            help="Also write the reproduction document (e.g. docs/reproduction.md); its commands, machine and "
+            "dates come from provenance.toml beside the store when there is one.",
+        ),
     ] = None,
     made_by: Annotated[
         list[str] | None,
@@ -623,28 +628,41 @@ def report(
 
     if not store.is_file():  # before sqlite, which would create an empty store
         raise StoreError(f"results store {store} does not exist")
-    from .study.report import cells_short, read_best_known, write_report
-    from .study.reproduction import RunMetadata, write_reproduction
+    from .study.report import cells_short, no_start_records, read_best_known, write_report
+    from .study.reproduction import RunMetadata, provenance_beside, read_provenance, write_reproduction
     from .study.store import Store
 
-    records = Store(store).records()
+    held = Store(store)
+    records = held.records()
     known = read_best_known(require_input_file(best_known, "best-known file", StoreError)) if best_known else None
     rep = write_report(
-        records, out, dem=str(dem) if dem else None, expected_runs=runs, figures=figures, best_known=known
+        records,
+        out,
+        dem=str(dem) if dem else None,
+        expected_runs=runs,
+        figures=figures,
+        best_known=known,
+        no_start=no_start_records(held),
     )
     for line in rep.warnings:
         typer.echo(f"warning: {line}", err=True)
     if rep.gaps:
         typer.echo(f"warning: {cells_short(len(rep.gaps))} (listed in {out / 'report.md'})", err=True)
     if doc is not None:
-        args, skip = [], False
-        for a in sys.argv[1:]:  # the report command as run, without the document's own metadata
-            if skip or a in ("--made-by", "--note") or a.startswith(("--made-by=", "--note=")):
-                skip = a in ("--made-by", "--note")
-                continue
-            args.append(a)
-        command = " ".join(["uavplan", *args])
-        write_reproduction(rep, doc, RunMetadata(commands=[*(made_by or []), command], notes=list(note or [])))
+        provenance = provenance_beside(store)
+        if provenance.is_file():  # the committed account of how the store was made: the document regenerates
+            meta = read_provenance(provenance)
+        else:
+            args, skip = [], False
+            for a in sys.argv[1:]:  # the report command as run, without the document's own metadata
+                if skip or a in ("--made-by", "--note") or a.startswith(("--made-by=", "--note=")):
+                    skip = a in ("--made-by", "--note")
+                    continue
+                args.append(a)
+            meta = RunMetadata(commands=[" ".join(["uavplan", *args])])
+        meta.commands += made_by or []
+        meta.notes += note or []
+        write_reproduction(rep, doc, meta, store=held)
     n_figures = sum(1 for files in rep.figures.values() for f in files if f.suffix == ".png")
     typer.echo(f"{len(records)} runs: {len(rep.tables)} tables and {n_figures} figures in {out}")
 

@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import UavplanError
 from ..files import prepare_output_dir, try_write
@@ -24,6 +25,9 @@ from . import paper_data
 from . import stats as st
 from . import tables as tb
 from .records import RunRecord
+
+if TYPE_CHECKING:
+    from .store import FailedRun, PlannedRun, Store
 
 #: Names a store may give each study (compared lower-case, '-' read as '_').
 STUDY_NAMES: dict[str, tuple[str, ...]] = {
@@ -87,10 +91,55 @@ class Report:
     warnings: list[str] = field(default_factory=list)
     cells: dict[str, tb.Cells] = field(default_factory=dict)  # study -> its runs grouped
     files: list[Path] = field(default_factory=list)
+    no_start: list[RunRecord] = field(default_factory=list)  # runs that found no feasible start (in the cells)
 
     def table_path(self, name: str, ext: str = "md") -> Path:
         """Where a table was written."""
         return self.out_dir / "tables" / f"{name}.{ext}"
+
+
+def found_no_start(failure: FailedRun) -> bool:
+    """True when a failed run's scenario had no feasible start: a result of its cell, not a run to retry."""
+    return "InfeasibleScenarioError" in failure.detail
+
+
+def no_start_record(planned: PlannedRun, failure: FailedRun) -> RunRecord:
+    """A run that found no feasible start, as an infeasible run of its cell (cost inf, no path, no time)."""
+    c = failure.config
+    return RunRecord(
+        run_id=planned.run_id,
+        experiment=planned.experiment,
+        label=planned.label,
+        algorithm=planned.algorithm,
+        params=dict(c.get("params", {})),
+        scenario=planned.scenario,
+        case=planned.case,
+        scenario_hash=str(c.get("scenario_hash", "")),
+        waypoints=planned.waypoints,
+        run_index=planned.run_index,
+        seed=int(c.get("seeding", {}).get("base_seed", 0)),
+        pop_size=int(c.get("pop_size", 0)),
+        budget=int(c.get("budget", 0)),
+        profile=str(c.get("profile", "")),
+        encoding=dict(c.get("encoding", {})),
+        version=str(c.get("version", "")),
+        cost=math.inf,
+        feasible=False,
+        terms={},
+        evaluations=0,
+        wall_time_s=0.0,
+        path=[],
+        sweep=planned.sweep,
+        repair_style=str(c.get("repair_style", "")),
+        config=c,
+    )
+
+
+def no_start_records(store: Store) -> list[RunRecord]:
+    """Every run of the store's experiments whose scenario had no feasible start, as infeasible runs of its cell."""
+    failed = {f.run_id: f for f in store.failures() if found_no_start(f)}
+    planned = store.planned()
+    return [no_start_record(p, failed[p.run_id]) for p in planned if p.status == "failed" and p.run_id in failed]
 
 
 def tuned_params(tuning: Sequence[RunRecord]) -> AcoParams:
@@ -154,16 +203,19 @@ def write_report(
     path_waypoints: int | None = None,
     terrain_cells: int = fg.PANEL_TERRAIN_CELLS,
     best_known: Mapping[tuple[int, int], float] | None = None,
+    no_start: Sequence[RunRecord] = (),
 ) -> Report:
     """Write the tables, figures and ``report.md`` of a study's runs to ``out_dir``.
 
     ``expected_runs`` is the number of runs a complete cell has (default: the most any cell of the
     study has); ``path_waypoints`` the waypoint count of Figs. 9-10 (default: the smallest in the
     grid, 10 in the paper); ``dem`` the DEM of the paper's scenarios for the path figures; ``best_known``
-    the best-known cost per (case, n) (:func:`read_best_known`) for a table of gaps to it.
+    the best-known cost per (case, n) (:func:`read_best_known`) for a table of gaps to it; ``no_start``
+    the runs that found no feasible start (:func:`no_start_records`), infeasible runs of their cells.
     """
     out = prepare_output_dir(out_dir)
-    report = Report(out)
+    report = Report(out, no_start=list(no_start))
+    records = [*records, *no_start]
     studies = {s: select(records, s) for s in (tb.GRID, tb.ABLATION, tb.TUNING, tb.TIME)}
     if not records:
         report.warnings.append("the store holds no runs")

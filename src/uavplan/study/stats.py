@@ -116,6 +116,18 @@ def rank_sum(a: ArrayLike, b: ArrayLike) -> RankSum | None:
     return RankSum(1.0 if math.isnan(p) else p, float(res.statistic) < x.size * y.size / 2.0)
 
 
+def vargha_delaney(a: ArrayLike, b: ArrayLike) -> float:
+    """Vargha-Delaney A: the chance that a run of A costs less than a run of B, ties counted half (NaN if empty).
+
+    0.5 is no effect; 0.56, 0.64 and 0.71 are the conventional small, medium and large effects in A's
+    favour. It is the rank-sum test's U statistic over the number of pairs, so infeasible runs are the worst.
+    """
+    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if x.size == 0 or y.size == 0:
+        return math.nan
+    return float(sps.mannwhitneyu(y, x, alternative="two-sided").statistic) / (x.size * y.size)
+
+
 def pairwise_mark(a: ArrayLike, b: ArrayLike, alpha: float = ALPHA) -> str:
     """Table 3's mark of 'A vs B': ``s*`` if B is significantly lower (superior) than A, ``i*`` higher, else ``–``."""
     test = rank_sum(a, b)

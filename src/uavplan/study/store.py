@@ -351,6 +351,19 @@ class Store:
         rows = self._select(sql, "experiment", experiment, "experiment, label, run_id")
         return [FailedRun(a, b, c, d, e, json.loads(f)) for a, b, c, d, e, f in rows]
 
+    def superseded(self) -> list[RunRecord]:
+        """Finished runs no cell asks for any more (a cell's older settings), with no experiment or label."""
+        sql = (
+            f"SELECT '', '', '{{}}', {', '.join('r.' + c.strip() for c in _RUN_COLUMNS.split(','))} FROM runs r "
+            "WHERE r.run_id NOT IN (SELECT run_id FROM tasks) "
+            "ORDER BY r.algorithm, r.scenario, r.waypoints, r.run_index, r.run_id"
+        )
+        return [_record(row) for row in self._db.execute(sql)]
+
+    def finish_times(self) -> dict[str, datetime]:
+        """When each finished run ended (UTC), by run_id: with its optimiser time, when the grid was busy."""
+        return {rid: datetime.fromisoformat(at) for rid, at in self._db.execute("SELECT run_id, finished_at FROM runs")}
+
     def _select(self, sql: str, column: str, experiment: str | None, order: str) -> list[tuple[Any, ...]]:
         """Rows of ``sql``, only ``experiment``'s when given (``column`` holds the name), in ``order``."""
         if experiment is None:

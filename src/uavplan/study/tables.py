@@ -395,6 +395,8 @@ def table3(cells: Cells) -> list[Table]:
     notes = [
         "'A vs B': s* when B is significantly superior (lower cost) to A, i* when significantly inferior, "
         "– when the two-sided Wilcoxon rank-sum test finds no difference at 5 % (the paper's definition).",
+        "The direction of s* and i* is the test's (whose runs rank lower), not the means': a row can read s* "
+        "although B's mean is the higher one (a few poor runs raise a mean more than they move the ranks).",
         "See stats_holm_table3 for the same tests with Holm-corrected p-values.",
     ]
     return [
@@ -643,8 +645,9 @@ def time_tables(cells: Cells) -> list[Table]:
         side_rows.append(side)
     budgets = sorted({r.budget for runs in cells.groups.values() for r in runs})
     note = (
-        f"Mean optimiser wall time per run in seconds (no JIT warm-up, no figures) at {', '.join(map(str, budgets))} "
-        "evaluations; the paper's runs spent 10,000 evaluations. Times on a shared machine are inflated."
+        f"Mean optimiser wall time per run in seconds (no JIT warm-up, no figures) over {cells.expected} runs per "
+        f"cell at {', '.join(map(str, budgets))} evaluations; the paper's runs spent 10,000 evaluations. Times on a "
+        "shared machine are inflated."
     )
     return [
         Table("table7", "Table 7. Computational time per run (s, lower is better).", cols, rows, notes=[note]),
