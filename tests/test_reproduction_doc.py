@@ -1,0 +1,61 @@
+"""docs/reproduction.md is exactly what its own report command makes from the committed store."""
+
+from __future__ import annotations
+
+import lzma
+import re
+import shutil
+import time
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from uavplan.cli import app
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "reproduction.md"
+
+
+def test_the_document_regenerates_byte_for_byte_from_the_committed_store(tmp_path: Path) -> None:
+    """Unpack results/paper_store.db.xz beside a copy of its provenance file, rerun the report with --doc, compare.
+
+    Figures are not drawn (the text does not depend on them, test_study_reproduction checks that), which
+    keeps this to about 15 s.
+    """
+    store = tmp_path / "results" / "paper_store.db"
+    store.parent.mkdir()
+    with lzma.open(ROOT / "results" / "paper_store.db.xz") as packed, store.open("wb") as unpacked:
+        shutil.copyfileobj(packed, unpacked)
+    shutil.copy(ROOT / "results" / "provenance.toml", store.parent)
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    shutil.copy(ROOT / "docs" / "reproduction_discussion.md", docs)
+    args = ["report", str(store), "--out", str(tmp_path / "report"), "--no-figures"]
+    args += ["--best-known", str(ROOT / "results" / "best_known.csv"), "--doc", str(docs / "reproduction.md")]
+    start = time.perf_counter()
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert time.perf_counter() - start < 60
+    made = (docs / "reproduction.md").read_text(encoding="utf-8").splitlines()
+    committed = DOC.read_text(encoding="utf-8").splitlines()
+    assert [line for line in made if line not in committed] == []  # a readable diff first
+    assert [line for line in committed if line not in made] == []
+    assert (docs / "reproduction.md").read_bytes() == DOC.read_bytes()
+
+
+def test_every_figure_the_document_shows_is_committed_beside_it() -> None:
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", DOC.read_text(encoding="utf-8"))
+    assert links, "the document shows no figures"
+    for link in links:
+        assert not link.startswith(("../", "/", "report/")), link
+        path = DOC.parent / link
+        assert path.is_file(), f"{link} is not committed"
+        assert path.stat().st_size < 400_000, f"{link} is large"
+    assert sum((DOC.parent / link).stat().st_size for link in links) < 2_000_000
+
+
+def test_the_document_has_no_unfilled_field_and_names_its_provenance() -> None:
+    text = DOC.read_text(encoding="utf-8")
+    assert "{{" not in text and "}}" not in text
+    assert "- Made on " in text and "- The store is results/paper_store.db.xz" in text
+    assert text.count("uavplan experiment examples/paper_") == 5
