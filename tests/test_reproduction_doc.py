@@ -59,3 +59,17 @@ def test_the_document_has_no_unfilled_field_and_names_its_provenance() -> None:
     assert "{{" not in text and "}}" not in text
     assert "- Made on " in text and "- The store is results/paper_store.db.xz" in text
     assert text.count("uavplan experiment examples/paper_") == 5
+
+
+def test_the_held_out_figures_of_the_discussion_are_those_of_their_benchmark() -> None:
+    """The held-out Lévy check is not in the store: its numbers in the text are checked against its output."""
+    out = (ROOT / "results" / "levy_heldout.md").read_text(encoding="utf-8")
+    found = re.search(r"Lower mean: code (\d+), mantegna (\d+);.*code (\d+), mantegna (\d+)\. ", out)
+    assert found is not None
+    code, mantegna, sig_code, sig_mantegna = map(int, found.groups())
+    a12 = [float(line.rsplit("|", 2)[1]) for line in out.splitlines() if line.startswith("| heldout:")]
+    text = " ".join(DOC.read_text(encoding="utf-8").split())
+    cases = code + mantegna
+    assert f"on {cases} new cases" in text and f"lower mean in {code} of {cases} and `mantegna` in {mantegna}" in text
+    assert sig_code == sig_mantegna == 0 and "no rank-sum test is significant at 5 %" in text
+    assert f"A ranges from {min(a12):.2f} to {max(a12):.2f}" in text
