@@ -686,14 +686,13 @@ class Facts:
 
     # the choice of the Lévy generator
 
-    def fact_old_default_best(self, n: str, key: str = "levy") -> str:
-        """Cases where the superseded ACOSRA_R runs (the ``key`` the factor study changed) would have the best mean.
-
-        The store keeps the runs of ACOSRA_R's former default; each replaces the current run of its cell.
-        """
+    def _old_default(self, n: str, key: str) -> tuple[tb.Cells, str, list[RunRecord]]:
+        """Table 6's runs, ACOSRA_R's label, and the superseded ACOSRA_R runs that differ from it in ``key``."""
         grid = self._cells("table6")
         current = grid.primary["acosrar"]
-        now = {str(r.params.get(key)) for r in grid.runs(current, int(n), grid.rows[0])}
+        ref = grid.runs(current, int(n), grid.rows[0])
+        now = {str(r.params.get(key)) for r in ref}
+        settings = {(r.budget, r.pop_size) for r in ref}
         old = [
             r
             for r in self.superseded
@@ -701,14 +700,34 @@ class Facts:
             and r.profile == "paper"
             and not r.encoding
             and r.waypoints == int(n)
+            and (r.budget, r.pop_size) in settings
             and str(r.params.get(key)) not in now
         ]
         if not old:
             raise ValueError(f"the store keeps no superseded ACOSRA_R runs at n = {n}")
+        return grid, current, old
+
+    def fact_old_default_best(self, n: str, key: str = "levy") -> str:
+        """Cases where the superseded ACOSRA_R runs (the ``key`` the factor study changed) would have the best mean.
+
+        The store keeps the runs of ACOSRA_R's former default; each replaces the current run of its cell.
+        """
+        grid, current, old = self._old_default(n, key)
         runs = [r for (lb, m, _), g in grid.groups.items() if m == int(n) and lb != current for r in g]
         runs += [_relabel(r, current) for r in old]
         counts = best_counts(tb.Cells.of(runs, grid.expected))
         return str(next(c for c in counts if c.label == current and c.waypoints == int(n)).best)
+
+    def fact_old_above(self, n: str, case: str, threshold: str, key: str = "levy") -> str:
+        """How many superseded ACOSRA_R runs of a case end above a cost: '22 of 30'."""
+        _, _, old = self._old_default(n, key)
+        c = st.costs_of([r for r in old if r.case == int(case)])
+        return f"{int(np.sum(c > float(threshold)))} of {c.size}"
+
+    def fact_count_above(self, study: str, label: str, n: str, case: str, threshold: str) -> str:
+        """How many runs of a cell end above a cost: '3 of 30'."""
+        c = self._costs(study, label, n, case)
+        return f"{int(np.sum(c > float(threshold)))} of {c.size}"
 
     def fact_old_default(self, key: str = "levy") -> str:
         """The value of ``key`` in the superseded ACOSRA_R runs."""
