@@ -5,7 +5,6 @@ from __future__ import annotations
 import lzma
 import re
 import shutil
-import time
 from pathlib import Path
 
 from typer.testing import CliRunner
@@ -20,7 +19,7 @@ def test_the_document_regenerates_byte_for_byte_from_the_committed_store(tmp_pat
     """Unpack results/paper_store.db.xz beside a copy of its provenance file, rerun the report with --doc, compare.
 
     Figures are not drawn (the text does not depend on them, test_study_reproduction checks that), which
-    keeps this to about 15 s.
+    keeps this to about 15 s on a quiet machine (24 s at load 9 on 2 cores).
     """
     store = tmp_path / "results" / "paper_store.db"
     store.parent.mkdir()
@@ -32,10 +31,8 @@ def test_the_document_regenerates_byte_for_byte_from_the_committed_store(tmp_pat
     shutil.copy(ROOT / "docs" / "reproduction_discussion.md", docs)
     args = ["report", str(store), "--out", str(tmp_path / "report"), "--no-figures"]
     args += ["--best-known", str(ROOT / "results" / "best_known.csv"), "--doc", str(docs / "reproduction.md")]
-    start = time.perf_counter()
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
-    assert time.perf_counter() - start < 60
     made = (docs / "reproduction.md").read_text(encoding="utf-8").splitlines()
     committed = DOC.read_text(encoding="utf-8").splitlines()
     assert [line for line in made if line not in committed] == []  # a readable diff first
