@@ -15,6 +15,7 @@ from uavplan.planner import budget_for, plan_path, write_plan
 from uavplan.scenario import Cylinders, Scenario, default_scenario
 from uavplan.terrain import Terrain
 from uavplan.trajectory import curve_safety, densify_polyline, flight_path, obstacle_clearance, smooth_polyline
+from uavplan.vehicle import Vehicle
 
 
 @pytest.fixture(scope="module")
@@ -107,11 +108,17 @@ def test_unsafe_smoothing_falls_back_to_the_polyline() -> None:
     assert fp.smoothed_safety is not None
     assert fp.smoothed_safety.min_obstacle_clearance < fp.polyline_safety.min_obstacle_clearance == pytest.approx(5.0)
     np.testing.assert_array_equal(fp.points, fp.polyline)
-    # Tighter smoothing hugs the corner and becomes as safe as the polyline.
+    # No curve both keeps the 5 m and turns on the default vehicle's 17.7 m radius: the polyline is flown,
+    # and the warnings name both right-angle corners and the limits they break.
     fp = flight_path(sc, points, "csaps", 0.95, retries=4)
-    assert fp.chosen == "smoothed" and fp.parameter is not None and fp.parameter > 0.95
-    assert fp.smoothed_safety is not None
-    assert fp.smoothed_safety.min_obstacle_clearance >= fp.polyline_safety.min_obstacle_clearance
+    assert fp.chosen == "polyline"
+    assert any("corner 1 (135, 95) turns 90°" in w for w in fp.warnings)
+    assert any("no radius; vehicle minimum 17.7 m" in w for w in fp.warnings)
+    # A vehicle turning on 2 m gets the corners rounded, each arc as clear of the obstacle as the polyline.
+    fp = flight_path(sc.with_vehicle(Vehicle(turn_radius=2.0)), points, "csaps", 0.95, retries=4)
+    assert fp.chosen == "rounded" and fp.rounded_safety is not None and not fp.warnings
+    assert fp.rounded_safety.min_obstacle_clearance >= fp.polyline_safety.min_obstacle_clearance - 1e-9
+    assert fp.shape is not None and fp.shape.min_turn_radius >= 2.0 * (1 - 1e-3)
 
 
 def test_curve_safety_reports_collisions_and_band() -> None:

@@ -125,7 +125,7 @@ def _csaps_smooth_polyline(points_abs: np.ndarray, method: Any = "csaps", smooth
         return _smooth_polyline(points_abs, method, smooth)
     pts = trajectory.drop_repeated_points(np.asarray(points_abs, dtype=np.float64))
     length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-    idx = np.arange(1.0, pts.shape[0] + 1.0)
+    idx = trajectory.chord_sites(pts)  # the sites smooth_polyline uses (chord length, issue 20)
     weights = np.ones(pts.shape[0])
     weights[[0, -1]] = 1e6
     spline = CubicSmoothingSpline(idx, pts.T, weights=weights, smooth=smooth)

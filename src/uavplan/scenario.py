@@ -14,6 +14,7 @@ from .errors import ScenarioError
 from .geometry import Cylinders, first_cylinder_holding
 from .limits import MAX_WAYPOINTS
 from .terrain import Terrain, load_paper_dem, synthetic_terrain
+from .vehicle import Vehicle
 
 FloatArray = NDArray[np.float64]
 
@@ -93,6 +94,8 @@ class Scenario:
     # Where the map lies on the Earth when its DEM has no CRS: [terrain] origin = [lat, lon, alt_amsl] (georef.py).
     geo_origin: tuple[float, float, float] | None = None
     safety: SafetyParams = field(default_factory=SafetyParams)
+    # Who flies the path (speed, climb and descent rates, turn radius): the flight path's limits, not the cost's.
+    vehicle: Vehicle = field(default_factory=Vehicle)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", np.asarray(self.start, dtype=np.float64).reshape(3))
@@ -233,8 +236,16 @@ class Scenario:
             raise ScenarioError(f"{self.name}: unknown safety setting(s) {', '.join(sorted(unknown))}")
         return replace(self, safety=replace(self.safety, **changes))  # type: ignore[arg-type]
 
+    def with_vehicle(self, vehicle: Vehicle) -> Scenario:
+        """The same scenario flown by another vehicle."""
+        return replace(self, vehicle=vehicle)
+
     def describe(self) -> dict[str, Any]:
-        """A JSON-friendly summary (for result files)."""
+        """A JSON-friendly summary (for result files).
+
+        The vehicle is left out (result.json gives it apart): it does not change what a path costs, and this
+        summary names a study's runs (``study.tasks.scenario_hash``).
+        """
         return {
             "name": self.name,
             "terrain": self.terrain.source,
