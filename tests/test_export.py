@@ -74,8 +74,15 @@ def test_plan_has_every_field_qgc_requires(default_result: Path, tmp_path: Path)
         doc = json.loads(out.read_text(encoding="utf-8"))
         validator.validate(doc)
         items = doc["mission"]["items"]
-        assert items[0]["command"] == 22 and {it["command"] for it in items[1:]} == {16}
-        assert {(it["frame"], it["AltitudeMode"]) for it in items} == {FRAMES[frame]}
+        # takeoff, the vehicle's cruise speed (ground speed 10 m/s, throttle unchanged), then the waypoints
+        assert items[0]["command"] == 22 and items[1]["command"] == 178 and {it["command"] for it in items[2:]} == {16}
+        assert items[1]["frame"] == 2 and items[1]["params"][:4] == [1, 10.0, -1, 0]
+        assert doc["mission"]["cruiseSpeed"] == doc["mission"]["hoverSpeed"] == 10.0
+        placed = [items[0], *items[2:]]
+        assert {(it["frame"], it["AltitudeMode"]) for it in placed} == {FRAMES[frame]}
+        # an acceptance radius on every waypoint: 1 m at a polyline's corners, else half the spacing (<= 17.7 m)
+        accept = {it["params"][1] for it in items[2:]}
+        assert len(accept) == 1 and 1.0 <= accept.pop() <= 10.0
         assert doc["mission"]["globalPlanAltitudeMode"] == FRAMES[frame][1]
         assert [it["doJumpId"] for it in items] == list(range(1, len(items) + 1))
 
@@ -91,8 +98,8 @@ def test_schema_rejects_what_qgc_rejects(default_result: Path) -> None:
         lambda d: d.pop("groundStation"),
         lambda d: d["mission"].pop("plannedHomePosition"),
         lambda d: d["mission"].pop("firmwareType"),
-        lambda d: d["mission"]["items"][1]["params"].pop(),
-        lambda d: d["mission"]["items"][1].pop("AMSLAltAboveTerrain"),
+        lambda d: d["mission"]["items"][2]["params"].pop(),  # items[1] is DO_CHANGE_SPEED
+        lambda d: d["mission"]["items"][2].pop("AMSLAltAboveTerrain"),
         lambda d: d["mission"].update(items=[]),
         lambda d: d["geoFence"].pop("circles"),
         lambda d: d["rallyPoints"].update(version=3),
@@ -136,7 +143,7 @@ def test_wpl_round_trips_through_pymavlink_and_our_reader(default_result: Path, 
     ours = read_wpl(out)
     plan = read_plan_file(default_result)
     mission = build_mission(plan, georef_from_record(plan.doc["terrain_record"], ORIGIN), "relative")
-    assert len(ours) == mission.lat.shape[0] + 1
+    assert len(ours) == mission.lat.shape[0] + 2  # home, takeoff, DO_CHANGE_SPEED, the waypoints
     for k, item in enumerate(ours):
         wp = loader.wp(k)
         assert (wp.seq, wp.frame, wp.command, wp.x, wp.y, wp.z) == (
@@ -150,9 +157,13 @@ def test_wpl_round_trips_through_pymavlink_and_our_reader(default_result: Path, 
     home = ours[0]
     assert (home.frame, home.command, home.current) == (0, 16, 1)
     assert (home.lat, home.lon, home.alt) == mission.home
-    assert ours[1].command == 22 and {i.command for i in ours[2:]} == {16} and {i.frame for i in ours[1:]} == {3}
+    speed = ours[2]
+    assert (speed.command, speed.frame, speed.params) == (178, 2, (1.0, mission.speed, -1.0, 0.0))
+    placed = [ours[1], *ours[3:]]
+    assert placed[0].command == 22 and {i.command for i in placed[1:]} == {16} and {i.frame for i in placed} == {3}
+    assert {i.params[1] for i in placed[1:]} == {mission.acceptance_radius}
     # repr floats: the file reads back to the very doubles that were written
-    assert [i.lat for i in ours[1:]] == mission.lat.tolist() and [i.alt for i in ours[1:]] == mission.altitude.tolist()
+    assert [i.lat for i in placed] == mission.lat.tolist() and [i.alt for i in placed] == mission.altitude.tolist()
 
 
 @pytest.mark.parametrize(
@@ -242,11 +253,12 @@ def test_smoothed_curve_is_resampled_on_the_curve(paper3_results: dict[str, Path
     assert not mission.safety.collides and mission.safety.off_map == 0
 
 
-def test_polyline_exports_the_planners_own_waypoints(paper3_results: dict[str, Path]) -> None:
+def test_polyline_exports_the_cleaned_polyline(paper3_results: dict[str, Path]) -> None:
     plan = read_plan_file(paper3_results["polyline"])
     assert plan.flight_choice == "polyline"
     mission = build_mission(plan, georef_from_record(plan.doc["terrain_record"]), "terrain")
-    path = np.asarray(plan.doc["path"])
+    path = np.asarray(plan.doc["cleaned_path"])
+    assert path.shape[0] < np.asarray(plan.doc["path"]).shape[0]  # paper:3 seed 1 parks waypoints on one point
     keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9])
     assert np.array_equal(mission.above_ground, path[keep, 2])
     assert np.array_equal(mission.altitude, path[keep, 2])
@@ -268,17 +280,18 @@ def test_real_world_round_trip_paper3(paper3_results: dict[str, Path], tmp_path:
     mission = build_mission(plan, georef)
     expected = mission.points
     if which == "polyline":
-        path_abs = plan.waypoints_abs
+        path_abs = plan.cleaned_abs
         keep = np.concatenate([[True], np.linalg.norm(np.diff(path_abs, axis=0), axis=1) > 1e-9])
-        assert np.array_equal(expected, path_abs[keep])  # the plan's own waypoints
+        assert np.array_equal(expected, path_abs[keep])  # the plan's cleaned polyline
     plan_file = export_plan(result, "qgc", tmp_path / "m.plan").path
     wpl_file = export_plan(result, "wpl", tmp_path / "m.waypoints").path
     home, items = read_plan(plan_file)
     wpl = read_wpl(wpl_file)
-    assert all(it.frame == 0 for it in items) and all(i.frame == 0 for i in wpl[1:])
+    placed = [i for i in wpl[1:] if i.command != 178]  # not DO_CHANGE_SPEED
+    assert all(it.frame == 0 for it in items) and all(i.frame == 0 for i in placed)
     parsed = {
         "plan": np.array([[it.lat, it.lon, it.alt] for it in items]),
-        "wpl": np.array([[i.lat, i.lon, i.alt] for i in wpl[1:]]),
+        "wpl": np.array([[i.lat, i.lon, i.alt] for i in placed]),
     }
     for name, geo in parsed.items():
         assert geo.shape == (expected.shape[0], 3), name

@@ -103,21 +103,32 @@ def test_unsafe_smoothing_falls_back_to_the_polyline() -> None:
     sc = _flat([(120.0, 80.0, 0.0, 10.0, 1000.0)])
     points = np.array([[10.0, 95.0, 150.0], [135.0, 95.0, 150.0], [135.0, 20.0, 150.0], [290.0, 20.0, 150.0]])
     fp = flight_path(sc, points, "csaps", 0.95, retries=0)
-    assert fp.chosen == "polyline"
+    assert fp.chosen != "smoothed"
     assert any("meets an obstacle" in r for r in fp.reasons)
     assert fp.smoothed_safety is not None
     assert fp.smoothed_safety.min_obstacle_clearance < fp.polyline_safety.min_obstacle_clearance == pytest.approx(5.0)
-    np.testing.assert_array_equal(fp.points, fp.polyline)
-    # No curve both keeps the 5 m and turns on the default vehicle's 17.7 m radius: the polyline is flown,
-    # and the warnings name both right-angle corners and the limits they break.
-    fp = flight_path(sc, points, "csaps", 0.95, retries=4)
+    with_margin = sc.with_safety(obstacle_margin=3.5)
+    fp = flight_path(with_margin, points, "csaps", 0.95, retries=0)
     assert fp.chosen == "polyline"
+    np.testing.assert_array_equal(fp.points, fp.polyline)
+    # The arcs of the default vehicle's 17.7 m radius cut 1.1 m into the corner: outside R + D, so the
+    # rounded polyline is flown (judged by the hard constraints, not the polyline's closest approach).
+    fp = flight_path(sc, points, "csaps", 0.95, retries=4)
+    assert fp.chosen == "rounded" and fp.rounded_safety is not None and not fp.warnings
+    assert sc.cost.uav_size < fp.rounded_safety.min_obstacle_clearance < fp.polyline_safety.min_obstacle_clearance
+    assert fp.shape is not None and fp.shape.min_turn_radius >= sc.vehicle.min_turn_radius * (1 - 1e-3)
+    # With a 3.5 m margin (keep-out 4.5 m beyond R) no arc fits: the polyline is flown, and the warnings
+    # name both right-angle corners and the limits they break.
+    fp = flight_path(sc.with_safety(obstacle_margin=3.5), points, "csaps", 0.95, retries=4)
+    assert fp.chosen == "polyline"
+    assert any("the arc at corner 1 passes 3.90 m" in r for r in fp.reasons)
     assert any("corner 1 (135, 95) turns 90°" in w for w in fp.warnings)
     assert any("no radius; vehicle minimum 17.7 m" in w for w in fp.warnings)
-    # A vehicle turning on 2 m gets the corners rounded, each arc as clear of the obstacle as the polyline.
-    fp = flight_path(sc.with_vehicle(Vehicle(turn_radius=2.0)), points, "csaps", 0.95, retries=4)
-    assert fp.chosen == "rounded" and fp.rounded_safety is not None and not fp.warnings
-    assert fp.rounded_safety.min_obstacle_clearance >= fp.polyline_safety.min_obstacle_clearance - 1e-9
+    # A vehicle turning on 2 m gets its corners rounded there too, each arc clear of the keep-out solid.
+    fp = flight_path(
+        sc.with_safety(obstacle_margin=3.5).with_vehicle(Vehicle(turn_radius=2.0)), points, "csaps", 0.95, retries=4
+    )
+    assert fp.chosen == "rounded" and fp.rounded_safety is not None and not fp.rounded_safety.violates_margin
     assert fp.shape is not None and fp.shape.min_turn_radius >= 2.0 * (1 - 1e-3)
 
 

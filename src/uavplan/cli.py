@@ -136,6 +136,29 @@ ClearanceOpt = Annotated[
     ),
 ]
 MetricOpt = Annotated[bool, typer.Option("--metric", help="A paper:N case in metres (the DEM's 5 m cells).")]
+# The vehicle (issue 20): unset flags keep the scenario's [vehicle] table, else a small multirotor's defaults.
+SpeedOpt = Annotated[float | None, typer.Option("--speed", help="Vehicle cruise speed (m/s; default 10).")]
+ClimbRateOpt = Annotated[float | None, typer.Option("--climb-rate", help="Vehicle's maximum climb rate (m/s; 3).")]
+DescentRateOpt = Annotated[
+    float | None, typer.Option("--descent-rate", help="Vehicle's maximum descent rate (m/s; 2).")
+]
+TurnRadiusOpt = Annotated[
+    float | None, typer.Option("--turn-radius", help="Vehicle's least turn radius (m; default from --bank-angle).")
+]
+BankAngleOpt = Annotated[
+    float | None,
+    typer.Option("--bank-angle", help="Vehicle's maximum bank angle (°; 30): turn radius v² / (g tan φ)."),
+]
+
+
+def _with_vehicle(
+    sc: Any, speed: float | None, climb: float | None, descent: float | None, radius: float | None, bank: float | None
+) -> Any:
+    """The scenario flown by its vehicle with the command line's vehicle flags applied."""
+    vehicle = sc.vehicle.with_options(
+        speed=speed, climb_rate=climb, descent_rate=descent, turn_radius=radius, bank_angle=bank
+    )
+    return sc.with_vehicle(vehicle)
 
 
 def _metres(value: object, digits: int = 1) -> str:
@@ -258,6 +281,11 @@ def plan(
     margin: MarginOpt = None,
     ground_clearance: ClearanceOpt = None,
     metric: MetricOpt = False,
+    speed: SpeedOpt = None,
+    climb_rate: ClimbRateOpt = None,
+    descent_rate: DescentRateOpt = None,
+    turn_radius: TurnRadiusOpt = None,
+    bank_angle: BankAngleOpt = None,
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
     from .figure_worker import FigureWorker
@@ -278,6 +306,7 @@ def plan(
     if out is not None:
         prepare_output_dir(out)
     sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
+    sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
     # Started before the search, once the request is known to be good: it imports matplotlib meanwhile.
     figure_worker = FigureWorker.start() if out is not None and figures else None
@@ -346,6 +375,18 @@ def _print_plan(result: PlanResult, seed: int, profile: str, compiled: int) -> N
     )
     if safety["why_polyline"] and safety["smoothing"] != "none":
         typer.echo("  smoothed curve not offered: " + "; ".join(safety["why_polyline"]))
+    fig, vehicle = result.flight.figures(), sc.vehicle
+    radius = "straight" if fig["min_turn_radius_m"] is None else f"least turn radius {fig['min_turn_radius_m']:.1f} m"
+    typer.echo(
+        f"  flown: {fig['length_m']:.1f} m in {fig['flight_time_s']:.0f} s at {vehicle.cruise_speed:g} m/s, {radius} "
+        f"(vehicle {vehicle.min_turn_radius:.1f} m), climb {fig['max_climb_deg']:.0f}°, "
+        f"descent {fig['max_descent_deg']:.0f}°; {result.points.shape[0] - result.flight.cleaned.shape[0]} "
+        "waypoints dropped by cleaning"
+        if result.flight.cleaned is not None
+        else ""
+    )
+    for warning in result.flight.warnings:
+        typer.echo(f"warning: the flown polyline breaks a limit: {warning}", err=True)
 
 
 def _report_failures(failed: dict[str, str]) -> None:
@@ -671,7 +712,9 @@ def fly(
         float, typer.Option("--corridor", help="Largest allowed distance from the global path (m).")
     ] = 60.0,
     horizon: Annotated[float, typer.Option("--horizon", help="DWA rollout length (s).")] = 3.0,
-    max_speed: Annotated[float, typer.Option("--max-speed", help="Speed limit (m/s).")] = 10.0,
+    max_speed: Annotated[
+        float | None, typer.Option("--max-speed", help="DWA speed limit (m/s; default: the vehicle's cruise speed).")
+    ] = None,
     max_accel: Annotated[float, typer.Option("--max-accel", help="Acceleration limit (m/s²).")] = 5.0,
     time_limit: Annotated[
         float | None, typer.Option("--time-limit", help="Give up after this many seconds (default 3 L / v + 60).")
@@ -684,6 +727,11 @@ def fly(
     margin: MarginOpt = None,
     ground_clearance: ClearanceOpt = None,
     metric: MetricOpt = False,
+    speed: SpeedOpt = None,
+    climb_rate: ClimbRateOpt = None,
+    descent_rate: DescentRateOpt = None,
+    turn_radius: TurnRadiusOpt = None,
+    bank_angle: BankAngleOpt = None,
 ) -> None:
     """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11)."""
     import importlib.util
@@ -722,10 +770,19 @@ def fly(
 
     prepare_output_dir(out)
     sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
+    sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
+    if max_speed is None:
+        max_speed = sc.vehicle.cruise_speed
     spheres = list(load_moving_file(moving).spheres) if moving is not None else []
     spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]
     obstacles = MovingObstacles(spheres)
-    limits = UavLimits(max_speed=max_speed, max_accel=max_accel, dt=dt)
+    limits = UavLimits(
+        max_speed=max_speed,
+        max_accel=max_accel,
+        dt=dt,
+        max_climb=sc.vehicle.climb_rate,
+        max_descent=sc.vehicle.descent_rate,
+    )
     params = DwaParams(
         horizon=horizon,
         corridor=corridor,
@@ -796,6 +853,11 @@ def export_cmd(
     spacing: Annotated[
         float, typer.Option("--spacing", help="Waypoint spacing along a smoothed curve, map units (>= 1).")
     ] = 20.0,
+    speed: SpeedOpt = None,
+    climb_rate: ClimbRateOpt = None,
+    descent_rate: DescentRateOpt = None,
+    turn_radius: TurnRadiusOpt = None,
+    bank_angle: BankAngleOpt = None,
 ) -> None:
     """Export a plan's verified flight path for a ground station (QGroundControl, Mission Planner) or a GIS."""
     from .export import check_format, export_plan
@@ -808,12 +870,32 @@ def export_cmd(
     where = parse_origin(origin) if origin is not None else None
     if out is None:
         raise ParameterError("--out FILE is required")
-    report = export_plan(result, fmt, out, origin=where, altitude=altitude, spacing=spacing)
-    m = report.mission
+    report = export_plan(
+        result,
+        fmt,
+        out,
+        origin=where,
+        altitude=altitude,
+        spacing=spacing,
+        vehicle_options={
+            "speed": speed,
+            "climb_rate": climb_rate,
+            "descent_rate": descent_rate,
+            "turn_radius": turn_radius,
+            "bank_angle": bank_angle,
+        },
+    )
+    m, vehicle = report.mission, report.vehicle
     spaced = f" at spacing {m.spacing:g}" if m.spacing else ""
+    kind = {"smoothed": "smoothed curve", "rounded": "polyline with rounded corners", "polyline": "cleaned polyline"}
     typer.echo(
-        f"wrote {report.path}: {m.points.shape[0]} waypoints from the {m.source} flight path{spaced}, "
-        f"altitudes {m.frame}, placed through {m.georef}"
+        f"wrote {report.path}: {m.points.shape[0]} waypoints from the verified flight path ({kind[m.source]})"
+        f"{spaced}, altitudes {m.frame}, placed through {m.georef}"
+    )
+    typer.echo(
+        f"speed {m.speed:g} m/s (MAV_CMD_DO_CHANGE_SPEED), acceptance radius {m.acceptance_radius:g} m, "
+        f"about {report.seconds:.0f} s of flight "
+        f"({vehicle.climb_rate:g} m/s climb, {vehicle.descent_rate:g} m/s descent)"
     )
     typer.echo(
         f"legs: min clearance to obstacles {_metres(m.safety.min_obstacle_clearance)}, "

@@ -68,6 +68,14 @@ class PlanResult:
             "path": self.points.tolist(),
             "path_abs": self.points_abs.tolist(),
             "safety": self.flight.report(),
+            # The polyline the flight path is built from: `path` cleaned (trajectory.clean_polyline); `path` is
+            # the optimiser's, so its cost stays the paper's.
+            "cleaned_path": self.flight.cleaned.tolist() if self.flight.cleaned is not None else None,
+            "cleaned_path_abs": absolute(self.scenario.terrain, self.flight.cleaned).tolist()
+            if self.flight.cleaned is not None
+            else None,
+            "vehicle": self.scenario.vehicle.to_dict(),
+            "flight": self.flight.figures(),
             "flight_path": self.flight_path.tolist(),
             # For `uavplan export` and `uavplan view`: the DEM to reload and where the map lies on the Earth.
             "terrain_record": terrain_record(self.scenario.terrain, self.scenario.geo_origin),

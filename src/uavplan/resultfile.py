@@ -17,6 +17,7 @@ from .files import require_input_file
 from .georef import elevation_sha256
 from .scenario import CostParams, Cylinders, EncodingParams, SafetyParams, Scenario, resolve_scenario
 from .terrain import Terrain, load_dem, synthetic_terrain
+from .vehicle import Vehicle
 
 FloatArray = NDArray[np.float64]
 
@@ -53,8 +54,24 @@ class PlanFile:
 
     @property
     def flight_choice(self) -> str:
-        """``smoothed`` or ``polyline``: the curve result.json says is safe to fly."""
+        """``smoothed``, ``rounded`` or ``polyline``: the curve result.json says is safe to fly."""
         return str((self.doc.get("safety") or {}).get("flight_path", "polyline"))
+
+    @property
+    def cleaned_abs(self) -> FloatArray:
+        """The cleaned polyline the flight path is built from, absolute (older files: the waypoint polyline)."""
+        cleaned = self.doc.get("cleaned_path_abs")
+        if cleaned is None:
+            return self.waypoints_abs
+        return np.asarray(cleaned, dtype=np.float64).reshape(-1, 3)
+
+    @property
+    def cleaned(self) -> FloatArray:
+        """The cleaned polyline, z above ground (older files: the waypoints)."""
+        cleaned = self.doc.get("cleaned_path")
+        if cleaned is None:
+            return self.waypoints
+        return np.asarray(cleaned, dtype=np.float64).reshape(-1, 3)
 
     @property
     def flight_path(self) -> FloatArray:
@@ -143,6 +160,7 @@ def _scenario_of(doc: dict[str, Any]) -> Scenario:
             ground_clearance=None if safety.get("ground_clearance") is None else float(safety["ground_clearance"]),
             max_altitude=None if safety.get("max_altitude") is None else float(safety["max_altitude"]),
         ),
+        vehicle=Vehicle.from_dict(doc.get("vehicle")),
     )
 
 

@@ -16,6 +16,7 @@ from .limits import MAX_WAYPOINTS
 from .scenario import DEFAULT_OBSTACLE_MARGIN, CostParams, EncodingParams, SafetyParams, Scenario, user_safety
 from .terrain import load_dem, synthetic_terrain
 from .tomlspec import read_toml, validate
+from .vehicle import Vehicle
 
 _Strict = ConfigDict(extra="forbid", allow_inf_nan=False)
 Point3 = tuple[float, float, float]
@@ -93,6 +94,26 @@ class _Safety(BaseModel):
     max_altitude: Annotated[float, Field(gt=0)] | None = None
 
 
+class _Vehicle(BaseModel):
+    model_config = _Strict
+    cruise_speed: Annotated[float, Field(gt=0)] = Vehicle.cruise_speed
+    climb_rate: Annotated[float, Field(gt=0)] = Vehicle.climb_rate
+    descent_rate: Annotated[float, Field(gt=0)] = Vehicle.descent_rate
+    turn_radius: Annotated[float, Field(ge=0)] | None = None
+    bank_angle: Annotated[float, Field(gt=0, lt=90)] | None = None
+
+    @model_validator(mode="after")
+    def _one_turn(self) -> _Vehicle:
+        if self.turn_radius is not None and self.bank_angle is not None:
+            raise ValueError("give turn_radius or bank_angle, not both")
+        return self
+
+    def vehicle(self) -> Vehicle:
+        """The vehicle of this table."""
+        bank = Vehicle.bank_angle_deg if self.bank_angle is None else self.bank_angle
+        return Vehicle(self.cruise_speed, self.climb_rate, self.descent_rate, self.turn_radius, bank)
+
+
 class _ScenarioFile(BaseModel):
     model_config = _Strict
     name: str | None = None
@@ -102,6 +123,7 @@ class _ScenarioFile(BaseModel):
     cost: _Cost = _Cost()
     encoding: _Encoding = _Encoding()
     safety: _Safety = _Safety()
+    vehicle: _Vehicle = _Vehicle()
 
 
 def _safety_of(spec: _Safety, altitude: tuple[float, float]) -> SafetyParams:
@@ -152,6 +174,7 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             encoding=EncodingParams(**spec.encoding.model_dump()),
             geo_origin=t.origin,
             safety=_safety_of(spec.safety, spec.mission.altitude),
+            vehicle=spec.vehicle.vehicle(),
         )
     except ScenarioError as exc:
         raise ScenarioError(f"{p}: {str(exc).split(': ', 1)[-1]}") from exc

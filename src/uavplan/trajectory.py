@@ -360,21 +360,32 @@ def _polyline_cost(scenario: Scenario, candidates: FloatArray) -> FloatArray:
     return np.asarray(evaluate_paths(scenario, candidates, check=False).total)
 
 
-def _keeps_safety(scenario: Scenario, before: CurveSafety, after: CurveSafety) -> bool:
-    """True when a cleaned polyline is as safe as the one it came from by the scenario's hard constraints.
+def hard_safety_reasons(scenario: Scenario, before: CurveSafety, after: CurveSafety, what: str) -> list[str]:
+    """Why the curve ``after`` breaks a hard constraint of the scenario that ``before`` keeps (empty: none).
 
-    Unlike :func:`compare_safety` the closest approach to an obstacle may shrink (a shortcut that keeps out
-    of every keep-out solid and the band, and costs no more, is the point of dropping a waypoint).
+    The hard constraints are the collision solids (R + D), the keep-out solids (margin included), the ground
+    clearance and ceiling, the map and the altitude band. Unlike :func:`compare_safety` in the paper's
+    scenarios, the closest approach to an obstacle may shrink while it stays outside them: a cleaned
+    polyline's shortcut and a rounded corner's arc are judged so.
     """
     zmin, zmax = scenario.altitude
-    return not (
-        (after.collides and not before.collides)
-        or (after.violates_margin and not before.violates_margin)
-        or (after.below_clearance and not before.below_clearance)
-        or after.off_map > before.off_map
-        or after.min_ground_clearance < min(zmin, before.min_ground_clearance) - _SLACK
-        or after.max_height_above_ground > max(zmax, before.max_height_above_ground) + _SLACK
-    )
+    out = []
+    if after.collides and not before.collides:
+        out.append(f"{what} meets an obstacle (radius R + D)")
+    if after.violates_margin and not before.violates_margin:
+        out.append(
+            f"{what} passes {after.min_obstacle_clearance:.2f} m from an obstacle, inside the UAV size + obstacle "
+            f"margin ({scenario.cost.uav_size:g} + {scenario.safety.obstacle_margin:g} m)"
+        )
+    if after.below_clearance and not before.below_clearance:
+        out.append(f"{what} comes down to {after.min_ground_clearance:.1f} m above ground")
+    if after.off_map > before.off_map:
+        out.append(f"{what} leaves the map")
+    if after.min_ground_clearance < min(zmin, before.min_ground_clearance) - _SLACK:
+        out.append(f"{what} comes down to {after.min_ground_clearance:.1f} m above ground (band minimum {zmin:g} m)")
+    if after.max_height_above_ground > max(zmax, before.max_height_above_ground) + _SLACK:
+        out.append(f"{what} climbs to {after.max_height_above_ground:.1f} m above ground (band maximum {zmax:g} m)")
+    return out
 
 
 def clean_polyline(scenario: Scenario, points: FloatArray) -> FloatArray:
@@ -382,7 +393,7 @@ def clean_polyline(scenario: Scenario, points: FloatArray) -> FloatArray:
 
     (Nearly) coincident consecutive waypoints are merged (closer than :data:`MERGE_TOL`); then, one at a
     time, the waypoint whose removal costs least is dropped while the path stays feasible, no costlier
-    and as safe (:func:`_keeps_safety`). Every candidate of a round is scored in one batch. A path that
+    and as safe (:func:`hard_safety_reasons`). Every candidate of a round is scored in one batch. A path that
     is infeasible, or whose ends are not the scenario's start and goal, only loses exact repeats.
     """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -402,7 +413,7 @@ def clean_polyline(scenario: Scenario, points: FloatArray) -> FloatArray:
     merged[0], merged[-1] = pts[0], pts[-1]
     if merged.shape[0] < pts.shape[0]:
         merged_cost = float(_polyline_cost(scenario, merged[None, 1:-1])[0])
-        if math.isfinite(merged_cost) and _keeps_safety(scenario, reference, safety(merged)):
+        if math.isfinite(merged_cost) and not hard_safety_reasons(scenario, reference, safety(merged), ""):
             pts, cost = merged, min(cost, merged_cost)
         else:
             pts = exact
@@ -417,7 +428,7 @@ def clean_polyline(scenario: Scenario, points: FloatArray) -> FloatArray:
         order = np.argsort(costs, kind="stable")
         for c in order[costs[order] <= cost].tolist():
             trial = np.vstack([pts[:1], candidates[c], pts[-1:]])
-            if _keeps_safety(scenario, reference, safety(trial)):
+            if not hard_safety_reasons(scenario, reference, safety(trial), ""):
                 pts, cost = trial, float(costs[c])
                 break
         else:
@@ -720,11 +731,13 @@ def _rounded(scenario: Scenario, fp: FlightPath, poly_abs: FloatArray, reasons: 
         return False
     rs = curve_safety(scenario, rc.curve)
     fp.rounded, fp.rounded_safety = rc.curve, rs
-    why = compare_safety(scenario, fp.polyline_safety, rs, "the rounded polyline")
+    # The arcs are judged by the hard constraints (margins, terrain), not by the closest approach the polyline
+    # happens to have: in the paper's scenarios it often grazes R + D along a leg, and any arc cuts inside.
+    why = hard_safety_reasons(scenario, fp.polyline_safety, rs, "the rounded polyline")
     if why:
         # name the corners: each arc checked on its own against margins and terrain
         for corner, arc in rc.arcs:
-            bad = compare_safety(
+            bad = hard_safety_reasons(
                 scenario, fp.polyline_safety, curve_safety(scenario, arc), f"the arc at corner {corner}"
             )
             reasons.extend(bad)

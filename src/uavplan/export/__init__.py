@@ -10,7 +10,7 @@ from __future__ import annotations
 import csv
 import io
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +18,8 @@ from ..errors import ExportError
 from ..files import write_text_atomic
 from ..georef import georef_from_record, terrain_record
 from ..resultfile import read_plan_file
+from ..trajectory import flight_time
+from ..vehicle import Vehicle, metres_per_unit
 from .gis import geojson_text, kml_text
 from .mission import ALTITUDE_FRAMES, DEFAULT_SPACING, Mission, build_mission, check_frame, check_spacing
 from .qgc import plan_text
@@ -74,6 +76,8 @@ class ExportReport:
 
     path: Path
     mission: Mission
+    vehicle: Vehicle  # the plan's, with the caller's options
+    seconds: float  # flight time of the exported legs at the vehicle's speed and rates
 
 
 def export_plan(
@@ -84,21 +88,26 @@ def export_plan(
     origin: Sequence[float] | None = None,
     altitude: str = "amsl",
     spacing: float = DEFAULT_SPACING,
+    vehicle_options: Mapping[str, float | None] | None = None,
 ) -> ExportReport:
-    """Export the verified flight path of ``result`` (a result.json) as ``fmt`` to ``out``.
+    """Export the verified flight path of ``result`` (a result.json) as ``fmt`` to ``out``, flown by the plan's
+    vehicle with ``vehicle_options`` (:meth:`Vehicle.with_options`) applied.
 
     Every argument is checked before anything is read; nothing is written unless all succeeds.
     """
     writer = WRITERS[check_format(fmt)]
     check_frame(altitude)
     check_spacing(spacing)
+    Vehicle().with_options(**(vehicle_options or {}))  # the options checked before anything is read
     if fmt == "kml" and altitude != "amsl":
         raise ExportError("KML is written with absolute altitudes (AMSL): use --altitude amsl")
     plan = read_plan_file(result)
     record = plan.doc.get("terrain_record") or terrain_record(plan.scenario.terrain, plan.scenario.geo_origin)
     georef = georef_from_record(record, origin)
-    mission = build_mission(plan, georef, altitude, spacing)
-    return ExportReport(write_text_atomic(out, writer(mission)), mission)
+    vehicle = plan.scenario.vehicle.with_options(**(vehicle_options or {}))
+    mission = build_mission(plan, georef, altitude, spacing, vehicle)
+    seconds = flight_time(mission.points, vehicle, metres_per_unit(plan.scenario.terrain))
+    return ExportReport(write_text_atomic(out, writer(mission)), mission, vehicle, seconds)
 
 
 __all__ = [

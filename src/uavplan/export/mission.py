@@ -1,9 +1,10 @@
 """A plan as a mission: the verified flight path as waypoints, placed on the Earth, in a chosen altitude frame.
 
-Which path: the curve result.json says is safe. The polyline's own vertices are the waypoints;
-the smoothed curve is resampled at ``spacing`` along its length, and the straight legs between
-those samples are checked like any flight path (terrain band, obstacle solids, map) by the rule that
-admitted the smoothed curve: as safe as the polyline. The spacing is halved until they are.
+Which path: the one result.json verified (smoothed curve, rounded polyline or cleaned polyline). The
+cleaned polyline's own vertices are the waypoints; a curve is resampled at ``spacing`` along its
+length, and the straight legs between those samples are checked like any flight path (terrain band,
+obstacle solids, map) by the rule that admitted the curve: as safe as the cleaned polyline. The spacing
+is halved until they are. The mission carries the vehicle's cruise speed and an acceptance radius.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from ..errors import ExportError
 from ..georef import Georef, pymap3d_module
 from ..resultfile import PlanFile
 from ..trajectory import CurveSafety, compare_safety, curve_safety, densify_polyline, drop_repeated_points
+from ..vehicle import Vehicle, metres_per_unit
 
 FloatArray = NDArray[np.float64]
 AltitudeFrame = Literal["terrain", "relative", "amsl"]
@@ -26,6 +28,17 @@ ALTITUDE_FRAMES: tuple[str, ...] = ("terrain", "relative", "amsl")
 DEFAULT_SPACING = 20.0
 MIN_SPACING = 1.0
 RING_POINTS = 64
+#: acceptance radius (m) at the corners of a polyline: small, so the corners (the verified path) are flown
+POLYLINE_ACCEPTANCE = 1.0
+
+
+def acceptance_radius(source: str, spacing_m: float | None, vehicle: Vehicle) -> float:
+    """Where a waypoint counts as reached (m): on a resampled curve half the spacing, at most the turn radius
+    and at least 1 m (the vehicle moves on before it would turn back to a passed point); at a polyline's
+    corners :data:`POLYLINE_ACCEPTANCE`."""
+    if source == "polyline" or spacing_m is None:
+        return POLYLINE_ACCEPTANCE
+    return max(1.0, min(spacing_m / 2.0, vehicle.min_turn_radius))
 
 
 @dataclass(frozen=True)
@@ -56,11 +69,13 @@ class Mission:
     frame: AltitudeFrame
     home: tuple[float, float, float]  # lat, lon, AMSL of the ground under the start
     obstacles: list[ObstacleZone]
-    source: str  # "polyline" or "smoothed"
-    spacing: float | None  # the resampling spacing used for a smoothed curve
+    source: str  # "smoothed", "rounded" (the cleaned polyline with arcs at its corners) or "polyline"
+    spacing: float | None  # the resampling spacing used for a curve
     georef: str
     safety: CurveSafety  # of the exported legs, densely sampled
     notes: list[str] = field(default_factory=list)
+    speed: float = Vehicle.cruise_speed  # m/s, written as MAV_CMD_DO_CHANGE_SPEED
+    acceptance_radius: float = POLYLINE_ACCEPTANCE  # m, NAV_WAYPOINT param2
 
     @property
     def altitude(self) -> FloatArray:
@@ -102,31 +117,35 @@ def _legs_safety(plan: PlanFile, points: FloatArray) -> CurveSafety:
 
 
 def mission_points(plan: PlanFile, spacing: float = DEFAULT_SPACING) -> tuple[FloatArray, str, float | None, list[str]]:
-    """The waypoints to fly (absolute altitude), which curve they come from, the spacing used, notes."""
+    """The waypoints to fly (absolute altitude), which path they come from, the spacing used, notes."""
     if not plan.feasible:
         raise ExportError(f"{plan.path}: the plan is infeasible (no collision-free path was found); nothing to export")
     notes: list[str] = []
-    if plan.flight_choice != "smoothed":
-        pts = drop_repeated_points(plan.waypoints_abs, tol=1e-9)
+    choice = plan.flight_choice
+    if choice not in ("smoothed", "rounded"):
+        pts = drop_repeated_points(plan.cleaned_abs, tol=1e-9)
+        warnings = (plan.doc.get("safety") or {}).get("warnings") or []
+        notes.extend(f"the polyline breaks a limit: {w}" for w in warnings)
         return pts, "polyline", None, notes
     curve = plan.flight_path
-    # The legs must meet the standard the smoothed curve itself was admitted by: as safe as the polyline.
-    reference = _legs_safety(plan, plan.waypoints_abs)
+    # The legs must meet the standard the curve itself was admitted by: as safe as the cleaned polyline.
+    reference = _legs_safety(plan, plan.cleaned_abs)
+    what = "the smoothed curve" if choice == "smoothed" else "the rounded polyline"
     step = check_spacing(spacing)
     while True:
         pts = resample_curve(curve, step)
-        reasons = compare_safety(plan.scenario, reference, _legs_safety(plan, pts))
+        reasons = compare_safety(plan.scenario, reference, _legs_safety(plan, pts), f"{what}'s waypoints")
         if not reasons:
             break
         if step <= MIN_SPACING:
             raise ExportError(
-                f"{plan.path}: the smoothed curve's waypoints at {step:g} spacing are less safe than the polyline: "
+                f"{plan.path}: {what}'s waypoints at {step:g} spacing are less safe than the polyline: "
                 + "; ".join(reasons)
             )
         step = max(MIN_SPACING, step / 2.0)
     if step < spacing:
         notes.append(f"spacing reduced from {spacing:g} to {step:g} so the straight legs are as safe as the polyline")
-    return pts, "smoothed", step, notes
+    return pts, choice, step, notes
 
 
 def _zones(plan: PlanFile, georef: Georef, legs: FloatArray) -> list[ObstacleZone]:
@@ -160,15 +179,23 @@ def _zones(plan: PlanFile, georef: Georef, legs: FloatArray) -> list[ObstacleZon
     return zones
 
 
-def build_mission(plan: PlanFile, georef: Georef, frame: str = "amsl", spacing: float = DEFAULT_SPACING) -> Mission:
-    """The mission of a plan: waypoints on the Earth in ``frame``, the obstacles as zones."""
+def build_mission(
+    plan: PlanFile,
+    georef: Georef,
+    frame: str = "amsl",
+    spacing: float = DEFAULT_SPACING,
+    vehicle: Vehicle | None = None,
+) -> Mission:
+    """The mission of a plan: waypoints on the Earth in ``frame``, the obstacles as zones, flown by ``vehicle``
+    (default: the plan's)."""
+    flyer = plan.scenario.vehicle if vehicle is None else vehicle
     chosen = check_frame(frame)
     check_spacing(spacing)
     pts, source, step, notes = mission_points(plan, spacing)
     terrain = plan.scenario.terrain
     if source == "polyline":
         # The planner's own heights above ground at its waypoints, exactly as result.json has them.
-        rel = drop_repeated_points(plan.waypoints, tol=1e-9)
+        rel = drop_repeated_points(plan.cleaned, tol=1e-9)
         above = rel[:, 2] if rel.shape == pts.shape else pts[:, 2] - terrain.height_at(pts[:, 0], pts[:, 1])
     else:
         above = pts[:, 2] - terrain.height_at(pts[:, 0], pts[:, 1])
@@ -198,14 +225,20 @@ def build_mission(plan: PlanFile, georef: Georef, frame: str = "amsl", spacing: 
         georef=georef.describe(),
         safety=curve_safety(plan.scenario, legs),
         notes=notes,
+        speed=flyer.cruise_speed,
+        acceptance_radius=acceptance_radius(
+            source, None if step is None else step * metres_per_unit(plan.scenario.terrain), flyer
+        ),
     )
 
 
 __all__ = [
     "ALTITUDE_FRAMES",
     "DEFAULT_SPACING",
+    "POLYLINE_ACCEPTANCE",
     "Mission",
     "ObstacleZone",
+    "acceptance_radius",
     "build_mission",
     "check_frame",
     "check_spacing",

@@ -20,6 +20,9 @@ from .mission import Mission
 
 MAV_CMD_NAV_WAYPOINT = 16
 MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_DO_CHANGE_SPEED = 178
+MAV_FRAME_MISSION = 2  # a command without a position
+SPEED_TYPE_GROUND = 1  # MAV_CMD_DO_CHANGE_SPEED param1: ground speed
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_AUTOPILOT_PX4 = 12
 MAV_TYPE_QUADROTOR = 2
@@ -28,7 +31,21 @@ MAV_TYPE_QUADROTOR = 2
 FRAMES: dict[str, tuple[int, int]] = {"amsl": (0, 2), "relative": (3, 1), "terrain": (10, 4)}
 
 
-def _item(seq: int, command: int, frame: str, lat: float, lon: float, alt: float) -> dict[str, Any]:
+def _speed_item(seq: int, speed: float) -> dict[str, Any]:
+    """MAV_CMD_DO_CHANGE_SPEED: ground speed ``speed`` m/s, throttle unchanged (-1), absolute (0)."""
+    return {
+        "autoContinue": True,
+        "command": MAV_CMD_DO_CHANGE_SPEED,
+        "doJumpId": seq,
+        "frame": MAV_FRAME_MISSION,
+        "params": [SPEED_TYPE_GROUND, speed, -1, 0, 0, 0, 0],
+        "type": "SimpleItem",
+    }
+
+
+def _item(
+    seq: int, command: int, frame: str, lat: float, lon: float, alt: float, accept: float = 0.0
+) -> dict[str, Any]:
     mav_frame, mode = FRAMES[frame]
     return {
         "AMSLAltAboveTerrain": None,
@@ -38,8 +55,9 @@ def _item(seq: int, command: int, frame: str, lat: float, lon: float, alt: float
         "command": command,
         "doJumpId": seq,
         "frame": mav_frame,
-        # param1-4: hold time / pitch, acceptance and pass radius (0: the autopilot's defaults), yaw NaN (keep heading)
-        "params": [0, 0, 0, None, lat, lon, alt],
+        # param1-4: hold time / pitch, acceptance radius (m; 0: the autopilot's default), pass radius (0: through),
+        # yaw NaN (keep heading)
+        "params": [0, accept, 0, None, lat, lon, alt],
         "type": "SimpleItem",
     }
 
@@ -49,15 +67,21 @@ def plan_document(
     *,
     firmware_type: int = MAV_AUTOPILOT_ARDUPILOTMEGA,
     vehicle_type: int = MAV_TYPE_QUADROTOR,
-    cruise_speed: float = 15.0,
-    hover_speed: float = 5.0,
+    cruise_speed: float | None = None,
+    hover_speed: float | None = None,
 ) -> dict[str, Any]:
-    """The .plan JSON of a mission: takeoff at the start, one NAV_WAYPOINT per further point, fence, rally."""
+    """The .plan JSON of a mission: takeoff at the start, the cruise speed (MAV_CMD_DO_CHANGE_SPEED), one
+    NAV_WAYPOINT per further point with the mission's acceptance radius, fence, rally. The speeds default to
+    the mission's."""
     alt = mission.altitude
     lat, lon = mission.lat, mission.lon
+    accept = mission.acceptance_radius
     items = [_item(1, MAV_CMD_NAV_TAKEOFF, mission.frame, float(lat[0]), float(lon[0]), float(alt[0]))]
+    items.append(_speed_item(2, mission.speed))
     for i in range(1, lat.shape[0]):
-        items.append(_item(i + 1, MAV_CMD_NAV_WAYPOINT, mission.frame, float(lat[i]), float(lon[i]), float(alt[i])))
+        items.append(
+            _item(i + 2, MAV_CMD_NAV_WAYPOINT, mission.frame, float(lat[i]), float(lon[i]), float(alt[i]), accept)
+        )
     circles = [
         {"circle": {"center": [z.lat, z.lon], "radius": z.radius_m}, "inclusion": False, "version": 1}
         for z in mission.obstacles
@@ -69,10 +93,10 @@ def plan_document(
         "geoFence": {"circles": circles, "polygons": [], "version": 2},
         "groundStation": "QGroundControl",
         "mission": {
-            "cruiseSpeed": cruise_speed,
+            "cruiseSpeed": mission.speed if cruise_speed is None else cruise_speed,
             "firmwareType": firmware_type,
             "globalPlanAltitudeMode": FRAMES[mission.frame][1],
-            "hoverSpeed": hover_speed,
+            "hoverSpeed": mission.speed if hover_speed is None else hover_speed,
             "items": items,
             "plannedHomePosition": list(mission.home),
             "vehicleType": vehicle_type,
@@ -101,7 +125,8 @@ class PlanItem:
 
 
 def read_plan(path: str | os.PathLike[str]) -> tuple[tuple[float, float, float], list[PlanItem]]:
-    """Home position and SimpleItems of a .plan file, with the keys QGC's loader requires checked."""
+    """Home position and the SimpleItems with a position (not commands such as DO_CHANGE_SPEED) of a .plan
+    file, with the keys QGC's loader requires checked."""
     p = Path(path)
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
@@ -116,6 +141,8 @@ def read_plan(path: str | os.PathLike[str]) -> tuple[tuple[float, float, float],
             if it.get("type") != "SimpleItem" or len(it["params"]) != 7:
                 raise MissionFileError(f"{p}: mission item {k} is not a SimpleItem with 7 params")
             params = it["params"]
+            if int(it["frame"]) == MAV_FRAME_MISSION:
+                continue
             items.append(
                 PlanItem(
                     int(it["command"]),
@@ -135,4 +162,4 @@ def read_plan(path: str | os.PathLike[str]) -> tuple[tuple[float, float, float],
     return (home[0], home[1], home[2]), items
 
 
-__all__ = ["FRAMES", "PlanItem", "plan_document", "plan_text", "read_plan"]
+__all__ = ["FRAMES", "MAV_CMD_DO_CHANGE_SPEED", "PlanItem", "plan_document", "plan_text", "read_plan"]

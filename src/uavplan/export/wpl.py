@@ -13,26 +13,45 @@ from pathlib import Path
 
 from ..errors import MissionFileError
 from .mission import Mission
-from .qgc import FRAMES, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_WAYPOINT
+from .qgc import (
+    FRAMES,
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_TAKEOFF,
+    MAV_CMD_NAV_WAYPOINT,
+    MAV_FRAME_MISSION,
+    SPEED_TYPE_GROUND,
+)
 
 HEADER = "QGC WPL 110"
 FIELDS = 12
 
 
-def _line(seq: int, current: int, frame: int, command: int, lat: float, lon: float, alt: float) -> str:
+def _line(
+    seq: int,
+    current: int,
+    frame: int,
+    command: int,
+    lat: float,
+    lon: float,
+    alt: float,
+    params: tuple[float, float, float, float] = (0, 0, 0, 0),
+) -> str:
     # repr: the shortest text that reads back to the same double (1e-7 degree is about 1 cm).
-    values = [seq, current, frame, command, 0, 0, 0, 0, repr(float(lat)), repr(float(lon)), repr(float(alt)), 1]
+    values = [seq, current, frame, command, *params, repr(float(lat)), repr(float(lon)), repr(float(alt)), 1]
     return "\t".join(str(v) for v in values)
 
 
 def wpl_text(mission: Mission) -> str:
-    """The waypoint file of a mission: home, takeoff at the start, then one NAV_WAYPOINT per point."""
+    """The waypoint file of a mission: home, takeoff at the start, the cruise speed, then one NAV_WAYPOINT per point."""
     frame = FRAMES[mission.frame][0]
     alt = mission.altitude
     lines = [HEADER, _line(0, 1, 0, MAV_CMD_NAV_WAYPOINT, *mission.home)]
     lines.append(_line(1, 0, frame, MAV_CMD_NAV_TAKEOFF, mission.lat[0], mission.lon[0], alt[0]))
+    speed = (SPEED_TYPE_GROUND, mission.speed, -1, 0)
+    lines.append(_line(2, 0, MAV_FRAME_MISSION, MAV_CMD_DO_CHANGE_SPEED, 0.0, 0.0, 0.0, speed))
+    accept = (0, mission.acceptance_radius, 0, 0)
     for i in range(1, mission.lat.shape[0]):
-        lines.append(_line(i + 1, 0, frame, MAV_CMD_NAV_WAYPOINT, mission.lat[i], mission.lon[i], alt[i]))
+        lines.append(_line(i + 2, 0, frame, MAV_CMD_NAV_WAYPOINT, mission.lat[i], mission.lon[i], alt[i], accept))
     return "\n".join(lines) + "\n"
 
 

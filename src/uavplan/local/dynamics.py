@@ -27,10 +27,15 @@ class UavLimits:
     max_speed: float = 10.0
     max_accel: float = 5.0
     dt: float = 0.1
+    #: vertical speed limits (m/s) of the vehicle (None: only the speed limit), `uavplan fly` passes its vehicle's
+    max_climb: float | None = None
+    max_descent: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("max_speed", "max_accel", "dt"):
+        for name in ("max_speed", "max_accel", "dt", "max_climb", "max_descent"):
             value = getattr(self, name)
+            if value is None and name in ("max_climb", "max_descent"):
+                continue
             if not (math.isfinite(value) and value > 0):
                 raise FlightParameterError(f"{name} must be a positive number, got {value:g}")
         # The DWA checks a full stop from top speed at every control step.
@@ -80,7 +85,8 @@ def _unit_offsets(grid: int, shell: int) -> FloatArray:
 
 
 def sample_window(v: FloatArray, limits: UavLimits, grid: int = 9, shell: int = 64) -> FloatArray:
-    """Velocity samples of the dynamic window {u : |u - v| <= a_max dt} ∩ {u : |u| <= v_max}.
+    """Velocity samples of the dynamic window {u : |u - v| <= a_max dt} ∩ {u : |u| <= v_max} (∩ the vertical
+    speed limits, when set).
 
     A ``grid``³ lattice over the window's box kept inside the acceleration ball, plus ``shell``
     full-acceleration directions, each projected onto the speed ball (a projection onto a convex set
@@ -90,6 +96,12 @@ def sample_window(v: FloatArray, limits: UavLimits, grid: int = 9, shell: int = 
     v = np.asarray(v, dtype=np.float64).reshape(3)
     u = v + limits.dv * _unit_offsets(grid, shell)
     speed = np.sqrt(np.einsum("ij,ij->i", u, u))
+    if limits.max_climb is not None or limits.max_descent is not None:
+        # onto the slab of allowed vertical speeds first: a projection onto a convex set holding v, as below
+        low = -np.inf if limits.max_descent is None else -limits.max_descent
+        high = np.inf if limits.max_climb is None else limits.max_climb
+        u[:, 2] = np.clip(u[:, 2], min(low, v[2]), max(high, v[2]))
+        speed = np.sqrt(np.einsum("ij,ij->i", u, u))
     over = speed > limits.max_speed
     if np.any(over):
         u[over] *= (limits.max_speed / speed[over])[:, None]
