@@ -362,8 +362,10 @@ def _print_plan(result: PlanResult, seed: int, profile: str, compiled: int) -> N
         )
     safety = result.flight.report()
     poly = safety["polyline"]
+    kind = safety["flight_path"]
+    how = {"smoothed": f" ({safety['smoothing']})", "rounded": " (corners rounded at the vehicle's turn radius)"}
     typer.echo(
-        f"flight path: {safety['flight_path']} ({safety['smoothing']}); min clearance to obstacles "
+        f"flight path: {kind}{how.get(kind, '')}; min clearance to obstacles "
         f"{_metres(poly['min_obstacle_clearance'])}, to ground {_metres(poly['min_ground_clearance'])} (polyline)"
     )
     flown, required = safety["clearance"]["flown"], safety["clearance"]["required"]
@@ -377,13 +379,14 @@ def _print_plan(result: PlanResult, seed: int, profile: str, compiled: int) -> N
         typer.echo("  smoothed curve not offered: " + "; ".join(safety["why_polyline"]))
     fig, vehicle = result.flight.figures(), sc.vehicle
     radius = "straight" if fig["min_turn_radius_m"] is None else f"least turn radius {fig['min_turn_radius_m']:.1f} m"
+    dropped = (
+        result.points.shape[0]
+        - (result.flight.cleaned if result.flight.cleaned is not None else result.points).shape[0]
+    )
     typer.echo(
         f"  flown: {fig['length_m']:.1f} m in {fig['flight_time_s']:.0f} s at {vehicle.cruise_speed:g} m/s, {radius} "
         f"(vehicle {vehicle.min_turn_radius:.1f} m), climb {fig['max_climb_deg']:.0f}°, "
-        f"descent {fig['max_descent_deg']:.0f}°; {result.points.shape[0] - result.flight.cleaned.shape[0]} "
-        "waypoints dropped by cleaning"
-        if result.flight.cleaned is not None
-        else ""
+        f"descent {fig['max_descent_deg']:.0f}°; {dropped} waypoints merged or dropped by cleaning"
     )
     for warning in result.flight.warnings:
         typer.echo(f"warning: the flown polyline breaks a limit: {warning}", err=True)

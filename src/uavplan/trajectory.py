@@ -545,6 +545,7 @@ class FlightPath:
     limits: FlightLimits | None = None
     warnings: list[str] = field(default_factory=list)
     time_s: float | None = None  # flight time of the offered curve at the vehicle's speed and rates
+    vehicle: Vehicle | None = None
 
     @property
     def points(self) -> FloatArray:
@@ -584,6 +585,12 @@ class FlightPath:
         if self.shape is not None:
             out.update(self.shape.to_dict())
         out["flight_time_s"] = self.time_s
+        if self.shape is not None and self.vehicle is not None:
+            # the vertical speed the steepest climb and descent ask for at cruise speed (the flight time has the
+            # vehicle slow down where that exceeds its rate)
+            v = self.vehicle.cruise_speed
+            out["climb_rate_at_cruise_m_s"] = v * math.sin(math.radians(self.shape.max_climb_deg))
+            out["descent_rate_at_cruise_m_s"] = v * math.sin(math.radians(self.shape.max_descent_deg))
         if self.limits is not None:
             out["limits"] = {
                 "turn_max_deg": self.limits.turn_max_deg,
@@ -754,6 +761,7 @@ def _rounded(scenario: Scenario, fp: FlightPath, poly_abs: FloatArray, reasons: 
 
 
 def _finish(scenario: Scenario, fp: FlightPath) -> FlightPath:
+    fp.vehicle = scenario.vehicle
     fp.time_s = flight_time(fp.points, scenario.vehicle, metres_per_unit(scenario.terrain))
     return fp
 
