@@ -896,7 +896,7 @@ def export_cmd(
         f"{spaced}, altitudes {m.frame}, placed through {m.georef}"
     )
     typer.echo(
-        f"speed {m.speed:g} m/s (MAV_CMD_DO_CHANGE_SPEED), acceptance radius {m.acceptance_radius:g} m, "
+        f"speed {m.speed:g} m/s (MAV_CMD_DO_CHANGE_SPEED), acceptance radius {m.acceptance_radius:.1f} m, "
         f"about {report.seconds:.0f} s of flight "
         f"({vehicle.climb_rate:g} m/s climb, {vehicle.descent_rate:g} m/s descent)"
     )
