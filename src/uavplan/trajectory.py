@@ -427,9 +427,10 @@ def clean_polyline(scenario: Scenario, points: FloatArray) -> FloatArray:
         costs = _polyline_cost(scenario, candidates)
         order = np.argsort(costs, kind="stable")
         for c in order[costs[order] <= cost].tolist():
-            trial = np.vstack([pts[:1], candidates[c], pts[-1:]])
-            if not hard_safety_reasons(scenario, reference, safety(trial), ""):
-                pts, cost = trial, float(costs[c])
+            # Only the new leg, from the dropped waypoint's predecessor to its successor, needs checking: every
+            # other leg is one of the accepted polyline's, and the hard constraints hold leg by leg.
+            if not hard_safety_reasons(scenario, reference, safety(pts[[c, c + 2]]), ""):
+                pts, cost = np.vstack([pts[:1], candidates[c], pts[-1:]]), float(costs[c])
                 break
         else:
             break
