@@ -10,7 +10,8 @@ Both flight paths are measured here with the same yardstick, :func:`uavplan.traj
   after: the cleaned polyline the flight path is built from);
 - the largest heading change of the flight path between chords of 1 map unit, and its least turn radius (m);
 - the share of plans whose smoothed curve is offered (after: also the share of rounded polylines, and of
-  plans that break a limit: turn, climb or the vehicle's turn radius);
+  plans that break a limit: turn, climb or the vehicle's turn radius), and the share whose offered path is
+  flyable (heading change within the turn limit, radius at least the vehicle's, both measured as above);
 - cost: the flight cost of the polyline flown (after: cleaned) against the raw polyline's, and the length
   of the flown curve against the raw polyline's;
 - the time of ``flight_path`` per plan, after against before (a ratio measured in this run).
@@ -106,6 +107,8 @@ def main() -> None:
                     "breaks_limit_after": bool(fp.warnings),
                     "turn_after": turn,
                     "radius_after": radius,
+                    "turn_limit": sc.cost.turn_max_deg,
+                    "radius_limit": sc.vehicle.min_turn_radius,
                     "cost_ratio_after": cleaned_cost / plan.result.cost if math.isfinite(plan.result.cost) else None,
                     "length_ratio_after": float(np.linalg.norm(np.diff(fp.points, axis=0), axis=1).sum()) / raw_len,
                     "seconds_after": seconds,
@@ -176,6 +179,11 @@ def _tables(rows: list[dict[str, Any]], before: bool) -> None:
             f"{spec:<9} {old}{share['smoothed']:>9.0%} {share['rounded']:>8.0%} {share['polyline']:>9.0%} "
             f"{sum(r['breaks_limit_after'] for r in rs) / n:>15.0%}"
         )
+    print("\nflyable: the offered flight path within the turn limit and the vehicle's turn radius (share of plans)")
+    print(f"{'scenario':<9} " + " ".join(f"{s:>8}" for s in sides))
+    for spec, rs in by.items():
+        cells = " ".join(f"{sum(_flyable(r, s) for r in rs) / len(rs):>8.0%}" for s in sides)
+        print(f"{spec:<9} {cells}")
     print("\ncost of the flown polyline / raw polyline's, flown length / raw polyline's (mean over seeds)")
     print(f"{'scenario':<9} " + " ".join(f"{'cost ' + s:>12} {'length ' + s:>14}" for s in sides))
     for spec, rs in by.items():
@@ -202,7 +210,14 @@ def _tables(rows: list[dict[str, Any]], before: bool) -> None:
         + ", ".join(f"{s} {max(r[f'turn_{s}'] for r in rows):.1f}°" for s in sides)
         + "; smoothed offered "
         + ", ".join(f"{s} {sum(r[f'kind_{s}'] == 'smoothed' for r in rows) / all_n:.0%}" for s in sides)
+        + "; flyable "
+        + ", ".join(f"{s} {sum(_flyable(r, s) for r in rows) / all_n:.0%}" for s in sides)
     )
+
+
+def _flyable(row: dict[str, Any], side: str) -> bool:
+    """Within the turn limit and, with the slack the verification allows, the vehicle's turn radius."""
+    return row[f"turn_{side}"] <= row["turn_limit"] and row[f"radius_{side}"] >= row["radius_limit"] * (1 - 1e-3)
 
 
 if __name__ == "__main__":

@@ -282,3 +282,28 @@ def test_planned_flight_path_has_no_hairpin(spec: str, paper_dem: Path) -> None:
     assert shape.min_turn_radius >= sc.vehicle.min_turn_radius * (1 - 1e-3)
     # the optimiser's path, and so its cost, is untouched
     assert plan.to_dict()["path"] == plan.points.tolist()
+
+
+def test_fly_gives_the_dwa_the_vehicle_limits(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """`fly` builds the DWA's limits from the vehicle: its speed (unless --max-speed) and vertical rates."""
+    import uavplan.local.dynamics as dynamics
+    import uavplan.local.globalpath as globalpath
+
+    made: list[dict[str, float | None]] = []
+
+    class Recording(dynamics.UavLimits):
+        def __post_init__(self) -> None:
+            made.append({"speed": self.max_speed, "climb": self.max_climb, "descent": self.max_descent})
+            super().__post_init__()
+
+    def stop(*_: object, **__: object) -> None:
+        raise ParameterError("stopped before planning")
+
+    monkeypatch.setattr(dynamics, "UavLimits", Recording)
+    monkeypatch.setattr(globalpath, "global_path_for", stop)
+    args = ["fly", "--out", str(tmp_path / "f"), "--no-figures", "--speed", "7", "--climb-rate", "2.5"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 2 and "stopped before planning" in res.output
+    assert made[-1] == {"speed": 7.0, "climb": 2.5, "descent": Vehicle().descent_rate}
+    CliRunner().invoke(app, [*args, "--max-speed", "4"])
+    assert made[-1]["speed"] == 4.0
