@@ -379,10 +379,8 @@ def _print_plan(result: PlanResult, seed: int, profile: str, compiled: int) -> N
         typer.echo("  smoothed curve not offered: " + "; ".join(safety["why_polyline"]))
     fig, vehicle = result.flight.figures(), sc.vehicle
     radius = "straight" if fig["min_turn_radius_m"] is None else f"least turn radius {fig['min_turn_radius_m']:.1f} m"
-    dropped = (
-        result.points.shape[0]
-        - (result.flight.cleaned if result.flight.cleaned is not None else result.points).shape[0]
-    )
+    cleaned = result.flight.cleaned
+    dropped = result.flight.given - (cleaned.shape[0] if cleaned is not None else result.flight.given)
     typer.echo(
         f"  flown: {fig['length_m']:.1f} m in {fig['flight_time_s']:.0f} s at {vehicle.cruise_speed:g} m/s, {radius} "
         f"(vehicle {vehicle.min_turn_radius:.1f} m), climb {fig['max_climb_deg']:.0f}°, "

@@ -547,6 +547,7 @@ class FlightPath:
     warnings: list[str] = field(default_factory=list)
     time_s: float | None = None  # flight time of the offered curve at the vehicle's speed and rates
     vehicle: Vehicle | None = None
+    given: int = 0  # vertices of the polyline given (the optimiser's path, or a sampling planner's own polyline)
 
     @property
     def points(self) -> FloatArray:
@@ -703,6 +704,7 @@ def flight_path(
     fp = FlightPath(
         poly, None, poly_s, None, method, "polyline", None, [], required_clearances(scenario), cleaned, limits=limits
     )
+    fp.given = int(np.asarray(points).reshape(-1, 3).shape[0])
     reasons: list[str] = []
     if method == "none":
         reasons.append("smoothing disabled")
