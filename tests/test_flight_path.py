@@ -224,8 +224,11 @@ def test_flight_path_keeps_the_limits_or_says_which(pts: np.ndarray, radius: flo
         assert any(w.startswith(f"corner {c + 1} (") and "turn limit" in w for w in fp.warnings)
     if (turn > 1e-6).any():
         assert any("no radius" in w for w in fp.warnings)
-    else:
-        assert curve_shape(v, limits.scale).breaches(limits) == [] or any("climb limit" in w for w in fp.warnings)
+    steep = np.degrees(np.arctan2(np.abs(np.diff(vertices[:, 2])), np.hypot(d[:, 0], d[:, 1]) * limits.scale))
+    for leg in np.flatnonzero(steep > limits.climb_max_deg + 1e-6).tolist():
+        assert any(w.startswith(f"leg {leg}-{leg + 1} ") and "climb limit" in w for w in fp.warnings)
+    if not fp.warnings:  # nothing named: then nothing is broken
+        assert curve_shape(v, limits.scale).breaches(limits) == []
 
 
 def test_export_names_the_flight_path_and_writes_speed(tmp_path: Path) -> None:
