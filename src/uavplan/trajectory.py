@@ -351,6 +351,8 @@ def flight_time(pts: FloatArray, vehicle: Vehicle, scale: float = 1.0) -> float:
 
 #: waypoints closer than this (map units) to the previous kept one are merged into it
 MERGE_TOL = 1.0
+#: longer polylines are only merged, not thinned (dropping is k rounds of k candidates, O(k³) point scores)
+MAX_THINNED = 200
 
 
 def _polyline_cost(scenario: Scenario, candidates: FloatArray) -> FloatArray:
@@ -418,7 +420,7 @@ def clean_polyline(scenario: Scenario, points: FloatArray) -> FloatArray:
         else:
             pts = exact
             cost = float(_polyline_cost(scenario, pts[None, 1:-1])[0])
-    while pts.shape[0] > 2:
+    while 2 < pts.shape[0] <= MAX_THINNED:
         inner = pts[1:-1]
         k = inner.shape[0]
         # candidate c drops interior waypoint c: all k candidates as one (k, k - 1, 3) batch
