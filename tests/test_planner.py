@@ -15,6 +15,7 @@ from uavplan.planner import budget_for, plan_path, write_plan
 from uavplan.scenario import Cylinders, Scenario, default_scenario
 from uavplan.terrain import Terrain
 from uavplan.trajectory import curve_safety, densify_polyline, flight_path, obstacle_clearance, smooth_polyline
+from uavplan.vehicle import Vehicle
 
 
 @pytest.fixture(scope="module")
@@ -102,16 +103,33 @@ def test_unsafe_smoothing_falls_back_to_the_polyline() -> None:
     sc = _flat([(120.0, 80.0, 0.0, 10.0, 1000.0)])
     points = np.array([[10.0, 95.0, 150.0], [135.0, 95.0, 150.0], [135.0, 20.0, 150.0], [290.0, 20.0, 150.0]])
     fp = flight_path(sc, points, "csaps", 0.95, retries=0)
-    assert fp.chosen == "polyline"
+    assert fp.chosen != "smoothed"
     assert any("meets an obstacle" in r for r in fp.reasons)
     assert fp.smoothed_safety is not None
     assert fp.smoothed_safety.min_obstacle_clearance < fp.polyline_safety.min_obstacle_clearance == pytest.approx(5.0)
+    with_margin = sc.with_safety(obstacle_margin=3.5)
+    fp = flight_path(with_margin, points, "csaps", 0.95, retries=0)
+    assert fp.chosen == "polyline"
     np.testing.assert_array_equal(fp.points, fp.polyline)
-    # Tighter smoothing hugs the corner and becomes as safe as the polyline.
+    # The arcs of the default vehicle's 17.7 m radius cut 1.1 m into the corner: outside R + D, so the
+    # rounded polyline is flown (judged by the hard constraints, not the polyline's closest approach).
     fp = flight_path(sc, points, "csaps", 0.95, retries=4)
-    assert fp.chosen == "smoothed" and fp.parameter is not None and fp.parameter > 0.95
-    assert fp.smoothed_safety is not None
-    assert fp.smoothed_safety.min_obstacle_clearance >= fp.polyline_safety.min_obstacle_clearance
+    assert fp.chosen == "rounded" and fp.rounded_safety is not None and not fp.warnings
+    assert sc.cost.uav_size < fp.rounded_safety.min_obstacle_clearance < fp.polyline_safety.min_obstacle_clearance
+    assert fp.shape is not None and fp.shape.min_turn_radius >= sc.vehicle.min_turn_radius * (1 - 1e-3)
+    # With a 3.5 m margin (keep-out 4.5 m beyond R) no arc fits: the polyline is flown, and the warnings
+    # name both right-angle corners and the limits they break.
+    fp = flight_path(sc.with_safety(obstacle_margin=3.5), points, "csaps", 0.95, retries=4)
+    assert fp.chosen == "polyline"
+    assert any("the arc at corner 1 passes 3.90 m" in r for r in fp.reasons)
+    assert any("corner 1 (135, 95) turns 90°" in w for w in fp.warnings)
+    assert any("no radius; vehicle minimum 17.7 m" in w for w in fp.warnings)
+    # A vehicle turning on 2 m gets its corners rounded there too, each arc clear of the keep-out solid.
+    fp = flight_path(
+        sc.with_safety(obstacle_margin=3.5).with_vehicle(Vehicle(turn_radius=2.0)), points, "csaps", 0.95, retries=4
+    )
+    assert fp.chosen == "rounded" and fp.rounded_safety is not None and not fp.rounded_safety.violates_margin
+    assert fp.shape is not None and fp.shape.min_turn_radius >= 2.0 * (1 - 1e-3)
 
 
 def test_curve_safety_reports_collisions_and_band() -> None:
