@@ -92,7 +92,13 @@ def test_exports_to_jsonl_and_csv(tmp_path: Path) -> None:
             store.add(r)
         assert store.export_jsonl(tmp_path / "r.jsonl") == len(records)
         assert store.export_table(tmp_path / "r.csv", "tiny") == len(records)
-        assert store.export_table(tmp_path / "none.csv", "no such experiment") == 0
+        # A study the store does not hold is named, with the ones it holds, instead of an empty answer.
+        for read in (store.records, store.planned, store.failures):
+            with pytest.raises(StoreError, match="holds no experiment 'no such experiment' \\(it holds tiny\\)"):
+                read("no such experiment")
+        with pytest.raises(StoreError, match="holds no experiment 'no such experiment'"):
+            store.export_table(tmp_path / "none.csv", "no such experiment")
+        assert not (tmp_path / "none.csv").exists()
         lines = [json.loads(x) for x in (tmp_path / "r.jsonl").read_text().splitlines()]
         # JSON has no infinity: an infinite cost or best-so-far (before the first population is paid) is null.
         finite = [[v if math.isfinite(v) else None for v in r.history] for r in store.records()]

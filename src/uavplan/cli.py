@@ -116,6 +116,26 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 
+
+def _print_version(value: bool) -> None:
+    """``uavplan --version``: the installed package's version, then stop."""
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"uavplan {version('uavplan')}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    show_version: Annotated[
+        bool,
+        typer.Option("--version", callback=_print_version, is_eager=True, help="Print the version and exit."),
+    ] = False,
+) -> None:
+    """Options of the command group itself (``--version``)."""
+
+
 ScenarioOpt = Annotated[
     str, typer.Option("--scenario", "-s", help="paper:1 ... paper:9, 'default', or a TOML scenario file.")
 ]

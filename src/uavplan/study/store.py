@@ -317,10 +317,20 @@ class Store:
         """Names of the experiments in the store."""
         return [r[0] for r in self._db.execute("SELECT DISTINCT experiment FROM tasks ORDER BY experiment")]
 
+    def _require_experiment(self, experiment: str) -> None:
+        """:class:`StoreError` naming the store's experiments when it holds none called ``experiment``."""
+        if self._db.execute("SELECT 1 FROM tasks WHERE experiment = ? LIMIT 1", (experiment,)).fetchone() is None:
+            held = self.experiments()
+            raise StoreError(
+                f"results store {self.path} holds no experiment '{experiment}' "
+                f"(it holds {', '.join(held) if held else 'none'})"
+            )
+
     def records(self, experiment: str | None = None) -> list[RunRecord]:
         """Every finished run of ``experiment`` (all experiments when None), one record per experiment and label.
 
-        Ordered by experiment, label, scenario, waypoints and run index.
+        Ordered by experiment, label, scenario, waypoints and run index; :class:`StoreError` for an experiment
+        the store does not hold.
         """
         sql = (
             f"SELECT t.experiment, t.label, t.sweep, {', '.join('r.' + c.strip() for c in _RUN_COLUMNS.split(','))} "
@@ -355,6 +365,7 @@ class Store:
         """Rows of ``sql``, only ``experiment``'s when given (``column`` holds the name), in ``order``."""
         if experiment is None:
             return list(self._db.execute(f"{sql} ORDER BY {order}"))
+        self._require_experiment(experiment)
         return list(self._db.execute(f"{sql} WHERE {column} = ? ORDER BY {order}", (experiment,)))
 
     # ------------------------------------------------------------------------------------------ flat files
