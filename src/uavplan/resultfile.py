@@ -7,16 +7,18 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .errors import ExportError, TerrainError
 from .files import require_input_file
 from .georef import elevation_sha256
 from .scenario import CostParams, Cylinders, EncodingParams, SafetyParams, Scenario, resolve_scenario
 from .terrain import Terrain, load_dem, synthetic_terrain
+from .tomlspec import format_validation_error
 
 FloatArray = NDArray[np.float64]
 
@@ -62,20 +64,124 @@ class PlanFile:
         return np.asarray(self.doc["flight_path"], dtype=np.float64).reshape(-1, 3)
 
 
+# What export, view and fly read from a result.json, checked as strictly as a scenario file before any of it
+# is used (a NaN coordinate once reached an int conversion). Keys nobody reads back are let through.
+Finite = Annotated[float, Field(strict=False, allow_inf_nan=False)]
+Point = tuple[Finite, Finite, Finite]
+Points = Annotated[list[Point], Field(min_length=2)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="allow", strict=False)
+
+
+class _SyntheticSpec(_Strict):
+    seed: Annotated[int, Field(ge=0)]
+    width: Annotated[int, Field(ge=2)]
+    height: Annotated[int, Field(ge=2)]
+
+
+class _MapGridSpec(_Strict):
+    cells_per_unit: Annotated[Finite, Field(gt=0)] = 1.0
+    first_centre: Finite = 1.0
+
+
+class _RasterSpec(_Strict):
+    crs: str
+    tiepoint: tuple[Finite, Finite, Finite, Finite]
+    pixel_scale: tuple[Annotated[Finite, Field(gt=0)], Annotated[Finite, Field(gt=0)]]
+    pixel_is_point: bool = False
+
+
+class _TerrainRecordSpec(_Strict):
+    dem: str | None = None
+    synthetic: _SyntheticSpec | None = None
+    elevation_sha256: str | None = None
+    cell_size_m: Annotated[Finite, Field(gt=0)] | None = None
+    map_grid: _MapGridSpec | None = None
+    raster: _RasterSpec | None = None
+    origin: Point | None = None
+
+
+class _CostSpec(_Strict):
+    weights: tuple[Finite, Finite, Finite, Finite]
+    uav_size: Finite
+    danger_distance: Finite
+    turn_max_deg: Finite
+    climb_max_deg: Finite
+
+
+class _EncodingSpec(_Strict):
+    r_max_factor: Finite
+    angle_range: Finite
+    phi_axis: Literal["x", "reference"]
+    r_min_factor: Finite = 0.0
+
+
+class _SafetySpec(_Strict):
+    obstacle_margin: Finite = 0.0
+    ground_clearance: Finite | None = None
+    max_altitude: Finite | None = None
+
+
+class _ScenarioSpec(_Strict):
+    name: str
+    map_units: Literal["m", "cell"] = "cell"
+    cell_size_m: Annotated[Finite, Field(gt=0)] | None = None
+    start: Point
+    goal: Point
+    altitude: tuple[Finite, Finite]
+    waypoints: Annotated[int, Field(ge=1)]
+    obstacles: list[tuple[Finite, Finite, Finite, Finite, Finite]] = []
+    cost: _CostSpec
+    encoding: _EncodingSpec
+    safety: _SafetySpec | None = None
+
+
+class _PlanSafetySpec(_Strict):
+    flight_path: Literal["smoothed", "polyline"] = "polyline"
+
+
+class _ResultSpec(_Strict):
+    scenario: _ScenarioSpec
+    terrain_record: _TerrainRecordSpec | None = None
+    algorithm: str = "?"
+    cost: Finite | None = None
+    feasible: bool = False
+    path: Points
+    path_abs: Points
+    flight_path: Points
+    safety: _PlanSafetySpec | None = None
+
+
 def read_plan_file(path: str | os.PathLike[str]) -> PlanFile:
     """Read a result.json written by ``uavplan plan`` and rebuild its scenario; :class:`ExportError` if it cannot."""
     p = require_input_file(path, "result file", ExportError)
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ExportError(f"{p} is not a result.json: {exc}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise ExportError(f"{p} is not a result.json: {_one_line(exc)}") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("scenario"), dict) or "path_abs" not in doc:
         raise ExportError(f"{p} is not a result.json written by 'uavplan plan' (no scenario or path)")
+    try:
+        _ResultSpec.model_validate(doc)
+    except ValidationError as exc:
+        raise ExportError(f"{p}: {format_validation_error(exc)}") from None
+    n = int(doc["scenario"]["waypoints"])
+    if len(doc["path"]) != n + 2 or len(doc["path_abs"]) != n + 2:
+        raise ExportError(f"{p}: path and path_abs must hold start, {n} waypoints and goal ({n + 2} points)")
     try:
         scenario = _scenario_of(doc)
     except (KeyError, TypeError, ValueError) as exc:
         raise ExportError(f"{p}: malformed scenario block ({type(exc).__name__}: {exc})") from None
+    for key in ("path", "path_abs", "flight_path"):
+        pts = np.asarray(doc[key], dtype=np.float64)
+        scenario.terrain.check_on_map(pts[:, 0], pts[:, 1], what=f"{p}: {key} point")
     return PlanFile(p, doc, scenario)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 def _terrain_of(record: dict[str, Any]) -> Terrain:
