@@ -120,9 +120,9 @@ app = typer.Typer(
 def _print_version(value: bool) -> None:
     """``uavplan --version``: the installed package's version, then stop."""
     if value:
-        from importlib.metadata import version
+        from . import __version__
 
-        typer.echo(f"uavplan {version('uavplan')}")
+        typer.echo(f"uavplan {__version__}")
         raise typer.Exit()
 
 
