@@ -273,6 +273,26 @@ def test_a_plan_bounded_by_checks_is_reproducible_in_a_fresh_process() -> None:
     assert first.startswith("[[") and polyline() == first
 
 
+@ompl_required
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--algorithm", "ompl-rrtstar", "--time", "0.3"],
+        ["--algorithm", "acosrar", "--param", "init=ompl", "--param", "init_time=0.3", "--pop", "10", "--iters", "1"],
+    ],
+)
+def test_the_uavplan_script_prints_no_nanobind_leak_report(args: list[str]) -> None:
+    """The ``uavplan`` script (which freezes the collector at exit, except after OMPL) reports no leak."""
+    script = Path(sys.executable).parent / "uavplan"
+    if not script.is_file():
+        pytest.skip("the uavplan script is not installed in this environment")
+    r = subprocess.run(
+        [str(script), "plan", "--scenario", "default", *args], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert r.returncode == 0, r.stderr
+    assert "leaked" not in r.stderr and "nanobind" not in r.stderr, r.stderr
+
+
 def test_bad_init_parameters_are_one_line_errors() -> None:
     from uavplan.errors import ParameterError
     from uavplan.sampling.hybrid import split_init_params

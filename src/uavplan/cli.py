@@ -877,7 +877,10 @@ def main() -> None:
         # The command is done and its files are closed: leave numba's, LLVM's and matplotlib's objects to
         # the OS instead of collecting them at interpreter exit (0.2 s of a plan, a fifth of a cost call).
         # Only here, in the script: in-process callers (tests, notebooks) keep a normal collector.
-        gc.freeze()
+        # Not after OMPL ran: its nanobind module reports every bound object still alive at exit as a leak
+        # ("nanobind: leaked …"), and objects frozen here are never collected, so it would report them all.
+        if "ompl._ompl" not in sys.modules:
+            gc.freeze()
 
 
 if __name__ == "__main__":

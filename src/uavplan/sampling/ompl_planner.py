@@ -13,7 +13,9 @@ OMPL's sequence. A plan bounded by time also depends on the machine's speed; a p
 
 nanobind prints a leak report at exit for every bound object still alive then. :func:`solve` keeps
 all OMPL objects (setup, space, planner, the Python validity callbacks) local and returns only
-numpy arrays, so they are freed when it returns and nothing is reported.
+numpy arrays, so they are freed when it returns and nothing is reported. The module's own objects in
+reference cycles are freed by the collector at exit, which is why the ``uavplan`` script does not
+``gc.freeze()`` after OMPL ran (see :func:`uavplan.cli.main`).
 """
 
 from __future__ import annotations
