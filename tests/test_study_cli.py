@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import pytest
 from typer.testing import CliRunner
 
 from uavplan.cli import app
@@ -110,3 +111,39 @@ def test_ctrl_c_stops_a_grid_keeping_what_finished(tmp_path: Path) -> None:
     assert "stopped: " in err and "Traceback" not in err
     kept = sqlite3.connect(store).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
     assert 3 <= kept < 400
+
+
+def test_summary_legend_names_the_reference(tmp_path: Path) -> None:
+    config = tmp_path / "study.toml"
+    config.write_text(STUDY, encoding="utf-8")
+    res = _invoke("experiment", str(config), "--store", str(tmp_path / "r.db"), "--runs", "3", "--jobs", "1")
+    assert res.exit_code == 0, res.stderr
+    legend = [line for line in res.stdout.splitlines() if line.startswith("p: ")]
+    assert len(legend) == 1 and "against the reference variant ACO_R" in legend[0] and "* after mean" in legend[0]
+    assert "partial" not in res.stdout
+    res = _invoke("experiment", str(config), "--store", str(tmp_path / "r.db"), "--runs", "3", "--reference", "acosrar")
+    assert "against the reference variant ours " in res.stdout  # the algorithm's one label is named
+
+
+def test_a_grid_that_lost_its_scheduler_exits_1_and_marks_partial_cells(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    distributed = pytest.importorskip("distributed")
+    from test_study_runner import _HalfLostClient
+
+    monkeypatch.setattr(distributed, "Client", _HalfLostClient)
+    monkeypatch.setattr(distributed, "as_completed", lambda futures: iter(futures))
+    config = tmp_path / "study.toml"
+    config.write_text(STUDY, encoding="utf-8")
+    db = str(tmp_path / "r.db")
+    res = _invoke("experiment", str(config), "--store", db, "--runs", "3", "--scheduler", "tcp://127.0.0.1:8786")
+    assert res.exit_code == 1, res.stderr
+    assert "2 of 6 runs in" in res.stdout and "4 failed" in res.stdout
+    rows = [line for line in res.stdout.splitlines() if line.endswith("partial")]
+    assert len(rows) == 2 and all(" 1/3 " in r or " 2/3 " in r for r in rows), res.stdout  # done/planned
+    assert "partial: 2 cells hold fewer runs than planned" in res.stdout
+    assert "warning: 4 runs were lost to the infrastructure" in res.stderr
+    assert "error: study cli is incomplete: 4 runs missing" in res.stderr
+    monkeypatch.undo()
+    res = _invoke("experiment", str(config), "--store", db, "--runs", "3", "--jobs", "1")
+    assert res.exit_code == 0 and "4 ran now, 2 were there, 0 failed" in res.stdout and "partial" not in res.stdout

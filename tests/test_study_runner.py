@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import math
 import os
 import signal
 import sqlite3
@@ -15,6 +16,7 @@ import pytest
 from study_helpers import contents, tiny_study
 
 from uavplan.study.progress import GridProgress
+from uavplan.study.records import HISTORY_POINTS
 from uavplan.study.runner import pending, records_of, run_study, run_tasks
 from uavplan.study.store import Store
 from uavplan.study.tasks import expand
@@ -152,3 +154,102 @@ def test_pending_runs_go_run_index_by_run_index() -> None:
     todo = pending(tasks + tasks[:1], {tasks[0].run_id})
     assert [t.run_index for t in todo] == [0, 1, 1, 2, 2]
     assert [t.label for t in todo[:3]] == ["PSO", "ACO_R", "PSO"]
+
+
+def test_a_run_without_a_feasible_start_is_a_result_of_its_cell(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """No feasible start is an infeasible run (cost inf) kept with the cell's results, not a failure to retry."""
+    from uavplan.errors import InfeasibleScenarioError
+    from uavplan.study import worker
+
+    real = worker._plan
+
+    def walled_in(task, sc, pop_size, budget):
+        if task.algorithm == "pso" and task.run_index == 2 and pop_size == task.pop_size:
+            raise InfeasibleScenarioError("default: no feasible path among 400 repaired random candidates", 400)
+        return real(task, sc, pop_size, budget)
+
+    monkeypatch.setattr(worker, "_plan", walled_in)
+    with Store(tmp_path / "r.db") as store:
+        done = run_tasks(expand(tiny_study()), store, jobs=1, progress=io.StringIO())
+        assert (done.ran, done.failed, done.lost) == (6, 0, 0) and store.failures() == []
+        (none,) = [r for r in store.records() if not r.feasible]
+        assert (none.label, none.run_index, none.cost, none.evaluations, none.path) == ("PSO", 2, math.inf, 400, [])
+        assert len(none.history) == HISTORY_POINTS and all(math.isinf(v) for v in none.history)
+
+
+class _LostFuture:
+    """A Dask future whose result is lost with the scheduler (what a killed scheduler leaves the client)."""
+
+    def __init__(self, task: object, lost: bool) -> None:
+        self.task, self.lost = task, lost
+
+    def result(self) -> object:
+        if self.lost:
+            raise OSError("Timed out trying to connect to tcp://127.0.0.1:8786 after 30 s")
+        from uavplan.study.worker import execute
+
+        return execute(self.task)
+
+    def release(self) -> None:
+        pass
+
+
+class _HalfLostClient:
+    """A stand-in for ``distributed.Client`` whose scheduler dies after the first two runs."""
+
+    def __init__(self, address: str, timeout: str = "") -> None:
+        self.submitted = 0
+
+    def submit(self, fn: object, task: object, key: str = "", pure: bool = False) -> _LostFuture:
+        self.submitted += 1
+        return _LostFuture(task, lost=self.submitted > 2)
+
+    def close(self) -> None:
+        pass
+
+
+def test_runs_lost_with_the_scheduler_are_lost_failures_and_rerun_completes(
+    tmp_path: Path, reference: dict, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    distributed = pytest.importorskip("distributed")
+    monkeypatch.setattr(distributed, "Client", _HalfLostClient)
+    monkeypatch.setattr(distributed, "as_completed", lambda futures: iter(futures))
+    with Store(tmp_path / "r.db") as store:
+        done = run_tasks(expand(tiny_study()), store, scheduler="tcp://127.0.0.1:8786", progress=io.StringIO())
+        assert (done.ran, done.failed, done.lost) == (2, 4, 4)
+        assert all(f.message.startswith("cluster worker failed: OSError") for f in store.failures())
+        monkeypatch.undo()
+        again = run_tasks(expand(tiny_study()), store, jobs=1, progress=io.StringIO())
+        assert (again.ran, again.skipped, again.failed) == (4, 2, 0) and contents(store) == reference
+
+
+def test_killing_one_of_two_dask_workers_mid_grid_is_survived(tmp_path: Path) -> None:
+    """A worker process SIGKILLed after the first result: the scheduler reruns its tasks elsewhere, the store is
+    complete and equal to the one-process grid."""
+    distributed = pytest.importorskip("distributed")
+    study = tiny_study(iterations=6)
+    with Store(tmp_path / "one.db") as one:
+        run_study(study, one, jobs=1, progress=io.StringIO())
+        expected = contents(one)
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50
+        ) as cluster,
+        distributed.Client(cluster) as client,
+        Store(tmp_path / "r.db") as store,
+    ):
+        pids = sorted(client.run(os.getpid).values())
+        killed: list[int] = []
+
+        def kill_one(outcome: object) -> None:
+            if not killed:
+                killed.append(pids[0])
+                os.kill(pids[0], signal.SIGKILL)
+
+        done = run_tasks(
+            expand(study), store, scheduler=cluster.scheduler_address, progress=io.StringIO(), on_outcome=kill_one
+        )
+        assert killed and (done.ran, done.failed) == (6, 0), store.failures()
+        assert contents(store) == expected

@@ -1,7 +1,7 @@
 """The ``uavplan`` command line: parses arguments, checks them, calls the library and prints one line per error.
 
-Exit codes: 0 done, 2 bad input (``error: …``), 70 an internal error (``internal error: …``; add
-``--debug`` anywhere on the command line for the traceback), 130 interrupted.
+Exit codes: 0 done, 1 a study with runs still missing, 2 bad input (``error: …``), 70 an internal error
+(``internal error: …``; add ``--debug`` anywhere on the command line for the traceback), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from .optimisers.base import Progress
     from .planner import PlanResult
 
+EXIT_INCOMPLETE = 1  # a study that still misses runs (lost to the infrastructure or raised)
 EXIT_USAGE = 2
 EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
 EXIT_INTERRUPTED = 130
@@ -597,20 +598,62 @@ def experiment(
         f"{len(records)} of {len(tasks)} runs in {store}: {done.ran} ran now, {done.skipped} were there, "
         f"{done.failed} failed; {done.seconds:.1f} s, optimiser {per_run:.2f} s per run"
     )
-    rows = summarise(records, ref)
+    planned: dict[tuple[str, str, int], int] = {}
+    for t in tasks:
+        planned[(t.label, t.scenario, t.waypoints)] = planned.get((t.label, t.scenario, t.waypoints), 0) + 1
+    _print_summary(summarise(records, ref), planned, _reference_label(ref, tasks))
+    if done.lost:
+        typer.echo(
+            f"warning: {done.lost} runs were lost to the infrastructure (a worker process or the Dask scheduler "
+            "gone); they are kept as failures: rerun the same command to retry them",
+            err=True,
+        )
+    if done.failed - done.lost:
+        typer.echo(
+            f"warning: {done.failed - done.lost} runs raised an error (kept in the store with the reason; "
+            "rerun to retry them)",
+            err=True,
+        )
+    if len(records) < len(tasks):
+        typer.echo(f"error: study {study.name} is incomplete: {len(tasks) - len(records)} runs missing", err=True)
+        raise typer.Exit(EXIT_INCOMPLETE)
+
+
+def _reference_label(ref: str, tasks: Sequence[Any]) -> str:
+    """The label the summary's tests compare to (``--reference`` may name an algorithm of one label)."""
+    labels = {t.label for t in tasks}
+    if ref in labels:
+        return ref
+    of_algorithm = {t.label for t in tasks if t.algorithm == ref}
+    return of_algorithm.pop() if len(of_algorithm) == 1 else ref
+
+
+def _print_summary(rows: Sequence[Any], planned: dict[tuple[str, str, int], int], reference: str) -> None:
+    """The experiment's table, partial cells marked (``runs`` done/planned), and a legend of p and *."""
     width = max([len(r.label) for r in rows] + [9])
     typer.echo(
-        f"{'variant':<{width}} {'scenario':<9} {'n':>3} {'runs':>4} {'mean ± std':>22} {'best':>9} {'p':>9} "
+        f"{'variant':<{width}} {'scenario':<9} {'n':>3} {'runs':>7} {'mean ± std':>22} {'best':>9} {'p':>9} "
         f"{'time s':>7}"
     )
+    partial = 0
     for r in rows:
         p = "" if r.p_value is None else f"{r.p_value:.2g}"
+        want = planned.get((r.label, r.scenario, r.waypoints), r.runs)
+        runs = str(r.runs) if r.runs >= want else f"{r.runs}/{want}"
+        partial += r.runs < want
         typer.echo(
-            f"{r.label:<{width}} {r.scenario:<9} {r.waypoints:>3} {r.runs:>4} {r.cell():>22} {r.best:>9.1f} {p:>9} "
-            f"{r.mean_time_s:>7.2f}"
+            f"{r.label:<{width}} {r.scenario:<9} {r.waypoints:>3} {runs:>7} {r.cell():>22} {r.best:>9.1f} {p:>9} "
+            f"{r.mean_time_s:>7.2f}" + ("  partial" if r.runs < want else "")
         )
-    if done.failed:
-        typer.echo(f"warning: {done.failed} runs failed (kept in the store; rerun to retry them)", err=True)
+    typer.echo(
+        f"p: two-sided Wilcoxon rank-sum p-value against the reference variant {reference} on the same scenario "
+        "and n; * after mean ± std: p < 0.05, better or worse (--reference picks the reference)"
+    )
+    if partial:
+        typer.echo(
+            f"partial: {partial} cells hold fewer runs than planned (runs done/planned); their statistics are "
+            "of the runs done so far"
+        )
 
 
 @app.command()
@@ -868,7 +911,8 @@ def warmup() -> None:
 
 
 def main() -> None:
-    """Entry point of the ``uavplan`` script (exit codes: 0 done, 2 bad input, 70 internal error, 130 interrupted)."""
+    """Entry point of the ``uavplan`` script (exit codes: 0 done, 1 study incomplete, 2 bad input, 70 internal
+    error, 130 interrupted)."""
     try:
         app()
     finally:

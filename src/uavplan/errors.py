@@ -36,7 +36,11 @@ class ParameterError(UavplanError):
 
 
 class InfeasibleScenarioError(UavplanError):
-    """No feasible path could be found to start the search from."""
+    """No feasible path could be found to start the search from (``evaluations``: what the attempt spent)."""
+
+    def __init__(self, message: str, evaluations: int = 0) -> None:
+        super().__init__(message)
+        self.evaluations = evaluations
 
 
 class BudgetError(UavplanError):

@@ -223,7 +223,8 @@ def initial_population(
             return InitialPopulation(pop, f, spent)
     raise InfeasibleScenarioError(
         f"{problem.name}: no feasible path among {spent} repaired random candidates; the scenario may have "
-        "no feasible path (start or goal walled in, or an altitude band that cannot clear the obstacles)"
+        "no feasible path (start or goal walled in, or an altitude band that cannot clear the obstacles)",
+        evaluations=spent,
     )
 
 

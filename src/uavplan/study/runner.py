@@ -36,8 +36,9 @@ class GridOutcome:
     planned: int  # tasks asked for (runs shared by several labels count once per label)
     skipped: int  # distinct runs already in the store
     ran: int  # distinct runs finished now
-    failed: int  # distinct runs that raised now
+    failed: int  # distinct runs that did not finish now: raised, or lost (below)
     seconds: float  # wall time of the call
+    lost: int = 0  # of the failed: lost to the infrastructure (a worker process or the scheduler gone)
 
 
 def default_jobs() -> int:
@@ -80,7 +81,7 @@ def run_tasks(
     done = store.done_ids()
     todo = pending(tasks, done)
     skipped = len({t.run_id for t in tasks} & done)
-    counts = {"ran": 0, "failed": 0}
+    counts = {"ran": 0, "failed": 0, "lost": 0}
 
     with GridProgress(len(todo), stream=progress, interval=progress_interval) as bar:
 
@@ -91,6 +92,7 @@ def run_tasks(
             else:
                 store.add_failure(outcome)
                 counts["failed"] += 1
+                counts["lost"] += outcome.lost
             bar.advance(failed=isinstance(outcome, Failure))
             if on_outcome is not None:
                 on_outcome(outcome)
@@ -105,7 +107,9 @@ def run_tasks(
                 keep(execute(task))
         else:
             _run_on_processes(todo, min(jobs or default_jobs(), len(todo)), keep)
-    return GridOutcome(len(tasks), skipped, counts["ran"], counts["failed"], time.perf_counter() - t0)
+    return GridOutcome(
+        len(tasks), skipped, counts["ran"], counts["failed"], time.perf_counter() - t0, lost=counts["lost"]
+    )
 
 
 def _exit_with_parent(parent: int) -> None:
@@ -146,7 +150,7 @@ def _run_on_processes(todo: list[Task], jobs: int, keep: Callable[[Outcome], Non
                     try:
                         outcome = fut.result()
                     except Exception as exc:  # the worker process died (e.g. out of memory)
-                        outcome = Failure(task, f"worker process failed: {type(exc).__name__}: {exc}")
+                        outcome = Failure(task, f"worker process failed: {type(exc).__name__}: {exc}", lost=True)
                     keep(outcome)
                 submit(len(finished))
         except BaseException:
@@ -166,20 +170,27 @@ def _run_on_dask(todo: list[Task], scheduler: str, keep: Callable[[Outcome], Non
         client = Client(scheduler, timeout="20s")
     except (OSError, TimeoutError) as exc:
         raise UavplanError(f"cannot reach the Dask scheduler at {scheduler}: {' '.join(str(exc).split())}") from None
+    futures: dict[Any, Task] = {}
     try:
-        futures: dict[Any, Task] = {
-            client.submit(execute, task, key=f"uavplan-run-{task.run_id}", pure=False): task for task in todo
-        }
+        futures = {client.submit(execute, task, key=f"uavplan-run-{task.run_id}", pure=False): task for task in todo}
         for fut in as_completed(list(futures)):
             task = futures.pop(fut)
             try:
                 outcome = fut.result()
-            except Exception as exc:  # a worker died repeatedly (KilledWorker) or could not unpickle the task
-                outcome = Failure(task, f"cluster worker failed: {type(exc).__name__}: {exc}")
+            except Exception as exc:  # a worker died repeatedly (KilledWorker), the scheduler went away, ...
+                outcome = Failure(task, f"cluster worker failed: {type(exc).__name__}: {_one_line(exc)}", lost=True)
             keep(outcome)
             fut.release()
+    except (OSError, TimeoutError) as exc:  # the connection to the scheduler itself broke
+        reason = f"lost the Dask scheduler at {scheduler}: {type(exc).__name__}: {_one_line(exc)}"
+        for task in futures.values():
+            keep(Failure(task, reason, lost=True))
     finally:
         client.close()
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 def run_study(

@@ -9,11 +9,12 @@ from __future__ import annotations
 import math
 import os
 import socket
+import time
 import traceback
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import ScenarioError, UavplanError
+from ..errors import InfeasibleScenarioError, ScenarioError, UavplanError
 from ..scenario import Scenario
 from .records import RunRecord, history_grid, history_on_grid
 from .tasks import Task, package_version, scenario_hash
@@ -31,11 +32,16 @@ _scenarios: dict[tuple[str, int, str | None, float | None, str | None], tuple[Sc
 
 @dataclass(frozen=True)
 class Failure:
-    """A run that raised: its task and a one-line reason (the traceback's last lines in ``detail``)."""
+    """A run that raised: its task and a one-line reason (the traceback's last lines in ``detail``).
+
+    ``lost`` marks a run lost to the infrastructure (a worker process or the Dask scheduler gone), not
+    one that raised by itself; either is kept as a failure and retried when the grid is run again.
+    """
 
     task: Task
     message: str
     detail: str = ""
+    lost: bool = False
 
 
 def limit_threads() -> None:
@@ -102,7 +108,13 @@ def execute(task: Task) -> RunRecord | Failure:
     try:
         sc = _scenario(task)
         warm_up(task, sc)
+        t0 = time.perf_counter()
         plan = _plan(task, sc, task.pop_size, task.budget)
+    except InfeasibleScenarioError as exc:
+        # No feasible start among the repaired random candidates: a result of the cell (an infeasible run,
+        # as the paper counts it), not an error to retry; the same seed would find none again.
+        never = tuple(math.inf for _ in history_grid(task.budget))
+        return record_of(task, math.inf, {}, exc.evaluations, time.perf_counter() - t0, [], never)
     except Exception as exc:
         message = " ".join(str(exc).split()) if isinstance(exc, UavplanError) else f"{type(exc).__name__}: {exc}"
         detail = "".join(traceback.format_exception(exc)[-3:])
