@@ -62,6 +62,9 @@ def test_traces_and_hover_read_outs(two_results: list[Path]) -> None:
     # Terrain downsampled, north up (y reversed).
     assert max(np.asarray(fig.data[0].z).shape) <= 150
     assert tuple(fig.layout.scene.yaxis.range) == tuple(plan.scenario.terrain.y_range)[::-1]
+    # The axes say the map's unit and that +y is south (the README's convention), not metres.
+    unit = plan.scenario.terrain.unit
+    assert fig.layout.scene.yaxis.title.text == f"y ({unit}, +y south)" and unit in fig.layout.scene.xaxis.title.text
 
 
 def _page_figure(html: str) -> tuple[object, object, object]:

@@ -148,7 +148,7 @@ PopOpt = Annotated[int, typer.Option("--pop", min=1, help="Population / archive 
 ProfileOpt = Annotated[str, typer.Option("--profile", help="paper (default) or code (the authors' MATLAB).")]
 MarginOpt = Annotated[
     float | None,
-    typer.Option("--margin", help="Obstacle margin (m) beyond R + D, sideways and above (default: the scenario's)."),
+    typer.Option("--margin", help="Obstacle margin beyond R + D, sideways and above, map units (default: scenario's)."),
 ]
 ClearanceOpt = Annotated[
     str | None,
@@ -159,10 +159,11 @@ ClearanceOpt = Annotated[
 MetricOpt = Annotated[bool, typer.Option("--metric", help="A paper:N case in metres (the DEM's 5 m cells).")]
 
 
-def _metres(value: object, digits: int = 1) -> str:
-    """A clearance for the summary: ``none`` when nothing is near (no obstacle, an empty curve)."""
+def _measure(value: object, unit: str = "m", digits: int = 1) -> str:
+    """A length or clearance in ``unit`` (the map's ``Terrain.unit`` along the map, ``m`` for heights);
+    ``none`` when nothing is near (no obstacle, an empty curve)."""
     if isinstance(value, int | float) and math.isfinite(value):
-        return f"{value:.{digits}f} m"
+        return f"{value:.{digits}f} {unit}"
     return "none"
 
 
@@ -218,7 +219,7 @@ def scenarios(
     from .scenario import PAPER_CASES, resolve_scenario
 
     if scenario is None:
-        typer.echo("default    synthetic hills (no file needed), 6 cylinders, margin 5 m, ground clearance 100 m")
+        typer.echo("default    synthetic hills (no file needed), 6 cylinders, margin 5 cells, ground clearance 100 m")
         for case, spec in PAPER_CASES.items():
             typer.echo(
                 f"paper:{case}    {len(spec['obstacles'])} cylinders, start {spec['start']}, goal {spec['goal']}"
@@ -354,16 +355,18 @@ def _print_plan(result: PlanResult, seed: int, profile: str, compiled: int) -> N
         )
     safety = result.flight.report()
     poly = safety["polyline"]
+    unit = sc.terrain.unit  # clearances to obstacles are along the map; to ground, heights in metres
     typer.echo(
         f"flight path: {safety['flight_path']} ({safety['smoothing']}); min clearance to obstacles "
-        f"{_metres(poly['min_obstacle_clearance'])}, to ground {_metres(poly['min_ground_clearance'])} (polyline)"
+        f"{_measure(poly['min_obstacle_clearance'], unit)}, to ground {_measure(poly['min_ground_clearance'])} "
+        "(polyline)"
     )
     flown, required = safety["clearance"]["flown"], safety["clearance"]["required"]
     typer.echo(
-        f"  flown curve: min clearance to obstacles {_metres(flown['obstacle'])}, to ground "
-        f"{_metres(flown['ground'])}; required {_metres(required['obstacle'])} sideways "
-        f"({_metres(required['above_top'])} above a top) and "
-        f"{_metres(required['ground']) if required['ground'] is not None else 'the band at the waypoints'}"
+        f"  flown curve: min clearance to obstacles {_measure(flown['obstacle'], unit)}, to ground "
+        f"{_measure(flown['ground'])}; required {_measure(required['obstacle'], unit)} sideways "
+        f"({_measure(required['above_top'])} above a top) and "
+        f"{_measure(required['ground']) if required['ground'] is not None else 'the band at the waypoints'}"
     )
     if safety["why_polyline"] and safety["smoothing"] != "none":
         typer.echo("  smoothed curve not offered: " + "; ".join(safety["why_polyline"]))
@@ -729,13 +732,13 @@ def fly(
     dem: DemOpt = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the global ACOSRA_R plan.")] = 1,
     dt: Annotated[float, typer.Option("--dt", help="Control step (s), at least 0.001.")] = 0.1,
-    sense: Annotated[float, typer.Option("--sense", help="Sensing range for moving spheres (m).")] = 100.0,
+    sense: Annotated[float, typer.Option("--sense", help="Sensing range for moving spheres (map units).")] = 100.0,
     corridor: Annotated[
-        float, typer.Option("--corridor", help="Largest allowed distance from the global path (m).")
+        float, typer.Option("--corridor", help="Largest allowed distance from the global path (map units).")
     ] = 60.0,
     horizon: Annotated[float, typer.Option("--horizon", help="DWA rollout length (s).")] = 3.0,
-    max_speed: Annotated[float, typer.Option("--max-speed", help="Speed limit (m/s).")] = 10.0,
-    max_accel: Annotated[float, typer.Option("--max-accel", help="Acceleration limit (m/s²).")] = 5.0,
+    max_speed: Annotated[float, typer.Option("--max-speed", help="Speed limit (map units per s).")] = 10.0,
+    max_accel: Annotated[float, typer.Option("--max-accel", help="Acceleration limit (map units per s²).")] = 5.0,
     time_limit: Annotated[
         float | None, typer.Option("--time-limit", help="Give up after this many seconds (default 3 L / v + 60).")
     ] = None,
@@ -800,7 +803,8 @@ def fly(
     path = global_path_for(sc, plan, seed=seed)
     plan_s = time.perf_counter() - tic
     source = str(plan) if plan is not None else f"ACOSRA_R (seed {seed}, {plan_s:.1f} s)"
-    typer.echo(f"global path: {path.length:.1f} m from {source}; {obstacles.count} moving sphere(s)")
+    unit = sc.terrain.unit
+    typer.echo(f"global path: {path.length:.1f} {unit} from {source}; {obstacles.count} moving sphere(s)")
 
     flight = simulate(sc, path, obstacles, limits, params, time_limit)
     extra = {"global_path_source": source, "seed": seed}
@@ -821,18 +825,18 @@ def fly(
 
     m = flight.metrics
     clear = m["min_clearance_m"]
-    moving_txt = ", ".join(f"{k} {_metres(v)}" for k, v in clear["moving"].items()) or "none"
+    moving_txt = ", ".join(f"{k} {_measure(v, unit)}" for k, v in clear["moving"].items()) or "none"
     static = [v for v in clear["static"] if v is not None]
     typer.echo(
         f"{'reached the goal' if m['reached_goal'] else 'did NOT reach the goal'} in {m['time_s']:.1f} s, "
-        f"flown {m['flown_length_m']:.1f} m (global path {m['global_path_length_m']:.1f} m)"
+        f"flown {m['flown_length_m']:.1f} {unit} (global path {m['global_path_length_m']:.1f} {unit})"
     )
     typer.echo(
-        f"min clearance: static {_metres(min(static)) if static else 'none'}, moving {moving_txt}, "
-        f"ground {_metres(clear['ground'])}"
+        f"min clearance: static {_measure(min(static), unit) if static else 'none'}, moving {moving_txt}, "
+        f"ground {_measure(clear['ground'])}"
     )
     typer.echo(
-        f"max deviation {m['max_deviation_m']:.1f} m, collisions {m['collisions']}, "
+        f"max deviation {m['max_deviation_m']:.1f} {unit}, collisions {m['collisions']}, "
         f"steps without a feasible sample {m['steps_without_feasible_sample']}, brake steps {m['brake_steps']}, "
         f"{m['ms_per_step']['mean']:.2f} ms per control step"
     )
@@ -879,8 +883,8 @@ def export_cmd(
         f"altitudes {m.frame}, placed through {m.georef}"
     )
     typer.echo(
-        f"legs: min clearance to obstacles {_metres(m.safety.min_obstacle_clearance)}, "
-        f"min height above ground {_metres(m.safety.min_ground_clearance)}"
+        f"legs: min clearance to obstacles {_measure(m.safety.min_obstacle_clearance, report.unit)}, "
+        f"min height above ground {_measure(m.safety.min_ground_clearance)}"
     )
     for note in m.notes:
         typer.echo(f"note: {note}")

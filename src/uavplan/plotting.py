@@ -138,8 +138,9 @@ def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
     ax.set_xlim(*scenario.terrain.x_range)
     ax.set_ylim(*scenario.terrain.y_range)
     ax.set_zlim(0, zmax)
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    unit = scenario.terrain.unit
+    ax.set_xlabel(f"x ({unit})")
+    ax.set_ylabel(f"y ({unit})")
     ax.set_zlabel("altitude (m)")
     ax.view_init(elev=38, azim=-125)
 
@@ -204,8 +205,8 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: i
     ax.set_xlim(*scenario.terrain.x_range)
     ax.set_ylim(*scenario.terrain.y_range)
     ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    ax.set_xlabel(f"x ({scenario.terrain.unit})")
+    ax.set_ylabel(f"y ({scenario.terrain.unit})")
     return cs
 
 

@@ -72,6 +72,15 @@ class Terrain:
         return self._envelopes[radius]
 
     @property
+    def unit(self) -> str:
+        """The name of one map unit (x, y and lengths along the map): ``m`` on a metric map, else ``cells``.
+
+        On a map in cell units one unit is one DEM cell (5 m on the paper's map), whatever the file's cell
+        size; altitudes are metres on every map.
+        """
+        return "m" if self.metric else "cells"
+
+    @property
     def cell(self) -> float:
         """Map units per cell: 1 in cell units, the cell size in metres on a metric map."""
         return float(self.cell_size_m) if self.metric and self.cell_size_m is not None else 1.0

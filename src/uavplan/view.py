@@ -141,7 +141,12 @@ def figure_spec(scenario: Scenario, curves: Sequence[Curve], title: str = "") ->
         margin = scenario.safety.obstacle_margin
         if margin > 0:
             shells.append(
-                (scenario.cost.uav_size + margin, "#d03030", 0.08, f"R + D + margin shell (margin = {margin:g} m)")
+                (
+                    scenario.cost.uav_size + margin,
+                    "#d03030",
+                    0.08,
+                    f"R + D + margin shell (margin = {margin:g} {scenario.terrain.unit})",
+                )
             )
         for extra, colour, opacity, name in shells:
             v, tri, text = _cylinder_mesh(scenario, extra)
@@ -211,8 +216,9 @@ def figure_spec(scenario: Scenario, curves: Sequence[Curve], title: str = "") ->
         "margin": {"l": 0, "r": 0, "t": 40, "b": 0},
         "legend": {"x": 0.01, "y": 0.98},
         "scene": {
-            "xaxis": {"title": {"text": "x"}, "range": [float(v) for v in t.x_range]},
-            "yaxis": {"title": {"text": "y (north up)"}, "range": [float(v) for v in t.y_range][::-1]},
+            "xaxis": {"title": {"text": f"x ({t.unit}, east)"}, "range": [float(v) for v in t.x_range]},
+            # Reversed: +y runs south, as DEM rows do, so north is at the top of the page.
+            "yaxis": {"title": {"text": f"y ({t.unit}, +y south)"}, "range": [float(v) for v in t.y_range][::-1]},
             "zaxis": {"title": {"text": "altitude (m)"}, "range": [0, top * 1.05]},
             "aspectmode": "manual",
             "aspectratio": {"x": 1.0, "y": t.height / t.width, "z": 0.4},

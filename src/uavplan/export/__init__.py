@@ -74,6 +74,7 @@ class ExportReport:
 
     path: Path
     mission: Mission
+    unit: str = "m"  # the map's unit (Terrain.unit) of the mission's map coordinates and clearances
 
 
 def export_plan(
@@ -98,7 +99,7 @@ def export_plan(
     record = plan.doc.get("terrain_record") or terrain_record(plan.scenario.terrain, plan.scenario.geo_origin)
     georef = georef_from_record(record, origin)
     mission = build_mission(plan, georef, altitude, spacing)
-    return ExportReport(write_text_atomic(out, writer(mission)), mission)
+    return ExportReport(write_text_atomic(out, writer(mission)), mission, plan.scenario.terrain.unit)
 
 
 __all__ = [

@@ -83,9 +83,9 @@ def _draw_static_3d(ax: Any, flight: Flight, terrain: tuple[FloatArray, FloatArr
     ax.set_xlim(*sc.terrain.x_range)
     ax.set_ylim(*sc.terrain.y_range)
     ax.set_zlim(float(z.min()), _z_top(flight))
-    ax.set_xlabel("x (m)", fontsize=7, labelpad=-4)
-    ax.set_ylabel("y (m)", fontsize=7, labelpad=-4)
-    ax.set_zlabel("z (m)", fontsize=7, labelpad=-4)
+    ax.set_xlabel(f"x ({sc.terrain.unit})", fontsize=7, labelpad=-4)
+    ax.set_ylabel(f"y ({sc.terrain.unit})", fontsize=7, labelpad=-4)
+    ax.set_zlabel("altitude (m)", fontsize=7, labelpad=-4)
     ax.tick_params(labelsize=6, pad=-2)
     ax.view_init(elev=42, azim=-60)
 
@@ -134,8 +134,8 @@ def _draw_top(ax: Any, flight: Flight, moments: list[float]) -> None:
     ax.set_xlim(*sc.terrain.x_range)
     ax.set_ylim(*sc.terrain.y_range)
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)", fontsize=8)
-    ax.set_ylabel("y (m)", fontsize=8)
+    ax.set_xlabel(f"x ({sc.terrain.unit})", fontsize=8)
+    ax.set_ylabel(f"y ({sc.terrain.unit})", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.legend(fontsize=6, loc="lower right")
 
@@ -147,10 +147,12 @@ def plot_flight(flight: Flight, path: str | os.PathLike[str], dpi: int = 110) ->
     terrain = flight.scenario.terrain.grid(70)
     fig = plt.figure(figsize=(15, 9.5))
     m = flight.metrics
+    unit = flight.scenario.terrain.unit
     fig.suptitle(
         f"{flight.scenario.name}: ACOSRA$_R$ global path + DWA  |  reached {m['reached_goal']}, "
-        f"{m['time_s']:.1f} s, {m['flown_length_m']:.0f} m, min clearance {m['min_clearance_m']['overall']:.1f} m, "
-        f"max deviation {m['max_deviation_m']:.1f} m, collisions {m['collisions']}",
+        f"{m['time_s']:.1f} s, {m['flown_length_m']:.0f} {unit}, "
+        f"min clearance {m['min_clearance_m']['overall']:.1f} {unit}, "
+        f"max deviation {m['max_deviation_m']:.1f} {unit}, collisions {m['collisions']}",
         fontsize=10,
     )
     for j, moment in enumerate(moments):
@@ -169,7 +171,7 @@ def plot_flight(flight: Flight, path: str | os.PathLike[str], dpi: int = 110) ->
                 zorder=4,
             )
         near = float(log.clearance[k])
-        ax.set_title(f"T{_LABELS[j]} = {log.t[k]:.1f} s   (nearest clearance {near:.1f} m)", fontsize=9)
+        ax.set_title(f"T{_LABELS[j]} = {log.t[k]:.1f} s   (nearest clearance {near:.1f} {unit})", fontsize=9)
     ax = fig.add_subplot(2, 3, 6)
     _draw_top(ax, flight, moments)
     ax.set_title("top view", fontsize=9)
@@ -233,7 +235,10 @@ def animate_flight(flight: Flight, path: str | os.PathLike[str], frames: int = 5
                     zorder=4,
                 )
             )
-        title.set_text(f"{flight.scenario.name}   t = {log.t[k]:.1f} s   clearance {log.clearance[k]:.1f} m")
+        title.set_text(
+            f"{flight.scenario.name}   t = {log.t[k]:.1f} s   clearance {log.clearance[k]:.1f} "
+            f"{flight.scenario.terrain.unit}"
+        )
         return [line3, line2, dot2, *discs, *spheres, title]
 
     anim = FuncAnimation(fig, update, frames=[int(i) for i in idx], blit=False)
