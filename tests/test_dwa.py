@@ -263,7 +263,10 @@ def test_plan_file_errors(tmp_path):
     with pytest.raises(PlanFileError, match="no 'flight_path' or 'path_abs'"):
         load_plan_json(bad)
     bad.write_text(json.dumps({"flight_path": [[1, 2], [3, 4]]}))
-    with pytest.raises(PlanFileError, match="'flight_path' must be"):
+    with pytest.raises(PlanFileError, match=r"flight_path\[0\]\[2\]: Field required"):
+        load_plan_json(bad)
+    bad.write_text(json.dumps({"flight_path": [[1, 2, "3"], [3, 4, float("nan")]]}))
+    with pytest.raises(PlanFileError, match=r"flight_path\[1\]\[2\]: Input should be a finite number"):
         load_plan_json(bad)
     bad.write_text("not json")
     with pytest.raises(PlanFileError, match="not valid JSON"):

@@ -11,9 +11,9 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
-from .errors import ExportError, TerrainError
+from .errors import ExportError, TerrainError, UavplanError
 from .files import require_input_file
 from .georef import elevation_sha256
 from .scenario import CostParams, Cylinders, EncodingParams, SafetyParams, Scenario, resolve_scenario
@@ -66,7 +66,10 @@ class PlanFile:
 
 # What export, view and fly read from a result.json, checked as strictly as a scenario file before any of it
 # is used (a NaN coordinate once reached an int conversion). Keys nobody reads back are let through.
-Finite = Annotated[float, Field(strict=False, allow_inf_nan=False)]
+# Strict scalars (no "3" for 3.0, no true for 1; an int is a float), lax containers (a JSON list is a tuple).
+Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+Count = Annotated[int, Field(strict=True)]
+Flag = Annotated[bool, Field(strict=True)]
 Point = tuple[Finite, Finite, Finite]
 Points = Annotated[list[Point], Field(min_length=2)]
 
@@ -76,9 +79,9 @@ class _Strict(BaseModel):
 
 
 class _SyntheticSpec(_Strict):
-    seed: Annotated[int, Field(ge=0)]
-    width: Annotated[int, Field(ge=2)]
-    height: Annotated[int, Field(ge=2)]
+    seed: Annotated[Count, Field(ge=0)]
+    width: Annotated[Count, Field(ge=2)]
+    height: Annotated[Count, Field(ge=2)]
 
 
 class _MapGridSpec(_Strict):
@@ -90,7 +93,7 @@ class _RasterSpec(_Strict):
     crs: str
     tiepoint: tuple[Finite, Finite, Finite, Finite]
     pixel_scale: tuple[Annotated[Finite, Field(gt=0)], Annotated[Finite, Field(gt=0)]]
-    pixel_is_point: bool = False
+    pixel_is_point: Flag = False
 
 
 class _TerrainRecordSpec(_Strict):
@@ -131,7 +134,7 @@ class _ScenarioSpec(_Strict):
     start: Point
     goal: Point
     altitude: tuple[Finite, Finite]
-    waypoints: Annotated[int, Field(ge=1)]
+    waypoints: Annotated[Count, Field(ge=1)]
     obstacles: list[tuple[Finite, Finite, Finite, Finite, Finite]] = []
     cost: _CostSpec
     encoding: _EncodingSpec
@@ -147,7 +150,7 @@ class _ResultSpec(_Strict):
     terrain_record: _TerrainRecordSpec | None = None
     algorithm: str = "?"
     cost: Finite | None = None
-    feasible: bool = False
+    feasible: Flag = False
     path: Points
     path_abs: Points
     flight_path: Points
@@ -178,6 +181,18 @@ def read_plan_file(path: str | os.PathLike[str]) -> PlanFile:
         pts = np.asarray(doc[key], dtype=np.float64)
         scenario.terrain.check_on_map(pts[:, 0], pts[:, 1], what=f"{p}: {key} point")
     return PlanFile(p, doc, scenario)
+
+
+_POINTS = TypeAdapter(dict[str, Points])
+
+
+def checked_points(value: object, key: str, source: str, error: type[UavplanError] = ExportError) -> FloatArray:
+    """A result.json point list (``flight_path``, ``path_abs``, ``path``) as an (M, 3) array of finite floats,
+    at least two points; ``error`` naming ``source``, ``key`` and each bad entry otherwise."""
+    try:
+        return np.asarray(_POINTS.validate_python({key: value})[key], dtype=np.float64).reshape(-1, 3)
+    except ValidationError as exc:
+        raise error(f"{source}: {format_validation_error(exc)}") from None
 
 
 def _one_line(exc: BaseException) -> str:

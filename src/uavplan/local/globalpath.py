@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from ..files import require_input_file
 from ..geometry import absolute
+from ..resultfile import checked_points
 from ..scenario import Scenario
 from .errors import PlanFileError
 
@@ -207,13 +208,7 @@ def load_plan_json(path: str | os.PathLike[str]) -> FloatArray:
         raise PlanFileError(f"{p}: expected a JSON object with 'flight_path' or 'path_abs'")
     for key in ("flight_path", "path_abs"):
         if data.get(key) is not None:
-            try:
-                arr = np.asarray(data[key], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise PlanFileError(f"{p}: '{key}' must be a list of [x, y, z] points") from None
-            if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] < 2 or not np.all(np.isfinite(arr)):
-                raise PlanFileError(f"{p}: '{key}' must be a list of at least 2 finite [x, y, z] points")
-            return arr
+            return checked_points(data[key], key, str(p), PlanFileError)
     raise PlanFileError(f"{p}: no 'flight_path' or 'path_abs' (is it a uavplan result.json of a feasible plan?)")
 
 
