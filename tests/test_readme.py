@@ -137,10 +137,15 @@ def test_the_readme_short_commands_run_as_written(tmp_path: Path, paper_dem: Pat
 
 
 def test_the_python_api_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    (code,) = [block for heading, block in _fenced_blocks(README) if heading == "Python API"]
+    blocks = [block for heading, block in _fenced_blocks(README) if heading == "Python API"]
+    assert len(blocks) == 2
     monkeypatch.chdir(tmp_path)
-    exec(compile(code, "README.md (Python API)", "exec"), {})  # the README's own code
+    namespace: dict[str, object] = {}
+    for code in blocks:  # one after the other, as a reader pastes them
+        exec(compile(code, "README.md (Python API)", "exec"), namespace)  # the README's own code
     assert (tmp_path / "runs" / "api" / "result.json").is_file() and (tmp_path / "runs" / "api" / "api.plan").is_file()
+    with uavplan.Store(tmp_path / "runs" / "tiny.db", create=False) as store:
+        assert len(store.records("tiny")) == 6
 
 
 def test_every_public_name_has_a_docstring_and_import_loads_no_numerics() -> None:
