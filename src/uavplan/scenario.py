@@ -465,7 +465,10 @@ def with_safety_options(scenario: Scenario, margin: float | None, ground_clearan
 def resolve_scenario(
     spec: str, n_waypoints: int | None = None, dem: str | os.PathLike[str] | None = None, *, metric: bool = False
 ) -> Scenario:
-    """``paper:N``, ``default`` or a path to a TOML file; ``metric`` gives a paper case in metres."""
+    """Load the scenario ``spec`` names: ``paper:N``, ``default`` or a TOML file (``uavplan.load_scenario``).
+
+    ``n_waypoints`` overrides its waypoint count, ``dem`` locates the paper's DEM, ``metric`` gives a paper
+    case in metres."""
     if metric and not spec.startswith("paper:"):
         raise ScenarioError(
             f"scenario '{spec}': --metric converts the paper's scenarios; give a TOML scenario its "
