@@ -529,7 +529,7 @@ def experiment(
     from .files import prepare_output_dir
     from .study.config import load_study, study_from_flags
     from .study.store import Store
-    from .study.summary import summarise
+    from .study.summary import reference_label, summarise
 
     if store is None:
         store = (prepare_output_dir(out) if out is not None else Path(".")) / "results.db"
@@ -604,7 +604,7 @@ def experiment(
     planned: dict[tuple[str, str, int], int] = {}
     for t in tasks:
         planned[(t.label, t.scenario, t.waypoints)] = planned.get((t.label, t.scenario, t.waypoints), 0) + 1
-    _print_summary(summarise(records, ref), planned, _reference_label(ref, tasks))
+    _print_summary(summarise(records, ref), planned, reference_label(tasks, ref))
     if done.lost:
         typer.echo(
             f"warning: {done.lost} runs were lost to the infrastructure (a worker process or the Dask scheduler "
@@ -620,15 +620,6 @@ def experiment(
     if len(records) < len(tasks):
         typer.echo(f"error: study {study.name} is incomplete: {len(tasks) - len(records)} runs missing", err=True)
         raise typer.Exit(EXIT_INCOMPLETE)
-
-
-def _reference_label(ref: str, tasks: Sequence[Any]) -> str:
-    """The label the summary's tests compare to (``--reference`` may name an algorithm of one label)."""
-    labels = {t.label for t in tasks}
-    if ref in labels:
-        return ref
-    of_algorithm = {t.label for t in tasks if t.algorithm == ref}
-    return of_algorithm.pop() if len(of_algorithm) == 1 else ref
 
 
 def _print_summary(rows: Sequence[Any], planned: dict[tuple[str, str, int], int], reference: str) -> None:

@@ -53,6 +53,23 @@ class Summary:
         return f"{self.mean:.0f} ± {self.std:.0f}{star}"
 
 
+class Labelled(Protocol):
+    """A run or a task: its variant's label and its algorithm's registry name."""
+
+    @property
+    def label(self) -> str: ...
+    @property
+    def algorithm(self) -> str: ...
+
+
+def reference_label(runs: Sequence[Labelled], reference: str) -> str:
+    """The label ``reference`` names: itself when it is a label, else the one label of the algorithm it names."""
+    if reference in {r.label for r in runs}:
+        return reference
+    labels = {r.label for r in runs if r.algorithm == reference}
+    return labels.pop() if len(labels) == 1 else reference
+
+
 def summarise(records: Sequence[Run], reference: str | None = None) -> list[Summary]:
     """Per (label, scenario, waypoints): mean ± sample std (n - 1, as MATLAB's ``std``) and the rank-sum p-value.
 
@@ -63,9 +80,7 @@ def summarise(records: Sequence[Run], reference: str | None = None) -> list[Summ
     groups: dict[tuple[str, str, int], list[Run]] = {}
     for r in records:
         groups.setdefault((r.label, r.scenario, r.waypoints), []).append(r)
-    if reference is not None and reference not in {k[0] for k in groups}:
-        labels = {r.label for r in records if r.algorithm == reference}
-        reference = labels.pop() if len(labels) == 1 else reference
+    reference = reference_label(records, reference) if reference is not None else None
 
     def costs(rows: list[Run]) -> np.ndarray:
         return np.array([r.cost for r in rows], dtype=float)
