@@ -237,10 +237,11 @@ def test_killing_one_of_two_dask_workers_mid_grid_is_survived(tmp_path: Path) ->
         distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50
         ) as cluster,
-        distributed.Client(cluster) as client,
         Store(tmp_path / "r.db") as store,
     ):
-        pids = sorted(client.run(os.getpid).values())
+        # The worker processes' pids from their nannies, not from a second Client: with one, the grid's gather
+        # after the kill failed in 2 of 10 tries ("RuntimeError: <Event> is bound to a different event loop").
+        pids = sorted(nanny.process.pid for nanny in cluster.workers.values())
         killed: list[int] = []
 
         def kill_one(outcome: object) -> None:
@@ -251,5 +252,5 @@ def test_killing_one_of_two_dask_workers_mid_grid_is_survived(tmp_path: Path) ->
         done = run_tasks(
             expand(study), store, scheduler=cluster.scheduler_address, progress=io.StringIO(), on_outcome=kill_one
         )
-        assert killed and (done.ran, done.failed) == (6, 0), store.failures()
+        assert killed and (done.ran, done.failed) == (6, 0), [f.message for f in store.failures()]
         assert contents(store) == expected
