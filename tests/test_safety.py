@@ -178,7 +178,7 @@ def test_cli_margin_options_and_clearance_report(
     code, out, _ = _run(monkeypatch, capsys, *fast, "--margin", "8", "--ground-clearance", "110", "-o", str(tmp_path))
     assert code == 0
     assert "flown curve: min clearance to obstacles" in out
-    assert "required 9.0 m sideways (8.0 m above a top) and 110.0 m" in out
+    assert "required 9.0 cells sideways (8.0 m above a top) and 110.0 m" in out  # default: a map in cell units
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["scenario"]["safety"] == {"obstacle_margin": 8.0, "ground_clearance": 110.0, "max_altitude": None}
     clear = data["safety"]["clearance"]

@@ -40,6 +40,10 @@ MAX_WAYPOINTS = 1000
 MAX_FLIGHT_STEPS = 2_000_000
 
 
+#: Largest |altitude| (m, absolute or above ground) of a point read back from a result.json: far above any UAV and
+#: any terrain, and small enough that densifying a leg to it stays cheap (a damaged file once asked for 15 PiB).
+MAX_ALTITUDE_M = 20_000.0
+
 #: Most check points of one DWA rollout (horizon / check_step): 250 s at the default 0.25 s.
 MAX_ROLLOUT_POINTS = 1000
 

@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 from .errors import ExportError, TerrainError, UavplanError
 from .files import require_input_file
 from .georef import elevation_sha256
+from .limits import MAX_ALTITUDE_M
 from .scenario import CostParams, Cylinders, EncodingParams, SafetyParams, Scenario, resolve_scenario
 from .terrain import Terrain, load_dem, synthetic_terrain
 from .tomlspec import format_validation_error
@@ -70,7 +71,8 @@ class PlanFile:
 Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Count = Annotated[int, Field(strict=True)]
 Flag = Annotated[bool, Field(strict=True)]
-Point = tuple[Finite, Finite, Finite]
+Altitude = Annotated[Finite, Field(ge=-MAX_ALTITUDE_M, le=MAX_ALTITUDE_M)]
+Point = tuple[Finite, Finite, Altitude]  # x, y (checked on the map once it is known), altitude
 Points = Annotated[list[Point], Field(min_length=2)]
 
 
