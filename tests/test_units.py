@@ -6,6 +6,7 @@ metres), and the figures and the view label their axes with it.
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -46,6 +47,9 @@ def test_plan_fly_and_export_print_the_maps_unit(
     assert re.search(r"^global path: \d+\.\d cells from ", text, re.M), text
     assert re.search(r"flown \d+\.\d cells \(global path \d+\.\d cells\)", text), text
     assert re.search(r"ground \d+\.\d m$", text, re.M) and re.search(r"max deviation \d+\.\d cells", text), text
+    flight = json.loads((tmp_path / "fly" / "flight.json").read_text(encoding="utf-8"))
+    plan = json.loads((out / "result.json").read_text(encoding="utf-8"))
+    assert flight["map_units"] == plan["scenario"]["map_units"] == "cell"  # one spelling in both files
     pytest.importorskip("pyproj")
     code, text, err = run_main(
         monkeypatch, capsys, "export", str(out / "result.json"), "--format", "csv", "--origin", "52,5,0", "--out",

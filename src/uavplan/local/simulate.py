@@ -192,8 +192,8 @@ def flight_record(flight: Flight, extra: dict[str, Any] | None = None) -> dict[s
     """flight.json: metrics, parameters, scene and global path."""
     return {
         "scenario": flight.scenario.name,
-        # The unit of every length along the map in metrics (its *_m keys included): "cells" or "m".
-        "map_units": flight.scenario.terrain.unit,
+        # The unit of every length along the map in metrics (its *_m keys included), as result.json says it.
+        "map_units": flight.scenario.describe()["map_units"],
         "metrics": flight.metrics,
         "limits": {"max_speed": flight.limits.max_speed, "max_accel": flight.limits.max_accel, "dt": flight.limits.dt},
         "dwa": flight.params.to_dict(),
