@@ -83,4 +83,5 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
+    """The module's names with the lazily imported ones (for completion in a notebook)."""
     return sorted([*globals(), *_EXPORTS])
