@@ -76,29 +76,31 @@ Point = tuple[Finite, Finite, Altitude]  # x, y (checked on the map once it is k
 Points = Annotated[list[Point], Field(min_length=2)]
 
 
-class _Strict(BaseModel):
+class _Block(BaseModel):
+    """A block of result.json: its scalars strict (above), its containers lax, keys not read back allowed."""
+
     model_config = ConfigDict(extra="allow", strict=False)
 
 
-class _SyntheticSpec(_Strict):
+class _SyntheticSpec(_Block):
     seed: Annotated[Count, Field(ge=0)]
     width: Annotated[Count, Field(ge=2)]
     height: Annotated[Count, Field(ge=2)]
 
 
-class _MapGridSpec(_Strict):
+class _MapGridSpec(_Block):
     cells_per_unit: Annotated[Finite, Field(gt=0)] = 1.0
     first_centre: Finite = 1.0
 
 
-class _RasterSpec(_Strict):
+class _RasterSpec(_Block):
     crs: str
     tiepoint: tuple[Finite, Finite, Finite, Finite]
     pixel_scale: tuple[Annotated[Finite, Field(gt=0)], Annotated[Finite, Field(gt=0)]]
     pixel_is_point: Flag = False
 
 
-class _TerrainRecordSpec(_Strict):
+class _TerrainRecordSpec(_Block):
     dem: str | None = None
     synthetic: _SyntheticSpec | None = None
     elevation_sha256: str | None = None
@@ -108,7 +110,7 @@ class _TerrainRecordSpec(_Strict):
     origin: Point | None = None
 
 
-class _CostSpec(_Strict):
+class _CostSpec(_Block):
     weights: tuple[Finite, Finite, Finite, Finite]
     uav_size: Finite
     danger_distance: Finite
@@ -116,20 +118,20 @@ class _CostSpec(_Strict):
     climb_max_deg: Finite
 
 
-class _EncodingSpec(_Strict):
+class _EncodingSpec(_Block):
     r_max_factor: Finite
     angle_range: Finite
     phi_axis: Literal["x", "reference"]
     r_min_factor: Finite = 0.0
 
 
-class _SafetySpec(_Strict):
+class _SafetySpec(_Block):
     obstacle_margin: Finite = 0.0
     ground_clearance: Finite | None = None
     max_altitude: Finite | None = None
 
 
-class _ScenarioSpec(_Strict):
+class _ScenarioSpec(_Block):
     name: str
     map_units: Literal["m", "cell"] = "cell"
     cell_size_m: Annotated[Finite, Field(gt=0)] | None = None
@@ -143,11 +145,11 @@ class _ScenarioSpec(_Strict):
     safety: _SafetySpec | None = None
 
 
-class _PlanSafetySpec(_Strict):
+class _PlanSafetySpec(_Block):
     flight_path: Literal["smoothed", "polyline"] = "polyline"
 
 
-class _ResultSpec(_Strict):
+class _ResultSpec(_Block):
     scenario: _ScenarioSpec
     terrain_record: _TerrainRecordSpec | None = None
     algorithm: str = "?"
@@ -165,7 +167,7 @@ def read_plan_file(path: str | os.PathLike[str]) -> PlanFile:
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise ExportError(f"{p} is not a result.json: {_one_line(exc)}") from None
+        raise ExportError(f"{p} is not a result.json: {' '.join(str(exc).split())}") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("scenario"), dict) or "path_abs" not in doc:
         raise ExportError(f"{p} is not a result.json written by 'uavplan plan' (no scenario or path)")
     try:
@@ -195,10 +197,6 @@ def checked_points(value: object, key: str, source: str, error: type[UavplanErro
         return np.asarray(_POINTS.validate_python({key: value})[key], dtype=np.float64).reshape(-1, 3)
     except ValidationError as exc:
         raise error(f"{source}: {format_validation_error(exc)}") from None
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
 
 
 def _terrain_of(record: dict[str, Any]) -> Terrain:
@@ -276,4 +274,4 @@ def finite_or_none(value: object) -> float | None:
     return None
 
 
-__all__ = ["PlanFile", "finite_or_none", "read_plan_file"]
+__all__ = ["PlanFile", "checked_points", "finite_or_none", "read_plan_file"]

@@ -178,19 +178,16 @@ def _run_on_dask(todo: list[Task], scheduler: str, keep: Callable[[Outcome], Non
             try:
                 outcome = fut.result()
             except Exception as exc:  # a worker died repeatedly (KilledWorker), the scheduler went away, ...
-                outcome = Failure(task, f"cluster worker failed: {type(exc).__name__}: {_one_line(exc)}", lost=True)
+                reason = " ".join(str(exc).split())
+                outcome = Failure(task, f"cluster worker failed: {type(exc).__name__}: {reason}", lost=True)
             keep(outcome)
             fut.release()
     except (OSError, TimeoutError) as exc:  # the connection to the scheduler itself broke
-        reason = f"lost the Dask scheduler at {scheduler}: {type(exc).__name__}: {_one_line(exc)}"
+        reason = f"lost the Dask scheduler at {scheduler}: {type(exc).__name__}: {' '.join(str(exc).split())}"
         for task in futures.values():
             keep(Failure(task, reason, lost=True))
     finally:
         client.close()
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
 
 
 def run_study(
