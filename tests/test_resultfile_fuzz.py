@@ -84,6 +84,7 @@ def _readers(result: Path, folder: Path) -> list[list[str]]:
     return runs
 
 
+@pytest.mark.timeout(180)  # 60 examples take 10-30 s; a loaded machine and hypothesis' shrinking of a failure more
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(damaged())
 def test_a_damaged_result_json_is_one_error_line_never_an_internal_error(case: tuple[str, dict[str, Any]]) -> None:
@@ -114,3 +115,10 @@ def test_the_undamaged_file_is_read_by_every_reader(tmp_path: Path) -> None:
     for args in _readers(result, tmp_path):
         assert invoke(args).exit_code == 0, args
     assert (tmp_path / "p.csv").is_file()
+
+
+def test_a_damaged_terrain_size_is_refused_before_the_terrain_is_made(tmp_path: Path) -> None:
+    doc = copy.deepcopy(_result_doc())
+    doc["terrain_record"]["synthetic"]["height"] = 100_000  # 40 million cells to generate, were it believed
+    res = invoke(["view" if HAS_PLOTLY else "export", str(_write(doc, tmp_path)), "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "terrain_record.synthetic is not the scenario's map_size [400, 340]" in res.stderr

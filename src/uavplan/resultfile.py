@@ -133,6 +133,7 @@ class _SafetySpec(_Block):
 
 class _ScenarioSpec(_Block):
     name: str
+    map_size: tuple[Count, Count] | None = None  # columns, rows of the DEM
     map_units: Literal["m", "cell"] = "cell"
     cell_size_m: Annotated[Finite, Field(gt=0)] | None = None
     start: Point
@@ -174,6 +175,10 @@ def read_plan_file(path: str | os.PathLike[str]) -> PlanFile:
         _ResultSpec.model_validate(doc)
     except ValidationError as exc:
         raise ExportError(f"{p}: {format_validation_error(exc)}") from None
+    synthetic, size = (doc.get("terrain_record") or {}).get("synthetic"), doc["scenario"].get("map_size")
+    if synthetic and size is not None and [synthetic["width"], synthetic["height"]] != list(size):
+        # Refused before the terrain is made: a damaged size could ask for a 50-million-cell map first.
+        raise ExportError(f"{p}: terrain_record.synthetic is not the scenario's map_size {list(size)}")
     n = int(doc["scenario"]["waypoints"])
     if len(doc["path"]) != n + 2 or len(doc["path_abs"]) != n + 2:
         raise ExportError(f"{p}: path and path_abs must hold start, {n} waypoints and goal ({n + 2} points)")
