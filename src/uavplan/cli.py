@@ -525,7 +525,10 @@ def experiment(
     margin: MarginOpt = None,
     ground_clearance: ClearanceOpt = None,
 ) -> None:
-    """Run a study (algorithms × scenarios × waypoints × runs) into a resumable store and print mean ± std per cell."""
+    """Run a study (algorithms × scenarios × waypoints × runs) into a resumable store and print mean ± std per cell.
+
+    Exits 1 while runs are missing (lost with a worker or the scheduler, or raised): rerun to retry them.
+    """
     from .files import prepare_output_dir
     from .study.config import load_study, study_from_flags
     from .study.store import Store
