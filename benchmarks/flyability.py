@@ -78,13 +78,12 @@ def main() -> None:
     from uavplan.planner import plan_path
     from uavplan.scenario import resolve_scenario
     from uavplan.trajectory import flight_path
-    from uavplan.vehicle import metres_per_unit
 
     rows: list[dict[str, Any]] = []
     jobs = []
     for spec in args.scenarios:
         sc = resolve_scenario(spec)
-        scale = metres_per_unit(sc.terrain)
+        scale = sc.terrain.metres_per_unit
         for seed in range(1, args.seeds + 1):
             plan = plan_path(sc, pop_size=args.pop, iterations=args.iters, seed=seed)
             tic = time.perf_counter()
@@ -130,7 +129,7 @@ def main() -> None:
             old = json.loads(line)
             pts = np.asarray(old["points"], dtype=np.float64)
             sc = resolve_scenario(row["scenario"])
-            turn, radius = _turns(pts, metres_per_unit(sc.terrain))
+            turn, radius = _turns(pts, sc.terrain.metres_per_unit)
             raw = geometry.absolute(sc.terrain, np.asarray(job["points"]))
             raw_len = float(np.linalg.norm(np.diff(raw, axis=0), axis=1).sum())
             row.update(

@@ -27,7 +27,7 @@ from uavplan.trajectory import (
     flight_path,
     round_corners,
 )
-from uavplan.vehicle import GRAVITY, Vehicle, metres_per_unit
+from uavplan.vehicle import GRAVITY, Vehicle
 
 START, GOAL = (20.0, 150.0, 150.0), (280.0, 150.0, 150.0)
 
@@ -75,10 +75,10 @@ def test_bad_vehicle_is_one_line(kwargs: dict[str, float], needle: str) -> None:
         Vehicle(**kwargs)
 
 
-def test_metres_per_unit(paper_dem: Path) -> None:
-    assert metres_per_unit(flat_terrain()) == 1.0  # scale unknown: units are taken as metres
-    assert metres_per_unit(paper_scenario(3, dem=paper_dem).terrain) == 5.0  # the paper's 5 m cells
-    assert metres_per_unit(paper_scenario(3, dem=paper_dem).to_metric().terrain) == 1.0
+def test_terrain_metres_per_unit(paper_dem: Path) -> None:
+    assert flat_terrain().metres_per_unit == 1.0  # scale unknown: units are taken as metres
+    assert paper_scenario(3, dem=paper_dem).terrain.metres_per_unit == 5.0  # the paper's 5 m cells
+    assert paper_scenario(3, dem=paper_dem).to_metric().terrain.metres_per_unit == 1.0
 
 
 def test_toml_vehicle_table(tmp_path: Path) -> None:
@@ -279,7 +279,7 @@ def test_planned_flight_path_has_no_hairpin(spec: str, paper_dem: Path) -> None:
     raw = plan.points_abs
     assert (np.linalg.norm(np.diff(raw, axis=0), axis=1) < 1.0).sum() >= 3  # the optimum parks waypoints
     assert (np.linalg.norm(np.diff(absolute(sc.terrain, fp.cleaned), axis=0), axis=1) >= 1.0).all()
-    shape = curve_shape(fp.points, metres_per_unit(sc.terrain))
+    shape = curve_shape(fp.points, sc.terrain.metres_per_unit)
     assert shape.max_heading_change_deg <= sc.cost.turn_max_deg
     assert fp.chosen in ("smoothed", "rounded") and not fp.warnings
     assert shape.min_turn_radius >= sc.vehicle.min_turn_radius * (1 - 1e-3)

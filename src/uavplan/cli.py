@@ -1,7 +1,7 @@
 """The ``uavplan`` command line: parses arguments, checks them, calls the library and prints one line per error.
 
-Exit codes: 0 done, 2 bad input (``error: …``), 70 an internal error (``internal error: …``; add
-``--debug`` anywhere on the command line for the traceback), 130 interrupted.
+Exit codes: 0 done, 1 a study with runs still missing, 2 bad input (``error: …``), 70 an internal error
+(``internal error: …``; add ``--debug`` anywhere on the command line for the traceback), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from .optimisers.base import Progress
     from .planner import PlanResult
 
+EXIT_INCOMPLETE = 1  # a study that still misses runs (lost to the infrastructure or raised)
 EXIT_USAGE = 2
 EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h
 EXIT_INTERRUPTED = 130
@@ -116,6 +117,26 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 
+
+def _print_version(value: bool) -> None:
+    """``uavplan --version``: the installed package's version, then stop."""
+    if value:
+        from . import __version__
+
+        typer.echo(f"uavplan {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    show_version: Annotated[
+        bool,
+        typer.Option("--version", callback=_print_version, is_eager=True, help="Print the version and exit."),
+    ] = False,
+) -> None:
+    """Options of the command group itself (``--version``)."""
+
+
 ScenarioOpt = Annotated[
     str, typer.Option("--scenario", "-s", help="paper:1 ... paper:9, 'default', or a TOML scenario file.")
 ]
@@ -127,7 +148,7 @@ PopOpt = Annotated[int, typer.Option("--pop", min=1, help="Population / archive 
 ProfileOpt = Annotated[str, typer.Option("--profile", help="paper (default) or code (the authors' MATLAB).")]
 MarginOpt = Annotated[
     float | None,
-    typer.Option("--margin", help="Obstacle margin (m) beyond R + D, sideways and above (default: the scenario's)."),
+    typer.Option("--margin", help="Obstacle margin beyond R + D, sideways and above, map units (default: scenario's)."),
 ]
 ClearanceOpt = Annotated[
     str | None,
@@ -161,10 +182,11 @@ def _with_vehicle(
     return sc.with_vehicle(vehicle)
 
 
-def _metres(value: object, digits: int = 1) -> str:
-    """A clearance for the summary: ``none`` when nothing is near (no obstacle, an empty curve)."""
+def _measure(value: object, unit: str = "m", digits: int = 1) -> str:
+    """A length or clearance in ``unit`` (the map's ``Terrain.unit`` along the map, ``m`` for heights);
+    ``none`` when nothing is near (no obstacle, an empty curve)."""
     if isinstance(value, int | float) and math.isfinite(value):
-        return f"{value:.{digits}f} m"
+        return f"{value:.{digits}f} {unit}"
     return "none"
 
 
@@ -220,7 +242,7 @@ def scenarios(
     from .scenario import PAPER_CASES, resolve_scenario
 
     if scenario is None:
-        typer.echo("default    synthetic hills (no file needed), 6 cylinders, margin 5 m, ground clearance 100 m")
+        typer.echo("default    synthetic hills (no file needed), 6 cylinders, margin 5 cells, ground clearance 100 m")
         for case, spec in PAPER_CASES.items():
             typer.echo(
                 f"paper:{case}    {len(spec['obstacles'])} cylinders, start {spec['start']}, goal {spec['goal']}"
@@ -364,16 +386,18 @@ def _print_plan(result: PlanResult, seed: int, profile: str, compiled: int) -> N
     poly = safety["polyline"]
     kind = safety["flight_path"]
     how = {"smoothed": f" ({safety['smoothing']})", "rounded": " (corners rounded at the vehicle's turn radius)"}
+    unit = sc.terrain.unit  # clearances to obstacles are along the map; to ground, heights in metres
     typer.echo(
         f"flight path: {kind}{how.get(kind, '')}; min clearance to obstacles "
-        f"{_metres(poly['min_obstacle_clearance'])}, to ground {_metres(poly['min_ground_clearance'])} (polyline)"
+        f"{_measure(poly['min_obstacle_clearance'], unit)}, to ground {_measure(poly['min_ground_clearance'])} "
+        "(polyline)"
     )
     flown, required = safety["clearance"]["flown"], safety["clearance"]["required"]
     typer.echo(
-        f"  flown curve: min clearance to obstacles {_metres(flown['obstacle'])}, to ground "
-        f"{_metres(flown['ground'])}; required {_metres(required['obstacle'])} sideways "
-        f"({_metres(required['above_top'])} above a top) and "
-        f"{_metres(required['ground']) if required['ground'] is not None else 'the band at the waypoints'}"
+        f"  flown curve: min clearance to obstacles {_measure(flown['obstacle'], unit)}, to ground "
+        f"{_measure(flown['ground'])}; required {_measure(required['obstacle'], unit)} sideways "
+        f"({_measure(required['above_top'])} above a top) and "
+        f"{_measure(required['ground']) if required['ground'] is not None else 'the band at the waypoints'}"
     )
     if safety["why_polyline"] and safety["smoothing"] != "none":
         typer.echo("  smoothed curve not offered: " + "; ".join(safety["why_polyline"]))
@@ -543,11 +567,14 @@ def experiment(
     margin: MarginOpt = None,
     ground_clearance: ClearanceOpt = None,
 ) -> None:
-    """Run a study (algorithms × scenarios × waypoints × runs) into a resumable store and print mean ± std per cell."""
+    """Run a study (algorithms × scenarios × waypoints × runs) into a resumable store and print mean ± std per cell.
+
+    Exits 1 while runs are missing (lost with a worker or the scheduler, or raised): rerun to retry them.
+    """
     from .files import prepare_output_dir
     from .study.config import load_study, study_from_flags
     from .study.store import Store
-    from .study.summary import summarise
+    from .study.summary import reference_label, summarise
 
     if store is None:
         store = (prepare_output_dir(out) if out is not None else Path(".")) / "results.db"
@@ -619,20 +646,53 @@ def experiment(
         f"{len(records)} of {len(tasks)} runs in {store}: {done.ran} ran now, {done.skipped} were there, "
         f"{done.failed} failed; {done.seconds:.1f} s, optimiser {per_run:.2f} s per run"
     )
-    rows = summarise(records, ref)
+    planned: dict[tuple[str, str, int], int] = {}
+    for t in tasks:
+        planned[(t.label, t.scenario, t.waypoints)] = planned.get((t.label, t.scenario, t.waypoints), 0) + 1
+    _print_summary(summarise(records, ref), planned, reference_label(tasks, ref))
+    if done.lost:
+        typer.echo(
+            f"warning: {done.lost} runs were lost to the infrastructure (a worker process or the Dask scheduler "
+            "gone); they are kept as failures: rerun the same command to retry them",
+            err=True,
+        )
+    if done.failed - done.lost:
+        typer.echo(
+            f"warning: {done.failed - done.lost} runs raised an error (kept in the store with the reason; "
+            "rerun to retry them)",
+            err=True,
+        )
+    if len(records) < len(tasks):
+        typer.echo(f"error: study {study.name} is incomplete: {len(tasks) - len(records)} runs missing", err=True)
+        raise typer.Exit(EXIT_INCOMPLETE)
+
+
+def _print_summary(rows: Sequence[Any], planned: dict[tuple[str, str, int], int], reference: str) -> None:
+    """The experiment's table, partial cells marked (``runs`` done/planned), and a legend of p and *."""
     width = max([len(r.label) for r in rows] + [9])
     typer.echo(
-        f"{'variant':<{width}} {'scenario':<9} {'n':>3} {'runs':>4} {'mean ± std':>22} {'best':>9} {'p':>9} "
+        f"{'variant':<{width}} {'scenario':<9} {'n':>3} {'runs':>7} {'mean ± std':>22} {'best':>9} {'p':>9} "
         f"{'time s':>7}"
     )
+    partial = 0
     for r in rows:
         p = "" if r.p_value is None else f"{r.p_value:.2g}"
+        want = planned.get((r.label, r.scenario, r.waypoints), r.runs)
+        runs = str(r.runs) if r.runs >= want else f"{r.runs}/{want}"
+        partial += r.runs < want
         typer.echo(
-            f"{r.label:<{width}} {r.scenario:<9} {r.waypoints:>3} {r.runs:>4} {r.cell():>22} {r.best:>9.1f} {p:>9} "
-            f"{r.mean_time_s:>7.2f}"
+            f"{r.label:<{width}} {r.scenario:<9} {r.waypoints:>3} {runs:>7} {r.cell():>22} {r.best:>9.1f} {p:>9} "
+            f"{r.mean_time_s:>7.2f}" + ("  partial" if r.runs < want else "")
         )
-    if done.failed:
-        typer.echo(f"warning: {done.failed} runs failed (kept in the store; rerun to retry them)", err=True)
+    typer.echo(
+        f"p: two-sided Wilcoxon rank-sum p-value against the reference variant {reference} on the same scenario "
+        "and n; * after mean ± std: p < 0.05, better or worse (--reference picks the reference)"
+    )
+    if partial:
+        typer.echo(
+            f"partial: {partial} cells hold fewer runs than planned (runs done/planned); their statistics are "
+            "of the runs done so far"
+        )
 
 
 @app.command()
@@ -726,15 +786,16 @@ def fly(
     dem: DemOpt = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the global ACOSRA_R plan.")] = 1,
     dt: Annotated[float, typer.Option("--dt", help="Control step (s), at least 0.001.")] = 0.1,
-    sense: Annotated[float, typer.Option("--sense", help="Sensing range for moving spheres (m).")] = 100.0,
+    sense: Annotated[float, typer.Option("--sense", help="Sensing range for moving spheres (map units).")] = 100.0,
     corridor: Annotated[
-        float, typer.Option("--corridor", help="Largest allowed distance from the global path (m).")
+        float, typer.Option("--corridor", help="Largest allowed distance from the global path (map units).")
     ] = 60.0,
     horizon: Annotated[float, typer.Option("--horizon", help="DWA rollout length (s).")] = 3.0,
     max_speed: Annotated[
-        float | None, typer.Option("--max-speed", help="DWA speed limit (m/s; default: the vehicle's cruise speed).")
+        float | None,
+        typer.Option("--max-speed", help="DWA speed limit (map units per s; default: the vehicle's cruise speed)."),
     ] = None,
-    max_accel: Annotated[float, typer.Option("--max-accel", help="Acceleration limit (m/s²).")] = 5.0,
+    max_accel: Annotated[float, typer.Option("--max-accel", help="Acceleration limit (map units per s²).")] = 5.0,
     time_limit: Annotated[
         float | None, typer.Option("--time-limit", help="Give up after this many seconds (default 3 L / v + 60).")
     ] = None,
@@ -813,7 +874,8 @@ def fly(
     path = global_path_for(sc, plan, seed=seed)
     plan_s = time.perf_counter() - tic
     source = str(plan) if plan is not None else f"ACOSRA_R (seed {seed}, {plan_s:.1f} s)"
-    typer.echo(f"global path: {path.length:.1f} m from {source}; {obstacles.count} moving sphere(s)")
+    unit = sc.terrain.unit
+    typer.echo(f"global path: {path.length:.1f} {unit} from {source}; {obstacles.count} moving sphere(s)")
 
     flight = simulate(sc, path, obstacles, limits, params, time_limit)
     extra = {"global_path_source": source, "seed": seed}
@@ -834,18 +896,18 @@ def fly(
 
     m = flight.metrics
     clear = m["min_clearance_m"]
-    moving_txt = ", ".join(f"{k} {_metres(v)}" for k, v in clear["moving"].items()) or "none"
+    moving_txt = ", ".join(f"{k} {_measure(v, unit)}" for k, v in clear["moving"].items()) or "none"
     static = [v for v in clear["static"] if v is not None]
     typer.echo(
         f"{'reached the goal' if m['reached_goal'] else 'did NOT reach the goal'} in {m['time_s']:.1f} s, "
-        f"flown {m['flown_length_m']:.1f} m (global path {m['global_path_length_m']:.1f} m)"
+        f"flown {m['flown_length_m']:.1f} {unit} (global path {m['global_path_length_m']:.1f} {unit})"
     )
     typer.echo(
-        f"min clearance: static {_metres(min(static)) if static else 'none'}, moving {moving_txt}, "
-        f"ground {_metres(clear['ground'])}"
+        f"min clearance: static {_measure(min(static), unit) if static else 'none'}, moving {moving_txt}, "
+        f"ground {_measure(clear['ground'])}"
     )
     typer.echo(
-        f"max deviation {m['max_deviation_m']:.1f} m, collisions {m['collisions']}, "
+        f"max deviation {m['max_deviation_m']:.1f} {unit}, collisions {m['collisions']}, "
         f"steps without a feasible sample {m['steps_without_feasible_sample']}, brake steps {m['brake_steps']}, "
         f"{m['ms_per_step']['mean']:.2f} ms per control step"
     )
@@ -917,8 +979,8 @@ def export_cmd(
         f"({vehicle.climb_rate:g} m/s climb, {vehicle.descent_rate:g} m/s descent)"
     )
     typer.echo(
-        f"legs: min clearance to obstacles {_metres(m.safety.min_obstacle_clearance)}, "
-        f"min height above ground {_metres(m.safety.min_ground_clearance)}"
+        f"legs: min clearance to obstacles {_measure(m.safety.min_obstacle_clearance, report.unit)}, "
+        f"min height above ground {_measure(m.safety.min_ground_clearance)}"
     )
     for note in m.notes:
         typer.echo(f"note: {note}")
@@ -949,7 +1011,8 @@ def warmup() -> None:
 
 
 def main() -> None:
-    """Entry point of the ``uavplan`` script (exit codes: 0 done, 2 bad input, 70 internal error, 130 interrupted)."""
+    """Entry point of the ``uavplan`` script (exit codes: 0 done, 1 study incomplete, 2 bad input, 70 internal
+    error, 130 interrupted)."""
     try:
         app()
     finally:
@@ -958,7 +1021,10 @@ def main() -> None:
         # The command is done and its files are closed: leave numba's, LLVM's and matplotlib's objects to
         # the OS instead of collecting them at interpreter exit (0.2 s of a plan, a fifth of a cost call).
         # Only here, in the script: in-process callers (tests, notebooks) keep a normal collector.
-        gc.freeze()
+        # Not after OMPL ran: its nanobind module reports every bound object still alive at exit as a leak
+        # ("nanobind: leaked …"), and objects frozen here are never collected, so it would report them all.
+        if "ompl._ompl" not in sys.modules:
+            gc.freeze()
 
 
 if __name__ == "__main__":

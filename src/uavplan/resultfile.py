@@ -7,16 +7,19 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
-from .errors import ExportError, TerrainError
+from .errors import ExportError, TerrainError, UavplanError
 from .files import require_input_file
 from .georef import elevation_sha256
+from .limits import MAX_ALTITUDE_M
 from .scenario import CostParams, Cylinders, EncodingParams, SafetyParams, Scenario, resolve_scenario
 from .terrain import Terrain, load_dem, synthetic_terrain
+from .tomlspec import format_validation_error
 from .vehicle import Vehicle
 
 FloatArray = NDArray[np.float64]
@@ -79,20 +82,159 @@ class PlanFile:
         return np.asarray(self.doc["flight_path"], dtype=np.float64).reshape(-1, 3)
 
 
+# What export, view and fly read from a result.json, checked as strictly as a scenario file before any of it
+# is used (a NaN coordinate once reached an int conversion). Keys nobody reads back are let through.
+# Strict scalars (no "3" for 3.0, no true for 1; an int is a float), lax containers (a JSON list is a tuple).
+Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+Count = Annotated[int, Field(strict=True)]
+Flag = Annotated[bool, Field(strict=True)]
+Altitude = Annotated[Finite, Field(ge=-MAX_ALTITUDE_M, le=MAX_ALTITUDE_M)]
+Point = tuple[Finite, Finite, Altitude]  # x, y (checked on the map once it is known), altitude
+Points = Annotated[list[Point], Field(min_length=2)]
+
+
+class _Block(BaseModel):
+    """A block of result.json: its scalars strict (above), its containers lax, keys not read back allowed."""
+
+    model_config = ConfigDict(extra="allow", strict=False)
+
+
+class _SyntheticSpec(_Block):
+    seed: Annotated[Count, Field(ge=0)]
+    width: Annotated[Count, Field(ge=2)]
+    height: Annotated[Count, Field(ge=2)]
+
+
+class _MapGridSpec(_Block):
+    cells_per_unit: Annotated[Finite, Field(gt=0)] = 1.0
+    first_centre: Finite = 1.0
+
+
+class _RasterSpec(_Block):
+    crs: str
+    tiepoint: tuple[Finite, Finite, Finite, Finite]
+    pixel_scale: tuple[Annotated[Finite, Field(gt=0)], Annotated[Finite, Field(gt=0)]]
+    pixel_is_point: Flag = False
+
+
+class _TerrainRecordSpec(_Block):
+    dem: str | None = None
+    synthetic: _SyntheticSpec | None = None
+    elevation_sha256: str | None = None
+    cell_size_m: Annotated[Finite, Field(gt=0)] | None = None
+    map_grid: _MapGridSpec | None = None
+    raster: _RasterSpec | None = None
+    origin: Point | None = None
+
+
+class _CostSpec(_Block):
+    weights: tuple[Finite, Finite, Finite, Finite]
+    uav_size: Finite
+    danger_distance: Finite
+    turn_max_deg: Finite
+    climb_max_deg: Finite
+
+
+class _EncodingSpec(_Block):
+    r_max_factor: Finite
+    angle_range: Finite
+    phi_axis: Literal["x", "reference"]
+    r_min_factor: Finite = 0.0
+
+
+class _SafetySpec(_Block):
+    obstacle_margin: Finite = 0.0
+    ground_clearance: Finite | None = None
+    max_altitude: Finite | None = None
+
+
+class _ScenarioSpec(_Block):
+    name: str
+    map_size: tuple[Count, Count] | None = None  # columns, rows of the DEM
+    map_units: Literal["m", "cell"] = "cell"
+    cell_size_m: Annotated[Finite, Field(gt=0)] | None = None
+    start: Point
+    goal: Point
+    altitude: tuple[Finite, Finite]
+    waypoints: Annotated[Count, Field(ge=1)]
+    obstacles: list[tuple[Finite, Finite, Finite, Finite, Finite]] = []
+    cost: _CostSpec
+    encoding: _EncodingSpec
+    safety: _SafetySpec | None = None
+
+
+class _PlanSafetySpec(_Block):
+    flight_path: Literal["smoothed", "rounded", "polyline"] = "polyline"
+
+
+Positive = Annotated[Finite, Field(gt=0)]
+
+
+class _VehicleSpec(_Block):
+    cruise_speed: Positive = 10.0
+    climb_rate: Positive = 3.0
+    descent_rate: Positive = 2.0
+    turn_radius: Annotated[Finite, Field(ge=0)] | None = None
+    bank_angle_deg: Annotated[Finite, Field(gt=0, lt=90)] = 30.0
+
+
+class _ResultSpec(_Block):
+    scenario: _ScenarioSpec
+    terrain_record: _TerrainRecordSpec | None = None
+    algorithm: str = "?"
+    cost: Finite | None = None
+    feasible: Flag = False
+    path: Points
+    path_abs: Points
+    flight_path: Points
+    cleaned_path: Points | None = None
+    cleaned_path_abs: Points | None = None
+    safety: _PlanSafetySpec | None = None
+    vehicle: _VehicleSpec | None = None
+
+
 def read_plan_file(path: str | os.PathLike[str]) -> PlanFile:
     """Read a result.json written by ``uavplan plan`` and rebuild its scenario; :class:`ExportError` if it cannot."""
     p = require_input_file(path, "result file", ExportError)
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ExportError(f"{p} is not a result.json: {exc}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise ExportError(f"{p} is not a result.json: {' '.join(str(exc).split())}") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("scenario"), dict) or "path_abs" not in doc:
         raise ExportError(f"{p} is not a result.json written by 'uavplan plan' (no scenario or path)")
+    try:
+        _ResultSpec.model_validate(doc)
+    except ValidationError as exc:
+        raise ExportError(f"{p}: {format_validation_error(exc)}") from None
+    synthetic, size = (doc.get("terrain_record") or {}).get("synthetic"), doc["scenario"].get("map_size")
+    if synthetic and size is not None and [synthetic["width"], synthetic["height"]] != list(size):
+        # Refused before the terrain is made: a damaged size could ask for a 50-million-cell map first.
+        raise ExportError(f"{p}: terrain_record.synthetic is not the scenario's map_size {list(size)}")
+    n = int(doc["scenario"]["waypoints"])
+    if len(doc["path"]) != n + 2 or len(doc["path_abs"]) != n + 2:
+        raise ExportError(f"{p}: path and path_abs must hold start, {n} waypoints and goal ({n + 2} points)")
     try:
         scenario = _scenario_of(doc)
     except (KeyError, TypeError, ValueError) as exc:
         raise ExportError(f"{p}: malformed scenario block ({type(exc).__name__}: {exc})") from None
+    for key in ("path", "path_abs", "flight_path", "cleaned_path", "cleaned_path_abs"):
+        if doc.get(key) is None:
+            continue
+        pts = np.asarray(doc[key], dtype=np.float64)
+        scenario.terrain.check_on_map(pts[:, 0], pts[:, 1], what=f"{p}: {key} point")
     return PlanFile(p, doc, scenario)
+
+
+_POINTS = TypeAdapter(dict[str, Points])
+
+
+def checked_points(value: object, key: str, source: str, error: type[UavplanError] = ExportError) -> FloatArray:
+    """A result.json point list (``flight_path``, ``path_abs``, ``path``) as an (M, 3) array of finite floats,
+    at least two points; ``error`` naming ``source``, ``key`` and each bad entry otherwise."""
+    try:
+        return np.asarray(_POINTS.validate_python({key: value})[key], dtype=np.float64).reshape(-1, 3)
+    except ValidationError as exc:
+        raise error(f"{source}: {format_validation_error(exc)}") from None
 
 
 def _terrain_of(record: dict[str, Any]) -> Terrain:
@@ -171,4 +313,4 @@ def finite_or_none(value: object) -> float | None:
     return None
 
 
-__all__ = ["PlanFile", "finite_or_none", "read_plan_file"]
+__all__ = ["PlanFile", "checked_points", "finite_or_none", "read_plan_file"]

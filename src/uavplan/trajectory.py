@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from . import geometry
 from .scenario import Scenario
 from .spline import smoothing_spline
-from .vehicle import Vehicle, metres_per_unit
+from .vehicle import Vehicle
 
 FloatArray = NDArray[np.float64]
 Smoothing = Literal["auto", "csaps", "bspline", "none"]
@@ -207,13 +207,13 @@ class FlightLimits:
     turn_max_deg: float
     climb_max_deg: float
     min_turn_radius: float  # metres
-    scale: float  # metres per horizontal map unit (see :func:`uavplan.vehicle.metres_per_unit`)
+    scale: float  # metres per horizontal map unit (see :attr:`uavplan.terrain.Terrain.metres_per_unit`)
 
     @classmethod
     def of(cls, scenario: Scenario) -> FlightLimits:
         """The limits of a scenario and its vehicle."""
         c = scenario.cost
-        return cls(c.turn_max_deg, c.climb_max_deg, scenario.vehicle.min_turn_radius, metres_per_unit(scenario.terrain))
+        return cls(c.turn_max_deg, c.climb_max_deg, scenario.vehicle.min_turn_radius, scenario.terrain.metres_per_unit)
 
 
 @dataclass
@@ -767,7 +767,7 @@ def _rounded(scenario: Scenario, fp: FlightPath, poly_abs: FloatArray, reasons: 
 
 def _finish(scenario: Scenario, fp: FlightPath) -> FlightPath:
     fp.vehicle = scenario.vehicle
-    fp.time_s = flight_time(fp.points, scenario.vehicle, metres_per_unit(scenario.terrain))
+    fp.time_s = flight_time(fp.points, scenario.vehicle, scenario.terrain.metres_per_unit)
     return fp
 
 

@@ -2,8 +2,8 @@
 
 The defaults are a small multirotor's: 10 m/s cruise (the paper's DWA speed), 3 m/s climb, 2 m/s descent
 and a turn radius from a 30° bank at cruise speed, r = v² / (g · tan φ) ≈ 17.7 m. Map units are converted
-with :func:`metres_per_unit`: the DEM's cell size on a cell-unit map whose cell size is known (the paper's
-5 m), else one map unit is taken to be a metre.
+with :attr:`uavplan.terrain.Terrain.metres_per_unit`: the DEM's cell size on a cell-unit map whose cell size is
+known (the paper's 5 m), else one map unit is taken to be a metre.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 from .errors import ParameterError
-from .terrain import Terrain
 
 #: standard gravity (m/s²), for the turn radius of a bank angle
 GRAVITY = 9.80665
@@ -84,11 +83,4 @@ class Vehicle:
         return cls(**{k: doc[k] for k in keys if k in doc})
 
 
-def metres_per_unit(terrain: Terrain) -> float:
-    """Metres per horizontal map unit: 1 on a metric map, the cell size on a cell map that knows it, else 1."""
-    if terrain.metric or terrain.cell_size_m is None:
-        return 1.0
-    return float(terrain.cell_size_m)
-
-
-__all__ = ["GRAVITY", "Vehicle", "metres_per_unit"]
+__all__ = ["GRAVITY", "Vehicle"]

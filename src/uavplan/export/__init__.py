@@ -19,7 +19,7 @@ from ..files import write_text_atomic
 from ..georef import georef_from_record, terrain_record
 from ..resultfile import read_plan_file
 from ..trajectory import flight_time
-from ..vehicle import Vehicle, metres_per_unit
+from ..vehicle import Vehicle
 from .gis import geojson_text, kml_text
 from .mission import ALTITUDE_FRAMES, DEFAULT_SPACING, Mission, build_mission, check_frame, check_spacing
 from .qgc import plan_text
@@ -78,6 +78,7 @@ class ExportReport:
     mission: Mission
     vehicle: Vehicle  # the plan's, with the caller's options
     seconds: float  # flight time of the exported legs at the vehicle's speed and rates
+    unit: str = "m"  # the map's unit (Terrain.unit) of the mission's map coordinates and clearances
 
 
 def export_plan(
@@ -106,8 +107,8 @@ def export_plan(
     georef = georef_from_record(record, origin)
     vehicle = plan.scenario.vehicle.with_options(**(vehicle_options or {}))
     mission = build_mission(plan, georef, altitude, spacing, vehicle)
-    seconds = flight_time(mission.points, vehicle, metres_per_unit(plan.scenario.terrain))
-    return ExportReport(write_text_atomic(out, writer(mission)), mission, vehicle, seconds)
+    seconds = flight_time(mission.points, vehicle, plan.scenario.terrain.metres_per_unit)
+    return ExportReport(write_text_atomic(out, writer(mission)), mission, vehicle, seconds, plan.scenario.terrain.unit)
 
 
 __all__ = [

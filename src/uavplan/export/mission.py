@@ -20,7 +20,7 @@ from ..errors import ExportError
 from ..georef import Georef, pymap3d_module
 from ..resultfile import PlanFile
 from ..trajectory import CurveSafety, compare_safety, curve_safety, densify_polyline, drop_repeated_points
-from ..vehicle import Vehicle, metres_per_unit
+from ..vehicle import Vehicle
 
 FloatArray = NDArray[np.float64]
 AltitudeFrame = Literal["terrain", "relative", "amsl"]
@@ -227,7 +227,7 @@ def build_mission(
         notes=notes,
         speed=flyer.cruise_speed,
         acceptance_radius=acceptance_radius(
-            source, None if step is None else step * metres_per_unit(plan.scenario.terrain), flyer
+            source, None if step is None else step * plan.scenario.terrain.metres_per_unit, flyer
         ),
     )
 
