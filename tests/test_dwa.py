@@ -14,6 +14,7 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from uavplan.cli import app
+from uavplan.geometry import above_ground, cylinder_clearance
 from uavplan.local import (
     DwaParams,
     DwaPlanner,
@@ -63,18 +64,32 @@ def sphere_flight():
 
 @pytest.fixture(scope="module")
 def default_flight(tmp_path_factory: pytest.TempPathFactory):
-    """The default synthetic scenario, global path by ACOSRA_R, no moving obstacle.
-
-    The path is planned with Mantegna Lévy steps, the ACOSRA_R default this test was calibrated on. Under
-    the current default (the authors' generator, docs/factor_study.md) seed 1 ends in a worse optimum
-    (cost 2932 against 2789) that passes 3 m from obstacle 5, and the DWA stops 283 m short of the goal.
-    That is a limit of the local planner on narrow passages, not what this test is about.
-    """
+    """The default synthetic scenario, global path by ACOSRA_R with its default settings, no moving obstacle."""
     sc = default_scenario()
-    plan = plan_path(sc, "acosrar", pop_size=500, iterations=200, seed=1, params={"levy": "mantegna"})
+    plan = plan_path(sc, "acosrar", pop_size=500, iterations=200, seed=1)
     out = tmp_path_factory.mktemp("default_flight")
     write_plan(plan, out, figures=False)
     return simulate(sc, global_path_for(sc, plan_json=out / "result.json"))
+
+
+# The ACOSRA_R polyline of ``default`` seed 1 at 6ce0195 (cost 2932; the paper's model then checked the band at
+# the waypoints only). Its long leg crosses a hill 53 m above the ground, 47 m under the band's floor, and passes
+# 1 m from obstacle 5, inside the DWA's 6 m margin. Following it as it is, the DWA stalled 283 m short of the goal:
+# the UAV climbed to the floor, 50 m off the path, where the corridor and the band left nothing but creeping.
+UNDER_THE_BAND = [
+    (30.0, 30.0, 226.33),
+    (30.06, 30.01, 226.33),
+    (33.27, 29.49, 227.38),
+    (34.25, 29.47, 227.92),
+    (35.31, 29.35, 228.44),
+    (135.56, 21.01, 238.6),
+    (135.67, 21.01, 238.6),
+    (208.21, 9.33, 248.43),
+    (208.21, 9.33, 248.43),
+    (208.46, 9.33, 248.43),
+    (357.51, 97.51, 264.74),
+    (370.0, 310.0, 228.28),
+]
 
 
 # ----------------------------------------------------------------------------- limits
@@ -140,6 +155,29 @@ def test_no_moving_obstacles_stays_in_corridor_and_band(default_flight):
     assert min(v for v in m["min_clearance_m"]["static"] if v is not None) > sc.cost.uav_size
     goal = absolute_point(sc, sc.goal)
     assert np.linalg.norm(default_flight.log.pos[-1] - goal) <= default_flight.params.goal_tolerance
+
+
+def test_a_global_path_under_the_band_is_flown_to_the_goal():
+    # The DWA follows the path moved into the band and out of the grown cylinders: it reaches the goal with
+    # every hard constraint kept, and stays within the corridor of that reference.
+    sc = default_scenario()
+    flight = simulate(sc, GlobalPath(np.array(UNDER_THE_BAND)))
+    m = flight.metrics
+    assert m["reached_goal"] and m["collisions"] == 0 and m["brake_steps"] == 0
+    h = flight.log.clear_ground
+    assert h.min() >= sc.altitude[0] - 1e-6 and h.max() <= sc.altitude[1] + 1e-6
+    assert flight.log.clear_static.min() > sc.cost.uav_size + sc.safety.obstacle_margin
+    assert flight.reference is not None and m["reference_shift_m"] > 40.0  # lifted over the hill
+    assert flight.reference.exact_distances(flight.log.pos).max() <= flight.params.corridor
+    ref = flight.reference.points
+    assert above_ground(sc.terrain, ref).min() >= sc.altitude[0] + flight.params.reference_slack - 1e-6
+    assert cylinder_clearance(ref, sc.obstacles).min() >= sc.cost.uav_size + sc.safety.obstacle_margin
+
+
+def test_a_path_the_dwa_can_hold_is_followed_as_it_is():
+    sc, path = corridor_scenario()
+    assert DwaPlanner(sc, path).path is path
+    assert simulate(sc, path, time_limit=5.0).metrics["reference_shift_m"] == 0.0
 
 
 def test_deterministic(sphere_flight):

@@ -61,6 +61,23 @@ def test_a_path_under_the_band_over_a_ridge_is_flown_above_it() -> None:
     assert over.any() and flight.log.pos[over, 2].min() >= 160.0 - 1e-6
 
 
+def test_a_path_more_than_the_corridor_under_the_band_is_flown_over_the_hill() -> None:
+    # A 120 m hill (x = 250..350, sloped sides): the path at 150 m absolute runs 30 m above its top, 70 m under
+    # the band's floor, farther than the 60 m corridor allows the UAV to climb off the path. The DWA follows the
+    # path lifted into the band (3 m inside it); followed as it is, the UAV stalled at the corridor's edge.
+    x = np.arange(600.0)
+    hill = np.clip(np.minimum(x - 200.0, 400.0 - x) * 2.4, 0.0, 120.0)
+    sc, path = _flat(elevation=np.tile(hill, (200, 1)))
+    flight = simulate(sc, path)
+    assert flight.metrics["reached_goal"]
+    assert flight.metrics["brake_steps"] == 0
+    assert flight.log.clear_ground.min() >= sc.altitude[0] - 1e-6
+    assert flight.log.clear_ground.max() <= sc.altitude[1] + 1e-6
+    assert flight.metrics["reference_shift_m"] >= 70.0 + flight.params.reference_slack
+    assert flight.reference is not None
+    assert flight.reference.exact_distances(flight.log.pos).max() <= flight.params.corridor
+
+
 def test_the_ground_envelope_covers_the_line_between_check_points() -> None:
     # One 60 m cell at map x = 104 (column index 103) between two check points of a straight rollout at
     # 10 m/s (x = 102.5 and 105 read columns 102 and 104). At 150 m absolute the line over the cell is

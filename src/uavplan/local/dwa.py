@@ -77,6 +77,9 @@ class DwaParams:
     w_band: float = 0.0  #: off by default: the global path may itself run near a band edge
     approach_decel: float = 0.5  #: fraction of a_max used to plan the stop at the goal
     goal_tolerance: float = 2.0
+    #: the reference followed is the global path moved at least this far inside the hard constraints where it
+    #: comes closer (band, inflated cylinders); 0 moves only the points that break them
+    reference_slack: float = 3.0
 
     def __post_init__(self) -> None:
         positive = ("horizon", "check_step", "lookahead", "corridor", "goal_tolerance", "approach_decel")
@@ -84,7 +87,7 @@ class DwaParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise FlightParameterError(f"{name} must be a positive number, got {value:g}")
-        for name in ("sense", "static_margin", "moving_margin", "moving_margin_rate"):
+        for name in ("sense", "static_margin", "moving_margin", "moving_margin_rate", "reference_slack"):
             value = getattr(self, name)
             if not value >= 0:
                 raise FlightParameterError(f"{name} must be >= 0, got {value:g}")
@@ -175,6 +178,52 @@ class DwaPlanner:
         # Likewise the corridor, checked only every ``stride`` points: the distance to the path is 1-Lipschitz.
         corridor_gap = float(np.max(np.diff(np.concatenate([[0.0], tau[self._corridor_idx]]))))
         self._corridor_slack = 0.5 * lim.max_speed * corridor_gap
+        # The reference actually followed (carrot, corridor, path cost): the global path where a UAV on it passes
+        # the horizon check, else moved inside. A path on (or across) a constraint's edge, e.g. a polyline whose
+        # band is checked only at its waypoints, would otherwise pull the UAV onto that edge, where the carrot's
+        # pull and the constraint's push leave hovering the cheapest admissible command.
+        self.global_path = path
+        self.path = self._holdable(path)
+
+    def _holdable(self, path: GlobalPath) -> GlobalPath:
+        """The global path moved the shortest way to ``reference_slack`` inside the band and the inflated cylinders.
+
+        Sideways out of (or over) a cylinder, then up or down into the band as the horizon check sees it (the
+        ground envelopes); twice, as each move can undo the other. Returns ``path`` itself when nothing moves.
+        """
+        sc, slack = self.scenario, self.params.reference_slack
+        terrain = sc.terrain
+        pts = path.points.copy()
+        need = self._inflate + slack
+        zmin, zmax = sc.altitude
+        moved = False
+        for _ in range(2):
+            if self._cyl.count:
+                radial, vertical = cylinder_gaps(pts, self._cyl)  # (N, K)
+                side = need - radial  # sideways move out of each grown cylinder
+                over = self._cyl.top + need - pts[:, 2, None]  # climb over each top
+                depth = np.where((radial < need) & (vertical < need), np.minimum(side, over), 0.0)
+                k = np.argmax(depth, axis=1)
+                rows = np.flatnonzero(depth[np.arange(pts.shape[0]), k] > 1e-9)
+                c = k[rows]
+                up = over[rows, c] < side[rows, c]
+                pts[rows[up], 2] += over[rows[up], c[up]]
+                rows, c = rows[~up], c[~up]
+                d = pts[rows, :2] - np.stack([self._cyl.cx[c], self._cyl.cy[c]], axis=1)
+                norm = np.hypot(d[:, 0], d[:, 1])[:, None]
+                d = np.where(norm > _EPS, d / np.maximum(norm, _EPS), [1.0, 0.0])  # on the axis: any way out
+                pts[rows, :2] += side[rows, c][:, None] * d
+                moved |= bool(up.any()) or rows.size > 0
+                pts[:, 0], pts[:, 1] = terrain.clamp(pts[:, 0], pts[:, 1])
+            row, col = terrain.cell_index(pts[:, 0], pts[:, 1])
+            lo = self._ground_hi[row, col] + zmin + slack
+            hi = self._ground_lo[row, col] + zmax - slack
+            z = np.where(lo <= hi, np.clip(pts[:, 2], lo, hi), 0.5 * (lo + hi))
+            moved |= bool(np.any(z != pts[:, 2]))
+            pts[:, 2] = z
+        if not moved:
+            return path
+        return GlobalPath(pts, path.spacing, max(path.tolerance, 1.0), loop_gap=0.0)
 
     # ------------------------------------------------------------------ progress along the path
     def update_progress(self, p: FloatArray) -> float:

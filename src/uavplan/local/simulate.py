@@ -63,6 +63,8 @@ class Flight:
     reached: bool
     time_limit: float
     metrics: dict[str, Any] = field(default_factory=dict)
+    #: the reference the DWA followed: ``path`` moved inside the hard constraints where needed (None: ``path``)
+    reference: GlobalPath | None = None
 
 
 def _fill_clearances(log: FlightLog, scenario: Scenario, path: GlobalPath, moving: MovingObstacles) -> None:
@@ -131,7 +133,8 @@ def simulate(
         ms[:rows],
     )
     _fill_clearances(log, scenario, path, moving)
-    flight = Flight(scenario, path, moving, limits, params, log, reached, float(time_limit))
+    reference = planner.path if planner.path is not path else None
+    flight = Flight(scenario, path, moving, limits, params, log, reached, float(time_limit), reference=reference)
     flight.metrics = flight_metrics(flight)
     return flight
 
@@ -141,7 +144,8 @@ def _min_or_none(a: FloatArray) -> float | None:
 
 
 def flight_metrics(flight: Flight) -> dict[str, Any]:
-    """Reached, time, length, minimum clearances, deviation, infeasible steps, collisions, timing."""
+    """Reached, time, length, minimum clearances, deviation (from the global path), the reference's largest shift
+    from it, infeasible steps, collisions, timing."""
     log = flight.log
     steps = log.t.shape[0] - 1
     length = float(np.linalg.norm(np.diff(log.pos, axis=0), axis=1).sum())
@@ -165,6 +169,9 @@ def flight_metrics(flight: Flight) -> dict[str, Any]:
             "ground": float(log.clear_ground.min()),
         },
         "max_deviation_m": float(log.deviation.max()),
+        "reference_shift_m": float(flight.path.exact_distances(flight.reference.points).max())
+        if flight.reference
+        else 0.0,
         "mean_deviation_m": float(log.deviation.mean()),
         "steps_without_feasible_sample": int(np.count_nonzero(log.feasible[1:] == 0)),
         "stopping_tier_steps": int(np.count_nonzero(log.tier == 2)),
@@ -200,6 +207,7 @@ def flight_record(flight: Flight, extra: dict[str, Any] | None = None) -> dict[s
         "static_obstacles": flight.scenario.obstacles.rows().tolist(),
         "global_path": flight.path.simplified.tolist(),
         "global_path_loops_cut": [list(c) for c in flight.path.loops_cut],
+        "reference_path": flight.reference.simplified.tolist() if flight.reference else None,
         **(extra or {}),
     }
 
