@@ -180,6 +180,24 @@ def test_a_path_the_dwa_can_hold_is_followed_as_it_is():
     assert simulate(sc, path, time_limit=5.0).metrics["reference_shift_m"] == 0.0
 
 
+@pytest.mark.parametrize(
+    "vertices",
+    [
+        [(20, 100), (400, 100), (100, 100), (580, 100)],  # doubles back over itself twice
+        [(20, 100), (300, 100), (300, 100), (300, 170), (306, 100), (306, 100), (580, 100)],  # a spur, repeated points
+        [(20, 100), (300, 100), (200, 104), (300, 108), (580, 100)],  # a hairpin back and forth
+    ],
+)
+def test_hairpins_in_the_global_path_are_flown_through(vertices):
+    # Where the path comes back along itself, the nearest path point is ambiguous; progress along the path never
+    # goes back, so the UAV does not turn round at the hairpin's tip again and again.
+    sc, _ = corridor_scenario()
+    path = GlobalPath(np.array([(x, y, 150.0) for x, y in vertices]))
+    flight = simulate(sc, path)
+    assert flight.metrics["reached_goal"], flight.metrics["final_distance_to_goal_m"]
+    assert flight.metrics["collisions"] == 0
+
+
 def test_deterministic(sphere_flight):
     sc, path = corridor_scenario()
     again = simulate(sc, path, sphere_flight.moving)

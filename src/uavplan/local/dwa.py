@@ -1,9 +1,11 @@
 """3-D dynamic window approach following a global path (paper §4.3, Alg. 3).
 
-Each control step:
+The path followed is the *reference*: the global path, moved ``reference_slack`` metres inside the altitude
+band and out of the grown static cylinders where it comes closer (:meth:`DwaPlanner._holdable`), so that the
+carrot and the corridor never pull the UAV onto a constraint's edge. Each control step:
 
-1. progress: the nearest point of the global path (searched near the previous one) and the sub-goal,
-   a carrot point ``lookahead`` metres further along the path (the goal itself near the end);
+1. progress: the nearest point of the reference up to 30 m ahead of the previous one (never back) and the
+   sub-goal, a carrot point ``lookahead`` metres further along it (the goal itself near the end);
 2. the dynamic window: velocities reachable within one step (|u - v| <= a_max dt) and allowed
    (|u| <= v_max), sampled on a lattice plus full-acceleration directions (:func:`sample_window`);
 3. every sample is rolled out over ``horizon`` seconds at once, as an (S, K, 3) array: constant
@@ -227,8 +229,10 @@ class DwaPlanner:
 
     # ------------------------------------------------------------------ progress along the path
     def update_progress(self, p: FloatArray) -> float:
-        """Advance the arc-length progress to the nearest path point near the previous one."""
-        self.s, _ = self.path.closest(p, self.s - 10.0, self.s + 30.0)
+        """Advance the arc-length progress to the nearest path point up to 30 m ahead (it never goes back)."""
+        # Never back: where the path doubles back on itself (a hairpin, a spur) both legs are equally near, and
+        # stepping back onto the first leg turns the carrot round, again and again at the hairpin's tip.
+        self.s, _ = self.path.closest(p, self.s, self.s + 30.0)
         return self.s
 
     def carrot(self) -> FloatArray:
