@@ -48,6 +48,34 @@ def test_a_path_cutting_a_cylinder_is_flown_around_it() -> None:
     assert flight.log.deviation.max() > 5.0  # it really went around
 
 
+def test_a_path_through_a_cylinders_axis_is_flown_around_it() -> None:
+    # The path runs through the axis of a tall cylinder (R = 20). The reference goes round it on one side, in
+    # order along the path (never back: x only grows), its vertices 3 m beyond the DWA's 3 m margin (the chords
+    # between them at least outside it), and the UAV follows it.
+    sc, path = _flat([(300.0, 100.0, 0.0, 20.0, 400.0)])
+    flight = simulate(sc, path)
+    ref = flight.reference
+    assert ref is not None
+    assert np.all(np.diff(ref.points[:, 0]) >= -1e-9)
+    gap = np.hypot(ref.vertices[:, 0] - 300.0, ref.vertices[:, 1] - 100.0) - 20.0
+    assert gap.min() >= UAV_SIZE + 2.0 + flight.params.reference_slack - 1e-6
+    assert (np.hypot(ref.points[:, 0] - 300.0, ref.points[:, 1] - 100.0) - 20.0).min() > UAV_SIZE + 2.0
+    assert np.all(ref.points[:, 1] >= 100.0 - 1e-9) or np.all(ref.points[:, 1] <= 100.0 + 1e-9)  # one side
+    assert flight.metrics["reached_goal"] and flight.metrics["collisions"] == 0
+    assert flight.log.clear_static.min() >= UAV_SIZE
+
+
+def test_a_path_over_a_low_cylinder_is_lifted_over_its_top() -> None:
+    # A wide cylinder 140 m tall under a path at 150 m: climbing 11 m over the top (1 m UAV, 2 m margin, 3 m
+    # slack, 5 m short) is shorter than going 66 m round, so the reference climbs.
+    sc, path = _flat([(300.0, 100.0, 0.0, 60.0, 145.0)])
+    planner = DwaPlanner(sc, path)
+    ref = planner.path.points
+    over = np.hypot(ref[:, 0] - 300.0, ref[:, 1] - 100.0) < 60.0
+    np.testing.assert_allclose(ref[over, 2], 145.0 + UAV_SIZE + 2.0 + planner.params.reference_slack)
+    np.testing.assert_allclose(ref[:, 1], 100.0)
+
+
 def test_a_path_under_the_band_over_a_ridge_is_flown_above_it() -> None:
     # A 60 m ridge across the map at x = 290..310: the global path at 150 m absolute is only 90 m above it,
     # below the 100 m floor of the band. The UAV must climb and never be under 100 m above the ground.

@@ -126,6 +126,41 @@ def cylinder_clearance(points: ArrayLike, cyl: Cylinders) -> FloatArray:
     return np.where((radial < 0) & (vertical < 0), np.maximum(radial, vertical), outside)
 
 
+def push_out_of_cylinders(points: FloatArray, cyl: Cylinders, gap: float) -> bool:
+    """Move every run of consecutive polyline points (M, 3) closer than ``gap`` to a cylinder onto that distance.
+
+    In place; True when a point moved. A run climbs over the top when that is the shorter way; else it moves
+    across its chord, all of it to the side of its point nearest the axis, so it lands on one arc in order (a
+    radial push would fold a run that passes near the axis back on itself).
+    """
+    moved = False
+    for k in range(cyl.count):
+        one = cyl.subset(np.array([k]))
+        radial, vertical = (g[:, 0] for g in cylinder_gaps(points, one))
+        inside = (radial < gap) & (vertical < gap)
+        if not inside.any():
+            continue
+        centre = np.array([cyl.cx[k], cyl.cy[k]])
+        reach = cyl.radius[k] + gap
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.astype(np.int8), [0]])))
+        for i, j in edges.reshape(-1, 2):  # the run is points[i:j]
+            chord = points[min(j, points.shape[0] - 1), :2] - points[max(i - 1, 0), :2]
+            length = float(np.hypot(*chord))
+            normal = np.array([-chord[1], chord[0]]) / length if length > 1e-9 else np.array([0.0, 1.0])
+            w = points[i:j, :2] - centre
+            if w[int(np.argmin(radial[i:j]))] @ normal < 0.0:
+                normal = -normal
+            wn = w @ normal
+            shift = np.sqrt(np.maximum(wn * wn - np.einsum("ij,ij->i", w, w) + reach * reach, 0.0)) - wn
+            climb = float(cyl.top[k] + gap - points[i:j, 2].min())
+            if climb < float(shift.max()):
+                points[i:j, 2] = np.maximum(points[i:j, 2], cyl.top[k] + gap)
+            else:
+                points[i:j, :2] += shift[:, None] * normal
+            moved = True
+    return moved
+
+
 # ----------------------------------------------------------------------------------------------
 # segments and solid cylinders
 

@@ -39,7 +39,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import above_ground, cylinder_gaps
+from ..geometry import above_ground, cylinder_gaps, push_out_of_cylinders
 from ..limits import check_rollout_points
 from ..scenario import Scenario
 from .dynamics import UavLimits, brake_command, sample_window
@@ -188,34 +188,19 @@ class DwaPlanner:
         self.path = self._holdable(path)
 
     def _holdable(self, path: GlobalPath) -> GlobalPath:
-        """The global path moved the shortest way to ``reference_slack`` inside the band and the inflated cylinders.
+        """The global path moved ``reference_slack`` inside the band and the grown cylinders where it comes closer.
 
-        Sideways out of (or over) a cylinder, then up or down into the band as the horizon check sees it (the
-        ground envelopes); twice, as each move can undo the other. Returns ``path`` itself when nothing moves.
+        Out of (or over) the cylinders, then up or down into the band as the horizon check sees it (the ground
+        envelopes); twice, as each move can undo the other. Returns ``path`` itself when nothing moves.
         """
         sc, slack = self.scenario, self.params.reference_slack
         terrain = sc.terrain
         pts = path.points.copy()
-        need = self._inflate + slack
         zmin, zmax = sc.altitude
         moved = False
         for _ in range(2):
-            if self._cyl.count:
-                radial, vertical = cylinder_gaps(pts, self._cyl)  # (N, K)
-                side = need - radial  # sideways move out of each grown cylinder
-                over = self._cyl.top + need - pts[:, 2, None]  # climb over each top
-                depth = np.where((radial < need) & (vertical < need), np.minimum(side, over), 0.0)
-                k = np.argmax(depth, axis=1)
-                rows = np.flatnonzero(depth[np.arange(pts.shape[0]), k] > 1e-9)
-                c = k[rows]
-                up = over[rows, c] < side[rows, c]
-                pts[rows[up], 2] += over[rows[up], c[up]]
-                rows, c = rows[~up], c[~up]
-                d = pts[rows, :2] - np.stack([self._cyl.cx[c], self._cyl.cy[c]], axis=1)
-                norm = np.hypot(d[:, 0], d[:, 1])[:, None]
-                d = np.where(norm > _EPS, d / np.maximum(norm, _EPS), [1.0, 0.0])  # on the axis: any way out
-                pts[rows, :2] += side[rows, c][:, None] * d
-                moved |= bool(up.any()) or rows.size > 0
+            if push_out_of_cylinders(pts, self._cyl, self._inflate + slack):
+                moved = True
                 pts[:, 0], pts[:, 1] = terrain.clamp(pts[:, 0], pts[:, 1])
             row, col = terrain.cell_index(pts[:, 0], pts[:, 1])
             lo = self._ground_hi[row, col] + zmin + slack
