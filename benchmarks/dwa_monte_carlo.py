@@ -1,11 +1,17 @@
-"""Monte-Carlo check of the DWA local planner on paper case 3 with random moving spheres.
+"""Monte-Carlo check of the DWA on `default` and the paper cases with random moving spheres, before and after.
 
-One global path is planned once (ACOSRA_R, seed 1). Each run adds 1-4 spheres (radius 10-40 m,
-speed up to 8 m/s, back-and-forth or straight-line motion) placed so that each would sit on the
-global path at the moment the unobstructed UAV gets there, give or take a few seconds. Reported:
-goal-reached rate, collisions, the distribution of the minimum clearance, and ms per control step.
+For each case one global path is planned with the current ACOSRA_R defaults (N = 500, T = 200, seed 1), as
+`uavplan fly` does. Flight 0 of a case has no moving sphere; each further flight adds 1-4 spheres (radius
+10-40 m, speed up to 8 m/s, back-and-forth or straight-line motion) placed so that each would sit on the
+global path at the moment the unobstructed UAV gets there, give or take a few seconds. The same paths and
+spheres are flown by two versions of the package in the same run, each in its own subprocess: the baseline
+(``--baseline-src``, e.g. main's src) and this checkout. Reported per case and in all: flights
+that reached the goal, flights with a contact (inside a cylinder, a sphere or the ground), the minimum
+clearance to the spheres and the ms per control step; the exit status is 0 when every flight of this checkout
+reaches the goal without contact.
 
-    UAVPLAN_DATA_DIR=/work/shared/data .venv/bin/python benchmarks/dwa_monte_carlo.py --runs 200 --jobs 2
+    UAVPLAN_DATA_DIR=/work/shared/data nice -n 5 .venv/bin/python benchmarks/dwa_monte_carlo.py \
+        --baseline-src /work/main/src --runs 4 --jobs 2
 """
 
 from __future__ import annotations
@@ -15,34 +21,35 @@ import json
 import math
 import multiprocessing as mp
 import os
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from uavplan.local import DwaParams, GlobalPath, MovingObstacles, MovingSphere, global_path_for, simulate
-from uavplan.scenario import Scenario, resolve_scenario
-
+PAPER_CASES = ",".join(["default"] + [f"paper:{i}" for i in range(1, 10)])
 _STATE: dict[str, Any] = {}
 
 
-def arrival_times(scenario: Scenario, path: GlobalPath, params: DwaParams) -> tuple[np.ndarray, np.ndarray]:
+# ------------------------------------------------------------------------------------------ the encounters
+def arrival_times(scenario: Any, path: Any) -> tuple[np.ndarray, np.ndarray]:
     """(arc length, time) at which the UAV, flying without moving obstacles, passes each point of the path."""
-    flight = simulate(scenario, path, params=params)
-    log = flight.log
+    from uavplan.local import simulate
+
+    log = simulate(scenario, path).log
     d = np.linalg.norm(log.pos[:, None, :] - path.points[None], axis=-1)
     s = np.maximum.accumulate(path.s[np.argmin(d, axis=1)])
     return s, log.t
 
 
-def random_spheres(
-    rng: np.random.Generator, path: GlobalPath, s_of_t: tuple[np.ndarray, np.ndarray]
-) -> list[MovingSphere]:
+def random_spheres(rng: np.random.Generator, path: Any, s_of_t: tuple[np.ndarray, np.ndarray]) -> list[dict[str, Any]]:
     """1-4 spheres, each on the global path (within a third of its radius) when the UAV is there ± 3 s."""
     s_log, t_log = s_of_t
     start = path.start
-    spheres: list[MovingSphere] = []
+    spheres: list[dict[str, Any]] = []
     for i in range(int(rng.integers(1, 5))):
         for _ in range(100):
             radius = float(rng.uniform(10.0, 40.0))
@@ -51,8 +58,7 @@ def random_spheres(
             q = path.point_at(s_star) + rng.uniform(-1.0, 1.0, 3) * radius / 3.0
             direction = rng.normal(size=3) * np.array([1.0, 1.0, 0.5])
             direction /= np.linalg.norm(direction)
-            speed = float(rng.uniform(1.0, 8.0))
-            vel = direction * speed
+            vel = direction * float(rng.uniform(1.0, 8.0))
             if rng.random() < 0.5:
                 period: float | None = float(rng.uniform(30.0, 120.0))
                 w = 2.0 * math.pi / period
@@ -63,113 +69,183 @@ def random_spheres(
             # Not on top of the UAV at the start (it has to be able to take off).
             if np.linalg.norm(centre - start) > radius + 30.0:
                 break
-        spheres.append(MovingSphere(tuple(centre), radius, tuple(vel), period, f"M{i + 1}"))  # type: ignore[arg-type]
+        spheres.append(
+            {
+                "center": centre.tolist(),
+                "radius": radius,
+                "velocity": vel.tolist(),
+                "period": period,
+                "name": f"M{i + 1}",
+            }
+        )
     return spheres
 
 
+def encounters(cases: list[str], runs: int, seed: int, plan_seed: int, plan: str | None) -> list[dict[str, Any]]:
+    """Every flight to fly: case, run, the global path's vertices and the spheres."""
+    from uavplan.local import global_path_for
+    from uavplan.scenario import resolve_scenario
+
+    flights = []
+    for c, name in enumerate(cases):
+        tic = time.perf_counter()
+        sc = resolve_scenario(name)
+        path = global_path_for(sc, plan, seed=plan_seed)
+        s_of_t = arrival_times(sc, path)
+        print(
+            f"{name}: global path {path.length:.0f} m, unobstructed flight {s_of_t[1][-1]:.0f} s "
+            f"({time.perf_counter() - tic:.1f} s)",
+            flush=True,
+        )
+        vertices = path.vertices.tolist()
+        for run in range(runs + 1):
+            rng = np.random.default_rng([seed, c, run])
+            spheres = random_spheres(rng, path, s_of_t) if run else []
+            flights.append({"case": name, "run": run, "vertices": vertices, "spheres": spheres})
+    return flights
+
+
+# ------------------------------------------------------------------------------------------ the worker
 def _init(state: dict[str, Any]) -> None:
     _STATE.update(state)
 
 
-def one_run(run: int) -> dict[str, Any]:
-    """Simulate run number ``run`` (its spheres come from the seed sequence (seed, run))."""
-    sc, path, params, s_of_t, seed = (_STATE[k] for k in ("scenario", "path", "params", "s_of_t", "seed"))
-    rng = np.random.default_rng([seed, run])
-    spheres = random_spheres(rng, path, s_of_t)
-    flight = simulate(sc, path, MovingObstacles(spheres), params=params)
+def fly_one(i: int) -> dict[str, Any]:
+    """Fly flight number i of the worker's list with the package on this process's path."""
+    from uavplan.local import GlobalPath, MovingObstacles, MovingSphere, simulate
+    from uavplan.scenario import resolve_scenario
+
+    job = _STATE["flights"][i]
+    sc = resolve_scenario(job["case"])
+    spheres = [
+        MovingSphere(tuple(s["center"]), s["radius"], tuple(s["velocity"]), s["period"], s["name"])
+        for s in job["spheres"]
+    ]
+    flight = simulate(sc, GlobalPath(np.asarray(job["vertices"])), MovingObstacles(spheres))
     m = flight.metrics
     moving = [v for v in m["min_clearance_m"]["moving"].values() if v is not None]
     return {
-        "run": run,
+        "case": job["case"],
+        "run": job["run"],
         "spheres": len(spheres),
         "reached": m["reached_goal"],
-        "time_s": m["time_s"],
+        "final_distance": m["final_distance_to_goal_m"],
         "collisions": m["collisions"],
-        "min_moving_clearance": min(moving),
-        "min_static_clearance": min(v for v in m["min_clearance_m"]["static"] if v is not None),
-        "max_deviation": m["max_deviation_m"],
-        "brake_steps": m["brake_steps"],
-        "emergency_steps": m["emergency_tier_steps"],
-        "no_feasible_steps": m["steps_without_feasible_sample"],
-        "ms_mean": m["ms_per_step"]["mean"],
+        "min_moving_clearance": min(moving) if moving else None,
+        "min_clearance": m["min_clearance_m"]["overall"],
+        "time_s": m["time_s"],
         "steps": m["steps"],
-        "obstacles": [s.to_dict() for s in spheres],
+        "ms_mean": m["ms_per_step"]["mean"],
     }
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=200)
-    ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--seed", type=int, default=2024, help="seed of the random obstacles")
-    ap.add_argument("--plan-seed", type=int, default=1, help="seed of the global ACOSRA_R plan")
-    ap.add_argument("--scenario", default="paper:3")
-    ap.add_argument("--dem", default=None)
-    ap.add_argument("--plan", default=None, help="result.json with the global path (else planned here)")
-    ap.add_argument("--json", default=None, help="write every run's record to this file")
-    args = ap.parse_args(argv)
+def worker(flights_file: str, jobs: int, out: str) -> int:
+    """Fly every flight of ``flights_file`` and write the records to ``out`` (JSON)."""
+    from uavplan.local import dwa
 
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    sc = resolve_scenario(args.scenario, dem=args.dem)
-    tic = time.perf_counter()
-    path = global_path_for(sc, args.plan, seed=args.plan_seed)
-    params = DwaParams()
-    s_of_t = arrival_times(sc, path, params)
-    print(
-        f"global path {path.length:.1f} m planned/loaded in {time.perf_counter() - tic:.1f} s; "
-        f"unobstructed flight {s_of_t[1][-1]:.1f} s",
-        flush=True,
-    )
-    state = {"scenario": sc, "path": path, "params": params, "s_of_t": s_of_t, "seed": args.seed}
-    tic = time.perf_counter()
-    if args.jobs > 1:
-        with mp.get_context("fork").Pool(args.jobs, initializer=_init, initargs=(state,)) as pool:
-            rows = pool.map(one_run, range(args.runs), chunksize=1)
+    flights = json.loads(Path(flights_file).read_text(encoding="utf-8"))
+    state = {"flights": flights}
+    if jobs > 1:
+        with mp.get_context("fork").Pool(jobs, initializer=_init, initargs=(state,)) as pool:
+            rows = pool.map(fly_one, range(len(flights)), chunksize=1)
     else:
         _init(state)
-        rows = [one_run(r) for r in range(args.runs)]
-    wall = time.perf_counter() - tic
+        rows = [fly_one(i) for i in range(len(flights))]
+    Path(out).write_text(json.dumps({"package": dwa.__file__, "rows": rows}), encoding="utf-8")
+    return 0
 
-    reached = np.array([r["reached"] for r in rows])
-    collisions = np.array([r["collisions"] for r in rows])
-    clear = np.array([r["min_moving_clearance"] for r in rows])
-    steps = np.array([r["steps"] for r in rows])
-    ms = np.array([r["ms_mean"] for r in rows])
+
+# ------------------------------------------------------------------------------------------ the report
+def run_version(src: str, flights_file: str, jobs: int, tmp: str, label: str) -> tuple[list[dict[str, Any]], float]:
+    """Fly the flights with the package under ``src`` in a subprocess; its records and wall time."""
+    out = os.path.join(tmp, f"{label}.json")
+    env = {**os.environ, "PYTHONPATH": src, "OPENBLAS_NUM_THREADS": "1"}
+    cmd = [sys.executable, os.path.abspath(__file__), "--worker", flights_file, "--jobs", str(jobs), "--out", out]
+    tic = time.perf_counter()
+    subprocess.run(cmd, env=env, check=True)
+    wall = time.perf_counter() - tic
+    data = json.loads(Path(out).read_text(encoding="utf-8"))
+    package = os.path.realpath(data["package"])
+    if not package.startswith(os.path.realpath(src)):
+        raise SystemExit(f"{label}: the subprocess imported {package}, not the DWA under {src}")
+    return data["rows"], wall
+
+
+def summary(rows: list[dict[str, Any]]) -> str:
+    """'reached r/n, contact c' of a group of flights."""
+    reached = sum(r["reached"] for r in rows)
+    contact = sum(r["collisions"] > 0 for r in rows)
+    return f"{reached:3d}/{len(rows):<3d} {contact:3d}"
+
+
+def report(cases: list[str], before: list[dict[str, Any]], after: list[dict[str, Any]]) -> None:
+    """Per case and in all: reached and contact counts before and after, and what failed."""
+    print(f"\n{'case':10s} {'flights':>7s} | {'before: reached contact':>24s} | {'after: reached contact':>23s}")
+    for name in [*cases, "all"]:
+        b = [r for r in before if name in (r["case"], "all")]
+        a = [r for r in after if name in (r["case"], "all")]
+        print(f"{name:10s} {len(a):7d} | {summary(b):>24s} | {summary(a):>23s}")
+    for label, rows in (("before", before), ("after", after)):
+        bad = []
+        for r in rows:
+            why = (["contact"] if r["collisions"] else []) + (
+                [] if r["reached"] else [f"{r['final_distance']:.0f} m short"]
+            )
+            if why:
+                bad.append(f"{r['case']} #{r['run']} ({', '.join(why)})")
+        print(f"{label}: failing flights: {', '.join(bad) or 'none'}")
+    ms = {}
+    for label, rows in (("before", before), ("after", after)):
+        steps = np.array([r["steps"] for r in rows])
+        ms[label] = float(np.average([r["ms_mean"] for r in rows], weights=np.maximum(steps, 1)))
+    for label, rows in (("before", before), ("after", after)):
+        clear = np.array([r["min_moving_clearance"] for r in rows if r["min_moving_clearance"] is not None])
+        times = np.array([r["time_s"] for r in rows])
+        pct = np.percentile(clear, [0, 5, 50]) if clear.size else [math.nan] * 3
+        print(
+            f"{label}: min clearance to moving spheres (m) min {pct[0]:.2f}, p5 {pct[1]:.2f}, median {pct[2]:.2f}; "
+            f"flight time median {np.median(times):.1f} s, max {times.max():.1f} s; "
+            f"ms per control step {ms[label]:.2f}"
+        )
+    # The two versions fly one after the other: on a busy machine the ratio carries the load's drift too.
+    print(f"ms per control step, after / before: {ms['after'] / ms['before']:.2f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--runs", type=int, default=4, help="flights with moving spheres per case (plus one without)")
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=2024, help="seed of the random obstacles")
+    ap.add_argument("--plan-seed", type=int, default=1, help="seed of the global ACOSRA_R plans")
+    ap.add_argument("--scenario", default=PAPER_CASES, help="comma-separated cases")
+    ap.add_argument("--plan", default=None, help="result.json with the global path (one case only)")
+    ap.add_argument("--baseline-src", required=True, help="src folder of the version to compare against")
+    ap.add_argument("--json", default=None, help="write every flight's records, before and after, to this file")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--out", default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        return worker(args.worker, args.jobs, args.out)
+
+    cases = [c.strip() for c in args.scenario.split(",") if c.strip()]
+    if args.plan and len(cases) != 1:
+        ap.error("--plan needs exactly one --scenario")
+    here = str(Path(__file__).resolve().parents[1] / "src")
+    tic = time.perf_counter()
+    flights = encounters(cases, args.runs, args.seed, args.plan_seed, args.plan)
     print(
-        f"runs {args.runs} ({wall:.0f} s wall, {args.jobs} job(s)); spheres per run "
-        f"{np.mean([r['spheres'] for r in rows]):.2f} on average"
+        f"{len(flights)} flights ({args.runs} with spheres + 1 without per case) in {time.perf_counter() - tic:.0f} s"
     )
-    print(f"goal reached      {reached.sum()}/{args.runs} ({100 * reached.mean():.1f} %)")
-    print(f"collision runs    {(collisions > 0).sum()} (colliding steps in all: {collisions.sum()})")
-    pct = np.percentile(clear, [0, 1, 5, 25, 50])
-    print(
-        "min clearance to moving spheres (m): min {:.2f}, p1 {:.2f}, p5 {:.2f}, p25 {:.2f}, median {:.2f}".format(*pct)
-    )
-    print(f"min clearance to static cylinders (m): {min(r['min_static_clearance'] for r in rows):.2f}")
-    print(
-        f"max deviation from the global path (m): median {np.median([r['max_deviation'] for r in rows]):.1f}, "
-        f"max {max(r['max_deviation'] for r in rows):.1f}"
-    )
-    print(
-        f"runs with emergency steps (band/corridor relaxed) {sum(r['emergency_steps'] > 0 for r in rows)}, "
-        f"runs leaving the corridor {sum(r['max_deviation'] > params.corridor for r in rows)}"
-    )
-    print(
-        f"runs with brake steps {sum(r['brake_steps'] > 0 for r in rows)}, "
-        f"with steps lacking a feasible sample {sum(r['no_feasible_steps'] > 0 for r in rows)}"
-    )
-    print(
-        f"flight time (s): median {np.median([r['time_s'] for r in rows]):.1f}, "
-        f"max {max(r['time_s'] for r in rows):.1f}"
-    )
-    print(f"ms per control step: mean {np.average(ms, weights=steps):.2f} (per-run means: max {ms.max():.2f})")
-    bad = [r["run"] for r in rows if not r["reached"] or r["collisions"]]
-    if bad:
-        print(f"runs failing (not reached or colliding): {bad}")
+    with tempfile.TemporaryDirectory() as tmp:
+        flights_file = os.path.join(tmp, "flights.json")
+        Path(flights_file).write_text(json.dumps(flights), encoding="utf-8")
+        before, wall_b = run_version(args.baseline_src, flights_file, args.jobs, tmp, "before")
+        after, wall_a = run_version(here, flights_file, args.jobs, tmp, "after")
+    print(f"flown before ({args.baseline_src}) in {wall_b:.0f} s, after ({here}) in {wall_a:.0f} s, {args.jobs} job(s)")
+    report(cases, before, after)
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(rows, fh, indent=1)
-    ok = not collisions.any() and reached.mean() >= 0.95
+        Path(args.json).write_text(json.dumps({"before": before, "after": after}, indent=1), encoding="utf-8")
+    ok = all(r["reached"] and not r["collisions"] for r in after)
     return 0 if ok else 1
 
 
