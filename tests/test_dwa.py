@@ -36,7 +36,7 @@ from uavplan.local import (
 )
 from uavplan.local.plots import animate_flight, choose_moments
 from uavplan.planner import plan_path, write_plan
-from uavplan.scenario import Scenario, default_scenario
+from uavplan.scenario import Scenario, default_scenario, resolve_scenario
 from uavplan.terrain import Terrain
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "moving_case3.toml"
@@ -172,6 +172,21 @@ def test_a_global_path_under_the_band_is_flown_to_the_goal():
     ref = flight.reference.points
     assert above_ground(sc.terrain, ref).min() >= sc.altitude[0] + flight.params.reference_slack - 1e-6
     assert cylinder_clearance(ref, sc.obstacles).min() >= sc.cost.uav_size + sc.safety.obstacle_margin
+
+
+def test_table8_flight_on_paper3(paper_dem: Path):
+    # README's Table 8 / Fig. 11 run (uavplan fly --scenario paper:3 --moving examples/moving_case3.toml), pinned so
+    # that a change to the DWA's paper-case output shows. The paper-mode path rises to 212 m above the ground
+    # between waypoints (the paper checks the band at the waypoints only); the DWA follows it lowered into the band
+    # (17.0 m at most). Before that (f7b0584) the flight took 110.1 s with 172 steps lacking a feasible sample.
+    sc = resolve_scenario("paper:3", dem=paper_dem)
+    flight = simulate(sc, global_path_for(sc, seed=1), load_moving_file(EXAMPLE))
+    m = flight.metrics
+    assert m["reached_goal"] and m["collisions"] == 0 and m["brake_steps"] == 0
+    assert m["steps"] == 1034
+    assert m["steps_without_feasible_sample"] == 17
+    assert m["reference_shift_m"] == pytest.approx(16.98, abs=0.01)
+    assert min(m["min_clearance_m"]["moving"].values()) > 100.0  # the spheres never come near this path
 
 
 def test_a_path_the_dwa_can_hold_is_followed_as_it_is():
