@@ -60,7 +60,7 @@ class DwaParams:
     grid: int = 9  #: lattice points per axis of the window's box
     shell: int = 64  #: extra full-acceleration directions
     lookahead: float = 30.0  #: carrot distance along the global path
-    corridor: float = 60.0  #: hard limit on the distance from the global path
+    corridor: float = 60.0  #: hard limit on the distance from the reference (the global path, moved if need be)
     sense: float = 100.0  #: sensing range for moving spheres (surface distance)
     prediction: Literal["constant_velocity", "model"] = "constant_velocity"
     static_margin: float = 2.0  #: beyond radius + UAV size
@@ -184,7 +184,6 @@ class DwaPlanner:
         # the horizon check, else moved inside. A path on (or across) a constraint's edge, e.g. a polyline whose
         # band is checked only at its waypoints, would otherwise pull the UAV onto that edge, where the carrot's
         # pull and the constraint's push leave hovering the cheapest admissible command.
-        self.global_path = path
         self.path = self._holdable(path)
 
     def _holdable(self, path: GlobalPath) -> GlobalPath:
