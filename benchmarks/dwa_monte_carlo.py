@@ -219,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plan-seed", type=int, default=1, help="seed of the global ACOSRA_R plans")
     ap.add_argument("--scenario", default=PAPER_CASES, help="comma-separated cases")
     ap.add_argument("--plan", default=None, help="result.json with the global path (one case only)")
-    ap.add_argument("--baseline-src", required=True, help="src folder of the version to compare against")
+    ap.add_argument("--baseline-src", help="src folder of the version to compare against (required)")
     ap.add_argument("--json", default=None, help="write every flight's records, before and after, to this file")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--out", default=None, help=argparse.SUPPRESS)
@@ -227,6 +227,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.worker:
         return worker(args.worker, args.jobs, args.out)
 
+    if not args.baseline_src:
+        ap.error("--baseline-src is required (e.g. main's src folder)")
     cases = [c.strip() for c in args.scenario.split(",") if c.strip()]
     if args.plan and len(cases) != 1:
         ap.error("--plan needs exactly one --scenario")
