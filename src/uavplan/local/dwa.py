@@ -1,9 +1,11 @@
 """3-D dynamic window approach following a global path (paper §4.3, Alg. 3).
 
-Each control step:
+The path followed is the *reference*: the global path, moved ``reference_slack`` metres inside the altitude
+band and out of the grown static cylinders where it comes closer (:meth:`DwaPlanner._holdable`), so that the
+carrot and the corridor never pull the UAV onto a constraint's edge. Each control step:
 
-1. progress: the nearest point of the global path (searched near the previous one) and the sub-goal,
-   a carrot point ``lookahead`` metres further along the path (the goal itself near the end);
+1. progress: the nearest point of the reference up to 30 m ahead of the previous one (never back) and the
+   sub-goal, a carrot point ``lookahead`` metres further along it (the goal itself near the end);
 2. the dynamic window: velocities reachable within one step (|u - v| <= a_max dt) and allowed
    (|u| <= v_max), sampled on a lattice plus full-acceleration directions (:func:`sample_window`);
 3. every sample is rolled out over ``horizon`` seconds at once, as an (S, K, 3) array: constant
@@ -37,7 +39,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import above_ground, cylinder_gaps
+from ..geometry import above_ground, cylinder_gaps, push_out_of_cylinders
 from ..limits import check_rollout_points
 from ..scenario import Scenario
 from .dynamics import UavLimits, brake_command, sample_window
@@ -58,7 +60,7 @@ class DwaParams:
     grid: int = 9  #: lattice points per axis of the window's box
     shell: int = 64  #: extra full-acceleration directions
     lookahead: float = 30.0  #: carrot distance along the global path
-    corridor: float = 60.0  #: hard limit on the distance from the global path
+    corridor: float = 60.0  #: hard limit on the distance from the reference (the global path, moved if need be)
     sense: float = 100.0  #: sensing range for moving spheres (surface distance)
     prediction: Literal["constant_velocity", "model"] = "constant_velocity"
     static_margin: float = 2.0  #: beyond radius + UAV size
@@ -77,6 +79,9 @@ class DwaParams:
     w_band: float = 0.0  #: off by default: the global path may itself run near a band edge
     approach_decel: float = 0.5  #: fraction of a_max used to plan the stop at the goal
     goal_tolerance: float = 2.0
+    #: the reference followed is the global path moved at least this far inside the hard constraints where it
+    #: comes closer (band, inflated cylinders); 0 moves only the points that break them
+    reference_slack: float = 3.0
 
     def __post_init__(self) -> None:
         positive = ("horizon", "check_step", "lookahead", "corridor", "goal_tolerance", "approach_decel")
@@ -84,7 +89,7 @@ class DwaParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise FlightParameterError(f"{name} must be a positive number, got {value:g}")
-        for name in ("sense", "static_margin", "moving_margin", "moving_margin_rate"):
+        for name in ("sense", "static_margin", "moving_margin", "moving_margin_rate", "reference_slack"):
             value = getattr(self, name)
             if not value >= 0:
                 raise FlightParameterError(f"{name} must be >= 0, got {value:g}")
@@ -175,11 +180,43 @@ class DwaPlanner:
         # Likewise the corridor, checked only every ``stride`` points: the distance to the path is 1-Lipschitz.
         corridor_gap = float(np.max(np.diff(np.concatenate([[0.0], tau[self._corridor_idx]]))))
         self._corridor_slack = 0.5 * lim.max_speed * corridor_gap
+        # The reference actually followed (carrot, corridor, path cost): the global path where a UAV on it passes
+        # the horizon check, else moved inside. A path on (or across) a constraint's edge, e.g. a polyline whose
+        # band is checked only at its waypoints, would otherwise pull the UAV onto that edge, where the carrot's
+        # pull and the constraint's push leave hovering the cheapest admissible command.
+        self.path = self._holdable(path)
+
+    def _holdable(self, path: GlobalPath) -> GlobalPath:
+        """The global path moved ``reference_slack`` inside the band and the grown cylinders where it comes closer.
+
+        Out of (or over) the cylinders, then up or down into the band as the horizon check sees it (the ground
+        envelopes); twice, as each move can undo the other. Returns ``path`` itself when nothing moves.
+        """
+        sc, slack = self.scenario, self.params.reference_slack
+        terrain = sc.terrain
+        pts = path.points.copy()
+        zmin, zmax = sc.altitude
+        moved = False
+        for _ in range(2):
+            if push_out_of_cylinders(pts, self._cyl, self._inflate + slack):
+                moved = True
+                pts[:, 0], pts[:, 1] = terrain.clamp(pts[:, 0], pts[:, 1])
+            row, col = terrain.cell_index(pts[:, 0], pts[:, 1])
+            lo = self._ground_hi[row, col] + zmin + slack
+            hi = self._ground_lo[row, col] + zmax - slack
+            z = np.where(lo <= hi, np.clip(pts[:, 2], lo, hi), 0.5 * (lo + hi))
+            moved |= bool(np.any(z != pts[:, 2]))
+            pts[:, 2] = z
+        if not moved:
+            return path
+        return GlobalPath(pts, path.spacing, max(path.tolerance, 1.0), loop_gap=0.0)
 
     # ------------------------------------------------------------------ progress along the path
     def update_progress(self, p: FloatArray) -> float:
-        """Advance the arc-length progress to the nearest path point near the previous one."""
-        self.s, _ = self.path.closest(p, self.s - 10.0, self.s + 30.0)
+        """Advance the arc-length progress to the nearest path point up to 30 m ahead (it never goes back)."""
+        # Never back: where the path doubles back on itself (a hairpin, a spur) both legs are equally near, and
+        # stepping back onto the first leg turns the carrot round, again and again at the hairpin's tip.
+        self.s, _ = self.path.closest(p, self.s, self.s + 30.0)
         return self.s
 
     def carrot(self) -> FloatArray:
