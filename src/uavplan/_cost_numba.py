@@ -313,3 +313,123 @@ def cost_terms(
         out[1, i] = threat
         out[2, i] = altitude
         out[3, i] = smooth
+
+
+_GOLDEN = 0.6180339887498949
+
+
+@njit(cache=True)
+def _point_depth(x0, y0, z0, dx, dy, dz, t, cx, cy, base, top, radius):
+    """Distance to the solid's surface of the segment's point at t (negative outside the disc)."""
+    ex = x0 + t * dx - cx
+    ey = y0 + t * dy - cy
+    z = z0 + t * dz
+    return min(radius - math.hypot(ex, ey), min(z - base, top - z))
+
+
+@njit(cache=True)
+def solid_depth(x0, y0, z0, dx, dy, dz, cx, cy, base, top, radius, steps, floor):
+    """``geometry.segments_solid_depth`` for one segment and solid: 0 when it does not meet it, else the depth
+    of its deepest point (at least ``floor``), by the same golden-section search."""
+    a = dx * dx + dy * dy
+    d = _band_approach(x0, y0, z0, dx, dy, dz, a, cx, cy, base, top)
+    if d < 0.0 or d > radius:
+        return 0.0
+    if dz == 0.0:
+        lo = 0.0
+        hi = 1.0
+    else:
+        ta = (base - z0) / dz
+        tb = (top - z0) / dz
+        lo = max(0.0, min(ta, tb))
+        hi = min(1.0, max(ta, tb))
+    best = max(
+        _point_depth(x0, y0, z0, dx, dy, dz, lo, cx, cy, base, top, radius),
+        _point_depth(x0, y0, z0, dx, dy, dz, hi, cx, cy, base, top, radius),
+    )
+    left = lo
+    right = hi
+    for _ in range(steps):
+        m1 = right - _GOLDEN * (right - left)
+        m2 = left + _GOLDEN * (right - left)
+        d1 = _point_depth(x0, y0, z0, dx, dy, dz, m1, cx, cy, base, top, radius)
+        d2 = _point_depth(x0, y0, z0, dx, dy, dz, m2, cx, cy, base, top, radius)
+        best = max(best, max(d1, d2))
+        if d1 >= d2:
+            right = m2
+        else:
+            left = m1
+    return max(best, floor)
+
+
+@njit(cache=True)
+def violation_terms(
+    w, start, goal, elev, cyl, solids, zmin, zmax, clear_lo, clear_hi, cell, shift, env_hi, env_lo, steps, floor,
+    out,
+):  # fmt: skip
+    """Fill out[0..2, i] with how far path i is from feasible: depth into the solids, shortfall below, excess above.
+
+    Zero exactly where :func:`cost_terms` gives a finite cost. ``solids`` (K, 5: cx, cy, base, top, radius) are
+    the keep-out solids (the paper's R + D cylinders without a margin); a segment that meets one of the R + D
+    cylinders in ``cyl`` but (by rounding) not its keep-out solid counts ``floor``. Below: the waypoints under the
+    band and the segments under ``clear_lo``; above: the waypoints over the band and the segments over
+    ``clear_hi`` (each segment by its worst cell).
+    """
+    profile = clear_lo > -math.inf or clear_hi < math.inf
+    m, n = w.shape[0], w.shape[1]
+    npts = n + 2
+    k = cyl.shape[0]
+    ks = solids.shape[0]
+    px = np.empty(npts)
+    py = np.empty(npts)
+    pz = np.empty(npts)
+    for i in range(m):
+        below = 0.0
+        above = 0.0
+        px[0] = start[0]
+        py[0] = start[1]
+        pz[0] = start[2] + _ground(elev, start[0], start[1], cell, shift)
+        for j in range(n):
+            px[j + 1] = w[i, j, 0]
+            py[j + 1] = w[i, j, 1]
+            zr = w[i, j, 2]
+            pz[j + 1] = zr + _ground(elev, px[j + 1], py[j + 1], cell, shift)
+            if zr < zmin:
+                below += zmin - zr
+            elif zr > zmax:
+                above += zr - zmax
+        px[npts - 1] = goal[0]
+        py[npts - 1] = goal[1]
+        pz[npts - 1] = goal[2] + _ground(elev, goal[0], goal[1], cell, shift)
+        depth = 0.0
+        for s in range(npts - 1):
+            dx = px[s + 1] - px[s]
+            dy = py[s + 1] - py[s]
+            dz = pz[s + 1] - pz[s]
+            a = dx * dx + dy * dy
+            for c in range(ks):
+                got = solid_depth(
+                    px[s], py[s], pz[s], dx, dy, dz, solids[c, 0], solids[c, 1], solids[c, 2], solids[c, 3],
+                    solids[c, 4], steps, floor,
+                )  # fmt: skip
+                if got == 0.0 and c < k:
+                    d = _band_approach(px[s], py[s], pz[s], dx, dy, dz, a, cyl[c, 0], cyl[c, 1], cyl[c, 2], cyl[c, 3])
+                    if d >= 0.0 and d <= cyl[c, 4]:
+                        got = floor
+                depth += got
+            if profile:
+                ok = segment_clear(
+                    elev, env_hi, env_lo, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
+                    clear_lo, clear_hi,
+                )  # fmt: skip
+                if not ok:
+                    low, high = segment_ground_profile(
+                        elev, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift
+                    )
+                    if low < clear_lo:
+                        below += clear_lo - low
+                    if high > clear_hi:
+                        above += high - clear_hi
+        out[0, i] = depth
+        out[1, i] = below
+        out[2, i] = above

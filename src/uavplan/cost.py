@@ -233,6 +233,107 @@ def _combine(terms: FloatArray, weights: FloatArray) -> CostBreakdown:
 
 
 # ----------------------------------------------------------------------------------------------
+# how far a path is from feasible
+
+VIOLATION_TERMS = ("keep_out", "below", "above")
+
+
+@dataclass(frozen=True)
+class Violation:
+    """How far each of m paths is from feasible (arrays of shape (m,), 0 exactly where the cost is finite).
+
+    ``keep_out``: the depths (m) by which the segments enter the keep-out solids (margin included), summed over
+    segments and solids; ``below``: metres under the altitude band at the waypoints plus, per segment, under the
+    ground clearance; ``above``: the same over the band and over the maximum altitude.
+    """
+
+    keep_out: FloatArray
+    below: FloatArray
+    above: FloatArray
+
+    @property
+    def total(self) -> FloatArray:
+        """The sum of the three (the measure the feasibility rules rank infeasible paths by)."""
+        return np.asarray(self.keep_out + self.below + self.above)
+
+
+def path_violation(
+    scenario: Scenario, waypoints: FloatArray, *, backend: Backend = "auto", check: bool = True
+) -> Violation:
+    """The violation measure of m paths given as interior waypoints (m, n, 3), z above ground, as in
+    :func:`evaluate_paths`: zero exactly for the paths it calls feasible."""
+    w = np.asarray(waypoints, dtype=np.float64)
+    if w.ndim == 2:
+        w = w[None]
+    if w.ndim != 3 or w.shape[2] != 3:
+        raise ValueError(f"waypoints must have shape (m, n, 3), got {w.shape}")
+    if check and w.size:
+        scenario.terrain.check_on_map(w[..., 0], w[..., 1], what="waypoint")
+    model = _Model.of(scenario)
+    solids = scenario.keep_out()
+    module = kernel_module()
+    if backend == "numba" and module is None:
+        raise RuntimeError("numba backend requested but numba is not importable")
+    if backend != "numpy" and module is not None:
+        out = np.empty((3, w.shape[0]))
+        rows = np.stack([solids.cx, solids.cy, solids.base, solids.top, solids.radius], axis=1).reshape(-1, 5)
+        module.violation_terms(
+            np.ascontiguousarray(w),
+            model.start,
+            model.goal,
+            model.elevation,
+            model.cyl,
+            np.ascontiguousarray(rows),
+            model.zmin,
+            model.zmax,
+            model.clear_lo,
+            model.clear_hi,
+            model.terrain.cell,
+            model.terrain.cell_shift,
+            *_envelopes_for(module.cost_terms, model),
+            geometry.DEPTH_STEPS,
+            geometry.DEPTH_FLOOR,
+            out,
+        )
+        return Violation(*out)
+    return Violation(*_violation_numpy(model, solids, w))
+
+
+def _violation_numpy(model: _Model, solids: Cylinders, w: FloatArray) -> FloatArray:
+    """The reference of ``_cost_numba.violation_terms``: (3, m) keep-out depth, below, above."""
+    m, n = w.shape[0], w.shape[1]
+    pts = np.empty((m, n + 2, 3))
+    pts[:, 0] = model.start
+    pts[:, 1:-1] = w
+    pts[:, -1] = model.goal
+    pts = geometry.absolute(model.terrain, pts)
+    zrel = w[..., 2]
+    below = np.maximum(model.zmin - zrel, 0.0).sum(axis=1)
+    above = np.maximum(zrel - model.zmax, 0.0).sum(axis=1)
+    depth = geometry.segments_solid_depth(solids, pts[:, :-1], pts[:, 1:])  # (m, n + 1, K)
+    if model.cyl.shape[0]:
+        # a segment meeting an R + D cylinder is infeasible even where rounding keeps it off the keep-out solid
+        depth = np.where((depth == 0.0) & _hits_each(model.cyl, pts[:, :-1], pts[:, 1:]), geometry.DEPTH_FLOOR, depth)
+    keep_out = depth.sum(axis=(1, 2))
+    if model.clear_lo > -np.inf or model.clear_hi < np.inf:
+        low, high = geometry.segment_ground_profile(
+            model.terrain, pts[:, :-1].reshape(-1, 3), pts[:, 1:].reshape(-1, 3)
+        )
+        below = below + np.maximum(model.clear_lo - low, 0.0).reshape(m, n + 1).sum(axis=1)
+        above = above + np.maximum(high - model.clear_hi, 0.0).reshape(m, n + 1).sum(axis=1)
+    return np.stack([keep_out, below, above])
+
+
+def _hits_each(cyl: FloatArray, p0: FloatArray, p1: FloatArray) -> NDArray[np.bool_]:
+    """(..., K) True where the segment meets the R + D cylinder k of the kernel's ``cyl`` rows (the cost's test)."""
+    s = p1 - p0
+    x0, y0, z0 = (p0[..., i, None] for i in range(3))
+    sx, sy, sz = (s[..., i, None] for i in range(3))
+    in_band, d = geometry.segment_band_approach(x0, y0, z0, sx, sy, sz, cyl[:, 0], cyl[:, 1], cyl[:, 2], cyl[:, 3])
+    return np.asarray(in_band & (d <= cyl[:, 4]))
+
+
+# ----------------------------------------------------------------------------------------------
 # numpy backend
 
 _CHUNK = 4096

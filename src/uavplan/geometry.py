@@ -182,6 +182,56 @@ def segments_hit_cylinders(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> Bool
     return np.asarray((in_band & (d <= cyl.radius)).any(axis=-1))
 
 
+#: Golden-section steps of :func:`segments_solid_depth` (the bracket shrinks to 0.618^40 ≈ 4e-9 of the segment).
+DEPTH_STEPS = 40
+#: The depth given to a segment that meets a solid only on its surface (the solids are closed, so touching is
+#: meeting): the violation measure is positive exactly when the cost calls the path infeasible.
+DEPTH_FLOOR = 1e-9
+_GOLDEN = 0.6180339887498949
+
+
+def segments_solid_depth(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> FloatArray:
+    """(..., K) how deep the segment p0 -> p1 (absolute, (..., 3) each) enters each solid cylinder; 0 where it
+    does not meet it, at least :data:`DEPTH_FLOOR` where it does (the test of :func:`segments_hit_cylinders`).
+
+    The depth is that of the segment's deepest point, a point's depth being its distance to the solid's surface
+    (the least of radius minus distance to the axis, height above the base, depth below the top). Along the
+    segment that is a minimum of concave functions, so a golden-section search over the part inside the height
+    band finds its maximum.
+    """
+    a = np.asarray(p0, dtype=np.float64)
+    s = np.asarray(p1, dtype=np.float64) - a
+    if cyl.count == 0:
+        return np.zeros((*a.shape[:-1], 0))
+    x0, y0, z0 = (a[..., i, None] for i in range(3))
+    sx, sy, sz = (s[..., i, None] for i in range(3))
+    in_band, d = segment_band_approach(x0, y0, z0, sx, sy, sz, cyl.cx, cyl.cy, cyl.base, cyl.top)
+    hit = in_band & (d <= cyl.radius)
+    flat = sz == 0.0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ta = np.where(flat, 0.0, (cyl.base - z0) / sz)
+        tb = np.where(flat, 1.0, (cyl.top - z0) / sz)
+    lo = np.where(hit, np.maximum(0.0, np.minimum(ta, tb)), 0.0)
+    hi = np.where(hit, np.minimum(1.0, np.maximum(ta, tb)), 0.0)
+
+    def depth(t: FloatArray) -> FloatArray:
+        radial = cyl.radius - np.hypot(x0 + t * sx - cyl.cx, y0 + t * sy - cyl.cy)
+        z = z0 + t * sz
+        return np.asarray(np.minimum(radial, np.minimum(z - cyl.base, cyl.top - z)))
+
+    best = np.maximum(depth(lo), depth(hi))
+    left, right = lo, hi
+    for _ in range(DEPTH_STEPS):
+        m1 = right - _GOLDEN * (right - left)
+        m2 = left + _GOLDEN * (right - left)
+        d1, d2 = depth(m1), depth(m2)
+        best = np.maximum(best, np.maximum(d1, d2))
+        keep_left = d1 >= d2
+        right = np.where(keep_left, m2, right)
+        left = np.where(keep_left, left, m1)
+    return np.where(hit, np.maximum(best, DEPTH_FLOOR), 0.0)
+
+
 # ----------------------------------------------------------------------------------------------
 # the terrain under a segment
 

@@ -3,10 +3,16 @@
 A problem is a box [lower, upper] in R^dim and a vectorised cost. It does not count evaluations
 itself; an optimiser run counts them against its budget (see ``optimisers.base.Run``), while
 :attr:`Problem.evaluations` keeps the lifetime total.
+
+Under the feasibility rules (Deb 2000; a flight-mode :class:`PathProblem`) :meth:`Problem.evaluate` returns a
+value that orders solutions as those rules do: a feasible solution's cost, below :attr:`Problem.infeasible_from`,
+and for an infeasible one ``infeasible_from + violation``. Every optimiser compares values only, so each ranks
+by the rules unchanged; :meth:`Problem.cost_of` turns a value back into the cost reports show (+inf when infeasible).
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -15,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .cost import Backend, CostBreakdown, evaluate_paths
+from .cost import Backend, CostBreakdown, evaluate_paths, path_violation
 from .encoding import SphericalEncoding
 from .repair import REPAIR_OPERATORS, RepairParams, repair_waypoints
 from .scenario import Scenario
@@ -31,6 +37,9 @@ class Problem(ABC):
     repair_operators: tuple[str, ...] = ()
     #: The operator applied to freshly sampled initial populations (None: no repair).
     init_repair: str | None = None
+    #: Values of :meth:`evaluate` at or above this mark infeasible solutions; +inf: the paper's semantics (an
+    #: infeasible solution is +inf), finite: the feasibility rules (the value above it is the violation).
+    infeasible_from: float = math.inf
 
     def __init__(self, lower: FloatArray, upper: FloatArray) -> None:
         self.lower = np.asarray(lower, dtype=np.float64)
@@ -58,6 +67,21 @@ class Problem(ABC):
     @abstractmethod
     def _evaluate(self, population: FloatArray) -> FloatArray:
         """Subclasses: the raw cost of each row."""
+
+    @property
+    def ranks_by_violation(self) -> bool:
+        """True when infeasible solutions are ranked by their violation (the feasibility rules)."""
+        return math.isfinite(self.infeasible_from)
+
+    def cost_of(self, value: float) -> float:
+        """The cost a value of :meth:`evaluate` stands for: itself when feasible, +inf when not."""
+        return value if value < self.infeasible_from else math.inf
+
+    def violation_of(self, value: float) -> float:
+        """The violation a value of :meth:`evaluate` stands for: 0 when feasible, +inf without the rules."""
+        if value < self.infeasible_from:
+            return 0.0
+        return value - self.infeasible_from if self.ranks_by_violation else math.inf
 
     def clip(self, population: FloatArray) -> FloatArray:
         """Clamp to the box."""
@@ -126,7 +150,9 @@ class PathProblem(Problem):
         repair: RepairParams | None = None,
         init_repair: str | None = "y",
         backend: Backend = "auto",
+        feasibility_rules: bool | None = None,
     ) -> None:
+        """``feasibility_rules`` (None: the scenario's flight mode) ranks infeasible paths by their violation."""
         self.scenario = scenario
         self.encoding = SphericalEncoding.for_scenario(scenario)
         super().__init__(self.encoding.lower, self.encoding.upper)
@@ -136,9 +162,19 @@ class PathProblem(Problem):
         self.init_repair = init_repair
         self.backend: Backend = backend
         self.name = scenario.name
+        if scenario.flight_mode if feasibility_rules is None else feasibility_rules:
+            self.infeasible_from = cost_bound(scenario)
 
     def _evaluate(self, population: FloatArray) -> FloatArray:
-        return self.evaluate_paths(population).cost.total
+        ev = self.evaluate_paths(population)
+        total = ev.cost.total
+        if self.ranks_by_violation:
+            bad = np.flatnonzero(~np.isfinite(total))
+            if bad.size:
+                total = total.copy()
+                v = path_violation(self.scenario, ev.waypoints[bad], backend=self.backend, check=False)
+                total[bad] = self.infeasible_from + v.total
+        return total
 
     def evaluate_paths(self, population: FloatArray) -> PathEvaluation:
         """Decode and score a population without counting it (for reports, not for search)."""
@@ -177,6 +213,35 @@ class PathProblem(Problem):
         return np.vstack([self.scenario.start, wps, self.scenario.goal])
 
     def describe(self, x: FloatArray) -> dict[str, Any]:
-        """The Cartesian path and its cost terms."""
+        """The Cartesian path and its cost terms (under the feasibility rules, an infeasible path's violation)."""
         ev = self.evaluate_paths(np.asarray(x, dtype=np.float64)[None])
-        return {"path": self.path_points(x), "terms": ev.cost.row(0)}
+        out: dict[str, Any] = {"path": self.path_points(x), "terms": ev.cost.row(0)}
+        if self.ranks_by_violation and not ev.cost.feasible[0]:
+            v = path_violation(self.scenario, ev.waypoints, backend=self.backend, check=False)
+            out["violation"] = {
+                "keep_out": float(v.keep_out[0]),
+                "below": float(v.below[0]),
+                "above": float(v.above[0]),
+            }
+        return out
+
+
+def cost_bound(scenario: Scenario) -> float:
+    """A value above the cost of every feasible path of the scenario (the feasibility rules' ``infeasible_from``).
+
+    Each term has a bound: every segment is at most the map's diagonal through its altitude span, a feasible
+    segment gains less than the danger distance from each cylinder, a waypoint in the band is at most half its
+    width from the middle, and a turn or climb change at most 180° each.
+    """
+    t, c = scenario.terrain, scenario.cost
+    (x0, x1), (y0, y1) = t.x_range, t.y_range
+    low = float(np.min(t.elevation)) + min(scenario.altitude[0], float(scenario.start[2]), float(scenario.goal[2]))
+    high = float(np.max(t.elevation)) + max(scenario.altitude[1], float(scenario.start[2]), float(scenario.goal[2]))
+    n = scenario.n_waypoints
+    terms = (
+        (n + 1) * math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2 + (high - low) ** 2),
+        (n + 1) * scenario.obstacles.count * c.danger_distance,
+        n * 0.5 * (scenario.altitude[1] - scenario.altitude[0]),
+        n * 360.0,
+    )
+    return 2.0 * sum(abs(w) * b for w, b in zip(c.weights, terms, strict=True)) + 1.0

@@ -143,6 +143,7 @@ def _scenario_of(doc: dict[str, Any]) -> Scenario:
             ground_clearance=None if safety.get("ground_clearance") is None else float(safety["ground_clearance"]),
             max_altitude=None if safety.get("max_altitude") is None else float(safety["max_altitude"]),
         ),
+        mode="flight" if sc.get("mode") == "flight" else "paper",
     )
 
 

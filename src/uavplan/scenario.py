@@ -93,6 +93,9 @@ class Scenario:
     # Where the map lies on the Earth when its DEM has no CRS: [terrain] origin = [lat, lon, alt_amsl] (georef.py).
     geo_origin: tuple[float, float, float] | None = None
     safety: SafetyParams = field(default_factory=SafetyParams)
+    #: How a search ranks paths (the one owner of "flight mode"): ``paper`` keeps the paper's semantics (an
+    #: infeasible path costs inf); ``flight`` (``default`` and TOML scenarios) ranks by Deb's feasibility rules.
+    mode: Literal["paper", "flight"] = "paper"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", np.asarray(self.start, dtype=np.float64).reshape(3))
@@ -110,6 +113,8 @@ class Scenario:
             raise ScenarioError(f"{self.name}: obstacles: every value must be a finite number")
         if not zmin < zmax:
             raise ScenarioError(f"{self.name}: mission.altitude: zmin ({zmin:g}) must be below zmax ({zmax:g})")
+        if self.mode not in ("paper", "flight"):
+            raise ScenarioError(f"{self.name}: mode: expected 'paper' or 'flight', got {self.mode!r}")
         if not 1 <= self.n_waypoints <= MAX_WAYPOINTS:
             raise ScenarioError(
                 f"{self.name}: mission.waypoints: must be between 1 and {MAX_WAYPOINTS}, got {self.n_waypoints}"
@@ -151,6 +156,11 @@ class Scenario:
                 raise ScenarioError(
                     f"{self.name}: mission.{what}: {z:g} m above ground is above the maximum altitude {ceiling:g} m"
                 )
+
+    @property
+    def flight_mode(self) -> bool:
+        """True for a flight-mode scenario: searches rank by the feasibility rules and never give up early."""
+        return self.mode == "flight"
 
     def _validate_safety(self) -> None:
         s = self.safety
@@ -264,6 +274,7 @@ class Scenario:
                 "ground_clearance": self.safety.ground_clearance,
                 "max_altitude": self.safety.max_altitude,
             },
+            "mode": self.mode,
         }
 
 
@@ -427,6 +438,7 @@ def default_scenario(n_waypoints: int = 10) -> Scenario:
         n_waypoints=n_waypoints,
         obstacles=Cylinders.from_rows(DEFAULT_CASE["obstacles"]),
         safety=user_safety((100.0, 200.0)),
+        mode="flight",
     )
 
 

@@ -152,6 +152,7 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             encoding=EncodingParams(**spec.encoding.model_dump()),
             geo_origin=t.origin,
             safety=_safety_of(spec.safety, spec.mission.altitude),
+            mode="flight",
         )
     except ScenarioError as exc:
         raise ScenarioError(f"{p}: {str(exc).split(': ', 1)[-1]}") from exc

@@ -170,7 +170,7 @@ class Run:
 
     def end_iteration(self) -> None:
         """Record the best-so-far; call once after the initial population and after every iteration."""
-        self._hist_f.append(self.best_f)
+        self._hist_f.append(self.problem.cost_of(self.best_f))
         self._hist_e.append(self.used)
         self.iteration = len(self._hist_f) - 1
         if self.iteration > self.max_iterations:
@@ -179,7 +179,7 @@ class Run:
                 f"loop keeps iterating without spending its budget ({self.used} used)"
             )
         if self._callback is not None:
-            self._callback(Progress(self.iteration, self.used, self.budget, self.best_f))
+            self._callback(Progress(self.iteration, self.used, self.budget, self.problem.cost_of(self.best_f)))
 
     def result(self, algorithm: str, params: Mapping[str, Any]) -> OptimiseResult:
         """Package the run."""
@@ -189,7 +189,7 @@ class Run:
             algorithm=algorithm,
             params=dict(params),
             x=self.best_x,
-            cost=self.best_f,
+            cost=self.problem.cost_of(self.best_f),
             evaluations=self.used,
             budget=self.budget,
             iterations=self.iteration,
@@ -205,6 +205,8 @@ def initial_population(
 ) -> InitialPopulation:
     """The paper's start for every algorithm: uniform in the box, repaired, redrawn until one is feasible.
 
+    Under the feasibility rules (:attr:`Problem.ranks_by_violation`) the first pass is the start whatever it
+    holds: the search ranks infeasible members by their violation, so it starts from the least-violating ones.
     With a ``run`` the evaluations are paid from its budget; a budget too small for one pass
     evaluates a smaller first population.
     """
@@ -219,7 +221,7 @@ def initial_population(
         else:
             f = problem.evaluate(pop)
         spent += pop.shape[0]
-        if np.isfinite(f).any():
+        if problem.ranks_by_violation or np.isfinite(f).any():
             return InitialPopulation(pop, f, spent)
     raise InfeasibleScenarioError(
         f"{problem.name}: no feasible path among {spent} repaired random candidates; the scenario may have "
