@@ -299,6 +299,83 @@ def path_violation(
     return Violation(*_violation_numpy(model, solids, w))
 
 
+@dataclass(frozen=True)
+class WorstViolation:
+    """The single worst breach of one path: which constraint, by how much (m) and where (map x, y)."""
+
+    constraint: Literal["keep_out", "ground_clearance", "max_altitude", "band_low", "band_high"]
+    amount: float
+    x: float
+    y: float
+    index: int  # the obstacle (keep_out) or the waypoint (band_*); -1 otherwise
+
+    def message(self, scenario: Scenario) -> str:
+        """One line for a user: e.g. "no path keeps 100 m above ground: the best found comes to 12.3 m short
+        over (212, 140)"."""
+        at = f"({self.x:.0f}, {self.y:.0f})"
+        s, lo, hi = scenario.safety, *scenario.altitude
+        if self.constraint == "ground_clearance":
+            return (
+                f"no path keeps {s.ground_clearance:g} m above ground: the best found comes to "
+                f"{self.amount:.1f} m short over {at}"
+            )
+        if self.constraint == "max_altitude":
+            return (
+                f"no path stays below {s.max_altitude:g} m above ground: the best found goes "
+                f"{self.amount:.1f} m over it at {at}"
+            )
+        if self.constraint == "keep_out":
+            o, k = scenario.obstacles, self.index
+            return (
+                f"no path keeps clear of obstacles[{k}] (radius {o.radius[k]:g} + UAV size {scenario.cost.uav_size:g} "
+                f"+ margin {s.obstacle_margin:g}): the best found enters it by {self.amount:.1f} m at {at}"
+            )
+        side = "below" if self.constraint == "band_low" else "above"
+        return (
+            f"no path keeps its waypoints in the altitude band {lo:g}-{hi:g} m above ground: the best found has "
+            f"waypoint {self.index + 1} {self.amount:.1f} m {side} it at {at}"
+        )
+
+
+def worst_violation(scenario: Scenario, points: FloatArray) -> WorstViolation | None:
+    """The worst breach of the path ``points`` (start, waypoints, goal; (k, 3), z above ground), None when feasible."""
+    rel = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = geometry.absolute(scenario.terrain, rel)
+    found: list[WorstViolation] = []
+    lo, hi = scenario.altitude
+    inner = rel[1:-1]
+    for j, (x, y, z) in enumerate(inner.tolist()):
+        if z < lo:
+            found.append(WorstViolation("band_low", lo - z, x, y, j))
+        elif z > hi:
+            found.append(WorstViolation("band_high", z - hi, x, y, j))
+    solids = scenario.keep_out()
+    depth = geometry.segments_solid_depth(solids, pts[:-1], pts[1:])
+    if depth.size and depth.max() > 0.0:
+        seg, k = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        t = np.linspace(0.0, 1.0, 1001)[:, None]
+        along = pts[seg] + t * (pts[seg + 1] - pts[seg])
+        inside = -geometry.cylinder_clearance(along, solids.subset(np.array([k])))[:, 0]
+        px, py = along[int(np.argmax(inside)), :2]
+        found.append(WorstViolation("keep_out", float(depth[seg, k]), float(px), float(py), int(k)))
+    model = _Model.of(scenario)
+    if model.clear_lo > -np.inf or model.clear_hi < np.inf:
+        low, high = geometry.segment_ground_profile(scenario.terrain, pts[:-1], pts[1:])
+        for name, excess, pick in (
+            ("ground_clearance", model.clear_lo - low, np.argmin),
+            ("max_altitude", high - model.clear_hi, np.argmax),
+        ):
+            worst = int(np.argmax(excess))
+            if excess[worst] > 0.0:
+                # where on that segment: the sample (at most half a cell apart) nearest the limit's wrong side
+                a, b = pts[worst], pts[worst + 1]
+                count = int(np.ceil(2.0 * np.hypot(*(b[:2] - a[:2])) / scenario.terrain.cell)) + 2
+                along = a + np.linspace(0.0, 1.0, count)[:, None] * (b - a)
+                i = int(pick(geometry.above_ground(scenario.terrain, along)))
+                found.append(WorstViolation(name, float(excess[worst]), float(along[i, 0]), float(along[i, 1]), -1))  # type: ignore[arg-type]
+    return max(found, key=lambda v: v.amount) if found else None
+
+
 def _violation_numpy(model: _Model, solids: Cylinders, w: FloatArray) -> FloatArray:
     """The reference of ``_cost_numba.violation_terms``: (3, m) keep-out depth, below, above."""
     m, n = w.shape[0], w.shape[1]

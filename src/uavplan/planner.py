@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import BudgetError, ParameterError
+from .cost import worst_violation
+from .errors import BudgetError, InfeasibleScenarioError, ParameterError
 from .files import prepare_output_dir, readable_json, try_write
 from .geometry import absolute
 from .georef import terrain_record
@@ -236,6 +237,11 @@ def plan_path(
     result.info["path"] = points
     # A planner's own polyline (OMPL) is its flight path; the waypoints are what the cost scores.
     flown = result.info.get("flight_polyline", points)
+    if problem.ranks_by_violation and not result.feasible:
+        # flight mode never stops on an infeasible start; a map where even the search found nothing says why
+        worst = worst_violation(problem.scenario, np.asarray(points))
+        reason = worst.message(problem.scenario) if worst is not None else "no feasible path found"
+        raise InfeasibleScenarioError(f"{problem.scenario.name}: {reason}")
     return PlanResult(problem.scenario, result, profile, seed, points, flight_path(problem.scenario, flown, smoothing))
 
 
