@@ -171,3 +171,30 @@ def test_worst_violation_names_the_obstacle() -> None:
     assert worst is not None and worst.constraint == "keep_out" and worst.index == 1
     assert abs(worst.y - o.cy[1]) < 1.0 and abs(worst.x - o.cx[1]) < 1.0
     assert "obstacles[1]" in worst.message(sc)
+
+
+def test_a_sampling_planner_keeps_planning_for_a_first_solution_in_flight_mode() -> None:
+    pytest.importorskip("ompl")
+    sc = hard_scenario(1)
+    params = {"time": 0.002, "first_solution_cap": 1500.0}  # at most 3 s
+    plan = plan_path(sc, "ompl-bitstar", seed=4, params=params, smoothing="none")
+    o = plan.result.info["ompl"]
+    assert o["exact_solution"] and plan.result.feasible
+    assert 0.0018 < o["solve_s"] < 3.5
+
+
+def test_a_sampling_planner_scores_the_polyline_it_flies_when_no_waypoints_reproduce_it() -> None:
+    pytest.importorskip("ompl")
+    sc = hard_scenario(2, n_waypoints=1)  # one waypoint cannot follow the winding valley
+    plan = plan_path(sc, "ompl-bitstar", seed=2, params={"time": 1.0}, smoothing="none")
+    o = plan.result.info["ompl"]
+    assert o["scored"] == "polyline" and plan.result.feasible
+    poly = np.asarray(o["polyline_abs"])
+    assert plan.points.shape == poly.shape
+    np.testing.assert_allclose(plan.points[1:-1, :2], poly[1:-1, :2])
+    assert plan.result.cost == evaluate_paths(sc, plan.points[1:-1][None]).total[0]
+    # the flown polyline is the scored one
+    np.testing.assert_array_equal(plan.result.info["flight_polyline"], plan.points)
+    # in paper mode the n waypoints are scored, as before (the verdict the issue reported)
+    paper = plan_path(dataclasses.replace(sc, mode="paper"), "ompl-bitstar", seed=2, params={"time": 1.0})
+    assert paper.result.info["ompl"]["scored"] == "waypoints" and paper.points.shape == (3, 3)

@@ -19,6 +19,7 @@ numpy arrays, so they are freed when it returns and nothing is reported.
 from __future__ import annotations
 
 import functools
+import math
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -135,11 +136,14 @@ def solve(
     simplify_share: float = 0.1,
     planner_range: float | None = None,
     model: ValidityModel | None = None,
+    first_solution_cap: float = 1.0,
 ) -> OmplSolution:
     """Run one OMPL planner on ``scenario`` for ``time_s`` seconds in total (or ``checks`` motion checks).
 
     ``simplify_share`` of the time goes to OMPL's path simplifier (shortcutting with the same
-    validity). Raises :class:`OmplUnavailableError` without the extra.
+    validity). Without an exact solution at the end of the budget the planner keeps going until its first
+    one, for at most ``first_solution_cap`` times the budget (1: stop at the budget). Raises
+    :class:`OmplUnavailableError` without the extra.
     """
     if planner not in PLANNERS:
         raise ParameterError(f"unknown OMPL planner '{planner}'; expected one of {', '.join(PLANNERS)}")
@@ -192,7 +196,29 @@ def solve(
 
     t0 = time.perf_counter()
     deadline = t0 + time_s * (1.0 - simplify_share)
-    if checks is not None:
+    cap = max(float(first_solution_cap), 1.0)
+    if cap > 1.0:
+        # The planners publish a solution to the problem definition only when they return; their best cost is
+        # finite as soon as a path reaches the goal.
+        if not hasattr(algo, "bestCost"):
+            raise ParameterError(f"OMPL {PLANNERS[planner]} does not report its best cost; use first_solution_cap=1")
+
+        def found() -> bool:
+            return math.isfinite(float(algo.bestCost().value()))
+
+        last_chance = t0 + cap * time_s * (1.0 - simplify_share)
+        if checks is not None:
+            limit, most = int(checks), int(cap * checks)
+            status = setup.solve(
+                ob.PlannerTerminationCondition(lambda: counts[1] >= most or (counts[1] >= limit and found()))
+            )
+        else:
+            status = setup.solve(
+                ob.PlannerTerminationCondition(
+                    lambda: (now := time.perf_counter()) >= last_chance or (now >= deadline and found())
+                )
+            )
+    elif checks is not None:
         limit = int(checks)
         status = setup.solve(ob.PlannerTerminationCondition(lambda: counts[1] >= limit))
     else:

@@ -5,6 +5,12 @@ run time at that n) or a number of motion checks (``checks``). The planner's pol
 exactly n interior waypoints (:func:`~uavplan.sampling.convert.to_waypoints`) scored with the
 flight cost, so its cost is comparable with every optimiser's; the polyline itself is kept as
 the flight path. ``ompl`` is imported only when a planner is built.
+
+In flight mode (:attr:`~uavplan.scenario.Scenario.flight_mode`) the verdict is about the path that is flown:
+when the n waypoints are valid they are the flight path (``scored: waypoints``), and when no choice of n
+waypoints reproduces the planner's valid polyline, the polyline itself is scored and flown (``scored:
+polyline``; its cost then sums over its own vertices). A planner without an exact solution at the end of its
+budget keeps planning for a first one, up to ``first_solution_cap`` times the budget.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import Field
 
 from .. import geometry
@@ -38,6 +45,8 @@ from .ompl_planner import PLANNERS, OmplSolution, planner_class, solve
 if TYPE_CHECKING:  # numba kernels: loaded with the first plan, not with the registry
     from .convert import Waypoints
     from .validity import ValidityModel
+
+FloatArray = NDArray[np.float64]
 
 #: Median ACOSRA_R optimiser time (s) at the paper budget (500 × 201 evaluations) by n: paper cases 1, 4, 7,
 #: seed 1, on the project's shared 2-core machine, one core (``taskset -c 1 python benchmarks/vs_ompl.py
@@ -66,6 +75,8 @@ class OmplParams:
     checks: PositiveInt | None = None  # stop after this many motion checks instead of the time (reproducible)
     simplify_share: Annotated[float, Field(ge=0, lt=1)] = 0.1  # of the time, for OMPL's path simplifier
     range: Positive | None = None  # longest edge of the tree planners (None: OMPL's default)
+    # flight mode: without an exact solution at the budget's end, keep planning up to this many times the budget
+    first_solution_cap: Annotated[float, Field(ge=1)] = 50.0
 
 
 @dataclass(frozen=True)
@@ -77,6 +88,8 @@ class OmplPlan:
     cost: float
     terms: dict[str, Any]
     time_s: float
+    path: FloatArray  # what ``cost`` scores: start, waypoints (or the polyline's vertices), goal; z above ground
+    scored: str  # "waypoints" (the n waypoints) or "polyline" (flight mode: the planner's polyline itself)
 
 
 def plan_with_ompl(scenario: Scenario, params: OmplParams, seed: int, model: ValidityModel | None = None) -> OmplPlan:
@@ -95,10 +108,19 @@ def plan_with_ompl(scenario: Scenario, params: OmplParams, seed: int, model: Val
         simplify_share=params.simplify_share,
         planner_range=params.range,
         model=model,
+        first_solution_cap=params.first_solution_cap if scenario.flight_mode else 1.0,
     )
     wps = to_waypoints(model, sol.polyline, scenario.n_waypoints)
-    res = evaluate_paths(scenario, wps.waypoints[None], check=False)
-    return OmplPlan(sol, wps, float(res.total[0]), res.row(0), budget)
+    path = np.vstack([scenario.start, wps.waypoints, scenario.goal])
+    scored = "waypoints"
+    if scenario.flight_mode and not wps.valid:
+        # no n waypoints reproduce the valid polyline: score (and fly) the polyline itself
+        path = sol.polyline.copy()
+        path[:, 2] = geometry.above_ground(scenario.terrain, sol.polyline)
+        path[0], path[-1] = scenario.start, scenario.goal
+        scored = "polyline"
+    res = evaluate_paths(scenario, path[1:-1][None], check=False)
+    return OmplPlan(sol, wps, float(res.total[0]), res.row(0), budget, path, scored)
 
 
 class OmplPlanner(Optimiser):
@@ -134,14 +156,16 @@ class OmplPlanner(Optimiser):
         polyline_rel[:, 2] = geometry.above_ground(sc.terrain, plan.solution.polyline)
         params = {**dataclasses.asdict(self.params), "time": plan.time_s}
         info: dict[str, Any] = {
-            "path": np.vstack([sc.start, plan.waypoints.waypoints, sc.goal]),
+            "path": plan.path,
             "terms": plan.terms,
             "budget_kind": "time",
             "time_budget_s": plan.time_s,
-            "flight_polyline": polyline_rel,
+            # flight mode flies what was scored; the paper's comparison scores n waypoints and flies the polyline
+            "flight_polyline": plan.path if sc.flight_mode else polyline_rel,
             "ompl": {
                 "planner": PLANNERS[self.params.planner],
                 **plan.solution.describe(),
+                "scored": plan.scored,
                 "conversion": plan.waypoints.method,
                 "conversion_valid": plan.waypoints.valid,
                 "encodable": not bool(clipped[0]),
