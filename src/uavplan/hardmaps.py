@@ -28,18 +28,18 @@ FLOOR = 100.0  # m, the valley floor
 ALTITUDE = (100.0, 200.0)  # the band above ground
 CLEARANCE = 100.0
 MARGIN = 8.0
-VALLEY_HALF_WIDTH = 6.0  # cells of flat floor either side of the route
-WALL = 10.0  # cells over which the valley's walls rise to the rugged ground
+VALLEY_HALF_WIDTH = 4.0  # cells of flat floor either side of the route
+WALL = 8.0  # cells over which the valley's walls rise to the rugged ground
 
 
-def hidden_route(rng: np.random.Generator, legs: int = 5) -> FloatArray:
+def hidden_route(rng: np.random.Generator, legs: int = 6) -> FloatArray:
     """The valley's centre line: (legs + 1, 2) map points from near (20, 20) to near (280, 240), each leg within
     40° of the start-goal bearing (so the spherical encoding can follow it)."""
     start, goal = np.array([20.0, 20.0]), np.array([WIDTH - 20.0, HEIGHT - 20.0])
     axis = (goal - start) / np.linalg.norm(goal - start)
     normal = np.array([-axis[1], axis[0]])
     along = np.linspace(0.0, 1.0, legs + 1)
-    offset = np.concatenate([[0.0], rng.uniform(-60.0, 60.0, legs - 1), [0.0]])
+    offset = np.concatenate([[0.0], rng.uniform(-70.0, 70.0, legs - 1), [0.0]])
     pts = start + along[:, None] * (goal - start) + offset[:, None] * normal
     for i in range(1, legs):  # keep every leg within 40° of the bearing
         d = pts[i] - pts[i - 1]
@@ -62,11 +62,16 @@ def _distance_to_route(xs: FloatArray, ys: FloatArray, route: FloatArray) -> Flo
 def rugged_terrain(rng: np.random.Generator, route: FloatArray) -> Terrain:
     """Sharp peaks and ridges 300-840 m above the floor, cut by a valley along ``route``."""
     ys, xs = np.mgrid[1 : HEIGHT + 1, 1 : WIDTH + 1].astype(np.float64)
-    rugged = np.full(xs.shape, 300.0)
-    for _ in range(60):
+    # ridged waves (|sin|, 20-50 cells long) in random directions plus sharp peaks: no flat ground to cross on
+    rugged = np.zeros(xs.shape)
+    for _ in range(8):
+        angle, wavelength, phase = rng.uniform(0.0, np.pi), rng.uniform(20.0, 50.0), rng.uniform(0.0, 2 * np.pi)
+        along = (xs * np.cos(angle) + ys * np.sin(angle)) * (2 * np.pi / wavelength)
+        rugged += rng.uniform(0.5, 1.0) * np.abs(np.sin(along + phase))
+    for _ in range(40):
         cx, cy = rng.uniform(1, WIDTH), rng.uniform(1, HEIGHT)
-        sx, sy = rng.uniform(6.0, 25.0, size=2)
-        rugged += rng.uniform(60.0, 260.0) * np.exp(-0.5 * (((xs - cx) / sx) ** 2 + ((ys - cy) / sy) ** 2))
+        sx, sy = rng.uniform(4.0, 15.0, size=2)
+        rugged += rng.uniform(0.5, 2.0) * np.exp(-0.5 * (((xs - cx) / sx) ** 2 + ((ys - cy) / sy) ** 2))
     rugged = 300.0 + (rugged - rugged.min()) * (540.0 / max(float(np.ptp(rugged)), 1e-9))
     d = _distance_to_route(xs, ys, route)
     rise = np.clip((d - VALLEY_HALF_WIDTH) / WALL, 0.0, 1.0)
