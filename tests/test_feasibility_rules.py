@@ -11,7 +11,7 @@ import pytest
 
 from uavplan.cost import evaluate_paths, path_violation, worst_violation
 from uavplan.errors import InfeasibleScenarioError
-from uavplan.hardmaps import hard_scenario
+from uavplan.hardmaps import hard_scenario, route_waypoints
 from uavplan.optimisers import get_algorithm, initial_population
 from uavplan.optimisers.base import REGISTRY
 from uavplan.planner import plan_path
@@ -35,7 +35,9 @@ def _near_boundary(sc, rng: np.random.Generator, pairs: int = 60) -> np.ndarray:
     w = pb.encoding.decode(pb.sample_initial(4000, rng))
     feasible = evaluate_paths(sc, w, check=False).feasible
     good, bad = w[feasible], w[~feasible]
-    assert good.shape[0] and bad.shape[0]
+    if not good.shape[0]:  # a hard map: its hidden route is the feasible end
+        good = route_waypoints(0)[None]
+    assert evaluate_paths(sc, good, check=False).feasible.all() and bad.shape[0]
     a = good[rng.integers(0, good.shape[0], pairs)]
     b = bad[rng.integers(0, bad.shape[0], pairs)]
     for _ in range(45):
@@ -124,10 +126,11 @@ HARD_SEEDS = (0, 1, 2)
 def test_hard_family_random_start_finds_nothing_but_the_search_does(seed: int) -> None:
     sc = hard_scenario(seed)
     assert np.ptp(sc.terrain.elevation) > 700.0
+    assert evaluate_paths(sc, route_waypoints(seed)[None]).feasible[0]  # feasible: the hidden route is a witness
     paper = PathProblem(sc, feasibility_rules=False)
     f = paper.evaluate(paper.sample_initial(10_000, np.random.default_rng(seed)))
     assert not np.isfinite(f).any()  # the paper's start: nothing feasible
-    plan = plan_path(sc, "acosrar", pop_size=60, iterations=100, seed=seed, smoothing="none")
+    plan = plan_path(sc, "acosrar", pop_size=100, iterations=200, seed=seed, smoothing="none")
     assert plan.result.feasible
     cost = evaluate_paths(sc, plan.points[1:-1][None]).total[0]
     assert plan.result.cost == cost < cost_bound(sc)  # the report is the path's cost, never a ranking value

@@ -1,14 +1,15 @@
 """A family of hard but feasible generated scenarios (issue 20): rugged terrain, large margins, one winding valley.
 
-Each seed draws a hidden route of a few straight legs from start to goal and a rugged DEM (about 840 m of
-relief) with a flat-floored valley along that route. Flying the route 150 m above the floor keeps the ground
-clearance (100 m) and the margin (8 m) of the tall cylinders standing beside it, so every map has a feasible
-path; off the valley the ground rises hundreds of metres above the band, so the paper's random start finds
-nothing feasible. ``tests/test_hard_maps.py`` and ``benchmarks/hard_maps.py`` use it.
+Each seed draws a hidden route of six straight legs from start to goal and a rugged, ridged DEM (about 840 m of
+relief) with a narrow flat-floored valley along that route. Flying the route 150 m above the floor keeps the
+ground clearance (100 m) and the margin (8 m) of the tall cylinders standing beside it, so every map has a
+feasible path (:func:`route_waypoints`); off the valley the ground rises hundreds of metres above the band. A map
+on which any of 100,000 of the paper's repaired random candidates is feasible is drawn again. ``tests/test_hard_maps.py`` and ``benchmarks/hard_maps.py`` use it.
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import os
@@ -59,7 +60,7 @@ def _distance_to_route(xs: FloatArray, ys: FloatArray, route: FloatArray) -> Flo
     return best
 
 
-def rugged_terrain(rng: np.random.Generator, route: FloatArray) -> Terrain:
+def rugged_terrain(rng: np.random.Generator, route: FloatArray, source: str = "hardmap") -> Terrain:
     """Sharp peaks and ridges 300-840 m above the floor, cut by a valley along ``route``."""
     ys, xs = np.mgrid[1 : HEIGHT + 1, 1 : WIDTH + 1].astype(np.float64)
     # ridged waves (|sin|, 20-50 cells long) in random directions plus sharp peaks: no flat ground to cross on
@@ -76,14 +77,50 @@ def rugged_terrain(rng: np.random.Generator, route: FloatArray) -> Terrain:
     d = _distance_to_route(xs, ys, route)
     rise = np.clip((d - VALLEY_HALF_WIDTH) / WALL, 0.0, 1.0)
     wall = rise * rise * (3.0 - 2.0 * rise)  # smoothstep: the walls climb from the floor to the rugged ground
-    return Terrain(FLOOR + wall * rugged, source="hardmap")
+    return Terrain(FLOOR + wall * rugged, source=source)
+
+
+#: Repaired random candidates (the paper's start) a member must not have a feasible one among.
+SCREEN = 100_000
 
 
 def hard_scenario(seed: int, n_waypoints: int = 10) -> Scenario:
-    """Member ``seed`` of the family, in flight mode (margin 8 m, ground clearance 100 m)."""
-    rng = np.random.default_rng(seed)
-    route = hidden_route(rng)
-    terrain = rugged_terrain(rng, route)
+    """Member ``seed`` of the family, in flight mode (margin 8 m, ground clearance 100 m).
+
+    A drawn map on which any of :data:`SCREEN` repaired random candidates (the paper's start, 10 waypoints) is
+    feasible is drawn again (from the next stream of the seed), so the paper's start finds nothing on every member.
+    """
+    sc = _member(seed)[0]
+    return sc.with_waypoints(n_waypoints) if n_waypoints != sc.n_waypoints else sc
+
+
+@functools.lru_cache(maxsize=64)
+def _member(seed: int) -> tuple[Scenario, FloatArray]:
+    """The accepted map of ``seed`` and its hidden route."""
+    for attempt in range(100):
+        rng = np.random.default_rng([seed, attempt]) if attempt else np.random.default_rng(seed)
+        route = hidden_route(rng)
+        sc = _draw(rng, route, seed)
+        if not _random_start_finds_one(sc, seed):
+            break
+    return sc, route
+
+
+def _random_start_finds_one(sc: Scenario, seed: int) -> bool:
+    """True when one of :data:`SCREEN` repaired random candidates is feasible."""
+    from .problem import PathProblem  # the cost's kernels load with the first map, not with the module
+
+    pb = PathProblem(sc, feasibility_rules=False)
+    rng = np.random.default_rng([seed, 1 << 20])
+    for _ in range(SCREEN // 20_000):
+        if np.isfinite(pb.evaluate(pb.sample_initial(20_000, rng))).any():
+            return True
+    return False
+
+
+def _draw(rng: np.random.Generator, route: FloatArray, seed: int) -> Scenario:
+    """One map of the family around ``route`` from ``rng``."""
+    terrain = rugged_terrain(rng, route, f"hardmap(seed={seed})")
     # Tall cylinders on the valley floor beside the route, clear of it by their radius + UAV size + margin + 4 m.
     rows = []
     for leg in range(route.shape[0] - 1):
@@ -100,11 +137,24 @@ def hard_scenario(seed: int, n_waypoints: int = 10) -> Scenario:
         start=np.array([route[0, 0], route[0, 1], 150.0]),
         goal=np.array([route[-1, 0], route[-1, 1], 150.0]),
         altitude=ALTITUDE,
-        n_waypoints=n_waypoints,
+        n_waypoints=10,
         obstacles=Cylinders.from_rows(rows),
         safety=SafetyParams(obstacle_margin=MARGIN, ground_clearance=CLEARANCE),
         mode="flight",
     )
+
+
+def route_waypoints(seed: int, n_waypoints: int = 10) -> FloatArray:
+    """The hidden route of member ``seed`` as n interior waypoints 150 m above the floor: a feasible path (the
+    witness that the map is feasible)."""
+    route = _member(seed)[1]
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(route, axis=0), axis=1))])
+    s = np.linspace(0.0, cum[-1], n_waypoints + 2)[1:-1]
+    xy = np.column_stack([np.interp(s, cum, route[:, 0]), np.interp(s, cum, route[:, 1])])
+    # every vertex of the route must be a waypoint for the path to follow it: put them in, drop the nearest spread
+    for vertex in route[1:-1]:
+        xy[int(np.argmin(np.hypot(*(xy - vertex).T)))] = vertex
+    return np.column_stack([xy, np.full(n_waypoints, 150.0)])
 
 
 def write_scenario_files(scenario: Scenario, folder: str | os.PathLike[str]) -> Path:
