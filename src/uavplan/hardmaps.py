@@ -4,7 +4,8 @@ Each seed draws a hidden route of six straight legs from start to goal and a rug
 relief) with a narrow flat-floored valley along that route. Flying the route 150 m above the floor keeps the
 ground clearance (100 m) and the margin (8 m) of the tall cylinders standing beside it, so every map has a
 feasible path (:func:`route_waypoints`); off the valley the ground rises hundreds of metres above the band. A map
-on which any of 100,000 of the paper's repaired random candidates is feasible is drawn again. ``tests/test_hard_maps.py`` and ``benchmarks/hard_maps.py`` use it.
+on which any of 100,000 of the paper's repaired random candidates is feasible is drawn again.
+``tests/test_feasibility_rules.py`` and ``benchmarks/hard_maps.py`` use it.
 """
 
 from __future__ import annotations
