@@ -132,21 +132,24 @@ def segment_clear(elev, env_hi, env_lo, x0, y0, z0, x1, y1, z1, cell, shift, cle
 
 
 @njit(cache=True)
+def _band_interval(z0, dz, base, top):
+    """The parameters [lo, hi] ⊂ [0, 1] where the segment is inside the height band (lo > hi: never)."""
+    if dz == 0.0:
+        if z0 < base or z0 > top:
+            return 1.0, 0.0
+        return 0.0, 1.0
+    ta = (base - z0) / dz
+    tb = (top - z0) / dz
+    return max(0.0, min(ta, tb)), min(1.0, max(ta, tb))
+
+
+@njit(cache=True)
 def _band_approach(x0, y0, z0, dx, dy, dz, a, cx, cy, base, top):
     """``geometry.segment_band_approach`` for one segment and cylinder: the closest horizontal approach to the
     axis while inside the height band, or -1 when the segment never is (a = dx² + dy²)."""
-    if dz == 0.0:
-        if z0 < base or z0 > top:
-            return -1.0
-        lo = 0.0
-        hi = 1.0
-    else:
-        ta = (base - z0) / dz
-        tb = (top - z0) / dz
-        lo = max(0.0, min(ta, tb))
-        hi = min(1.0, max(ta, tb))
-        if lo > hi:
-            return -1.0
+    lo, hi = _band_interval(z0, dz, base, top)
+    if lo > hi:
+        return -1.0
     wx = x0 - cx
     wy = y0 - cy
     t = -(wx * dx + wy * dy) / a if a > 0.0 else 0.0
@@ -335,14 +338,7 @@ def solid_depth(x0, y0, z0, dx, dy, dz, cx, cy, base, top, radius, steps, floor)
     d = _band_approach(x0, y0, z0, dx, dy, dz, a, cx, cy, base, top)
     if d < 0.0 or d > radius:
         return 0.0
-    if dz == 0.0:
-        lo = 0.0
-        hi = 1.0
-    else:
-        ta = (base - z0) / dz
-        tb = (top - z0) / dz
-        lo = max(0.0, min(ta, tb))
-        hi = min(1.0, max(ta, tb))
+    lo, hi = _band_interval(z0, dz, base, top)
     best = max(
         _point_depth(x0, y0, z0, dx, dy, dz, lo, cx, cy, base, top, radius),
         _point_depth(x0, y0, z0, dx, dy, dz, hi, cx, cy, base, top, radius),

@@ -178,13 +178,7 @@ def evaluate_paths(
     ``check`` raises :class:`~uavplan.errors.OffMapError` for a waypoint off the map; callers that
     produce waypoints by decoding (always on the map) may skip it.
     """
-    w = np.asarray(waypoints, dtype=np.float64)
-    if w.ndim == 2:
-        w = w[None]
-    if w.ndim != 3 or w.shape[2] != 3:
-        raise ValueError(f"waypoints must have shape (m, n, 3), got {w.shape}")
-    if check and w.size:
-        scenario.terrain.check_on_map(w[..., 0], w[..., 1], what="waypoint")
+    w = _waypoints(scenario, waypoints, check)
     model = _Model.of(scenario)
     use_numba = backend == "numba" or (backend == "auto" and _numba_kernel() is not None)
     if use_numba:
@@ -195,6 +189,18 @@ def evaluate_paths(
     else:
         terms = _evaluate_numpy(model, w)
     return _combine(terms, model.weights)
+
+
+def _waypoints(scenario: Scenario, waypoints: FloatArray, check: bool) -> FloatArray:
+    """``waypoints`` as an (m, n, 3) float array (one path may come as (n, 3)), checked on the map if asked."""
+    w = np.asarray(waypoints, dtype=np.float64)
+    if w.ndim == 2:
+        w = w[None]
+    if w.ndim != 3 or w.shape[2] != 3:
+        raise ValueError(f"waypoints must have shape (m, n, 3), got {w.shape}")
+    if check and w.size:
+        scenario.terrain.check_on_map(w[..., 0], w[..., 1], what="waypoint")
+    return w
 
 
 def evaluate_grouped(
@@ -262,13 +268,7 @@ def path_violation(
 ) -> Violation:
     """The violation measure of m paths given as interior waypoints (m, n, 3), z above ground, as in
     :func:`evaluate_paths`: zero exactly for the paths it calls feasible."""
-    w = np.asarray(waypoints, dtype=np.float64)
-    if w.ndim == 2:
-        w = w[None]
-    if w.ndim != 3 or w.shape[2] != 3:
-        raise ValueError(f"waypoints must have shape (m, n, 3), got {w.shape}")
-    if check and w.size:
-        scenario.terrain.check_on_map(w[..., 0], w[..., 1], what="waypoint")
+    w = _waypoints(scenario, waypoints, check)
     model = _Model.of(scenario)
     solids = scenario.keep_out()
     module = kernel_module()
@@ -376,14 +376,19 @@ def worst_violation(scenario: Scenario, points: FloatArray) -> WorstViolation | 
     return max(found, key=lambda v: v.amount) if found else None
 
 
-def _violation_numpy(model: _Model, solids: Cylinders, w: FloatArray) -> FloatArray:
-    """The reference of ``_cost_numba.violation_terms``: (3, m) keep-out depth, below, above."""
-    m, n = w.shape[0], w.shape[1]
-    pts = np.empty((m, n + 2, 3))
+def _full_paths(model: _Model, w: FloatArray) -> FloatArray:
+    """Start, waypoints and goal of every path, (m, n + 2, 3), in absolute altitude."""
+    pts = np.empty((w.shape[0], w.shape[1] + 2, 3))
     pts[:, 0] = model.start
     pts[:, 1:-1] = w
     pts[:, -1] = model.goal
-    pts = geometry.absolute(model.terrain, pts)
+    return geometry.absolute(model.terrain, pts)
+
+
+def _violation_numpy(model: _Model, solids: Cylinders, w: FloatArray) -> FloatArray:
+    """The reference of ``_cost_numba.violation_terms``: (3, m) keep-out depth, below, above."""
+    m, n = w.shape[0], w.shape[1]
+    pts = _full_paths(model, w)
     zrel = w[..., 2]
     below = np.maximum(model.zmin - zrel, 0.0).sum(axis=1)
     above = np.maximum(zrel - model.zmax, 0.0).sum(axis=1)
@@ -425,12 +430,7 @@ def _evaluate_numpy(model: _Model, w: FloatArray) -> FloatArray:
 
 
 def _terms_numpy(model: _Model, w: FloatArray) -> FloatArray:
-    m, n = w.shape[0], w.shape[1]
-    pts = np.empty((m, n + 2, 3))
-    pts[:, 0] = model.start
-    pts[:, 1:-1] = w
-    pts[:, -1] = model.goal
-    pts = geometry.absolute(model.terrain, pts)
+    pts = _full_paths(model, w)
     x, y, zabs = pts[..., 0], pts[..., 1], pts[..., 2]
 
     sx, sy, sz = np.diff(x, axis=1), np.diff(y, axis=1), np.diff(zabs, axis=1)
