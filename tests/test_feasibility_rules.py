@@ -201,3 +201,19 @@ def test_a_sampling_planner_scores_the_polyline_it_flies_when_no_waypoints_repro
     # in paper mode the n waypoints are scored, as before (the verdict the issue reported)
     paper = plan_path(dataclasses.replace(sc, mode="paper"), "ompl-bitstar", seed=2, params={"time": 1.0})
     assert paper.result.info["ompl"]["scored"] == "waypoints" and paper.points.shape == (3, 3)
+
+
+def test_the_mode_is_owned_by_the_scenario_and_recorded_only_for_flight_mode(tmp_path) -> None:
+    from uavplan.hardmaps import write_scenario_files
+    from uavplan.resultfile import read_plan_file
+    from uavplan.scenario import resolve_scenario
+
+    assert default_scenario().flight_mode and default_scenario().describe()["mode"] == "flight"
+    paper_like = dataclasses.replace(default_scenario(), mode="paper")
+    assert not paper_like.flight_mode and "mode" not in paper_like.describe()  # paper descriptions (hashes) unchanged
+    assert resolve_scenario(str(write_scenario_files(hard_scenario(0), tmp_path))).flight_mode  # TOML: flight
+    plan = plan_path(default_scenario(), "acosrar", pop_size=20, iterations=3, seed=1, smoothing="none")
+    from uavplan.planner import write_plan
+
+    write_plan(plan, tmp_path / "out", figures=False)
+    assert read_plan_file(tmp_path / "out" / "result.json").scenario.flight_mode

@@ -274,7 +274,9 @@ class Scenario:
                 "ground_clearance": self.safety.ground_clearance,
                 "max_altitude": self.safety.max_altitude,
             },
-            "mode": self.mode,
+            # only flight mode is written, so a paper-mode description (and the study stores' scenario hash of it)
+            # is what it was before modes existed
+            **({"mode": self.mode} if self.flight_mode else {}),
         }
 
 
