@@ -95,7 +95,8 @@ def main() -> None:
                 cost = f"{np.median([float(r['cost']) for r in ok]):.1f}" if ok else "-"  # type: ignore[arg-type]
                 err = next((str(r["error"]) for r in recs if r["error"]), "")
                 if label == "baseline" and ok:
-                    err = f"feasible on hard:{', hard:'.join(str(i) for i, r in enumerate(recs) if r['cost'] is not None)}; {err}"
+                    found = ", ".join(f"hard:{i}" for i, r in enumerate(recs) if r["cost"] is not None)
+                    err = f"feasible on {found}; {err}"
                 print(f"{algorithm:<14} {label:<9} {len(ok):>3}/{len(recs):<5} {secs:>7.2f} {cost:>12}  {err[:90]}")
             randoms = [r["random_feasible"] for r in rows["this"] if r["random_feasible"] is not None]
             if randoms:

@@ -72,7 +72,9 @@ def test_runs_equal_the_values_before_the_kernels(
     if where == "paper1":
         prob, k, iters = PathProblem(paper_scenario(1, 10, request.getfixturevalue("paper_dem"))), 500, 20
     else:
-        prob, k, iters = PathProblem(default_scenario()), 60, 15
+        # recorded with the paper's semantics (+inf for an infeasible path), which the default map kept before it
+        # became flight mode (issue 20: ranked by the feasibility rules, tested in test_feasibility_rules.py)
+        prob, k, iters = PathProblem(default_scenario(), feasibility_rules=False), 60, 15
     res = make_optimiser(name, pop_size=k).run(prob, k * (iters + 1), np.random.default_rng(seed))
     assert (res.cost.hex(), _digest(res)) == (cost, digest)
 

@@ -225,7 +225,17 @@ def test_valid_scenarios_plan_or_say_none_exists(doc: dict[str, Any]) -> None:
         assert "feasible" in res.stdout and "best cost" in res.stdout
         assert "flight path:" in res.stdout
     else:  # or a start or goal closer to the ground or an obstacle than the default safety margins
-        assert any(why in res.stderr for why in ("no feasible path", "below the ground clearance", "obstacle margin"))
+        # (flight mode: a map where no path was found names the constraint, "no path keeps ..." / "no path stays ...")
+        assert any(
+            why in res.stderr
+            for why in (
+                "no feasible path",
+                "no path keeps",
+                "no path stays",
+                "below the ground clearance",
+                "obstacle margin",
+            )
+        )
 
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
