@@ -8,7 +8,7 @@ the same run, for wall and for CPU seconds (the process's own time: the steadier
 other work shares the core).
 
     taskset -c 1 python benchmarks/ab_time.py --baseline-src /path/to/old/src [--seeds 3] [--n 10]
-        [--algorithms acosrar,pso] [--rounds 2]
+        [--algorithms acosrar,pso] [--rounds 2] [--scenario paper:1]
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ import json, sys, time
 import numpy as np
 from uavplan.optimisers import make_optimiser
 from uavplan.problem import PathProblem
-from uavplan.scenario import paper_scenario
+from uavplan.scenario import resolve_scenario
 name, n, seeds = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-sc = paper_scenario(1, n)
+sc = resolve_scenario(sys.argv[4], n)
 make_optimiser(name, pop_size=20).run(PathProblem(sc), 400, np.random.default_rng(0))
 if name == "cmaes":
     import cma  # noqa: F401
@@ -41,7 +41,7 @@ print(json.dumps(out))
 """
 
 
-def measure(src: str | None, name: str, n: int, seeds: int) -> list[list[float]]:
+def measure(src: str | None, name: str, n: int, seeds: int, scenario: str = "paper:1") -> list[list[float]]:
     """[[wall s, CPU s, cost] per seed] from a fresh process importing ``uavplan`` from ``src`` (None: installed)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     if src:
@@ -49,7 +49,11 @@ def measure(src: str | None, name: str, n: int, seeds: int) -> list[list[float]]
     else:
         env.pop("PYTHONPATH", None)
     out = subprocess.run(
-        [sys.executable, "-c", SNIPPET, name, str(n), str(seeds)], capture_output=True, text=True, env=env, check=True
+        [sys.executable, "-c", SNIPPET, name, str(n), str(seeds), scenario],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
     )
     return list(json.loads(out.stdout.strip().splitlines()[-1]))
 
@@ -61,6 +65,7 @@ def main() -> None:
     ap.add_argument("--n", default="10")
     ap.add_argument("--rounds", type=int, default=2, help="alternations per cell")
     ap.add_argument("--algorithms", default="")
+    ap.add_argument("--scenario", default="paper:1", help="paper:N, default or a TOML file (default paper:1)")
     args = ap.parse_args()
     if args.algorithms:
         names = args.algorithms.split(",")
@@ -69,15 +74,15 @@ def main() -> None:
 
         # OMPL's planners run on a time budget (benchmarks/vs_ompl.py).
         names = available(evaluation_budget=True)
-    print(f"paper:1, 100500 evaluations, seeds 1..{args.seeds}, {args.rounds} alternating rounds per cell")
+    print(f"{args.scenario}, 100500 evaluations, seeds 1..{args.seeds}, {args.rounds} alternating rounds per cell")
     head = f"{'n':>3} {'algorithm':>9} {'baseline s':>10} {'new s':>8} {'new/baseline':>12}"
     print(head + f" {'base cpu s':>10} {'new cpu s':>9} {'cpu ratio':>9} {'same costs':>10}")
     for n in [int(v) for v in args.n.split(",")]:
         for name in names:
             old_runs, new_runs, same = [], [], True
             for _ in range(args.rounds):
-                old = measure(args.baseline_src, name, n, args.seeds)
-                new = measure(None, name, n, args.seeds)
+                old = measure(args.baseline_src, name, n, args.seeds, args.scenario)
+                new = measure(None, name, n, args.seeds, args.scenario)
                 old_runs += old
                 new_runs += new
                 same = same and [c for *_, c in old] == [c for *_, c in new]
