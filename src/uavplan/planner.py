@@ -210,10 +210,14 @@ def plan_path(
     repair_style: RepairStyle | None = None,
     smoothing: Smoothing = "auto",
     callback: Callback | None = None,
+    on_infeasible: Literal["raise", "return"] = "raise",
 ) -> PlanResult:
     """Plan a path on ``scenario`` with a registered optimiser and verify its flight path.
 
-    ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run).
+    ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run). In flight mode a
+    best path that is still infeasible raises :class:`InfeasibleScenarioError` naming the worst breach, or with
+    ``on_infeasible="return"`` (studies: an infeasible run is a result) is returned with that line in
+    ``result.info["infeasible"]``.
     """
     init, params = _split_init(params)
     _check_init(init, algorithm)
@@ -241,7 +245,9 @@ def plan_path(
         # flight mode never stops on an infeasible start; a map where even the search found nothing says why
         worst = worst_violation(problem.scenario, np.asarray(points))
         reason = worst.message(problem.scenario) if worst is not None else "no feasible path found"
-        raise InfeasibleScenarioError(f"{problem.scenario.name}: {reason}")
+        result.info["infeasible"] = f"{problem.scenario.name}: {reason}"
+        if on_infeasible == "raise":
+            raise InfeasibleScenarioError(result.info["infeasible"])
     return PlanResult(problem.scenario, result, profile, seed, points, flight_path(problem.scenario, flown, smoothing))
 
 

@@ -93,5 +93,6 @@ def ompl_initial_population(problem: PathProblem, size: int, rng: np.random.Gene
     pop = np.vstack([np.asarray(genomes).reshape(-1, problem.dim), rest])
     f = problem.evaluate(pop)
     for s, v in zip(seeds, f[: len(seeds)].tolist(), strict=True):
-        s["cost_as_encoded"] = v if math.isfinite(v) else None
+        cost = problem.cost_of(v)  # a cost, never a feasibility-rule value (flight mode)
+        s["cost_as_encoded"] = cost if math.isfinite(cost) else None
     return SeededInitial(InitialPopulation(pop, f, pop.shape[0]), time.perf_counter() - tic, seeds)
