@@ -219,7 +219,7 @@ def test_the_mode_is_owned_by_the_scenario_and_recorded_only_for_flight_mode(tmp
     assert read_plan_file(tmp_path / "out" / "result.json").scenario.flight_mode
 
 
-def test_a_study_run_on_an_infeasible_map_is_a_result_not_a_failure() -> None:
+def test_an_infeasible_flight_mode_plan_can_be_returned_instead_of_raised() -> None:
     sc = hard_scenario(2).with_safety(ground_clearance=149.0, max_altitude=151.0)
     plan = plan_path(sc, "acosrar", pop_size=30, iterations=5, seed=1, smoothing="none", on_infeasible="return")
     assert not plan.result.feasible and plan.result.info["infeasible"].startswith("hard:2: no path ")

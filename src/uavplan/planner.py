@@ -216,8 +216,8 @@ def plan_path(
 
     ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run). In flight mode a
     best path that is still infeasible raises :class:`InfeasibleScenarioError` naming the worst breach, or with
-    ``on_infeasible="return"`` (studies: an infeasible run is a result) is returned with that line in
-    ``result.info["infeasible"]``.
+    ``on_infeasible="return"`` is returned with that line in ``result.info["infeasible"]`` (a study's run raises:
+    it becomes a failure with that line, as a start without a feasible candidate did before flight mode).
     """
     init, params = _split_init(params)
     _check_init(init, algorithm)

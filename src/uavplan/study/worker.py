@@ -81,7 +81,6 @@ def _plan(task: Task, sc: Scenario, pop_size: int, budget: int) -> Any:
         encoding=task.encoding,
         repair_style=task.repair_style,  # type: ignore[arg-type]
         smoothing="none",  # the flight path is not part of a study record; smoothing it would only cost time
-        on_infeasible="return",  # an infeasible run (flight mode) is a record with cost inf, as in paper mode
     )
 
 
