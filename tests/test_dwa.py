@@ -4,6 +4,7 @@ moving-obstacle motion, TOML validation, the plan file and the ``fly`` command."
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -33,6 +34,7 @@ from uavplan.local import (
     parse_obstacle_flag,
     sample_window,
     simulate,
+    vehicle_limits,
 )
 from uavplan.local.plots import animate_flight, choose_moments
 from uavplan.planner import plan_path, write_plan
@@ -178,14 +180,15 @@ def test_table8_flight_on_paper3(paper_dem: Path):
     # README's Table 8 / Fig. 11 run (uavplan fly --scenario paper:3 --moving examples/moving_case3.toml), pinned so
     # that a change to the DWA's paper-case output shows. The paper-mode path rises to 212 m above the ground
     # between waypoints (the paper checks the band at the waypoints only); the DWA follows it lowered into the band
-    # (17.0 m at most). Before that (f7b0584) the flight took 110.1 s with 172 steps lacking a feasible sample.
+    # (16.2 m at most). Before that (f7b0584) the flight took 110.1 s with 172 steps lacking a feasible sample; with
+    # the reference alone (before the flight path was cleaned and smoothed over chord length, issue 20) 103.4 s, 17.
     sc = resolve_scenario("paper:3", dem=paper_dem)
     flight = simulate(sc, global_path_for(sc, seed=1), load_moving_file(EXAMPLE))
     m = flight.metrics
     assert m["reached_goal"] and m["collisions"] == 0 and m["brake_steps"] == 0
-    assert m["steps"] == 1034
-    assert m["steps_without_feasible_sample"] == 17
-    assert m["reference_shift_m"] == pytest.approx(16.98, abs=0.01)
+    assert m["steps"] == 989
+    assert m["steps_without_feasible_sample"] == 25
+    assert m["reference_shift_m"] == pytest.approx(16.16, abs=0.01)
     assert min(m["min_clearance_m"]["moving"].values()) > 100.0  # the spheres never come near this path
 
 
@@ -414,3 +417,26 @@ def test_fly_command(tmp_path):
     moving.write_text("[[moving]]\nradius = 3\n")
     res = runner.invoke(app, ["fly", "-s", str(scen), "--plan", str(plan), "--moving", str(moving), "-o", str(out)])
     assert res.exit_code == 2 and "moving" in res.stderr and len(res.stderr.splitlines()) == 1, res.output
+
+
+def test_a_climb_limited_uav_slows_to_hold_a_steep_path():
+    # A 1:2 climb at 10 m/s needs 4.5 m/s upwards; with 1.5 m/s the DWA slows along the path instead of flying on
+    # level and drifting under it to the corridor's edge (default seed 1 flew 831 cells for a 544-cell path).
+    sc = dataclasses.replace(corridor_scenario()[0], altitude=(20.0, 400.0), goal=np.array([580.0, 100.0, 290.0]))
+    path = GlobalPath(np.array([[20.0, 100.0, 150.0], [300.0, 100.0, 290.0], [580.0, 100.0, 290.0]]))
+    limits = UavLimits(max_speed=10.0, max_accel=5.0, dt=0.1, max_climb=1.5, max_descent=1.5)
+    m = simulate(sc, path, limits=limits).metrics
+    assert m["reached_goal"] and m["collisions"] == 0
+    assert m["max_deviation_m"] < 5.0
+    assert m["flown_length_m"] < 1.02 * path.length
+
+
+def test_vehicle_limits_are_the_papers_in_paper_mode(paper_dem: Path):
+    paper = vehicle_limits(resolve_scenario("paper:3", dem=paper_dem))
+    assert (paper.max_speed, paper.max_climb, paper.max_descent) == (10.0, None, None)  # §5.2.4, Table 8 unchanged
+    sc = default_scenario()
+    flight = vehicle_limits(sc)
+    v = sc.vehicle
+    speed = v.cruise_speed / sc.terrain.metres_per_unit
+    assert (flight.max_speed, flight.max_climb, flight.max_descent) == (speed, v.climb_rate, v.descent_rate)
+    assert vehicle_limits(sc, max_speed=4.0).max_speed == 4.0

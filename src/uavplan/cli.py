@@ -793,7 +793,10 @@ def fly(
     horizon: Annotated[float, typer.Option("--horizon", help="DWA rollout length (s).")] = 3.0,
     max_speed: Annotated[
         float | None,
-        typer.Option("--max-speed", help="DWA speed limit (map units per s; default: the vehicle's cruise speed)."),
+        typer.Option(
+            "--max-speed",
+            help="DWA speed limit (map units per s; default: the vehicle's cruise speed, paper:N the paper's 10).",
+        ),
     ] = None,
     max_accel: Annotated[float, typer.Option("--max-accel", help="Acceleration limit (map units per s²).")] = 5.0,
     time_limit: Annotated[
@@ -819,7 +822,7 @@ def fly(
     from .files import prepare_output_dir, try_write
     from .limits import check_flight_steps
     from .local.dwa import DwaParams
-    from .local.dynamics import UavLimits
+    from .local.dynamics import vehicle_limits
     from .local.errors import FlightParameterError
     from .local.globalpath import global_path_for
     from .local.obstacles import MovingObstacles, load_moving_file, parse_obstacle_flag
@@ -851,18 +854,10 @@ def fly(
     prepare_output_dir(out)
     sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
     sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
-    if max_speed is None:
-        max_speed = sc.vehicle.cruise_speed
     spheres = list(load_moving_file(moving).spheres) if moving is not None else []
     spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]
     obstacles = MovingObstacles(spheres)
-    limits = UavLimits(
-        max_speed=max_speed,
-        max_accel=max_accel,
-        dt=dt,
-        max_climb=sc.vehicle.climb_rate,
-        max_descent=sc.vehicle.descent_rate,
-    )
+    limits = vehicle_limits(sc, max_speed=max_speed, max_accel=max_accel, dt=dt)
     params = DwaParams(
         horizon=horizon,
         corridor=corridor,

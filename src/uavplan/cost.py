@@ -178,13 +178,7 @@ def evaluate_paths(
     ``check`` raises :class:`~uavplan.errors.OffMapError` for a waypoint off the map; callers that
     produce waypoints by decoding (always on the map) may skip it.
     """
-    w = np.asarray(waypoints, dtype=np.float64)
-    if w.ndim == 2:
-        w = w[None]
-    if w.ndim != 3 or w.shape[2] != 3:
-        raise ValueError(f"waypoints must have shape (m, n, 3), got {w.shape}")
-    if check and w.size:
-        scenario.terrain.check_on_map(w[..., 0], w[..., 1], what="waypoint")
+    w = _waypoints(scenario, waypoints, check)
     model = _Model.of(scenario)
     use_numba = backend == "numba" or (backend == "auto" and _numba_kernel() is not None)
     if use_numba:
@@ -195,6 +189,18 @@ def evaluate_paths(
     else:
         terms = _evaluate_numpy(model, w)
     return _combine(terms, model.weights)
+
+
+def _waypoints(scenario: Scenario, waypoints: FloatArray, check: bool) -> FloatArray:
+    """``waypoints`` as an (m, n, 3) float array (one path may come as (n, 3)), checked on the map if asked."""
+    w = np.asarray(waypoints, dtype=np.float64)
+    if w.ndim == 2:
+        w = w[None]
+    if w.ndim != 3 or w.shape[2] != 3:
+        raise ValueError(f"waypoints must have shape (m, n, 3), got {w.shape}")
+    if check and w.size:
+        scenario.terrain.check_on_map(w[..., 0], w[..., 1], what="waypoint")
+    return w
 
 
 def evaluate_grouped(
@@ -233,6 +239,183 @@ def _combine(terms: FloatArray, weights: FloatArray) -> CostBreakdown:
 
 
 # ----------------------------------------------------------------------------------------------
+# how far a path is from feasible
+
+VIOLATION_TERMS = ("keep_out", "below", "above")
+
+
+@dataclass(frozen=True)
+class Violation:
+    """How far each of m paths is from feasible (arrays of shape (m,), 0 exactly where the cost is finite).
+
+    ``keep_out``: the depths (m) by which the segments enter the keep-out solids (margin included), summed over
+    segments and solids; ``below``: metres under the altitude band at the waypoints plus, per segment, under the
+    ground clearance; ``above``: the same over the band and over the maximum altitude.
+    """
+
+    keep_out: FloatArray
+    below: FloatArray
+    above: FloatArray
+
+    @property
+    def total(self) -> FloatArray:
+        """The sum of the three (the measure the feasibility rules rank infeasible paths by)."""
+        return np.asarray(self.keep_out + self.below + self.above)
+
+
+def path_violation(
+    scenario: Scenario, waypoints: FloatArray, *, backend: Backend = "auto", check: bool = True
+) -> Violation:
+    """The violation measure of m paths given as interior waypoints (m, n, 3), z above ground, as in
+    :func:`evaluate_paths`: zero exactly for the paths it calls feasible."""
+    w = _waypoints(scenario, waypoints, check)
+    model = _Model.of(scenario)
+    solids = scenario.keep_out()
+    module = kernel_module()
+    if backend == "numba" and module is None:
+        raise RuntimeError("numba backend requested but numba is not importable")
+    if backend != "numpy" and module is not None:
+        out = np.empty((3, w.shape[0]))
+        rows = np.stack([solids.cx, solids.cy, solids.base, solids.top, solids.radius], axis=1).reshape(-1, 5)
+        module.violation_terms(
+            np.ascontiguousarray(w),
+            model.start,
+            model.goal,
+            model.elevation,
+            model.cyl,
+            np.ascontiguousarray(rows),
+            model.zmin,
+            model.zmax,
+            model.clear_lo,
+            model.clear_hi,
+            model.terrain.cell,
+            model.terrain.cell_shift,
+            *_envelopes_for(module.cost_terms, model),
+            geometry.DEPTH_STEPS,
+            geometry.DEPTH_FLOOR,
+            out,
+        )
+        return Violation(*out)
+    return Violation(*_violation_numpy(model, solids, w))
+
+
+@dataclass(frozen=True)
+class WorstViolation:
+    """The single worst breach of one path: which constraint, by how much (m) and where (map x, y)."""
+
+    constraint: Literal["keep_out", "ground_clearance", "max_altitude", "band_low", "band_high"]
+    amount: float
+    x: float
+    y: float
+    index: int  # the obstacle (keep_out) or the waypoint (band_*); -1 otherwise
+
+    def message(self, scenario: Scenario) -> str:
+        """One line for a user: e.g. "no path keeps 100 m above ground: the best found comes to 12.3 m short
+        over (212, 140)"."""
+        at = f"({self.x:.0f}, {self.y:.0f})"
+        s, lo, hi = scenario.safety, *scenario.altitude
+        if self.constraint == "ground_clearance":
+            return (
+                f"no path keeps {s.ground_clearance:g} m above ground: the best found comes to "
+                f"{self.amount:.1f} m short over {at}"
+            )
+        if self.constraint == "max_altitude":
+            return (
+                f"no path stays below {s.max_altitude:g} m above ground: the best found goes "
+                f"{self.amount:.1f} m over it at {at}"
+            )
+        if self.constraint == "keep_out":
+            o, k = scenario.obstacles, self.index
+            return (
+                f"no path keeps clear of obstacles[{k}] (radius {o.radius[k]:g} + UAV size {scenario.cost.uav_size:g} "
+                f"+ margin {s.obstacle_margin:g}): the best found enters it by {self.amount:.1f} m at {at}"
+            )
+        side = "below" if self.constraint == "band_low" else "above"
+        return (
+            f"no path keeps its waypoints in the altitude band {lo:g}-{hi:g} m above ground: the best found has "
+            f"waypoint {self.index + 1} {self.amount:.1f} m {side} it at {at}"
+        )
+
+
+def worst_violation(scenario: Scenario, points: FloatArray) -> WorstViolation | None:
+    """The worst breach of the path ``points`` (start, waypoints, goal; (k, 3), z above ground), None when feasible."""
+    rel = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = geometry.absolute(scenario.terrain, rel)
+    found: list[WorstViolation] = []
+    lo, hi = scenario.altitude
+    inner = rel[1:-1]
+    for j, (x, y, z) in enumerate(inner.tolist()):
+        if z < lo:
+            found.append(WorstViolation("band_low", lo - z, x, y, j))
+        elif z > hi:
+            found.append(WorstViolation("band_high", z - hi, x, y, j))
+    solids = scenario.keep_out()
+    depth = geometry.segments_solid_depth(solids, pts[:-1], pts[1:])
+    if depth.size and depth.max() > 0.0:
+        seg, k = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        t = np.linspace(0.0, 1.0, 1001)[:, None]
+        along = pts[seg] + t * (pts[seg + 1] - pts[seg])
+        inside = -geometry.cylinder_clearance(along, solids.subset(np.array([k])))[:, 0]
+        px, py = along[int(np.argmax(inside)), :2]
+        found.append(WorstViolation("keep_out", float(depth[seg, k]), float(px), float(py), int(k)))
+    model = _Model.of(scenario)
+    if model.clear_lo > -np.inf or model.clear_hi < np.inf:
+        low, high = geometry.segment_ground_profile(scenario.terrain, pts[:-1], pts[1:])
+        for name, excess, pick in (
+            ("ground_clearance", model.clear_lo - low, np.argmin),
+            ("max_altitude", high - model.clear_hi, np.argmax),
+        ):
+            worst = int(np.argmax(excess))
+            if excess[worst] > 0.0:
+                # where on that segment: the sample (at most half a cell apart) nearest the limit's wrong side
+                a, b = pts[worst], pts[worst + 1]
+                count = int(np.ceil(2.0 * np.hypot(*(b[:2] - a[:2])) / scenario.terrain.cell)) + 2
+                along = a + np.linspace(0.0, 1.0, count)[:, None] * (b - a)
+                i = int(pick(geometry.above_ground(scenario.terrain, along)))
+                found.append(WorstViolation(name, float(excess[worst]), float(along[i, 0]), float(along[i, 1]), -1))  # type: ignore[arg-type]
+    return max(found, key=lambda v: v.amount) if found else None
+
+
+def _full_paths(model: _Model, w: FloatArray) -> FloatArray:
+    """Start, waypoints and goal of every path, (m, n + 2, 3), in absolute altitude."""
+    pts = np.empty((w.shape[0], w.shape[1] + 2, 3))
+    pts[:, 0] = model.start
+    pts[:, 1:-1] = w
+    pts[:, -1] = model.goal
+    return geometry.absolute(model.terrain, pts)
+
+
+def _violation_numpy(model: _Model, solids: Cylinders, w: FloatArray) -> FloatArray:
+    """The reference of ``_cost_numba.violation_terms``: (3, m) keep-out depth, below, above."""
+    m, n = w.shape[0], w.shape[1]
+    pts = _full_paths(model, w)
+    zrel = w[..., 2]
+    below = np.maximum(model.zmin - zrel, 0.0).sum(axis=1)
+    above = np.maximum(zrel - model.zmax, 0.0).sum(axis=1)
+    depth = geometry.segments_solid_depth(solids, pts[:, :-1], pts[:, 1:])  # (m, n + 1, K)
+    if model.cyl.shape[0]:
+        # a segment meeting an R + D cylinder is infeasible even where rounding keeps it off the keep-out solid
+        depth = np.where((depth == 0.0) & _hits_each(model.cyl, pts[:, :-1], pts[:, 1:]), geometry.DEPTH_FLOOR, depth)
+    keep_out = depth.sum(axis=(1, 2))
+    if model.clear_lo > -np.inf or model.clear_hi < np.inf:
+        low, high = geometry.segment_ground_profile(
+            model.terrain, pts[:, :-1].reshape(-1, 3), pts[:, 1:].reshape(-1, 3)
+        )
+        below = below + np.maximum(model.clear_lo - low, 0.0).reshape(m, n + 1).sum(axis=1)
+        above = above + np.maximum(high - model.clear_hi, 0.0).reshape(m, n + 1).sum(axis=1)
+    return np.stack([keep_out, below, above])
+
+
+def _hits_each(cyl: FloatArray, p0: FloatArray, p1: FloatArray) -> NDArray[np.bool_]:
+    """(..., K) True where the segment meets the R + D cylinder k of the kernel's ``cyl`` rows (the cost's test)."""
+    s = p1 - p0
+    x0, y0, z0 = (p0[..., i, None] for i in range(3))
+    sx, sy, sz = (s[..., i, None] for i in range(3))
+    in_band, d = geometry.segment_band_approach(x0, y0, z0, sx, sy, sz, cyl[:, 0], cyl[:, 1], cyl[:, 2], cyl[:, 3])
+    return np.asarray(in_band & (d <= cyl[:, 4]))
+
+
+# ----------------------------------------------------------------------------------------------
 # numpy backend
 
 _CHUNK = 4096
@@ -247,12 +430,7 @@ def _evaluate_numpy(model: _Model, w: FloatArray) -> FloatArray:
 
 
 def _terms_numpy(model: _Model, w: FloatArray) -> FloatArray:
-    m, n = w.shape[0], w.shape[1]
-    pts = np.empty((m, n + 2, 3))
-    pts[:, 0] = model.start
-    pts[:, 1:-1] = w
-    pts[:, -1] = model.goal
-    pts = geometry.absolute(model.terrain, pts)
+    pts = _full_paths(model, w)
     x, y, zabs = pts[..., 0], pts[..., 1], pts[..., 2]
 
     sx, sy, sz = np.diff(x, axis=1), np.diff(y, axis=1), np.diff(zabs, axis=1)

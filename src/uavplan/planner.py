@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import BudgetError, ParameterError
+from .cost import worst_violation
+from .errors import BudgetError, InfeasibleScenarioError, ParameterError
 from .files import prepare_output_dir, readable_json, try_write
 from .geometry import absolute
 from .georef import terrain_record
@@ -217,10 +218,14 @@ def plan_path(
     repair_style: RepairStyle | None = None,
     smoothing: Smoothing = "auto",
     callback: Callback | None = None,
+    on_infeasible: Literal["raise", "return"] = "raise",
 ) -> PlanResult:
     """Plan a path on ``scenario`` with a registered optimiser and verify its flight path.
 
-    ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run).
+    ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run). In flight mode a
+    best path that is still infeasible raises :class:`InfeasibleScenarioError` naming the worst breach, or with
+    ``on_infeasible="return"`` is returned with that line in ``result.info["infeasible"]`` (a study's run raises:
+    it becomes a failure with that line, as a start without a feasible candidate did before flight mode).
     """
     init, params = _split_init(params)
     _check_init(init, algorithm)
@@ -244,6 +249,13 @@ def plan_path(
     result.info["path"] = points
     # A planner's own polyline (OMPL) is its flight path; the waypoints are what the cost scores.
     flown = result.info.get("flight_polyline", points)
+    if problem.ranks_by_violation and not result.feasible:
+        # flight mode never stops on an infeasible start; a map where even the search found nothing says why
+        worst = worst_violation(problem.scenario, np.asarray(points))
+        reason = worst.message(problem.scenario) if worst is not None else "no feasible path found"
+        result.info["infeasible"] = f"{problem.scenario.name}: {reason}"
+        if on_infeasible == "raise":
+            raise InfeasibleScenarioError(result.info["infeasible"])
     return PlanResult(problem.scenario, result, profile, seed, points, flight_path(problem.scenario, flown, smoothing))
 
 

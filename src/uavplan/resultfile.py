@@ -161,6 +161,7 @@ class _ScenarioSpec(_Block):
     cost: _CostSpec
     encoding: _EncodingSpec
     safety: _SafetySpec | None = None
+    mode: Literal["paper", "flight"] = "paper"
 
 
 class _PlanSafetySpec(_Block):
@@ -303,6 +304,7 @@ def _scenario_of(doc: dict[str, Any]) -> Scenario:
             max_altitude=None if safety.get("max_altitude") is None else float(safety["max_altitude"]),
         ),
         vehicle=Vehicle.from_dict(doc.get("vehicle")),
+        mode="flight" if sc.get("mode") == "flight" else "paper",
     )
 
 

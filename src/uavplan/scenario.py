@@ -96,6 +96,9 @@ class Scenario:
     safety: SafetyParams = field(default_factory=SafetyParams)
     # Who flies the path (speed, climb and descent rates, turn radius): the flight path's limits, not the cost's.
     vehicle: Vehicle = field(default_factory=Vehicle)
+    #: How a search ranks paths (the one owner of "flight mode"): ``paper`` keeps the paper's semantics (an
+    #: infeasible path costs inf); ``flight`` (``default`` and TOML scenarios) ranks by Deb's feasibility rules.
+    mode: Literal["paper", "flight"] = "paper"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", np.asarray(self.start, dtype=np.float64).reshape(3))
@@ -113,6 +116,8 @@ class Scenario:
             raise ScenarioError(f"{self.name}: obstacles: every value must be a finite number")
         if not zmin < zmax:
             raise ScenarioError(f"{self.name}: mission.altitude: zmin ({zmin:g}) must be below zmax ({zmax:g})")
+        if self.mode not in ("paper", "flight"):
+            raise ScenarioError(f"{self.name}: mode: expected 'paper' or 'flight', got {self.mode!r}")
         if not 1 <= self.n_waypoints <= MAX_WAYPOINTS:
             raise ScenarioError(
                 f"{self.name}: mission.waypoints: must be between 1 and {MAX_WAYPOINTS}, got {self.n_waypoints}"
@@ -154,6 +159,11 @@ class Scenario:
                 raise ScenarioError(
                     f"{self.name}: mission.{what}: {z:g} m above ground is above the maximum altitude {ceiling:g} m"
                 )
+
+    @property
+    def flight_mode(self) -> bool:
+        """True for a flight-mode scenario: searches rank by the feasibility rules and never give up early."""
+        return self.mode == "flight"
 
     def _validate_safety(self) -> None:
         s = self.safety
@@ -275,6 +285,9 @@ class Scenario:
                 "ground_clearance": self.safety.ground_clearance,
                 "max_altitude": self.safety.max_altitude,
             },
+            # only flight mode is written, so a paper-mode description (and the study stores' scenario hash of it)
+            # is what it was before modes existed
+            **({"mode": self.mode} if self.flight_mode else {}),
         }
 
 
@@ -438,6 +451,7 @@ def default_scenario(n_waypoints: int = 10) -> Scenario:
         n_waypoints=n_waypoints,
         obstacles=Cylinders.from_rows(DEFAULT_CASE["obstacles"]),
         safety=user_safety((100.0, 200.0)),
+        mode="flight",
     )
 
 

@@ -175,6 +175,7 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             geo_origin=t.origin,
             safety=_safety_of(spec.safety, spec.mission.altitude),
             vehicle=spec.vehicle.vehicle(),
+            mode="flight",
         )
     except ScenarioError as exc:
         raise ScenarioError(f"{p}: {str(exc).split(': ', 1)[-1]}") from exc

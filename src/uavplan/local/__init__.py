@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..geometry import cylinder_clearance
 from .dwa import Decision, DwaParams, DwaPlanner
-from .dynamics import UavLimits, brake_command, sample_window, step
+from .dynamics import UavLimits, brake_command, sample_window, step, vehicle_limits
 from .errors import FlightParameterError, MovingObstacleError, PlanFileError
 from .globalpath import GlobalPath, absolute_point, global_path_for, load_plan_json
 from .obstacles import (
@@ -41,6 +41,7 @@ __all__ = [
     "sample_window",
     "simulate",
     "step",
+    "vehicle_limits",
     "write_flight_json",
     "write_trajectory_csv",
 ]

@@ -367,6 +367,7 @@ class DwaPlanner:
         else:
             heading = np.zeros(n)
         v_des = min(lim.max_speed, math.sqrt(2.0 * prm.approach_decel * lim.max_accel * self.distance_to_go(p)))
+        v_des = min(v_des, self._slope_speed(target, norm_target))
         cost = (
             prm.w_heading * heading
             + prm.w_speed * np.square((speed - v_des) / lim.max_speed)
@@ -403,6 +404,20 @@ class DwaPlanner:
         else:
             command = brake_command(v, lim)
         return Decision(command, n, n_adm, int(feasible.sum()), n_stop, tier, tier == 0, carrot, visible)
+
+    def _slope_speed(self, target: FloatArray, norm_target: float) -> float:
+        """The fastest speed towards ``target`` the vehicle's climb or descent rate lets it hold (inf: no limit).
+
+        Without it a climb-limited UAV keeps full horizontal speed, falls below the path it should follow and
+        drifts to the corridor's edge before it can regain the height."""
+        lim = self.limits
+        if norm_target <= _EPS:
+            return math.inf
+        slope = float(target[2]) / norm_target
+        rate = lim.max_climb if slope > 0.0 else lim.max_descent
+        if rate is None or abs(slope) < 1e-12:
+            return math.inf
+        return rate / abs(slope)
 
     def _steer(
         self, p: FloatArray, carrot: FloatArray, centres: FloatArray, radii: FloatArray, vel: FloatArray

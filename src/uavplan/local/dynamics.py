@@ -10,12 +10,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..limits import check_rollout_points
 from .errors import FlightParameterError
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 
@@ -50,6 +54,25 @@ class UavLimits:
     def dv(self) -> float:
         """Largest velocity change in one control step (radius of the dynamic window)."""
         return self.max_accel * self.dt
+
+
+def vehicle_limits(
+    scenario: Scenario, *, max_speed: float | None = None, max_accel: float = 5.0, dt: float = 0.1
+) -> UavLimits:
+    """The DWA's limits for a scenario: in flight mode its vehicle's cruise speed and climb and descent rates; in
+    paper mode the paper's (§5.2.4: 10 map units per s, no vertical limit), so Table 8 stays the paper's.
+
+    ``max_speed`` (map units per s) overrides the speed; the vehicle's cruise speed is in m/s, converted with the
+    map's scale.
+    """
+    if not scenario.flight_mode:
+        paper = {} if max_speed is None else {"max_speed": max_speed}
+        return UavLimits(max_accel=max_accel, dt=dt, **paper)
+    vehicle = scenario.vehicle
+    speed = vehicle.cruise_speed / scenario.terrain.metres_per_unit if max_speed is None else max_speed
+    return UavLimits(
+        max_speed=speed, max_accel=max_accel, dt=dt, max_climb=vehicle.climb_rate, max_descent=vehicle.descent_rate
+    )
 
 
 def step(p: FloatArray, v: FloatArray, u: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
