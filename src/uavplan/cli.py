@@ -788,7 +788,11 @@ def fly(
     dt: Annotated[float, typer.Option("--dt", help="Control step (s), at least 0.001.")] = 0.1,
     sense: Annotated[float, typer.Option("--sense", help="Sensing range for moving spheres (map units).")] = 100.0,
     corridor: Annotated[
-        float, typer.Option("--corridor", help="Largest allowed distance from the global path (map units).")
+        float,
+        typer.Option(
+            "--corridor",
+            help="Largest allowed distance from the followed path: the global path, moved inside the DWA's hard limits where it leaves them (map units).",
+        ),
     ] = 60.0,
     horizon: Annotated[float, typer.Option("--horizon", help="DWA rollout length (s).")] = 3.0,
     max_speed: Annotated[
