@@ -791,7 +791,8 @@ def fly(
         float,
         typer.Option(
             "--corridor",
-            help="Largest allowed distance from the followed path: the global path, moved inside the DWA's hard limits where it leaves them (map units).",
+            help="Largest allowed distance from the followed path: the global path, moved inside the DWA's "
+            "hard limits where it leaves them (map units).",
         ),
     ] = 60.0,
     horizon: Annotated[float, typer.Option("--horizon", help="DWA rollout length (s).")] = 3.0,
