@@ -232,7 +232,10 @@ def plan(
     waypoints: Annotated[
         int | None, typer.Option("--waypoints", "-n", min=1, help="Interior waypoints (default 10).")
     ] = None,
-    algorithm: Annotated[str, typer.Option("--algorithm", "-a", help="See 'uavplan algorithms'.")] = "acosrar",
+    algorithm: Annotated[
+        str | None,
+        typer.Option("--algorithm", "-a", help="See 'uavplan algorithms' (default: auto; acosrar on paper:N)."),
+    ] = None,
     pop: PopOpt = 500,
     iters: Annotated[
         int | None, typer.Option("--iters", min=1, help="Iterations after the initial population.")
@@ -262,7 +265,7 @@ def plan(
     """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
     from .figure_worker import FigureWorker
     from .files import prepare_output_dir
-    from .planner import budget_for, check_plan_request, check_profile, plan_path, write_plan
+    from .planner import budget_for, check_plan_request, check_profile, default_algorithm, plan_path, write_plan
     from .scenario import resolve_scenario, with_safety_options
     from .warmup import compiled_here
 
@@ -271,13 +274,14 @@ def plan(
     check_profile(profile)
     params = _parse_params(param)
     if planner_time is not None:
-        if not algorithm.strip().lower().startswith("ompl"):
+        if not (algorithm or "").strip().lower().startswith("ompl"):
             raise ParameterError("--time is the budget of the ompl-* planners; the optimisers take --iters or --evals")
         params["time"] = planner_time
     budget = budget_for(pop, iters, evals)
     if out is not None:
         prepare_output_dir(out)
     sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
+    algorithm = algorithm or default_algorithm(sc)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
     # Started before the search, once the request is known to be good: it imports matplotlib meanwhile.
     figure_worker = FigureWorker.start() if out is not None and figures else None

@@ -159,6 +159,11 @@ def _optimiser_for(
     return optimiser
 
 
+def default_algorithm(scenario: Scenario) -> str:
+    """The planner used when none is named: ``acosrar`` on the paper's scenarios (their reproduction), else ``auto``."""
+    return "acosrar" if scenario.name.startswith("paper:") else "auto"
+
+
 def check_plan_request(
     scenario: Scenario,
     algorithm: str,
@@ -197,7 +202,7 @@ def resolved_params(
 
 def plan_path(
     scenario: Scenario,
-    algorithm: str = "acosrar",
+    algorithm: str | None = None,
     *,
     pop_size: int = 500,
     iterations: int | None = 200,
@@ -212,8 +217,10 @@ def plan_path(
 ) -> PlanResult:
     """Plan a path on ``scenario`` with a registered optimiser and verify its flight path.
 
-    ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run).
+    ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run); no
+    ``algorithm``: :func:`default_algorithm`.
     """
+    algorithm = algorithm or default_algorithm(scenario)
     init, params = _split_init(params)
     _check_init(init, algorithm)
     optimiser = _optimiser_for(scenario, algorithm, pop_size, profile, params)
@@ -343,6 +350,7 @@ __all__ = [
     "budget_for",
     "check_plan_request",
     "check_profile",
+    "default_algorithm",
     "make_problem",
     "plan_path",
     "resolved_params",

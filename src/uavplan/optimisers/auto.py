@@ -1,0 +1,253 @@
+"""``auto``, the recommended planner: coarse-to-fine L-SHADE and a CMA-ES polish on one evaluation budget.
+
+The search starts with few waypoints, where the budget goes far, and doubles them stage by stage
+up to the scenario's n: the best paths of a stage, with waypoints inserted along their segments
+(the path itself unchanged), enter the next stage through the inverse encoding. The last stage
+searches at n and hands its best path to a short CMA-ES that polishes it. The same settings serve
+every scenario; docs/algorithms.md gives each component's measured contribution. A problem that is
+not a path problem (no waypoints to insert) runs the last stage and the polish only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import Field
+
+from ..errors import InfeasibleScenarioError
+from ..problem import PathProblem, Problem
+from .base import InitialPopulation, Optimiser, PopSize, Positive, PositiveInt, Run, initial_population, register
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class AutoParams:
+    """Settings of ``auto`` (one set for every scenario; docs/algorithms.md for how they were chosen)."""
+
+    pop_size: PopSize = 500  # the protocol's shared initial population (uniform, repaired) at n waypoints
+    coarse_waypoints: PositiveInt = 3  # waypoints of the first stage; then up to n in steps of at most × 3
+    first_share: Annotated[float, Field(ge=0, lt=1)] = 0.3  # share of the budget for the first stage
+    coarse_share: Annotated[float, Field(ge=0, lt=1)] = 0.6  # share of the budget spent before the stage at n
+    coarse_runs: PositiveInt = 4  # independent searches of the first stage (their best paths go on together)
+    coarse_search: Literal["de", "acosrar"] = "de"  # the optimiser of the first stage
+    search: Literal["de", "acosrar"] = "de"  # the optimiser of the later stages
+    stage_pop: Annotated[int, Field(ge=4)] = 100  # population of every stage
+    elite: PositiveInt = 20  # best distinct paths of a stage carried into the next
+    spread: Positive = 0.02  # later stages: the population around the carried paths, σ as a share of the box
+    polish_share: Annotated[float, Field(ge=0, lt=1)] = 0.2  # share of the budget for the CMA-ES polish
+    polish_sigma: Positive = 0.02  # CMA-ES step size of the polish, in the [0, 1]-scaled box
+    polish_popsize: Annotated[int, Field(ge=2)] = 32  # CMA-ES λ of the polish (IPOP restarts from the best path)
+
+
+class _Stage(Run):
+    """A run with its own budget (and maybe its own problem) whose evaluations are also paid by ``parent``.
+
+    It keeps the ``keep`` best distinct solutions it evaluated, to seed the next stage.
+    """
+
+    def __init__(self, parent: Run, problem: Problem, budget: int, keep: int) -> None:
+        super().__init__(problem, budget)
+        self.parent = parent
+        self.same = problem is parent.problem
+        self.keep = keep
+        self.elite_x = np.empty((0, problem.dim))
+        self.elite_f = np.empty(0)
+
+    def evaluate(self, population: FloatArray) -> FloatArray:
+        """Evaluate through this stage; the parent pays, and sees the costs when it is the same problem."""
+        pop = np.atleast_2d(population)
+        f = super().evaluate(pop)
+        if self.same:
+            self.parent.charge(InitialPopulation(pop, f, pop.shape[0]))
+        else:
+            self.parent.charge(InitialPopulation(np.empty((0, self.parent.problem.dim)), np.empty(0), pop.shape[0]))
+        self._remember(pop, f)
+        return f
+
+    def charge(self, initial: InitialPopulation) -> None:
+        """An initial population the parent has paid for already."""
+        super().charge(initial)
+        self._remember(initial.x, initial.f)
+
+    def end_iteration(self) -> None:
+        """Record this stage's iteration and the parent's."""
+        super().end_iteration()
+        self.parent.end_iteration()
+
+    def _remember(self, pop: FloatArray, f: FloatArray) -> None:
+        if self.keep == 0:
+            return
+        if self.elite_f.shape[0] >= self.keep:  # most batches hold nothing better than the elite's worst
+            better = f < self.elite_f[-1]
+            if not better.any():
+                return
+            pop, f = pop[better], f[better]
+        x = np.vstack([self.elite_x, pop])
+        fx = np.concatenate([self.elite_f, f])
+        ok = np.isfinite(fx)
+        x, fx = x[ok], fx[ok]
+        _, first = np.unique(fx, return_index=True)  # distinct costs stand for distinct paths
+        order = first[np.argsort(fx[first], kind="stable")][: self.keep]
+        self.elite_x, self.elite_f = x[order], fx[order]
+
+
+def waypoint_levels(coarse: int, n: int, ratio: float = 3.0) -> list[int]:
+    """Waypoint counts of the stages: from ``coarse`` to n in geometric steps of at most ``ratio``."""
+    if coarse >= n:
+        return [n]
+    steps = math.ceil(math.log(n / coarse) / math.log(ratio) - 1e-9)
+    levels = [round(coarse * (n / coarse) ** (i / steps)) for i in range(steps + 1)]
+    return sorted(set(levels))
+
+
+def insert_waypoints(points: FloatArray, n: int) -> FloatArray:
+    """n interior waypoints on the polyline ``points`` (start, waypoints, goal): the same path, more waypoints.
+
+    Repeated points are dropped first; each extra point splits the segment whose pieces are longest.
+    """
+    from ..sampling.convert import pad_polyline
+
+    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    poly = np.vstack([points[:1], points[1:][step > 0.0]])
+    if poly.shape[0] < 2:
+        poly = points[[0, -1]]
+    if poly.shape[0] - 1 > n + 1:  # more corners than waypoints: keep the path as it is (only when n shrinks)
+        return points[1:-1][:n]
+    return pad_polyline(poly, n + 1)[1:-1]
+
+
+def lift(coarse: PathProblem, fine: PathProblem, x: FloatArray) -> FloatArray:
+    """Decision vectors of ``coarse`` as decision vectors of ``fine`` describing the same paths.
+
+    The waypoints are inserted in height above ground, where the altitude term wants them (inserted
+    in absolute altitude, measured: the lifted paths cost more).
+    """
+    sc = coarse.scenario
+    wps = coarse.encoding.decode(np.atleast_2d(x))
+    n = fine.scenario.n_waypoints
+    rows = [insert_waypoints(np.vstack([sc.start, w, sc.goal]), n) for w in wps]
+    return fine.encoding.encode(np.asarray(rows))
+
+
+#: A chain's paths between stages: the problem they solve, their decision vectors and costs (best first).
+_Carried = tuple[PathProblem, FloatArray, FloatArray]
+
+
+class Auto(Optimiser):
+    """Coarse-to-fine L-SHADE (or ACOSRA_R) stages and a CMA-ES polish on the common protocol."""
+
+    name = "auto"
+    Params = AutoParams
+    params: AutoParams
+
+    def _search(self, problem: Problem, run: Run, rng: np.random.Generator, initial: InitialPopulation) -> None:
+        p = self.params
+        total = run.remaining
+        polish = int(p.polish_share * total)
+        levels = [problem.dim]
+        if isinstance(problem, PathProblem):
+            levels = waypoint_levels(p.coarse_waypoints, problem.scenario.n_waypoints)
+        # The first stage, where the route is chosen, gets a fixed share; the later coarse ones split the rest.
+        middle = len(levels) - 2
+        rest = max(p.coarse_share - p.first_share, 0.0)
+        shares = [int((p.first_share + (0.0 if middle > 0 else rest)) * total)]
+        shares += [int(rest * total / max(middle, 1))] * middle
+        # Independent chains through the coarse stages: a route that looks worse with few waypoints
+        # can still win with more, so the chains meet only in the stage at n.
+        chains: list[_Carried | None] = [None] * p.coarse_runs
+        for k, share in zip(levels[:-1], shares[: len(levels) - 1], strict=True):
+            assert isinstance(problem, PathProblem)
+            stage_problem = PathProblem(
+                problem.scenario.with_waypoints(k),
+                repair=problem.repair_params,
+                init_repair=problem.init_repair,
+                backend=problem.backend,
+            )
+            chains = [self._carry(run, stage_problem, share // len(chains), rng, c) for c in chains]
+        per = max(1, p.elite // max(len(chains), 1))
+        lifted = [c[1][:per] if c[0] is problem else lift(c[0], problem, c[1][:per]) for c in chains if c]  # type: ignore[arg-type]
+        seeds = np.vstack(lifted) if lifted else None
+        self._stage(run, problem, run.remaining - polish, rng, seeds, initial, 0)
+        # The polish starts from the best path of the whole run (the parent run keeps it).
+        if not run.exhausted and run.best_x is not None:
+            self._polish(problem, run, rng, run.best_x[None], np.array([run.best_f]))
+
+    def _carry(
+        self, run: Run, problem: PathProblem, budget: int, rng: np.random.Generator, carried: _Carried | None
+    ) -> _Carried | None:
+        """One coarse stage of a chain, from the paths the chain carries (None: a fresh start); its best paths."""
+        seeds = None if carried is None else lift(carried[0], problem, carried[1])
+        stage = self._stage(run, problem, budget, rng, seeds, None, self.params.elite)
+        if stage.elite_f.size == 0:
+            return carried
+        return problem, stage.elite_x, stage.elite_f
+
+    def _stage(
+        self,
+        run: Run,
+        problem: Problem,
+        budget: int,
+        rng: np.random.Generator,
+        seeds: FloatArray | None,
+        shared: InitialPopulation | None,
+        keep: int,
+    ) -> _Stage:
+        """One search of ``budget`` evaluations: from a fresh population, or around the ``seeds`` it is given."""
+        from . import make_optimiser
+
+        p = self.params
+        stage = _Stage(run, problem, max(1, min(budget, run.remaining)), keep)
+        if run.exhausted or budget < 1:
+            return stage
+        if seeds is None:
+            try:
+                start = initial_population(problem, p.stage_pop, rng, stage)
+            except InfeasibleScenarioError:
+                if shared is None:  # a coarse stage: the later stages start without its paths
+                    return stage
+                start = InitialPopulation(shared.x[:0], shared.f[:0], 0)
+            algorithm = p.coarse_search
+        else:
+            width = problem.upper - problem.lower
+            picks = seeds[np.arange(p.stage_pop - seeds.shape[0]) % seeds.shape[0]]
+            around = problem.clip(picks + rng.normal(0.0, p.spread, picks.shape) * width)
+            x = stage.take(np.vstack([seeds, around]))
+            start = InitialPopulation(x, stage.evaluate(x), x.shape[0])
+            algorithm = p.search
+        if shared is not None:
+            stage._remember(shared.x, shared.f)
+            start = InitialPopulation(np.vstack([start.x, shared.x]), np.concatenate([start.f, shared.f]), 0)
+        stage.end_iteration()
+        if not stage.exhausted:
+            opt = make_optimiser(algorithm, pop_size=p.stage_pop)
+            opt._search(problem, stage, rng, start)
+        return stage
+
+    def _polish(self, problem: Problem, run: Run, rng: np.random.Generator, x: FloatArray, f: FloatArray) -> None:
+        """CMA-ES from the best path with a small step size, restarts from the best-so-far, to the end."""
+        from . import make_optimiser
+
+        p = self.params
+        opt = make_optimiser(
+            "cmaes",
+            pop_size=x.shape[0],
+            sigma0=p.polish_sigma,
+            restart_x0="best",
+            restarts="ipop",
+            cma_popsize=p.polish_popsize,
+        )
+        stage = _Stage(run, problem, run.remaining, 0)
+        stage.charge(InitialPopulation(x, f, 0))
+        opt._search(problem, stage, rng, InitialPopulation(x, f, 0))
+
+
+register(
+    "auto",
+    summary="recommended: coarse-to-fine L-SHADE (5, 10, 20, ... waypoints up to n) and a CMA-ES polish",
+    reference="uavplan (issue 24); Tanabe & Fukunaga (2014) L-SHADE; Hansen (2009) BIPOP-CMA-ES",
+)(Auto)
