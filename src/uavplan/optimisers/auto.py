@@ -105,17 +105,18 @@ def waypoint_levels(coarse: int, n: int, ratio: float = 3.0) -> list[int]:
     return sorted(set(levels))
 
 
-def insert_waypoints(points: FloatArray, n: int) -> FloatArray:
+def insert_waypoints(points: FloatArray, n: int, *, last_free: bool = False) -> FloatArray:
     """n interior waypoints on the polyline ``points`` (start, waypoints, goal): the same path, more waypoints.
 
     Repeated points are dropped first; each extra point splits the segment whose pieces are longest.
+    ``last_free``: none on the last segment (the one to the goal, which the encoding does not bound).
     """
     from ..sampling.convert import pad_polyline
 
     step = np.linalg.norm(np.diff(points, axis=0), axis=1)
     poly = np.vstack([points[:1], points[1:][step > 0.0]])
-    if poly.shape[0] < 2:
-        poly = points[[0, -1]]
+    if last_free and poly.shape[0] > 2:
+        return pad_polyline(poly[:-1], n)[1:]
     if poly.shape[0] - 1 > n + 1:  # more corners than waypoints: keep the path as it is (only when n shrinks)
         return points[1:-1][:n]
     return pad_polyline(poly, n + 1)[1:-1]
@@ -125,13 +126,17 @@ def lift(coarse: PathProblem, fine: PathProblem, x: FloatArray) -> FloatArray:
     """Decision vectors of ``coarse`` as decision vectors of ``fine`` describing the same paths.
 
     The waypoints are inserted in height above ground, where the altitude term wants them (inserted
-    in absolute altitude, measured: the lifted paths cost more).
+    in absolute altitude, measured: the lifted paths cost more). A path whose last segment points
+    outside the encoding's window (it is free in the coarse path) gets no waypoints there.
     """
     sc = coarse.scenario
     wps = coarse.encoding.decode(np.atleast_2d(x))
     n = fine.scenario.n_waypoints
-    rows = [insert_waypoints(np.vstack([sc.start, w, sc.goal]), n) for w in wps]
-    return fine.encoding.encode(np.asarray(rows))
+    polys = [np.vstack([sc.start, w, sc.goal]) for w in wps]
+    out, clipped = fine.encoding.encode_rows(np.asarray([insert_waypoints(q, n) for q in polys]))
+    for i in np.flatnonzero(clipped).tolist():
+        out[i] = fine.encoding.encode(insert_waypoints(polys[i], n, last_free=True))
+    return out
 
 
 #: A chain's paths between stages: the problem they solve, their decision vectors and costs (best first).

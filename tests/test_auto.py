@@ -1,0 +1,111 @@
+"""``auto``, the recommended planner: its stages, its budget, its determinism and its place as the default."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from uavplan.geometry import absolute
+from uavplan.optimisers import available, make_optimiser
+from uavplan.optimisers.auto import insert_waypoints, lift, waypoint_levels
+from uavplan.planner import default_algorithm, plan_path
+from uavplan.problem import PathProblem
+from uavplan.scenario import default_scenario, resolve_scenario
+from uavplan.testfunctions import shifted_rastrigin
+
+
+def test_auto_is_registered_with_an_evaluation_budget() -> None:
+    assert "auto" in available(evaluation_budget=True)
+
+
+@pytest.mark.parametrize(
+    ("coarse", "n", "levels"),
+    [(3, 1, [1]), (3, 3, [3]), (3, 10, [3, 5, 10]), (3, 30, [3, 6, 14, 30]), (3, 100, [3, 7, 17, 42, 100])],
+)
+def test_waypoint_levels_grow_by_at_most_three(coarse: int, n: int, levels: list[int]) -> None:
+    got = waypoint_levels(coarse, n)
+    assert got == levels
+    assert all(b / a <= 3.0 for a, b in itertools.pairwise(got))
+
+
+def _distance_to_polyline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance of every point to the nearest segment of ``poly``."""
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    t = np.clip(np.einsum("pij,ij->pi", points[:, None] - a, ab) / np.maximum((ab * ab).sum(1), 1e-300), 0.0, 1.0)
+    near = a + t[..., None] * ab
+    return np.linalg.norm(points[:, None] - near, axis=2).min(axis=1)
+
+
+def test_inserted_waypoints_lie_on_the_path_and_drop_repeats() -> None:
+    poly = np.array([[0.0, 0, 10], [10, 0, 10], [10, 0, 10], [10, 20, 30], [40, 20, 30]])
+    inner = insert_waypoints(poly, 9)
+    assert inner.shape == (9, 3)
+    assert _distance_to_polyline(inner, poly).max() < 1e-9
+    full = np.vstack([poly[:1], inner, poly[-1:]])
+    # the corners are kept, and the pieces are as even as the corners allow (the longest split first)
+    for corner in poly[1:4]:
+        assert np.linalg.norm(full - corner, axis=1).min() < 1e-12
+    steps = np.linalg.norm(np.diff(full, axis=0), axis=1)
+    assert steps.min() > 0.0 and steps.max() <= 10.0 + 1e-9
+
+
+def test_lift_keeps_the_path_of_a_coarse_solution() -> None:
+    sc = default_scenario(4)
+    coarse, fine = PathProblem(sc), PathProblem(sc.with_waypoints(13))
+    # a path bent twice inside the encoding's window, one waypoint repeated, the last segment free
+    wps = np.array([[120.0, 60, 140], [200, 200, 160], [200, 200, 160], [300, 230, 150]])
+    x = coarse.encoding.encode(wps[None])
+    pc = coarse.path_points(x[0])
+    assert np.allclose(pc[1:-1], wps)
+    up = lift(coarse, fine, x)
+    assert up.shape == (1, fine.dim)
+    pf = fine.path_points(up[0])
+    assert np.allclose(pf[[0, -1]], pc[[0, -1]])
+    assert _distance_to_polyline(pf[1:-1], pc).max() < 1e-6  # height above ground interpolated along the path
+    assert np.isfinite(absolute(sc.terrain, pf)).all()
+    # a last segment pointing back (outside the window): the waypoints go on the other segments only
+    back = np.array([[150.0, 150, 150], [300, 300, 150], [390, 330, 150], [380, 330, 150]])
+    pb = coarse.path_points(coarse.encoding.encode(back[None])[0])
+    pfb = fine.path_points(lift(coarse, fine, coarse.encoding.encode(back[None]))[0])
+    assert _distance_to_polyline(pfb[1:-1], pb).max() < 1e-6
+
+
+@pytest.mark.parametrize(("pop", "evals"), [(30, 180), (30, 75), (50, 3000)])
+def test_auto_spends_exactly_its_budget(pop: int, evals: int) -> None:
+    plan = plan_path(default_scenario(10), "auto", pop_size=pop, evaluations=evals, seed=5, smoothing="none")
+    assert plan.result.evaluations == evals == plan.result.budget
+    assert plan.result.feasible
+    hist = plan.result.history
+    assert np.all(np.diff(hist) <= 0.0)  # the best-so-far never gets worse across the stages
+    assert plan.result.history_evaluations[-1] == evals
+
+
+def test_auto_same_seed_same_path_other_seed_other_path() -> None:
+    def once(seed: int) -> tuple[float, list[float]]:
+        plan = plan_path(default_scenario(12), "auto", pop_size=50, evaluations=4000, seed=seed, smoothing="none")
+        return plan.result.cost, plan.result.x.tolist()
+
+    assert once(7) == once(7)
+    assert once(7) != once(8)
+
+
+def test_auto_beats_its_own_initial_population_by_far_on_a_path() -> None:
+    plan = plan_path(default_scenario(10), "auto", pop_size=100, evaluations=20_000, seed=2, smoothing="none")
+    assert plan.result.cost < 0.8 * plan.result.history[0]
+
+
+def test_auto_on_a_problem_without_waypoints() -> None:
+    problem = shifted_rastrigin(10, seed=0)
+    res = make_optimiser("auto", pop_size=50).run(problem, 20_000, np.random.default_rng(0))
+    assert res.evaluations == 20_000
+    assert res.cost < 10.0  # the random start is ~70 (tests/test_optimisers_other.py's calibration)
+
+
+def test_user_scenarios_default_to_auto_and_paper_cases_to_acosrar(paper_dem: object) -> None:
+    assert default_algorithm(default_scenario()) == "auto"
+    assert default_algorithm(resolve_scenario("paper:3", 10, str(paper_dem))) == "acosrar"
+    plan = plan_path(default_scenario(6), pop_size=20, iterations=3, seed=1, smoothing="none")
+    assert plan.result.algorithm == "auto"
