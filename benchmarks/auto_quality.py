@@ -100,6 +100,8 @@ def _gap(cost: float | None, ref: float) -> float:
 
 
 def _fmt(g: float) -> str:
+    if math.isnan(g):
+        return "      -"
     return f"{g:7.2f}" if math.isfinite(g) else "    inf"
 
 
@@ -148,7 +150,7 @@ def run_paper(args: argparse.Namespace) -> None:
                 rows.append(row)
                 print(
                     f"{case:5d} {n:3d}  {_fmt(row['median'])}       {_fmt(row['worst'])}      {row['cpu']:6.2f}"
-                    f"     {_fmt(row['base_gap'])}      {row['base_cpu']:6.2f}",
+                    f"     {_fmt(row['base_gap'])}      {_fmt(row['base_cpu'])}",
                     flush=True,
                 )
     med = np.array([r["median"] for r in rows])

@@ -32,11 +32,11 @@ class AutoParams:
     pop_size: PopSize = 500  # the protocol's shared initial population (uniform, repaired) at n waypoints
     coarse_waypoints: PositiveInt = 3  # waypoints of the first stage; then up to n in steps of at most × 3
     first_share: Annotated[float, Field(ge=0, lt=1)] = 0.3  # share of the budget for the first stage
-    coarse_share: Annotated[float, Field(ge=0, lt=1)] = 0.6  # share of the budget spent before the stage at n
+    coarse_share: Annotated[float, Field(ge=0, lt=1)] = 0.5  # share of the budget spent before the stage at n
     coarse_runs: PositiveInt = 4  # independent searches of the first stage (their best paths go on together)
     coarse_search: Literal["de", "acosrar"] = "de"  # the optimiser of the first stage
     search: Literal["de", "acosrar"] = "de"  # the optimiser of the later stages
-    stage_pop: Annotated[int, Field(ge=4)] = 100  # population of every stage
+    stage_pop: Annotated[int, Field(ge=4)] = 200  # population of every stage
     elite: PositiveInt = 20  # best distinct paths of a stage carried into the next
     spread: Positive = 0.02  # later stages: the population around the carried paths, σ as a share of the box
     polish_share: Annotated[float, Field(ge=0, lt=1)] = 0.2  # share of the budget for the CMA-ES polish
