@@ -411,7 +411,7 @@ def test_reported_crashes_are_one_line_errors(tmp_path: Path) -> None:
             assert res.exit_code == 2 and why in res.stderr
     cases = [
         (["plan", "-a", "cmaes", "-p", "sigma0=abc", *FAST], "sigma0: Input should be a valid number"),
-        (["plan", "-p", "q=-1", *FAST], "q: Input should be greater than 0"),
+        (["plan", "-a", "acosrar", "-p", "q=-1", *FAST], "q: Input should be greater than 0"),
         (["plan", "--seed", "-1", *FAST], "--seed"),
         (["experiment", "--seeds", "0", "-s", "default"], "--seeds"),
         (["cost", "-w", str(tmp_path)], "is a folder"),
