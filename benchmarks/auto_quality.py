@@ -11,8 +11,8 @@ first ``--baseline-runs`` seeds of every cell, the same budget; the script print
 time ratio auto / baseline.
 
 ``--long`` instead runs generated long missions (synthetic terrain 3 × longer than wide, obstacles
-along the way) at n = 50 and 100, and gaps to a reference: the best of ``auto`` and L-SHADE runs at
-10 × the budget on each mission (also stored in ``--out``).
+along the way) at n = 50 and 100, and gaps to a reference: the best of ``--reference`` (default ``auto``
+and L-SHADE) runs at 10 × the budget on each mission (also stored in ``--out``).
 
     taskset -c 1 python benchmarks/auto_quality.py [--cases 1-9] [--n 10,20,30] [--runs 30]
         [--algorithm auto] [--params '{"polish_share": 0}'] [--label auto] [--out auto_runs.jsonl]
@@ -216,7 +216,7 @@ def run_long(args: argparse.Namespace) -> None:
             for m in range(1, args.missions + 1):
                 sc = long_mission(m, n)
                 ten = 10 * (PAPER_ITERS + 1) - 1
-                refs = [get(sc, a, {}, 1, f"{a}@10x", ten)["cost"] for a in ("auto", "de")]
+                refs = [get(sc, a, {}, 1, f"{a}@10x", ten)["cost"] for a in args.reference]
                 ref = min(c for c in refs if c is not None)
                 recs = [get(sc, args.algorithm, params, s, label, PAPER_ITERS) for s in range(1, args.runs + 1)]
                 gaps = [_gap(r["cost"], ref) for r in recs]
@@ -244,6 +244,9 @@ def main() -> None:
     ap.add_argument("--long", action="store_true", help="generated long missions instead of the paper cells")
     ap.add_argument("--missions", type=int, default=3)
     ap.add_argument("--long-n", type=_int_list, default=[50, 100])
+    ap.add_argument(
+        "--reference", type=lambda t: t.split(","), default=["auto", "de"], help="--long: the 10 × budget planners"
+    )
     args = ap.parse_args()
     run_long(args) if args.long else run_paper(args)
 

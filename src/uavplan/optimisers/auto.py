@@ -1,11 +1,13 @@
-"""``auto``, the recommended planner: coarse-to-fine L-SHADE and a CMA-ES polish on one evaluation budget.
+"""``auto``, the recommended planner: coarse-to-fine search chains on one evaluation budget.
 
-The search starts with few waypoints, where the budget goes far, and doubles them stage by stage
-up to the scenario's n: the best paths of a stage, with waypoints inserted along their segments
-(the path itself unchanged), enter the next stage through the inverse encoding. The last stage
-searches at n and hands its best path to a short CMA-ES that polishes it. The same settings serve
-every scenario; docs/algorithms.md gives each component's measured contribution. A problem that is
-not a path problem (no waypoints to insert) runs the last stage and the polish only.
+The search starts with 3 waypoints, where the budget goes far and the route is chosen (by ACOSRA_R),
+and grows them to the scenario's n in steps of at most × 3 (3, 5, 10; 3, 6, 14, 30; ...). Four
+independent chains run through the coarse stages; between stages a chain's best paths, with
+waypoints inserted along their segments (the path itself unchanged), enter the next stage through
+the inverse encoding, and the next L-SHADE population is drawn around them. The chains meet in the
+L-SHADE stage at n. An optional CMA-ES polish of the best path (``polish_share``) is off: measured,
+it did not help. The same settings serve every scenario; docs/algorithms.md gives each component's
+measured contribution. A problem without waypoints runs the stage at n only.
 """
 
 from __future__ import annotations
@@ -34,12 +36,13 @@ class AutoParams:
     first_share: Annotated[float, Field(ge=0, lt=1)] = 0.3  # share of the budget for the first stage
     coarse_share: Annotated[float, Field(ge=0, lt=1)] = 0.5  # share of the budget spent before the stage at n
     coarse_runs: PositiveInt = 4  # independent searches of the first stage (their best paths go on together)
-    coarse_search: Literal["de", "acosrar"] = "de"  # the optimiser of the first stage
+    coarse_search: Literal["de", "acosrar"] = "acosrar"  # the optimiser of the first stage (it finds the route)
     search: Literal["de", "acosrar"] = "de"  # the optimiser of the later stages
     stage_pop: Annotated[int, Field(ge=4)] = 200  # population of every stage
     elite: PositiveInt = 20  # best distinct paths of a stage carried into the next
     spread: Positive = 0.02  # later stages: the population around the carried paths, σ as a share of the box
-    polish_share: Annotated[float, Field(ge=0, lt=1)] = 0.2  # share of the budget for the CMA-ES polish
+    # share of the budget for a CMA-ES polish of the best path (0: none; measured, it did not help)
+    polish_share: Annotated[float, Field(ge=0, lt=1)] = 0.0
     polish_sigma: Positive = 0.02  # CMA-ES step size of the polish, in the [0, 1]-scaled box
     polish_popsize: Annotated[int, Field(ge=2)] = 32  # CMA-ES λ of the polish (IPOP restarts from the best path)
 
@@ -253,6 +256,6 @@ class Auto(Optimiser):
 
 register(
     "auto",
-    summary="recommended: coarse-to-fine L-SHADE (5, 10, 20, ... waypoints up to n) and a CMA-ES polish",
-    reference="uavplan (issue 24); Tanabe & Fukunaga (2014) L-SHADE; Hansen (2009) BIPOP-CMA-ES",
+    summary="recommended: 4 chains from 3 waypoints up to n (ACOSRA_R picks the route, L-SHADE refines), one budget",
+    reference="uavplan (issue 24), composing ACOSRA_R (Niu et al.) and L-SHADE (Tanabe & Fukunaga 2014)",
 )(Auto)
