@@ -147,7 +147,7 @@ _Carried = tuple[PathProblem, FloatArray, FloatArray]
 
 
 class Auto(Optimiser):
-    """Coarse-to-fine L-SHADE (or ACOSRA_R) stages and a CMA-ES polish on the common protocol."""
+    """Coarse-to-fine chains (ACOSRA_R, then L-SHADE stages) on the common protocol; see the module docstring."""
 
     name = "auto"
     Params = AutoParams
