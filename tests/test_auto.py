@@ -7,6 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
+from uavplan.errors import ParameterError
 from uavplan.geometry import absolute
 from uavplan.optimisers import available, make_optimiser
 from uavplan.optimisers.auto import insert_waypoints, lift, waypoint_levels
@@ -109,3 +110,29 @@ def test_user_scenarios_default_to_auto_and_paper_cases_to_acosrar(paper_dem: ob
     assert default_algorithm(resolve_scenario("paper:3", 10, str(paper_dem))) == "acosrar"
     plan = plan_path(default_scenario(6), pop_size=20, iterations=3, seed=1, smoothing="none")
     assert plan.result.algorithm == "auto"
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ({"coarse_share": 1.5}, "coarse_share"),
+        ({"coarse_search": "pso"}, "coarse_search"),
+        ({"stage_pop": 2}, "stage_pop"),
+    ],
+)
+def test_bad_settings_are_parameter_errors(override: dict[str, object], message: str) -> None:
+    with pytest.raises(ParameterError, match=message):
+        make_optimiser("auto", **override)
+
+
+def test_a_polish_stage_still_spends_exactly_the_budget() -> None:
+    plan = plan_path(
+        default_scenario(8),
+        "auto",
+        pop_size=40,
+        evaluations=3000,
+        seed=3,
+        params={"polish_share": 0.3},
+        smoothing="none",
+    )
+    assert plan.result.evaluations == 3000 and plan.result.feasible
