@@ -177,11 +177,13 @@ class Auto(Optimiser):
                 backend=problem.backend,
             )
             chains = [self._carry(run, stage_problem, share // len(chains), rng, c) for c in chains]
-        per = max(1, p.elite // max(len(chains), 1))
-        lifted = [c[1][:per] if c[0] is problem else lift(c[0], problem, c[1][:per]) for c in chains if c]  # type: ignore[arg-type]
-        seeds = np.vstack(lifted) if lifted else None
+        seeds = None
+        if isinstance(problem, PathProblem):  # the chains' best paths, each chain equally represented
+            per = max(1, p.elite // len(chains))
+            lifted = [lift(c[0], problem, c[1][:per]) for c in chains if c is not None]
+            seeds = np.vstack(lifted) if lifted else None
         self._stage(run, problem, run.remaining - polish, rng, seeds, initial, 0)
-        # The polish starts from the best path of the whole run (the parent run keeps it).
+        # The (optional) polish starts from the best path of the whole run (the parent run keeps it).
         if not run.exhausted and run.best_x is not None:
             self._polish(problem, run, rng, run.best_x[None], np.array([run.best_f]))
 
