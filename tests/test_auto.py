@@ -136,3 +136,17 @@ def test_a_polish_stage_still_spends_exactly_the_budget() -> None:
         smoothing="none",
     )
     assert plan.result.evaluations == 3000 and plan.result.feasible
+
+
+def test_the_cli_plans_user_scenarios_with_auto_and_paper_cases_with_acosrar(paper_dem: object) -> None:
+    from typer.testing import CliRunner
+
+    from uavplan.cli import app
+
+    fast = ["--pop", "20", "--iters", "3", "--no-figures"]
+    user = CliRunner().invoke(app, ["plan", "-s", "default", *fast])
+    assert user.exit_code == 0 and ", auto, seed 1" in user.stdout
+    paper = CliRunner().invoke(app, ["plan", "-s", "paper:1", "--dem", str(paper_dem), "--pop", "200", *fast[2:]])
+    assert paper.exit_code == 0 and ", acosrar, seed 1" in paper.stdout
+    named = CliRunner().invoke(app, ["plan", "-s", "default", "-a", "de", *fast])
+    assert named.exit_code == 0 and ", de, seed 1" in named.stdout
