@@ -421,7 +421,7 @@ def test_reported_crashes_are_one_line_errors(tmp_path: Path) -> None:
             assert res.exit_code == 2 and why in res.stderr
     cases = [
         (["plan", "-a", "cmaes", "-p", "sigma0=abc", *FAST], "sigma0: Input should be a valid number"),
-        (["plan", "-p", "q=-1", *FAST], "q: Input should be greater than 0"),
+        (["plan", "-a", "acosrar", "-p", "q=-1", *FAST], "q: Input should be greater than 0"),
         (["plan", "--seed", "-1", *FAST], "--seed"),
         (["experiment", "--seeds", "0", "-s", "default"], "--seeds"),
         (["cost", "-w", str(tmp_path)], "is a folder"),
@@ -467,7 +467,10 @@ def test_figure_failure_keeps_the_plan(tmp_path: Path, monkeypatch: pytest.Monke
     monkeypatch.setattr(uavplan.figure_worker, "spare_core", lambda: False)
     res = runner.invoke(app, ["plan", "--pop", "6", "--iters", "1", "-o", str(tmp_path)])
     assert res.exit_code == 0, res.stderr
-    assert res.stderr.strip() == "warning: top.png was not written: RuntimeError: no display"
+    # A six-ant plan may also break a flight limit: those warnings name corners, not files.
+    written = [line for line in res.stderr.splitlines() if "was not written" in line]
+    assert written == ["warning: top.png was not written: RuntimeError: no display"]
+    assert all(line.startswith("warning: ") for line in res.stderr.splitlines())
     for name in ("path.csv", "result.json", "view3d.png", "convergence.png"):
         assert (tmp_path / name).is_file()
     assert not (tmp_path / "top.png").exists()

@@ -168,6 +168,11 @@ def _optimiser_for(
     return optimiser
 
 
+def default_algorithm(scenario: Scenario) -> str:
+    """The planner used when none is named: ``auto`` in flight mode, ``acosrar`` in paper mode (the reproduction)."""
+    return "auto" if scenario.flight_mode else "acosrar"
+
+
 def check_plan_request(
     scenario: Scenario,
     algorithm: str,
@@ -206,7 +211,7 @@ def resolved_params(
 
 def plan_path(
     scenario: Scenario,
-    algorithm: str = "acosrar",
+    algorithm: str | None = None,
     *,
     pop_size: int = 500,
     iterations: int | None = 200,
@@ -222,11 +227,13 @@ def plan_path(
 ) -> PlanResult:
     """Plan a path on ``scenario`` with a registered optimiser and verify its flight path.
 
-    ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run). In flight mode a
-    best path that is still infeasible raises :class:`InfeasibleScenarioError` naming the worst breach, or with
-    ``on_infeasible="return"`` is returned with that line in ``result.info["infeasible"]`` (a study's run raises:
-    it becomes a failure with that line, as a start without a feasible candidate did before flight mode).
+    ``seed`` is an integer or a :class:`numpy.random.SeedSequence` (studies derive one per run); no
+    ``algorithm``: :func:`default_algorithm`. In flight mode a best path that is still infeasible raises
+    :class:`InfeasibleScenarioError` naming the worst breach, or with ``on_infeasible="return"`` is returned with
+    that line in ``result.info["infeasible"]`` (a study's run raises: it becomes a failure with that line, as a
+    start without a feasible candidate did before flight mode).
     """
+    algorithm = algorithm or default_algorithm(scenario)
     init, params = _split_init(params)
     _check_init(init, algorithm)
     optimiser = _optimiser_for(scenario, algorithm, pop_size, profile, params)
@@ -363,6 +370,7 @@ __all__ = [
     "budget_for",
     "check_plan_request",
     "check_profile",
+    "default_algorithm",
     "make_problem",
     "plan_path",
     "resolved_params",
