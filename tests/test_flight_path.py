@@ -269,15 +269,18 @@ def test_plan_without_smoothing_warns_of_the_corners() -> None:
 # planning: the quick start and the README's paper:3
 
 
-@pytest.mark.parametrize("spec", ["default", "paper:3"])
-def test_planned_flight_path_has_no_hairpin(spec: str, paper_dem: Path) -> None:
-    """On main both flight paths turned back on themselves (122-179° between successive legs)."""
+@pytest.mark.parametrize(
+    ("spec", "algorithm", "parked"), [("default", "acosrar", 3), ("default", None, 2), ("paper:3", None, 3)]
+)
+def test_planned_flight_path_has_no_hairpin(spec: str, algorithm: str | None, parked: int, paper_dem: Path) -> None:
+    """On f7b0584 both flight paths (ACOSRA_R, then the default planner of both) turned back on themselves
+    (122-179° between successive legs); ``auto``, the default planner of ``default`` since, parks fewer waypoints."""
     sc = default_scenario() if spec == "default" else paper_scenario(3, dem=paper_dem)
-    plan = plan_path(sc, seed=1)
+    plan = plan_path(sc, algorithm, seed=1)
     fp = plan.flight
     assert fp.cleaned is not None
     raw = plan.points_abs
-    assert (np.linalg.norm(np.diff(raw, axis=0), axis=1) < 1.0).sum() >= 3  # the optimum parks waypoints
+    assert (np.linalg.norm(np.diff(raw, axis=0), axis=1) < 1.0).sum() >= parked  # the optimum parks waypoints
     assert (np.linalg.norm(np.diff(absolute(sc.terrain, fp.cleaned), axis=0), axis=1) >= 1.0).all()
     shape = curve_shape(fp.points, sc.terrain.metres_per_unit)
     assert shape.max_heading_change_deg <= sc.cost.turn_max_deg
