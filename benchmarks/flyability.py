@@ -69,6 +69,11 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--pop", type=int, default=500)
     ap.add_argument("--iters", type=int, default=200)
+    ap.add_argument(
+        "--algorithm",
+        default="acosrar",
+        help="the planner of every plan (auto-default: each scenario's default planner)",
+    )
     ap.add_argument("--scenarios", nargs="*", default=SCENARIOS)
     ap.add_argument("--json", help="write every plan's figures to this JSON-lines file")
     args = ap.parse_args()
@@ -85,7 +90,8 @@ def main() -> None:
         sc = resolve_scenario(spec)
         scale = sc.terrain.metres_per_unit
         for seed in range(1, args.seeds + 1):
-            plan = plan_path(sc, pop_size=args.pop, iterations=args.iters, seed=seed)
+            algorithm = None if args.algorithm == "auto-default" else args.algorithm
+            plan = plan_path(sc, algorithm, pop_size=args.pop, iterations=args.iters, seed=seed)
             tic = time.perf_counter()
             fp = flight_path(plan.scenario, plan.points)  # timed apart from the plan (which made one too)
             seconds = time.perf_counter() - tic
