@@ -20,6 +20,7 @@ import subprocess
 import sys
 
 import numpy as np
+from _versions import importable_src
 
 SNIPPET = """
 import json, sys, time
@@ -27,6 +28,7 @@ import numpy as np
 from uavplan.optimisers import make_optimiser
 from uavplan.problem import PathProblem
 from uavplan.scenario import resolve_scenario
+
 name, n, seeds = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 sc = resolve_scenario(sys.argv[4], n)
 make_optimiser(name, pop_size=20).run(PathProblem(sc), 400, np.random.default_rng(0))
@@ -45,7 +47,7 @@ def measure(src: str | None, name: str, n: int, seeds: int, scenario: str = "pap
     """[[wall s, CPU s, cost] per seed] from a fresh process importing ``uavplan`` from ``src`` (None: installed)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     if src:
-        env["PYTHONPATH"] = src
+        env["PYTHONPATH"] = importable_src(src)
     else:
         env.pop("PYTHONPATH", None)
     out = subprocess.run(

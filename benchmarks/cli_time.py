@@ -58,6 +58,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _versions import importable_src
 
 BIN = Path(sys.executable).with_name("uavplan")
 
@@ -435,7 +436,8 @@ def version_envs(baseline_src: str | None) -> dict[str, dict[str, str]]:
     single_threaded = {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     if not baseline_src:
         return {"new": single_threaded}
-    return {"base": {**single_threaded, "PYTHONPATH": baseline_src}, "new": {**single_threaded, "PYTHONPATH": ""}}
+    base = {**single_threaded, "PYTHONPATH": importable_src(baseline_src)}
+    return {"base": base, "new": {**single_threaded, "PYTHONPATH": ""}}
 
 
 def compile_bytecode(baseline_src: str | None) -> None:

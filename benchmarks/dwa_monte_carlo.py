@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _versions import importable_src
 
 PAPER_CASES = ",".join(["default"] + [f"paper:{i}" for i in range(1, 10)])
 _STATE: dict[str, Any] = {}
@@ -159,7 +160,7 @@ def worker(flights_file: str, jobs: int, out: str) -> int:
 def run_version(src: str, flights_file: str, jobs: int, tmp: str, label: str) -> tuple[list[dict[str, Any]], float]:
     """Fly the flights with the package under ``src`` in a subprocess; its records and wall time."""
     out = os.path.join(tmp, f"{label}.json")
-    env = {**os.environ, "PYTHONPATH": src, "OPENBLAS_NUM_THREADS": "1"}
+    env = {**os.environ, "PYTHONPATH": importable_src(src), "OPENBLAS_NUM_THREADS": "1"}
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", flights_file, "--jobs", str(jobs), "--out", out]
     tic = time.perf_counter()
     subprocess.run(cmd, env=env, check=True)

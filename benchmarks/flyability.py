@@ -32,6 +32,7 @@ from collections import defaultdict
 from typing import Any
 
 import numpy as np
+from _versions import importable_src
 
 SCENARIOS = [f"paper:{k}" for k in range(1, 10)] + ["default"]
 
@@ -41,6 +42,7 @@ import json, sys, time
 import numpy as np
 from uavplan.scenario import resolve_scenario
 from uavplan.trajectory import flight_path
+
 cache = {}
 for line in sys.stdin:
     job = json.loads(line)
@@ -122,7 +124,7 @@ def main() -> None:
             jobs.append({"scenario": spec, "points": plan.points.tolist()})
             print(f"{spec} seed {seed}: {fp.chosen}, turn {turn:.0f}°, radius {radius:.1f} m", file=sys.stderr)
     if args.baseline_src:
-        env = {**os.environ, "PYTHONPATH": args.baseline_src}
+        env = {**os.environ, "PYTHONPATH": importable_src(args.baseline_src)}
         out = subprocess.run(
             [sys.executable, "-c", _BASELINE],
             input="".join(json.dumps(j) + "\n" for j in jobs),

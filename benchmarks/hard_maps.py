@@ -24,6 +24,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from _versions import importable_src
 
 from uavplan.hardmaps import hard_scenario, write_scenario_files
 
@@ -35,6 +36,7 @@ from uavplan.errors import UavplanError
 from uavplan.planner import plan_path
 from uavplan.problem import PathProblem
 from uavplan.scenario import resolve_scenario
+
 algorithm, files = sys.argv[1], sys.argv[2:]
 out = []
 for seed, path in enumerate(files):
@@ -61,7 +63,7 @@ def measure(src: str | None, algorithm: str, files: list[Path]) -> list[dict[str
     """One record per map from a fresh process importing ``uavplan`` from ``src`` (None: the installed one)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
     if src:
-        env["PYTHONPATH"] = src
+        env["PYTHONPATH"] = importable_src(src)
     else:
         env.pop("PYTHONPATH", None)
     proc = subprocess.run(
