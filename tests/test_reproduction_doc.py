@@ -5,6 +5,7 @@ from __future__ import annotations
 import lzma
 import re
 import shutil
+import tomllib
 from pathlib import Path
 
 from typer.testing import CliRunner
@@ -55,7 +56,10 @@ def test_the_document_has_no_unfilled_field_and_names_its_provenance() -> None:
     text = DOC.read_text(encoding="utf-8")
     assert "{{" not in text and "}}" not in text
     assert "- Made on " in text and "- The store is results/paper_store.db.xz" in text
-    assert text.count("uavplan experiment examples/paper_") == 5
+    commands = tomllib.loads((ROOT / "results" / "provenance.toml").read_text(encoding="utf-8"))["commands"]
+    experiments = [c for c in commands if c.startswith("uavplan experiment examples/paper_")]
+    assert len(experiments) == 6  # the five of 2026-12-15 and the auto column of 2026-12-24
+    assert text.count("uavplan experiment examples/paper_") == len(experiments)
 
 
 def test_the_held_out_figures_of_the_discussion_are_those_of_their_benchmark() -> None:

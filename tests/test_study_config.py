@@ -161,7 +161,7 @@ def test_shipped_paper_studies(paper_dem: Path) -> None:
         "paper_ablation": 5 * 9 * 30,
         "paper_tuning": 10 * 30,
         "paper_time": 8 * 9 * 3 * 30,
-        "paper_grid_extra": 4 * 9 * 3 * 30,
+        "paper_grid_extra": 5 * 9 * 3 * 30,
     }
     for name, count in counts.items():
         study = load_study(EXAMPLES / f"{name}.toml")

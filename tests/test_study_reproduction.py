@@ -178,6 +178,11 @@ def test_grid_time_counts_idle_gaps_out() -> None:
     assert g is not None
     assert g.first_start == t0 and g.last_finish == t0 + timedelta(hours=2)
     assert g.busy_s == 15 * 60 + 10 * 60  # 05:00-05:15 and 06:50-07:00
+    assert g.sessions == ((t0, t0 + timedelta(hours=2)),)  # a gap of 1.6 h is a pause, not a new session
+    later = {**finished, "r2": t0 + timedelta(days=9)}  # a column added days later is a session of its own
+    g2 = grid_time(runs, later)
+    assert g2 is not None and len(g2.sessions) == 2
+    assert g2.sessions[1] == (t0 + timedelta(days=9, minutes=-10), t0 + timedelta(days=9))
     assert grid_time(runs, {}) is None
 
 

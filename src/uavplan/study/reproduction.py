@@ -216,11 +216,17 @@ class GridTime:
     first_start: datetime
     last_finish: datetime
     busy_s: float
+    #: (start, end) of each stretch of work, split where no run was in progress for over SESSION_GAP_S
+    sessions: tuple[tuple[datetime, datetime], ...] = ()
 
     @property
     def span_s(self) -> float:
         """Seconds from the first run's start to the last run's end."""
         return (self.last_finish - self.first_start).total_seconds()
+
+
+#: An idle stretch longer than this separates two sessions of a store's runs (a column added days later).
+SESSION_GAP_S = 6 * 3600.0
 
 
 def grid_time(runs: Sequence[RunRecord], finished: Mapping[str, datetime]) -> GridTime | None:
@@ -233,16 +239,28 @@ def grid_time(runs: Sequence[RunRecord], finished: Mapping[str, datetime]) -> Gr
     if not spans:
         return None
     busy, (lo, hi) = 0.0, spans[0]
+    sessions, (s_lo, s_hi) = [], spans[0]
     for a, b in spans[1:]:  # the union of the intervals: idle gaps (a pause, a rerun later) are not counted
         if a > hi:
             busy, lo, hi = busy + hi - lo, a, b
         else:
             hi = max(hi, b)
+        if a > s_hi + SESSION_GAP_S:
+            sessions.append((s_lo, s_hi))
+            s_lo, s_hi = a, b
+        else:
+            s_hi = max(s_hi, b)
     busy += hi - lo
+    sessions.append((s_lo, s_hi))
     first = min(spans)[0]
     last = max(b for _, b in spans)
     tz = next(iter(finished.values())).tzinfo
-    return GridTime(datetime.fromtimestamp(first, tz), datetime.fromtimestamp(last, tz), busy)
+    return GridTime(
+        datetime.fromtimestamp(first, tz),
+        datetime.fromtimestamp(last, tz),
+        busy,
+        tuple((datetime.fromtimestamp(a, tz), datetime.fromtimestamp(b, tz)) for a, b in sessions),
+    )
 
 
 def _studies_table(report: Report) -> tb.Table:
@@ -313,11 +331,21 @@ def made_lines(
     if meta.wall_time_s is not None:
         lines.append(f"- Wall time of the grid: {_hours(meta.wall_time_s)}.")
     elif grid is not None:
-        lines.append(
-            f"- Wall time of the grid (from the store's finish times): the runs ran from "
-            f"{grid.first_start:%Y-%m-%d %H:%M} to {grid.last_finish:%Y-%m-%d %H:%M} UTC ({_hours(grid.span_s)}); "
-            f"at least one run was in progress during {_hours(grid.busy_s)} of it."
-        )
+        if len(grid.sessions) > 1:
+            when = "; ".join(
+                f"{a:%Y-%m-%d %H:%M} to {b:%Y-%m-%d %H:%M} ({_hours((b - a).total_seconds())})"
+                for a, b in grid.sessions
+            )
+            lines.append(
+                f"- Wall time of the grid (from the store's finish times): the runs ran in {len(grid.sessions)} "
+                f"sessions, {when} UTC; at least one run was in progress during {_hours(grid.busy_s)} of them."
+            )
+        else:
+            lines.append(
+                f"- Wall time of the grid (from the store's finish times): the runs ran from "
+                f"{grid.first_start:%Y-%m-%d %H:%M} to {grid.last_finish:%Y-%m-%d %H:%M} UTC "
+                f"({_hours(grid.span_s)}); at least one run was in progress during {_hours(grid.busy_s)} of it."
+            )
     shared = listed - len(runs)
     text = (
         f"- Optimiser time summed over the {len(finished)} distinct finished runs: "

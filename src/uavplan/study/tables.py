@@ -28,7 +28,7 @@ MISSING = "—"
 #: Experiment names of the shipped study configs.
 GRID, ABLATION, TUNING, TIME = "paper_grid", "paper_ablation", "paper_tuning", "paper_time"
 #: Column order: the paper's algorithms, then the ablations, then the rest.
-_ORDER = (*paper_data.TABLE6_ALGORITHMS, "acor-s", "acor-r", "acor-a", "cmaes", "de", "avoa")
+_ORDER = (*paper_data.TABLE6_ALGORITHMS, "acor-s", "acor-r", "acor-a", "cmaes", "de", "avoa", "auto")
 
 MARK_RULE = (
     "Bold: the lowest mean of the row (most feasible runs first). `*` on the bold entry: it differs "
