@@ -784,11 +784,14 @@ def fly(
         typer.Option("--obstacle", help="A moving sphere 'x,y,z,R,vx,vy,vz[,T]' (absolute z; repeatable)."),
     ] = None,
     plan: Annotated[
-        Path | None, typer.Option("--plan", help="result.json to follow (its flight_path); else ACOSRA_R plans one.")
+        Path | None,
+        typer.Option(
+            "--plan", help="result.json to follow (its flight_path); else the scenario's default planner plans one."
+        ),
     ] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("fly"),
     dem: DemOpt = None,
-    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the global ACOSRA_R plan.")] = 1,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the global plan (auto; acosrar on paper:N).")] = 1,
     dt: Annotated[float, typer.Option("--dt", help="Control step (s), at least 0.001.")] = 0.1,
     sense: Annotated[float, typer.Option("--sense", help="Sensing range for moving spheres (map units).")] = 100.0,
     corridor: Annotated[
@@ -836,6 +839,7 @@ def fly(
     from .local.globalpath import global_path_for
     from .local.obstacles import MovingObstacles, load_moving_file, parse_obstacle_flag
     from .local.simulate import simulate, write_flight_json, write_trajectory_csv
+    from .planner import default_algorithm
     from .scenario import resolve_scenario, with_safety_options
 
     for flag, value, positive in (
@@ -877,7 +881,7 @@ def fly(
     tic = time.perf_counter()
     path = global_path_for(sc, plan, seed=seed)
     plan_s = time.perf_counter() - tic
-    source = str(plan) if plan is not None else f"ACOSRA_R (seed {seed}, {plan_s:.1f} s)"
+    source = str(plan) if plan is not None else f"{default_algorithm(sc)} (seed {seed}, {plan_s:.1f} s)"
     unit = sc.terrain.unit
     typer.echo(f"global path: {path.length:.1f} {unit} from {source}; {obstacles.count} moving sphere(s)")
 

@@ -215,18 +215,20 @@ def load_plan_json(path: str | os.PathLike[str]) -> FloatArray:
 def global_path_for(
     scenario: Scenario, plan_json: str | os.PathLike[str] | None = None, seed: int = 1, spacing: float = 2.0
 ) -> GlobalPath:
-    """The global path to follow (absolute altitudes): from ``plan_json``, else planned with ACOSRA_R."""
+    """The global path to follow (absolute altitudes): from ``plan_json``, else planned as ``uavplan plan`` would
+    (the scenario's default planner, :func:`uavplan.planner.default_algorithm`, at the paper budget)."""
     if plan_json is not None:
         pts = load_plan_json(plan_json)
         where = str(plan_json)
     else:
-        from ..planner import plan_path
+        from ..planner import default_algorithm, plan_path
 
-        plan = plan_path(scenario, "acosrar", pop_size=500, iterations=200, seed=seed)
+        algorithm = default_algorithm(scenario)
+        plan = plan_path(scenario, algorithm, pop_size=500, iterations=200, seed=seed)
         if not plan.result.feasible:
-            raise PlanFileError(f"{scenario.name}: ACOSRA_R found no feasible global path (seed {seed})")
+            raise PlanFileError(f"{scenario.name}: {algorithm} found no feasible global path (seed {seed})")
         pts = np.asarray(plan.flight_path, dtype=np.float64)
-        where = f"ACOSRA_R plan of {scenario.name}"
+        where = f"{algorithm} plan of {scenario.name}"
     for label, point, end in (("start", scenario.start, pts[0]), ("goal", scenario.goal, pts[-1])):
         target = absolute_point(scenario, point)
         gap = float(np.linalg.norm(end - target))
