@@ -39,7 +39,7 @@ import numpy as np  # noqa: E402
 from uavplan.geometry import Cylinders  # noqa: E402
 from uavplan.planner import plan_path  # noqa: E402
 from uavplan.scenario import Scenario, paper_scenario, user_safety  # noqa: E402
-from uavplan.terrain import synthetic_terrain  # noqa: E402
+from uavplan.world.terrain import synthetic_terrain  # noqa: E402
 
 PAPER_POP, PAPER_ITERS = 500, 200
 ROOT = Path(__file__).resolve().parents[1]

@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 from uavplan.cost import evaluate_paths  # noqa: E402
 from uavplan.encoding import SphericalEncoding  # noqa: E402
 from uavplan.scenario import Scenario, paper_scenario  # noqa: E402
-from uavplan.terrain import DATA_DIR_ENV, PAPER_DEM_NAME  # noqa: E402
+from uavplan.world.terrain import DATA_DIR_ENV, PAPER_DEM_NAME  # noqa: E402
 
 INF = math.inf
 

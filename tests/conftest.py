@@ -13,7 +13,7 @@ import pytest
 from hypothesis import settings
 
 from uavplan.scenario import CostParams, Cylinders, Scenario
-from uavplan.terrain import DATA_DIR_ENV, PAPER_DEM_NAME, Terrain
+from uavplan.world.terrain import DATA_DIR_ENV, PAPER_DEM_NAME, Terrain
 
 # CI runs the property and fuzz tests on a fixed set of examples (derived from each test's name), so a
 # submission's CI result does not depend on luck; local runs keep exploring new examples every time.

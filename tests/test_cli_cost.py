@@ -15,7 +15,7 @@ import pytest
 from uavplan import cli
 from uavplan.cost import evaluate_paths
 from uavplan.scenario import default_scenario, paper_scenario
-from uavplan.terrain import DATA_DIR_ENV
+from uavplan.world.terrain import DATA_DIR_ENV
 
 KEYS = ["path", "total", "length", "threat", "altitude", "smoothness", "feasible"]
 

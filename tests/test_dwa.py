@@ -39,7 +39,7 @@ from uavplan.local import (
 from uavplan.local.plots import animate_flight, choose_moments
 from uavplan.planner import plan_path, write_plan
 from uavplan.scenario import Scenario, default_scenario, resolve_scenario
-from uavplan.terrain import Terrain
+from uavplan.world.terrain import Terrain
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "moving_case3.toml"
 TOL = 1e-9

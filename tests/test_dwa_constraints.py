@@ -13,7 +13,7 @@ import pytest
 from uavplan.local import DwaParams, DwaPlanner, GlobalPath, MovingObstacles, MovingSphere, simulate
 from uavplan.local.simulate import step
 from uavplan.scenario import Cylinders, Scenario
-from uavplan.terrain import Terrain
+from uavplan.world.terrain import Terrain
 
 UAV_SIZE = 1.0  # D of the spec
 

@@ -16,11 +16,11 @@ from test_cli_cost import run_main  # the in-process CLI runner the CLI tests sh
 
 from uavplan.errors import ExportError, GeoreferenceError, OutputPathError
 from uavplan.files import write_text_atomic
-from uavplan.georef import georef_from_record
 from uavplan.planner import plan_path, write_plan
 from uavplan.resultfile import read_plan_file
 from uavplan.scenario import Scenario, default_scenario, paper_scenario
 from uavplan.trajectory import Smoothing
+from uavplan.world.georef import georef_from_record
 
 pytest.importorskip("pyproj")
 pytest.importorskip("pymap3d")
@@ -392,7 +392,7 @@ def test_not_a_result_file(tmp_path: Path) -> None:
     with pytest.raises(ExportError, match=r"not a result\.json"):
         export_plan(bad, "qgc", tmp_path / "m.plan", origin=ORIGIN)
     with pytest.raises(GeoreferenceError):
-        from uavplan.georef import parse_origin
+        from uavplan.world.georef import parse_origin
 
         parse_origin("x")
 
@@ -421,8 +421,8 @@ def test_every_format_writes(default_result: Path, tmp_path: Path) -> None:
 
 def test_scenario_origin_places_a_map_without_crs(tmp_path: Path) -> None:
     """``[terrain] origin`` in a TOML scenario georeferences the export; --origin overrides it."""
-    from uavplan.georef import EnuGeoref
     from uavplan.scenario import load_scenario_file
+    from uavplan.world.georef import EnuGeoref
 
     toml = tmp_path / "field.toml"
     toml.write_text(

@@ -10,7 +10,7 @@ import pytest
 from uavplan import geometry
 from uavplan._optional import numba_module
 from uavplan.geometry import Cylinders
-from uavplan.terrain import Terrain
+from uavplan.world.terrain import Terrain
 
 numba_cost: Any = numba_module("_cost_numba")
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uavplan.errors import GeoreferenceError
-from uavplan.georef import (
+from uavplan.world.georef import (
     CrsGeoref,
     EnuGeoref,
     MapGrid,
@@ -19,7 +19,7 @@ from uavplan.georef import (
     read_geotiff_georef,
     terrain_record,
 )
-from uavplan.terrain import load_dem, synthetic_terrain
+from uavplan.world.terrain import load_dem, synthetic_terrain
 
 pyproj = pytest.importorskip("pyproj")
 pymap3d = pytest.importorskip("pymap3d")
@@ -148,8 +148,8 @@ def test_origin_parses() -> None:
 
 def test_metric_map_grid_addresses_the_same_cells() -> None:
     """A map in metres (cell size 5) and the paper's cell units reach the same raster cell for the same place."""
-    from uavplan.georef import map_grid
-    from uavplan.terrain import synthetic_terrain
+    from uavplan.world.georef import map_grid
+    from uavplan.world.terrain import synthetic_terrain
 
     cells = synthetic_terrain(3, 60, 40)
     metres = cells.as_metric(5.0)

@@ -15,7 +15,7 @@ from uavplan.errors import ScenarioError, TerrainError
 from uavplan.problem import PathProblem
 from uavplan.repair import infeasible_waypoints, repair_waypoints
 from uavplan.scenario import SafetyParams, default_scenario, load_scenario_file, paper_scenario, resolve_scenario
-from uavplan.terrain import Terrain, synthetic_terrain
+from uavplan.world.terrain import Terrain, synthetic_terrain
 
 
 def test_metric_look_up_is_the_cell_unit_look_up_of_the_same_cells() -> None:

@@ -13,9 +13,9 @@ import pytest
 
 from uavplan.planner import budget_for, plan_path, write_plan
 from uavplan.scenario import Cylinders, Scenario, default_scenario
-from uavplan.terrain import Terrain
 from uavplan.trajectory import curve_safety, densify_polyline, flight_path, obstacle_clearance, smooth_polyline
 from uavplan.vehicle import Vehicle
+from uavplan.world.terrain import Terrain
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,7 @@ from PIL import Image
 from uavplan import plotting
 from uavplan.planner import plan_path
 from uavplan.scenario import Cylinders, Scenario, default_scenario
-from uavplan.terrain import Terrain
+from uavplan.world.terrain import Terrain
 
 
 @pytest.fixture(scope="module")

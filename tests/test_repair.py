@@ -12,7 +12,7 @@ from test_cost import oracle_distance
 from uavplan.problem import PathProblem
 from uavplan.repair import RepairParams, infeasible_waypoints, repair_waypoints
 from uavplan.scenario import Cylinders, Scenario, default_scenario
-from uavplan.terrain import Terrain
+from uavplan.world.terrain import Terrain
 
 
 def _scenario(obstacles: list[tuple[float, float, float, float, float]], slope: float = 0.0) -> Scenario:

@@ -17,8 +17,8 @@ from uavplan.errors import ScenarioError
 from uavplan.problem import PathProblem
 from uavplan.repair import infeasible_waypoints, repair_waypoints
 from uavplan.scenario import SafetyParams, default_scenario, load_scenario_file
-from uavplan.terrain import Terrain
 from uavplan.trajectory import curve_safety, flight_path
+from uavplan.world.terrain import Terrain
 
 BACKENDS: list[Backend] = ["numpy"]
 if numba_module("_cost_numba") is not None:

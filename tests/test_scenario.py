@@ -18,7 +18,7 @@ from uavplan.scenario import (
     paper_scenario,
     resolve_scenario,
 )
-from uavplan.terrain import DATA_DIR_ENV
+from uavplan.world.terrain import DATA_DIR_ENV
 
 # Transcribed from the paper's Table 1: start and goal (x, y, z above ground) and obstacle count.
 TABLE1_MISSION = {

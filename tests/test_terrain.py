@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import tifffile
 
-from uavplan import terrain as terrain_mod
 from uavplan.errors import DataNotFoundError, OffMapError, TerrainError
-from uavplan.terrain import (
+from uavplan.world import terrain as terrain_mod
+from uavplan.world.terrain import (
     DATA_DIR_ENV,
     PAPER_DEM_SHA256,
     Terrain,

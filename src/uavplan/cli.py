@@ -951,7 +951,7 @@ def export_cmd(
     """Export a plan's verified flight path for a ground station (QGroundControl, Mission Planner) or a GIS."""
     from .export import check_format, export_plan
     from .export.mission import check_frame, check_spacing
-    from .georef import parse_origin
+    from .world.georef import parse_origin
 
     check_format(fmt)
     check_frame(altitude)

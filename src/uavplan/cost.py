@@ -23,7 +23,7 @@ from . import geometry
 from ._optional import numba_module
 from .geometry import Cylinders
 from .scenario import Scenario
-from .terrain import Terrain
+from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 Backend = Literal["auto", "numpy", "numba"]

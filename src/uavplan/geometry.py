@@ -11,62 +11,14 @@ A cylinder is solid: a disc of its radius between its base and top altitudes, bo
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .terrain import Terrain
+from .world.obstacles import Cylinders, Prisms  # noqa: F401  (the obstacle kinds, re-exported)
+from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
-
-
-@dataclass(frozen=True, eq=False)
-class Cylinders:
-    """K vertical solid cylinders as parallel arrays (centre x, y; absolute base altitude; radius; height)."""
-
-    cx: FloatArray
-    cy: FloatArray
-    base: FloatArray
-    radius: FloatArray
-    height: FloatArray
-
-    @classmethod
-    def from_rows(cls, rows: Sequence[Sequence[float]]) -> Cylinders:
-        """Build from rows (x, y, base, radius, height) as in the paper's Table 1."""
-        arr = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
-        return cls(*(np.ascontiguousarray(arr[:, i]) for i in range(5)))
-
-    @property
-    def count(self) -> int:
-        """Number of cylinders."""
-        return int(self.cx.shape[0])
-
-    @property
-    def top(self) -> FloatArray:
-        """Absolute altitude of each top face."""
-        return self.base + self.height
-
-    def rows(self) -> FloatArray:
-        """(K, 5) array of (x, y, base, radius, height)."""
-        return np.stack([self.cx, self.cy, self.base, self.radius, self.height], axis=1)
-
-    def subset(self, keep: NDArray[np.bool_] | NDArray[np.intp]) -> Cylinders:
-        """The cylinders selected by a mask or index array."""
-        return Cylinders(self.cx[keep], self.cy[keep], self.base[keep], self.radius[keep], self.height[keep])
-
-    def inflated(self, sideways: float, vertical: float = 0.0) -> Cylinders:
-        """The cylinders grown by ``sideways`` in radius and ``vertical`` below the base and above the top.
-
-        Growing by zero returns the very same arrays (so results stay bit for bit the same).
-        """
-        if sideways == 0.0 and vertical == 0.0:
-            return self
-        if vertical == 0.0:
-            return Cylinders(self.cx, self.cy, self.base, self.radius + sideways, self.height)
-        return Cylinders(self.cx, self.cy, self.base - vertical, self.radius + sideways, self.height + 2.0 * vertical)
 
 
 # ----------------------------------------------------------------------------------------------

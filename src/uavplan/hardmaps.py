@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from .geometry import Cylinders
 from .scenario import SafetyParams, Scenario
-from .terrain import Terrain
+from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 

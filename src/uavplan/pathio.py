@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from ._optional import numba_module
 from .errors import WaypointFileError
 from .files import require_input_file
-from .terrain import Terrain
+from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 

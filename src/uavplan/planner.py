@@ -17,7 +17,6 @@ from .cost import worst_violation
 from .errors import BudgetError, InfeasibleScenarioError, ParameterError
 from .files import prepare_output_dir, readable_json, try_write
 from .geometry import absolute
-from .georef import terrain_record
 from .limits import check_batch, check_budget
 from .optimisers import Optimiser, OptimiseResult, get_algorithm, make_optimiser
 from .optimisers.aco import CODE_PROFILE, AcoFamily
@@ -27,6 +26,7 @@ from .problem import PathProblem
 from .repair import RepairParams, RepairStyle
 from .scenario import Scenario
 from .trajectory import FlightPath, Smoothing, flight_path
+from .world.georef import terrain_record
 
 if TYPE_CHECKING:
     from .figure_worker import FigureWorker

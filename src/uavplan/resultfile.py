@@ -15,12 +15,12 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from .errors import ExportError, TerrainError, UavplanError
 from .files import require_input_file
-from .georef import elevation_sha256
 from .limits import MAX_ALTITUDE_M
 from .scenario import CostParams, Cylinders, EncodingParams, SafetyParams, Scenario, resolve_scenario
-from .terrain import Terrain, load_dem, synthetic_terrain
 from .tomlspec import format_validation_error
 from .vehicle import Vehicle
+from .world.georef import elevation_sha256
+from .world.terrain import Terrain, load_dem, synthetic_terrain
 
 FloatArray = NDArray[np.float64]
 

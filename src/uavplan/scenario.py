@@ -11,10 +11,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ScenarioError
-from .geometry import Cylinders, first_cylinder_holding
+from .geometry import Cylinders, Prisms, first_cylinder_holding
 from .limits import MAX_WAYPOINTS
-from .terrain import Terrain, load_paper_dem, synthetic_terrain
 from .vehicle import Vehicle
+from .world.terrain import Terrain, load_paper_dem, synthetic_terrain
 
 FloatArray = NDArray[np.float64]
 
@@ -89,6 +89,8 @@ class Scenario:
     altitude: tuple[float, float] = (100.0, 200.0)
     n_waypoints: int = 10
     obstacles: Cylinders = field(default_factory=lambda: Cylinders.from_rows([]))
+    #: Extruded polygons (zones, buildings) beside the cylinders; absolute base and top like theirs.
+    prisms: Prisms = field(default_factory=Prisms.empty)
     cost: CostParams = field(default_factory=CostParams)
     encoding: EncodingParams = field(default_factory=EncodingParams)
     # Where the map lies on the Earth when its DEM has no CRS: [terrain] origin = [lat, lon, alt_amsl] (georef.py).

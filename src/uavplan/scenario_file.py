@@ -14,9 +14,9 @@ from .errors import ScenarioError, TerrainError
 from .geometry import Cylinders
 from .limits import MAX_WAYPOINTS
 from .scenario import DEFAULT_OBSTACLE_MARGIN, CostParams, EncodingParams, SafetyParams, Scenario, user_safety
-from .terrain import load_dem, synthetic_terrain
 from .tomlspec import read_toml, validate
 from .vehicle import Vehicle
+from .world.terrain import load_dem, synthetic_terrain
 
 _Strict = ConfigDict(extra="forbid", allow_inf_nan=False)
 Point3 = tuple[float, float, float]

@@ -207,7 +207,7 @@ class FlightLimits:
     turn_max_deg: float
     climb_max_deg: float
     min_turn_radius: float  # metres
-    scale: float  # metres per horizontal map unit (see :attr:`uavplan.terrain.Terrain.metres_per_unit`)
+    scale: float  # metres per horizontal map unit (see :attr:`uavplan.world.terrain.Terrain.metres_per_unit`)
 
     @classmethod
     def of(cls, scenario: Scenario) -> FlightLimits:

@@ -2,7 +2,7 @@
 
 The defaults are a small multirotor's: 10 m/s cruise (the paper's DWA speed), 3 m/s climb, 2 m/s descent
 and a turn radius from a 30° bank at cruise speed, r = v² / (g · tan φ) ≈ 17.7 m. Map units are converted
-with :attr:`uavplan.terrain.Terrain.metres_per_unit`: the DEM's cell size on a cell-unit map whose cell size is
+with :attr:`uavplan.world.terrain.Terrain.metres_per_unit`: the DEM's cell size on a cell-unit map whose cell size is
 known (the paper's 5 m), else one map unit is taken to be a metre.
 """
 

@@ -28,9 +28,9 @@ from numpy.typing import NDArray
 
 from .errors import ExportError
 from .files import write_text_atomic
-from .georef import elevation_sha256
 from .scenario import Scenario
 from .trajectory import obstacle_clearance
+from .world.georef import elevation_sha256
 
 FloatArray = NDArray[np.float64]
 VIEW_HINT = "pip install 'uavplan[view]'"

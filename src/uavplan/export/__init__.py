@@ -16,10 +16,10 @@ from pathlib import Path
 
 from ..errors import ExportError
 from ..files import write_text_atomic
-from ..georef import georef_from_record, terrain_record
 from ..resultfile import read_plan_file
 from ..trajectory import flight_time
 from ..vehicle import Vehicle
+from ..world.georef import georef_from_record, terrain_record
 from .gis import geojson_text, kml_text
 from .mission import ALTITUDE_FRAMES, DEFAULT_SPACING, Mission, build_mission, check_frame, check_spacing
 from .qgc import plan_text

@@ -17,10 +17,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ExportError
-from ..georef import Georef, pymap3d_module
 from ..resultfile import PlanFile
 from ..trajectory import CurveSafety, compare_safety, curve_safety, densify_polyline, drop_repeated_points
 from ..vehicle import Vehicle
+from ..world.georef import Georef, pymap3d_module
 
 FloatArray = NDArray[np.float64]
 AltitudeFrame = Literal["terrain", "relative", "amsl"]

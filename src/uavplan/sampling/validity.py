@@ -3,7 +3,7 @@
 States are absolute (x, y, z): a straight motion between two of them is then exactly the
 segment the cost scores (it joins waypoints in absolute altitude). The model holds the cost's
 constants (:class:`~uavplan.cost._Model`: the solids, the band, the ground clearance) and tests
-them with :mod:`uavplan.geometry` and :class:`~uavplan.terrain.Terrain`:
+them with :mod:`uavplan.geometry` and :class:`~uavplan.world.terrain.Terrain`:
 
 - a **state** is valid when it is on the map, its height above ground is inside the altitude band
   (and at least the ground clearance, at most the maximum altitude, when the scenario sets them)
@@ -35,7 +35,7 @@ from .. import _cost_numba, geometry
 from ..cost import _Model
 from ..geometry import Cylinders
 from ..scenario import Scenario
-from ..terrain import Terrain
+from ..world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -27,7 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import GeoreferenceError
+from ..errors import GeoreferenceError
 from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]

@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import DataNotFoundError, OffMapError, TerrainError, UavplanError
-from .files import require_input_file
-from .limits import check_dem_cells
+from ..errors import DataNotFoundError, OffMapError, TerrainError, UavplanError
+from ..files import require_input_file
+from ..limits import check_dem_cells
 
 PAPER_DEM_NAME = "ChrismasTerrain.tif"
 PAPER_DEM_SHA256 = "481f16efbea8270a6d609ad5dc147063e8acbd88482ea0bc36d99b1e99bda197"

@@ -1,0 +1,1 @@
+"""The world a path is planned in: terrain (DEMs), georeferencing, the obstacle kinds, and their readers."""

@@ -1,0 +1,207 @@
+"""The obstacle kinds: vertical solid cylinders (the paper's) and extruded polygons (prisms: zones, buildings).
+
+Both are solids in map coordinates between an absolute base altitude and a top altitude (metres above the
+datum), closed on every face. A cylinder is a disc of its radius; a prism is the set of points whose
+horizontal distance to its footprint polygon (holes excluded) is at most its ``pad``. A footprint's own pad
+is 0; growing a prism by the UAV size D and a margin raises the pad exactly as growing a cylinder raises its
+radius, so ``Prisms.pad`` plays the part of ``Cylinders.radius`` in every formula (the threat ring of the
+paper's Eq. 3 uses ``distance to the footprint`` where a cylinder uses ``distance to the axis - R``).
+
+The geometry of both (membership, clearance, segment tests) lives in :mod:`uavplan.geometry`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True, eq=False)
+class Cylinders:
+    """K vertical solid cylinders as parallel arrays (centre x, y; absolute base altitude; radius; height)."""
+
+    cx: FloatArray
+    cy: FloatArray
+    base: FloatArray
+    radius: FloatArray
+    height: FloatArray
+
+    @classmethod
+    def from_rows(cls, rows: Sequence[Sequence[float]]) -> Cylinders:
+        """Build from rows (x, y, base, radius, height) as in the paper's Table 1."""
+        arr = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
+        return cls(*(np.ascontiguousarray(arr[:, i]) for i in range(5)))
+
+    @property
+    def count(self) -> int:
+        """Number of cylinders."""
+        return int(self.cx.shape[0])
+
+    @property
+    def top(self) -> FloatArray:
+        """Absolute altitude of each top face."""
+        return self.base + self.height
+
+    def rows(self) -> FloatArray:
+        """(K, 5) array of (x, y, base, radius, height)."""
+        return np.stack([self.cx, self.cy, self.base, self.radius, self.height], axis=1)
+
+    def subset(self, keep: NDArray[np.bool_] | NDArray[np.intp]) -> Cylinders:
+        """The cylinders selected by a mask or index array."""
+        return Cylinders(self.cx[keep], self.cy[keep], self.base[keep], self.radius[keep], self.height[keep])
+
+    def inflated(self, sideways: float, vertical: float = 0.0) -> Cylinders:
+        """The cylinders grown by ``sideways`` in radius and ``vertical`` below the base and above the top.
+
+        Growing by zero returns the very same arrays (so results stay bit for bit the same).
+        """
+        if sideways == 0.0 and vertical == 0.0:
+            return self
+        if vertical == 0.0:
+            return Cylinders(self.cx, self.cy, self.base, self.radius + sideways, self.height)
+        return Cylinders(self.cx, self.cy, self.base - vertical, self.radius + sideways, self.height + 2.0 * vertical)
+
+
+#: A footprint: its exterior ring, then its holes; each ring a sequence of (x, y) vertices in map coordinates,
+#: open or closed (a repeated first vertex at the end is dropped).
+Footprint = Sequence[ArrayLike]
+
+
+@dataclass(frozen=True, eq=False)
+class Prisms:
+    """P vertical extruded polygons: footprints with holes between an absolute base and top altitude.
+
+    The rings of every prism are stored flat (the layout the numba kernels read):
+
+    - ``vertices`` (V, 2): every ring's vertices, ring after ring, each ring open (no repeated vertex);
+    - ``ring_start`` (R + 1,): ring r is ``vertices[ring_start[r]:ring_start[r + 1]]``;
+    - ``prism_ring`` (P + 1,): prism p owns rings ``prism_ring[p]:prism_ring[p + 1]``, its exterior first.
+
+    A point is in a footprint by the even-odd rule over all its rings (so holes need no orientation).
+    ``pad`` (P,) is the horizontal distance the solid reaches beyond its footprint (0 for a footprint itself);
+    ``names`` label each prism in messages and exports (a zone's or building's name or id).
+    """
+
+    vertices: FloatArray
+    ring_start: IntArray
+    prism_ring: IntArray
+    base: FloatArray
+    height: FloatArray
+    pad: FloatArray
+    names: tuple[str, ...] = ()
+    _cache: dict[str, tuple[FloatArray, IntArray]] = field(init=False, repr=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        count = int(self.base.shape[0])
+        if not self.names:
+            object.__setattr__(self, "names", tuple(f"prism {p}" for p in range(count)))
+
+    @classmethod
+    def from_footprints(
+        cls,
+        footprints: Sequence[Footprint],
+        base: ArrayLike,
+        height: ArrayLike,
+        names: Sequence[str] = (),
+        pad: ArrayLike = 0.0,
+    ) -> Prisms:
+        """Build from footprints (exterior ring, then holes) and each prism's absolute base and height."""
+        vertices: list[FloatArray] = []
+        ring_start = [0]
+        prism_ring = [0]
+        for fp in footprints:
+            for ring in fp:
+                arr = np.asarray(ring, dtype=np.float64).reshape(-1, 2)
+                if arr.shape[0] > 1 and np.array_equal(arr[0], arr[-1]):
+                    arr = arr[:-1]
+                vertices.append(arr)
+                ring_start.append(ring_start[-1] + arr.shape[0])
+            prism_ring.append(len(ring_start) - 1)
+        count = len(footprints)
+        verts = np.ascontiguousarray(np.concatenate(vertices)) if vertices else np.empty((0, 2))
+        return cls(
+            vertices=verts,
+            ring_start=np.asarray(ring_start, dtype=np.int64),
+            prism_ring=np.asarray(prism_ring, dtype=np.int64),
+            base=np.ascontiguousarray(np.broadcast_to(np.asarray(base, dtype=np.float64), (count,))),
+            height=np.ascontiguousarray(np.broadcast_to(np.asarray(height, dtype=np.float64), (count,))),
+            pad=np.ascontiguousarray(np.broadcast_to(np.asarray(pad, dtype=np.float64), (count,))),
+            names=tuple(names),
+        )
+
+    @classmethod
+    def empty(cls) -> Prisms:
+        """No prisms."""
+        return cls.from_footprints([], np.empty(0), np.empty(0))
+
+    @property
+    def count(self) -> int:
+        """Number of prisms."""
+        return int(self.base.shape[0])
+
+    @property
+    def top(self) -> FloatArray:
+        """Absolute altitude of each top face."""
+        return self.base + self.height
+
+    def rings(self, p: int) -> list[FloatArray]:
+        """The rings of prism p (exterior first), each (n, 2) and open."""
+        return [
+            self.vertices[self.ring_start[r] : self.ring_start[r + 1]]
+            for r in range(int(self.prism_ring[p]), int(self.prism_ring[p + 1]))
+        ]
+
+    def edges(self) -> tuple[FloatArray, IntArray]:
+        """Every ring edge as rows (x0, y0, x1, y1), and the offsets (P + 1,) of each prism's edges; cached."""
+        if "edges" not in self._cache:
+            rows: list[FloatArray] = []
+            offsets = [0]
+            for p in range(self.count):
+                for ring in self.rings(p):
+                    rows.append(np.concatenate([ring, np.roll(ring, -1, axis=0)], axis=1))
+                offsets.append(offsets[-1] + sum(r.shape[0] for r in self.rings(p)))
+            table = np.ascontiguousarray(np.concatenate(rows)) if rows else np.empty((0, 4))
+            self._cache["edges"] = (table, np.asarray(offsets, dtype=np.int64))
+        return self._cache["edges"]
+
+    def bounds(self) -> FloatArray:
+        """(P, 4) footprint bounding boxes (xmin, ymin, xmax, ymax), not grown by the pad."""
+        out = np.empty((self.count, 4))
+        for p in range(self.count):
+            ext = self.rings(p)[0]
+            out[p] = (*ext.min(axis=0), *ext.max(axis=0))
+        return out
+
+    def subset(self, keep: NDArray[np.bool_] | NDArray[np.intp]) -> Prisms:
+        """The prisms selected by a mask or index array."""
+        index = np.arange(self.count)[keep]
+        return Prisms.from_footprints(
+            [self.rings(int(p)) for p in index],
+            self.base[index],
+            self.height[index],
+            names=[self.names[int(p)] for p in index],
+            pad=self.pad[index],
+        )
+
+    def inflated(self, sideways: float, vertical: float = 0.0) -> Prisms:
+        """The prisms grown by ``sideways`` in pad and ``vertical`` below the base and above the top.
+
+        Growing by zero returns the very same object (so results stay bit for bit the same).
+        """
+        if sideways == 0.0 and vertical == 0.0:
+            return self
+        return Prisms(
+            self.vertices,
+            self.ring_start,
+            self.prism_ring,
+            self.base - vertical,
+            self.height + 2.0 * vertical,
+            self.pad + sideways,
+            self.names,
+        )
