@@ -362,6 +362,11 @@ def georef_from_record(record: Mapping[str, Any], origin: Sequence[float] | None
     )
 
 
+def terrain_georef(terrain: Terrain, origin: Sequence[float] | None = None) -> Georef:
+    """The georeference of a map at planning time (readers of geographic sources use it to reach map x, y)."""
+    return georef_from_record(terrain_record(terrain, origin), origin)
+
+
 __all__ = [
     "CrsGeoref",
     "EnuGeoref",
@@ -375,5 +380,6 @@ __all__ = [
     "parse_origin",
     "pymap3d_module",
     "read_geotiff_georef",
+    "terrain_georef",
     "terrain_record",
 ]
