@@ -117,6 +117,23 @@ class _RasterSpec(_Block):
     pixel_is_point: Flag = False
 
 
+class _DatumSpec(_Block):
+    name: str
+    kind: Literal["geoid", "ellipsoid"] = "geoid"
+    stated_by: Literal["file", "scenario", "default"] = "default"
+
+
+class _CropSpec(_Block):
+    path: str
+    window: tuple[Annotated[Count, Field(ge=0)], Annotated[Count, Field(ge=0)], Count, Count]
+    crs: str
+    transform: tuple[Finite, Finite, Finite, Finite, Finite, Finite]
+    shape: tuple[Annotated[Count, Field(ge=2)], Annotated[Count, Field(ge=2)]]
+    warped: Flag
+    fill_nodata: Flag = False
+    vertical_datum: _DatumSpec | None = None
+
+
 class _TerrainRecordSpec(_Block):
     dem: str | None = None
     synthetic: _SyntheticSpec | None = None
@@ -125,6 +142,8 @@ class _TerrainRecordSpec(_Block):
     map_grid: _MapGridSpec | None = None
     raster: _RasterSpec | None = None
     origin: Point | None = None
+    crop: _CropSpec | None = None
+    vertical_datum: _DatumSpec | None = None
 
 
 class _CostSpec(_Block):
@@ -242,6 +261,10 @@ def _terrain_of(record: dict[str, Any]) -> Terrain:
     """The DEM a plan was made on, reloaded; refused when its cells are not the ones planned on."""
     if record.get("synthetic"):
         terrain = synthetic_terrain(**{k: int(v) for k, v in record["synthetic"].items()})
+    elif record.get("crop"):
+        from .world.raster import RasterCrop, load_crop
+
+        terrain = load_crop(RasterCrop.from_dict(record["crop"]))
     elif record.get("dem"):
         try:
             terrain = load_dem(record["dem"])

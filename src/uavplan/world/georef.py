@@ -27,7 +27,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import GeoreferenceError
+from ..errors import GeoreferenceError, UavplanError
+from .raster import RasterCrop
 from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -168,11 +169,30 @@ def read_geotiff_georef(path: str | Path) -> RasterGeoref | None:
         return None
     tie = [float(v) for v in meta["ModelTiepoint"]]
     scale = [float(v) for v in meta["ModelPixelScale"]]
-    crs = _crs_of_geokeys(meta)
-    if crs is None or len(tie) < 6 or len(scale) < 2 or scale[0] <= 0 or scale[1] <= 0:
+    if len(tie) < 6 or len(scale) < 2 or scale[0] <= 0 or scale[1] <= 0:
         return None
+    crs = _crs_of_geokeys(meta)
+    if crs is None:
+        # GeoKeys this decoder does not know (geographic files, other projections): rasterio's reading of them.
+        return _rasterio_georef(path)
     point = int(meta.get("GTRasterTypeGeoKey", 1) or 1) == 2  # RasterPixelIsPoint
     return RasterGeoref(crs, (tie[0], tie[1], tie[3], tie[4]), (scale[0], scale[1]), point)
+
+
+def _rasterio_georef(path: str | Path) -> RasterGeoref | None:
+    """A north-up raster's georeference as rasterio reads its CRS and transform; None without rasterio or a CRS."""
+    from .raster import raster_info, rasterio_available
+
+    if not rasterio_available():
+        return None
+    try:
+        info = raster_info(path)
+    except UavplanError:
+        return None
+    a, b, c, d, e, f = info.transform
+    if info.crs_text is None or b != 0.0 or d != 0.0 or a <= 0 or e >= 0:
+        return None
+    return RasterGeoref(info.crs_text, (0.0, 0.0, c, f), (a, -e))
 
 
 class Georef(Protocol):
@@ -333,11 +353,26 @@ def terrain_record(terrain: Terrain, origin: Sequence[float] | None = None) -> d
     record["cell_size_m"] = terrain.cell_size_m
     grid = map_grid(terrain)
     record["map_grid"] = {"cells_per_unit": grid.cells_per_unit, "first_centre": grid.first_centre}
-    is_tiff = bool(record["dem"]) and terrain.source.lower().endswith((".tif", ".tiff"))
-    raster = read_geotiff_georef(terrain.source) if is_tiff else None
+    crop = terrain.crop
+    if crop is not None:
+        raster: RasterGeoref | None = crop_georef(crop)
+    else:
+        is_tiff = bool(record["dem"]) and terrain.source.lower().endswith((".tif", ".tiff"))
+        raster = read_geotiff_georef(terrain.source) if is_tiff else None
     record["raster"] = raster.to_dict() if raster else None
     record["origin"] = list(origin) if origin is not None else None
+    # How to cut the same map from the file again (export, view and fly check elevation_sha256 against it).
+    record["crop"] = crop.to_dict() if crop is not None else None
+    datum = crop.vertical_datum if crop is not None else None
+    record["vertical_datum"] = datum.to_dict() if datum is not None else None
     return record
+
+
+def crop_georef(crop: RasterCrop) -> RasterGeoref:
+    """The georeference of a map cut from a raster: its CRS, the north-west corner as tiepoint, square cells."""
+    east, north = crop.north_west
+    size = crop.cell_size_m
+    return RasterGeoref(crop.crs, (0.0, 0.0, east, north), (size, size))
 
 
 def elevation_sha256(terrain: Terrain) -> str:
@@ -374,6 +409,7 @@ __all__ = [
     "MapGrid",
     "RasterGeoref",
     "check_origin",
+    "crop_georef",
     "elevation_sha256",
     "georef_from_record",
     "map_grid",

@@ -8,7 +8,7 @@ import os
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -20,6 +20,9 @@ from ..limits import check_dem_cells
 PAPER_DEM_NAME = "ChrismasTerrain.tif"
 PAPER_DEM_SHA256 = "481f16efbea8270a6d609ad5dc147063e8acbd88482ea0bc36d99b1e99bda197"
 DATA_DIR_ENV = "UAVPLAN_DATA_DIR"
+
+if TYPE_CHECKING:
+    from .raster import RasterCrop
 
 FloatArray = NDArray[np.float64]
 
@@ -40,6 +43,8 @@ class Terrain:
     source: str = "array"
     cell_size_m: float | None = None
     metric: bool = False
+    #: The raster window and grid this map was cut from (world.raster): its georeference, and how to rebuild it.
+    crop: RasterCrop | None = None
     _max: float = field(init=False, repr=False)
     _envelopes: dict[int, tuple[FloatArray, FloatArray]] = field(init=False, repr=False, default_factory=dict)
 
@@ -113,7 +118,11 @@ class Terrain:
         size = self.cell_size_m if cell_size_m is None else float(cell_size_m)
         if size is None:
             raise TerrainError(f"DEM {self.source}: no cell size known; give one (e.g. [terrain] cell_size = 5)")
-        return Terrain(self.elevation, source=self.source, cell_size_m=size, metric=True)
+        if self.metric and size == self.cell_size_m:
+            return self
+        # A crop's georeference holds for its own cell size only.
+        crop = self.crop if self.crop is not None and size == self.crop.cell_size_m else None
+        return Terrain(self.elevation, source=self.source, cell_size_m=size, metric=True, crop=crop)
 
     def to_cells(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Map coordinates -> cell-unit coordinates (the paper's convention: cell centres on 1, 2, ...)."""
