@@ -22,7 +22,7 @@ import typer
 from typer._click.exceptions import ClickException, NoArgsIsHelpError
 from typer.core import TyperGroup
 
-from .errors import ParameterError, UavplanError
+from .errors import ParameterError, ScenarioError, UavplanError
 
 if TYPE_CHECKING:
     from .optimisers.base import Progress
@@ -172,6 +172,86 @@ BankAngleOpt = Annotated[
 ]
 
 
+# A mission on the Earth with no TOML (issue 22): --dem with --from and --to build a flight scenario.
+FromOpt = Annotated[
+    str | None, typer.Option("--from", help="Start LAT,LON,AGL (degrees WGS 84, metres above ground); needs --dem.")
+]
+ToOpt = Annotated[str | None, typer.Option("--to", help="Goal LAT,LON,AGL (with --from and --dem).")]
+BandOpt = Annotated[
+    str | None, typer.Option("--band", help="Altitude band LO,HI in metres above ground (with --from; 30,120).")
+]
+ZonesOpt = Annotated[
+    list[Path] | None, typer.Option("--zones", help="No-fly zones file (GeoJSON, ED-269, KML); repeatable.")
+]
+BuildingsOpt = Annotated[
+    list[Path] | None, typer.Option("--buildings", help="OSM buildings (.osm or .osm.pbf); repeatable.")
+]
+BuildingHeightOpt = Annotated[
+    float | None,
+    typer.Option("--default-building-height", help="Height (m) of a building with no height or levels tag (10)."),
+]
+CrsOpt = Annotated[
+    str | None, typer.Option("--crs", help="The map's CRS, e.g. EPSG:32633 (default: the DEM's, or UTM).")
+]
+FillNodataOpt = Annotated[
+    bool, typer.Option("--fill-nodata", help="Fill the DEM's no-data cells from the nearest valid cell.")
+]
+
+
+def _mission_of_options(
+    scenario: str,
+    dem: Path | None,
+    metric: bool,
+    ends: tuple[str | None, str | None],
+    band: str | None,
+    zones: list[Path] | None,
+    buildings: list[Path] | None,
+    building_height: float | None,
+    crs: str | None,
+    fill_nodata: bool,
+    waypoints: int | None,
+) -> Any:
+    """The scenario of ``--dem --from --to`` (world.mission.build_mission_scenario), its options parsed."""
+    from .world.mission import (
+        DEFAULT_BAND,
+        DEFAULT_BUILDING_HEIGHT,
+        MissionSpec,
+        build_mission_scenario,
+        parse_band,
+        parse_geo_point,
+    )
+
+    if scenario != "default" or metric:
+        raise ScenarioError("--from/--to build the scenario themselves: give neither --scenario nor --metric")
+    if ends[0] is None or ends[1] is None:
+        raise ScenarioError("a mission on the Earth needs both --from LAT,LON,AGL and --to LAT,LON,AGL")
+    if dem is None:
+        raise ScenarioError("--from/--to need the DEM they are on: --dem DEM.tif (any GeoTIFF, COG or VRT)")
+    spec = MissionSpec(
+        dem=dem,
+        start=parse_geo_point(ends[0], "--from"),
+        goal=parse_geo_point(ends[1], "--to"),
+        band=parse_band(band) if band is not None else DEFAULT_BAND,
+        zones=tuple(zones or ()),
+        buildings=tuple(buildings or ()),
+        default_building_height=DEFAULT_BUILDING_HEIGHT if building_height is None else building_height,
+        waypoints=10 if waypoints is None else waypoints,
+        crs=crs,
+        fill_nodata=fill_nodata,
+    )
+    return build_mission_scenario(spec)
+
+
+def _refuse_mission_options(
+    band: str | None, zones: list[Path] | None, buildings: list[Path] | None, crs: str | None
+) -> None:
+    """Mission options given without --from/--to would be ignored: refuse them instead."""
+    options = (("--band", band), ("--zones", zones), ("--buildings", buildings), ("--crs", crs))
+    given = [name for name, value in options if value]
+    if given:
+        raise ScenarioError(f"{', '.join(given)} belong to a mission given with --dem --from --to")
+
+
 def _with_vehicle(
     sc: Any, speed: float | None, climb: float | None, descent: float | None, radius: float | None, bank: float | None
 ) -> Any:
@@ -311,8 +391,18 @@ def plan(
     descent_rate: DescentRateOpt = None,
     turn_radius: TurnRadiusOpt = None,
     bank_angle: BankAngleOpt = None,
+    start_geo: FromOpt = None,
+    goal_geo: ToOpt = None,
+    band: BandOpt = None,
+    zones: ZonesOpt = None,
+    buildings: BuildingsOpt = None,
+    default_building_height: BuildingHeightOpt = None,
+    crs: CrsOpt = None,
+    fill_nodata: FillNodataOpt = False,
 ) -> None:
-    """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
+    """Plan a path with an optimiser, verify its smoothed flight path and write the results.
+
+    With --from and --to (and --dem) the mission is built from them, with no TOML."""
     from .figure_worker import FigureWorker
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, default_algorithm, plan_path, write_plan
@@ -330,7 +420,24 @@ def plan(
     budget = budget_for(pop, iters, evals)
     if out is not None:
         prepare_output_dir(out)
-    sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
+    if start_geo is not None or goal_geo is not None:
+        base = _mission_of_options(
+            scenario,
+            dem,
+            metric,
+            (start_geo, goal_geo),
+            band,
+            zones,
+            buildings,
+            default_building_height,
+            crs,
+            fill_nodata,
+            waypoints,
+        )
+    else:
+        _refuse_mission_options(band, zones, buildings, crs)
+        base = resolve_scenario(scenario, waypoints, dem, metric=metric)
+    sc = with_safety_options(base, margin, ground_clearance)
     sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
     algorithm = algorithm or default_algorithm(sc)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)

@@ -303,9 +303,9 @@ def plan_crop(
     datum = vertical_datum or info.datum or DEFAULT_DATUM
     file_crs = info.crs_text or info.crs_wkt
     if crs is not None:
-        target = _pyproj_crs(crs, "terrain.crs")
+        target = _pyproj_crs(crs, "the map CRS ([terrain] crs, --crs)")
         if not target.is_projected:
-            raise GeoreferenceError(f"terrain.crs: {crs} is not a projected CRS in metres (the map needs metres)")
+            raise GeoreferenceError(f"the map CRS {crs} is not a projected CRS in metres (the map needs metres)")
         map_crs = target.to_string() if target.to_epsg() is None else f"EPSG:{target.to_epsg()}"
     elif info.is_geographic:
         if lonlat is not None:
