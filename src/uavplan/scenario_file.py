@@ -10,13 +10,14 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, model_validator
 
-from .errors import ScenarioError, TerrainError
+from .errors import ScenarioError, TerrainError, UavplanError
 from .geometry import Cylinders
 from .limits import MAX_WAYPOINTS
 from .scenario import DEFAULT_OBSTACLE_MARGIN, CostParams, EncodingParams, SafetyParams, Scenario, user_safety
 from .tomlspec import read_toml, validate
 from .vehicle import Vehicle
-from .world.terrain import load_dem, synthetic_terrain
+from .world.mission import GeoPoint
+from .world.terrain import Terrain, load_dem, synthetic_terrain
 
 _Strict = ConfigDict(extra="forbid", allow_inf_nan=False)
 Point3 = tuple[float, float, float]
@@ -39,6 +40,10 @@ class _TerrainSpec(BaseModel):
     )
     # metres per cell (map x, y then in metres), or "geotiff": the GeoTIFF's own ModelPixelScale
     cell_size: Annotated[float, Field(gt=0)] | Literal["geotiff"] | None = None
+    # The map's CRS (metres) for a DEM read through its CRS: default the file's own, or UTM for a geographic file.
+    crs: str | None = None
+    # What the DEM's heights are measured from (world.raster.parse_vertical_datum); default: as the file states.
+    vertical_datum: str | None = None
 
     @model_validator(mode="after")
     def _one_source(self) -> _TerrainSpec:
@@ -47,15 +52,40 @@ class _TerrainSpec(BaseModel):
         return self
 
 
+class _GeoPoint(BaseModel):
+    """A mission point on the Earth: ``{ lat = …, lon = …, agl = … }`` or with ``amsl`` instead of ``agl``."""
+
+    model_config = _Strict
+    lat: Annotated[float, Field(ge=-90, le=90)]
+    lon: Annotated[float, Field(ge=-180, le=180)]
+    agl: float | None = None
+    amsl: float | None = None
+
+    @model_validator(mode="after")
+    def _one_height(self) -> _GeoPoint:
+        if (self.agl is None) == (self.amsl is None):
+            raise ValueError("give exactly one of 'agl' or 'amsl'")
+        return self
+
+    def point(self) -> GeoPoint:
+        """The world.mission point of this table."""
+        if self.agl is not None:
+            return GeoPoint(self.lat, self.lon, self.agl, "agl")
+        assert self.amsl is not None
+        return GeoPoint(self.lat, self.lon, self.amsl, "amsl")
+
+
 class _Mission(BaseModel):
     model_config = _Strict
-    start: Point3
-    goal: Point3
+    start: Point3 | _GeoPoint
+    goal: Point3 | _GeoPoint
     altitude: tuple[Annotated[float, Field(ge=0)], float] = (100.0, 200.0)
     waypoints: Annotated[int, Field(ge=1, le=MAX_WAYPOINTS)] = 10
 
     @model_validator(mode="after")
     def _check(self) -> _Mission:
+        if isinstance(self.start, _GeoPoint) != isinstance(self.goal, _GeoPoint):
+            raise ValueError("start and goal must both be map points [x, y, z] or both { lat, lon, agl | amsl }")
         if self.altitude[0] >= self.altitude[1]:
             raise ValueError(f"altitude: zmin ({self.altitude[0]:g}) must be below zmax ({self.altitude[1]:g})")
         return self
@@ -138,35 +168,79 @@ def _safety_of(spec: _Safety, altitude: tuple[float, float]) -> SafetyParams:
     )
 
 
+def _through_crs(t: _TerrainSpec, dem: Path, geo_mission: bool) -> bool:
+    """Whether the DEM is read through its CRS (world.raster) rather than as cells: a mission in lat/lon, a map
+    CRS or vertical datum asked for, a VRT, or ``cell_size = "geotiff"`` on a geographic file (else degrees)."""
+    if geo_mission or t.crs is not None or t.vertical_datum is not None or dem.suffix.lower() == ".vrt":
+        if t.cell_size is not None and t.cell_size != "geotiff":
+            raise ScenarioError(
+                "terrain.cell_size: a DEM read through its CRS (lat/lon mission, crs, vertical_datum, VRT) is in "
+                "its own metres; leave cell_size out"
+            )
+        return True
+    if t.cell_size == "geotiff" and dem.suffix.lower() in (".tif", ".tiff"):
+        from .world.raster import raster_info, rasterio_available
+
+        return rasterio_available() and raster_info(dem).is_geographic
+    return False
+
+
+def _crs_terrain(
+    t: _TerrainSpec, dem: Path, start: Point3 | _GeoPoint, goal: Point3 | _GeoPoint
+) -> tuple[Terrain, Point3, Point3]:
+    """The DEM read through its CRS (cropped to a lat/lon mission) and the mission's points in map metres."""
+    from .world.mission import mission_terrain, point_on_map
+    from .world.raster import load_raster, parse_vertical_datum
+
+    datum = parse_vertical_datum(t.vertical_datum) if t.vertical_datum is not None else None
+    if isinstance(start, _GeoPoint) and isinstance(goal, _GeoPoint):
+        ends = (start.point(), goal.point())
+        terrain, georef = mission_terrain(dem, ends, crs=t.crs, vertical_datum=datum, fill_nodata=t.fill_nodata)
+        s = point_on_map(terrain, georef, ends[0], "mission.start")
+        g = point_on_map(terrain, georef, ends[1], "mission.goal")
+        return terrain, (float(s[0]), float(s[1]), float(s[2])), (float(g[0]), float(g[1]), float(g[2]))
+    assert not isinstance(start, _GeoPoint) and not isinstance(goal, _GeoPoint)
+    terrain = load_raster(dem, None, crs=t.crs, fill_nodata=t.fill_nodata, vertical_datum=datum)
+    return terrain, start, goal
+
+
 def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = None) -> Scenario:
     """Read and validate a TOML scenario; relative DEM paths are taken from the file's folder."""
     p = Path(path)
     spec = validate(_ScenarioFile, read_toml(p, ScenarioError, "scenario"), ScenarioError, str(p))
     t = spec.terrain
+    m = spec.mission
+    start, goal = m.start, m.goal
     if t.dem is not None:
         dem_path = Path(t.dem)
         if not dem_path.is_absolute():
             dem_path = p.parent / dem_path
         try:
-            terrain = load_dem(dem_path, fill_nodata=t.fill_nodata)
-        except TerrainError as exc:
+            if _through_crs(t, dem_path, isinstance(start, _GeoPoint)):
+                terrain, start, goal = _crs_terrain(t, dem_path, start, goal)
+            else:
+                terrain = load_dem(dem_path, fill_nodata=t.fill_nodata)
+        except UavplanError as exc:
             raise ScenarioError(f"{p}: terrain.dem: {exc}") from exc
     else:
         assert t.synthetic is not None
+        if isinstance(start, _GeoPoint) or t.crs is not None or t.vertical_datum is not None:
+            raise ScenarioError(f"{p}: terrain.synthetic: a synthetic map has no CRS (lat/lon, crs, vertical_datum)")
         terrain = synthetic_terrain(t.synthetic.seed, t.synthetic.width, t.synthetic.height)
-    if t.cell_size is not None:
+    if t.cell_size is not None and terrain.crop is None:
         try:
             terrain = terrain.as_metric(None if t.cell_size == "geotiff" else t.cell_size)
         except TerrainError as exc:
             raise ScenarioError(f"{p}: terrain.cell_size: {exc}") from exc
+    assert not isinstance(start, _GeoPoint) and not isinstance(goal, _GeoPoint)
     rows = [(o.center[0], o.center[1], o.base, o.radius, o.height) for o in spec.obstacles]
     c = spec.cost
     try:
         return Scenario(
             name=spec.name or p.stem,
             terrain=terrain,
-            start=np.array(spec.mission.start),
-            goal=np.array(spec.mission.goal),
+            start=np.array(start),
+            goal=np.array(goal),
             altitude=spec.mission.altitude,
             n_waypoints=n_waypoints if n_waypoints is not None else spec.mission.waypoints,
             obstacles=Cylinders.from_rows(rows),

@@ -13,6 +13,7 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ..errors import ExportError
 from ..files import write_text_atomic
@@ -81,6 +82,18 @@ class ExportReport:
     unit: str = "m"  # the map's unit (Terrain.unit) of the mission's map coordinates and clearances
 
 
+def check_amsl_datum(record: Mapping[str, Any]) -> None:
+    """Refuse a plan whose DEM heights are ellipsoidal: every format writes AMSL altitudes (the home position at
+    least), and turning ellipsoidal heights into AMSL needs a geoid grid uavplan does not have."""
+    datum = record.get("vertical_datum") or {}
+    if datum.get("kind") == "ellipsoid":
+        raise ExportError(
+            f"the DEM's heights are ellipsoidal ({datum.get('name')}), not AMSL, and uavplan has no geoid model to "
+            "convert them; convert the DEM to a geoid datum (e.g. EGM2008) first, or set [terrain] vertical_datum "
+            "if the file mislabels them"
+        )
+
+
 def export_plan(
     result: str | os.PathLike[str],
     fmt: str,
@@ -104,6 +117,7 @@ def export_plan(
         raise ExportError("KML is written with absolute altitudes (AMSL): use --altitude amsl")
     plan = read_plan_file(result)
     record = plan.doc.get("terrain_record") or terrain_record(plan.scenario.terrain, plan.scenario.geo_origin)
+    check_amsl_datum(record)
     georef = georef_from_record(record, origin)
     vehicle = plan.scenario.vehicle.with_options(**(vehicle_options or {}))
     mission = build_mission(plan, georef, altitude, spacing, vehicle)
