@@ -322,6 +322,8 @@ def plan_crop(
         unit = _pyproj_crs(file_crs, f"DEM {info.path}").axis_info[0].unit_name
         if unit not in ("metre", "meter"):
             raise GeoreferenceError(f"DEM {info.path}: its CRS is in {unit}, not metres; give [terrain] crs")
+    if lonlat is not None:
+        _check_points_on_file(info, file_crs, lonlat)
     own_grid = map_crs == file_crs and info.north_up_square and not info.is_geographic
     if own_grid:
         return _crop_own_grid(info, map_crs, lonlat, fill_nodata, datum, margin_m)
@@ -387,6 +389,49 @@ def _native_resolution_m(info: RasterInfo, file_crs: str, map_crs: str) -> float
     return res
 
 
+def _inner_box(
+    info: RasterInfo, file_crs: str, map_crs: str, inset: float, samples: int = 101
+) -> tuple[float, float, float, float]:
+    """(west, south, east, north) of a box in the map's CRS inside the file's footprint (its edges sampled and
+    projected; the footprint of a lat/lon tile is a curved quadrilateral there), shrunk by ``inset``."""
+    t = np.linspace(0.0, 1.0, samples)
+    w, h = float(info.width), float(info.height)
+    edges = {
+        "west": (np.zeros_like(t), t * h),
+        "east": (np.full_like(t, w), t * h),
+        "north": (t * w, np.zeros_like(t)),
+        "south": (t * w, np.full_like(t, h)),
+    }
+    xy = {k: _transform_points(file_crs, map_crs, *_pixel_to_crs(info, c, r)) for k, (c, r) in edges.items()}
+    if not all(np.all(np.isfinite(v)) for pair in xy.values() for v in pair):
+        raise GeoreferenceError(f"DEM {info.path}: its extent cannot be projected into {map_crs}")
+    # A north-up file maps its west pixel edge to the west (rotated files: whichever side is which).
+    west_x, east_x = xy["west"][0], xy["east"][0]
+    north_y, south_y = xy["north"][1], xy["south"][1]
+    if west_x.mean() > east_x.mean():
+        west_x, east_x = east_x, west_x
+    if north_y.mean() < south_y.mean():
+        north_y, south_y = south_y, north_y
+    box = (float(west_x.max()) + inset, float(south_y.max()) + inset)
+    return box[0], box[1], float(east_x.min()) - inset, float(north_y.min()) - inset
+
+
+def _check_points_on_file(info: RasterInfo, file_crs: str, lonlat: Sequence[tuple[float, float]]) -> None:
+    """:class:`OffMapError` naming the first mission point that lies off the file's pixels."""
+    lons = np.asarray([p[0] for p in lonlat], np.float64)
+    lats = np.asarray([p[1] for p in lonlat], np.float64)
+    xs, ys = _transform_points("EPSG:4326", file_crs, lons, lats)
+    a, b, c, d, e, f = info.transform
+    det = a * e - b * d
+    cols = (e * (xs - c) - b * (ys - f)) / det
+    rows = (a * (ys - f) - d * (xs - c)) / det
+    off = ~(np.isfinite(cols) & np.isfinite(rows) & (cols >= 0) & (cols <= info.width))
+    off |= ~((rows >= 0) & (rows <= info.height))
+    if off.any():
+        k = int(np.flatnonzero(off)[0])
+        raise OffMapError(f"mission point ({lats[k]:g}, {lons[k]:g}) is off the DEM {info.path}")
+
+
 def _crop_warped(
     info: RasterInfo,
     file_crs: str,
@@ -401,12 +446,8 @@ def _crop_warped(
     from rasterio.warp import transform_bounds
 
     res = _native_resolution_m(info, file_crs, map_crs)
-    left, top = _pixel_to_crs(info, 0.0, 0.0)
-    right, bottom = _pixel_to_crs(info, float(info.width), float(info.height))
-    file_box = transform_bounds(
-        file_crs, map_crs, min(left, right), min(top, bottom), max(left, right), max(top, bottom), densify_pts=21
-    )
-    west, south, east, north = file_box
+    # Inside the file's footprint by two cells, so that no cell of the map (snapped below) lacks data.
+    west, south, east, north = _inner_box(info, file_crs, map_crs, 2.0 * res)
     if lonlat is not None:
         mw, ms, me, mn = _mission_box(lonlat, map_crs, margin_m)
         west, south, east, north = max(west, mw), max(south, ms), min(east, me), min(north, mn)
@@ -422,7 +463,7 @@ def _crop_warped(
     src_t = rasterio.Affine(*info.transform)
     cols, rows = [], []
     for x, y in ((sw, ss), (sw, sn), (se, ss), (se, sn)):
-        col, row = ~src_t * (x, y)
+        col, row = ~src_t @ (x, y)
         cols.append(col)
         rows.append(row)
     col0 = max(0, math.floor(min(cols)) - 2)
