@@ -95,9 +95,15 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--tile", type=Path, default=Path("/tmp/uavplan_geodem_3601.tif"))
     ap.add_argument("--striped", action="store_true")
+    ap.add_argument("--write-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    if not args.tile.is_file():
+    if args.write_only:
         write_tile(args.tile, args.striped)
+        return
+    if not args.tile.is_file():
+        # In a child: Linux keeps a forked parent's peak RSS in the child's ru_maxrss, so this process stays small.
+        cmd = [sys.executable, __file__, "--write-only", "--tile", str(args.tile)]
+        subprocess.run([*cmd, "--striped"] if args.striped else cmd, check=True)
     runs: dict[str, list[dict[str, float]]] = {"imports": [], "crop": [], "whole": []}
     measure("crop", args.tile)  # the page cache warm for both kinds alike
     for _ in range(args.repeat):
