@@ -316,6 +316,14 @@ def test_cli_plan_with_no_toml_end_to_end(tmp_path: Path, geo_tif: Path) -> None
     coords = next(f for f in first if f["geometry"]["type"] == "LineString")["geometry"]["coordinates"]
     assert coords[0][0] == pytest.approx(START[1], abs=1e-7) and coords[0][1] == pytest.approx(START[0], abs=1e-7)
     assert coords[-1][0] == pytest.approx(GOAL[1], abs=1e-7) and coords[-1][1] == pytest.approx(GOAL[0], abs=1e-7)
+    # fly builds the same mission from the same options and follows the plan (its ends match the scenario's).
+    res = invoke(
+        "fly", "--dem", str(geo_tif), "--from", f"{START[0]},{START[1]},40", "--to", f"{GOAL[0]},{GOAL[1]},50",
+        "--band", "30,150", "--plan", str(out / "result.json"), "--out", str(tmp_path / "fly"), "--no-figures",
+        "--time-limit", "5",
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "global path" in res.output and (tmp_path / "fly" / "flight.json").is_file()
 
 
 @pytest.mark.parametrize(

@@ -198,10 +198,11 @@ FillNodataOpt = Annotated[
 ]
 
 
-def _mission_of_options(
+def _scenario_of_options(
     scenario: str,
     dem: Path | None,
     metric: bool,
+    waypoints: int | None,
     ends: tuple[str | None, str | None],
     band: str | None,
     zones: list[Path] | None,
@@ -209,9 +210,18 @@ def _mission_of_options(
     building_height: float | None,
     crs: str | None,
     fill_nodata: bool,
-    waypoints: int | None,
 ) -> Any:
-    """The scenario of ``--dem --from --to`` (world.mission.build_mission_scenario), its options parsed."""
+    """The scenario the options name: ``--dem --from --to`` (world.mission.build_mission_scenario), else
+    ``--scenario``."""
+    from .scenario import resolve_scenario
+
+    if ends == (None, None):
+        options: dict[str, object] = {"--band": band, "--zones": zones, "--buildings": buildings, "--crs": crs}
+        options |= {"--default-building-height": building_height, "--fill-nodata": fill_nodata or None}
+        given = [name for name, value in options.items() if value is not None and value != []]
+        if given:
+            raise ScenarioError(f"{', '.join(given)} belong to a mission given with --dem --from --to")
+        return resolve_scenario(scenario, waypoints, dem, metric=metric)
     from .world.mission import (
         DEFAULT_BAND,
         DEFAULT_BUILDING_HEIGHT,
@@ -240,16 +250,6 @@ def _mission_of_options(
         fill_nodata=fill_nodata,
     )
     return build_mission_scenario(spec)
-
-
-def _refuse_mission_options(
-    band: str | None, zones: list[Path] | None, buildings: list[Path] | None, crs: str | None
-) -> None:
-    """Mission options given without --from/--to would be ignored: refuse them instead."""
-    options = (("--band", band), ("--zones", zones), ("--buildings", buildings), ("--crs", crs))
-    given = [name for name, value in options if value]
-    if given:
-        raise ScenarioError(f"{', '.join(given)} belong to a mission given with --dem --from --to")
 
 
 def _with_vehicle(
@@ -406,7 +406,7 @@ def plan(
     from .figure_worker import FigureWorker
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, default_algorithm, plan_path, write_plan
-    from .scenario import resolve_scenario, with_safety_options
+    from .scenario import with_safety_options
     from .warmup import compiled_here
 
     if smoothing not in ("auto", "csaps", "bspline", "none"):
@@ -420,24 +420,8 @@ def plan(
     budget = budget_for(pop, iters, evals)
     if out is not None:
         prepare_output_dir(out)
-    if start_geo is not None or goal_geo is not None:
-        base = _mission_of_options(
-            scenario,
-            dem,
-            metric,
-            (start_geo, goal_geo),
-            band,
-            zones,
-            buildings,
-            default_building_height,
-            crs,
-            fill_nodata,
-            waypoints,
-        )
-    else:
-        _refuse_mission_options(band, zones, buildings, crs)
-        base = resolve_scenario(scenario, waypoints, dem, metric=metric)
-    sc = with_safety_options(base, margin, ground_clearance)
+    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
+    sc = with_safety_options(_scenario_of_options(scenario, dem, metric, waypoints, *mission), margin, ground_clearance)
     sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
     algorithm = algorithm or default_algorithm(sc)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
@@ -934,8 +918,18 @@ def fly(
     descent_rate: DescentRateOpt = None,
     turn_radius: TurnRadiusOpt = None,
     bank_angle: BankAngleOpt = None,
+    start_geo: FromOpt = None,
+    goal_geo: ToOpt = None,
+    band: BandOpt = None,
+    zones: ZonesOpt = None,
+    buildings: BuildingsOpt = None,
+    default_building_height: BuildingHeightOpt = None,
+    crs: CrsOpt = None,
+    fill_nodata: FillNodataOpt = False,
 ) -> None:
-    """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11)."""
+    """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11).
+
+    With --from and --to (and --dem) the mission is built from them as ``plan`` builds it."""
     import importlib.util
 
     from .files import prepare_output_dir, try_write
@@ -947,7 +941,7 @@ def fly(
     from .local.obstacles import MovingObstacles, load_moving_file, parse_obstacle_flag
     from .local.simulate import simulate, write_flight_json, write_trajectory_csv
     from .planner import default_algorithm
-    from .scenario import resolve_scenario, with_safety_options
+    from .scenario import with_safety_options
 
     for flag, value, positive in (
         ("--dt", dt, True),
@@ -972,7 +966,8 @@ def fly(
         check_flight_steps(time_limit, dt)
 
     prepare_output_dir(out)
-    sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
+    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
+    sc = with_safety_options(_scenario_of_options(scenario, dem, metric, None, *mission), margin, ground_clearance)
     sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
     spheres = list(load_moving_file(moving).spheres) if moving is not None else []
     spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]
