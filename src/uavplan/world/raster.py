@@ -16,7 +16,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,6 +24,9 @@ from numpy.typing import NDArray
 from ..errors import GeoreferenceError, OffMapError, TerrainError, UavplanError
 from ..files import require_input_file
 from ..limits import check_dem_cells
+
+if TYPE_CHECKING:
+    from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 
@@ -517,7 +520,7 @@ def read_crop(crop: RasterCrop) -> tuple[FloatArray, float | None]:
     return _check_nodata(data, None, str(p), crop.fill_nodata), nodata
 
 
-def load_crop(crop: RasterCrop) -> Any:
+def load_crop(crop: RasterCrop) -> Terrain:
     """The metric :class:`~uavplan.world.terrain.Terrain` of a crop, carrying it (its georeference)."""
     from .terrain import Terrain
 
@@ -533,7 +536,7 @@ def load_raster(
     fill_nodata: bool = False,
     vertical_datum: VerticalDatum | None = None,
     margin_m: float | None = None,
-) -> Any:
+) -> Terrain:
     """A raster read as a metric map cropped to the mission's points (see :func:`plan_crop`)."""
     return load_crop(
         plan_crop(path, lonlat, crs=crs, fill_nodata=fill_nodata, vertical_datum=vertical_datum, margin_m=margin_m)
