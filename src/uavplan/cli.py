@@ -141,7 +141,11 @@ ScenarioOpt = Annotated[
     str, typer.Option("--scenario", "-s", help="paper:1 ... paper:9, 'default', or a TOML scenario file.")
 ]
 DemOpt = Annotated[
-    Path | None, typer.Option("--dem", help="ChrismasTerrain.tif for the paper scenarios (else $UAVPLAN_DATA_DIR).")
+    Path | None,
+    typer.Option(
+        "--dem",
+        help="ChrismasTerrain.tif for the paper scenarios (else $UAVPLAN_DATA_DIR); any GeoTIFF/COG/VRT with --from.",
+    ),
 ]
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of the random generator (>= 0).")]
 PopOpt = Annotated[int, typer.Option("--pop", min=1, help="Population / archive size.")]

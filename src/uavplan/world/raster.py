@@ -239,7 +239,8 @@ def _open(path: Path) -> Any:
 
 def raster_info(path: str | os.PathLike[str]) -> RasterInfo:
     """Read a raster's header (no cells): size, CRS, transform, no-data."""
-    p = require_input_file(path, "DEM file", TerrainError)
+    # Absolute: result.json's crop is reloaded from wherever export, view or fly run.
+    p = require_input_file(path, "DEM file", TerrainError).resolve()
     env, rasterio = _open(p)
     try:
         with env, rasterio.open(p) as src:
