@@ -188,7 +188,7 @@ def test_nodata_in_the_crop_is_refused_or_filled(tmp_path: Path) -> None:
     data = np.round(hills(400, 400)).astype(np.int16)
     data[200:210, 200:210] = -32768  # a hole in the mission's box
     path = write_tif(tmp_path / "hole.tif", data, "EPSG:4326", from_origin(LON0, LAT0, ARCSEC, ARCSEC), -32768)
-    with pytest.raises(TerrainError, match="no-data"):
+    with pytest.raises(TerrainError, match=r"no-data cell\(s\) in the mission.s crop.*--fill-nodata"):
         load_raster(path, lonlat(START, GOAL))
     filled = load_raster(path, lonlat(START, GOAL), fill_nodata=True)
     assert np.isfinite(filled.elevation).all() and filled.elevation.min() >= 250

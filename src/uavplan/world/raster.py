@@ -518,6 +518,16 @@ def read_crop(crop: RasterCrop) -> tuple[FloatArray, float | None]:
         raise TerrainError(f"DEM {p} is unreadable: {type(exc).__name__}: {exc}".splitlines()[0]) from exc
     if data.shape != crop.shape:
         raise TerrainError(f"DEM {p}: the crop read {data.shape} cells, not the {crop.shape} recorded")
+    bad = ~np.isfinite(data)
+    if bad.any() and not crop.fill_nodata:
+        # Named in the crop's metres (the generic message counts cells of a map in cell units).
+        row, col = (int(v) for v in np.argwhere(bad)[0])
+        x, y = (col + 0.5) * crop.cell_size_m, (row + 0.5) * crop.cell_size_m
+        raise TerrainError(
+            f"DEM {p}: {int(bad.sum())} no-data cell(s) in the mission's crop, the first at map "
+            f"({x:.1f}, {y:.1f}) m; fill them from the nearest valid cell with [terrain] fill_nodata = true "
+            "(--fill-nodata)"
+        )
     return _check_nodata(data, None, str(p), crop.fill_nodata), nodata
 
 
