@@ -324,6 +324,13 @@ def test_cli_plan_with_no_toml_end_to_end(tmp_path: Path, geo_tif: Path) -> None
     )  # fmt: skip
     assert res.exit_code == 0, res.output
     assert "global path" in res.output and (tmp_path / "fly" / "flight.json").is_file()
+    # cost scores the plan's path.csv on the same mission: the cost result.json gives.
+    res = invoke(
+        "cost", "-w", str(out / "path.csv"), "--json", "--dem", str(geo_tif), "--from", f"{START[0]},{START[1]},40",
+        "--to", f"{GOAL[0]},{GOAL[1]},50", "--band", "30,150",
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.output.splitlines()[0])["total"] == pytest.approx(doc["cost"], rel=1e-12)
 
 
 @pytest.mark.parametrize(

@@ -286,13 +286,22 @@ def cost(
     margin: MarginOpt = None,
     ground_clearance: ClearanceOpt = None,
     metric: MetricOpt = False,
+    start_geo: FromOpt = None,
+    goal_geo: ToOpt = None,
+    band: BandOpt = None,
+    zones: ZonesOpt = None,
+    buildings: BuildingsOpt = None,
+    default_building_height: BuildingHeightOpt = None,
+    crs: CrsOpt = None,
+    fill_nodata: FillNodataOpt = False,
 ) -> None:
-    """Evaluate the flight cost of the paths in a waypoint CSV."""
+    """Evaluate the flight cost of the paths in a waypoint CSV (on the mission of --dem --from --to, if given)."""
     from .cost import evaluate_grouped
     from .pathio import read_waypoint_table
-    from .scenario import resolve_scenario, with_safety_options
+    from .scenario import with_safety_options
 
-    sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
+    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
+    sc = with_safety_options(_scenario_of_options(scenario, dem, metric, None, *mission), margin, ground_clearance)
     table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
     res = evaluate_grouped(sc, table.points, table.starts, table.counts, check=False)  # checked on reading
     if as_json:
