@@ -197,8 +197,12 @@ def test_nodata_in_the_crop_is_refused_or_filled(tmp_path: Path) -> None:
 def test_vertical_datum_stated_by_the_file_or_the_scenario(tmp_path: Path) -> None:
     data = hills(60, 60).astype(np.float32)
     path = write_tif(tmp_path / "compound.tif", data, "EPSG:32632+5773", from_origin(380000, 5160000, 30, 30))
-    datum = raster_info(path).datum
+    info = raster_info(path)
+    datum = info.datum
     assert datum is not None and datum.stated_by == "file" and datum.is_amsl and "EGM96" in datum.name
+    assert info.crs_text == "EPSG:32632"  # the map's CRS is the horizontal part
+    crop = plan_crop(path)
+    assert not crop.warped and crop.crs == "EPSG:32632" and crop.vertical_datum == datum
     assert parse_vertical_datum("EGM2008").name == "EGM2008 height"
     assert not parse_vertical_datum("ellipsoid").is_amsl
     assert not parse_vertical_datum("EPSG:4979").is_amsl and parse_vertical_datum("EPSG:3855").is_amsl

@@ -218,7 +218,7 @@ class RasterInfo:
     width: int
     height: int
     crs_wkt: str | None
-    crs_text: str | None  # "EPSG:n" when the CRS has an EPSG code, else its WKT
+    crs_text: str | None  # the horizontal CRS: "EPSG:n" when it has an EPSG code, else its WKT
     is_geographic: bool
     transform: tuple[float, float, float, float, float, float]
     nodata: float | None
@@ -231,30 +231,40 @@ class RasterInfo:
         return b == 0.0 and d == 0.0 and a > 0 and e < 0 and math.isclose(a, -e, rel_tol=1e-9)
 
 
-def _open(path: Path) -> Any:
-    """Open a raster with its vertical CRS reported (GDAL drops the vertical part of a GeoTIFF's CRS by default)."""
+def _rasterio_env() -> tuple[Any, Any]:
+    """An Env in which GDAL reports a GeoTIFF's vertical CRS (it drops it by default), and rasterio."""
     rasterio = rasterio_module()
     return rasterio.Env(GTIFF_REPORT_COMPD_CS=True), rasterio
+
+
+def _horizontal_crs(wkt: str) -> tuple[str, bool]:
+    """The horizontal CRS of a raster ("EPSG:n" where it has a code, else WKT) and whether it is geographic."""
+    from pyproj import CRS
+
+    crs = CRS.from_wkt(wkt)
+    if crs.is_compound:
+        crs = next((sub for sub in crs.sub_crs_list if not sub.is_vertical), crs.sub_crs_list[0])
+    epsg = crs.to_epsg()
+    return (f"EPSG:{epsg}" if epsg else crs.to_wkt()), bool(crs.is_geographic)
 
 
 def raster_info(path: str | os.PathLike[str]) -> RasterInfo:
     """Read a raster's header (no cells): size, CRS, transform, no-data."""
     # Absolute: result.json's crop is reloaded from wherever export, view or fly run.
     p = require_input_file(path, "DEM file", TerrainError).resolve()
-    env, rasterio = _open(p)
+    env, rasterio = _rasterio_env()
     try:
         with env, rasterio.open(p) as src:
-            crs = src.crs
-            wkt = crs.to_wkt() if crs else None
-            epsg = crs.to_epsg() if crs else None
+            wkt = src.crs.to_wkt() if src.crs else None
+            text, geographic = _horizontal_crs(wkt) if wkt else (None, False)
             t = src.transform
             return RasterInfo(
                 path=p,
                 width=int(src.width),
                 height=int(src.height),
                 crs_wkt=wkt,
-                crs_text=(f"EPSG:{epsg}" if epsg else wkt),
-                is_geographic=bool(crs and crs.is_geographic),
+                crs_text=text,
+                is_geographic=geographic,
                 transform=(float(t.a), float(t.b), float(t.c), float(t.d), float(t.e), float(t.f)),
                 nodata=None if src.nodata is None else float(src.nodata),
                 datum=_datum_of_file(wkt),
@@ -486,7 +496,7 @@ def read_crop(crop: RasterCrop) -> tuple[FloatArray, float | None]:
 
     p = require_input_file(crop.path, "DEM file", TerrainError)
     check_dem_cells(crop.shape[0], crop.shape[1], str(p))  # before a damaged record allocates a huge map
-    env, rasterio = _open(p)
+    env, rasterio = _rasterio_env()
     col0, row0, w, h = crop.window
     try:
         with env, rasterio.open(p) as src:
