@@ -389,3 +389,16 @@ def test_off_map_crop_and_degrees_map_crs_errors(geo_tif: Path) -> None:
     with pytest.raises(GeoreferenceError, match="not a projected CRS"):
         plan_crop(geo_tif, lonlat(START, GOAL), crs="EPSG:4326")
     assert math.isfinite(plan_crop(geo_tif, lonlat(START, GOAL), crs="EPSG:3857").cell_size_m)
+
+
+def test_cell_size_geotiff_on_a_geographic_file_is_metres_not_degrees(tmp_path: Path, geo_tif: Path) -> None:
+    """Issue 22: such a map was once measured in degrees (x in [0, 0.11]); now it is the tile in UTM metres."""
+    toml = tmp_path / "g.toml"
+    toml.write_text(
+        f'[terrain]\ndem = "{geo_tif}"\ncell_size = "geotiff"\n[mission]\nstart = [500, 500, 150]\n'
+        "goal = [4000, 3000, 150]\n",
+        encoding="utf-8",
+    )
+    sc = load_scenario_file(toml)
+    assert sc.terrain.crop is not None and sc.terrain.crop.crs == "EPSG:32632"
+    assert sc.terrain.x_range[1] > 7000.0 and sc.terrain.y_range[1] > 10000.0  # 400" x 400" at 46.5° N
