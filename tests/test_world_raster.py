@@ -360,6 +360,10 @@ def test_cli_dem_without_crs_given_lat_lon(tmp_path: Path) -> None:
     path = write_tif(tmp_path / "nocrs.tif", hills(50, 50).astype(np.float32), None, from_origin(0, 50, 1, 1))
     res = invoke("plan", "--dem", str(path), "--from", "46.55,7.45,40", "--to", "46.54,7.46,40")
     assert res.exit_code != 0 and "has no CRS" in res.output and res.output.count("\n") == 1
+    npy = tmp_path / "dem.npy"
+    np.save(npy, hills(50, 50))
+    res = invoke("plan", "--dem", str(npy), "--from", "46.55,7.45,40", "--to", "46.54,7.46,40")
+    assert res.exit_code != 0 and "no CRS" in res.output and res.output.count("\n") == 1
 
 
 def test_export_refuses_ellipsoidal_heights(tmp_path: Path, geo_tif: Path) -> None:

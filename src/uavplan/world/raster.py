@@ -253,6 +253,8 @@ def raster_info(path: str | os.PathLike[str]) -> RasterInfo:
     # Absolute: result.json's crop is reloaded from wherever export, view or fly run.
     p = require_input_file(path, "DEM file", TerrainError).resolve()
     env, rasterio = _rasterio_env()
+    if p.suffix.lower() in (".npy", ".npz"):
+        raise GeoreferenceError(f"DEM {p} is an array file with no CRS: give a GeoTIFF, COG or VRT for lat/lon")
     try:
         with env, rasterio.open(p) as src:
             wkt = src.crs.to_wkt() if src.crs else None
