@@ -227,6 +227,8 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
         if isinstance(start, _GeoPoint) or t.crs is not None or t.vertical_datum is not None:
             raise ScenarioError(f"{p}: terrain.synthetic: a synthetic map has no CRS (lat/lon, crs, vertical_datum)")
         terrain = synthetic_terrain(t.synthetic.seed, t.synthetic.width, t.synthetic.height)
+    if terrain.crop is not None and t.origin is not None:
+        raise ScenarioError(f"{p}: terrain.origin: this DEM is placed by its own CRS; origin is for a DEM without one")
     if t.cell_size is not None and terrain.crop is None:
         try:
             terrain = terrain.as_metric(None if t.cell_size == "geotiff" else t.cell_size)
