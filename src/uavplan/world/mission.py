@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import GeoreferenceError, OffMapError, ScenarioError
 from .georef import Georef, check_origin, terrain_georef
-from .raster import VerticalDatum, load_raster
+from .raster import GEO_HINT, VerticalDatum, load_raster
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -157,8 +157,10 @@ def build_mission_scenario(spec: MissionSpec) -> Scenario:
     goal = point_on_map(terrain, georef, spec.goal, "--to")
     cylinders, prisms = Cylinders.from_rows([]), Prisms.empty()
     if spec.zones or spec.buildings:
-        from .readers import load_sources  # the readers' helper: pyosmium, shapely (the geo extra)
-
+        try:
+            from .readers import load_sources  # pyosmium, shapely (the geo extra)
+        except ImportError as exc:
+            raise ScenarioError(f"--zones/--buildings need the zone and building readers ({exc}; {GEO_HINT})") from None
         cylinders, prisms = load_sources(
             terrain, georef, list(spec.zones), list(spec.buildings), spec.default_building_height
         )
