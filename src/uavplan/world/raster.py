@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +48,9 @@ def rasterio_module() -> Any:
         import rasterio
     except ImportError:
         raise TerrainError(f"reading this DEM through its CRS needs rasterio ({GEO_HINT})") from None
+    # affine >= 3 warns on rasterio's own `transform * (x, y)`; the user can do nothing about it, and the CLI
+    # would print it as a warning line on every plan.
+    warnings.filterwarnings("ignore", category=PendingDeprecationWarning, module=r"rasterio(\.|$)")
     return rasterio
 
 
