@@ -102,7 +102,11 @@ def test_exports_to_jsonl_and_csv(tmp_path: Path) -> None:
         lines = [json.loads(x) for x in (tmp_path / "r.jsonl").read_text().splitlines()]
         # JSON has no infinity: an infinite cost or best-so-far (before the first population is paid) is null.
         finite = [[v if math.isfinite(v) else None for v in r.history] for r in store.records()]
-        assert lines == [asdict(r) | {"history": h} for r, h in zip(store.records(), finite, strict=True)]
+        when = [[v if math.isfinite(v) else None for v in r.history_seconds] for r in store.records()]
+        assert lines == [
+            asdict(r) | {"history": h, "history_seconds": t}
+            for r, h, t in zip(store.records(), finite, when, strict=True)
+        ]
         assert None in finite[0]
         with (tmp_path / "r.csv").open() as fh:
             rows = list(csv.DictReader(fh))
@@ -230,3 +234,26 @@ def test_runs_of_an_older_identity_are_adopted_only_when_they_reproduce(tmp_path
         assert {r.run_id: outcome(r) for r in store.records("tiny")} == {r.run_id: outcome(r) for r in records}
         assert store.records("other")[0].run_id == tasks[0].run_id
         assert adopt_runs(store, tasks) == 0
+
+
+def test_history_seconds_are_kept_beside_the_runs(tmp_path: Path) -> None:
+    """Each run's time axis (seconds at its history points) round-trips; a store without the side table reads ()."""
+    records = _records()
+    r = records[0]
+    assert len(r.history_seconds) == len(r.history) == HISTORY_POINTS
+    recorded = [t for t in r.history_seconds if math.isfinite(t)]
+    assert recorded == sorted(recorded) and 0.0 <= recorded[0] and recorded[-1] <= r.wall_time_s
+    # a best-so-far on the grid always has the time it was recorded at
+    assert all(math.isfinite(t) for t, h in zip(r.history_seconds, r.history, strict=True) if math.isfinite(h))
+    with Store(tmp_path / "r.db") as store:
+        for x in records:
+            store.add(x)
+        assert [x.history_seconds for x in store.records()] == [
+            x.history_seconds for x in sorted(records, key=lambda y: (y.label, y.run_index))
+        ]
+    db = sqlite3.connect(tmp_path / "r.db")
+    with db:
+        db.execute("DROP TABLE history_seconds")  # a store written before the time axis was kept
+    db.close()
+    with Store(tmp_path / "r.db") as store:
+        assert {x.history_seconds for x in store.records()} == {()}

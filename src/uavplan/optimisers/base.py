@@ -73,6 +73,8 @@ class OptimiseResult:
     history: FloatArray  # best-so-far after the initial population (index 0) and after each iteration
     history_evaluations: NDArray[np.int64]  # evaluations spent at those points
     info: dict[str, Any] = field(default_factory=dict)  # problem facts about x (path, terms, ...)
+    # wall seconds since the run started at those points (the time axis of an anytime curve)
+    history_seconds: FloatArray = field(default_factory=lambda: np.empty(0))
 
     @property
     def feasible(self) -> bool:
@@ -99,6 +101,7 @@ class OptimiseResult:
             "history": {
                 "best_cost": [num(v) for v in self.history],
                 "evaluations": self.history_evaluations.tolist(),
+                "seconds": self.history_seconds.tolist(),
             },
             **info,
         }
@@ -125,6 +128,7 @@ class Run:
         self.best_f = math.inf
         self._hist_f: list[float] = []
         self._hist_e: list[int] = []
+        self._hist_t: list[float] = []
         self._callback = callback
         self._t0 = time.perf_counter()
 
@@ -172,6 +176,7 @@ class Run:
         """Record the best-so-far; call once after the initial population and after every iteration."""
         self._hist_f.append(self.problem.cost_of(self.best_f))
         self._hist_e.append(self.used)
+        self._hist_t.append(time.perf_counter() - self._t0)
         self.iteration = len(self._hist_f) - 1
         if self.iteration > self.max_iterations:
             raise BudgetError(
@@ -197,6 +202,7 @@ class Run:
             history=np.asarray(self._hist_f, dtype=np.float64),
             history_evaluations=np.asarray(self._hist_e, dtype=np.int64),
             info=self.problem.describe(self.best_x),
+            history_seconds=np.asarray(self._hist_t, dtype=np.float64),
         )
 
 

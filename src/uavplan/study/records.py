@@ -62,6 +62,9 @@ class RunRecord:
     wall_time_s: float  # optimiser only
     path: list[list[float]]  # start, waypoints, goal (z above ground)
     history: tuple[float, ...] = field(default=())  # best-so-far at history_grid(budget)
+    # wall seconds since the optimiser started (seeding included) at which each history value was recorded;
+    # () for runs made before the time axis was kept (the committed paper store's)
+    history_seconds: tuple[float, ...] = field(default=())
     sweep: dict[str, Any] = field(default_factory=dict)  # values of swept parameters, e.g. {"mu": 0.5, "lam": 2}
     repair_style: str = ""  # resolved repair style ("exact" or "reference"; "" when unknown, e.g. imported)
     config: dict[str, Any] = field(default_factory=dict)  # the full effective configuration run_id hashes

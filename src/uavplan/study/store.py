@@ -9,6 +9,8 @@ Tables:
   asked for last, with its sweep point (several experiments can share a run: the ablation's ACO_R is
   Table 6's);
 - ``failures``: runs that raised, with the message (retried when the grid is run again);
+- ``history_seconds``: for runs that kept it, the wall time of each history point (the time axis of the
+  report's anytime curves); a side table, so a store written before it existed keeps its layout and version;
 - ``meta``: the schema version; a store of another version is refused with a clear message.
 
 Only one process writes (the grid's client); every finished run is one transaction, so a run killed
@@ -23,7 +25,7 @@ import math
 import os
 import sqlite3
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -90,6 +92,9 @@ CREATE TABLE IF NOT EXISTS failures (
     failed_at TEXT NOT NULL
 );
 """
+
+#: The side table of the runs' time axes (created by the first run that has one; older stores lack it).
+_SECONDS_SCHEMA = "CREATE TABLE IF NOT EXISTS history_seconds (run_id TEXT PRIMARY KEY, seconds TEXT NOT NULL)"
 
 _RUN_COLUMNS = (
     "run_id, algorithm, params, scenario, case_no, scenario_hash, waypoints, run_index, seed, pop_size, budget, "
@@ -279,9 +284,16 @@ class Store:
                     finished,
                 ),
             )
+            if r.history_seconds:
+                self._db.execute(_SECONDS_SCHEMA)
+                self._db.execute(
+                    "INSERT OR REPLACE INTO history_seconds VALUES (?, ?)", (r.run_id, _dumps(list(r.history_seconds)))
+                )
             if replaces is not None:
                 self._db.execute("UPDATE tasks SET run_id = ? WHERE run_id = ?", (r.run_id, replaces))
                 self._db.execute("DELETE FROM runs WHERE run_id = ?", (replaces,))
+                if self._has_seconds():
+                    self._db.execute("DELETE FROM history_seconds WHERE run_id = ?", (replaces,))
             self._db.execute(
                 "INSERT OR REPLACE INTO tasks VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
@@ -308,6 +320,21 @@ class Store:
             )
 
     # ------------------------------------------------------------------------------------------ reading
+
+    def _has_seconds(self) -> bool:
+        """True when the store has the side table of history times."""
+        sql = "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'history_seconds'"
+        return self._db.execute(sql).fetchone() is not None
+
+    def _with_seconds(self, records: list[RunRecord]) -> list[RunRecord]:
+        """``records`` with their time axes from the side table (unchanged when it is absent)."""
+        if not self._has_seconds():
+            return records
+        times = {rid: text for rid, text in self._db.execute("SELECT run_id, seconds FROM history_seconds")}
+        return [
+            replace(r, history_seconds=tuple(_inf(v) for v in json.loads(times[r.run_id]))) if r.run_id in times else r
+            for r in records
+        ]
 
     def done_ids(self) -> set[str]:
         """run_ids of every finished run."""
@@ -337,7 +364,7 @@ class Store:
             "FROM tasks t JOIN runs r ON r.run_id = t.run_id"
         )
         order = "t.experiment, t.label, r.scenario, r.waypoints, r.run_index, r.run_id"
-        return [_record(row) for row in self._select(sql, "t.experiment", experiment, order)]
+        return self._with_seconds([_record(row) for row in self._select(sql, "t.experiment", experiment, order)])
 
     def planned(self, experiment: str | None = None) -> list[PlannedRun]:
         """Every run the experiment asked for, with its status (``done``, ``failed`` or ``pending``)."""
@@ -368,7 +395,7 @@ class Store:
             "WHERE r.run_id NOT IN (SELECT run_id FROM tasks) "
             "ORDER BY r.algorithm, r.scenario, r.waypoints, r.run_index, r.run_id"
         )
-        return [_record(row) for row in self._db.execute(sql)]
+        return self._with_seconds([_record(row) for row in self._db.execute(sql)])
 
     def finish_times(self) -> dict[str, datetime]:
         """When each finished run ended (UTC), by run_id: with its optimiser time, when the grid was busy."""
@@ -411,13 +438,13 @@ class Store:
         return len(rows)
 
 
-_JSON_FIELDS = {"params", "encoding", "terms", "path", "history", "sweep", "config"}
+_JSON_FIELDS = {"params", "encoding", "terms", "path", "history", "history_seconds", "sweep", "config"}
 
 
 def _record(row: Sequence[Any]) -> RunRecord:
     experiment, label, sweep, *rest = row
     values = dict(zip([c.strip() for c in _RUN_COLUMNS.split(",")], rest, strict=True))
-    for key in _JSON_FIELDS - {"sweep"}:
+    for key in _JSON_FIELDS - {"sweep", "history_seconds"}:
         values[key] = json.loads(values[key])
     values["case"] = values.pop("case_no")
     values["cost"] = _inf(values["cost"])

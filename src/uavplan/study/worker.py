@@ -122,6 +122,10 @@ def execute(task: Task) -> RunRecord | Failure:
     res = plan.result
     grid = history_grid(task.budget)
     history = history_on_grid(res.history, res.history_evaluations, grid)
+    # A seeded run (init=ompl) spent its seeds' planning time before the optimiser's clock started.
+    offset = float(res.info.get("init", {}).get("time_s", 0.0))
+    timed = res.history_seconds.shape == res.history.shape  # a planner scored once (OMPL) keeps no times
+    seconds = history_on_grid(res.history_seconds + offset, res.history_evaluations, grid) if timed else ()
     return record_of(
         task,
         res.cost,
@@ -130,6 +134,7 @@ def execute(task: Task) -> RunRecord | Failure:
         res.wall_time,
         plan.points.tolist(),
         tuple(float(v) for v in history),
+        tuple(float(v) for v in seconds),
     )
 
 
@@ -141,6 +146,7 @@ def record_of(
     wall_time_s: float,
     path: list[list[float]],
     history: tuple[float, ...] = (),
+    history_seconds: tuple[float, ...] = (),
 ) -> RunRecord:
     """The record of a finished task."""
     shared = {name: getattr(task, name) for name in _SHARED_FIELDS}
@@ -157,6 +163,7 @@ def record_of(
         wall_time_s=float(wall_time_s),
         path=path,
         history=history,
+        history_seconds=history_seconds,
         sweep=dict(task.sweep),
         config=task.identity(),
         host=socket.gethostname(),
