@@ -139,3 +139,26 @@ def test_evaluations_to_reach_a_target() -> None:
     hist = np.array([[5.0, 3.0, 1.0], [9.0, 9.0, 9.0], [INF, 2.0, 2.0]])
     np.testing.assert_array_equal(st.evaluations_to_reach(hist, grid, 3.0), [20.0, INF, 20.0])
     assert st.within_target(1000.0) == pytest.approx(1010.0)
+
+
+def test_best_at_seconds_reads_the_history_at_the_last_time_at_or_before() -> None:
+    """A run's best-so-far at a time is the value of its last history point recorded by then (inf before)."""
+    from dataclasses import replace
+
+    from study_helpers import run, tiny_study
+
+    from uavplan.study.tables import Cells, anytime_table
+    from uavplan.study.tasks import expand
+
+    base = run(expand(tiny_study(runs=1))[0])
+    a = replace(base, history=(INF, 9.0, 7.0, 7.0), history_seconds=(0.1, 0.2, 0.4, 0.8), budget=4)
+    b = replace(a, run_id="b" * 24, run_index=1, history=(8.0, 8.0, 6.0, 5.0), history_seconds=(0.3, 0.6, 0.9, INF))
+    got = st.best_at_seconds([a, b], [0.05, 0.2, 0.5, 1.0])
+    assert got.tolist() == [[INF, 9.0, 7.0, 7.0], [INF, INF, 8.0, 6.0]]
+    assert st.timed([a, b]) and not st.timed([base, replace(b, history_seconds=())])
+    table = anytime_table(Cells.of([a, b]), None, "t", "t")
+    assert table is not None
+    # 10 % and 25 % of a 4-point grid are its first point; the medians over the two runs (inf is largest)
+    assert table.rows[0][3:7] == ["—", "—", "8.5", "6.0"]
+    assert table.rows[0][7:] == ["—", "7.5", "6.5", "6.5", "6.5"]
+    assert anytime_table(Cells.of([replace(a, history_seconds=())]), None, "t", "t") is None

@@ -160,6 +160,46 @@ def fig_convergence(cells: Cells, n: int, base: Path, formats: Sequence[str] = F
     return save(fig, base, formats)
 
 
+def fig_anytime(cells: Cells, n: int, base: Path, formats: Sequence[str] = FORMATS) -> list[Path]:
+    """Anytime curves: median best-so-far against evaluations (top) and against wall seconds (bottom), per case."""
+    rows = [r for r in cells.rows if any(st.timed(cells.runs(lb, n, r)) for lb in cells.labels)]
+    if not rows:
+        return []
+    fig = Figure(figsize=(4.2 * len(rows), 6.4))
+    axes = np.atleast_2d(fig.subplots(2, len(rows), squeeze=False))
+    colours = _colours(cells.labels)
+    for j, row in enumerate(rows):
+        top, bottom = axes[0, j], axes[1, j]
+        for lb in cells.labels:
+            runs = cells.runs(lb, n, row)
+            h = st.histories(runs)
+            if h is None or not st.timed(runs):
+                continue
+            grid, hist = h
+            med = st.quantiles(hist, [0.5])[0]
+            ok = np.isfinite(med)
+            top.plot(grid[ok], med[ok], color=colours[lb], lw=1.4, label=lb)
+            # the time axis: every run's recorded times, the median best-so-far over runs at each
+            when = np.unique(np.concatenate([np.asarray(r.history_seconds) for r in runs]))
+            when = when[np.isfinite(when) & (when > 0)]
+            at = st.quantiles(st.best_at_seconds(runs, when), [0.5])[0]
+            ok = np.isfinite(at)
+            bottom.plot(when[ok], at[ok], color=colours[lb], lw=1.4, label=lb)
+        top.set_title(f"case {row_text(row)}", fontsize=10)
+        top.set_xlabel("evaluations", fontsize=8)
+        bottom.set_xlabel("wall seconds", fontsize=8)
+        bottom.set_xscale("log")
+        for ax in (top, bottom):
+            ax.set_ylabel("median best cost", fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3)
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=min(4, max(1, len(names))), fontsize=8)
+    fig.suptitle(f"Anytime curves, {n} waypoints (median over runs)")
+    fig.tight_layout(rect=(0, 0.07, 1, 0.96))
+    return save(fig, base, formats)
+
+
 def fig_boxplots(cells: Cells, n: int, base: Path, formats: Sequence[str] = FORMATS) -> list[Path]:
     """Box plots of the feasible runs' costs per case (the count of infeasible runs under each box)."""
     panels = _case_panels(cells, n, (4.6, 3.6))

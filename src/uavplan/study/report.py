@@ -234,6 +234,11 @@ def write_report(
             made.append(
                 tb.best_known_table(grid, best_known, "stats_best_known_table6", "Gap to the best-known cost, Table 6.")
             )
+        anytime = tb.anytime_table(
+            grid, best_known, "stats_anytime_table6", "Anytime: median best cost at budget shares and at seconds."
+        )
+        if anytime is not None:  # only runs that kept their time axis (the committed paper store's did not)
+            made.append(anytime)
         report.gaps += tb.gaps(tb.GRID, grid)
     if ablation is not None:
         report.cells[tb.ABLATION] = ablation
@@ -309,6 +314,9 @@ def _write_figures(
             _figure(report, name, partial(fg.fig_convergence, cells, n, figs / name, formats))
             name = f"boxplot_{tag}_n{n}"
             _figure(report, name, partial(fg.fig_boxplots, cells, n, figs / name, formats))
+            if tag == "table6":
+                name = f"anytime_{tag}_n{n}"
+                _figure(report, name, partial(fg.fig_anytime, cells, n, figs / name, formats))
         for n, res in tb.friedman_results(cells).items():
             if res is not None:
                 name = f"cd_{tag}_n{n}"

@@ -258,6 +258,24 @@ def histories(records: Sequence[RunRecord]) -> tuple[NDArray[np.int64], FloatArr
     return grid, np.array([r.history for r in records], dtype=np.float64)
 
 
+def timed(records: Sequence[RunRecord]) -> bool:
+    """True when every run kept the wall time of its history points (the time axis of an anytime curve)."""
+    return bool(records) and all(r.history and len(r.history_seconds) == len(r.history) for r in records)
+
+
+def best_at_seconds(records: Sequence[RunRecord], seconds: ArrayLike) -> FloatArray:
+    """(runs, times): each run's best-so-far recorded at or before each time (inf before its first record)."""
+    t = np.asarray(seconds, dtype=np.float64)
+    out = np.full((len(records), t.size), math.inf)
+    for i, r in enumerate(records):
+        when = np.asarray(r.history_seconds, dtype=np.float64)
+        # the times grow along the grid; a point never reached (inf) sorts last and is never picked
+        idx = np.searchsorted(when, t, side="right") - 1
+        ok = idx >= 0
+        out[i, ok] = np.asarray(r.history, dtype=np.float64)[idx[ok]]
+    return out
+
+
 def evaluations_to_reach(history: FloatArray, grid: NDArray[np.int64], target: float) -> FloatArray:
     """For each run (row of ``history``), the first grid count with best-so-far ≤ target; inf if never."""
     reached = np.asarray(history, dtype=np.float64) <= target

@@ -20,7 +20,7 @@ import numpy as np
 
 from . import paper_data
 from . import stats as st
-from .records import RunRecord
+from .records import HISTORY_POINTS, RunRecord
 
 Row = int | str  # a paper case number, or a scenario reference for other scenarios
 MISSING = "—"
@@ -573,6 +573,52 @@ def best_known_table(cells: Cells, best_known: Mapping[tuple[int, int], float], 
             "reached in any store or run, long runs included)."
         ],
     )
+
+
+#: Shares of the budget and wall seconds at which the anytime table gives the median best-so-far.
+ANYTIME_SHARES = (0.1, 0.25, 0.5, 1.0)
+ANYTIME_SECONDS = (0.25, 0.5, 1.0, 2.0, 5.0)
+
+
+def anytime_table(
+    cells: Cells, best_known: Mapping[tuple[int, int], float] | None, name: str, title: str
+) -> Table | None:
+    """Median best-so-far per cell and label at shares of the budget and at fixed seconds (runs with a time axis).
+
+    None when no cell's runs all kept the wall time of their history points.
+    """
+    rows = []
+    for n, row in cells.keys():
+        ref = best_known.get((row, n)) if best_known and isinstance(row, int) else None
+        for lb in cells.labels:
+            runs = cells.runs(lb, n, row)
+            h = st.histories(runs)
+            if h is None or not st.timed(runs):
+                continue
+            grid, hist = h
+            at_evals = [hist[:, max(round(share * grid.size) - 1, 0)] for share in ANYTIME_SHARES]
+            at_time = st.best_at_seconds(runs, ANYTIME_SECONDS).T
+            line = [f"{n}", row_text(row), lb]
+            for values in [*at_evals, *at_time]:
+                med = float(st.quantiles(values, [0.5])[0])
+                if not math.isfinite(med):
+                    line.append(MISSING)
+                else:
+                    line.append(f"{med:.1f}" + ("" if ref is None else f" ({100.0 * (med - ref) / ref:+.2f} %)"))
+            rows.append(line)
+    if not rows:
+        return None
+    share_cols = [f"{round(100 * s)} % of budget" for s in ANYTIME_SHARES]
+    time_cols = [f"{t:g} s" for t in ANYTIME_SECONDS]
+    note = (
+        "Median over the runs of the best-so-far cost after a share of the evaluation budget and after a number "
+        "of wall seconds (the time of the run's last history point at or before it; the history is kept on a grid "
+        f"of {HISTORY_POINTS} evaluation counts, so a time is known to one grid step); — where the median run had "
+        "no feasible path yet. Seconds are the optimiser's wall time on the machine that ran it (seeding included)."
+    )
+    if best_known:
+        note += " In brackets: the gap to the best-known cost (results/best_known.csv)."
+    return Table(name, title, ["n", "case", "algorithm", *share_cols, *time_cols], rows, notes=[note])
 
 
 def friedman_results(cells: Cells) -> dict[int, st.Friedman | None]:
