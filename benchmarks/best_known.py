@@ -11,6 +11,9 @@ JSON, start to goal, z above ground; floats written by repr read back exactly).
     python benchmarks/best_known.py results/ runs/ [--store study.db] [--out results/best_known.csv]
     python benchmarks/best_known.py results/ --run de:10 --run acosrar:10 --cases 1-9 --n 10 --seeds 1
 
+``--previous results/best_known.csv`` keeps an earlier file's paths as candidates (re-scored like the
+others, so a best whose source is gone is not lost) and prints how far each cell's best moved.
+
 ``--run ALG:LEVEL`` first makes long runs (LEVEL × the paper budget) of registered optimisers and
 appends them to ``--runs-out`` (resumable), which is then read with the other sources.
 """
@@ -88,6 +91,25 @@ def from_files(paths: list[Path]) -> Iterator[Candidate]:
             cand = _from_record(rec, f"{p}:{i}")
             if cand is not None:
                 yield cand
+
+
+def from_previous(path: Path | None) -> Iterator[Candidate]:
+    """Candidates of an earlier best_known.csv (its paths, re-scored like every other candidate)."""
+    if path is None:
+        return
+    with path.open(newline="", encoding="utf-8") as fh:
+        for row in csv.DictReader(fh):
+            path = json.loads(row["path"])
+            yield Candidate(int(row["case"]), int(row["n"]), float(row["cost"]), row["algorithm"], row["source"], path)
+
+
+def moved(old: dict[tuple[int, int], float], best: dict[tuple[int, int], tuple[float, Candidate]]) -> None:
+    """Print, per cell, the earlier best-known cost, the new one and the change in %."""
+    print(f"{'case':>4} {'n':>3} {'old best':>12} {'new best':>12} {'change %':>9}  new holder")
+    for key, (cost, c) in sorted(best.items()):
+        was = old.get(key, math.inf)
+        change = 100.0 * (cost / was - 1.0) if math.isfinite(was) else math.nan
+        print(f"{key[0]:>4} {key[1]:>3} {was:>12.3f} {cost:>12.3f} {change:>9.3f}  {c.algorithm} ({c.source})")
 
 
 def from_stores(paths: list[Path]) -> Iterator[Candidate]:
@@ -189,6 +211,7 @@ def main() -> None:
     ap.add_argument("--store", action="append", type=Path, default=[], help="a study store (repeatable)")
     ap.add_argument("--out", type=Path, default=Path("results/best_known.csv"))
     ap.add_argument("--dem", default=None)
+    ap.add_argument("--previous", type=Path, default=None, help="an earlier best_known.csv: its paths are candidates")
     ap.add_argument("--run", action="append", default=[], help="first run ALG:LEVEL long runs (e.g. de:10)")
     ap.add_argument("--cases", default="1-9", help="cases of --run, e.g. 1-9 or 1,5,9")
     ap.add_argument("--n", default="10", help="waypoint counts of --run, e.g. 10,20,30")
@@ -203,8 +226,12 @@ def main() -> None:
     missing = [str(p) for p in args.sources if not p.exists()]
     if missing:
         sys.exit(f"error: no such file or folder: {', '.join(missing)}")
-    best = best_known(iter([*from_files(args.sources), *from_stores(args.store)]), args.dem)
+    old = read_best_known(args.previous) if args.previous is not None else {}
+    cands = [*from_previous(args.previous), *from_files(args.sources), *from_stores(args.store)]
+    best = best_known(iter(cands), args.dem)
     write_csv(best, args.out)
+    if args.previous is not None:
+        moved(old, best)
     print(f"{'case':>4} {'n':>3} {'best cost':>12}  algorithm")
     for (case, n), (cost, c) in sorted(best.items()):
         print(f"{case:>4} {n:>3} {cost:>12.3f}  {c.algorithm}")
