@@ -170,6 +170,7 @@ def fig_anytime(cells: Cells, n: int, base: Path, formats: Sequence[str] = FORMA
     colours = _colours(cells.labels)
     for j, row in enumerate(rows):
         top, bottom = axes[0, j], axes[1, j]
+        floor = math.inf
         for lb in cells.labels:
             runs = cells.runs(lb, n, row)
             h = st.histories(runs)
@@ -185,6 +186,10 @@ def fig_anytime(cells: Cells, n: int, base: Path, formats: Sequence[str] = FORMA
             at = st.quantiles(st.best_at_seconds(runs, when), [0.5])[0]
             ok = np.isfinite(at)
             bottom.plot(when[ok], at[ok], color=colours[lb], lw=1.4, label=lb)
+            floor = min(floor, float(np.min(med[np.isfinite(med)], initial=math.inf)))
+        if math.isfinite(floor):  # the first costs are many times the final ones: show the last 50 %
+            for ax in (top, bottom):
+                ax.set_ylim(0.99 * floor, 1.5 * floor)
         top.set_title(f"case {row_text(row)}", fontsize=10)
         top.set_xlabel("evaluations", fontsize=8)
         bottom.set_xlabel("wall seconds", fontsize=8)
@@ -195,7 +200,7 @@ def fig_anytime(cells: Cells, n: int, base: Path, formats: Sequence[str] = FORMA
             ax.grid(alpha=0.3)
     handles, names = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=min(4, max(1, len(names))), fontsize=8)
-    fig.suptitle(f"Anytime curves, {n} waypoints (median over runs)")
+    fig.suptitle(f"Anytime curves, {n} waypoints (median over runs; costs up to 1.5 × the lowest median)")
     fig.tight_layout(rect=(0, 0.07, 1, 0.96))
     return save(fig, base, formats)
 
