@@ -31,15 +31,6 @@ def test_waypoint_levels_grow_by_at_most_three(coarse: int, n: int, levels: list
     assert all(b / a <= 3.0 for a, b in itertools.pairwise(got))
 
 
-def test_waypoint_levels_take_larger_steps_beyond_max_steps() -> None:
-    """Capping the steps changes nothing up to 3^max_steps times the coarse count, and evens the steps beyond."""
-    for n in range(1, 82):
-        assert waypoint_levels(3, n, max_steps=3) == waypoint_levels(3, n)
-    got = waypoint_levels(3, 100, max_steps=3)
-    assert got == [3, 10, 31, 100]
-    assert all(b / a < 3.4 for a, b in itertools.pairwise(got))  # (100 / 3) ** (1 / 3) = 3.22, rounded
-
-
 def _distance_to_polyline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Distance of every point to the nearest segment of ``poly``."""
     a, b = poly[:-1], poly[1:]

@@ -33,8 +33,6 @@ class AutoParams:
 
     pop_size: PopSize = 500  # the protocol's shared initial population (uniform, repaired) at n waypoints
     coarse_waypoints: PositiveInt = 3  # waypoints of the first stage; then up to n in steps of at most × 3
-    # most steps from the first stage to n: beyond it the steps grow past × 3 (long missions)
-    max_steps: PositiveInt = 64
     first_share: Annotated[float, Field(ge=0, lt=1)] = 0.3  # share of the budget for the first stage
     coarse_share: Annotated[float, Field(ge=0, lt=1)] = 0.5  # share of the budget spent before the stage at n
     coarse_runs: PositiveInt = 4  # independent searches of the first stage (their best paths go on together)
@@ -101,14 +99,11 @@ class _Stage(Run):
         self.elite_x, self.elite_f = x[order], fx[order]
 
 
-def waypoint_levels(coarse: int, n: int, ratio: float = 3.0, max_steps: int = 64) -> list[int]:
-    """Waypoint counts of the stages: from ``coarse`` to n in geometric steps of at most ``ratio``.
-
-    No more than ``max_steps`` steps: a longer way up takes larger steps instead.
-    """
+def waypoint_levels(coarse: int, n: int, ratio: float = 3.0) -> list[int]:
+    """Waypoint counts of the stages: from ``coarse`` to n in geometric steps of at most ``ratio``."""
     if coarse >= n:
         return [n]
-    steps = min(math.ceil(math.log(n / coarse) / math.log(ratio) - 1e-9), max_steps)
+    steps = math.ceil(math.log(n / coarse) / math.log(ratio) - 1e-9)
     levels = [round(coarse * (n / coarse) ** (i / steps)) for i in range(steps + 1)]
     return sorted(set(levels))
 
@@ -164,7 +159,7 @@ class Auto(Optimiser):
         polish = int(p.polish_share * total)
         levels = [problem.dim]
         if isinstance(problem, PathProblem):
-            levels = waypoint_levels(p.coarse_waypoints, problem.scenario.n_waypoints, max_steps=p.max_steps)
+            levels = waypoint_levels(p.coarse_waypoints, problem.scenario.n_waypoints)
         # The first stage, where the route is chosen, gets a fixed share; the later coarse ones split the rest.
         middle = len(levels) - 2
         rest = max(p.coarse_share - p.first_share, 0.0)
