@@ -10,7 +10,7 @@ import pytest
 from uavplan.errors import ParameterError
 from uavplan.geometry import absolute
 from uavplan.optimisers import available, make_optimiser
-from uavplan.optimisers.auto import insert_waypoints, lift, waypoint_levels
+from uavplan.optimisers.auto import AutoParams, insert_waypoints, lift, stage_levels, waypoint_levels
 from uavplan.planner import default_algorithm, plan_path
 from uavplan.problem import PathProblem
 from uavplan.scenario import default_scenario, resolve_scenario
@@ -29,6 +29,19 @@ def test_waypoint_levels_grow_by_at_most_three(coarse: int, n: int, levels: list
     got = waypoint_levels(coarse, n)
     assert got == levels
     assert all(b / a <= 3.0 for a, b in itertools.pairwise(got))
+
+
+def test_long_missions_start_from_a_tenth_of_the_waypoints_and_paper_sizes_do_not() -> None:
+    """The first stage has max(3, round(n / 10)) waypoints: 3 at every n up to 34 (the paper's n are 10-30)."""
+    p = AutoParams()
+    for n in range(1, 35):
+        assert stage_levels(p, n) == waypoint_levels(3, n)
+    assert stage_levels(p, 50) == [5, 11, 23, 50]
+    assert stage_levels(p, 100) == [10, 22, 46, 100]
+    sc = default_scenario(30)
+    a = plan_path(sc, "auto", pop_size=40, iterations=30, seed=3, smoothing="none").result
+    b = plan_path(sc, "auto", pop_size=40, iterations=30, seed=3, smoothing="none", params={"coarse_fraction": 0.0})
+    assert a.cost == b.result.cost and np.array_equal(a.x, b.result.x)
 
 
 def _distance_to_polyline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:

@@ -1,7 +1,8 @@
 """``auto``, the recommended planner: coarse-to-fine search chains on one evaluation budget.
 
-The search starts with 3 waypoints, where the budget goes far and the route is chosen (by ACOSRA_R),
-and grows them to the scenario's n in steps of at most × 3 (3, 5, 10; 3, 6, 14, 30; ...). Four
+The search starts with 3 waypoints (a tenth of n on long missions, n > 34: 5 at n = 50, 10 at n = 100), where
+the budget goes far and the route is chosen (by ACOSRA_R), and grows them to the scenario's n in steps of at
+most × 3 (3, 5, 10; 3, 6, 14, 30; 10, 22, 46, 100; ...). Four
 independent chains run through the coarse stages; between stages a chain's best paths, with
 waypoints inserted along their segments (the path itself unchanged), enter the next stage through
 the inverse encoding, and the next L-SHADE population is drawn around them. The chains meet in the
@@ -33,6 +34,8 @@ class AutoParams:
 
     pop_size: PopSize = 500  # the protocol's shared initial population (uniform, repaired) at n waypoints
     coarse_waypoints: PositiveInt = 3  # waypoints of the first stage; then up to n in steps of at most × 3
+    # long missions: the first stage has at least this share of n's waypoints (10 at n = 100; 3 up to n = 34)
+    coarse_fraction: Annotated[float, Field(ge=0, le=1)] = 0.1
     first_share: Annotated[float, Field(ge=0, lt=1)] = 0.3  # share of the budget for the first stage
     coarse_share: Annotated[float, Field(ge=0, lt=1)] = 0.5  # share of the budget spent before the stage at n
     coarse_runs: PositiveInt = 4  # independent searches of the first stage (their best paths go on together)
@@ -108,6 +111,11 @@ def waypoint_levels(coarse: int, n: int, ratio: float = 3.0) -> list[int]:
     return sorted(set(levels))
 
 
+def stage_levels(params: AutoParams, n: int) -> list[int]:
+    """Waypoint counts of ``auto``'s stages at n: from the first stage's (3, or a tenth of n when more) up to n."""
+    return waypoint_levels(max(params.coarse_waypoints, round(params.coarse_fraction * n)), n)
+
+
 def insert_waypoints(points: FloatArray, n: int, *, last_free: bool = False) -> FloatArray:
     """n interior waypoints on the polyline ``points`` (start, waypoints, goal): the same path, more waypoints.
 
@@ -159,7 +167,7 @@ class Auto(Optimiser):
         polish = int(p.polish_share * total)
         levels = [problem.dim]
         if isinstance(problem, PathProblem):
-            levels = waypoint_levels(p.coarse_waypoints, problem.scenario.n_waypoints)
+            levels = stage_levels(p, problem.scenario.n_waypoints)
         # The first stage, where the route is chosen, gets a fixed share; the later coarse ones split the rest.
         middle = len(levels) - 2
         rest = max(p.coarse_share - p.first_share, 0.0)
