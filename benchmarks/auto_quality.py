@@ -36,6 +36,7 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from uavplan.errors import InfeasibleScenarioError  # noqa: E402
 from uavplan.geometry import Cylinders  # noqa: E402
 from uavplan.planner import plan_path  # noqa: E402
 from uavplan.scenario import Scenario, paper_scenario, user_safety  # noqa: E402
@@ -216,9 +217,13 @@ def run_long(args: argparse.Namespace) -> None:
             for m in range(1, args.missions + 1):
                 sc = long_mission(m, n)
                 ten = 10 * (PAPER_ITERS + 1) - 1
-                refs = [get(sc, a, {}, 1, f"{a}@10x", ten)["cost"] for a in args.reference]
-                ref = min(c for c in refs if c is not None)
-                recs = [get(sc, args.algorithm, params, s, label, PAPER_ITERS) for s in range(1, args.runs + 1)]
+                try:
+                    refs = [get(sc, a, {}, 1, f"{a}@10x", ten)["cost"] for a in args.reference]
+                    recs = [get(sc, args.algorithm, params, s, label, PAPER_ITERS) for s in range(1, args.runs + 1)]
+                except InfeasibleScenarioError as exc:  # a generated mission whose random start finds no path
+                    print(f"{sc.name:>8} {n:3d}  skipped: {exc}", flush=True)
+                    continue
+                ref = min((c for c in refs if c is not None), default=math.inf)
                 gaps = [_gap(r["cost"], ref) for r in recs]
                 meds.append(float(np.median(gaps)))
                 cpu = float(np.median([r["cpu_s"] for r in recs]))
@@ -226,7 +231,8 @@ def run_long(args: argparse.Namespace) -> None:
                     f"{sc.name:>8} {n:3d}  {ref:10.1f}     {_fmt(meds[-1])}       {_fmt(max(gaps))}      {cpu:6.2f}",
                     flush=True,
                 )
-            print(f"n = {n}: median gaps {', '.join(f'{g:.2f}' for g in meds)} %; worst median {max(meds):.2f} %")
+            worst = f"{max(meds):.2f} %" if meds else "-"
+            print(f"n = {n}: median gaps {', '.join(f'{g:.2f}' for g in meds)} %; worst median {worst}")
 
 
 def main() -> None:
