@@ -364,3 +364,8 @@ def test_best_known_keeps_the_lowest_rescored_cost(
     out = tmp_path / "best_known.csv"
     mod["write_csv"](best, out)
     assert mod["read_best_known"](out) == {(4, 3): cost}
+    # --previous: an earlier file's paths are candidates again, and the move of each cell is printed
+    again = list(mod["from_previous"](out))
+    assert [(c.case, c.n, c.cost, c.path) for c in again] == [(4, 3, cost, want.points.tolist())]
+    mod["moved"]({(4, 3): cost * 1.01}, best)
+    assert "-0.990" in capsys.readouterr().out
