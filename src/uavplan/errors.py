@@ -59,6 +59,10 @@ class GeoreferenceError(UavplanError):
     """A map that cannot be placed on the Earth: no georeference and no origin, or a malformed origin."""
 
 
+class ObstacleFileError(UavplanError):
+    """A zone or building file that is unreadable, empty, in an unknown CRS, or holds a broken geometry."""
+
+
 class ExportError(UavplanError):
     """A plan that cannot be exported: infeasible, unsafe, an unknown format or altitude frame."""
 
