@@ -11,14 +11,18 @@ A cylinder is solid: a disc of its radius between its base and top altitudes, bo
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .world.obstacles import Cylinders, Prisms  # noqa: F401  (the obstacle kinds, re-exported)
+# the obstacle kinds, re-exported
+from .world.obstacles import Cylinders, Prisms, ray_crossings
 from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -117,6 +121,21 @@ def push_out_of_cylinders(points: FloatArray, cyl: Cylinders, gap: float) -> boo
 # segments and solid cylinders
 
 
+def _band_interval(
+    z0: FloatArray, sz: FloatArray, base: FloatArray, top: FloatArray
+) -> tuple[BoolArray, FloatArray, FloatArray]:
+    """Whether the segment z0 + t·sz, t in [0, 1], reaches the band [base, top], and the interval [lo, hi] where
+    it is inside it (the arithmetic of :func:`segment_band_approach`)."""
+    flat = sz == 0.0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ta = np.where(flat, -np.inf, (base - z0) / sz)
+        tb = np.where(flat, np.inf, (top - z0) / sz)
+    inside_flat = (z0 >= base) & (z0 <= top)
+    lo = np.where(flat, np.where(inside_flat, 0.0, 1.0), np.maximum(0.0, np.minimum(ta, tb)))
+    hi = np.where(flat, np.where(inside_flat, 1.0, 0.0), np.minimum(1.0, np.maximum(ta, tb)))
+    return np.asarray(np.where(flat, inside_flat, lo <= hi)), np.asarray(lo), np.asarray(hi)
+
+
 def segment_band_approach(
     x0: FloatArray,
     y0: FloatArray,
@@ -137,14 +156,7 @@ def segment_band_approach(
     ``in_band`` is False, ``d`` is meaningless (possibly inf or nan) and must be masked by the caller.
     """
     # Parameter interval [lo, hi] ⊂ [0, 1] on which the segment is inside the cylinder's height band.
-    flat = sz == 0.0
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ta = np.where(flat, -np.inf, (base - z0) / sz)
-        tb = np.where(flat, np.inf, (top - z0) / sz)
-    inside_flat = (z0 >= base) & (z0 <= top)
-    lo = np.where(flat, np.where(inside_flat, 0.0, 1.0), np.maximum(0.0, np.minimum(ta, tb)))
-    hi = np.where(flat, np.where(inside_flat, 1.0, 0.0), np.minimum(1.0, np.maximum(ta, tb)))
-    in_band = np.where(flat, inside_flat, lo <= hi)
+    in_band, lo, hi = _band_interval(z0, sz, base, top)
     # Closest horizontal approach to the axis over that interval (a clamped quadratic minimum).
     wx, wy = x0 - cx, y0 - cy
     a = sx * sx + sy * sy
@@ -217,6 +229,212 @@ def segments_solid_depth(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> FloatA
         right = np.where(keep_left, m2, right)
         left = np.where(keep_left, left, m1)
     return np.where(hit, np.maximum(best, DEPTH_FLOOR), 0.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# points, segments and solid prisms (extruded footprints with holes; pad = horizontal reach beyond the footprint)
+
+#: Point-edge pairs per block of the prism functions (bounds the (points, edges) temporaries to ~32 MB each).
+_PRISM_BLOCK = 1 << 22
+
+
+def _edge_table(pr: Prisms) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, IntArray, BoolArray]:
+    """Edge columns x0, y0, x1, y1, each prism's first edge (clamped for reduceat) and which prisms have none."""
+    table, offsets = pr.edges()
+    starts = np.minimum(offsets[:-1], max(table.shape[0] - 1, 0))
+    return table[:, 0], table[:, 1], table[:, 2], table[:, 3], starts, offsets[1:] == offsets[:-1]
+
+
+def _point_edge_distance(
+    px: FloatArray, py: FloatArray, x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray
+) -> FloatArray:
+    """Distance from points to edges (broadcast); a degenerate edge (both ends equal) is its one point."""
+    ex, ey = x1 - x0, y1 - y0
+    wx, wy = px - x0, py - y0
+    length2 = ex * ex + ey * ey
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(length2 > 0.0, (wx * ex + wy * ey) / length2, 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.asarray(np.hypot(wx - t * ex, wy - t * ey))
+
+
+def _per_prism(values: NDArray[Any], starts: IntArray, empty: BoolArray, op: np.ufunc, fill: float) -> NDArray[Any]:
+    """Reduce (n, E) per-edge values to (n, P) per prism with ``op`` (prisms without edges get ``fill``)."""
+    if values.shape[1] == 0:
+        return np.full((values.shape[0], starts.shape[0]), fill)
+    out = op.reduceat(values, starts, axis=1)
+    out[:, empty] = fill
+    return np.asarray(out)
+
+
+def _blocks(n: int, edges: int) -> range:
+    """Start rows of the blocks of at most :data:`_PRISM_BLOCK` point-edge pairs."""
+    return range(0, n, max(1, _PRISM_BLOCK // max(edges, 1)))
+
+
+def footprint_distance(pr: Prisms, x: ArrayLike, y: ArrayLike) -> FloatArray:
+    """(..., P) signed horizontal distance from points to each footprint: negative inside (even-odd rule over
+    its rings, holes outside), the pad not subtracted."""
+    bx, by = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    shape = bx.shape
+    fx, fy = bx.reshape(-1, 1), by.reshape(-1, 1)
+    x0, y0, x1, y1, starts, empty = _edge_table(pr)
+    out = np.empty((fx.shape[0], pr.count))
+    step = _blocks(fx.shape[0], x0.shape[0]).step
+    for lo in range(0, fx.shape[0], step):
+        px, py = fx[lo : lo + step], fy[lo : lo + step]
+        dist = _per_prism(_point_edge_distance(px, py, x0, y0, x1, y1), starts, empty, np.minimum, np.inf)
+        crossings = ray_crossings(px, py, x0, y0, x1, y1).astype(np.int64)
+        inside = _per_prism(crossings, starts, empty, np.add, 0) % 2 == 1
+        out[lo : lo + step] = np.where(inside, -dist, dist)
+    return out.reshape(*shape, pr.count)
+
+
+def _own_footprint_distance(pr: Prisms, which: IntArray, x: FloatArray, y: FloatArray) -> FloatArray:
+    """(H,) signed distance from point h to the footprint of prism ``which[h]`` only (pairs of points and own edges)."""
+    table, offsets = pr.edges()
+    count = offsets[which + 1] - offsets[which]
+    pair_point = np.repeat(np.arange(which.shape[0]), count)
+    first = np.cumsum(count) - count
+    pair_edge = offsets[which][pair_point] + np.arange(pair_point.shape[0]) - first[pair_point]
+    x0, y0, x1, y1 = (table[pair_edge, i] for i in range(4))
+    px, py = x[pair_point], y[pair_point]
+    dist = np.minimum.reduceat(_point_edge_distance(px, py, x0, y0, x1, y1), first)
+    inside = np.add.reduceat(ray_crossings(px, py, x0, y0, x1, y1).astype(np.int64), first) % 2 == 1
+    return np.asarray(np.where(inside, -dist, dist))
+
+
+def inside_prisms(pr: Prisms, x: ArrayLike, y: ArrayLike, z_abs: ArrayLike) -> BoolArray:
+    """(..., P) True where a point lies in the closed solid prism p (footprint grown by its pad, base to top)."""
+    bx, by, bz = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (x, y, z_abs)))
+    z = bz[..., None]
+    return np.asarray((footprint_distance(pr, bx, by) <= pr.pad) & (z >= pr.base) & (z <= pr.top))
+
+
+def first_prism_holding(pr: Prisms, x: float, y: float, z_abs: float) -> int | None:
+    """Index of the first prism whose solid holds the point, or None."""
+    hits = np.flatnonzero(inside_prisms(pr, x, y, z_abs))
+    return int(hits[0]) if hits.size else None
+
+
+def prism_clearance(points: ArrayLike, pr: Prisms) -> FloatArray:
+    """(..., P) signed Euclidean distance from absolute points (..., 3) to each solid prism (pad included);
+    negative inside (minus the depth to the nearest face), as :func:`cylinder_clearance`."""
+    p = np.asarray(points, dtype=np.float64)
+    if pr.count == 0:
+        return np.full((*p.shape[:-1], 0), np.inf)
+    horizontal = footprint_distance(pr, p[..., 0], p[..., 1]) - pr.pad
+    z = p[..., 2, None]
+    vertical = np.maximum(pr.base - z, z - pr.top)
+    outside = np.hypot(np.maximum(horizontal, 0.0), np.maximum(vertical, 0.0))
+    return np.asarray(np.where((horizontal < 0) & (vertical < 0), np.maximum(horizontal, vertical), outside))
+
+
+def _segment_edge_distance(
+    ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray,
+    x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray,
+) -> FloatArray:  # fmt: skip
+    """Distance between segments a-b and edges (broadcast): 0 where they cross, else the least of the four
+    end-to-other-segment distances (touching and overlapping pairs give 0 through those)."""
+    sx, sy = bx - ax, by - ay
+    ex, ey = x1 - x0, y1 - y0
+    o1 = np.sign(sx * (y0 - ay) - sy * (x0 - ax))
+    o2 = np.sign(sx * (y1 - ay) - sy * (x1 - ax))
+    o3 = np.sign(ex * (ay - y0) - ey * (ax - x0))
+    o4 = np.sign(ex * (by - y0) - ey * (bx - x0))
+    proper = (o1 * o2 < 0) & (o3 * o4 < 0)
+    ends = np.minimum(
+        np.minimum(_point_edge_distance(ax, ay, x0, y0, x1, y1), _point_edge_distance(bx, by, x0, y0, x1, y1)),
+        np.minimum(_point_edge_distance(x0, y0, ax, ay, bx, by), _point_edge_distance(x1, y1, ax, ay, bx, by)),
+    )
+    return np.asarray(np.where(proper, 0.0, ends))
+
+
+def segment_prism_approach(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> tuple[BoolArray, FloatArray]:
+    """Per segment p0 -> p1 (absolute, (..., 3) each) and prism: does the segment reach the prism's height band,
+    and the least horizontal distance from the part of it inside the band to the footprint ((..., P) each).
+
+    The distance is exact: 0 when that part crosses an edge or has an end inside the footprint (even-odd), else
+    the least segment-edge distance. The segment meets the solid exactly when ``in_band & (d <= pad)``; where
+    ``in_band`` is False, ``d`` is inf.
+    """
+    a, b = np.broadcast_arrays(np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64))
+    shape = a.shape[:-1]
+    a, s = a.reshape(-1, 3), (b - a).reshape(-1, 3)
+    count = pr.count
+    x0, y0, x1, y1, starts, empty = _edge_table(pr)
+    _, offsets = pr.edges()
+    owner = np.repeat(np.arange(count), np.diff(offsets))  # the prism of each edge
+    in_band = np.empty((a.shape[0], count), dtype=bool)
+    d = np.empty((a.shape[0], count))
+    step = _blocks(a.shape[0], x0.shape[0]).step
+    for lo_row in range(0, a.shape[0], step):
+        sa, ss = a[lo_row : lo_row + step], s[lo_row : lo_row + step]
+        band, lo, hi = _band_interval(sa[:, 2, None], ss[:, 2, None], pr.base, pr.top)
+        lo, hi = np.where(band, lo, 0.0), np.where(band, hi, 0.0)
+        # the part inside each prism's band, per prism (n, P), then per edge (n, E)
+        ax, ay = sa[:, 0, None] + lo * ss[:, 0, None], sa[:, 1, None] + lo * ss[:, 1, None]
+        bx, by = sa[:, 0, None] + hi * ss[:, 0, None], sa[:, 1, None] + hi * ss[:, 1, None]
+        eax, eay, ebx, eby = ax[:, owner], ay[:, owner], bx[:, owner], by[:, owner]
+        dist = _per_prism(_segment_edge_distance(eax, eay, ebx, eby, x0, y0, x1, y1), starts, empty, np.minimum, np.inf)
+        crossings = ray_crossings(eax, eay, x0, y0, x1, y1).astype(np.int64)
+        inside = _per_prism(crossings, starts, empty, np.add, 0) % 2 == 1
+        in_band[lo_row : lo_row + step] = band
+        d[lo_row : lo_row + step] = np.where(band, np.where(inside, 0.0, dist), np.inf)
+    return in_band.reshape(*shape, count), d.reshape(*shape, count)
+
+
+def segments_hit_prisms(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> BoolArray:
+    """(...,) True where the segment p0 -> p1 (absolute, (..., 3) each) meets any of the solid prisms."""
+    a = np.asarray(p0, dtype=np.float64)
+    if pr.count == 0:
+        return np.zeros(np.broadcast_shapes(a.shape, np.shape(p1))[:-1], dtype=bool)
+    in_band, d = segment_prism_approach(pr, p0, p1)
+    return np.asarray((in_band & (d <= pr.pad)).any(axis=-1))
+
+
+def segments_prism_depth(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> FloatArray:
+    """(..., P) how deep the segment p0 -> p1 (absolute, (..., 3) each) enters each solid prism; 0 where it does
+    not meet it, at least :data:`DEPTH_FLOOR` where it does (the test of :func:`segments_hit_prisms`).
+
+    A point's depth is the least of pad minus its signed footprint distance, its height above the base and its
+    depth below the top; the segment's is found by the golden-section search of :func:`segments_solid_depth` over
+    the part inside the band (the deepest point for a convex footprint, where the depth is concave along the
+    segment; a lower bound for a concave one).
+    """
+    a, b = np.broadcast_arrays(np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64))
+    shape = a.shape[:-1]
+    if pr.count == 0:
+        return np.zeros((*shape, 0))
+    in_band, d = segment_prism_approach(pr, a, b)
+    hit = (in_band & (d <= pr.pad)).reshape(-1, pr.count)
+    a, s = a.reshape(-1, 3), (b - a).reshape(-1, 3)
+    rows, cols = np.nonzero(hit)
+    out = np.zeros(hit.shape)
+    if rows.size == 0:
+        return out.reshape(*shape, pr.count)
+    x0, y0, z0 = (a[rows, i] for i in range(3))
+    sx, sy, sz = (s[rows, i] for i in range(3))
+    base, top, pad = pr.base[cols], pr.top[cols], pr.pad[cols]
+    _, lo, hi = _band_interval(z0, sz, base, top)
+
+    def depth(t: FloatArray) -> FloatArray:
+        sd = _own_footprint_distance(pr, cols, x0 + t * sx, y0 + t * sy)
+        z = z0 + t * sz
+        return np.asarray(np.minimum(pad - sd, np.minimum(z - base, top - z)))
+
+    best = np.maximum(depth(lo), depth(hi))
+    left, right = lo, hi
+    for _ in range(DEPTH_STEPS):
+        m1 = right - _GOLDEN * (right - left)
+        m2 = left + _GOLDEN * (right - left)
+        d1, d2 = depth(m1), depth(m2)
+        best = np.maximum(best, np.maximum(d1, d2))
+        keep_left = d1 >= d2
+        right = np.where(keep_left, m2, right)
+        left = np.where(keep_left, left, m1)
+    out[rows, cols] = np.maximum(best, DEPTH_FLOOR)
+    return out.reshape(*shape, pr.count)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -191,6 +191,15 @@ class Scenario:
         """The paper's collision solids: radius R + D from base to top (no margin)."""
         return self.obstacles.inflated(self.cost.uav_size)
 
+    def keep_out_prisms(self) -> Prisms:
+        """The prisms a path must not meet: pad grown by D + margin, the band by the margin below and above."""
+        m = self.safety.obstacle_margin
+        return self.prisms.inflated(self.cost.uav_size + m, m)
+
+    def keep_out_prisms_paper(self) -> Prisms:
+        """The prisms' collision solids without a margin: pad grown by D (as :meth:`keep_out_paper`)."""
+        return self.prisms.inflated(self.cost.uav_size)
+
     def _obstacle_holding(self, x: float, y: float, z_abs: float) -> int | None:
         return first_cylinder_holding(self.keep_out(), x, y, z_abs)
 

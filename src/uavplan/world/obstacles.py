@@ -12,11 +12,18 @@ The geometry of both (membership, clearance, segment tests) lives in :mod:`uavpl
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from ..errors import ScenarioError
+
+if TYPE_CHECKING:
+    from .terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -205,3 +212,84 @@ class Prisms:
             self.pad + sideways,
             self.names,
         )
+
+
+def ray_crossings(
+    px: ArrayLike, py: ArrayLike, x0: ArrayLike, y0: ArrayLike, x1: ArrayLike, y1: ArrayLike
+) -> NDArray[np.bool_]:
+    """True where the edge (x0, y0)-(x1, y1) crosses the ray from the point towards +x (broadcast).
+
+    The even-odd rule's half-open test: a point is in a footprint when an odd number of its rings' edges cross
+    its ray; horizontal and degenerate edges never cross, and a vertex on the ray counts once.
+    """
+    px, py, x0, y0, x1, y1 = (np.asarray(v, dtype=np.float64) for v in (px, py, x0, y0, x1, y1))
+    straddle = (y0 > py) != (y1 > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = x0 + (py - y0) * (x1 - x0) / (y1 - y0)
+    return np.asarray(straddle & (px < x_cross))
+
+
+#: Cell centres tested per block when a footprint's ground is sampled.
+_GROUND_BLOCK = 1 << 18
+
+
+def ground_under(terrain: Terrain, footprint: Footprint) -> tuple[float, float]:
+    """Lowest and highest ground under a footprint: every DEM cell whose centre is in it (even-odd over its rings)
+    and the cells of its vertices (the sample of the AGL rule)."""
+    rings = [np.asarray(r, dtype=np.float64).reshape(-1, 2) for r in footprint]
+    verts = np.concatenate(rings)
+    vertex_ground = terrain.height_at(verts[:, 0], verts[:, 1], check=False)
+    low, high = float(vertex_ground.min()), float(vertex_ground.max())
+    edges = np.concatenate([np.concatenate([r, np.roll(r, -1, axis=0)], axis=1) for r in rings])
+    gx0, gy0 = terrain.cell_coordinates(*verts.min(axis=0))
+    gx1, gy1 = terrain.cell_coordinates(*verts.max(axis=0))
+    # column c's centre sits at cell coordinate c + 0.5
+    c0, c1 = max(math.ceil(float(gx0) - 0.5), 0), min(math.floor(float(gx1) - 0.5), terrain.width - 1)
+    r0, r1 = max(math.ceil(float(gy0) - 0.5), 0), min(math.floor(float(gy1) - 0.5), terrain.height - 1)
+    if c0 > c1 or r0 > r1:
+        return low, high
+    cols = np.arange(c0, c1 + 1)
+    xs, _ = terrain.from_cells(cols + 1.0, np.ones(cols.shape[0]))
+    per_block = max(1, _GROUND_BLOCK // max(cols.shape[0] * edges.shape[0], 1))
+    for r in range(r0, r1 + 1, per_block):
+        rows = np.arange(r, min(r + per_block, r1 + 1))
+        _, ys = terrain.from_cells(np.ones(rows.shape[0]), rows + 1.0)
+        px, py = np.meshgrid(xs, ys)
+        cross = ray_crossings(px[..., None], py[..., None], *(edges[:, i] for i in range(4)))
+        inside = cross.sum(axis=-1) % 2 == 1
+        if inside.any():
+            cells = terrain.elevation[rows[:, None], cols[None, :]][inside]
+            low, high = min(low, float(cells.min())), max(high, float(cells.max()))
+    return low, high
+
+
+def resolve_limits(
+    terrain: Terrain,
+    footprints: Sequence[Footprint],
+    floor: ArrayLike,
+    ceiling: ArrayLike,
+    reference: str | Sequence[str],
+) -> tuple[FloatArray, FloatArray]:
+    """Absolute base and height of each prism from its floor and ceiling, each ``"AGL"`` or ``"AMSL"`` per prism.
+
+    The AGL rule (docs/world.md): a floor given AGL stands on the lowest ground under the footprint, a ceiling
+    given AGL on the highest (:func:`ground_under`), so the solid covers the limits wherever the ground is.
+    """
+    count = len(footprints)
+    lo = np.broadcast_to(np.asarray(floor, dtype=np.float64), (count,))
+    hi = np.broadcast_to(np.asarray(ceiling, dtype=np.float64), (count,))
+    refs = [reference] * count if isinstance(reference, str) else list(reference)
+    if len(refs) != count:
+        raise ScenarioError(f"resolve_limits: {len(refs)} references for {count} footprints")
+    base = np.empty(count)
+    top = np.empty(count)
+    for p, (fp, ref) in enumerate(zip(footprints, refs, strict=True)):
+        kind = ref.upper()
+        if kind == "AMSL":
+            base[p], top[p] = lo[p], hi[p]
+        elif kind == "AGL":
+            ground_lo, ground_hi = ground_under(terrain, fp)
+            base[p], top[p] = lo[p] + ground_lo, hi[p] + ground_hi
+        else:
+            raise ScenarioError(f"footprint {p}: altitude reference must be AGL or AMSL, got {ref!r}")
+    return base, top - base
