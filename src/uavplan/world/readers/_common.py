@@ -9,6 +9,7 @@ AGL rule (:func:`uavplan.world.obstacles.resolve_limits`) and keeps those that t
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,7 @@ from ..terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 Reference = Literal["AGL", "AMSL"]
+Source = str | os.PathLike[str]
 
 #: An unlimited ceiling ("upper limit" absent or UNL) is this far above the map's highest ground (m): above any
 #: band a UAV flies, yet finite so that clearances, repairs and figures stay finite.
@@ -52,13 +54,13 @@ class GeoZone:
     ceiling_ref: Reference = "AGL"
 
 
-def fail(source: str | Path, what: str, message: str) -> ObstacleFileError:
+def fail(source: Source, what: str, message: str) -> ObstacleFileError:
     """The one-line error of a reader: file, then the feature, then what is wrong."""
     where = f"{Path(source).name}: {what}: " if what else f"{Path(source).name}: "
     return ObstacleFileError(where + message)
 
 
-def reference(value: Any, source: str | Path, what: str, key: str, default: Reference = "AGL") -> Reference:
+def reference(value: Any, source: Source, what: str, key: str, default: Reference = "AGL") -> Reference:
     """An altitude reference AGL or AMSL (case-insensitive; MSL and SFC/GND spellings accepted)."""
     if value is None:
         return default
@@ -70,7 +72,7 @@ def reference(value: Any, source: str | Path, what: str, key: str, default: Refe
     raise fail(source, what, f"{key}: expected AGL or AMSL, got {value!r}")
 
 
-def number(value: Any, source: str | Path, what: str, key: str) -> float:
+def number(value: Any, source: Source, what: str, key: str) -> float:
     """A finite number from a file (int, float or numeric text), else the reader's one-line error."""
     try:
         out = float(value)
@@ -81,7 +83,7 @@ def number(value: Any, source: str | Path, what: str, key: str) -> float:
     return out
 
 
-def lonlat_ring(coords: Any, source: str | Path, what: str) -> FloatArray:
+def lonlat_ring(coords: Any, source: Source, what: str) -> FloatArray:
     """A ring of (lon, lat[, alt]) positions as an (n, 2) array, checked finite and in range."""
     try:
         arr = np.asarray([[float(c[0]), float(c[1])] for c in coords], dtype=np.float64)
@@ -96,7 +98,7 @@ def lonlat_ring(coords: Any, source: str | Path, what: str) -> FloatArray:
     return arr
 
 
-def lonlat_point(coords: Any, source: str | Path, what: str) -> tuple[float, float]:
+def lonlat_point(coords: Any, source: Source, what: str) -> tuple[float, float]:
     """A (lon, lat[, alt]) position, checked finite and in range."""
     try:
         lon, lat = float(coords[0]), float(coords[1])
@@ -144,7 +146,7 @@ def _circle_polygons(georef: Georef, zones: Sequence[GeoZone]) -> tuple[FloatArr
     return centres, radii, polys
 
 
-def _check_footprints(footprints: Sequence[Sequence[FloatArray]], names: Sequence[str], source: str | Path) -> None:
+def _check_footprints(footprints: Sequence[Sequence[FloatArray]], names: Sequence[str], source: Source) -> None:
     """Refuse a broken footprint (self-intersecting, holes crossing the exterior...) with shapely's reason."""
     try:
         import shapely
@@ -206,9 +208,9 @@ def _resolve(
             for z in zones
         ]
     )
-    floor_ref = np.array([z.floor_ref for z in zones])
-    ceiling_ref = np.array(["AMSL" if z.ceiling is None else z.ceiling_ref for z in zones])
-    if np.array_equal(floor_ref, ceiling_ref):
+    floor_ref = [z.floor_ref for z in zones]
+    ceiling_ref = ["AMSL" if z.ceiling is None else z.ceiling_ref for z in zones]
+    if floor_ref == ceiling_ref:
         base, height = resolve_limits(terrain, footprints, floor, ceiling, floor_ref)
         return np.asarray(base, np.float64), np.asarray(height, np.float64)
     # Mixed references: resolve the floor and the ceiling each against its own, as two zero-height limits.
@@ -218,7 +220,7 @@ def _resolve(
 
 
 def zones_to_obstacles(
-    terrain: Terrain, georef: Georef, zones: Sequence[GeoZone], source: str | Path
+    terrain: Terrain, georef: Georef, zones: Sequence[GeoZone], source: Source
 ) -> tuple[Cylinders, Prisms]:
     """The map obstacles of zones read from ``source``: circles become cylinders, polygons prisms.
 
@@ -271,7 +273,7 @@ def zones_to_obstacles(
     return cylinders, prisms
 
 
-def _check_heights(base: FloatArray, height: FloatArray, zones: Sequence[GeoZone], source: str | Path) -> None:
+def _check_heights(base: FloatArray, height: FloatArray, zones: Sequence[GeoZone], source: Source) -> None:
     bad = np.flatnonzero(~(np.isfinite(base) & np.isfinite(height) & (height > 0)))
     if bad.size:
         z = zones[int(bad[0])]
@@ -286,7 +288,7 @@ def _check_heights(base: FloatArray, height: FloatArray, zones: Sequence[GeoZone
 def concat_cylinders(parts: Sequence[Cylinders]) -> Cylinders:
     """Cylinders of several sources, in order."""
     rows = [c.rows() for c in parts if c.count]
-    return Cylinders.from_rows(np.concatenate(rows) if rows else [])
+    return Cylinders.from_rows(np.concatenate(rows).tolist() if rows else [])
 
 
 def concat_prisms(parts: Sequence[Prisms]) -> Prisms:

@@ -9,7 +9,7 @@ a geoid model), an absent or ``UNL`` upper limit is unlimited. Features are name
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
 from typing import Any
 
 from ._common import FEET, GeoZone, Reference, fail, lonlat_point, lonlat_ring, number, reference
@@ -31,7 +31,7 @@ def _name(feature: dict[str, Any], index: int) -> str:
     return f"feature {index}"
 
 
-def _unit(volume: dict[str, Any], path: str | Path, what: str) -> float:
+def _unit(volume: dict[str, Any], path: str | os.PathLike[str], what: str) -> float:
     """Metres per unit of the volume's ``uomDimensions`` (``uom`` accepted too)."""
     uom = str(volume.get("uomDimensions", volume.get("uom", "M"))).strip().upper()
     if uom in ("M", "METRE", "METER", "METRES", "METERS"):
@@ -41,14 +41,14 @@ def _unit(volume: dict[str, Any], path: str | Path, what: str) -> float:
     raise fail(path, what, f"uomDimensions: expected M or FT, got {uom!r}")
 
 
-def _vertical(value: Any, path: str | Path, what: str, key: str) -> tuple[Reference, bool]:
+def _vertical(value: Any, path: str | os.PathLike[str], what: str, key: str) -> tuple[Reference, bool]:
     """AGL or AMSL, and whether the limit is an ellipsoidal WGS84 height (made AMSL by :func:`_ellipsoid_to_amsl`)."""
     if value is not None and str(value).strip().upper() == "WGS84":
         return "AMSL", True
     return reference(value, path, what, key), False
 
 
-def _ellipsoid_to_amsl(lon: float, lat: float, h: float, path: str | Path, what: str) -> float:
+def _ellipsoid_to_amsl(lon: float, lat: float, h: float, path: str | os.PathLike[str], what: str) -> float:
     """An ellipsoidal height (WGS 84) as a height above the EGM96 geoid, or an error when no geoid is at hand."""
     try:
         from pyproj import Transformer
@@ -67,7 +67,7 @@ def _ellipsoid_to_amsl(lon: float, lat: float, h: float, path: str | Path, what:
     return float(amsl)
 
 
-def _volume(volume: Any, name: str, path: str | Path) -> GeoZone:
+def _volume(volume: Any, name: str, path: str | os.PathLike[str]) -> GeoZone:
     if not isinstance(volume, dict):
         raise fail(path, name, "each geometry entry must be an object")
     unit = _unit(volume, path, name)
@@ -104,7 +104,7 @@ def _volume(volume: Any, name: str, path: str | Path) -> GeoZone:
     return GeoZone(zone.name, zone.rings, zone.centre, zone.radius_m, floor, floor_ref, ceiling, ceiling_ref)
 
 
-def read_zones(path: str | Path, doc: Any | None = None) -> list[GeoZone]:
+def read_zones(path: str | os.PathLike[str], doc: Any | None = None) -> list[GeoZone]:
     """Every volume of an ED-269 file, one zone each (a feature of several volumes is named ``… volume k``)."""
     doc = read_json(path) if doc is None else doc
     features = doc.get("features") if isinstance(doc, dict) else doc

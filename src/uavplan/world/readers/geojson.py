@@ -9,6 +9,7 @@ default 0), ``upper_limit`` (m, default unlimited), ``reference`` (``AGL`` defau
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +30,7 @@ WGS84_NAMES = frozenset(
 )
 
 
-def read_json(path: str | Path) -> Any:
+def read_json(path: str | os.PathLike[str]) -> Any:
     """The parsed JSON of a zone file, or :class:`ObstacleFileError` naming the file."""
     try:
         text = Path(path).read_text(encoding="utf-8")
@@ -43,7 +44,7 @@ def read_json(path: str | Path) -> Any:
         raise fail(path, "", f"not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
 
 
-def _check_crs(doc: dict[str, Any], path: str | Path) -> None:
+def _check_crs(doc: dict[str, Any], path: str | os.PathLike[str]) -> None:
     crs = doc.get("crs")
     if crs is None:
         return
@@ -52,7 +53,7 @@ def _check_crs(doc: dict[str, Any], path: str | Path) -> None:
         raise fail(path, "crs", f"unknown CRS {name if name is not None else crs!r}: GeoJSON zones must be WGS 84")
 
 
-def _features(doc: Any, path: str | Path) -> list[dict[str, Any]]:
+def _features(doc: Any, path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     if not isinstance(doc, dict):
         raise fail(path, "", "expected a GeoJSON object (FeatureCollection, Feature or geometry)")
     _check_crs(doc, path)
@@ -80,13 +81,13 @@ def feature_name(feature: dict[str, Any], index: int) -> str:
     return f"feature {index}"
 
 
-def _polygon(coords: Any, path: str | Path, what: str) -> tuple[Any, ...]:
+def _polygon(coords: Any, path: str | os.PathLike[str], what: str) -> tuple[Any, ...]:
     if not isinstance(coords, list) or not coords:
         raise fail(path, what, "a Polygon needs a list of rings (exterior first)")
     return tuple(lonlat_ring(ring, path, what) for ring in coords)
 
 
-def zones_of_feature(feature: Any, index: int, path: str | Path) -> list[GeoZone]:
+def zones_of_feature(feature: Any, index: int, path: str | os.PathLike[str]) -> list[GeoZone]:
     """The zones of one GeoJSON feature (a MultiPolygon gives one per polygon)."""
     if not isinstance(feature, dict):
         raise fail(path, f"feature {index}", "expected a GeoJSON Feature object")
@@ -124,7 +125,7 @@ def zones_of_feature(feature: Any, index: int, path: str | Path) -> list[GeoZone
     raise fail(path, name, f"unsupported geometry {kind!r} (Polygon, MultiPolygon or Point with a radius)")
 
 
-def read_zones(path: str | Path, doc: Any | None = None) -> list[GeoZone]:
+def read_zones(path: str | os.PathLike[str], doc: Any | None = None) -> list[GeoZone]:
     """Every zone of a GeoJSON file (``doc``: its parsed content when the caller has read it already)."""
     features = _features(read_json(path) if doc is None else doc, path)
     if not features:

@@ -9,6 +9,7 @@ ground, which as a no-fly zone means "do not fly over it at all".
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -30,7 +31,7 @@ def _descendants(elem: ET.Element, name: str) -> list[ET.Element]:
     return [e for e in elem.iter() if _local(e.tag) == name]
 
 
-def _coordinates(ring_parent: ET.Element, path: str | Path, what: str) -> tuple[np.ndarray, float | None]:
+def _coordinates(ring_parent: ET.Element, path: str | os.PathLike[str], what: str) -> tuple[np.ndarray, float | None]:
     """(lon, lat) of a boundary's LinearRing and its highest altitude (None when no tuple has one)."""
     coords = next(iter(_descendants(ring_parent, "coordinates")), None)
     if coords is None or not (coords.text or "").strip():
@@ -41,7 +42,7 @@ def _coordinates(ring_parent: ET.Element, path: str | Path, what: str) -> tuple[
     return ring, (max(alts) if alts else None)
 
 
-def _mode(polygon: ET.Element, path: str | Path, what: str) -> Reference:
+def _mode(polygon: ET.Element, path: str | os.PathLike[str], what: str) -> Reference:
     """The ceiling's frame from altitudeMode (AGL unless ``absolute``)."""
     mode_elem = _child(polygon, "altitudeMode")
     text = (mode_elem.text or "").strip() if mode_elem is not None else "clampToGround"
@@ -52,7 +53,7 @@ def _mode(polygon: ET.Element, path: str | Path, what: str) -> Reference:
     raise fail(path, what, f"altitudeMode: expected clampToGround, relativeToGround or absolute, got {text!r}")
 
 
-def read_zones(path: str | Path) -> list[GeoZone]:
+def read_zones(path: str | os.PathLike[str]) -> list[GeoZone]:
     """Every Placemark polygon of a KML file as a zone named by the Placemark's ``name``."""
     try:
         text = Path(path).read_bytes()

@@ -8,6 +8,7 @@ else the default building height. Only buildings that touch the map are kept.
 from __future__ import annotations
 
 import math
+import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
@@ -75,14 +76,14 @@ def _areas(path: Path) -> Iterator[Any]:
     try:
         processor = osmium.FileProcessor(str(path)).with_areas(osmium.filter.KeyFilter("building"))
         for obj in processor.with_filter(osmium.filter.KeyFilter("building")):
-            if obj.is_area():
+            if isinstance(obj, osmium.osm.Area):
                 yield obj
     except RuntimeError as exc:  # libosmium's parse and format errors
         raise fail(path, "", f"cannot read the OSM file ({exc})") from None
 
 
 def read_buildings(
-    path: str | Path, terrain: Terrain, georef: Georef, default_height: float = DEFAULT_BUILDING_HEIGHT_M
+    path: str | os.PathLike[str], terrain: Terrain, georef: Georef, default_height: float = DEFAULT_BUILDING_HEIGHT_M
 ) -> list[GeoZone]:
     """Every building of an OSM file near the map, one zone per outer ring, from the ground to its height."""
     p = Path(path)
