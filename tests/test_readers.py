@@ -274,7 +274,7 @@ def test_ed269_polygon_circle_feet_and_unlimited(world, tmp_path):
 def test_ed269_errors(world, tmp_path):
     terrain, georef, _ = world
     bad_uom = ed269(ed_feature("u", {"uomDimensions": "NM", "horizontalProjection": {"type": "Polygon"}}))
-    with pytest.raises(ObstacleFileError, match="zones.json: zone 'u': uomDimensions"):
+    with pytest.raises(ObstacleFileError, match=r"zones\.json: zone 'u': uomDimensions"):
         load_sources(terrain, georef, [write(tmp_path, "zones.json", bad_uom)])
     bad_kind = ed269(ed_feature("k", {"horizontalProjection": {"type": "Ellipse"}}))
     with pytest.raises(ObstacleFileError, match="zone 'k': unsupported horizontalProjection"):
@@ -311,7 +311,8 @@ def kml_ring(world, ring, alt) -> str:
 def placemark(world, name, mode, alt, holes=()) -> str:
     mode_xml = f"<altitudeMode>{mode}</altitudeMode>" if mode else ""
     inner = "".join(
-        f"<innerBoundaryIs><LinearRing><coordinates>{kml_ring(world, h, alt)}</coordinates></LinearRing></innerBoundaryIs>"
+        f"<innerBoundaryIs><LinearRing><coordinates>{kml_ring(world, h, alt)}</coordinates></LinearRing>"
+        "</innerBoundaryIs>"
         for h in holes
     )
     return (
@@ -419,14 +420,14 @@ def test_osm_without_buildings_and_broken_file(world, tmp_path):
     writer = osmium.SimpleWriter(str(path))
     writer.add_node(Node(id=1, location=(24.93, 60.17)))
     writer.close()
-    with pytest.raises(ObstacleFileError, match="empty.osm: the file has no buildings"):
+    with pytest.raises(ObstacleFileError, match=r"empty\.osm: the file has no buildings"):
         load_sources(terrain, georef, buildings=[path])
     bad = tmp_path / "bad.osm"
     bad.write_text("<osm><node id=", encoding="utf-8")
-    with pytest.raises(ObstacleFileError, match="bad.osm: cannot read the OSM file"):
+    with pytest.raises(ObstacleFileError, match=r"bad\.osm: cannot read the OSM file"):
         load_sources(terrain, georef, buildings=[bad])
     (tmp_path / "zero.osm.pbf").write_bytes(b"")
-    with pytest.raises(ObstacleFileError, match="zero.osm.pbf: the file is empty"):
+    with pytest.raises(ObstacleFileError, match=r"zero\.osm.pbf: the file is empty"):
         load_sources(terrain, georef, buildings=[tmp_path / "zero.osm.pbf"])
 
 
