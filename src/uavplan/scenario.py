@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ScenarioError
-from .geometry import Cylinders, Prisms, first_cylinder_holding
+from .geometry import Cylinders, Prisms, first_cylinder_holding, first_prism_holding
 from .limits import MAX_WAYPOINTS
 from .vehicle import Vehicle
 from .world.terrain import Terrain, load_paper_dem, synthetic_terrain
@@ -135,6 +135,7 @@ class Scenario:
             neg = np.flatnonzero(arr < 0)
             if neg.size:
                 raise ScenarioError(f"{self.name}: obstacles[{neg[0]}].{what}: must be >= 0, got {arr[neg[0]]:g}")
+        self._validate_prisms()
         self._validate_safety()
         margin = self.safety.obstacle_margin
         for what, point in (("start", self.start), ("goal", self.goal)):
@@ -152,6 +153,14 @@ class Scenario:
                     f"(centre ({obs.cx[k]:g}, {obs.cy[k]:g}), radius {obs.radius[k]:g} "
                     f"+ UAV size {self.cost.uav_size:g}{within})"
                 )
+            p = first_prism_holding(self.keep_out_prisms(), x, y, z + ground) if self.prisms.count else None
+            if p is not None:
+                within = f" + obstacle margin {margin:g}" if margin > 0 else ""
+                raise ScenarioError(
+                    f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside {self.prisms.names[p]} "
+                    f"(footprint + UAV size {self.cost.uav_size:g}{within}, {self.prisms.base[p]:g} to "
+                    f"{self.prisms.top[p]:g} m)"
+                )
             clearance, ceiling = self.safety.ground_clearance, self.safety.max_altitude
             if clearance is not None and z < clearance:
                 raise ScenarioError(
@@ -166,6 +175,24 @@ class Scenario:
     def flight_mode(self) -> bool:
         """True for a flight-mode scenario: searches rank by the feasibility rules and never give up early."""
         return self.mode == "flight"
+
+    def _validate_prisms(self) -> None:
+        pr = self.prisms
+        if len(pr.names) != pr.count:
+            raise ScenarioError(f"{self.name}: prisms: {len(pr.names)} names for {pr.count} prisms")
+        for p in range(pr.count):
+            label = f"{self.name}: {pr.names[p]}"
+            values = (pr.base[p], pr.height[p], pr.pad[p])
+            rings = pr.rings(p)
+            if not (all(math.isfinite(v) for v in values) and all(np.isfinite(r).all() for r in rings)):
+                raise ScenarioError(f"{label}: every vertex, base and height must be a finite number")
+            if pr.height[p] < 0 or pr.pad[p] < 0:
+                what = "height" if pr.height[p] < 0 else "pad"
+                raise ScenarioError(f"{label}: {what} must be >= 0, got {float(getattr(pr, what)[p]):g}")
+            for r, ring in enumerate(rings):
+                if np.unique(ring, axis=0).shape[0] < 3:
+                    kind = "the exterior ring" if r == 0 else f"hole {r}"
+                    raise ScenarioError(f"{label}: {kind} needs at least 3 distinct vertices, got {ring.shape[0]}")
 
     def _validate_safety(self) -> None:
         s = self.safety
@@ -245,8 +272,19 @@ class Scenario:
 
         cx, cy = terrain.from_cells(o.cx, o.cy)
         metric_obstacles = Cylinders(cx, cy, o.base, o.radius * terrain.cell, o.height)
+        pr = self.prisms
+        vx, vy = terrain.from_cells(pr.vertices[:, 0], pr.vertices[:, 1])
+        metric_prisms = Prisms(
+            np.ascontiguousarray(np.stack([vx, vy], axis=1).reshape(-1, 2)),
+            pr.ring_start, pr.prism_ring, pr.base, pr.height, pr.pad * terrain.cell, pr.names,
+        )  # fmt: skip
         return replace(
-            self, terrain=terrain, start=moved(self.start), goal=moved(self.goal), obstacles=metric_obstacles
+            self,
+            terrain=terrain,
+            start=moved(self.start),
+            goal=moved(self.goal),
+            obstacles=metric_obstacles,
+            prisms=metric_prisms,
         )
 
     def with_safety(self, **changes: float | None) -> Scenario:
@@ -296,10 +334,25 @@ class Scenario:
                 "ground_clearance": self.safety.ground_clearance,
                 "max_altitude": self.safety.max_altitude,
             },
+            # only written when there are prisms, so a cylinder-only description is what it was before prisms
+            **({"prisms": self._describe_prisms()} if self.prisms.count else {}),
             # only flight mode is written, so a paper-mode description (and the study stores' scenario hash of it)
             # is what it was before modes existed
             **({"mode": self.mode} if self.flight_mode else {}),
         }
+
+    def _describe_prisms(self) -> list[dict[str, Any]]:
+        pr = self.prisms
+        return [
+            {
+                "name": pr.names[p],
+                "rings": [r.tolist() for r in pr.rings(p)],
+                "base": float(pr.base[p]),
+                "height": float(pr.height[p]),
+                "pad": float(pr.pad[p]),
+            }
+            for p in range(pr.count)
+        ]
 
 
 # --------------------------------------------------------------------------------------------

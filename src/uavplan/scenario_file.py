@@ -11,7 +11,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, model_validator
 
 from .errors import ScenarioError, TerrainError
-from .geometry import Cylinders
+from .geometry import Cylinders, Prisms
 from .limits import MAX_WAYPOINTS
 from .scenario import DEFAULT_OBSTACLE_MARGIN, CostParams, EncodingParams, SafetyParams, Scenario, user_safety
 from .tomlspec import read_toml, validate
@@ -62,11 +62,29 @@ class _Mission(BaseModel):
 
 
 class _Obstacle(BaseModel):
+    """A cylinder (``center``, ``radius``) or an extruded polygon (``polygon``, optional ``holes`` and ``name``),
+    both between an absolute ``base`` and ``base + height`` in map units."""
+
     model_config = _Strict
-    center: tuple[float, float]
+    center: tuple[float, float] | None = None
+    radius: Annotated[float, Field(ge=0)] | None = None
+    polygon: Annotated[list[tuple[float, float]], Field(min_length=3)] | None = None
+    holes: list[Annotated[list[tuple[float, float]], Field(min_length=3)]] = []
+    name: str | None = None
     base: float
-    radius: Annotated[float, Field(ge=0)]
     height: Annotated[float, Field(ge=0)]
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> _Obstacle:
+        if self.polygon is None:
+            for key in ("center", "radius"):
+                if getattr(self, key) is None:
+                    raise ValueError(f"a cylinder needs '{key}' (or give 'polygon' for an extruded polygon)")
+            if self.holes or self.name is not None:
+                raise ValueError("'holes' and 'name' belong to a polygon obstacle: give 'polygon'")
+        elif self.center is not None or self.radius is not None:
+            raise ValueError("give 'polygon' (a prism) or 'center' and 'radius' (a cylinder), not both")
+        return self
 
 
 class _Cost(BaseModel):
@@ -159,7 +177,16 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             terrain = terrain.as_metric(None if t.cell_size == "geotiff" else t.cell_size)
         except TerrainError as exc:
             raise ScenarioError(f"{p}: terrain.cell_size: {exc}") from exc
-    rows = [(o.center[0], o.center[1], o.base, o.radius, o.height) for o in spec.obstacles]
+    rows = [
+        (*o.center, o.base, o.radius, o.height) for o in spec.obstacles if o.center is not None and o.radius is not None
+    ]
+    polygons = [(i, o) for i, o in enumerate(spec.obstacles) if o.polygon is not None]
+    prisms = Prisms.from_footprints(
+        [[o.polygon or [], *o.holes] for _, o in polygons],
+        [o.base for _, o in polygons],
+        [o.height for _, o in polygons],
+        names=[o.name or f"obstacles[{i}]" for i, o in polygons],
+    )
     c = spec.cost
     try:
         return Scenario(
@@ -170,6 +197,7 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             altitude=spec.mission.altitude,
             n_waypoints=n_waypoints if n_waypoints is not None else spec.mission.waypoints,
             obstacles=Cylinders.from_rows(rows),
+            prisms=prisms,
             cost=CostParams(c.weights, c.uav_size, c.danger_distance, c.turn_max_deg, c.climb_max_deg),
             encoding=EncodingParams(**spec.encoding.model_dump()),
             geo_origin=t.origin,
