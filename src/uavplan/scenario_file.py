@@ -5,18 +5,18 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, NonNegativeFloat, model_validator
 
-from .errors import ScenarioError, TerrainError
+from .errors import GeoreferenceError, ScenarioError, TerrainError
 from .geometry import Cylinders, Prisms
 from .limits import MAX_WAYPOINTS
 from .scenario import DEFAULT_OBSTACLE_MARGIN, CostParams, EncodingParams, SafetyParams, Scenario, user_safety
-from .tomlspec import read_toml, validate
+from .tomlspec import read_toml, union_tag, validate
 from .vehicle import Vehicle
-from .world.terrain import load_dem, synthetic_terrain
+from .world.terrain import Terrain, load_dem, synthetic_terrain
 
 _Strict = ConfigDict(extra="forbid", allow_inf_nan=False)
 Point3 = tuple[float, float, float]
@@ -87,6 +87,40 @@ class _Obstacle(BaseModel):
         return self
 
 
+class _GeoPolygon(BaseModel):
+    """An extruded polygon on the Earth: ``polygon_geo = [[lon, lat], …]`` (optional ``holes_geo``) from
+    ``lower_limit`` to ``upper_limit`` (m; absent: unlimited), both ``reference`` AGL or AMSL (the AGL rule)."""
+
+    model_config = _Strict
+    polygon_geo: Annotated[list[tuple[float, float]], Field(min_length=3)]
+    holes_geo: list[Annotated[list[tuple[float, float]], Field(min_length=3)]] = []
+    lower_limit: float = 0.0
+    upper_limit: float | None = None
+    reference: Literal["AGL", "AMSL"] = "AGL"
+    name: str | None = None
+
+
+def _obstacle_kind(value: Any) -> str:
+    """Which obstacle table this is: ``geo`` when it gives ``polygon_geo``, else one in map units."""
+    given = value if isinstance(value, dict) else vars(value)
+    return "geo obstacle" if "polygon_geo" in given else "map obstacle"
+
+
+_AnyObstacle = Annotated[
+    Annotated[_Obstacle, union_tag("map obstacle")] | Annotated[_GeoPolygon, union_tag("geo obstacle")],
+    Discriminator(_obstacle_kind),
+]
+
+
+class _SourceFile(BaseModel):
+    """``[[zones]]`` / ``[[buildings]]``: a zone or OSM file, relative to the TOML's folder."""
+
+    model_config = _Strict
+    file: str
+    #: buildings only: the height of a building without ``height`` or ``building:levels`` (m)
+    default_height: Annotated[float, Field(gt=0)] | None = None
+
+
 class _Cost(BaseModel):
     model_config = _Strict
     weights: tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat, NonNegativeFloat] = (5.0, 1.0, 10.0, 1.0)
@@ -137,7 +171,9 @@ class _ScenarioFile(BaseModel):
     name: str | None = None
     terrain: _TerrainSpec
     mission: _Mission
-    obstacles: list[_Obstacle] = []
+    obstacles: list[_AnyObstacle] = []
+    zones: list[_SourceFile] = []
+    buildings: list[_SourceFile] = []
     cost: _Cost = _Cost()
     encoding: _Encoding = _Encoding()
     safety: _Safety = _Safety()
@@ -154,6 +190,56 @@ def _safety_of(spec: _Safety, altitude: tuple[float, float]) -> SafetyParams:
         ground_clearance=spec.ground_clearance,
         max_altitude=spec.max_altitude,
     )
+
+
+def _world_obstacles(
+    spec: _ScenarioFile, p: Path, terrain: Terrain, origin: Any, inline: tuple[Cylinders, Prisms]
+) -> tuple[Cylinders, Prisms]:
+    """The inline obstacles and after them those given on the Earth: ``polygon_geo`` tables, then ``[[zones]]``
+    and ``[[buildings]]`` files (the inline ones unchanged when there are none)."""
+    geo = [(i, o) for i, o in enumerate(spec.obstacles) if isinstance(o, _GeoPolygon)]
+    if not (geo or spec.zones or spec.buildings):
+        return inline
+    from .world.georef import terrain_georef
+    from .world.readers import load_buildings, load_zones, osm
+    from .world.readers._common import GeoZone, concat_cylinders, concat_prisms, zones_to_obstacles
+
+    for what, sources in (("zones", spec.zones), ("buildings", spec.buildings)):
+        for k, source in enumerate(sources):
+            if what == "zones" and source.default_height is not None:
+                raise ScenarioError(f"{p}: zones[{k}].default_height: only [[buildings]] have a default height")
+    try:
+        georef = terrain_georef(terrain, origin)
+    except GeoreferenceError as exc:
+        raise ScenarioError(f"{p}: obstacles on the Earth (polygon_geo, zones, buildings): {exc}") from exc
+
+    def local(name: str) -> Path:
+        return Path(name) if Path(name).is_absolute() else p.parent / name
+
+    zones = [
+        GeoZone(
+            f"obstacles[{i}]" if o.name is None else o.name,
+            rings=tuple(np.asarray(r, dtype=np.float64) for r in (o.polygon_geo, *o.holes_geo)),
+            floor=o.lower_limit,
+            floor_ref=o.reference,
+            ceiling=o.upper_limit,
+            ceiling_ref=o.reference,
+        )
+        for i, o in geo
+    ]
+    cylinders, prisms = [inline[0]], [inline[1]]
+    if zones:
+        c, pr = zones_to_obstacles(terrain, georef, zones, p)
+        cylinders.append(c)
+        prisms.append(pr)
+    for source in spec.zones:
+        c, pr = load_zones(terrain, georef, local(source.file))
+        cylinders.append(c)
+        prisms.append(pr)
+    for source in spec.buildings:
+        height = source.default_height if source.default_height is not None else osm.DEFAULT_BUILDING_HEIGHT_M
+        prisms.append(load_buildings(terrain, georef, local(source.file), height))
+    return concat_cylinders(cylinders), concat_prisms(prisms)
 
 
 def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = None) -> Scenario:
@@ -177,16 +263,17 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             terrain = terrain.as_metric(None if t.cell_size == "geotiff" else t.cell_size)
         except TerrainError as exc:
             raise ScenarioError(f"{p}: terrain.cell_size: {exc}") from exc
-    rows = [
-        (*o.center, o.base, o.radius, o.height) for o in spec.obstacles if o.center is not None and o.radius is not None
-    ]
-    polygons = [(i, o) for i, o in enumerate(spec.obstacles) if o.polygon is not None]
+    inline = [(i, o) for i, o in enumerate(spec.obstacles) if isinstance(o, _Obstacle)]
+    rows = [(*o.center, o.base, o.radius, o.height) for _, o in inline if o.center is not None and o.radius is not None]
+    polygons = [(i, o) for i, o in inline if o.polygon is not None]
     prisms = Prisms.from_footprints(
         [[o.polygon or [], *o.holes] for _, o in polygons],
         [o.base for _, o in polygons],
         [o.height for _, o in polygons],
         names=[o.name or f"obstacles[{i}]" for i, o in polygons],
     )
+    cylinders, prisms = _world_obstacles(spec, p, terrain, t.origin, (Cylinders.from_rows(rows), prisms))
+
     c = spec.cost
     try:
         return Scenario(
@@ -196,7 +283,7 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             goal=np.array(spec.mission.goal),
             altitude=spec.mission.altitude,
             n_waypoints=n_waypoints if n_waypoints is not None else spec.mission.waypoints,
-            obstacles=Cylinders.from_rows(rows),
+            obstacles=cylinders,
             prisms=prisms,
             cost=CostParams(c.weights, c.uav_size, c.danger_distance, c.turn_max_deg, c.climb_max_deg),
             encoding=EncodingParams(**spec.encoding.model_dump()),

@@ -6,12 +6,21 @@ import os
 import tomllib
 from typing import Any, TypeVar
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, Tag, ValidationError
 
 from .errors import UavplanError
 from .files import require_input_file
 
 Model = TypeVar("Model", bound=BaseModel)
+
+#: Tags of discriminated unions: pydantic puts the chosen tag in an error's location, which the user never wrote.
+_UNION_TAGS: set[str] = set()
+
+
+def union_tag(name: str) -> Tag:
+    """A pydantic union tag that :func:`format_validation_error` leaves out of the field path it prints."""
+    _UNION_TAGS.add(name)
+    return Tag(name)
 
 
 def format_validation_error(err: ValidationError) -> str:
@@ -20,6 +29,8 @@ def format_validation_error(err: ValidationError) -> str:
     for e in err.errors():
         loc = ""
         for item in e["loc"]:
+            if isinstance(item, str) and item in _UNION_TAGS:
+                continue
             loc += f"[{item}]" if isinstance(item, int) else (f".{item}" if loc else str(item))
         msg = "unknown key" if e["type"] == "extra_forbidden" else e["msg"].removeprefix("Value error, ")
         parts.append(f"{loc}: {msg}" if loc else msg)

@@ -287,15 +287,19 @@ def _check_heights(base: FloatArray, height: FloatArray, zones: Sequence[GeoZone
 
 def concat_cylinders(parts: Sequence[Cylinders]) -> Cylinders:
     """Cylinders of several sources, in order."""
-    rows = [c.rows() for c in parts if c.count]
-    return Cylinders.from_rows(np.concatenate(rows).tolist() if rows else [])
+    full = [c for c in parts if c.count]
+    if len(full) <= 1:
+        # One source (or none): the very same arrays, so scenarios without extra sources stay bit for bit.
+        return full[0] if full else (parts[0] if parts else Cylinders.from_rows([]))
+    return Cylinders.from_rows(np.concatenate([c.rows() for c in full]).tolist())
 
 
 def concat_prisms(parts: Sequence[Prisms]) -> Prisms:
     """Prisms of several sources, in order (names kept)."""
-    parts = [p for p in parts if p.count]
-    if len(parts) == 1:
-        return parts[0]
+    full = [p for p in parts if p.count]
+    if len(full) <= 1:
+        return full[0] if full else (parts[0] if parts else Prisms.empty())
+    parts = full
     footprints = [p.rings(i) for p in parts for i in range(p.count)]
     return Prisms.from_footprints(
         footprints,
