@@ -461,3 +461,27 @@ def test_sources_concatenate_in_order(world, tmp_path):
     assert pr.names[:2] == ("feature 0", "zone 'k'") and pr.count == 6
     with pytest.raises(ObstacleFileError, match="default building height"):
         load_sources(terrain, georef, [a], [osm_path], default_building_height=0.0)
+
+
+def test_amsl_limits_refused_over_an_ellipsoidal_dem(world, tmp_path):
+    rasterio = pytest.importorskip("rasterio")
+    from affine import Affine
+
+    from uavplan.world.georef import terrain_georef
+    from uavplan.world.raster import load_raster, parse_vertical_datum
+
+    terrain0, georef0, _ = world
+    e0, n0 = georef0.raster.tiepoint[2:]
+    dem = tmp_path / "dem.tif"
+    profile = {"driver": "GTiff", "width": SIZE, "height": SIZE, "count": 1, "dtype": "float64", "crs": CRS}
+    with rasterio.open(dem, "w", transform=Affine(CELL, 0.0, e0, 0.0, -CELL, n0), **profile) as dst:
+        dst.write(terrain0.elevation, 1)
+    terrain = load_raster(dem, None, vertical_datum=parse_vertical_datum("ellipsoid"))
+    georef = terrain_georef(terrain)
+    ring = polygon(world, SQUARE)
+    agl = write(tmp_path, "agl.geojson", collection(feature({"type": "Polygon", "coordinates": ring}, upper_limit=60)))
+    _, pr = load_sources(terrain, georef, [agl])
+    np.testing.assert_allclose(pr.rings(0)[0], SQUARE, atol=1e-6)  # the same map as the fixture's, through rasterio
+    doc = collection(feature({"type": "Polygon", "coordinates": ring}, name="a", upper_limit=600, reference="AMSL"))
+    with pytest.raises(ObstacleFileError, match="zone 'a': an AMSL limit needs a DEM in heights above mean sea"):
+        load_sources(terrain, georef, [write(tmp_path, "amsl.geojson", doc)])

@@ -249,11 +249,19 @@ def zones_to_obstacles(
     circle_polys = [p for p, keep in zip(circle_polys, keep_circle, strict=True) if keep]
     centres, radii = centres[keep_circle], radii[keep_circle]
 
-    offset = (
-        _amsl_offset(georef, terrain)
-        if any("AMSL" in (z.floor_ref, z.ceiling_ref) for z in (*polygons, *circles))
-        else 0.0
-    )
+    amsl = [
+        z for z in (*polygons, *circles) if z.floor_ref == "AMSL" or (z.ceiling is not None and z.ceiling_ref == "AMSL")
+    ]
+    offset = 0.0
+    if amsl:
+        datum = terrain.crop.vertical_datum if terrain.crop is not None else None
+        if datum is not None and not datum.is_amsl:
+            raise fail(
+                source,
+                amsl[0].name,
+                f"an AMSL limit needs a DEM in heights above mean sea level; this one is {datum.name}",
+            )
+        offset = _amsl_offset(georef, terrain)
     prisms = Prisms.empty()
     if polygons:
         base, height = _resolve(terrain, footprints, polygons, offset)
