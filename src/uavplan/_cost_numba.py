@@ -7,6 +7,9 @@ import math
 import numpy as np
 from numba import njit
 
+from ._prism_numba import band_interval as _band_interval
+from ._prism_numba import hits_prisms, prism_threat, prisms_depth
+
 
 @njit(cache=True)
 def _cell_of(elev: np.ndarray, x: float, y: float, cell: float, shift: float) -> tuple[int, int]:
@@ -132,18 +135,6 @@ def segment_clear(elev, env_hi, env_lo, x0, y0, z0, x1, y1, z1, cell, shift, cle
 
 
 @njit(cache=True)
-def _band_interval(z0, dz, base, top):
-    """The parameters [lo, hi] ⊂ [0, 1] where the segment is inside the height band (lo > hi: never)."""
-    if dz == 0.0:
-        if z0 < base or z0 > top:
-            return 1.0, 0.0
-        return 0.0, 1.0
-    ta = (base - z0) / dz
-    tb = (top - z0) / dz
-    return max(0.0, min(ta, tb)), min(1.0, max(ta, tb))
-
-
-@njit(cache=True)
 def _band_approach(x0, y0, z0, dx, dy, dz, a, cx, cy, base, top):
     """``geometry.segment_band_approach`` for one segment and cylinder: the closest horizontal approach to the
     axis while inside the height band, or -1 when the segment never is (a = dx² + dy²)."""
@@ -173,14 +164,18 @@ def _hits_keep_out(keep_out, x0, y0, z0, dx, dy, dz):
 @njit(cache=True)
 def cost_terms(
     w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, keep_out, clear_lo, clear_hi, cell, shift,
-    env_hi, env_lo, out,
+    env_hi, env_lo, pedges, poffsets, prows, pkeep, out,
 ):  # fmt: skip
     """Fill out[0..3, i] with length, threat, altitude and smoothness of path i.
 
     ``keep_out`` (K', 5) holds the margin solids (empty: none); ``clear_lo``/``clear_hi`` bound the height
     above ground along every segment (±inf: the waypoint band only); ``cell``/``shift`` the DEM look-up;
     ``env_hi``/``env_lo`` the ground envelopes of radius ``ENVELOPE_RADIUS`` (see :func:`segment_clear`).
+    The prisms (layout of :mod:`uavplan._prism_numba`): ``pedges``/``poffsets`` their edges, ``prows`` the paper
+    solids (pad + D) with the threat reach, ``pkeep`` the margin solids (empty: none).
     """
+    nprism = prows.shape[0]
+    nkeep = keep_out.shape[0] + pkeep.shape[0]
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
     npts = n + 2
@@ -257,11 +252,17 @@ def cost_terms(
                     break
                 if d < cyl[c, 5]:
                     threat += cyl[c, 5] - d
+            if nprism and not hit:
+                got, hit = prism_threat(prows, poffsets, pedges, px[s], py[s], pz[s], dx, dy, dz)
+                threat += got
         if hit:
             threat = math.inf
-        if keep_out.shape[0] and not hit and altitude < math.inf:
+        if nkeep and not hit and altitude < math.inf:
             for s in range(nseg):
-                if _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s]):
+                bad = _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
+                if not bad and pkeep.shape[0] > 0:
+                    bad = hits_prisms(pkeep, poffsets, pedges, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
+                if bad:
                     threat = math.inf
                     break
         if profile and altitude < math.inf and threat < math.inf:
@@ -361,7 +362,7 @@ def solid_depth(x0, y0, z0, dx, dy, dz, cx, cy, base, top, radius, steps, floor)
 @njit(cache=True)
 def violation_terms(
     w, start, goal, elev, cyl, solids, zmin, zmax, clear_lo, clear_hi, cell, shift, env_hi, env_lo, steps, floor,
-    out,
+    pedges, poffsets, psolids, ppaper, out,
 ):  # fmt: skip
     """Fill out[0..2, i] with how far path i is from feasible: depth into the solids, shortfall below, excess above.
 
@@ -369,7 +370,8 @@ def violation_terms(
     the keep-out solids (the paper's R + D cylinders without a margin); a segment that meets one of the R + D
     cylinders in ``cyl`` but (by rounding) not its keep-out solid counts ``floor``. Below: the waypoints under the
     band and the segments under ``clear_lo``; above: the waypoints over the band and the segments over
-    ``clear_hi`` (each segment by its worst cell).
+    ``clear_hi`` (each segment by its worst cell). The prisms' keep-out solids ``psolids`` and paper solids
+    ``ppaper`` (layout of :mod:`uavplan._prism_numba`) add their depths the same way.
     """
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
@@ -413,6 +415,8 @@ def violation_terms(
                     if d >= 0.0 and d <= cyl[c, 4]:
                         got = floor
                 depth += got
+            if psolids.shape[0]:
+                depth += prisms_depth(psolids, ppaper, poffsets, pedges, px[s], py[s], pz[s], dx, dy, dz, steps, floor)
             if profile:
                 ok = segment_clear(
                     elev, env_hi, env_lo, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,

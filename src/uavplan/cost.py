@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from . import geometry
 from ._optional import numba_module
-from .geometry import Cylinders
+from .geometry import Cylinders, Prisms
 from .scenario import Scenario
 from .world.terrain import Terrain
 
@@ -129,6 +129,9 @@ class _Model:
     keep_out_cylinders: Cylinders  # the margin solids; none with margin 0
     clear_lo: float  # least height above ground along segments (-inf: waypoint band only)
     clear_hi: float  # most height above ground along segments (inf: none)
+    prisms: Prisms  # the prisms' paper collision solids (pad + D, base to top)
+    prism_reach: FloatArray  # (P,) the threat ring's reach beyond the footprint: pad + D + L
+    keep_out_prisms: Prisms  # the prisms' margin solids; none with margin 0
 
     @property
     def elevation(self) -> FloatArray:
@@ -141,6 +144,21 @@ class _Model:
         k = self.keep_out_cylinders
         return np.ascontiguousarray(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1).reshape(-1, 5))
 
+    @property
+    def prism_edges(self) -> tuple[FloatArray, NDArray[np.int64]]:
+        """The prisms' edges (E, 4) and per-prism offsets (P + 1,) for the kernels (shared by every solid)."""
+        return self.prisms.edges()
+
+    @property
+    def prism_rows(self) -> FloatArray:
+        """(P, 8) the paper solids in the layout of ``_prism_numba``, with the threat reach."""
+        return _prism_rows(self.prisms, self.prism_reach)
+
+    @property
+    def keep_out_prism_rows(self) -> FloatArray:
+        """(P', 8) the margin solids in the layout of ``_prism_numba`` (none with margin 0)."""
+        return _prism_rows(self.keep_out_prisms, self.keep_out_prisms.pad)
+
     @classmethod
     def of(cls, scenario: Scenario) -> _Model:
         o, c, safe = scenario.obstacles, scenario.cost, scenario.safety
@@ -150,6 +168,8 @@ class _Model:
         ).reshape(-1, 6)
         # With a margin the collision solids grow; the threat ring stays R + D + L around the obstacle.
         keep_out = scenario.keep_out() if safe.obstacle_margin > 0.0 else Cylinders.from_rows([])
+        prisms = scenario.keep_out_prisms_paper()
+        keep_out_prisms = scenario.keep_out_prisms() if safe.obstacle_margin > 0.0 else Prisms.empty()
         return cls(
             terrain=scenario.terrain,
             start=scenario.start,
@@ -163,7 +183,21 @@ class _Model:
             keep_out_cylinders=keep_out,
             clear_lo=-np.inf if safe.ground_clearance is None else safe.ground_clearance - GROUND_TOLERANCE,
             clear_hi=np.inf if safe.max_altitude is None else safe.max_altitude + GROUND_TOLERANCE,
+            prisms=prisms,
+            prism_reach=prisms.pad + c.danger_distance,
+            keep_out_prisms=keep_out_prisms,
         )
+
+
+def _prism_rows(pr: Prisms, reach: FloatArray) -> FloatArray:
+    """(P, 8) base, top, pad, reach and footprint bbox of each prism (the layout of ``_prism_numba``)."""
+    if pr.count == 0:
+        return np.zeros((0, 8))
+    table, offsets = pr.edges()
+    starts = offsets[:-1]
+    bbox = [np.minimum.reduceat(table[:, 0], starts), np.minimum.reduceat(table[:, 1], starts)]
+    bbox += [np.maximum.reduceat(table[:, 0], starts), np.maximum.reduceat(table[:, 1], starts)]
+    return np.ascontiguousarray(np.stack([pr.base, pr.top, pr.pad, reach, *bbox], axis=1))
 
 
 def evaluate_paths(
@@ -271,6 +305,7 @@ def path_violation(
     w = _waypoints(scenario, waypoints, check)
     model = _Model.of(scenario)
     solids = scenario.keep_out()
+    prism_solids = scenario.keep_out_prisms()
     module = kernel_module()
     if backend == "numba" and module is None:
         raise RuntimeError("numba backend requested but numba is not importable")
@@ -293,21 +328,24 @@ def path_violation(
             *_envelopes_for(module.cost_terms, model),
             geometry.DEPTH_STEPS,
             geometry.DEPTH_FLOOR,
+            *model.prism_edges,
+            _prism_rows(prism_solids, prism_solids.pad),
+            model.prism_rows,
             out,
         )
         return Violation(*out)
-    return Violation(*_violation_numpy(model, solids, w))
+    return Violation(*_violation_numpy(model, solids, prism_solids, w))
 
 
 @dataclass(frozen=True)
 class WorstViolation:
     """The single worst breach of one path: which constraint, by how much (m) and where (map x, y)."""
 
-    constraint: Literal["keep_out", "ground_clearance", "max_altitude", "band_low", "band_high"]
+    constraint: Literal["keep_out", "keep_out_prism", "ground_clearance", "max_altitude", "band_low", "band_high"]
     amount: float
     x: float
     y: float
-    index: int  # the obstacle (keep_out) or the waypoint (band_*); -1 otherwise
+    index: int  # the cylinder (keep_out), the prism (keep_out_prism) or the waypoint (band_*); -1 otherwise
 
     def message(self, scenario: Scenario) -> str:
         """One line for a user: e.g. "no path keeps 100 m above ground: the best found comes to 12.3 m short
@@ -329,6 +367,12 @@ class WorstViolation:
             return (
                 f"no path keeps clear of obstacles[{k}] (radius {o.radius[k]:g} + UAV size {scenario.cost.uav_size:g} "
                 f"+ margin {s.obstacle_margin:g}): the best found enters it by {self.amount:.1f} m at {at}"
+            )
+        if self.constraint == "keep_out_prism":
+            return (
+                f"no path keeps clear of {scenario.prisms.names[self.index]} (footprint + UAV size "
+                f"{scenario.cost.uav_size:g} + margin {s.obstacle_margin:g}): the best found enters it by "
+                f"{self.amount:.1f} m at {at}"
             )
         side = "below" if self.constraint == "band_low" else "above"
         return (
@@ -358,6 +402,15 @@ def worst_violation(scenario: Scenario, points: FloatArray) -> WorstViolation | 
         inside = -geometry.cylinder_clearance(along, solids.subset(np.array([k])))[:, 0]
         px, py = along[int(np.argmax(inside)), :2]
         found.append(WorstViolation("keep_out", float(depth[seg, k]), float(px), float(py), int(k)))
+    prisms = scenario.keep_out_prisms()
+    depth = geometry.segments_prism_depth(prisms, pts[:-1], pts[1:])
+    if depth.size and depth.max() > 0.0:
+        seg, p = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        t = np.linspace(0.0, 1.0, 1001)[:, None]
+        along = pts[seg] + t * (pts[seg + 1] - pts[seg])
+        inside = -geometry.prism_clearance(along, prisms.subset(np.array([p])))[:, 0]
+        px, py = along[int(np.argmax(inside)), :2]
+        found.append(WorstViolation("keep_out_prism", float(depth[seg, p]), float(px), float(py), int(p)))
     model = _Model.of(scenario)
     if model.clear_lo > -np.inf or model.clear_hi < np.inf:
         low, high = geometry.segment_ground_profile(scenario.terrain, pts[:-1], pts[1:])
@@ -385,7 +438,7 @@ def _full_paths(model: _Model, w: FloatArray) -> FloatArray:
     return geometry.absolute(model.terrain, pts)
 
 
-def _violation_numpy(model: _Model, solids: Cylinders, w: FloatArray) -> FloatArray:
+def _violation_numpy(model: _Model, solids: Cylinders, prism_solids: Prisms, w: FloatArray) -> FloatArray:
     """The reference of ``_cost_numba.violation_terms``: (3, m) keep-out depth, below, above."""
     m, n = w.shape[0], w.shape[1]
     pts = _full_paths(model, w)
@@ -397,6 +450,12 @@ def _violation_numpy(model: _Model, solids: Cylinders, w: FloatArray) -> FloatAr
         # a segment meeting an R + D cylinder is infeasible even where rounding keeps it off the keep-out solid
         depth = np.where((depth == 0.0) & _hits_each(model.cyl, pts[:, :-1], pts[:, 1:]), geometry.DEPTH_FLOOR, depth)
     keep_out = depth.sum(axis=(1, 2))
+    if prism_solids.count:
+        pdepth = geometry.segments_prism_depth(prism_solids, pts[:, :-1], pts[:, 1:])  # (m, n + 1, P)
+        paper_in_band, paper_d = geometry.segment_prism_approach(model.prisms, pts[:, :-1], pts[:, 1:])
+        paper_hit = paper_in_band & (paper_d <= model.prisms.pad)
+        pdepth = np.where((pdepth == 0.0) & paper_hit, geometry.DEPTH_FLOOR, pdepth)
+        keep_out = keep_out + pdepth.sum(axis=(1, 2))
     if model.clear_lo > -np.inf or model.clear_hi < np.inf:
         low, high = geometry.segment_ground_profile(
             model.terrain, pts[:, :-1].reshape(-1, 3), pts[:, 1:].reshape(-1, 3)
@@ -437,6 +496,8 @@ def _terms_numpy(model: _Model, w: FloatArray) -> FloatArray:
     length = np.sqrt(sx * sx + sy * sy + sz * sz).sum(axis=1)
 
     threat = _threat_numpy(model.cyl, x[:, :-1], y[:, :-1], zabs[:, :-1], sx, sy, sz)
+    if model.prisms.count:
+        threat = threat + _prism_threat_numpy(model, pts)
 
     zrel = w[..., 2]
     mid = 0.5 * (model.zmin + model.zmax)
@@ -458,6 +519,10 @@ def _apply_safety(model: _Model, pts: FloatArray, threat: FloatArray, altitude: 
     if model.keep_out_cylinders.count:
         rows = np.flatnonzero(np.isfinite(threat) & np.isfinite(altitude))
         hit = geometry.segments_hit_cylinders(model.keep_out_cylinders, pts[rows, :-1], pts[rows, 1:])
+        threat[rows[hit.any(axis=1)]] = np.inf
+    if model.keep_out_prisms.count:
+        rows = np.flatnonzero(np.isfinite(threat) & np.isfinite(altitude))
+        hit = geometry.segments_hit_prisms(model.keep_out_prisms, pts[rows, :-1], pts[rows, 1:])
         threat[rows[hit.any(axis=1)]] = np.inf
     if model.clear_lo > -np.inf or model.clear_hi < np.inf:
         rows = np.flatnonzero(np.isfinite(threat) & np.isfinite(altitude))
@@ -482,6 +547,16 @@ def _threat_numpy(
     contrib = np.where(in_band & (d < r_threat), r_threat - d, 0.0)
     total = contrib.sum(axis=(1, 2))
     return np.where(hit.any(axis=(1, 2)), np.inf, total)
+
+
+def _prism_threat_numpy(model: _Model, pts: FloatArray) -> FloatArray:
+    """Σ threat over segments and prisms, (reach - d) where d < reach (d: the in-band part's distance to the
+    footprint); ∞ where a segment meets a paper solid (d <= pad + D)."""
+    in_band, d = geometry.segment_prism_approach(model.prisms, pts[:, :-1], pts[:, 1:])
+    reach = model.prism_reach
+    hit = in_band & (d <= model.prisms.pad)
+    contrib = np.where(in_band & (d < reach), reach - d, 0.0)
+    return np.asarray(np.where(hit.any(axis=(1, 2)), np.inf, contrib.sum(axis=(1, 2))))
 
 
 def _nearest_nonzero(nonzero: NDArray[np.bool_], forward: bool) -> NDArray[np.intp]:
@@ -552,6 +627,9 @@ def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:
         model.terrain.cell,
         model.terrain.cell_shift,
         *_envelopes_for(kernel, model),
+        *model.prism_edges,
+        model.prism_rows,
+        model.keep_out_prism_rows,
         out,
     )
     return out

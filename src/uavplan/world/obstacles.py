@@ -167,14 +167,13 @@ class Prisms:
     def edges(self) -> tuple[FloatArray, IntArray]:
         """Every ring edge as rows (x0, y0, x1, y1), and the offsets (P + 1,) of each prism's edges; cached."""
         if "edges" not in self._cache:
-            rows: list[FloatArray] = []
-            offsets = [0]
-            for p in range(self.count):
-                for ring in self.rings(p):
-                    rows.append(np.concatenate([ring, np.roll(ring, -1, axis=0)], axis=1))
-                offsets.append(offsets[-1] + sum(r.shape[0] for r in self.rings(p)))
-            table = np.ascontiguousarray(np.concatenate(rows)) if rows else np.empty((0, 4))
-            self._cache["edges"] = (table, np.asarray(offsets, dtype=np.int64))
+            # a ring of n vertices has n edges, vertex i to i + 1 and its last back to its first
+            following = np.arange(1, self.vertices.shape[0] + 1)
+            first, ends = self.ring_start[:-1], self.ring_start[1:]
+            filled = ends > first
+            following[ends[filled] - 1] = first[filled]
+            table = np.ascontiguousarray(np.concatenate([self.vertices, self.vertices[following]], axis=1))
+            self._cache["edges"] = (table, np.ascontiguousarray(self.ring_start[self.prism_ring]))
         return self._cache["edges"]
 
     def bounds(self) -> FloatArray:
@@ -203,7 +202,7 @@ class Prisms:
         """
         if sideways == 0.0 and vertical == 0.0:
             return self
-        return Prisms(
+        grown = Prisms(
             self.vertices,
             self.ring_start,
             self.prism_ring,
@@ -212,6 +211,9 @@ class Prisms:
             self.pad + sideways,
             self.names,
         )
+        # the same footprints: share their cached edge table (computed once for every grown copy)
+        object.__setattr__(grown, "_cache", self._cache)
+        return grown
 
 
 def ray_crossings(
