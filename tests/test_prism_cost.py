@@ -183,3 +183,23 @@ def test_violation_and_worst_name_the_prism() -> None:
     absolute = geometry.absolute(sc.terrain, pts)
     depth = geometry.segments_prism_depth(sc.keep_out_prisms(), absolute[:-1], absolute[1:])
     assert worst.amount == pytest.approx(float(depth.max()))
+
+
+def test_feasibility_rules_rank_by_the_prisms_depth() -> None:
+    from uavplan.problem import PathProblem, cost_bound
+
+    sc = _random_prism_scenario(4, 3.0, False)
+    pb = PathProblem(sc)
+    assert pb.ranks_by_violation and pb.infeasible_from == cost_bound(sc)
+    x = pb.sample_initial(2000, np.random.default_rng(8))
+    f = pb.evaluate(x)
+    ev = pb.evaluate_paths(x)
+    feasible = ev.cost.feasible
+    assert feasible.any() and (~feasible).any()
+    assert f[feasible].max() < pb.infeasible_from <= f[~feasible].min()
+    v = path_violation(sc, ev.waypoints[~feasible], check=False)
+    np.testing.assert_allclose(f[~feasible] - pb.infeasible_from, v.total, rtol=1e-6, atol=1e-6)
+    # some infeasible paths are infeasible only by the prisms: the cylinders alone would pass them
+    no_prisms = replace(sc, prisms=Prisms.empty())
+    only_prisms = ~feasible & evaluate_paths(no_prisms, ev.waypoints, check=False).feasible
+    assert only_prisms.any() and np.all(v.keep_out[only_prisms[~feasible]] > 0.0)

@@ -230,7 +230,7 @@ def cost_bound(scenario: Scenario) -> float:
     """A value above the cost of every feasible path of the scenario (the feasibility rules' ``infeasible_from``).
 
     Each term has a bound: every segment is at most the map's diagonal through its altitude span, a feasible
-    segment gains less than the danger distance from each cylinder, a waypoint in the band is at most half its
+    segment gains less than the danger distance from each cylinder and prism, a waypoint in the band is at most half its
     width from the middle, and a turn or climb change at most 180° each.
     """
     t, c = scenario.terrain, scenario.cost
@@ -240,7 +240,7 @@ def cost_bound(scenario: Scenario) -> float:
     n = scenario.n_waypoints
     terms = (
         (n + 1) * math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2 + (high - low) ** 2),
-        (n + 1) * scenario.obstacles.count * c.danger_distance,
+        (n + 1) * (scenario.obstacles.count + scenario.prisms.count) * c.danger_distance,
         n * 0.5 * (scenario.altitude[1] - scenario.altitude[0]),
         n * 360.0,
     )
