@@ -16,7 +16,15 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 from .errors import ExportError, TerrainError, UavplanError
 from .files import require_input_file
 from .limits import MAX_ALTITUDE_M
-from .scenario import CostParams, Cylinders, EncodingParams, SafetyParams, Scenario, resolve_scenario
+from .scenario import (
+    CostParams,
+    Cylinders,
+    EncodingParams,
+    SafetyParams,
+    Scenario,
+    prisms_from_list,
+    resolve_scenario,
+)
 from .tomlspec import format_validation_error
 from .vehicle import Vehicle
 from .world.georef import elevation_sha256
@@ -148,6 +156,18 @@ class _SafetySpec(_Block):
     max_altitude: Finite | None = None
 
 
+Vertex = tuple[Finite, Finite]
+Ring = Annotated[list[Vertex], Field(min_length=3)]
+
+
+class _PrismSpec(_Block):
+    name: str
+    rings: Annotated[list[Ring], Field(min_length=1)]  # exterior first, then holes; map x, y
+    base: Altitude
+    height: Annotated[Finite, Field(ge=0, le=2 * MAX_ALTITUDE_M)]
+    pad: Annotated[Finite, Field(ge=0)] = 0.0
+
+
 class _ScenarioSpec(_Block):
     name: str
     map_size: tuple[Count, Count] | None = None  # columns, rows of the DEM
@@ -158,6 +178,7 @@ class _ScenarioSpec(_Block):
     altitude: tuple[Finite, Finite]
     waypoints: Annotated[Count, Field(ge=1)]
     obstacles: list[tuple[Finite, Finite, Finite, Finite, Finite]] = []
+    prisms: list[_PrismSpec] = []  # absent in files written before prisms existed
     cost: _CostSpec
     encoding: _EncodingSpec
     safety: _SafetySpec | None = None
@@ -284,6 +305,7 @@ def _scenario_of(doc: dict[str, Any]) -> Scenario:
         altitude=(float(sc["altitude"][0]), float(sc["altitude"][1])),
         n_waypoints=int(sc["waypoints"]),
         obstacles=Cylinders.from_rows(sc["obstacles"]),
+        prisms=prisms_from_list(sc.get("prisms") or []),
         cost=CostParams(
             tuple(float(w) for w in cost["weights"]),  # type: ignore[arg-type]
             float(cost["uav_size"]),

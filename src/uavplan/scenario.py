@@ -67,6 +67,33 @@ class SafetyParams:
         return self.ground_clearance is not None or self.max_altitude is not None
 
 
+def prisms_to_list(prisms: Prisms) -> list[dict[str, Any]]:
+    """The prisms as result.json records them: per prism its name, rings (map x, y), base, height and pad."""
+    return [
+        {
+            "name": prisms.names[p],
+            "rings": [ring.tolist() for ring in prisms.rings(p)],
+            "base": float(prisms.base[p]),
+            "height": float(prisms.height[p]),
+            "pad": float(prisms.pad[p]),
+        }
+        for p in range(prisms.count)
+    ]
+
+
+def prisms_from_list(records: list[dict[str, Any]]) -> Prisms:
+    """The prisms of :func:`prisms_to_list`'s records (checked by the reader beforehand)."""
+    if not records:
+        return Prisms.empty()
+    return Prisms.from_footprints(
+        [[np.asarray(ring, dtype=np.float64) for ring in r["rings"]] for r in records],
+        np.array([float(r["base"]) for r in records]),
+        np.array([float(r["height"]) for r in records]),
+        names=[str(r["name"]) for r in records],
+        pad=np.array([float(r.get("pad", 0.0)) for r in records]),
+    )
+
+
 #: The margin and ground clearance of ``default`` and TOML scenarios (the paper's keep 0 and waypoint-only checks).
 DEFAULT_OBSTACLE_MARGIN = 5.0
 
@@ -269,6 +296,8 @@ class Scenario:
             "altitude": list(self.altitude),
             "waypoints": self.n_waypoints,
             "obstacles": self.obstacles.rows().tolist(),
+            # only written when there are prisms, so a cylinder-only description (and its study hash) stays as it was
+            **({"prisms": prisms_to_list(self.prisms)} if self.prisms.count else {}),
             "cost": {
                 "weights": list(self.cost.weights),
                 "uav_size": self.cost.uav_size,
