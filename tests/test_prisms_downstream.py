@@ -118,3 +118,149 @@ def test_damaged_prism_records_are_refused(result_json: Path, tmp_path: Path, da
     bad.write_text(json.dumps(doc, allow_nan=True), encoding="utf-8")
     with pytest.raises(ExportError, match=says):
         read_plan_file(bad)
+
+
+# ----------------------------------------------------------------------------------------------
+# the flight-path checks
+
+
+def _straight(sc: Scenario, height: float = 150.0) -> np.ndarray:
+    """The straight start-goal line at ``height`` absolute metres above the start, sampled every 0.5."""
+    from uavplan.trajectory import densify_polyline
+
+    z = float(sc.terrain.height_at(*sc.start[:2])) + height
+    return densify_polyline(np.array([[*sc.start[:2], z], [*sc.goal[:2], z]]), 0.5)
+
+
+def test_curve_safety_sees_a_wall_across_the_line() -> None:
+    from uavplan.trajectory import curve_safety, obstacle_clearance, obstacle_name
+
+    sc = wall_scenario()
+    pts = _straight(sc)
+    clear = obstacle_clearance(sc, pts)
+    assert clear.shape == (pts.shape[0], 2)  # no cylinder, two prisms
+    safety = curve_safety(sc, pts)
+    assert safety.collides and safety.violates_margin
+    assert safety.min_obstacle_clearance < 0 and obstacle_name(sc, safety.nearest_obstacle or 0) == "the wall"
+    # Without the prisms the same line is clear: the verdict is the prisms'.
+    bare = replace(sc, prisms=Prisms.empty())
+    assert not curve_safety(bare, pts).collides and obstacle_clearance(bare, pts).shape == (pts.shape[0], 0)
+
+
+def test_a_wall_thinner_than_the_sample_step_is_still_met() -> None:
+    # Samples 30 apart on either side of a 10-thick wall (pad 0 + D 1 + margin 5 = 22 across): no sample is
+    # inside the grown solid, the piece between two of them crosses it.
+    from uavplan.trajectory import curve_safety
+
+    sc = wall_scenario()
+    z = float(sc.terrain.height_at(200.0, 170.0)) + 150.0
+    a, b = _MID - 15.0 * _DIR, _MID + 15.0 * _DIR
+    pts = np.array([[*a, z], [*b, z]])
+    assert curve_safety(sc, pts).collides
+
+
+def test_required_clearances_count_prisms_as_obstacles() -> None:
+    from uavplan.trajectory import required_clearances
+
+    assert required_clearances(wall_scenario())["obstacle"] == 1.0 + 5.0
+    assert required_clearances(replace(wall_scenario(), prisms=Prisms.empty()))["obstacle"] is None
+
+
+def test_push_out_of_prisms_moves_a_close_run_to_the_gap() -> None:
+    from uavplan.geometry import prism_gaps, push_out_of_prisms
+
+    square = Prisms.from_footprints([[np.array([(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)])]], 0.0, 50.0)
+    pts = np.stack([np.linspace(-5.0, 15.0, 41), np.full(41, -1.0), np.full(41, 20.0)], axis=1)
+    before = pts.copy()
+    assert push_out_of_prisms(pts, square, 3.0)
+    horizontal, _ = prism_gaps(pts, square)
+    assert horizontal.min() >= 3.0 - 1e-9
+    assert np.all(pts[:, 1] <= before[:, 1])  # all moved away from the square, none through it
+    tall = Prisms.from_footprints([[np.array([(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)])]], 0.0, 18.0)
+    over = before.copy()
+    assert push_out_of_prisms(over, tall, 3.0)  # 1 m up is shorter than 4 m aside: the run climbs
+    assert np.allclose(over[:, :2], before[:, :2]) and over[:, 2].max() == 21.0
+    assert not push_out_of_prisms(before.copy(), square.subset(np.array([], dtype=np.intp)), 3.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# the DWA
+
+
+def test_dwa_flies_around_a_prism_the_path_cuts() -> None:
+    # A tall square block whose near face lies 5 m across the straight global path (y = 100). The static
+    # proximity cost is off, so only the hard constraint (and the reference moved out) keeps the UAV out of it.
+    from uavplan.local import DwaParams, GlobalPath, simulate
+    from uavplan.world.terrain import Terrain
+
+    block = Prisms.from_footprints(
+        [[np.array([(280.0, 95.0), (320.0, 95.0), (320.0, 135.0), (280.0, 135.0)])]], 0.0, 400.0, names=["block"]
+    )
+    sc = Scenario(
+        name="dwa-prism",
+        terrain=Terrain(np.zeros((200, 600)), source="test"),
+        start=np.array([20.0, 100.0, 150.0]),
+        goal=np.array([580.0, 100.0, 150.0]),
+        prisms=block,
+    )
+    path = GlobalPath(np.array([[20.0, 100.0, 150.0], [580.0, 100.0, 150.0]]))
+    flight = simulate(sc, path, params=DwaParams(w_static=0.0))
+    assert flight.metrics["reached_goal"] and flight.metrics["collisions"] == 0
+    assert flight.log.clear_static.shape[1] == 1 and flight.log.clear_static.min() >= sc.cost.uav_size
+    assert flight.log.deviation.max() > 5.0  # it went round the block's face
+    ref = flight.reference
+    assert ref is not None and ref.points[:, 1].min() < 95.0 - sc.cost.uav_size - 2.0
+
+
+# ----------------------------------------------------------------------------------------------
+# OMPL validity
+
+
+def test_validity_refuses_the_straight_line_through_the_wall() -> None:
+    from uavplan.sampling.validity import ValidityModel
+
+    sc = wall_scenario()
+    model = ValidityModel.of(sc)
+    z = float(sc.terrain.height_at(*sc.start[:2])) + 150.0
+    a, b = np.array([[*sc.start[:2], z]]), np.array([[*sc.goal[:2], z]])
+    assert not model.segments_clear(a, b)[0] and not model.motions_valid(a, b)[0]
+    assert not model.motion_valid(*a[0], *b[0])
+    bare = ValidityModel.of(replace(sc, prisms=Prisms.empty()))
+    assert bare.segments_clear(a, b)[0]
+    # A state in the wall (its middle, inside the band) is invalid by both the batch and the scalar test.
+    zm = float(sc.terrain.height_at(*_MID)) + 150.0
+    assert not model.states_valid(np.array([[*_MID, zm]]))[0] and not model.state_valid(*_MID, zm)
+    assert bare.state_valid(*_MID, zm)
+
+
+def test_validity_scalar_and_batch_tests_agree_with_prisms() -> None:
+    from uavplan.sampling.validity import ValidityModel
+
+    sc = wall_scenario()
+    model = ValidityModel.of(sc)
+    rng = np.random.default_rng(4)
+    n = 300
+    xy = rng.uniform([1.0, 1.0], [400.0, 340.0], size=(2 * n, 2))
+    z = sc.terrain.height_at(xy[:, 0], xy[:, 1]) + rng.uniform(80.0, 220.0, 2 * n)
+    pts = np.column_stack([xy, z])
+    states = model.states_valid(pts)
+    assert np.array_equal(states, [model.state_valid(*p) for p in pts])
+    a, b = pts[:n], pts[n:]
+    batch = model.segments_valid(a, b)
+    assert np.array_equal(batch, model.motions_valid(a, b))
+    assert np.array_equal(batch, [model.motion_valid(*p, *q) for p, q in zip(a, b, strict=True)])
+    assert (~batch).sum() > 0 and batch.sum() > 0
+
+
+def test_ompl_plans_around_the_wall() -> None:
+    pytest.importorskip("ompl")
+    from uavplan.sampling.ompl_planner import solve
+    from uavplan.sampling.validity import ValidityModel
+
+    sc = wall_scenario()
+    model = ValidityModel.of(sc)
+    sol = solve(sc, "rrtstar", time_s=0.5, seed=1, model=model)
+    assert sol.exact and model.motions_valid(sol.polyline[:-1], sol.polyline[1:]).all()
+    from uavplan.geometry import segments_hit_prisms
+
+    assert not segments_hit_prisms(sc.keep_out_prisms(), sol.polyline[:-1], sol.polyline[1:]).any()

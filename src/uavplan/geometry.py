@@ -506,3 +506,66 @@ def polyline_ground_profile(terrain: Terrain, points_abs: ArrayLike) -> tuple[fl
         return (float(h.min()), float(h.max())) if h.size else (np.inf, -np.inf)
     low, high = segment_ground_profile(terrain, pts[:-1], pts[1:])
     return float(low.min()), float(high.max())
+
+
+# ----------------------------------------------------------------------------------------------
+# points and prisms: the gaps and the push of the flight checks and the DWA (after the prism core above)
+
+
+def prism_gaps(points: ArrayLike, pr: Prisms) -> tuple[FloatArray, FloatArray]:
+    """(..., P) horizontal gap (signed footprint distance minus the pad) and vertical gap (above the top or below
+    the base; negative inside the band) from absolute points (..., 3) to each prism, as :func:`cylinder_gaps`."""
+    p = np.asarray(points, dtype=np.float64)
+    horizontal = footprint_distance(pr, p[..., 0], p[..., 1]) - pr.pad
+    z = p[..., 2, None]
+    return horizontal, np.maximum(pr.base - z, z - pr.top)
+
+
+def nearest_on_footprint(pr: Prisms, p: int, x: FloatArray, y: FloatArray) -> FloatArray:
+    """(n, 2) the point of prism p's footprint boundary (any of its rings) nearest to each point (x, y)."""
+    table, offsets = pr.edges()
+    e = table[offsets[p] : offsets[p + 1]]
+    x0, y0, ex, ey = e[:, 0], e[:, 1], e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]
+    wx, wy = x[:, None] - x0, y[:, None] - y0
+    length2 = ex * ex + ey * ey
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip(np.where(length2 > 0.0, (wx * ex + wy * ey) / length2, 0.0), 0.0, 1.0)
+    qx, qy = x0 + t * ex, y0 + t * ey
+    best = np.argmin(np.hypot(x[:, None] - qx, y[:, None] - qy), axis=1)
+    rows = np.arange(x.shape[0])
+    return np.stack([qx[rows, best], qy[rows, best]], axis=1)
+
+
+def push_out_of_prisms(points: FloatArray, pr: Prisms, gap: float) -> bool:
+    """Move every run of consecutive polyline points (M, 3) closer than ``gap`` to a prism onto that distance.
+
+    In place; True when a point moved. A run climbs over the top when that is the shorter way; else each point
+    moves straight away from its nearest footprint boundary point to ``pad + gap`` from it (out of the footprint
+    for a point inside it). Meant for a path already clear of the solid and too close to it, as the DWA's
+    reference is: a run across a footprint lands on its nearer sides, which no push can make a detour of.
+    """
+    moved = False
+    for k in range(pr.count):
+        one = pr.subset(np.array([k]))
+        horizontal, vertical = (g[:, 0] for g in prism_gaps(points, one))
+        inside = (horizontal < gap) & (vertical < gap)
+        if not inside.any():
+            continue
+        reach = float(pr.pad[k]) + gap
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.astype(np.int8), [0]])))
+        for i, j in edges.reshape(-1, 2):  # the run is points[i:j]
+            run = points[i:j]
+            q = nearest_on_footprint(pr, k, run[:, 0], run[:, 1])
+            away = run[:, :2] - q
+            dist = np.hypot(away[:, 0], away[:, 1])
+            signed = horizontal[i:j] + pr.pad[k]  # the signed footprint distance: negative inside
+            # Outward: away from the boundary outside the footprint, towards (and through) it inside.
+            unit = np.where((signed < 0.0)[:, None], -away, away) / np.maximum(dist, 1e-12)[:, None]
+            shift = reach - signed
+            climb = float(pr.top[k] + gap - run[:, 2].min())
+            if climb < float(shift.max()):
+                points[i:j, 2] = np.maximum(run[:, 2], pr.top[k] + gap)
+            else:
+                points[i:j, :2] = q + unit * reach
+            moved = True
+    return moved

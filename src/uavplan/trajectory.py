@@ -141,7 +141,7 @@ class CurveSafety:
     samples: int
     length: float
     min_obstacle_clearance: float  # Euclidean distance to the nearest obstacle solid (radius R); < 0 inside
-    nearest_obstacle: int | None
+    nearest_obstacle: int | None  # column of :func:`obstacle_clearance`: cylinders first, then prisms
     collides: bool  # meets a solid of radius R + D (what the cost calls a collision)
     min_ground_clearance: float  # min height above ground, over every DEM cell the curve crosses
     max_height_above_ground: float
@@ -156,8 +156,34 @@ class CurveSafety:
 
 
 def obstacle_clearance(scenario: Scenario, pts: FloatArray) -> FloatArray:
-    """(M, K) signed Euclidean distance from each point to each solid cylinder of radius R (negative inside)."""
-    return geometry.cylinder_clearance(pts, scenario.obstacles)
+    """(M, K + P) signed Euclidean distance from each point to each solid cylinder of radius R, then to each
+    prism's footprint solid (negative inside)."""
+    cylinders = geometry.cylinder_clearance(pts, scenario.obstacles)
+    if scenario.prisms.count == 0:
+        return cylinders
+    return np.concatenate([cylinders, geometry.prism_clearance(pts, scenario.prisms)], axis=-1)
+
+
+def obstacle_name(scenario: Scenario, k: int) -> str:
+    """The obstacle of column k of :func:`obstacle_clearance`: ``obstacle k`` for a cylinder, a prism's name."""
+    count = scenario.obstacles.count
+    return f"obstacle {k}" if k < count else scenario.prisms.names[k - count]
+
+
+def _curve_hits(scenario: Scenario, pts: FloatArray) -> tuple[bool, bool]:
+    """Whether a dense curve meets the collision solids (R + D) and the keep-out solids (margin included).
+
+    Cylinders are tested at the samples; prisms (whose walls may be thinner than a sample step) on the
+    straight pieces between them.
+    """
+    x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
+    collides = bool(geometry.inside_cylinders(scenario.keep_out_paper(), x, y, z).any())
+    violates = bool(geometry.inside_cylinders(scenario.keep_out(), x, y, z).any())
+    if scenario.prisms.count:
+        a, b = (pts[:-1], pts[1:]) if pts.shape[0] > 1 else (pts, pts)
+        collides = collides or bool(geometry.segments_hit_prisms(scenario.keep_out_prisms_paper(), a, b).any())
+        violates = violates or bool(geometry.segments_hit_prisms(scenario.keep_out_prisms(), a, b).any())
+    return collides, violates
 
 
 def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
@@ -178,8 +204,7 @@ def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
         k = int(np.argmin(per_obstacle))
         min_clear = float(per_obstacle[k])
         nearest: int | None = k
-        collides = bool(geometry.inside_cylinders(scenario.keep_out_paper(), pts[:, 0], pts[:, 1], pts[:, 2]).any())
-        violates = bool(geometry.inside_cylinders(scenario.keep_out(), pts[:, 0], pts[:, 1], pts[:, 2]).any())
+        collides, violates = _curve_hits(scenario, pts)
     else:
         min_clear, nearest, collides, violates = math.inf, None, False, False
     below = (safety.ground_clearance is not None and low < safety.ground_clearance - _SLACK) or (
@@ -802,7 +827,7 @@ def corner_warnings(poly_abs: FloatArray, limits: FlightLimits) -> list[str]:
 def required_clearances(scenario: Scenario) -> dict[str, float | None]:
     """The least distance to an obstacle's solid (R) sideways and above its top, and the least height above the
     ground, that a flight must keep (None: none)."""
-    safety, any_obstacle = scenario.safety, scenario.obstacles.count > 0
+    safety, any_obstacle = scenario.safety, scenario.obstacles.count + scenario.prisms.count > 0
     return {
         "obstacle": scenario.cost.uav_size + safety.obstacle_margin if any_obstacle else None,
         # the paper's solid is R + D wide but ends at the top face: above it the margin alone is kept

@@ -11,7 +11,7 @@ carrot and the corridor never pull the UAV onto a constraint's edge. Each contro
 3. every sample is rolled out over ``horizon`` seconds at once, as an (S, K, 3) array: constant
    acceleration to u during the first step, then constant velocity u;
 4. hard constraints, each as a violation (> 0 is violated) at every check point: leaving the map,
-   the altitude band above ground, the inflated static cylinders, the inflated moving spheres at their
+   the altitude band above ground, the inflated static cylinders and prisms, the inflated moving spheres at their
    *predicted* positions, and the corridor around the global path. A sample is admissible when no
    violation is positive, or, if the UAV already violates a constraint, when it does not make that
    one worse (so it can recover);
@@ -39,7 +39,14 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import above_ground, cylinder_gaps, push_out_of_cylinders
+from ..geometry import (
+    above_ground,
+    cylinder_gaps,
+    footprint_distance,
+    prism_gaps,
+    push_out_of_cylinders,
+    push_out_of_prisms,
+)
 from ..limits import check_rollout_points
 from ..scenario import Scenario
 from .dynamics import UavLimits, brake_command, sample_window
@@ -157,6 +164,7 @@ class DwaPlanner:
         self._stop_steps = 1 + math.ceil(lim.max_speed / lim.max_accel / lim.dt - 1e-9)
         self._sigma = np.arange(self._stop_steps, dtype=np.float64) * lim.dt  # time braking, after the first step
         self._cyl = scenario.obstacles
+        self._prisms = scenario.prisms  # grown by the same inflation as the cylinders, sideways and vertically
         # The scenario's obstacle margin holds for the local planner too (when larger than its own).
         self._inflate = scenario.cost.uav_size + max(prm.static_margin, scenario.safety.obstacle_margin)
         self._moving_req = scenario.cost.uav_size + prm.moving_margin + prm.moving_margin_rate * tau
@@ -199,6 +207,9 @@ class DwaPlanner:
         moved = False
         for _ in range(2):
             if push_out_of_cylinders(pts, self._cyl, self._inflate + slack):
+                moved = True
+                pts[:, 0], pts[:, 1] = terrain.clamp(pts[:, 0], pts[:, 1])
+            if self._prisms.count and push_out_of_prisms(pts, self._prisms, self._inflate + slack):
                 moved = True
                 pts[:, 0], pts[:, 1] = terrain.clamp(pts[:, 0], pts[:, 1])
             row, col = terrain.cell_index(pts[:, 0], pts[:, 1])
@@ -253,7 +264,7 @@ class DwaPlanner:
         envelope: bool,
         mission: bool = True,
     ) -> tuple[list[FloatArray], list[float], dict[str, FloatArray]]:
-        """Worst violation per sample for map, band, cylinders, corridor; the same at p; cost inputs.
+        """Worst violation per sample for map, band, cylinders and prisms, corridor; the same at p; cost inputs.
 
         With ``envelope`` (the horizon rollouts, checked at coarse points) the band is checked against the
         ground envelopes and the corridor with its slack, so that the straight lines between the check points
@@ -297,6 +308,18 @@ class DwaPlanner:
             r0, v0 = cylinder_gaps(p, cyl)
             now.append(float(np.minimum(infl - r0, infl - v0).max()))
             extra["cyl_clear"] = np.hypot(np.maximum(radial, 0.0), np.maximum(vertical, 0.0)).min(axis=1)  # (S, C)
+        prisms = self._prisms
+        if prisms.count:
+            near = footprint_distance(prisms, p[0], p[1]) - prisms.pad <= self._reach + prm.static_influence
+            prisms = prisms.subset(near) if not near.all() else prisms
+        if prisms.count:
+            horizontal, vertical = prism_gaps(pts, prisms)  # (S, K, P)
+            infl = self._inflate
+            fams.append(np.minimum(infl - horizontal, infl - vertical).max(axis=(1, 2)))
+            h0, v0 = prism_gaps(p, prisms)
+            now.append(float(np.minimum(infl - h0, infl - v0).max()))
+            clear = np.hypot(np.maximum(horizontal, 0.0), np.maximum(vertical, 0.0)).min(axis=1)  # (S, P)
+            extra["cyl_clear"] = np.concatenate([extra["cyl_clear"], clear], axis=1) if "cyl_clear" in extra else clear
         if not mission:
             return fams, now, extra
         # Corridor: a rollout point is within reach of p, so its nearest path point is within reach + dev_now
@@ -479,7 +502,8 @@ class DwaPlanner:
         return dirs[int(first[0])] if first.size else dirs[0]
 
     def _static_clear(self, pts: FloatArray, p: FloatArray) -> NDArray[np.bool_]:
-        """For each row of points (R, L, 3): on the map, in the band, in the corridor, off the inflated cylinders."""
+        """For each row of points (R, L, 3): on the map, in the band, in the corridor, off the inflated cylinders
+        and prisms."""
         sc, prm = self.scenario, self.params
         terrain = sc.terrain
         x, y = pts[..., 0], pts[..., 1]
@@ -489,6 +513,9 @@ class DwaPlanner:
         if self._cyl.count:
             radial, vertical = cylinder_gaps(pts, self._cyl)
             ok &= ~((radial < self._inflate) & (vertical < self._inflate)).any(axis=(1, 2))
+        if self._prisms.count:
+            horizontal, vertical = prism_gaps(pts, self._prisms)
+            ok &= ~((horizontal < self._inflate) & (vertical < self._inflate)).any(axis=(1, 2))
         window = float(np.max(np.linalg.norm(pts - p, axis=-1))) + prm.corridor + 10.0
         ok &= (self.path.distances(pts, self.s - window, self.s + window) <= prm.corridor).all(axis=1)
         return np.asarray(ok, dtype=bool)

@@ -14,9 +14,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..files import readable_json
-from ..geometry import above_ground, cylinder_clearance
+from ..geometry import above_ground
 from ..limits import check_flight_steps
-from ..scenario import Scenario
+from ..scenario import Scenario, prisms_to_list
+from ..trajectory import obstacle_clearance
 from .dwa import DwaParams, DwaPlanner
 from .dynamics import UavLimits, step
 from .globalpath import GlobalPath, absolute_point
@@ -38,7 +39,8 @@ class FlightLog:
     tier: NDArray[np.int64]  #: 1 horizon, 2 stopping rollout, 3 emergency (band/corridor relaxed), 0 braked; row 0: -1
     visible: NDArray[np.int64]
     step_ms: FloatArray  #: wall time of that decision
-    clear_static: FloatArray = field(init=False)  #: (N, K) signed distance to each cylinder (R, no margin)
+    #: (N, K + P) signed distance to each cylinder (R, no margin), then to each prism (its footprint solid)
+    clear_static: FloatArray = field(init=False)
     clear_moving: FloatArray = field(init=False)  #: (N, M) distance to each sphere's surface
     clear_ground: FloatArray = field(init=False)  #: (N,) height above the ground
     deviation: FloatArray = field(init=False)  #: (N,) distance to the global path
@@ -69,7 +71,8 @@ class Flight:
 
 def _fill_clearances(log: FlightLog, scenario: Scenario, path: GlobalPath, moving: MovingObstacles) -> None:
     pos = log.pos
-    log.clear_static = cylinder_clearance(pos, scenario.obstacles).reshape(pos.shape[0], scenario.obstacles.count)
+    count = scenario.obstacles.count + scenario.prisms.count
+    log.clear_static = obstacle_clearance(scenario, pos).reshape(pos.shape[0], count)
     log.clear_moving = moving.clearance(pos, log.t).reshape(pos.shape[0], moving.count)
     log.clear_ground = above_ground(scenario.terrain, pos)
     log.deviation = path.exact_distances(pos)
@@ -207,6 +210,7 @@ def flight_record(flight: Flight, extra: dict[str, Any] | None = None) -> dict[s
         "time_limit_s": flight.time_limit,
         "moving_obstacles": flight.moving.to_list(),
         "static_obstacles": flight.scenario.obstacles.rows().tolist(),
+        **({"static_prisms": prisms_to_list(flight.scenario.prisms)} if flight.scenario.prisms.count else {}),
         "global_path": flight.path.simplified.tolist(),
         "global_path_loops_cut": [list(c) for c in flight.path.loops_cut],
         "reference_path": flight.reference.simplified.tolist() if flight.reference else None,

@@ -8,7 +8,8 @@ them with :mod:`uavplan.geometry` and :class:`~uavplan.world.terrain.Terrain`:
 - a **state** is valid when it is on the map, its height above ground is inside the altitude band
   (and at least the ground clearance, at most the maximum altitude, when the scenario sets them)
   and it is outside every solid the cost forbids: the cylinders of radius R + UAV size and, with an
-  obstacle margin, the keep-out solids (R + D + margin, base - margin to top + margin);
+  obstacle margin, the keep-out solids (R + D + margin, base - margin to top + margin), and the prisms
+  grown alike (pad D + margin, base - margin to top + margin);
 - a **segment** is clear when it meets none of those solids (the cost's exact test);
 - the ground along a segment is checked exactly over the DEM's cells
   (:func:`~uavplan.geometry.segment_ground_profile`): with ``band_along_segments`` (the default for
@@ -22,6 +23,7 @@ cost kernel's functions) answer one planner callback at a time, which is what OM
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Callable
@@ -33,7 +35,7 @@ from numpy.typing import NDArray
 
 from .. import _cost_numba, geometry
 from ..cost import _Model
-from ..geometry import Cylinders
+from ..geometry import Cylinders, Prisms
 from ..scenario import Scenario
 from ..world.terrain import Terrain
 
@@ -55,6 +57,9 @@ class ValidityModel:
     clear_lo: float  # the cost's least height above ground along segments (-inf: none)
     clear_hi: float  # the cost's most height above ground along segments (inf: none)
     band_along_segments: bool = True
+    #: the prisms no state or segment may meet: pad grown by D + margin, band by the margin (with margin 0 the
+    #: cost's collision prisms, grown by D)
+    prisms: Prisms = dataclasses.field(default_factory=Prisms.empty)
 
     @classmethod
     def of(cls, scenario: Scenario, *, band_along_segments: bool = True) -> ValidityModel:
@@ -63,7 +68,8 @@ class ValidityModel:
         # With a margin the keep-out solids hold the R + D cylinders (wider by the margin, taller by it at
         # both ends), so meeting either is meeting the keep-out solid; without one they are the cylinders.
         solids = m.keep_out_cylinders if m.keep_out_cylinders.count else scenario.keep_out_paper()
-        return cls(m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments)
+        prisms = scenario.keep_out_prisms()
+        return cls(m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments, prisms)
 
     @property
     def state_bounds(self) -> tuple[float, float]:
@@ -96,13 +102,18 @@ class ValidityModel:
         lo, hi = self.state_bounds
         above = geometry.above_ground(self.terrain, p)
         inside = geometry.inside_cylinders(self.solids, p[:, 0], p[:, 1], p[:, 2]).any(axis=-1)
+        if self.prisms.count:
+            inside |= geometry.inside_prisms(self.prisms, p[:, 0], p[:, 1], p[:, 2]).any(axis=-1)
         return np.asarray(self.terrain.contains(p[:, 0], p[:, 1]) & (above >= lo) & (above <= hi) & ~inside)
 
     def segments_clear(self, a: FloatArray, b: FloatArray) -> BoolArray:
         """(m,) True where the segment a -> b (absolute, (m, 3) each) meets no solid (the cost's exact test)."""
         a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
-        return np.asarray(~geometry.segments_hit_cylinders(self.solids, a, b))
+        hit = geometry.segments_hit_cylinders(self.solids, a, b)
+        if self.prisms.count:
+            hit |= geometry.segments_hit_prisms(self.prisms, a, b)
+        return np.asarray(~hit)
 
     def segments_in_band(self, a: FloatArray, b: FloatArray) -> BoolArray:
         """(m,) True where the height above ground stays within :attr:`segment_bounds` along the whole segment
@@ -148,13 +159,33 @@ class ValidityModel:
         A compiled function with the model's arrays bound, so that a planner's callback pays one call.
         """
         elev, _, _, solids, consts = self._kernel_args
-        return functools.partial(_state_ok, elev, solids, consts)
+        kernel = functools.partial(_state_ok, elev, solids, consts)
+        if not self.prisms.count:
+            return kernel
+        prisms = self.prisms
+
+        def with_prisms(x: float, y: float, z: float) -> bool:
+            # The prisms by the numpy reference after the compiled test (no prism kernel of this module yet).
+            return bool(kernel(x, y, z)) and not bool(geometry.inside_prisms(prisms, x, y, z).any())
+
+        return with_prisms
 
     @functools.cached_property
     def motion_valid(self) -> Callable[[float, float, float, float, float, float], bool]:
         """``motion_valid(ax, ay, az, bx, by, bz)``: validity of one straight motion, both ends included (numba
         kernel, as :meth:`segments_valid`; bound like :attr:`state_valid`)."""
-        return functools.partial(_motion_ok, *self._kernel_args)
+        kernel = functools.partial(_motion_ok, *self._kernel_args)
+        if not self.prisms.count:
+            return kernel
+        prisms = self.prisms
+
+        def with_prisms(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> bool:
+            if not kernel(ax, ay, az, bx, by, bz):
+                return False
+            # A segment clear of the prisms has both its ends outside them too.
+            return not bool(geometry.segments_hit_prisms(prisms, np.array([ax, ay, az]), np.array([bx, by, bz])))
+
+        return with_prisms
 
     def motions_valid(self, a: FloatArray, b: FloatArray) -> BoolArray:
         """(m,) :attr:`motion_valid` for many motions, ends included (one compiled loop)."""
@@ -162,6 +193,9 @@ class ValidityModel:
         b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
         out = np.empty(a.shape[0], dtype=np.bool_)
         _motions_ok(*self._kernel_args, a, b, out)
+        if self.prisms.count and out.any():
+            idx = np.flatnonzero(out)
+            out[idx] = ~geometry.segments_hit_prisms(self.prisms, a[idx], b[idx])
         return out
 
 
