@@ -11,6 +11,7 @@ import json
 from dataclasses import replace
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -121,6 +122,129 @@ def test_damaged_prism_records_are_refused(result_json: Path, tmp_path: Path, da
 
 
 # ----------------------------------------------------------------------------------------------
+# drawing: the meshes, the PNG figures, fly.png, the HTML view
+
+
+def _triangle_areas(tri: np.ndarray) -> np.ndarray:
+    """Signed areas of (T, 3, 2) triangles."""
+    u, v = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    return 0.5 * (u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+
+
+def _star(rng: np.random.Generator, n: int, centre: tuple[float, float], scale: float) -> np.ndarray:
+    """A random star-shaped (generally concave) ring of n vertices."""
+    angle = np.sort(rng.uniform(0.0, 2.0 * np.pi, n))
+    radius = scale * rng.uniform(0.4, 1.0, n)
+    return np.column_stack([centre[0] + radius * np.cos(angle), centre[1] + radius * np.sin(angle)])
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_faces_triangulate_into_the_footprint(seed: int) -> None:
+    # A concave star with a small square hole at its centre (inside the star's inner radius), and the L block.
+    from uavplan.geometry import footprint_distance
+    from uavplan.prism_mesh import face_outline, triangulate
+
+    rng = np.random.default_rng(seed)
+    star = _star(rng, int(rng.integers(5, 30)), (0.0, 0.0), 10.0)
+    hole = np.array([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)])[:: 1 if seed % 2 else -1]
+    prisms = Prisms.from_footprints([[star, hole], [np.array(L_SHAPE), np.array(COURTYARD)]], 0.0, 10.0)
+    for p in range(prisms.count):
+        outline = face_outline(prisms, p)
+        tri = outline[triangulate(outline)]
+        areas = _triangle_areas(tri)
+        rings = prisms.rings(p)
+        want = abs(_shoelace(rings[0])) - abs(_shoelace(rings[1]))
+        assert np.all(areas > 0) and np.isclose(areas.sum(), want, rtol=1e-9)
+        centres = tri.mean(axis=1)
+        assert np.all(footprint_distance(prisms.subset(np.array([p])), centres[:, 0], centres[:, 1]) < 0)
+
+
+def _shoelace(ring: np.ndarray) -> float:
+    """Signed area of a ring."""
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def test_top_view_fills_footprints_with_their_holes_open() -> None:
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Polygon
+
+    from uavplan.plotting import draw_prisms_top
+
+    ax = Figure().subplots()
+    draw_prisms_top(ax, wall_prisms())
+    faces = [a for a in ax.get_children() if isinstance(a, Polygon)]
+    assert len(faces) == 2
+    l_face = faces[1].get_path()
+    assert l_face.contains_point((350.0, 55.0)) and l_face.contains_point((315.0, 100.0))  # both arms
+    assert not l_face.contains_point((312.5, 52.5)) and not l_face.contains_point((350.0, 100.0))  # yard, notch
+    assert faces[0].get_path().contains_point(tuple(_MID))
+    assert len(ax.lines) == 1 + 2  # one outline per ring
+    assert sorted(t.get_text() for t in ax.texts) == ["1000", "150.5"]
+
+
+def test_3d_view_draws_walls_and_lids() -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from uavplan.plotting import draw_prisms_3d
+
+    fig = Figure()
+    ax = fig.add_subplot(projection="3d")
+    draw_prisms_3d(ax, wall_prisms())
+    FigureCanvasAgg(fig).draw()  # the polygons are projected when drawn
+    polys = [c for c in ax.collections if isinstance(c, Poly3DCollection)]
+    assert [len(c.get_paths()) for c in polys] == [4, 1, 10, 1]  # walls, lid; 6 + 4 walls, lid (holes bridged)
+    assert len(ax.lines) == 3
+
+
+def _pixels(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
+
+
+def test_plan_figures_show_the_prisms(tmp_path: Path) -> None:
+    from uavplan.plotting import plot_3d, plot_top
+
+    sc = wall_scenario()
+    bare = replace(sc, prisms=Prisms.empty())
+    pts = _straight(sc)[::40]
+    for name, draw in (("view3d", plot_3d), ("top", plot_top)):
+        draw(sc, pts, None, tmp_path / f"{name}.png")
+        draw(bare, pts, None, tmp_path / f"{name}-bare.png")
+        changed = np.any(_pixels(tmp_path / f"{name}.png") != _pixels(tmp_path / f"{name}-bare.png"), axis=-1)
+        assert changed.mean() > 0.005, name  # the prisms cover a visible part of the picture
+
+
+def test_view_draws_the_prisms_extruded() -> None:
+    pytest.importorskip("plotly")
+    from uavplan.view import figure, figure_spec
+
+    sc = wall_scenario()
+    pts = _straight(sc)
+    from uavplan.view import Curve
+
+    spec = figure_spec(sc, [Curve("line", pts, False, "#000000", "line")])
+    mesh = [t for t in spec["data"] if t.get("name") == "prisms (zones, buildings)"]
+    assert len(mesh) == 1
+    v = np.column_stack([mesh[0]["x"], mesh[0]["y"], mesh[0]["z"]])
+    tri = np.column_stack([mesh[0]["i"], mesh[0]["j"], mesh[0]["k"]])
+    assert len(mesh[0]["text"]) == v.shape[0] and "the wall" in mesh[0]["text"][0]
+    # Walls: two triangles per ring edge (4 + 6 + 4); lids: the footprints' areas at their tops.
+    flat = tri[np.all(v[tri, 2] == v[tri[:, :1], 2], axis=1)]
+    lid_area = np.abs(_triangle_areas(v[flat][:, :, :2])).sum()
+    assert tri.shape[0] - flat.shape[0] == 2 * 14
+    assert np.isclose(lid_area, 1600.0 + 3675.0)
+    assert spec["layout"]["scene"]["zaxis"]["range"][1] >= 1000.0  # the wall's top is in view
+    figure(sc, [Curve("line", pts, False, "#000000", "line")])  # plotly validates the traces as written
+    # Hover: the clearance read-out of the line counts the wall it crosses.
+    line = spec["data"][-1]
+    assert np.nanmin(line["customdata"][:, 1]) < 0.0
+
+
+# ----------------------------------------------------------------------------------------------
 # the flight-path checks
 
 
@@ -187,9 +311,9 @@ def test_push_out_of_prisms_moves_a_close_run_to_the_gap() -> None:
 # the DWA
 
 
-def test_dwa_flies_around_a_prism_the_path_cuts() -> None:
-    # A tall square block whose near face lies 5 m across the straight global path (y = 100). The static
-    # proximity cost is off, so only the hard constraint (and the reference moved out) keeps the UAV out of it.
+@cache
+def _dwa_flight() -> Any:
+    """A DWA flight along y = 100 on a flat map past a tall square block whose near face lies 5 m across it."""
     from uavplan.local import DwaParams, GlobalPath, simulate
     from uavplan.world.terrain import Terrain
 
@@ -204,7 +328,14 @@ def test_dwa_flies_around_a_prism_the_path_cuts() -> None:
         prisms=block,
     )
     path = GlobalPath(np.array([[20.0, 100.0, 150.0], [580.0, 100.0, 150.0]]))
-    flight = simulate(sc, path, params=DwaParams(w_static=0.0))
+    return simulate(sc, path, params=DwaParams(w_static=0.0))
+
+
+def test_dwa_flies_around_a_prism_the_path_cuts() -> None:
+    # The static proximity cost is off, so only the hard constraint (and the reference moved out) keeps the UAV
+    # out of the block.
+    flight = _dwa_flight()
+    sc = flight.scenario
     assert flight.metrics["reached_goal"] and flight.metrics["collisions"] == 0
     assert flight.log.clear_static.shape[1] == 1 and flight.log.clear_static.min() >= sc.cost.uav_size
     assert flight.log.deviation.max() > 5.0  # it went round the block's face
@@ -264,3 +395,15 @@ def test_ompl_plans_around_the_wall() -> None:
     from uavplan.geometry import segments_hit_prisms
 
     assert not segments_hit_prisms(sc.keep_out_prisms(), sol.polyline[:-1], sol.polyline[1:]).any()
+
+
+def test_fly_png_draws_the_prisms(tmp_path: Path) -> None:
+    from uavplan.local.plots import plot_flight
+
+    flight = _dwa_flight()
+    plot_flight(flight, tmp_path / "fly.png", dpi=50)
+    plot_flight(
+        replace(flight, scenario=replace(flight.scenario, prisms=Prisms.empty())), tmp_path / "bare.png", dpi=50
+    )
+    changed = np.any(_pixels(tmp_path / "fly.png") != _pixels(tmp_path / "bare.png"), axis=-1)
+    assert changed.mean() > 0.005

@@ -17,12 +17,15 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import QuadMesh
 from matplotlib.colors import LightSource
 from matplotlib.figure import Figure  # not pyplot: the figures are only saved, and pyplot takes long to import
-from matplotlib.patches import Circle
+from matplotlib.patches import Circle, Polygon
 from mpl_toolkits.mplot3d import proj3d
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from numpy.typing import NDArray
 
+from . import geometry
+from .prism_mesh import face_outline, triangulate, walls
 from .scenario import Scenario
+from .world.obstacles import Prisms
 
 FloatArray = NDArray[np.float64]
 TERRAIN_CMAP = "RdYlGn"  # low ground red, high ground green, as in the paper's figures
@@ -133,6 +136,68 @@ def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
         ax.plot(top[:, 0], top[:, 1], top[:, 2], color=OBSTACLE_COLOUR, lw=0.8, zorder=2)
 
 
+def draw_prisms_3d(
+    ax: Any, prisms: Prisms, colour: str = OBSTACLE_COLOUR, alpha: float = 0.55, zorder: int = 2
+) -> None:
+    """The prisms extruded from their base to their top: shaded walls, the top face (holes open) and its rims."""
+    for p in range(prisms.count):
+        body = Poly3DCollection(
+            walls(prisms, p), facecolors=colour, alpha=alpha, linewidth=0, shade=True, zorder=zorder
+        )
+        ax.add_collection3d(body, autolim=False)
+        top = float(prisms.top[p])
+        outline = face_outline(prisms, p)
+        face = np.hstack([outline, np.full((outline.shape[0], 1), top)])
+        lid = Poly3DCollection([face], facecolors=colour, alpha=alpha, linewidth=0, shade=True, zorder=zorder)
+        ax.add_collection3d(lid, autolim=False)
+        for ring in prisms.rings(p):
+            closed = np.vstack([ring, ring[:1]])
+            ax.plot(closed[:, 0], closed[:, 1], np.full(closed.shape[0], top), color=colour, lw=0.8, zorder=zorder)
+
+
+def obstacles_top(scenario: Scenario) -> float:
+    """The highest top face of the scenario's cylinders and prisms (0 with none)."""
+    tops = [float(o.top.max()) for o in (scenario.obstacles, scenario.prisms) if o.count]
+    return max(tops, default=0.0)
+
+
+def draw_prisms_top(
+    ax: Any, prisms: Prisms, colour: str = OBSTACLE_COLOUR, alpha: float = 0.6, label: bool = True, edge: str = "none"
+) -> None:
+    """The prisms' footprints seen from above: filled (holes open), outlined, each labelled with its height."""
+    for p in range(prisms.count):
+        outline = face_outline(prisms, p)
+        ax.add_artist(Polygon(outline, closed=True, facecolor=colour, alpha=alpha, lw=0))
+        for ring in prisms.rings(p):
+            closed = np.vstack([ring, ring[:1]])
+            ax.plot(
+                closed[:, 0], closed[:, 1], color=colour if edge == "none" else edge, lw=0.9, scalex=False, scaley=False
+            )
+        if label:
+            # At the centroid of the face's largest triangle: inside the footprint even when it is concave.
+            tri = outline[triangulate(outline)]
+            if tri.shape[0]:
+                u, v = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+                area = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+                cx, cy = tri[int(np.argmax(area))].mean(axis=0)
+                ax.text(cx, cy, f"{prisms.height[p]:g}", ha="center", va="center", fontsize=7, color="w")
+
+
+def _prism_rings_top(ax: Any, scenario: Scenario, gx: FloatArray, gy: FloatArray, threat_ring: bool) -> None:
+    """The prisms' threat ring (D + L beyond the footprint) and keep-out ring (D + margin), as contours of the
+    horizontal distance to the nearest footprint on the top view's grid."""
+    c, margin = scenario.cost, scenario.safety.obstacle_margin
+    levels = [(c.uav_size + c.danger_distance, "--", OBSTACLE_COLOUR, 0.9)] if threat_ring else []
+    if margin > 0:
+        levels.append((c.uav_size + margin, ":", "k", 0.8))
+    if not levels or not scenario.prisms.count:
+        return
+    pr = scenario.prisms
+    gap = (geometry.footprint_distance(pr, gx, gy) - pr.pad).min(axis=-1)
+    for level, style, colour, lw in levels:
+        ax.contour(gx, gy, gap, levels=[level], colors=colour, linestyles=style, linewidths=lw)
+
+
 def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
     """Map extent, altitude range, axis labels and the paper's viewing angle of a 3-D axes."""
     ax.set_xlim(*scenario.terrain.x_range)
@@ -152,7 +217,7 @@ def plot_3d(
     path: str | os.PathLike[str],
     title: str = "",
 ) -> None:
-    """Paper Fig. 9: terrain, cylinders, the flight path and its coloured waypoints."""
+    """Paper Fig. 9: terrain, cylinders and prisms, the flight path and its coloured waypoints."""
     fig = Figure(figsize=(9, 7), dpi=DPI)
     ax = fig.add_subplot(projection="3d")
     # Layers in zorder (terrain, cylinders, path, markers), as in the flight figures: mplot3d's own depth order
@@ -160,6 +225,7 @@ def plot_3d(
     ax.computed_zorder = False
     draw_terrain_3d(ax, scenario)
     draw_cylinders_3d(ax, scenario)
+    draw_prisms_3d(ax, scenario.prisms)
     curve = flight if flight is not None else waypoints_abs
     ax.plot(curve[:, 0], curve[:, 1], curve[:, 2], color="#1f4fd1", lw=2.2, label="flight path", zorder=10)
     inner = waypoints_abs[1:-1]
@@ -176,7 +242,7 @@ def plot_3d(
     )
     ax.scatter(*waypoints_abs[0], marker="s", color="k", s=60, label="start", zorder=12)
     ax.scatter(*waypoints_abs[-1], marker="o", color="k", s=60, label="goal", zorder=12)
-    top = max(float(scenario.obstacles.top.max()) if scenario.obstacles.count else 0.0, float(curve[:, 2].max()))
+    top = max(obstacles_top(scenario), float(curve[:, 2].max()))
     finish_3d(ax, scenario, top * 1.05)
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title)
@@ -187,7 +253,7 @@ def plot_3d(
 
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: int = CONTOUR_CELLS) -> Any:
     """Terrain contours and obstacle discs (with the R + D + L threat ring, and the keep-out ring R + D + margin
-    when the scenario has a margin) in map coordinates."""
+    when the scenario has a margin) and prism footprints (with the same rings around them) in map coordinates."""
     gx, gy, gz = scenario.terrain.grid(max_cells)
     cs = ax.contourf(gx, gy, gz, levels=16, cmap=TERRAIN_CMAP, alpha=0.85)
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
@@ -202,6 +268,8 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: i
         if keep_out is not None:
             ax.add_artist(Circle((o.cx[k], o.cy[k]), keep_out.radius[k], fill=False, ls=":", color="k", lw=0.8))
         ax.text(o.cx[k], o.cy[k], f"{o.height[k]:g}", ha="center", va="center", fontsize=7, color="w")
+    draw_prisms_top(ax, scenario.prisms)
+    _prism_rings_top(ax, scenario, gx, gy, threat_ring)
     ax.set_xlim(*scenario.terrain.x_range)
     ax.set_ylim(*scenario.terrain.y_range)
     ax.set_aspect("equal")

@@ -1,6 +1,6 @@
 """The interactive 3-D view: a self-contained HTML page (plotly, its JavaScript embedded, no network needed).
 
-Terrain surface (downsampled), the cylinders and their R + D shells, the start and goal, and per
+Terrain surface (downsampled), the cylinders and their R + D shells, the prisms extruded, the start and goal, and per
 plan its waypoints and flown path with hover read-outs of height above ground and clearance to
 the nearest obstacle. Several plans of one scenario share a page, to compare algorithms. The y
 axis is reversed so that north is up (map y runs south, as DEM rows do). plotly is the optional
@@ -28,7 +28,8 @@ from numpy.typing import NDArray
 
 from .errors import ExportError
 from .files import write_text_atomic
-from .scenario import Scenario
+from .prism_mesh import MAX_TRIANGULATED, face_outline, triangulate
+from .scenario import Scenario, prisms_to_list
 from .trajectory import obstacle_clearance
 from .world.georef import elevation_sha256
 
@@ -102,6 +103,36 @@ def _cylinder_mesh(scenario: Scenario, extra: float) -> tuple[FloatArray, NDArra
     return np.vstack(verts), np.vstack(tris).astype(np.int64), text
 
 
+def _prism_mesh(scenario: Scenario) -> tuple[FloatArray, NDArray[np.int64], list[str]]:
+    """Vertices, triangles and per-vertex hover text of every prism: walls (two triangles per ring edge) and the
+    top face (holes open; left open above :data:`MAX_TRIANGULATED` vertices)."""
+    pr = scenario.prisms
+    verts: list[FloatArray] = []
+    tris: list[NDArray[np.int64]] = []
+    text: list[str] = []
+    first = 0
+    for p in range(pr.count):
+        base, top = float(pr.base[p]), float(pr.top[p])
+        label = f"{pr.names[p]}: base {base:g} m, top {top:g} m" + (f", pad {pr.pad[p]:g}" if pr.pad[p] else "")
+        for ring in pr.rings(p):
+            n = ring.shape[0]
+            verts += [np.column_stack([ring, np.full(n, base)]), np.column_stack([ring, np.full(n, top)])]
+            i = np.arange(n)
+            j = (i + 1) % n
+            b, bj, t, tj = first + i, first + j, first + n + i, first + n + j
+            tris += [np.stack([b, bj, t], 1), np.stack([bj, tj, t], 1)]
+            first += 2 * n
+        outline = face_outline(pr, p)
+        if outline.shape[0] <= MAX_TRIANGULATED:
+            verts.append(np.column_stack([outline, np.full(outline.shape[0], top)]))
+            tris.append(first + triangulate(outline))
+            first += outline.shape[0]
+        text += [label] * (first - len(text))
+    if not verts:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), []
+    return np.vstack(verts), np.vstack(tris).astype(np.int64), text
+
+
 def _hover(scenario: Scenario, pts: FloatArray) -> FloatArray:
     """(n, 3) per point: height above ground, clearance to the nearest cylinder (R), to its R + D shell."""
     terrain = scenario.terrain
@@ -168,6 +199,26 @@ def figure_spec(scenario: Scenario, curves: Sequence[Curve], title: str = "") ->
                     "flatshading": True,
                 }
             )
+    if scenario.prisms.count:
+        v, tri, text = _prism_mesh(scenario)
+        traces.append(
+            {
+                "type": "mesh3d",
+                "x": v[:, 0],
+                "y": v[:, 1],
+                "z": v[:, 2],
+                "i": tri[:, 0],
+                "j": tri[:, 1],
+                "k": tri[:, 2],
+                "color": "#6b4c9a",
+                "opacity": 0.6,
+                "name": "prisms (zones, buildings)",
+                "showlegend": True,
+                "text": text,
+                "hovertemplate": "%{text}<extra></extra>",
+                "flatshading": True,
+            }
+        )
     ground = scenario.terrain.height_at(
         np.array([scenario.start[0], scenario.goal[0]]), np.array([scenario.start[1], scenario.goal[1]])
     )
@@ -208,8 +259,9 @@ def figure_spec(scenario: Scenario, curves: Sequence[Curve], title: str = "") ->
         )
     t = scenario.terrain
     top = max(float(t.max_elevation), *(float(c.points[:, 2].max()) for c in curves))
-    if scenario.obstacles.count:
-        top = max(top, float(scenario.obstacles.top.max()))
+    for solids in (scenario.obstacles, scenario.prisms):
+        if solids.count:
+            top = max(top, float(solids.top.max()))
     layout = {
         "template": plotly_template(),
         "title": {"text": title},
@@ -284,7 +336,12 @@ def plan_curves(doc: dict[str, Any], label: str, colour: str) -> list[Curve]:
 
 
 def _signature(scenario: Scenario) -> str:
-    return elevation_sha256(scenario.terrain) + hashlib.sha256(scenario.obstacles.rows().tobytes()).hexdigest()
+    prisms = json.dumps(prisms_to_list(scenario.prisms)).encode()
+    return (
+        elevation_sha256(scenario.terrain)
+        + hashlib.sha256(scenario.obstacles.rows().tobytes()).hexdigest()
+        + (hashlib.sha256(prisms).hexdigest() if scenario.prisms.count else "")
+    )
 
 
 def write_view_files(results: Sequence[str | os.PathLike[str]], out: str | os.PathLike[str]) -> Path:

@@ -15,6 +15,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
+from ..plotting import draw_prisms_3d, draw_prisms_top, obstacles_top
 from .globalpath import absolute_point
 from .simulate import Flight
 
@@ -73,6 +74,7 @@ def _draw_static_3d(ax: Any, flight: Flight, terrain: tuple[FloatArray, FloatArr
             linewidth=0,
             zorder=2,
         )
+    draw_prisms_3d(ax, flight.scenario.prisms, colour="tab:gray", alpha=0.3)
     gp = flight.path.points
     ax.plot(gp[:, 0], gp[:, 1], gp[:, 2], "k--", lw=1.2, zorder=3)
     start = absolute_point(flight.scenario, flight.scenario.start)
@@ -92,9 +94,7 @@ def _draw_static_3d(ax: Any, flight: Flight, terrain: tuple[FloatArray, FloatArr
 
 def _z_top(flight: Flight) -> float:
     tops = [float(flight.log.pos[:, 2].max()), float(flight.path.points[:, 2].max())]
-    if flight.scenario.obstacles.count:
-        tops.append(float(flight.scenario.obstacles.top.max()))
-    return max(tops) + 20.0
+    return max(*tops, obstacles_top(flight.scenario)) + 20.0
 
 
 def _draw_top(ax: Any, flight: Flight, moments: list[float]) -> None:
@@ -104,6 +104,7 @@ def _draw_top(ax: Any, flight: Flight, moments: list[float]) -> None:
     obs = sc.obstacles
     for i in range(obs.count):
         ax.add_patch(Circle((obs.cx[i], obs.cy[i]), obs.radius[i], facecolor="tab:gray", alpha=0.55, edgecolor="k"))
+    draw_prisms_top(ax, sc.prisms, colour="tab:gray", alpha=0.55, label=False, edge="k")
     gp = flight.path.points
     ax.plot(gp[:, 0], gp[:, 1], "k--", lw=1.3, label="global path (ACOSRA$_R$)")
     ax.plot(log.pos[:, 0], log.pos[:, 1], "b-", lw=1.6, label="flown (DWA)")
@@ -200,6 +201,7 @@ def animate_flight(flight: Flight, path: str | os.PathLike[str], frames: int = 5
     obs = sc.obstacles
     for i in range(obs.count):
         ax2.add_patch(Circle((obs.cx[i], obs.cy[i]), obs.radius[i], facecolor="tab:gray", alpha=0.55, edgecolor="k"))
+    draw_prisms_top(ax2, sc.prisms, colour="tab:gray", alpha=0.55, label=False, edge="k")
     ax2.plot(flight.path.points[:, 0], flight.path.points[:, 1], "k--", lw=1)
     ax2.set_xlim(*sc.terrain.x_range)
     ax2.set_ylim(*sc.terrain.y_range)
