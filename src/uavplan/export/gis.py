@@ -11,7 +11,8 @@ from .mission import Mission
 
 
 def geojson_document(mission: Mission) -> dict[str, Any]:
-    """A FeatureCollection: the path as a LineString with altitude, the waypoints as Points, obstacles as Polygons.
+    """A FeatureCollection: the path as a LineString with altitude, the waypoints as Points, obstacles and prisms as
+    Polygons (a prism's holes kept, its limits AMSL as ``lower_limit`` / ``upper_limit``).
 
     Positions are [longitude, latitude, altitude] with the altitude in the mission's frame
     (``altitude_frame``); every waypoint also carries its AMSL altitude and height above ground.
@@ -63,6 +64,28 @@ def geojson_document(mission: Mission) -> dict[str, Any]:
                 },
             }
         )
+    for pz in mission.prisms:
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {
+                    "type": "Polygon",
+                    "coordinates": [[[float(lo), float(la)] for la, lo in ring] for ring in pz.rings],
+                },
+                "properties": {
+                    "kind": "prism",
+                    "index": pz.index,
+                    "name": pz.name,
+                    # The limits under the names the zone readers take (docs/world.md), absolute here.
+                    "lower_limit": pz.base_amsl,
+                    "upper_limit": pz.top_amsl,
+                    "reference": "AMSL",
+                    "height": pz.height,
+                    "pad_m": pz.pad_m,
+                    "flown_over": pz.flown_over,
+                },
+            }
+        )
     return {"type": "FeatureCollection", "features": features}
 
 
@@ -108,6 +131,23 @@ def kml_text(mission: Mission) -> str:
             f"AMSL, radius {z.radius_m!r} m</description><styleUrl>#obstacle</styleUrl><Polygon><extrude>1</extrude>"
             f"<altitudeMode>absolute</altitudeMode><outerBoundaryIs><LinearRing><coordinates>{_coords(ring)}"
             "</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark>"
+        )
+    parts.append("</Folder><Folder><name>prisms</name>")
+    for pz in mission.prisms:
+        boundaries = [
+            f"<{tag}><LinearRing><coordinates>{_coords([(float(la), float(lo), pz.top_amsl) for la, lo in ring])}"
+            f"</coordinates></LinearRing></{tag}>"
+            for tag, ring in zip(["outerBoundaryIs"] + ["innerBoundaryIs"] * (len(pz.rings) - 1), pz.rings, strict=True)
+        ]
+        data = "".join(
+            f'<Data name="{key}"><value>{value!r}</value></Data>'
+            for key, value in (("lower_limit", pz.base_amsl), ("upper_limit", pz.top_amsl))
+        )
+        parts.append(
+            f"<Placemark><name>{escape(pz.name)}</name><description>base {pz.base_amsl!r} m, top {pz.top_amsl!r} m "
+            f"AMSL</description><styleUrl>#obstacle</styleUrl><ExtendedData>{data}"
+            '<Data name="reference"><value>AMSL</value></Data></ExtendedData><Polygon><extrude>1</extrude>'
+            f"<altitudeMode>absolute</altitudeMode>{''.join(boundaries)}</Polygon></Placemark>"
         )
     parts += ["</Folder>", "</Document>", "</kml>"]
     return "\n".join(parts) + "\n"

@@ -10,13 +10,15 @@ is halved until they are. The mission carries the vehicle's cruise speed and an 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import geometry
 from ..errors import ExportError
+from ..prism_mesh import oriented_rings
 from ..resultfile import PlanFile
 from ..trajectory import CurveSafety, compare_safety, curve_safety, densify_polyline, drop_repeated_points
 from ..vehicle import Vehicle
@@ -57,6 +59,30 @@ class ObstacleZone:
 
 
 @dataclass(frozen=True)
+class PrismZone:
+    """One prism on the Earth: its footprint's rings (lat, lon), limits AMSL, and whether the path flies over it.
+
+    The rings are the footprint itself (not grown by the UAV size or the margin: a polygon has no exact grown
+    outline with straight edges), the exterior counter-clockwise and the holes clockwise on the Earth (GeoJSON's
+    rule), each closed.
+    """
+
+    index: int
+    name: str
+    rings: list[FloatArray]  # each (n + 1, 2) lat, lon, closed
+    base_amsl: float  # the lower limit
+    top_amsl: float  # the upper limit
+    height: float
+    pad_m: float  # how far the solid reaches beyond the footprint (0 for a zone's or building's own footprint)
+    flown_over: bool  # the path passes horizontally within pad + D + margin of the footprint: no 2-D fence
+
+    @property
+    def exterior(self) -> FloatArray:
+        """The exterior ring (lat, lon), closed."""
+        return self.rings[0]
+
+
+@dataclass(frozen=True)
 class Mission:
     """Waypoints (takeoff point first, goal last) with map, geodetic and frame altitudes, and the obstacles."""
 
@@ -76,6 +102,7 @@ class Mission:
     notes: list[str] = field(default_factory=list)
     speed: float = Vehicle.cruise_speed  # m/s, written as MAV_CMD_DO_CHANGE_SPEED
     acceptance_radius: float = POLYLINE_ACCEPTANCE  # m, NAV_WAYPOINT param2
+    prisms: list[PrismZone] = field(default_factory=list)  # the scenario's prisms (zones, buildings)
 
     @property
     def altitude(self) -> FloatArray:
@@ -179,6 +206,46 @@ def _zones(plan: PlanFile, georef: Georef, legs: FloatArray) -> list[ObstacleZon
     return zones
 
 
+def _prism_zones(plan: PlanFile, georef: Georef, legs: FloatArray) -> list[PrismZone]:
+    """The scenario's prisms on the Earth, each marked flown over when a leg passes horizontally within its keep-out
+    reach (pad + D + margin) of the footprint: a 2-D exclusion polygon would forbid the path there."""
+    sc = plan.scenario
+    pr = sc.prisms
+    if not pr.count:
+        return []
+    reach = pr.pad + sc.cost.uav_size + sc.safety.obstacle_margin
+    # The horizontal distance from each leg to each footprint: the legs and the prisms laid flat at altitude 0,
+    # so that every leg is in every prism's band (exact between the samples, unlike a test at the samples).
+    flat = replace(pr, base=np.zeros(pr.count), height=np.zeros(pr.count))
+    ground_level = np.column_stack([legs[:, :2], np.zeros(legs.shape[0])])
+    a, b = (ground_level[:-1], ground_level[1:]) if legs.shape[0] > 1 else (ground_level, ground_level)
+    _, distance = geometry.segment_prism_approach(flat, a, b)
+    over = np.asarray((distance <= reach).any(axis=0))
+    zones = []
+    for p in range(pr.count):
+        rings = []
+        # Map +y is south: a ring counter-clockwise on the map is clockwise on the Earth, so each is reversed.
+        for ring in oriented_rings(pr, p):
+            earth = np.vstack([ring[::-1], ring[-1:]])
+            lat, lon, _ = georef.to_geodetic(earth[:, 0], earth[:, 1], np.zeros(earth.shape[0]))
+            rings.append(np.stack([lat, lon], axis=1))
+        x0, y0 = pr.vertices[pr.ring_start[pr.prism_ring[p]]]
+        base = float(georef.to_geodetic(x0, y0, float(pr.base[p]))[2])
+        zones.append(
+            PrismZone(
+                index=p,
+                name=pr.names[p],
+                rings=rings,
+                base_amsl=base,
+                top_amsl=base + float(pr.height[p]),
+                height=float(pr.height[p]),
+                pad_m=float(pr.pad[p]) * sc.terrain.metres_per_unit,
+                flown_over=bool(over[p]),
+            )
+        )
+    return zones
+
+
 def build_mission(
     plan: PlanFile,
     georef: Georef,
@@ -210,6 +277,13 @@ def build_mission(
             "obstacles flown over (not fenced, a 2-D exclusion circle would forbid the path): "
             + ", ".join(str(i) for i in over)
         )
+    prism_zones = _prism_zones(plan, georef, legs)
+    over_prisms = [z.name for z in prism_zones if z.flown_over]
+    if over_prisms:
+        notes.append(
+            "prisms flown over or passed close by (not fenced, a 2-D exclusion polygon would forbid the path): "
+            + ", ".join(over_prisms)
+        )
     return Mission(
         name=f"{plan.scenario.name} {plan.doc.get('algorithm', '')}".strip(),
         points=pts,
@@ -229,6 +303,7 @@ def build_mission(
         acceptance_radius=acceptance_radius(
             source, None if step is None else step * plan.scenario.terrain.metres_per_unit, flyer
         ),
+        prisms=prism_zones,
     )
 
 
@@ -238,6 +313,7 @@ __all__ = [
     "POLYLINE_ACCEPTANCE",
     "Mission",
     "ObstacleZone",
+    "PrismZone",
     "acceptance_radius",
     "build_mission",
     "check_frame",

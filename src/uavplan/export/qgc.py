@@ -2,7 +2,7 @@
 
 File version 1 with ``groundStation``, mission version 2 (``firmwareType``, ``vehicleType``,
 ``cruiseSpeed``, ``hoverSpeed``, ``plannedHomePosition`` [lat, lon, AMSL], ``items``), geofence
-version 2 (exclusion circles version 1) and rally points version 2 ([lat, lon, alt] relative to
+version 2 (exclusion circles and polygons version 1) and rally points version 2 ([lat, lon, alt] relative to
 home, the form every QGC release loads). Each item is a SimpleItem: a MISSION_ITEM with 7 params
 (param5/6/7 = latitude, longitude, altitude), its MAV_FRAME and QGC's ``AltitudeMode``.
 """
@@ -87,10 +87,17 @@ def plan_document(
         for z in mission.obstacles
         if not z.flown_over
     ]
+    # QGC's fence polygons have no holes: the exterior is fenced (a hole stays forbidden, the conservative side),
+    # as an open ring of [lat, lon].
+    polygons = [
+        {"inclusion": False, "polygon": [[float(la), float(lo)] for la, lo in z.exterior[:-1]], "version": 1}
+        for z in mission.prisms
+        if not z.flown_over
+    ]
     goal_relative = float(mission.amsl[-1] - mission.home[2])
     return {
         "fileType": "Plan",
-        "geoFence": {"circles": circles, "polygons": [], "version": 2},
+        "geoFence": {"circles": circles, "polygons": polygons, "version": 2},
         "groundStation": "QGroundControl",
         "mission": {
             "cruiseSpeed": mission.speed if cruise_speed is None else cruise_speed,
