@@ -407,3 +407,165 @@ def test_fly_png_draws_the_prisms(tmp_path: Path) -> None:
     )
     changed = np.any(_pixels(tmp_path / "fly.png") != _pixels(tmp_path / "bare.png"), axis=-1)
     assert changed.mean() > 0.005
+
+
+# ----------------------------------------------------------------------------------------------
+# end to end: plan around the wall, verify, export the fences, draw the view
+
+ORIGIN = (47.397742, 8.545594, 400.0)  # the default map has no CRS: placed near Zürich, as tests/test_export.py does
+SCHEMA = Path(__file__).parent / "data" / "qgc_plan.schema.json"
+SHED = [(20.0, 20.0), (40.0, 20.0), (40.0, 40.0), (20.0, 40.0)]  # low, under the start: always flown over
+
+
+def e2e_scenario() -> Scenario:
+    """The wall scenario with a low shed under the start (the path climbs away above it)."""
+    sc = wall_scenario()
+    pr = wall_prisms()
+    shed = [[np.array(SHED)]]
+    prisms = Prisms.from_footprints(
+        [[np.array(WALL)], [np.array(L_SHAPE), np.array(COURTYARD)], *shed],
+        base=np.array([*pr.base, 0.0]),
+        height=np.array([*pr.height, 80.0]),
+        names=[*pr.names, "shed"],
+    )
+    return replace(sc, prisms=prisms)
+
+
+@pytest.fixture(scope="module")
+def e2e_result(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from uavplan.planner import plan_path, write_plan
+
+    out = tmp_path_factory.mktemp("e2e")
+    for seed in range(1, 6):
+        plan = plan_path(e2e_scenario(), "acosrar", pop_size=50, iterations=30, seed=seed)
+        if plan.result.feasible and plan.flight.chosen == "smoothed":
+            break
+    assert plan.result.feasible
+    write_plan(plan, out, figures=True)
+    return out / "result.json"
+
+
+def test_e2e_the_flown_path_clears_the_prisms(e2e_result: Path) -> None:
+    from uavplan.geometry import segments_hit_prisms
+    from uavplan.trajectory import curve_safety
+
+    plan = read_plan_file(e2e_result)
+    sc = plan.scenario
+    assert _same_prisms(sc.prisms, e2e_scenario().prisms)
+    flown = plan.flight_path
+    # The straight line would cross the wall; the flown path keeps the keep-out distance from every prism on
+    # every piece between its samples.
+    assert segments_hit_prisms(sc.keep_out_prisms(), _straight(sc)[:-1], _straight(sc)[1:]).any()
+    assert not segments_hit_prisms(sc.keep_out_prisms(), flown[:-1], flown[1:]).any()
+    safety = curve_safety(sc, flown)
+    assert not safety.collides and not safety.violates_margin
+    assert safety.min_obstacle_clearance >= sc.cost.uav_size + sc.safety.obstacle_margin
+    assert plan.doc["safety"]["clearance"]["required"]["obstacle"] == sc.cost.uav_size + sc.safety.obstacle_margin
+
+
+def test_e2e_view_and_figures_show_the_prisms(e2e_result: Path) -> None:
+    folder = e2e_result.parent
+    assert (folder / "view3d.png").is_file() and (folder / "top.png").is_file()
+    if (folder / "view.html").exists():
+        html = (folder / "view.html").read_text(encoding="utf-8")
+        assert "prisms (zones, buildings)" in html and "the wall: base 0 m, top 1000 m" in html
+
+
+def _mission(result: Path) -> Any:
+    from uavplan.export.mission import build_mission
+    from uavplan.world.georef import georef_from_record
+
+    plan = read_plan_file(result)
+    georef = georef_from_record(plan.doc["terrain_record"], ORIGIN)
+    return plan, georef, build_mission(plan, georef)
+
+
+def test_e2e_qgc_fences_the_prisms_the_path_does_not_fly_over(e2e_result: Path, tmp_path: Path) -> None:
+    pytest.importorskip("pyproj")
+    pytest.importorskip("pymap3d")
+    jsonschema = pytest.importorskip("jsonschema")
+    from uavplan.export import export_plan
+
+    _, georef, mission = _mission(e2e_result)
+    assert [z.name for z in mission.prisms] == ["the wall", "L block", "shed"]
+    assert [z.flown_over for z in mission.prisms] == [False, False, True]
+    assert any("prisms flown over" in n and "shed" in n for n in mission.notes)
+    out = export_plan(e2e_result, "qgc", tmp_path / "m.plan", origin=ORIGIN).path
+    doc = json.loads(out.read_text(encoding="utf-8"))
+    validator = jsonschema.Draft202012Validator(json.loads(SCHEMA.read_text(encoding="utf-8")))
+    validator.validate(doc)
+    # The schema checks the fence polygons' shape: each vertex a [lat, lon] pair, version 1.
+    for breaker in (
+        lambda d: d["geoFence"]["polygons"][0]["polygon"][0].append(0.0),
+        lambda d: d["geoFence"]["polygons"][0]["polygon"][0].__setitem__(0, 91.0),
+        lambda d: d["geoFence"]["polygons"][0].update(version=2),
+        lambda d: d["geoFence"]["polygons"][0].update(polygon=d["geoFence"]["polygons"][0]["polygon"][:2]),
+    ):
+        bad = json.loads(json.dumps(doc))
+        breaker(bad)
+        assert not validator.is_valid(bad)
+    polygons = doc["geoFence"]["polygons"]
+    assert len(polygons) == 2 and all(p["inclusion"] is False and p["version"] == 1 for p in polygons)
+    for fence, zone in zip(polygons, mission.prisms[:2], strict=True):
+        # Exact floats: the file holds the mission's latitudes and longitudes bit for bit.
+        assert fence["polygon"] == zone.exterior[:-1].tolist()
+    # Back on the map, the wall's fence is the wall's footprint.
+    lat, lon = np.array(polygons[0]["polygon"]).T
+    x, y, _ = georef.from_geodetic(lat, lon, np.zeros_like(lat))
+    back = np.column_stack([x, y])
+    assert np.allclose(np.sort(back, axis=0), np.sort(np.array(WALL), axis=0), atol=1e-6)
+
+
+def _signed_area(ring: np.ndarray) -> float:
+    return 0.5 * float(np.sum(ring[:-1, 0] * ring[1:, 1] - ring[1:, 0] * ring[:-1, 1]))
+
+
+def test_e2e_geojson_polygons_carry_their_limits(e2e_result: Path, tmp_path: Path) -> None:
+    pytest.importorskip("pyproj")
+    pytest.importorskip("pymap3d")
+    geojson = pytest.importorskip("geojson")
+    from uavplan.export import export_plan
+
+    _, georef, mission = _mission(e2e_result)
+    out = export_plan(e2e_result, "geojson", tmp_path / "m.geojson", origin=ORIGIN).path
+    text = out.read_text(encoding="utf-8")
+    assert geojson.loads(text).is_valid, geojson.loads(text).errors()
+    prisms = [f for f in json.loads(text)["features"] if f["properties"]["kind"] == "prism"]
+    assert [f["properties"]["name"] for f in prisms] == ["the wall", "L block", "shed"]
+    block = prisms[1]
+    rings = [np.array(r) for r in block["geometry"]["coordinates"]]
+    assert len(rings) == 2 and _signed_area(rings[0]) > 0 > _signed_area(rings[1])  # RFC 7946 right-hand rule
+    zone = mission.prisms[1]
+    for ring, want in zip(rings, zone.rings, strict=True):
+        assert ring.tolist() == want[:, ::-1].tolist()  # [lon, lat], exactly the mission's floats
+    props = block["properties"]
+    assert props["reference"] == "AMSL" and props["lower_limit"] == ORIGIN[2] + 50.0
+    assert props["upper_limit"] == ORIGIN[2] + 50.0 + 150.5 and props["flown_over"] is False
+    # Back on the map the courtyard is the courtyard.
+    x, y, _ = georef.from_geodetic(rings[1][:, 1], rings[1][:, 0], np.zeros(rings[1].shape[0]))
+    assert np.allclose(np.sort(np.column_stack([x, y])[:-1], axis=0), np.sort(np.array(COURTYARD), axis=0), atol=1e-6)
+
+
+def test_e2e_kml_polygons_keep_holes_and_limits(e2e_result: Path, tmp_path: Path) -> None:
+    pytest.importorskip("pyproj")
+    pytest.importorskip("pymap3d")
+    import xml.etree.ElementTree as ET
+
+    from uavplan.export import export_plan
+
+    _, _, mission = _mission(e2e_result)
+    out = export_plan(e2e_result, "kml", tmp_path / "m.kml", origin=ORIGIN).path
+    k = "{http://www.opengis.net/kml/2.2}"
+    root = ET.parse(out).getroot()
+    marks = {m.findtext(f"{k}name"): m for m in root.iter(f"{k}Placemark")}
+    block = marks["L block"]
+    inner = block.findall(f".//{k}innerBoundaryIs//{k}coordinates")
+    outer = block.findall(f".//{k}outerBoundaryIs//{k}coordinates")
+    assert len(inner) == 1 and len(outer) == 1
+    coords = [tuple(float(v) for v in c.split(",")) for c in (inner[0].text or "").split()]
+    zone = mission.prisms[1]
+    assert [(c[1], c[0]) for c in coords] == [tuple(v) for v in zone.rings[1].tolist()]
+    assert {c[2] for c in coords} == {zone.top_amsl}
+    data = {d.get("name"): d.findtext(f"{k}value") for d in block.iter(f"{k}Data")}
+    assert float(data["lower_limit"] or "nan") == zone.base_amsl and data["reference"] == "AMSL"
+    assert float(data["upper_limit"] or "nan") == zone.top_amsl

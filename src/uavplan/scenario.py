@@ -343,8 +343,6 @@ class Scenario:
             "altitude": list(self.altitude),
             "waypoints": self.n_waypoints,
             "obstacles": self.obstacles.rows().tolist(),
-            # only written when there are prisms, so a cylinder-only description (and its study hash) stays as it was
-            **({"prisms": prisms_to_list(self.prisms)} if self.prisms.count else {}),
             "cost": {
                 "weights": list(self.cost.weights),
                 "uav_size": self.cost.uav_size,
@@ -371,17 +369,7 @@ class Scenario:
         }
 
     def _describe_prisms(self) -> list[dict[str, Any]]:
-        pr = self.prisms
-        return [
-            {
-                "name": pr.names[p],
-                "rings": [r.tolist() for r in pr.rings(p)],
-                "base": float(pr.base[p]),
-                "height": float(pr.height[p]),
-                "pad": float(pr.pad[p]),
-            }
-            for p in range(pr.count)
-        ]
+        return prisms_to_list(self.prisms)
 
 
 # --------------------------------------------------------------------------------------------
