@@ -339,6 +339,20 @@ def test_kml_altitude_modes(world, tmp_path):
     assert pr.top[2] == pytest.approx(terrain.max_elevation + UNLIMITED_ABOVE_M)
 
 
+def test_kmz(world, tmp_path):
+    import zipfile
+
+    terrain, georef, _ = world
+    path = tmp_path / "zones.kmz"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("doc.kml", kml_doc(placemark(world, "zipped", "relativeToGround", 40.0)))
+    _, pr = load_sources(terrain, georef, [path])
+    assert pr.names == ("zone 'zipped'",)
+    path.write_bytes(b"not a zip")
+    with pytest.raises(ObstacleFileError, match="cannot read the file"):
+        load_sources(terrain, georef, [path])
+
+
 def test_kml_errors(world, tmp_path):
     terrain, georef, _ = world
     for text, message in [

@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.util
 import itertools
 import json
+import re
 import runpy
 from pathlib import Path
 
@@ -130,3 +131,29 @@ def test_real_mission_plans_and_exports_a_safe_path(tmp_path: Path) -> None:
         # The highest ground at the building's vertices: what the oracle takes it to stand on.
         top = float(np.max(ground_at(*shapely.get_coordinates(footprint).T))) + height
         assert np.all(alt[over] > top), f"the path enters a building ({height:g} m) at {lat[over][0]}, {lon[over][0]}"
+
+
+@pytest.mark.parametrize(
+    ("start", "zones", "message"),
+    [
+        ("60.1710,24.9440,40", "zones.geojson", "mission.start: .* is inside zone 'event area (fictional)'"),
+        ("60.1665,24.9370,40", "empty.geojson", "empty.geojson: the file has no features"),
+        ("60.1665,24.9370,40", "crs.geojson", "crs.geojson: crs: unknown CRS 'EPSG:3857'"),
+    ],
+)
+def test_cli_zone_errors_are_one_line(tmp_path: Path, start: str, zones: str, message: str) -> None:
+    from typer.testing import CliRunner
+
+    from uavplan.cli import app
+
+    dem = runpy.run_path(str(EXAMPLE / "make_dem.py"))["make_dem"](tmp_path / "dem.tif")
+    (tmp_path / "zones.geojson").write_bytes((EXAMPLE / "zones.geojson").read_bytes())
+    (tmp_path / "empty.geojson").write_text('{"type": "FeatureCollection", "features": []}', encoding="utf-8")
+    crs = {"type": "FeatureCollection", "features": [], "crs": {"type": "name", "properties": {"name": "EPSG:3857"}}}
+    (tmp_path / "crs.geojson").write_text(json.dumps(crs), encoding="utf-8")
+    argv = ["plan", "--dem", str(dem), "--from", start, "--to", "60.1770,24.9510,40", "--zones", str(tmp_path / zones)]
+    result = CliRunner().invoke(app, [*argv, "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    # (world.raster's affine products may print a PendingDeprecationWarning first under pytest: not ours to judge)
+    lines = [line for line in result.output.strip().splitlines() if not line.startswith("warning:")]
+    assert len(lines) == 1 and re.search(message.replace("(", r"\(").replace(")", r"\)"), lines[0]), result.output

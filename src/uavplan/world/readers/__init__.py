@@ -25,7 +25,7 @@ def read_zone_file(path: PathLike) -> list[GeoZone]:
     if not p.is_file():
         raise fail(p, "", "no such file")
     suffix = p.suffix.lower()
-    if suffix == ".kml":
+    if suffix in (".kml", ".kmz"):
         return kml.read_zones(p)
     if suffix not in (".json", ".geojson"):
         try:

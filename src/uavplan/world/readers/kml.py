@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -53,11 +54,20 @@ def _mode(polygon: ET.Element, path: str | os.PathLike[str], what: str) -> Refer
     raise fail(path, what, f"altitudeMode: expected clampToGround, relativeToGround or absolute, got {text!r}")
 
 
+def _kmz_document(path: str | os.PathLike[str]) -> bytes:
+    """The KML document of a KMZ (a zip): ``doc.kml``, else its first ``.kml`` member."""
+    with zipfile.ZipFile(path) as archive:
+        names = [n for n in archive.namelist() if n.lower().endswith(".kml")]
+        if not names:
+            raise fail(path, "", "a KMZ without a .kml document")
+        return archive.read("doc.kml" if "doc.kml" in names else names[0])
+
+
 def read_zones(path: str | os.PathLike[str]) -> list[GeoZone]:
     """Every Placemark polygon of a KML file as a zone named by the Placemark's ``name``."""
     try:
-        text = Path(path).read_bytes()
-    except OSError as exc:
+        text = _kmz_document(path) if Path(path).suffix.lower() == ".kmz" else Path(path).read_bytes()
+    except (OSError, zipfile.BadZipFile) as exc:
         raise fail(path, "", f"cannot read the file ({exc.__class__.__name__}: {exc})") from None
     if not text.strip():
         raise fail(path, "", "the file is empty")
