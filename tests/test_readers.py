@@ -200,6 +200,16 @@ def test_ceiling_below_floor_is_refused(world, tmp_path):
     )
     with pytest.raises(ObstacleFileError, match="zone 'low': its ceiling"):
         load_sources(terrain, georef, [write(tmp_path, "z.geojson", doc)])
+    # AGL limits the wrong way round are refused even where the slope under the footprint would leave a solid.
+    doc = collection(feature({"type": "Polygon", "coordinates": polygon(world, SQUARE)}, name="agl", lower_limit=10,
+                             upper_limit=5))  # fmt: skip
+    with pytest.raises(ObstacleFileError, match=r"zone 'agl': its ceiling \(5 m\) must be above its floor \(10 m\)"):
+        load_sources(terrain, georef, [write(tmp_path, "z.geojson", doc)])
+    # Mixed frames: the floor 30 m above the ground under it, the ceiling 120 m AMSL, below that floor.
+    doc = collection(feature({"type": "Polygon", "coordinates": polygon(world, SQUARE)}, name="mixed", lower_limit=30,
+                             upper_limit=120, upper_reference="AMSL"))  # fmt: skip
+    with pytest.raises(ObstacleFileError, match=r"zone 'mixed': its ceiling .* is not above its floor"):
+        load_sources(terrain, georef, [write(tmp_path, "z.geojson", doc)])
 
 
 def test_missing_and_unreadable_files(world, tmp_path):

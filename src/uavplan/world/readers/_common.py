@@ -226,6 +226,9 @@ def zones_to_obstacles(
 
     Only those that touch the map are kept; a ceiling at or below its floor is refused, naming the zone.
     """
+    for z in zones:
+        if z.ceiling is not None and z.floor_ref == z.ceiling_ref and z.ceiling <= z.floor:
+            raise fail(source, z.name, f"its ceiling ({z.ceiling:g} m) must be above its floor ({z.floor:g} m)")
     polygons = [z for z in zones if z.centre is None]
     circles = [z for z in zones if z.centre is not None]
     # Project every vertex at once: one pyproj call for the whole file.
