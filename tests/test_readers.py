@@ -435,6 +435,43 @@ def test_osm_ways_relations_and_height_rules(world, tmp_path, suffix):
     assert np.min(np.hypot(hall[:, 0] - 100.0, hall[:, 1] - 100.0)) < 0.01
 
 
+def test_osm_broken_buildings_become_their_hulls(world, tmp_path):
+    """A self-intersecting way, an unclosed way and a multipolygon whose rings cross: pyosmium assembles none of
+    them, so each is kept as the convex hull of its nodes (which holds it) instead of vanishing."""
+    osmium = pytest.importorskip("osmium")
+    shapely = pytest.importorskip("shapely")
+    from osmium.osm.mutable import Node, Relation, Way
+
+    terrain, georef, _ = world
+    path = tmp_path / "broken.osm"
+    writer = osmium.SimpleWriter(str(path))
+    shapes = {
+        1: np.array([[100.0, 100.0], [140.0, 140.0], [140.0, 100.0], [100.0, 140.0]]),  # bowtie
+        2: np.array([[300.0, 100.0], [340.0, 100.0], [340.0, 140.0], [300.0, 140.0]]),  # left open
+        3: np.array([[500.0, 100.0], [560.0, 100.0], [560.0, 160.0], [500.0, 160.0]]),  # relation: outer ...
+        4: np.array([[540.0, 140.0], [600.0, 140.0], [600.0, 200.0], [540.0, 200.0]]),  # ... and a crossing inner
+    }
+    node = 1
+    for way, xy in shapes.items():
+        ids = []
+        for lon, lat in to_lonlat(world, xy):
+            writer.add_node(Node(id=node, location=(lon, lat)))
+            ids.append(node)
+            node += 1
+        nodes = ids if way == 2 else [*ids, ids[0]]
+        writer.add_way(Way(id=way, nodes=nodes, tags={"building": "yes"} if way < 3 else {}))
+    writer.add_relation(
+        Relation(id=7, members=[("w", 3, "outer"), ("w", 4, "inner")], tags={"type": "multipolygon", "building": "x"})
+    )
+    writer.close()
+    _, pr = load_sources(terrain, georef, buildings=[path])
+    assert set(pr.names) == {"building way 1", "building way 2", "building relation 7"}
+    for name, members in (("building way 1", [1]), ("building way 2", [2]), ("building relation 7", [3, 4])):
+        got = shapely.Polygon(pr.rings(pr.names.index(name))[0])
+        want = shapely.convex_hull(shapely.multipoints(np.concatenate([shapes[m] for m in members])))
+        assert got.is_valid and got.symmetric_difference(want).area < 1.0, name  # OSM's 1e-7 degree rounding
+
+
 def test_osm_without_buildings_and_broken_file(world, tmp_path):
     osmium = pytest.importorskip("osmium")
     from osmium.osm.mutable import Node

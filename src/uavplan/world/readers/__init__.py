@@ -50,7 +50,8 @@ def load_buildings(
 ) -> Prisms:
     """The map prisms of one OSM file's buildings (those touching the map)."""
     zones = osm.read_buildings(path, terrain, georef, default_height)
-    _, prisms = zones_to_obstacles(terrain, georef, zones, path)
+    # OSM has a few self-intersecting buildings: one must not refuse a whole city, and its hull holds it.
+    _, prisms = zones_to_obstacles(terrain, georef, zones, path, hull_broken=True)
     return prisms
 
 

@@ -146,26 +146,35 @@ def _circle_polygons(georef: Georef, zones: Sequence[GeoZone]) -> tuple[FloatArr
     return centres, radii, polys
 
 
-def _check_footprints(footprints: Sequence[Sequence[FloatArray]], names: Sequence[str], source: Source) -> None:
-    """Refuse a broken footprint (self-intersecting, holes crossing the exterior...) with shapely's reason."""
+def _check_footprints(
+    footprints: list[list[FloatArray]], names: Sequence[str], source: Source, hull_broken: bool = False
+) -> None:
+    """Refuse a broken footprint (self-intersecting, holes crossing the exterior...) with shapely's reason, or
+    with ``hull_broken`` replace it in place by the convex hull of its vertices (which holds it)."""
     try:
         import shapely
     except ImportError:
         raise ObstacleFileError(f"reading zones and buildings needs shapely ({GEO_HINT})") from None
-    for name, fp in zip(names, footprints, strict=True):
+    for i, (name, fp) in enumerate(zip(names, footprints, strict=True)):
         for ring in fp:
             if np.unique(ring, axis=0).shape[0] < 3:
-                raise fail(source, name, "a ring has fewer than 3 distinct vertices")
+                if not hull_broken:
+                    raise fail(source, name, "a ring has fewer than 3 distinct vertices")
+                footprints[i] = [np.concatenate(fp)]  # degenerate: the hull below decides
     polys = shapely.polygons([shapely.linearrings(fp[0]) for fp in footprints], holes=None)
     # Holes differ in number per footprint: build those with holes one by one (rare), the rest in one call.
     for i, fp in enumerate(footprints):
         if len(fp) > 1:
             polys[i] = shapely.Polygon(fp[0], list(fp[1:]))
-    valid = shapely.is_valid(polys)
-    if not np.all(valid):
-        i = int(np.flatnonzero(~valid)[0])
-        reason = shapely.is_valid_reason(polys[i])
-        raise fail(source, names[i], f"broken geometry ({reason})")
+    broken = np.flatnonzero(~shapely.is_valid(polys))
+    if broken.size and not hull_broken:
+        i = int(broken[0])
+        raise fail(source, names[i], f"broken geometry ({shapely.is_valid_reason(polys[i])})")
+    for b in broken.tolist():
+        hull = shapely.convex_hull(shapely.multipoints(np.concatenate(footprints[b])))
+        if not isinstance(hull, shapely.Polygon):
+            raise fail(source, names[b], "a footprint with no area (its vertices are on one line)")
+        footprints[b] = [np.asarray(hull.exterior.coords)[:-1]]
 
 
 def _map_box(terrain: Terrain) -> FloatArray:
@@ -220,11 +229,12 @@ def _resolve(
 
 
 def zones_to_obstacles(
-    terrain: Terrain, georef: Georef, zones: Sequence[GeoZone], source: Source
+    terrain: Terrain, georef: Georef, zones: Sequence[GeoZone], source: Source, hull_broken: bool = False
 ) -> tuple[Cylinders, Prisms]:
     """The map obstacles of zones read from ``source``: circles become cylinders, polygons prisms.
 
-    Only those that touch the map are kept; a ceiling at or below its floor is refused, naming the zone.
+    Only those that touch the map are kept; a ceiling at or below its floor is refused, naming the zone. A broken
+    footprint is refused too, or with ``hull_broken`` (buildings) replaced by its convex hull.
     """
     for z in zones:
         if z.ceiling is not None and z.floor_ref == z.ceiling_ref and z.ceiling <= z.floor:
@@ -242,7 +252,7 @@ def zones_to_obstacles(
         footprints.append(rings_xy[k : k + len(z.rings)])
         k += len(z.rings)
     if polygons:
-        _check_footprints(footprints, [z.name for z in polygons], source)
+        _check_footprints(footprints, [z.name for z in polygons], source, hull_broken)
     centres, radii, circle_polys = _circle_polygons(georef, circles)
     keep_poly = _touches_map(terrain, [fp[0] for fp in footprints])
     keep_circle = _touches_map(terrain, circle_polys)

@@ -68,55 +68,103 @@ def _map_lonlat_box(terrain: Terrain, georef: Georef) -> tuple[float, float, flo
     return float(lon.min() - dlon), float(lat.min() - dlat), float(lon.max() + dlon), float(lat.max() + dlat)
 
 
-def _areas(path: Path) -> Iterator[Any]:
+def _osmium() -> Any:
     try:
         import osmium
     except ImportError:
         raise ObstacleFileError(f"reading OSM buildings needs osmium ({GEO_HINT})") from None
+    return osmium
+
+
+Rings = list[tuple[np.ndarray, list[np.ndarray]]]
+
+
+def _buildings(path: Path) -> Iterator[tuple[str, int, dict[str, str], Rings | None]]:
+    """(kind, id, tags, [(exterior, holes) in lon/lat]) of every building; rings None where pyosmium could not
+    assemble them (a self-intersecting or unclosed way, a broken multipolygon)."""
+    osmium = _osmium()
     try:
         processor = osmium.FileProcessor(str(path)).with_areas(osmium.filter.KeyFilter("building"))
         for obj in processor.with_filter(osmium.filter.KeyFilter("building")):
-            if isinstance(obj, osmium.osm.Area):
-                yield obj
+            if isinstance(obj, osmium.osm.Way) and not obj.is_closed():
+                yield "way", obj.id, {t.k: t.v for t in obj.tags}, None
+            if not isinstance(obj, osmium.osm.Area):
+                continue
+            rings = [
+                (
+                    np.array([(n.lon, n.lat) for n in outer], dtype=np.float64),
+                    [np.array([(n.lon, n.lat) for n in inner], dtype=np.float64) for inner in obj.inner_rings(outer)],
+                )
+                for outer in obj.outer_rings()
+            ]
+            kind = "way" if obj.from_way() else "relation"
+            yield kind, obj.orig_id(), {t.k: t.v for t in obj.tags}, rings or None
     except RuntimeError as exc:  # libosmium's parse and format errors
         raise fail(path, "", f"cannot read the OSM file ({exc})") from None
+
+
+def _hulls(path: Path, ways: set[int], relations: set[int]) -> dict[tuple[str, int], np.ndarray]:
+    """The convex hull (lon, lat) of the nodes of each broken building, its ways' or its member ways' nodes."""
+    import shapely
+
+    osmium = _osmium()
+    member_of: dict[int, list[int]] = {}
+    if relations:
+        for rel in osmium.FileProcessor(str(path), osmium.osm.RELATION):
+            if rel.id in relations:
+                for m in rel.members:
+                    if m.type == "w":
+                        member_of.setdefault(m.ref, []).append(rel.id)
+    points: dict[tuple[str, int], list[tuple[float, float]]] = {}
+    for way in osmium.FileProcessor(str(path), osmium.osm.WAY | osmium.osm.NODE).with_locations():
+        if not isinstance(way, osmium.osm.Way) or (way.id not in ways and way.id not in member_of):
+            continue
+        coords = [(n.lon, n.lat) for n in way.nodes if n.location.valid()]
+        owners = ([("way", way.id)] if way.id in ways else []) + [("relation", r) for r in member_of.get(way.id, [])]
+        for owner in owners:
+            points.setdefault(owner, []).extend(coords)
+    out = {}
+    for owner, pts in points.items():
+        hull = shapely.convex_hull(shapely.multipoints(np.asarray(pts, dtype=np.float64)))
+        if isinstance(hull, shapely.Polygon):
+            out[owner] = np.asarray(hull.exterior.coords)[:-1]
+    return out
 
 
 def read_buildings(
     path: str | os.PathLike[str], terrain: Terrain, georef: Georef, default_height: float = DEFAULT_BUILDING_HEIGHT_M
 ) -> list[GeoZone]:
-    """Every building of an OSM file near the map, one zone per outer ring, from the ground to its height."""
+    """Every building of an OSM file near the map, one zone per outer ring, from the ground to its height.
+
+    A building pyosmium cannot assemble (broken data) is kept as the convex hull of its nodes, which holds it.
+    """
     p = Path(path)
     if not p.is_file():
         raise fail(p, "", "no such file")
     if p.stat().st_size == 0:
         raise fail(p, "", "the file is empty")
     lon0, lat0, lon1, lat1 = _map_lonlat_box(terrain, georef)
-    zones: list[GeoZone] = []
-    seen = 0
-    for area in _areas(p):
-        tags = {t.k: t.v for t in area.tags}
+    found: list[tuple[str, int, str, float, Rings | None]] = []
+    for kind, ident, tags, rings in _buildings(p):
         if tags.get("building", "no") == "no":
             continue
-        seen += 1
-        kind = "way" if area.from_way() else "relation"
-        label = f"{kind} {area.orig_id()}"
+        label = f"{kind} {ident}"
         name = f"building '{tags['name']}' ({label})" if tags.get("name") else f"building {label}"
-        height = building_height(tags, default_height)
-        outers = list(area.outer_rings())
-        for k, outer in enumerate(outers):
-            ext = np.array([(n.lon, n.lat) for n in outer], dtype=np.float64)
+        found.append((kind, ident, name, building_height(tags, default_height), rings))
+    if not found:
+        raise fail(p, "", "the file has no buildings (closed ways or multipolygons tagged building=*)")
+    broken = [(kind, ident) for kind, ident, _, _, rings in found if rings is None]
+    hulls = _hulls(p, {i for k, i in broken if k == "way"}, {i for k, i in broken if k == "relation"}) if broken else {}
+    zones: list[GeoZone] = []
+    for kind, ident, name, height, rings in found:
+        if rings is None:
+            hull = hulls.get((kind, ident))
+            if hull is None:
+                continue  # no node of it has a location (or they are on one line): nothing to stand on the map
+            rings = [(hull, [])]
+        for k, (ext, holes) in enumerate(rings):
             if ext[:, 0].max() < lon0 or ext[:, 0].min() > lon1 or ext[:, 1].max() < lat0 or ext[:, 1].min() > lat1:
                 continue
-            holes = [np.array([(n.lon, n.lat) for n in inner], dtype=np.float64) for inner in area.inner_rings(outer)]
-            zones.append(
-                GeoZone(
-                    name if len(outers) == 1 else f"{name} part {k}",
-                    rings=(ext, *holes),
-                    floor=0.0,
-                    ceiling=height,
-                )
-            )
-    if seen == 0:
-        raise fail(p, "", "the file has no buildings (closed ways or multipolygons tagged building=*)")
+            label = name if len(rings) == 1 else f"{name} part {k}"
+            zones.append(GeoZone(label, rings=(ext, *holes), floor=0.0, ceiling=height))
     return zones
