@@ -281,6 +281,17 @@ def test_ed269_polygon_circle_feet_and_unlimited(world, tmp_path):
     assert cyl.top[0] == pytest.approx(terrain.max_elevation + UNLIMITED_ABOVE_M)
 
 
+def test_ed269_bare_feature_list_and_defaults(world, tmp_path):
+    """A bare list of features (as some authorities publish); no uom, no references, no upper limit: metres, AGL,
+    unlimited."""
+    terrain, georef, _ = world
+    doc = [ed_feature("bare", {"horizontalProjection": {"type": "Polygon", "coordinates": polygon(world, SQUARE)}})]
+    _, pr = load_sources(terrain, georef, [write(tmp_path, "list.json", doc)])
+    low, _ = ground_under(terrain, pr.rings(0))
+    assert pr.names == ("zone 'bare'",) and pr.base[0] == pytest.approx(low)
+    assert pr.top[0] == pytest.approx(terrain.max_elevation + UNLIMITED_ABOVE_M)
+
+
 def test_ed269_errors(world, tmp_path):
     terrain, georef, _ = world
     bad_uom = ed269(ed_feature("u", {"uomDimensions": "NM", "horizontalProjection": {"type": "Polygon"}}))
@@ -347,6 +358,25 @@ def test_kml_altitude_modes(world, tmp_path):
     assert pr.base[0] == pytest.approx(low) and pr.top[0] == pytest.approx(high + 50.0)
     assert pr.base[1] == pytest.approx(low) and pr.top[1] == pytest.approx(400.0)
     assert pr.top[2] == pytest.approx(terrain.max_elevation + UNLIMITED_ABOVE_M)
+
+
+def test_kml_multigeometry(world, tmp_path):
+    terrain, georef, _ = world
+    one, two = (kml_ring(world, r, 25.0) for r in (SQUARE, SQUARE + 400.0))
+    text = kml_doc(
+        "<Placemark><name>pair</name><MultiGeometry>"
+        + "".join(
+            f"<Polygon><altitudeMode>relativeToGround</altitudeMode><outerBoundaryIs><LinearRing><coordinates>{c}"
+            "</coordinates></LinearRing></outerBoundaryIs></Polygon>"
+            for c in (one, two)
+        )
+        + "</MultiGeometry></Placemark>"
+    )
+    _, pr = load_sources(terrain, georef, [write(tmp_path, "pair.kml", text)])
+    assert pr.names == ("zone 'pair' part 0", "zone 'pair' part 1")
+    np.testing.assert_allclose(pr.rings(1)[0], SQUARE + 400.0, atol=1e-6)
+    _, high = ground_under(terrain, pr.rings(1))
+    assert pr.top[1] == pytest.approx(high + 25.0)
 
 
 def test_kmz(world, tmp_path):
