@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from . import geometry
 from .encoding import path_kernels
+from .geometry import Prisms
 from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -48,14 +49,18 @@ class RepairParams:
 
 
 def infeasible_waypoints(scenario: Scenario, waypoints: FloatArray) -> BoolArray:
-    """(m, n) mask of waypoints inside a keep-out solid (radius R + D + margin, its band widened by the margin)."""
+    """(m, n) mask of waypoints inside a keep-out solid (radius R + D + margin, its band widened by the margin;
+    a prism's footprint grown by D + margin, its band by the margin)."""
     w = np.asarray(waypoints, dtype=np.float64)
     k = scenario.keep_out()
-    if k.count == 0:
+    pr = scenario.keep_out_prisms()
+    if k.count == 0 and pr.count == 0:
         return np.zeros(w.shape[:2], dtype=bool)
     zabs = geometry.absolute(scenario.terrain, w)[..., 2]
-    inside = geometry.inside_cylinders(k, w[..., 0], w[..., 1], zabs)
-    return np.asarray(inside.any(axis=-1))
+    inside = geometry.inside_cylinders(k, w[..., 0], w[..., 1], zabs).any(axis=-1)
+    if pr.count:
+        inside = inside | geometry.inside_prisms(pr, w[..., 0], w[..., 1], zabs).any(axis=-1)
+    return np.asarray(inside)
 
 
 def repair_waypoints(
@@ -76,13 +81,14 @@ def repair_waypoints(
     if operator not in REPAIR_OPERATORS:
         raise ValueError(f"unknown repair operator {operator!r}; expected one of {REPAIR_OPERATORS}")
     w = np.array(waypoints, dtype=np.float64, copy=True)
-    if scenario.obstacles.count == 0 or w.size == 0:
+    if (scenario.obstacles.count == 0 and scenario.prisms.count == 0) or w.size == 0:
         return w
-    if params.style == "reference":
+    if params.style == "reference":  # the authors' operators know cylinders only
         if operator == "z":
             return _reference_z(scenario, w, rng)
         return _reference_xy(scenario, w, 0 if operator == "x" else 1, rng, params.accumulate_chords)
-    kernels = path_kernels() if backend == "auto" else None
+    # the kernels know cylinders only: with prisms the numpy operators run (same draws, prisms added)
+    kernels = path_kernels() if backend == "auto" and scenario.prisms.count == 0 else None
     if kernels is not None:
         _exact_numba(kernels, scenario, w, operator, rng)
         return w
@@ -108,12 +114,26 @@ def _free_intervals(
     ``offset_across`` (M, K) is each line's distance from each disc centre, ``centre_along`` (K,)
     the centres' coordinate along the line. Returns gap starts and ends, both (M, K + 1).
     """
+    c_lo, c_hi = _disc_chords(centre_along, offset_across, radius, lo, hi)
+    return _gaps(c_lo, c_hi, lo, hi)
+
+
+def _disc_chords(
+    centre_along: FloatArray, offset_across: FloatArray, radius: FloatArray, lo: float, hi: float
+) -> tuple[FloatArray, FloatArray]:
+    """(M, K) chords of K discs on M lines, clipped to [lo, hi]; a disc that misses its line gives [lo, lo]."""
     half_sq = radius**2 - offset_across**2
     cut = half_sq > 0.0
     half = np.sqrt(np.where(cut, half_sq, 0.0))
     # A disc that misses the line becomes an empty chord at the map's low end, which excludes nothing.
     c_lo = np.where(cut, np.clip(centre_along - half, lo, hi), lo)
     c_hi = np.where(cut, np.clip(centre_along + half, lo, hi), lo)
+    return c_lo, c_hi
+
+
+def _gaps(c_lo: FloatArray, c_hi: FloatArray, lo: float, hi: float) -> tuple[FloatArray, FloatArray]:
+    """Gaps of [lo, hi] left free by the closed intervals [c_lo, c_hi] (M, J) on M lines: starts and ends, both
+    (M, J + 1); an interval [lo, lo] excludes nothing."""
     order = np.argsort(c_lo, axis=1, kind="stable")
     c_lo = np.take_along_axis(c_lo, order, axis=1)
     c_hi = np.maximum.accumulate(np.take_along_axis(c_hi, order, axis=1), axis=1)
@@ -146,10 +166,86 @@ def _exact_line(scenario: Scenario, w: FloatArray, bad: BoolArray, axis: int, rn
     centres_along = (o.cx, o.cy)[axis]
     centres_across = (o.cx, o.cy)[across]
     lo, hi = _line_range(scenario, axis)
-    starts, ends = _free_intervals(centres_along, pts[:, across, None] - centres_across, o.radius, lo, hi)
+    if scenario.prisms.count == 0:
+        starts, ends = _free_intervals(centres_along, pts[:, across, None] - centres_across, o.radius, lo, hi)
+    else:
+        c_lo, c_hi = _disc_chords(centres_along, pts[:, across, None] - centres_across, o.radius, lo, hi)
+        p_lo, p_hi = prism_line_blocks(scenario.keep_out_prisms(), pts[:, across], axis)
+        p_lo, p_hi = np.clip(p_lo, lo, hi), np.clip(p_hi, lo, hi)
+        starts, ends = _gaps(np.concatenate([c_lo, p_lo], axis=1), np.concatenate([c_hi, p_hi], axis=1), lo, hi)
     pos, ok = _sample_gaps(starts, ends, rng)
     pts[ok, axis] = np.clip(pos[ok], lo, hi)
     w[bad] = pts
+
+
+def prism_line_blocks(pr: Prisms, across: FloatArray, axis: int) -> tuple[FloatArray, FloatArray]:
+    """The parts of M lines blocked by the prisms' footprints grown by their pad, as closed intervals of the
+    coordinate along the line: starts and ends (M, 2E), unused ones empty at -inf.
+
+    A line runs along x (axis 0) at y = ``across`` or along y (axis 1) at x = ``across``. The blocked set, where
+    the distance to the footprint is at most the pad, is exactly the union of the inside intervals (between
+    consecutive edge crossings, even-odd) and, per edge, the line's interval within the pad of that edge (the
+    edge grown by a disc is convex, so that is one interval).
+    """
+    table, offsets = pr.edges()
+    count = np.diff(offsets)
+    owner = np.repeat(np.arange(pr.count), count)
+    pad = pr.pad[owner]
+    # edge ends in (along, across) coordinates of the lines
+    a0, c0, a1, c1 = (table[:, i] for i in ((0, 1, 2, 3) if axis == 0 else (1, 0, 3, 2)))
+    q = np.asarray(across, dtype=np.float64)[:, None]
+    # inside intervals: crossings of each line with the edges (the half-open rule of the even-odd test), sorted
+    # within each prism; consecutive pairs bound the inside
+    crosses = (c0 > q) != (c1 > q)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        at = a0 + (q - c0) * (a1 - a0) / (c1 - c0)
+    at = np.where(crosses, at, np.inf)
+    order = np.lexsort((at, np.broadcast_to(owner, at.shape)), axis=-1)
+    at = np.take_along_axis(at, order, axis=1)
+    rank = np.arange(owner.shape[0]) - offsets[owner]  # position within the prism's block (owner is sorted)
+    following = np.concatenate([at[:, 1:], np.full((at.shape[0], 1), np.inf)], axis=1)
+    pair = (rank % 2 == 0) & np.isfinite(at) & (rank + 1 < count[owner])
+    in_lo = np.where(pair, at, -np.inf)
+    in_hi = np.where(pair, following, -np.inf)
+    # each edge grown by the pad: the union of the discs at its ends and the band along it
+    e_lo, e_hi = _capsule_on_lines(a0, c0, a1, c1, pad, q)
+    return np.concatenate([in_lo, e_lo], axis=1), np.concatenate([in_hi, e_hi], axis=1)
+
+
+def _capsule_on_lines(
+    a0: FloatArray, c0: FloatArray, a1: FloatArray, c1: FloatArray, pad: FloatArray, q: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Interval of the line across = q (M, 1) within ``pad`` of each edge (a0, c0)-(a1, c1) (E,); (M, E) each,
+    empty ones at -inf."""
+    lo = np.full(np.broadcast_shapes(q.shape, a0.shape), np.inf)
+    hi = np.full(lo.shape, -np.inf)
+    for ea, ec in ((a0, c0), (a1, c1)):  # the discs at the ends
+        half_sq = pad**2 - (q - ec) ** 2
+        half = np.sqrt(np.maximum(half_sq, 0.0))
+        lo = np.where(half_sq >= 0.0, np.minimum(lo, ea - half), lo)
+        hi = np.where(half_sq >= 0.0, np.maximum(hi, ea + half), hi)
+    # the band: 0 <= (P - E0)·u <= length and |(P - E0) × u| <= pad, P = (s, q); both linear in s
+    da, dc = a1 - a0, c1 - c0
+    length = np.hypot(da, dc)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ua, uc = da / length, dc / length
+        # projection: (s - a0) ua + (q - c0) uc in [0, length]
+        p_lo = np.where(ua > 0, (0.0 - (q - c0) * uc) / ua + a0, (length - (q - c0) * uc) / ua + a0)
+        p_hi = np.where(ua > 0, (length - (q - c0) * uc) / ua + a0, (0.0 - (q - c0) * uc) / ua + a0)
+        # side: |(s - a0) uc - (q - c0) ua| <= pad
+        s_lo = np.where(uc > 0, (-pad + (q - c0) * ua) / uc + a0, (pad + (q - c0) * ua) / uc + a0)
+        s_hi = np.where(uc > 0, (pad + (q - c0) * ua) / uc + a0, (-pad + (q - c0) * ua) / uc + a0)
+    proj_all = (ua == 0) & (((q - c0) * uc >= 0.0) & ((q - c0) * uc <= length))  # an edge across the lines
+    side_all = (uc == 0) & (np.abs(q - c0) * np.abs(ua) <= pad)  # an edge along the lines
+    b_lo = np.maximum(np.where(ua == 0, np.where(proj_all, -np.inf, np.inf), p_lo),
+                      np.where(uc == 0, np.where(side_all, -np.inf, np.inf), s_lo))  # fmt: skip
+    b_hi = np.minimum(np.where(ua == 0, np.where(proj_all, np.inf, -np.inf), p_hi),
+                      np.where(uc == 0, np.where(side_all, np.inf, -np.inf), s_hi))  # fmt: skip
+    band = (length > 0) & (b_lo <= b_hi)
+    lo = np.where(band, np.minimum(lo, b_lo), lo)
+    hi = np.where(band, np.maximum(hi, b_hi), hi)
+    empty = lo > hi
+    return np.where(empty, -np.inf, lo), np.where(empty, -np.inf, hi)
 
 
 def _line_range(scenario: Scenario, axis: int) -> tuple[float, float]:
@@ -167,7 +263,12 @@ def _exact_z(scenario: Scenario, w: FloatArray, bad: BoolArray, rng: np.random.G
     covers = np.hypot(pts[:, 0, None] - o.cx, pts[:, 1, None] - o.cy) <= o.radius
     # Everything at or above the waypoint that covers it has to be cleared.
     relevant = covers & (o.top >= zabs[:, None])
-    ceiling = np.where(relevant, o.top, -np.inf).max(axis=1)
+    ceiling = np.where(relevant, o.top, -np.inf).max(axis=1, initial=-np.inf)
+    if scenario.prisms.count:
+        pr = scenario.keep_out_prisms()
+        covers_p = geometry.footprint_distance(pr, pts[:, 0], pts[:, 1]) <= pr.pad
+        relevant_p = covers_p & (pr.top >= zabs[:, None])
+        ceiling = np.maximum(ceiling, np.where(relevant_p, pr.top, -np.inf).max(axis=1))
     room = ground + zmax - ceiling
     can_lift = room > 0.0
     # (ceiling, ground + zmax]: strictly above the top.
