@@ -11,6 +11,7 @@ A cylinder is solid: a disc of its radius between its base and top altitudes, bo
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -218,6 +219,13 @@ def segments_solid_depth(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> FloatA
         z = z0 + t * sz
         return np.asarray(np.minimum(radial, np.minimum(z - cyl.base, cyl.top - z)))
 
+    best = _deepest(depth, lo, hi)
+    return np.where(hit, np.maximum(best, DEPTH_FLOOR), 0.0)
+
+
+def _deepest(depth: Callable[[FloatArray], FloatArray], lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """The greatest ``depth(t)`` found by :data:`DEPTH_STEPS` golden-section steps over t in [lo, hi] (ends
+    included): the maximum of a concave function, elementwise."""
     best = np.maximum(depth(lo), depth(hi))
     left, right = lo, hi
     for _ in range(DEPTH_STEPS):
@@ -228,7 +236,7 @@ def segments_solid_depth(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> FloatA
         keep_left = d1 >= d2
         right = np.where(keep_left, m2, right)
         left = np.where(keep_left, left, m1)
-    return np.where(hit, np.maximum(best, DEPTH_FLOOR), 0.0)
+    return np.asarray(best)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -423,17 +431,7 @@ def segments_prism_depth(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> FloatArray
         z = z0 + t * sz
         return np.asarray(np.minimum(pad - sd, np.minimum(z - base, top - z)))
 
-    best = np.maximum(depth(lo), depth(hi))
-    left, right = lo, hi
-    for _ in range(DEPTH_STEPS):
-        m1 = right - _GOLDEN * (right - left)
-        m2 = left + _GOLDEN * (right - left)
-        d1, d2 = depth(m1), depth(m2)
-        best = np.maximum(best, np.maximum(d1, d2))
-        keep_left = d1 >= d2
-        right = np.where(keep_left, m2, right)
-        left = np.where(keep_left, left, m1)
-    out[rows, cols] = np.maximum(best, DEPTH_FLOOR)
+    out[rows, cols] = np.maximum(_deepest(depth, lo, hi), DEPTH_FLOOR)
     return out.reshape(*shape, pr.count)
 
 
