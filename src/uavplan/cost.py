@@ -193,11 +193,7 @@ def _prism_rows(pr: Prisms, reach: FloatArray) -> FloatArray:
     """(P, 8) base, top, pad, reach and footprint bbox of each prism (the layout of ``_prism_numba``)."""
     if pr.count == 0:
         return np.zeros((0, 8))
-    table, offsets = pr.edges()
-    starts = offsets[:-1]
-    bbox = [np.minimum.reduceat(table[:, 0], starts), np.minimum.reduceat(table[:, 1], starts)]
-    bbox += [np.maximum.reduceat(table[:, 0], starts), np.maximum.reduceat(table[:, 1], starts)]
-    return np.ascontiguousarray(np.stack([pr.base, pr.top, pr.pad, reach, *bbox], axis=1))
+    return np.ascontiguousarray(np.column_stack([pr.base, pr.top, pr.pad, reach, pr.bounds()]))
 
 
 def evaluate_paths(

@@ -242,8 +242,8 @@ def _deepest(depth: Callable[[FloatArray], FloatArray], lo: FloatArray, hi: Floa
 # ----------------------------------------------------------------------------------------------
 # points, segments and solid prisms (extruded footprints with holes; pad = horizontal reach beyond the footprint)
 
-#: Point-edge pairs per block of the prism functions (bounds the (points, edges) temporaries to ~32 MB each).
-_PRISM_BLOCK = 1 << 22
+#: Point-edge pairs per block of the prism functions (bounds the (points, edges) temporaries to 8 MB each).
+_PRISM_BLOCK = 1 << 20
 
 
 def _edge_table(pr: Prisms) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, IntArray, BoolArray]:
@@ -320,9 +320,15 @@ def inside_prisms(pr: Prisms, x: ArrayLike, y: ArrayLike, z_abs: ArrayLike) -> B
 
 
 def first_prism_holding(pr: Prisms, x: float, y: float, z_abs: float) -> int | None:
-    """Index of the first prism whose solid holds the point, or None."""
-    hits = np.flatnonzero(inside_prisms(pr, x, y, z_abs))
-    return int(hits[0]) if hits.size else None
+    """Index of the first prism whose solid holds the point, or None (only prisms whose grown bbox and band hold
+    it are measured: a city has thousands)."""
+    b = pr.bounds()
+    near = (x >= b[:, 0] - pr.pad) & (x <= b[:, 2] + pr.pad) & (y >= b[:, 1] - pr.pad) & (y <= b[:, 3] + pr.pad)
+    candidates = np.flatnonzero(near & (z_abs >= pr.base) & (z_abs <= pr.top))
+    if candidates.size == 0:
+        return None
+    hits = np.flatnonzero(inside_prisms(pr.subset(candidates), x, y, z_abs))
+    return int(candidates[hits[0]]) if hits.size else None
 
 
 def prism_clearance(points: ArrayLike, pr: Prisms) -> FloatArray:

@@ -177,22 +177,51 @@ class Scenario:
         return self.mode == "flight"
 
     def _validate_prisms(self) -> None:
+        """Finite vertices and limits, heights and pads >= 0, and at least 3 distinct vertices per ring (vectorised:
+        a city has thousands of buildings, and every ``replace`` validates again)."""
         pr = self.prisms
+        if pr.count == 0:
+            return
         if len(pr.names) != pr.count:
             raise ScenarioError(f"{self.name}: prisms: {len(pr.names)} names for {pr.count} prisms")
-        for p in range(pr.count):
-            label = f"{self.name}: {pr.names[p]}"
-            values = (pr.base[p], pr.height[p], pr.pad[p])
-            rings = pr.rings(p)
-            if not (all(math.isfinite(v) for v in values) and all(np.isfinite(r).all() for r in rings)):
-                raise ScenarioError(f"{label}: every vertex, base and height must be a finite number")
-            if pr.height[p] < 0 or pr.pad[p] < 0:
-                what = "height" if pr.height[p] < 0 else "pad"
-                raise ScenarioError(f"{label}: {what} must be >= 0, got {float(getattr(pr, what)[p]):g}")
-            for r, ring in enumerate(rings):
-                if np.unique(ring, axis=0).shape[0] < 3:
-                    kind = "the exterior ring" if r == 0 else f"hole {r}"
-                    raise ScenarioError(f"{label}: {kind} needs at least 3 distinct vertices, got {ring.shape[0]}")
+        rings = pr.ring_start.shape[0] - 1
+        ring_of_vertex = np.repeat(np.arange(rings), np.diff(pr.ring_start))
+        prism_of_ring = np.repeat(np.arange(pr.count), np.diff(pr.prism_ring))
+        bad_vertex = ~np.isfinite(pr.vertices).all(axis=1)
+        bad = ~(np.isfinite(pr.base) & np.isfinite(pr.height) & np.isfinite(pr.pad))
+        bad[prism_of_ring[ring_of_vertex[bad_vertex]]] = True
+        if bad.any():
+            p = int(np.flatnonzero(bad)[0])
+            raise ScenarioError(f"{self.name}: {pr.names[p]}: every vertex, base and height must be a finite number")
+        for what, values in (("height", pr.height), ("pad", pr.pad)):
+            neg = np.flatnonzero(values < 0)
+            if neg.size:
+                p = int(neg[0])
+                raise ScenarioError(f"{self.name}: {pr.names[p]}: {what} must be >= 0, got {values[p]:g}")
+        # distinct vertices per ring, up to 3: its first vertex, the first one unlike it, and any unlike both
+        sizes = np.diff(pr.ring_start)
+        distinct = np.zeros(rings, dtype=np.int64)
+        filled = np.flatnonzero(sizes > 0)
+        if filled.size:
+            starts = pr.ring_start[filled]
+            index = np.arange(pr.vertices.shape[0])
+            first = pr.vertices[pr.ring_start[ring_of_vertex]]
+            unlike_first = (pr.vertices != first).any(axis=1)
+            second_at = np.minimum.reduceat(np.where(unlike_first, index, index.shape[0]), starts)
+            has_second = second_at < index.shape[0]
+            second = np.zeros(rings, dtype=np.int64)
+            second[filled] = np.where(has_second, second_at, starts)
+            unlike_both = unlike_first & (pr.vertices != pr.vertices[second[ring_of_vertex]]).any(axis=1)
+            has_third = np.logical_or.reduceat(unlike_both, starts)
+            distinct[filled] = 1 + has_second.astype(np.int64) + has_third.astype(np.int64)
+        few = np.flatnonzero(distinct < 3)
+        if few.size:
+            ring = int(few[0])
+            p = int(prism_of_ring[ring])
+            kind = "the exterior ring" if ring == pr.prism_ring[p] else f"hole {ring - int(pr.prism_ring[p])}"
+            raise ScenarioError(
+                f"{self.name}: {pr.names[p]}: {kind} needs at least 3 distinct vertices, got {int(distinct[ring])}"
+            )
 
     def _validate_safety(self) -> None:
         s = self.safety

@@ -177,12 +177,15 @@ class Prisms:
         return self._cache["edges"]
 
     def bounds(self) -> FloatArray:
-        """(P, 4) footprint bounding boxes (xmin, ymin, xmax, ymax), not grown by the pad."""
-        out = np.empty((self.count, 4))
-        for p in range(self.count):
-            ext = self.rings(p)[0]
-            out[p] = (*ext.min(axis=0), *ext.max(axis=0))
-        return out
+        """(P, 4) footprint bounding boxes (xmin, ymin, xmax, ymax), not grown by the pad (over all the rings of a
+        prism: its holes lie inside its exterior)."""
+        if self.count == 0:
+            return np.empty((0, 4))
+        table, offsets = self.edges()
+        starts = offsets[:-1]
+        lo = np.minimum.reduceat(table[:, :2], starts, axis=0)
+        hi = np.maximum.reduceat(table[:, :2], starts, axis=0)
+        return np.ascontiguousarray(np.concatenate([lo, hi], axis=1))
 
     def subset(self, keep: NDArray[np.bool_] | NDArray[np.intp]) -> Prisms:
         """The prisms selected by a mask or index array."""
