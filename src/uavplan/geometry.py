@@ -312,23 +312,47 @@ def _own_footprint_distance(pr: Prisms, which: IntArray, x: FloatArray, y: Float
     return np.asarray(np.where(inside, -dist, dist))
 
 
+def prisms_covering(pr: Prisms, x: ArrayLike, y: ArrayLike) -> tuple[IntArray, IntArray]:
+    """The pairs (point, prism) where the footprint grown by its pad holds the point horizontally (points
+    flattened, row-major), in order of point then prism.
+
+    Sparse: only the prisms whose grown bbox holds a point are measured, on their own edges (a city's thousands
+    of buildings cost a bbox test each).
+    """
+    bx, by = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    fx, fy = bx.ravel(), by.ravel()
+    b = pr.bounds()
+    lo_x, hi_x, lo_y, hi_y = b[:, 0] - pr.pad, b[:, 2] + pr.pad, b[:, 1] - pr.pad, b[:, 3] + pr.pad
+    points: list[IntArray] = []
+    prisms: list[IntArray] = []
+    step = max(1, _PRISM_BLOCK // max(pr.count, 1))
+    for lo in range(0, fx.shape[0], step):
+        px, py = fx[lo : lo + step, None], fy[lo : lo + step, None]
+        near = (px >= lo_x) & (px <= hi_x) & (py >= lo_y) & (py <= hi_y)
+        pi, pp = np.nonzero(near)
+        if pi.size:
+            keep = _own_footprint_distance(pr, pp, px[pi, 0], py[pi, 0]) <= pr.pad[pp]
+            points.append(pi[keep] + lo)
+            prisms.append(pp[keep])
+    if not points:
+        return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
+    return np.concatenate(points).astype(np.int64), np.concatenate(prisms).astype(np.int64)
+
+
 def inside_prisms(pr: Prisms, x: ArrayLike, y: ArrayLike, z_abs: ArrayLike) -> BoolArray:
     """(..., P) True where a point lies in the closed solid prism p (footprint grown by its pad, base to top)."""
     bx, by, bz = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (x, y, z_abs)))
-    z = bz[..., None]
-    return np.asarray((footprint_distance(pr, bx, by) <= pr.pad) & (z >= pr.base) & (z <= pr.top))
+    out = np.zeros((bx.size, pr.count), dtype=bool)
+    pi, pp = prisms_covering(pr, bx, by)
+    z = bz.ravel()[pi]
+    out[pi, pp] = (z >= pr.base[pp]) & (z <= pr.top[pp])
+    return out.reshape(*bx.shape, pr.count)
 
 
 def first_prism_holding(pr: Prisms, x: float, y: float, z_abs: float) -> int | None:
-    """Index of the first prism whose solid holds the point, or None (only prisms whose grown bbox and band hold
-    it are measured: a city has thousands)."""
-    b = pr.bounds()
-    near = (x >= b[:, 0] - pr.pad) & (x <= b[:, 2] + pr.pad) & (y >= b[:, 1] - pr.pad) & (y <= b[:, 3] + pr.pad)
-    candidates = np.flatnonzero(near & (z_abs >= pr.base) & (z_abs <= pr.top))
-    if candidates.size == 0:
-        return None
-    hits = np.flatnonzero(inside_prisms(pr.subset(candidates), x, y, z_abs))
-    return int(candidates[hits[0]]) if hits.size else None
+    """Index of the first prism whose solid holds the point, or None."""
+    hits = np.flatnonzero(inside_prisms(pr, x, y, z_abs))
+    return int(hits[0]) if hits.size else None
 
 
 def prism_clearance(points: ArrayLike, pr: Prisms) -> FloatArray:

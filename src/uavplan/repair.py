@@ -180,43 +180,69 @@ def _exact_line(scenario: Scenario, w: FloatArray, bad: BoolArray, axis: int, rn
 
 def prism_line_blocks(pr: Prisms, across: FloatArray, axis: int) -> tuple[FloatArray, FloatArray]:
     """The parts of M lines blocked by the prisms' footprints grown by their pad, as closed intervals of the
-    coordinate along the line: starts and ends (M, 2E), unused ones empty at -inf.
+    coordinate along the line: starts and ends (M, J), unused ones empty at -inf.
 
     A line runs along x (axis 0) at y = ``across`` or along y (axis 1) at x = ``across``. The blocked set, where
     the distance to the footprint is at most the pad, is exactly the union of the inside intervals (between
     consecutive edge crossings, even-odd) and, per edge, the line's interval within the pad of that edge (the
-    edge grown by a disc is convex, so that is one interval).
+    edge grown by a disc is convex, so that is one interval). Only prisms whose grown bbox spans a line are
+    measured (sparse pairs of line and prism, then their own edges).
     """
+    q_all = np.asarray(across, dtype=np.float64).ravel()
+    m = q_all.shape[0]
+    b = pr.bounds()
+    span_lo = b[:, 1 - axis] - pr.pad
+    span_hi = b[:, 3 - axis] + pr.pad
+    found: list[tuple[IntArray, IntArray]] = []
+    step = max(1, (1 << 20) // max(pr.count, 1))
+    for lo in range(0, m, step):
+        q = q_all[lo : lo + step, None]
+        li, pp = np.nonzero((q >= span_lo) & (q <= span_hi))
+        found.append((li + lo, pp))
+    line = np.concatenate([f[0] for f in found]) if found else np.empty(0, dtype=np.intp)
+    prism = np.concatenate([f[1] for f in found]) if found else np.empty(0, dtype=np.intp)
+    if line.size == 0:
+        return np.full((m, 0), -np.inf), np.full((m, 0), -np.inf)
     table, offsets = pr.edges()
-    count = np.diff(offsets)
-    owner = np.repeat(np.arange(pr.count), count)
-    pad = pr.pad[owner]
+    n_edges = np.diff(offsets)[prism]
+    pair = np.repeat(np.arange(line.shape[0]), n_edges)  # sorted: each (line, prism) pair's edges together
+    first = np.cumsum(n_edges) - n_edges
+    rank = np.arange(pair.shape[0]) - first[pair]  # the edge's place in its pair
+    edge = offsets[prism][pair] + rank
     # edge ends in (along, across) coordinates of the lines
-    a0, c0, a1, c1 = (table[:, i] for i in ((0, 1, 2, 3) if axis == 0 else (1, 0, 3, 2)))
-    q = np.asarray(across, dtype=np.float64)[:, None]
-    # inside intervals: crossings of each line with the edges (the half-open rule of the even-odd test), sorted
-    # within each prism; consecutive pairs bound the inside
+    a0, c0, a1, c1 = (table[edge, i] for i in ((0, 1, 2, 3) if axis == 0 else (1, 0, 3, 2)))
+    q = q_all[line][pair]
+    # inside intervals: the line's crossings with the edges (the even-odd rule's half-open test), sorted within
+    # each pair; consecutive crossings (first and second, third and fourth, ...) bound the inside
     crosses = (c0 > q) != (c1 > q)
     with np.errstate(divide="ignore", invalid="ignore"):
-        at = a0 + (q - c0) * (a1 - a0) / (c1 - c0)
-    at = np.where(crosses, at, np.inf)
-    order = np.lexsort((at, np.broadcast_to(owner, at.shape)), axis=-1)
-    at = np.take_along_axis(at, order, axis=1)
-    rank = np.arange(owner.shape[0]) - offsets[owner]  # position within the prism's block (owner is sorted)
-    following = np.concatenate([at[:, 1:], np.full((at.shape[0], 1), np.inf)], axis=1)
-    pair = (rank % 2 == 0) & np.isfinite(at) & (rank + 1 < count[owner])
-    in_lo = np.where(pair, at, -np.inf)
-    in_hi = np.where(pair, following, -np.inf)
+        at = np.where(crosses, a0 + (q - c0) * (a1 - a0) / (c1 - c0), np.inf)
+    at = at[np.lexsort((at, pair))]  # pair is the primary key and already sorted: groups stay in place
+    following = np.concatenate([at[1:], [np.inf]])
+    opens = (rank % 2 == 0) & np.isfinite(at) & (rank + 1 < n_edges[pair])
     # each edge grown by the pad: the union of the discs at its ends and the band along it
-    e_lo, e_hi = _capsule_on_lines(a0, c0, a1, c1, pad, q)
-    return np.concatenate([in_lo, e_lo], axis=1), np.concatenate([in_hi, e_hi], axis=1)
+    e_lo, e_hi = _capsule_on_lines(a0, c0, a1, c1, pr.pad[prism][pair], q)
+    used = np.isfinite(e_lo)
+    lo_all = np.concatenate([at[opens], e_lo[used]])
+    hi_all = np.concatenate([following[opens], e_hi[used]])
+    owner = np.concatenate([line[pair][opens], line[pair][used]])
+    # one row per line, as many columns as its most blocked line needs
+    order = np.argsort(owner, kind="stable")
+    owner, lo_all, hi_all = owner[order], lo_all[order], hi_all[order]
+    per_line = np.bincount(owner, minlength=m)
+    column = np.arange(owner.shape[0]) - (np.cumsum(per_line) - per_line)[owner]
+    out_lo = np.full((m, int(per_line.max(initial=0))), -np.inf)
+    out_hi = np.full(out_lo.shape, -np.inf)
+    out_lo[owner, column] = lo_all
+    out_hi[owner, column] = hi_all
+    return out_lo, out_hi
 
 
 def _capsule_on_lines(
     a0: FloatArray, c0: FloatArray, a1: FloatArray, c1: FloatArray, pad: FloatArray, q: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Interval of the line across = q (M, 1) within ``pad`` of each edge (a0, c0)-(a1, c1) (E,); (M, E) each,
-    empty ones at -inf."""
+    """Interval of the line across = q within ``pad`` of the edge (a0, c0)-(a1, c1), all broadcast; empty ones
+    at -inf."""
     lo = np.full(np.broadcast_shapes(q.shape, a0.shape), np.inf)
     hi = np.full(lo.shape, -np.inf)
     for ea, ec in ((a0, c0), (a1, c1)):  # the discs at the ends
@@ -266,9 +292,9 @@ def _exact_z(scenario: Scenario, w: FloatArray, bad: BoolArray, rng: np.random.G
     ceiling = np.where(relevant, o.top, -np.inf).max(axis=1, initial=-np.inf)
     if scenario.prisms.count:
         pr = scenario.keep_out_prisms()
-        covers_p = geometry.footprint_distance(pr, pts[:, 0], pts[:, 1]) <= pr.pad
-        relevant_p = covers_p & (pr.top >= zabs[:, None])
-        ceiling = np.maximum(ceiling, np.where(relevant_p, pr.top, -np.inf).max(axis=1))
+        point, prism = geometry.prisms_covering(pr, pts[:, 0], pts[:, 1])
+        relevant_p = pr.top[prism] >= zabs[point]
+        np.maximum.at(ceiling, point[relevant_p], pr.top[prism][relevant_p])
     room = ground + zmax - ceiling
     can_lift = room > 0.0
     # (ceiling, ground + zmax]: strictly above the top.
