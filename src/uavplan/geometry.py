@@ -298,14 +298,20 @@ def footprint_distance(pr: Prisms, x: ArrayLike, y: ArrayLike) -> FloatArray:
     return out.reshape(*shape, pr.count)
 
 
+def own_edges(pr: Prisms, which: NDArray[np.integer[Any]]) -> tuple[IntArray, IntArray, IntArray]:
+    """Every edge of prism ``which[h]`` for each h: (owner h, edge index into ``pr.edges()``) per row, grouped by
+    h in order, and where each h's rows start (for ``reduceat``; every prism has at least one edge)."""
+    _, offsets = pr.edges()
+    count = offsets[which + 1] - offsets[which]
+    owner = np.repeat(np.arange(which.shape[0]), count)
+    first = np.cumsum(count) - count
+    return owner, offsets[which][owner] + np.arange(owner.shape[0]) - first[owner], first
+
+
 def _own_footprint_distance(pr: Prisms, which: IntArray, x: FloatArray, y: FloatArray) -> FloatArray:
     """(H,) signed distance from point h to the footprint of prism ``which[h]`` only (pairs of points and own edges)."""
-    table, offsets = pr.edges()
-    count = offsets[which + 1] - offsets[which]
-    pair_point = np.repeat(np.arange(which.shape[0]), count)
-    first = np.cumsum(count) - count
-    pair_edge = offsets[which][pair_point] + np.arange(pair_point.shape[0]) - first[pair_point]
-    x0, y0, x1, y1 = (table[pair_edge, i] for i in range(4))
+    pair_point, pair_edge, first = own_edges(pr, which)
+    x0, y0, x1, y1 = (pr.edges()[0][pair_edge, i] for i in range(4))
     px, py = x[pair_point], y[pair_point]
     dist = np.minimum.reduceat(_point_edge_distance(px, py, x0, y0, x1, y1), first)
     inside = np.add.reduceat(ray_crossings(px, py, x0, y0, x1, y1).astype(np.int64), first) % 2 == 1
@@ -422,13 +428,55 @@ def segment_prism_approach(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> tuple[Bo
     return in_band.reshape(*shape, count), d.reshape(*shape, count)
 
 
+def _segment_prism_hits(pr: Prisms, a: FloatArray, s: FloatArray) -> tuple[IntArray, IntArray]:
+    """The pairs (segment, prism) where the segment a + t·s ((N, 3) each) meets the solid, in order: the test of
+    :func:`segment_prism_approach` (the same arithmetic) on the pairs whose bboxes and bands overlap only."""
+    b = pr.bounds()
+    x0, y0, z0 = a[:, 0], a[:, 1], a[:, 2]
+    x1, y1, z1 = x0 + s[:, 0], y0 + s[:, 1], z0 + s[:, 2]
+    rows_list: list[IntArray] = []
+    cols_list: list[IntArray] = []
+    step = max(1, _PRISM_BLOCK // max(pr.count, 1))
+    for lo in range(0, a.shape[0], step):
+        sl = slice(lo, lo + step)
+        xlo, xhi = np.minimum(x0[sl], x1[sl])[:, None], np.maximum(x0[sl], x1[sl])[:, None]
+        ylo, yhi = np.minimum(y0[sl], y1[sl])[:, None], np.maximum(y0[sl], y1[sl])[:, None]
+        zlo, zhi = np.minimum(z0[sl], z1[sl])[:, None], np.maximum(z0[sl], z1[sl])[:, None]
+        far = (b[:, 0] - xhi > pr.pad) | (xlo - b[:, 2] > pr.pad) | (b[:, 1] - yhi > pr.pad) | (ylo - b[:, 3] > pr.pad)
+        r, c = np.nonzero(~far & (zhi >= pr.base) & (zlo <= pr.top))
+        rows_list.append(r + lo)
+        cols_list.append(c)
+    rows = np.concatenate(rows_list).astype(np.int64) if rows_list else np.empty(0, dtype=np.int64)
+    cols = np.concatenate(cols_list).astype(np.int64) if cols_list else np.empty(0, dtype=np.int64)
+    if rows.size == 0:
+        return rows, cols
+    band, lo_t, hi_t = _band_interval(z0[rows], s[rows, 2], pr.base[cols], pr.top[cols])
+    rows, cols, lo_t, hi_t = rows[band], cols[band], lo_t[band], hi_t[band]
+    if rows.size == 0:
+        return rows, cols
+    ax, ay = x0[rows] + lo_t * s[rows, 0], y0[rows] + lo_t * s[rows, 1]
+    bx, by = x0[rows] + hi_t * s[rows, 0], y0[rows] + hi_t * s[rows, 1]
+    # every pair against its prism's own edges
+    pair, edge, first = own_edges(pr, cols)
+    ex0, ey0, ex1, ey1 = (pr.edges()[0][edge, i] for i in range(4))
+    gaps = _segment_edge_distance(ax[pair], ay[pair], bx[pair], by[pair], ex0, ey0, ex1, ey1)
+    dist = np.minimum.reduceat(gaps, first)
+    inside = np.add.reduceat(ray_crossings(ax[pair], ay[pair], ex0, ey0, ex1, ey1).astype(np.int64), first) % 2 == 1
+    hit = np.where(inside, 0.0, dist) <= pr.pad[cols]
+    return rows[hit], cols[hit]
+
+
 def segments_hit_prisms(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> BoolArray:
-    """(...,) True where the segment p0 -> p1 (absolute, (..., 3) each) meets any of the solid prisms."""
-    a = np.asarray(p0, dtype=np.float64)
-    if pr.count == 0:
-        return np.zeros(np.broadcast_shapes(a.shape, np.shape(p1))[:-1], dtype=bool)
-    in_band, d = segment_prism_approach(pr, p0, p1)
-    return np.asarray((in_band & (d <= pr.pad)).any(axis=-1))
+    """(...,) True where the segment p0 -> p1 (absolute, (..., 3) each) meets any of the solid prisms.
+
+    Sparse: only the prisms whose bbox (grown by the pad) and band overlap the segment's are measured."""
+    a, b = np.broadcast_arrays(np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64))
+    out = np.zeros(a.shape[:-1], dtype=bool)
+    if pr.count == 0 or out.size == 0:
+        return out
+    rows, _ = _segment_prism_hits(pr, a.reshape(-1, 3), (b - a).reshape(-1, 3))
+    out.reshape(-1)[rows] = True
+    return out
 
 
 def segments_prism_depth(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> FloatArray:
@@ -444,11 +492,9 @@ def segments_prism_depth(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> FloatArray
     shape = a.shape[:-1]
     if pr.count == 0:
         return np.zeros((*shape, 0))
-    in_band, d = segment_prism_approach(pr, a, b)
-    hit = (in_band & (d <= pr.pad)).reshape(-1, pr.count)
     a, s = a.reshape(-1, 3), (b - a).reshape(-1, 3)
-    rows, cols = np.nonzero(hit)
-    out = np.zeros(hit.shape)
+    rows, cols = _segment_prism_hits(pr, a, s)
+    out = np.zeros((a.shape[0], pr.count))
     if rows.size == 0:
         return out.reshape(*shape, pr.count)
     x0, y0, z0 = (a[rows, i] for i in range(3))

@@ -203,14 +203,11 @@ def prism_line_blocks(pr: Prisms, across: FloatArray, axis: int) -> tuple[FloatA
     prism = np.concatenate([f[1] for f in found]) if found else np.empty(0, dtype=np.intp)
     if line.size == 0:
         return np.full((m, 0), -np.inf), np.full((m, 0), -np.inf)
-    table, offsets = pr.edges()
-    n_edges = np.diff(offsets)[prism]
-    pair = np.repeat(np.arange(line.shape[0]), n_edges)  # sorted: each (line, prism) pair's edges together
-    first = np.cumsum(n_edges) - n_edges
+    pair, edge, first = geometry.own_edges(pr, prism)  # sorted: each (line, prism) pair's edges together
+    n_edges = np.diff(pr.edges()[1])[prism]
     rank = np.arange(pair.shape[0]) - first[pair]  # the edge's place in its pair
-    edge = offsets[prism][pair] + rank
     # edge ends in (along, across) coordinates of the lines
-    a0, c0, a1, c1 = (table[edge, i] for i in ((0, 1, 2, 3) if axis == 0 else (1, 0, 3, 2)))
+    a0, c0, a1, c1 = (pr.edges()[0][edge, i] for i in ((0, 1, 2, 3) if axis == 0 else (1, 0, 3, 2)))
     q = q_all[line][pair]
     # inside intervals: the line's crossings with the edges (the even-odd rule's half-open test), sorted within
     # each pair; consecutive crossings (first and second, third and fourth, ...) bound the inside
