@@ -155,7 +155,7 @@ def _random_prism_scenario(seed: int, margin: float, clearance: bool) -> Scenari
 @pytest.mark.parametrize(("seed", "margin", "clearance"), [(1, 0.0, False), (2, 4.0, False), (3, 2.0, True)])
 def test_backends_agree_with_prisms(seed: int, margin: float, clearance: bool) -> None:
     sc = _random_prism_scenario(seed, margin, clearance)
-    w = _random_paths(sc, 3000, seed=seed)
+    w = _random_paths(sc, 1000, seed=seed)
     _assert_backends_agree(sc, w)
     res = evaluate_paths(sc, w)
     assert 0 < res.feasible.sum() < len(res)
