@@ -3,7 +3,8 @@
 F = b1·F1 + b2·F2 + b3·F3 + b4·F4 with
 - F1 the 3-D length (absolute altitude = z above ground + ground),
 - F2 the threat/collision term against vertical solid cylinders (exact segment-cylinder test,
-  flying above a cylinder's top is free),
+  flying above a cylinder's top is free) and prisms (extruded footprints: the same ring formula with the
+  exact distance from the segment's part inside the band to the footprint in place of distance to axis - R),
 - F3 the altitude term (distance to the middle of the band; ∞ outside it),
 - F4 the turn and climb-change penalties.
 
@@ -278,9 +279,9 @@ VIOLATION_TERMS = ("keep_out", "below", "above")
 class Violation:
     """How far each of m paths is from feasible (arrays of shape (m,), 0 exactly where the cost is finite).
 
-    ``keep_out``: the depths (m) by which the segments enter the keep-out solids (margin included), summed over
-    segments and solids; ``below``: metres under the altitude band at the waypoints plus, per segment, under the
-    ground clearance; ``above``: the same over the band and over the maximum altitude.
+    ``keep_out``: the depths (m) by which the segments enter the keep-out solids (margin included; cylinders and
+    prisms), summed over segments and solids; ``below``: metres under the altitude band at the waypoints plus,
+    per segment, under the ground clearance; ``above``: the same over the band and over the maximum altitude.
     """
 
     keep_out: FloatArray

@@ -6,7 +6,11 @@ Two styles:
   a cylinder whose height band holds its absolute altitude. Along x (y) it moves to a uniformly
   random point of the feasible part of its line, computed exactly as the map range minus every
   cylinder's chord. Along z it is lifted to a random height above the highest covering cylinder
-  top and at most ground + zmax; when no such height exists it falls back to x or y.
+  top and at most ground + zmax; when no such height exists it falls back to x or y. Prisms count the
+  same way: inside the footprint grown by D + margin within the band widened by the margin; a line
+  loses the exact parts within that reach of the footprint (:func:`prism_line_blocks`), and z lifts
+  above the highest covering ceiling + margin. With prisms the numpy operators run (the kernels know
+  cylinders only), drawing the same random numbers.
 - ``reference``: the authors' MATLAB operators, quirks included (strict ``< R`` test with no UAV
   size and no height check, a 200-point candidate grid, chords that accumulate over a path's
   waypoints, and a z lift that can end below the top of a tall obstacle).
