@@ -133,6 +133,8 @@ class _Model:
     prisms: Prisms  # the prisms' paper collision solids (pad + D, base to top)
     prism_reach: FloatArray  # (P,) the threat ring's reach beyond the footprint: pad + D + L
     keep_out_prisms: Prisms  # the prisms' margin solids; none with margin 0
+    prism_rows: FloatArray  # (P, 8) the paper solids in the layout of ``_prism_numba``, with the threat reach
+    keep_out_prism_rows: FloatArray  # (P', 8) the margin solids in that layout (none with margin 0)
 
     @property
     def elevation(self) -> FloatArray:
@@ -150,16 +152,6 @@ class _Model:
         """The prisms' edges (E, 4) and per-prism offsets (P + 1,) for the kernels (shared by every solid)."""
         return self.prisms.edges()
 
-    @property
-    def prism_rows(self) -> FloatArray:
-        """(P, 8) the paper solids in the layout of ``_prism_numba``, with the threat reach."""
-        return _prism_rows(self.prisms, self.prism_reach)
-
-    @property
-    def keep_out_prism_rows(self) -> FloatArray:
-        """(P', 8) the margin solids in the layout of ``_prism_numba`` (none with margin 0)."""
-        return _prism_rows(self.keep_out_prisms, self.keep_out_prisms.pad)
-
     @classmethod
     def of(cls, scenario: Scenario) -> _Model:
         o, c, safe = scenario.obstacles, scenario.cost, scenario.safety
@@ -169,8 +161,13 @@ class _Model:
         ).reshape(-1, 6)
         # With a margin the collision solids grow; the threat ring stays R + D + L around the obstacle.
         keep_out = scenario.keep_out() if safe.obstacle_margin > 0.0 else Cylinders.from_rows([])
-        prisms = scenario.keep_out_prisms_paper()
-        keep_out_prisms = scenario.keep_out_prisms() if safe.obstacle_margin > 0.0 else Prisms.empty()
+        if scenario.prisms.count:
+            prisms = scenario.keep_out_prisms_paper()
+            keep_out_prisms = scenario.keep_out_prisms() if safe.obstacle_margin > 0.0 else _NO_PRISMS
+            reach = prisms.pad + c.danger_distance
+            rows, keep_rows = _prism_rows(prisms, reach), _prism_rows(keep_out_prisms, keep_out_prisms.pad)
+        else:  # a cylinder-only scenario pays nothing for prisms (the model is built at every evaluation)
+            prisms, keep_out_prisms, reach, rows, keep_rows = _NO_PRISMS, _NO_PRISMS, _NO_REACH, _NO_ROWS, _NO_ROWS
         return cls(
             terrain=scenario.terrain,
             start=scenario.start,
@@ -185,15 +182,22 @@ class _Model:
             clear_lo=-np.inf if safe.ground_clearance is None else safe.ground_clearance - GROUND_TOLERANCE,
             clear_hi=np.inf if safe.max_altitude is None else safe.max_altitude + GROUND_TOLERANCE,
             prisms=prisms,
-            prism_reach=prisms.pad + c.danger_distance,
+            prism_reach=reach,
             keep_out_prisms=keep_out_prisms,
+            prism_rows=rows,
+            keep_out_prism_rows=keep_rows,
         )
+
+
+_NO_PRISMS = Prisms.empty()
+_NO_REACH = np.zeros(0)
+_NO_ROWS = np.zeros((0, 8))
 
 
 def _prism_rows(pr: Prisms, reach: FloatArray) -> FloatArray:
     """(P, 8) base, top, pad, reach and footprint bbox of each prism (the layout of ``_prism_numba``)."""
     if pr.count == 0:
-        return np.zeros((0, 8))
+        return _NO_ROWS
     return np.ascontiguousarray(np.column_stack([pr.base, pr.top, pr.pad, reach, pr.bounds()]))
 
 
@@ -326,7 +330,7 @@ def path_violation(
             geometry.DEPTH_STEPS,
             geometry.DEPTH_FLOOR,
             *model.prism_edges,
-            _prism_rows(prism_solids, prism_solids.pad),
+            _prism_rows(prism_solids, prism_solids.pad) if prism_solids.count else _NO_ROWS,
             model.prism_rows,
             out,
         )
