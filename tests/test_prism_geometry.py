@@ -223,3 +223,59 @@ def test_resolve_limits_agl_and_amsl() -> None:
     assert b[0] == lo and b[0] + h[0] == hi + 12.0
     with pytest.raises(ScenarioError, match="AGL or AMSL"):
         resolve_limits(terrain, fps, 0.0, 1.0, "WGS84")
+
+
+def test_special_segments_match_shapely() -> None:
+    """Segments along an edge, through a vertex, touching a vertex, ending on an edge, and inside a hole."""
+    square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    hole = np.array([[3.0, 3.0], [7.0, 3.0], [7.0, 7.0], [3.0, 7.0]])
+    pr = Prisms.from_footprints([[square, hole]], 0.0, 100.0)
+    poly = Polygon(square, [hole])
+    cases = [
+        ((2.0, 0.0), (8.0, 0.0)),  # along an edge
+        ((-5.0, 0.0), (15.0, 0.0)),  # along an edge, beyond both ends
+        ((-5.0, -5.0), (15.0, 15.0)),  # through two vertices and the hole
+        ((-5.0, 5.0), (0.0, 10.0)),  # ending on a vertex
+        ((-5.0, 15.0), (5.0, 5.0)),  # through a vertex into the hole
+        ((-3.0, 13.0), (13.0, 13.0)),  # parallel above, 3 away
+        ((4.0, 4.0), (6.0, 6.0)),  # inside the hole: outside the footprint, 1 from the hole's edge
+        ((5.0, 5.0), (5.0, 5.0)),  # a point in the hole
+        ((12.0, 5.0), (12.0, 5.0)),  # a point 2 outside
+        ((-2.0, -2.0), (-1.0, -1.0)),  # pointing at a corner
+    ]
+    a = np.array([[*p, 50.0] for p, _ in cases])
+    b = np.array([[*q, 50.0] for _, q in cases])
+    _, d = geometry.segment_prism_approach(pr, a, b)
+    for i, (p, q) in enumerate(cases):
+        shape = Point(p) if p == q else LineString([p, q])
+        assert abs(d[i, 0] - shape.distance(poly)) <= 1e-12, (p, q, d[i, 0], shape.distance(poly))
+
+
+def test_numba_prism_kernels_equal_the_numpy_reference(prisms: tuple[Prisms, list[Polygon]]) -> None:
+    from uavplan._optional import numba_module
+
+    kernels = numba_module("_prism_numba")
+    if kernels is None:
+        pytest.skip("numba not importable")
+    pr, _ = prisms
+    rng = np.random.default_rng(8)
+    a, b = _random_segments(rng, 300)
+    in_band, d = geometry.segment_prism_approach(pr, a, b)
+    depth = geometry.segments_prism_depth(pr, a, b)
+    pts = a[:, :2]
+    signed = geometry.footprint_distance(pr, pts[:, 0], pts[:, 1])
+    table, offsets = pr.edges()
+    s = b - a
+    for i in range(a.shape[0]):
+        for p in range(pr.count):
+            e0, e1 = int(offsets[p]), int(offsets[p + 1])
+            got = kernels.prism_gap(*a[i], *s[i], table, e0, e1, pr.base[p], pr.top[p])
+            assert (got < 0.0) == (not in_band[i, p])
+            if in_band[i, p]:
+                assert got == d[i, p]
+            assert kernels.signed_footprint_distance(table, e0, e1, *pts[i]) == signed[i, p]
+            got_depth = kernels.prism_depth(
+                *a[i], *s[i], table, e0, e1, pr.base[p], pr.top[p], pr.pad[p], geometry.DEPTH_STEPS,
+                geometry.DEPTH_FLOOR,
+            )  # fmt: skip
+            assert got_depth == depth[i, p]
