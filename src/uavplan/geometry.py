@@ -275,9 +275,9 @@ def _per_prism(values: NDArray[Any], starts: IntArray, empty: BoolArray, op: np.
     return np.asarray(out)
 
 
-def _blocks(n: int, edges: int) -> range:
-    """Start rows of the blocks of at most :data:`_PRISM_BLOCK` point-edge pairs."""
-    return range(0, n, max(1, _PRISM_BLOCK // max(edges, 1)))
+def _block_rows(edges: int) -> int:
+    """Rows (points or segments) per block of at most :data:`_PRISM_BLOCK` row-edge pairs."""
+    return max(1, _PRISM_BLOCK // max(edges, 1))
 
 
 def footprint_distance(pr: Prisms, x: ArrayLike, y: ArrayLike) -> FloatArray:
@@ -288,7 +288,7 @@ def footprint_distance(pr: Prisms, x: ArrayLike, y: ArrayLike) -> FloatArray:
     fx, fy = bx.reshape(-1, 1), by.reshape(-1, 1)
     x0, y0, x1, y1, starts, empty = _edge_table(pr)
     out = np.empty((fx.shape[0], pr.count))
-    step = _blocks(fx.shape[0], x0.shape[0]).step
+    step = _block_rows(x0.shape[0])
     for lo in range(0, fx.shape[0], step):
         px, py = fx[lo : lo + step], fy[lo : lo + step]
         dist = _per_prism(_point_edge_distance(px, py, x0, y0, x1, y1), starts, empty, np.minimum, np.inf)
@@ -331,7 +331,7 @@ def prisms_covering(pr: Prisms, x: ArrayLike, y: ArrayLike) -> tuple[IntArray, I
     lo_x, hi_x, lo_y, hi_y = b[:, 0] - pr.pad, b[:, 2] + pr.pad, b[:, 1] - pr.pad, b[:, 3] + pr.pad
     points: list[IntArray] = []
     prisms: list[IntArray] = []
-    step = max(1, _PRISM_BLOCK // max(pr.count, 1))
+    step = _block_rows(pr.count)
     for lo in range(0, fx.shape[0], step):
         px, py = fx[lo : lo + step, None], fy[lo : lo + step, None]
         near = (px >= lo_x) & (px <= hi_x) & (py >= lo_y) & (py <= hi_y)
@@ -411,7 +411,7 @@ def segment_prism_approach(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> tuple[Bo
     owner = np.repeat(np.arange(count), np.diff(offsets))  # the prism of each edge
     in_band = np.empty((a.shape[0], count), dtype=bool)
     d = np.empty((a.shape[0], count))
-    step = _blocks(a.shape[0], x0.shape[0]).step
+    step = _block_rows(x0.shape[0])
     for lo_row in range(0, a.shape[0], step):
         sa, ss = a[lo_row : lo_row + step], s[lo_row : lo_row + step]
         band, lo, hi = _band_interval(sa[:, 2, None], ss[:, 2, None], pr.base, pr.top)
@@ -436,7 +436,7 @@ def _segment_prism_hits(pr: Prisms, a: FloatArray, s: FloatArray) -> tuple[IntAr
     x1, y1, z1 = x0 + s[:, 0], y0 + s[:, 1], z0 + s[:, 2]
     rows_list: list[IntArray] = []
     cols_list: list[IntArray] = []
-    step = max(1, _PRISM_BLOCK // max(pr.count, 1))
+    step = _block_rows(pr.count)
     for lo in range(0, a.shape[0], step):
         sl = slice(lo, lo + step)
         xlo, xhi = np.minimum(x0[sl], x1[sl])[:, None], np.maximum(x0[sl], x1[sl])[:, None]
