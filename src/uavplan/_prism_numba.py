@@ -216,8 +216,15 @@ def prism_depth(x0, y0, z0, dx, dy, dz, edges, e0, e1, base, top, pad, steps, fl
 def prisms_depth(solids, paper, offsets, edges, x0, y0, z0, dx, dy, dz, steps, floor):
     """Σ over prisms of the segment's depth in the keep-out solids ``solids``; ``floor`` for a prism whose paper
     solid (``paper``: pad + D) it meets where rounding keeps it off the keep-out solid."""
+    xlo = min(x0, x0 + dx)
+    xhi = max(x0, x0 + dx)
+    ylo = min(y0, y0 + dy)
+    yhi = max(y0, y0 + dy)
     total = 0.0
     for p in range(solids.shape[0]):
+        # farther than the keep-out pad from the bbox: off the keep-out solid and the paper one inside it
+        if _far(solids, p, solids[p, PAD], xlo, xhi, ylo, yhi):
+            continue
         e0 = offsets[p]
         e1 = offsets[p + 1]
         got = prism_depth(
