@@ -11,6 +11,7 @@ A cylinder is solid: a disc of its radius between its base and top altitudes, bo
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -218,6 +219,13 @@ def segments_solid_depth(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> FloatA
         z = z0 + t * sz
         return np.asarray(np.minimum(radial, np.minimum(z - cyl.base, cyl.top - z)))
 
+    best = _deepest(depth, lo, hi)
+    return np.where(hit, np.maximum(best, DEPTH_FLOOR), 0.0)
+
+
+def _deepest(depth: Callable[[FloatArray], FloatArray], lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """The greatest ``depth(t)`` found by :data:`DEPTH_STEPS` golden-section steps over t in [lo, hi] (ends
+    included): the maximum of a concave function, elementwise."""
     best = np.maximum(depth(lo), depth(hi))
     left, right = lo, hi
     for _ in range(DEPTH_STEPS):
@@ -228,14 +236,14 @@ def segments_solid_depth(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> FloatA
         keep_left = d1 >= d2
         right = np.where(keep_left, m2, right)
         left = np.where(keep_left, left, m1)
-    return np.where(hit, np.maximum(best, DEPTH_FLOOR), 0.0)
+    return np.asarray(best)
 
 
 # ----------------------------------------------------------------------------------------------
 # points, segments and solid prisms (extruded footprints with holes; pad = horizontal reach beyond the footprint)
 
-#: Point-edge pairs per block of the prism functions (bounds the (points, edges) temporaries to ~32 MB each).
-_PRISM_BLOCK = 1 << 22
+#: Point-edge pairs per block of the prism functions (bounds the (points, edges) temporaries to 8 MB each).
+_PRISM_BLOCK = 1 << 20
 
 
 def _edge_table(pr: Prisms) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, IntArray, BoolArray]:
@@ -267,9 +275,9 @@ def _per_prism(values: NDArray[Any], starts: IntArray, empty: BoolArray, op: np.
     return np.asarray(out)
 
 
-def _blocks(n: int, edges: int) -> range:
-    """Start rows of the blocks of at most :data:`_PRISM_BLOCK` point-edge pairs."""
-    return range(0, n, max(1, _PRISM_BLOCK // max(edges, 1)))
+def _block_rows(edges: int) -> int:
+    """Rows (points or segments) per block of at most :data:`_PRISM_BLOCK` row-edge pairs."""
+    return max(1, _PRISM_BLOCK // max(edges, 1))
 
 
 def footprint_distance(pr: Prisms, x: ArrayLike, y: ArrayLike) -> FloatArray:
@@ -280,7 +288,7 @@ def footprint_distance(pr: Prisms, x: ArrayLike, y: ArrayLike) -> FloatArray:
     fx, fy = bx.reshape(-1, 1), by.reshape(-1, 1)
     x0, y0, x1, y1, starts, empty = _edge_table(pr)
     out = np.empty((fx.shape[0], pr.count))
-    step = _blocks(fx.shape[0], x0.shape[0]).step
+    step = _block_rows(x0.shape[0])
     for lo in range(0, fx.shape[0], step):
         px, py = fx[lo : lo + step], fy[lo : lo + step]
         dist = _per_prism(_point_edge_distance(px, py, x0, y0, x1, y1), starts, empty, np.minimum, np.inf)
@@ -290,25 +298,61 @@ def footprint_distance(pr: Prisms, x: ArrayLike, y: ArrayLike) -> FloatArray:
     return out.reshape(*shape, pr.count)
 
 
+def own_edges(pr: Prisms, which: NDArray[np.integer[Any]]) -> tuple[IntArray, IntArray, IntArray]:
+    """Every edge of prism ``which[h]`` for each h: (owner h, edge index into ``pr.edges()``) per row, grouped by
+    h in order, and where each h's rows start (for ``reduceat``; every prism has at least one edge)."""
+    _, offsets = pr.edges()
+    count = offsets[which + 1] - offsets[which]
+    owner = np.repeat(np.arange(which.shape[0]), count)
+    first = np.cumsum(count) - count
+    return owner, offsets[which][owner] + np.arange(owner.shape[0]) - first[owner], first
+
+
 def _own_footprint_distance(pr: Prisms, which: IntArray, x: FloatArray, y: FloatArray) -> FloatArray:
     """(H,) signed distance from point h to the footprint of prism ``which[h]`` only (pairs of points and own edges)."""
-    table, offsets = pr.edges()
-    count = offsets[which + 1] - offsets[which]
-    pair_point = np.repeat(np.arange(which.shape[0]), count)
-    first = np.cumsum(count) - count
-    pair_edge = offsets[which][pair_point] + np.arange(pair_point.shape[0]) - first[pair_point]
-    x0, y0, x1, y1 = (table[pair_edge, i] for i in range(4))
+    pair_point, pair_edge, first = own_edges(pr, which)
+    x0, y0, x1, y1 = (pr.edges()[0][pair_edge, i] for i in range(4))
     px, py = x[pair_point], y[pair_point]
     dist = np.minimum.reduceat(_point_edge_distance(px, py, x0, y0, x1, y1), first)
     inside = np.add.reduceat(ray_crossings(px, py, x0, y0, x1, y1).astype(np.int64), first) % 2 == 1
     return np.asarray(np.where(inside, -dist, dist))
 
 
+def prisms_covering(pr: Prisms, x: ArrayLike, y: ArrayLike) -> tuple[IntArray, IntArray]:
+    """The pairs (point, prism) where the footprint grown by its pad holds the point horizontally (points
+    flattened, row-major), in order of point then prism.
+
+    Sparse: only the prisms whose grown bbox holds a point are measured, on their own edges (a city's thousands
+    of buildings cost a bbox test each).
+    """
+    bx, by = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    fx, fy = bx.ravel(), by.ravel()
+    b = pr.bounds()
+    lo_x, hi_x, lo_y, hi_y = b[:, 0] - pr.pad, b[:, 2] + pr.pad, b[:, 1] - pr.pad, b[:, 3] + pr.pad
+    points: list[IntArray] = []
+    prisms: list[IntArray] = []
+    step = _block_rows(pr.count)
+    for lo in range(0, fx.shape[0], step):
+        px, py = fx[lo : lo + step, None], fy[lo : lo + step, None]
+        near = (px >= lo_x) & (px <= hi_x) & (py >= lo_y) & (py <= hi_y)
+        pi, pp = np.nonzero(near)
+        if pi.size:
+            keep = _own_footprint_distance(pr, pp, px[pi, 0], py[pi, 0]) <= pr.pad[pp]
+            points.append(pi[keep] + lo)
+            prisms.append(pp[keep])
+    if not points:
+        return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
+    return np.concatenate(points).astype(np.int64), np.concatenate(prisms).astype(np.int64)
+
+
 def inside_prisms(pr: Prisms, x: ArrayLike, y: ArrayLike, z_abs: ArrayLike) -> BoolArray:
     """(..., P) True where a point lies in the closed solid prism p (footprint grown by its pad, base to top)."""
     bx, by, bz = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (x, y, z_abs)))
-    z = bz[..., None]
-    return np.asarray((footprint_distance(pr, bx, by) <= pr.pad) & (z >= pr.base) & (z <= pr.top))
+    out = np.zeros((bx.size, pr.count), dtype=bool)
+    pi, pp = prisms_covering(pr, bx, by)
+    z = bz.ravel()[pi]
+    out[pi, pp] = (z >= pr.base[pp]) & (z <= pr.top[pp])
+    return out.reshape(*bx.shape, pr.count)
 
 
 def first_prism_holding(pr: Prisms, x: float, y: float, z_abs: float) -> int | None:
@@ -367,7 +411,7 @@ def segment_prism_approach(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> tuple[Bo
     owner = np.repeat(np.arange(count), np.diff(offsets))  # the prism of each edge
     in_band = np.empty((a.shape[0], count), dtype=bool)
     d = np.empty((a.shape[0], count))
-    step = _blocks(a.shape[0], x0.shape[0]).step
+    step = _block_rows(x0.shape[0])
     for lo_row in range(0, a.shape[0], step):
         sa, ss = a[lo_row : lo_row + step], s[lo_row : lo_row + step]
         band, lo, hi = _band_interval(sa[:, 2, None], ss[:, 2, None], pr.base, pr.top)
@@ -384,13 +428,55 @@ def segment_prism_approach(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> tuple[Bo
     return in_band.reshape(*shape, count), d.reshape(*shape, count)
 
 
+def _segment_prism_hits(pr: Prisms, a: FloatArray, s: FloatArray) -> tuple[IntArray, IntArray]:
+    """The pairs (segment, prism) where the segment a + t·s ((N, 3) each) meets the solid, in order: the test of
+    :func:`segment_prism_approach` (the same arithmetic) on the pairs whose bboxes and bands overlap only."""
+    b = pr.bounds()
+    x0, y0, z0 = a[:, 0], a[:, 1], a[:, 2]
+    x1, y1, z1 = x0 + s[:, 0], y0 + s[:, 1], z0 + s[:, 2]
+    rows_list: list[IntArray] = []
+    cols_list: list[IntArray] = []
+    step = _block_rows(pr.count)
+    for lo in range(0, a.shape[0], step):
+        sl = slice(lo, lo + step)
+        xlo, xhi = np.minimum(x0[sl], x1[sl])[:, None], np.maximum(x0[sl], x1[sl])[:, None]
+        ylo, yhi = np.minimum(y0[sl], y1[sl])[:, None], np.maximum(y0[sl], y1[sl])[:, None]
+        zlo, zhi = np.minimum(z0[sl], z1[sl])[:, None], np.maximum(z0[sl], z1[sl])[:, None]
+        far = (b[:, 0] - xhi > pr.pad) | (xlo - b[:, 2] > pr.pad) | (b[:, 1] - yhi > pr.pad) | (ylo - b[:, 3] > pr.pad)
+        r, c = np.nonzero(~far & (zhi >= pr.base) & (zlo <= pr.top))
+        rows_list.append(r + lo)
+        cols_list.append(c)
+    rows = np.concatenate(rows_list).astype(np.int64) if rows_list else np.empty(0, dtype=np.int64)
+    cols = np.concatenate(cols_list).astype(np.int64) if cols_list else np.empty(0, dtype=np.int64)
+    if rows.size == 0:
+        return rows, cols
+    band, lo_t, hi_t = _band_interval(z0[rows], s[rows, 2], pr.base[cols], pr.top[cols])
+    rows, cols, lo_t, hi_t = rows[band], cols[band], lo_t[band], hi_t[band]
+    if rows.size == 0:
+        return rows, cols
+    ax, ay = x0[rows] + lo_t * s[rows, 0], y0[rows] + lo_t * s[rows, 1]
+    bx, by = x0[rows] + hi_t * s[rows, 0], y0[rows] + hi_t * s[rows, 1]
+    # every pair against its prism's own edges
+    pair, edge, first = own_edges(pr, cols)
+    ex0, ey0, ex1, ey1 = (pr.edges()[0][edge, i] for i in range(4))
+    gaps = _segment_edge_distance(ax[pair], ay[pair], bx[pair], by[pair], ex0, ey0, ex1, ey1)
+    dist = np.minimum.reduceat(gaps, first)
+    inside = np.add.reduceat(ray_crossings(ax[pair], ay[pair], ex0, ey0, ex1, ey1).astype(np.int64), first) % 2 == 1
+    hit = np.where(inside, 0.0, dist) <= pr.pad[cols]
+    return rows[hit], cols[hit]
+
+
 def segments_hit_prisms(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> BoolArray:
-    """(...,) True where the segment p0 -> p1 (absolute, (..., 3) each) meets any of the solid prisms."""
-    a = np.asarray(p0, dtype=np.float64)
-    if pr.count == 0:
-        return np.zeros(np.broadcast_shapes(a.shape, np.shape(p1))[:-1], dtype=bool)
-    in_band, d = segment_prism_approach(pr, p0, p1)
-    return np.asarray((in_band & (d <= pr.pad)).any(axis=-1))
+    """(...,) True where the segment p0 -> p1 (absolute, (..., 3) each) meets any of the solid prisms.
+
+    Sparse: only the prisms whose bbox (grown by the pad) and band overlap the segment's are measured."""
+    a, b = np.broadcast_arrays(np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64))
+    out = np.zeros(a.shape[:-1], dtype=bool)
+    if pr.count == 0 or out.size == 0:
+        return out
+    rows, _ = _segment_prism_hits(pr, a.reshape(-1, 3), (b - a).reshape(-1, 3))
+    out.reshape(-1)[rows] = True
+    return out
 
 
 def segments_prism_depth(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> FloatArray:
@@ -406,11 +492,9 @@ def segments_prism_depth(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> FloatArray
     shape = a.shape[:-1]
     if pr.count == 0:
         return np.zeros((*shape, 0))
-    in_band, d = segment_prism_approach(pr, a, b)
-    hit = (in_band & (d <= pr.pad)).reshape(-1, pr.count)
     a, s = a.reshape(-1, 3), (b - a).reshape(-1, 3)
-    rows, cols = np.nonzero(hit)
-    out = np.zeros(hit.shape)
+    rows, cols = _segment_prism_hits(pr, a, s)
+    out = np.zeros((a.shape[0], pr.count))
     if rows.size == 0:
         return out.reshape(*shape, pr.count)
     x0, y0, z0 = (a[rows, i] for i in range(3))
@@ -423,17 +507,7 @@ def segments_prism_depth(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> FloatArray
         z = z0 + t * sz
         return np.asarray(np.minimum(pad - sd, np.minimum(z - base, top - z)))
 
-    best = np.maximum(depth(lo), depth(hi))
-    left, right = lo, hi
-    for _ in range(DEPTH_STEPS):
-        m1 = right - _GOLDEN * (right - left)
-        m2 = left + _GOLDEN * (right - left)
-        d1, d2 = depth(m1), depth(m2)
-        best = np.maximum(best, np.maximum(d1, d2))
-        keep_left = d1 >= d2
-        right = np.where(keep_left, m2, right)
-        left = np.where(keep_left, left, m1)
-    out[rows, cols] = np.maximum(best, DEPTH_FLOOR)
+    out[rows, cols] = np.maximum(_deepest(depth, lo, hi), DEPTH_FLOOR)
     return out.reshape(*shape, pr.count)
 
 
