@@ -37,6 +37,7 @@ FloatArray = NDArray[np.float64]
 VIEW_HINT = "pip install 'uavplan[view]'"
 SURFACE_CELLS = 150
 CYLINDER_SIDES = 40
+PRISM_COLOUR = "#6b4c9a"
 COLOURS = ("#1f4fd1", "#d1371f", "#1fa34a", "#9b1fd1", "#d18a1f", "#1fb8c9", "#7a7a7a", "#c91f8c")
 #: Set on <body> once plotly has drawn the page: the number of traces (the browser test reads it).
 DRAWN_ATTRIBUTE = "data-uavplan-traces"
@@ -133,6 +134,28 @@ def _prism_mesh(scenario: Scenario) -> tuple[FloatArray, NDArray[np.int64], list
     return np.vstack(verts), np.vstack(tris).astype(np.int64), text
 
 
+def _mesh_trace(
+    v: FloatArray, tri: NDArray[np.int64], text: list[str], colour: str, opacity: float, name: str
+) -> dict[str, Any]:
+    """A plotly mesh3d trace of vertices, triangles and per-vertex hover text."""
+    return {
+        "type": "mesh3d",
+        "x": v[:, 0],
+        "y": v[:, 1],
+        "z": v[:, 2],
+        "i": tri[:, 0],
+        "j": tri[:, 1],
+        "k": tri[:, 2],
+        "color": colour,
+        "opacity": opacity,
+        "name": name,
+        "showlegend": True,
+        "text": text,
+        "hovertemplate": "%{text}<extra></extra>",
+        "flatshading": True,
+    }
+
+
 def _hover(scenario: Scenario, pts: FloatArray) -> FloatArray:
     """(n, 3) per point: height above ground, clearance to the nearest cylinder (R), to its R + D shell."""
     terrain = scenario.terrain
@@ -180,45 +203,9 @@ def figure_spec(scenario: Scenario, curves: Sequence[Curve], title: str = "") ->
                 )
             )
         for extra, colour, opacity, name in shells:
-            v, tri, text = _cylinder_mesh(scenario, extra)
-            traces.append(
-                {
-                    "type": "mesh3d",
-                    "x": v[:, 0],
-                    "y": v[:, 1],
-                    "z": v[:, 2],
-                    "i": tri[:, 0],
-                    "j": tri[:, 1],
-                    "k": tri[:, 2],
-                    "color": colour,
-                    "opacity": opacity,
-                    "name": name,
-                    "showlegend": True,
-                    "text": text,
-                    "hovertemplate": "%{text}<extra></extra>",
-                    "flatshading": True,
-                }
-            )
+            traces.append(_mesh_trace(*_cylinder_mesh(scenario, extra), colour, opacity, name))
     if scenario.prisms.count:
-        v, tri, text = _prism_mesh(scenario)
-        traces.append(
-            {
-                "type": "mesh3d",
-                "x": v[:, 0],
-                "y": v[:, 1],
-                "z": v[:, 2],
-                "i": tri[:, 0],
-                "j": tri[:, 1],
-                "k": tri[:, 2],
-                "color": "#6b4c9a",
-                "opacity": 0.6,
-                "name": "prisms (zones, buildings)",
-                "showlegend": True,
-                "text": text,
-                "hovertemplate": "%{text}<extra></extra>",
-                "flatshading": True,
-            }
-        )
+        traces.append(_mesh_trace(*_prism_mesh(scenario), PRISM_COLOUR, 0.6, "prisms (zones, buildings)"))
     ground = scenario.terrain.height_at(
         np.array([scenario.start[0], scenario.goal[0]]), np.array([scenario.start[1], scenario.goal[1]])
     )

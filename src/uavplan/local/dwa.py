@@ -131,6 +131,19 @@ def _proximity(clearance: FloatArray, influence: float) -> FloatArray:
     return np.square(np.clip(1.0 - clearance / influence, 0.0, None))
 
 
+def _solid_violations(
+    gaps: tuple[FloatArray, FloatArray], gaps_now: tuple[FloatArray, FloatArray], inflate: float
+) -> tuple[FloatArray, float, FloatArray]:
+    """From the sideways and vertical gaps to static solids (cylinders or prisms) of the rollout points (S, K, C)
+    and of the current position (C,): each sample's worst violation of the ``inflate`` distance, the current one,
+    and each sample's clearance to each solid over its rollout (S, C)."""
+    side, vertical = gaps
+    fam = np.minimum(inflate - side, inflate - vertical).max(axis=(1, 2))
+    side0, vertical0 = gaps_now
+    worst = float(np.minimum(inflate - side0, inflate - vertical0).max())
+    return fam, worst, np.hypot(np.maximum(side, 0.0), np.maximum(vertical, 0.0)).min(axis=1)
+
+
 class DwaPlanner:
     """The local planner: holds the scene, the global path and the progress along it."""
 
@@ -302,23 +315,19 @@ class DwaPlanner:
             near = np.hypot(cyl.cx - p[0], cyl.cy - p[1]) - cyl.radius <= self._reach + prm.static_influence
             cyl = cyl.subset(near)
         if cyl.count:
-            radial, vertical = cylinder_gaps(pts, cyl)  # (S, K, C)
-            infl = self._inflate
-            fams.append(np.minimum(infl - radial, infl - vertical).max(axis=(1, 2)))
-            r0, v0 = cylinder_gaps(p, cyl)
-            now.append(float(np.minimum(infl - r0, infl - v0).max()))
-            extra["cyl_clear"] = np.hypot(np.maximum(radial, 0.0), np.maximum(vertical, 0.0)).min(axis=1)  # (S, C)
+            fam, worst, clear = _solid_violations(cylinder_gaps(pts, cyl), cylinder_gaps(p, cyl), self._inflate)
+            fams.append(fam)
+            now.append(worst)
+            extra["cyl_clear"] = clear  # (S, C)
         prisms = self._prisms
         if prisms.count:
             near = footprint_distance(prisms, p[0], p[1]) - prisms.pad <= self._reach + prm.static_influence
             prisms = prisms.subset(near) if not near.all() else prisms
         if prisms.count:
-            horizontal, vertical = prism_gaps(pts, prisms)  # (S, K, P)
-            infl = self._inflate
-            fams.append(np.minimum(infl - horizontal, infl - vertical).max(axis=(1, 2)))
-            h0, v0 = prism_gaps(p, prisms)
-            now.append(float(np.minimum(infl - h0, infl - v0).max()))
-            clear = np.hypot(np.maximum(horizontal, 0.0), np.maximum(vertical, 0.0)).min(axis=1)  # (S, P)
+            fam, worst, clear = _solid_violations(prism_gaps(pts, prisms), prism_gaps(p, prisms), self._inflate)
+            fams.append(fam)
+            now.append(worst)
+            # The proximity cost sums over cylinders and prisms alike: (S, C + P).
             extra["cyl_clear"] = np.concatenate([extra["cyl_clear"], clear], axis=1) if "cyl_clear" in extra else clear
         if not mission:
             return fams, now, extra
