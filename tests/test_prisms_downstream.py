@@ -371,7 +371,11 @@ def test_validity_scalar_and_batch_tests_agree_with_prisms() -> None:
     model = ValidityModel.of(sc)
     rng = np.random.default_rng(4)
     n = 300
-    xy = rng.uniform([1.0, 1.0], [400.0, 340.0], size=(2 * n, 2))
+    # Half anywhere on the map, half around the prisms (their bounding boxes grown by 10), so that many states
+    # and motions lie near a footprint's edge.
+    near = [rng.uniform(b[:2] - 10.0, b[2:] + 10.0, size=(n // 2, 2)) for b in sc.prisms.bounds()]
+    xy = np.vstack([rng.uniform([1.0, 1.0], [400.0, 340.0], size=(n, 2)), *near])
+    xy = xy[rng.permutation(xy.shape[0])]
     z = sc.terrain.height_at(xy[:, 0], xy[:, 1]) + rng.uniform(80.0, 220.0, 2 * n)
     pts = np.column_stack([xy, z])
     states = model.states_valid(pts)
@@ -380,7 +384,7 @@ def test_validity_scalar_and_batch_tests_agree_with_prisms() -> None:
     batch = model.segments_valid(a, b)
     assert np.array_equal(batch, model.motions_valid(a, b))
     assert np.array_equal(batch, [model.motion_valid(*p, *q) for p, q in zip(a, b, strict=True)])
-    assert (~batch).sum() > 0 and batch.sum() > 0
+    assert (~batch).sum() > 0 and batch.sum() > 0 and (~states).sum() > 20
 
 
 def test_ompl_plans_around_the_wall() -> None:

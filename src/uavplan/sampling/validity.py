@@ -18,7 +18,7 @@ them with :mod:`uavplan.geometry` and :class:`~uavplan.world.terrain.Terrain`:
   along-segment limits (ground clearance, maximum altitude) are checked, which is the cost's rule.
 
 The batch functions (numpy, on geometry.py) are the reference; the scalar kernels (numba, on the
-cost kernel's functions) answer one planner callback at a time, which is what OMPL asks for.
+cost kernel's functions and ``_prism_numba``'s) answer one planner callback at a time, which is what OMPL asks for.
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from .. import _cost_numba, geometry
-from ..cost import _Model
+from .. import _cost_numba, _prism_numba, geometry
+from ..cost import _Model, _prism_rows
 from ..geometry import Cylinders, Prisms
 from ..scenario import Scenario
 from ..world.terrain import Terrain
@@ -153,49 +153,39 @@ class ValidityModel:
         return t.elevation, env_hi, env_lo, solids, consts
 
     @functools.cached_property
+    def _prism_args(self) -> tuple[FloatArray, NDArray[np.int64], FloatArray]:
+        """(rows (P, 8), offsets (P + 1,), edges (E, 4)): the prisms in the layout of ``_prism_numba``."""
+        table, offsets = self.prisms.edges()
+        return _prism_rows(self.prisms, self.prisms.pad), offsets, np.ascontiguousarray(table.reshape(-1, 4))
+
+    @functools.cached_property
     def state_valid(self) -> Callable[[float, float, float], bool]:
         """``state_valid(x, y, z)``: validity of one absolute state (numba kernel, same rule as :meth:`states_valid`).
 
         A compiled function with the model's arrays bound, so that a planner's callback pays one call.
         """
         elev, _, _, solids, consts = self._kernel_args
-        kernel = functools.partial(_state_ok, elev, solids, consts)
         if not self.prisms.count:
-            return kernel
-        prisms = self.prisms
-
-        def with_prisms(x: float, y: float, z: float) -> bool:
-            # The prisms by the numpy reference after the compiled test (no prism kernel of this module yet).
-            return bool(kernel(x, y, z)) and not bool(geometry.inside_prisms(prisms, x, y, z).any())
-
-        return with_prisms
+            return functools.partial(_state_ok, elev, solids, consts)
+        return functools.partial(_state_ok_prisms, elev, solids, consts, *self._prism_args)
 
     @functools.cached_property
     def motion_valid(self) -> Callable[[float, float, float, float, float, float], bool]:
         """``motion_valid(ax, ay, az, bx, by, bz)``: validity of one straight motion, both ends included (numba
         kernel, as :meth:`segments_valid`; bound like :attr:`state_valid`)."""
-        kernel = functools.partial(_motion_ok, *self._kernel_args)
         if not self.prisms.count:
-            return kernel
-        prisms = self.prisms
-
-        def with_prisms(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> bool:
-            if not kernel(ax, ay, az, bx, by, bz):
-                return False
-            # A segment clear of the prisms has both its ends outside them too.
-            return not bool(geometry.segments_hit_prisms(prisms, np.array([ax, ay, az]), np.array([bx, by, bz])))
-
-        return with_prisms
+            return functools.partial(_motion_ok, *self._kernel_args)
+        return functools.partial(_motion_ok_prisms, *self._kernel_args, *self._prism_args)
 
     def motions_valid(self, a: FloatArray, b: FloatArray) -> BoolArray:
         """(m,) :attr:`motion_valid` for many motions, ends included (one compiled loop)."""
         a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
         out = np.empty(a.shape[0], dtype=np.bool_)
-        _motions_ok(*self._kernel_args, a, b, out)
-        if self.prisms.count and out.any():
-            idx = np.flatnonzero(out)
-            out[idx] = ~geometry.segments_hit_prisms(self.prisms, a[idx], b[idx])
+        if self.prisms.count:
+            _motions_ok_prisms(*self._kernel_args, *self._prism_args, a, b, out)
+        else:
+            _motions_ok(*self._kernel_args, a, b, out)
         return out
 
 
@@ -247,3 +237,44 @@ def _motion_ok(elev, env_hi, env_lo, solids, consts, ax, ay, az, bx, by, bz):  #
 def _motions_ok(elev, env_hi, env_lo, solids, consts, a, b, out):  # pragma: no cover - numba
     for i in range(a.shape[0]):
         out[i] = _motion_ok(elev, env_hi, env_lo, solids, consts, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2])
+
+
+@njit(cache=True)
+def _state_ok_prisms(elev, solids, consts, rows, offsets, edges, x, y, z):  # pragma: no cover - numba
+    """``_state_ok`` and outside every prism (a zero-length segment meets a solid exactly when it is inside)."""
+    if not _state_ok(elev, solids, consts, x, y, z):
+        return False
+    return not _prism_numba.hits_prisms(rows, offsets, edges, x, y, z, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True)
+def _motion_ok_prisms(
+    elev, env_hi, env_lo, solids, consts, rows, offsets, edges, ax, ay, az, bx, by, bz
+):  # pragma: no cover - numba
+    """``_motion_ok`` and clear of every prism (a segment clear of a solid has both its ends outside it)."""
+    if _prism_numba.hits_prisms(rows, offsets, edges, ax, ay, az, bx - ax, by - ay, bz - az):
+        return False
+    return _motion_ok(elev, env_hi, env_lo, solids, consts, ax, ay, az, bx, by, bz)
+
+
+@njit(cache=True)
+def _motions_ok_prisms(
+    elev, env_hi, env_lo, solids, consts, rows, offsets, edges, a, b, out
+):  # pragma: no cover - numba
+    for i in range(a.shape[0]):
+        out[i] = _motion_ok_prisms(
+            elev,
+            env_hi,
+            env_lo,
+            solids,
+            consts,
+            rows,
+            offsets,
+            edges,
+            a[i, 0],
+            a[i, 1],
+            a[i, 2],
+            b[i, 0],
+            b[i, 1],
+            b[i, 2],
+        )
