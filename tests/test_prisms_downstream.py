@@ -573,3 +573,45 @@ def test_e2e_kml_polygons_keep_holes_and_limits(e2e_result: Path, tmp_path: Path
     data = {d.get("name"): d.findtext(f"{k}value") for d in block.iter(f"{k}Data")}
     assert float(data["lower_limit"] or "nan") == zone.base_amsl and data["reference"] == "AMSL"
     assert float(data["upper_limit"] or "nan") == zone.top_amsl
+
+
+# ----------------------------------------------------------------------------------------------
+# the block-wise prism checks equal the whole tables
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_blockwise_nearest_and_hits_equal_the_whole_table(seed: int) -> None:
+    from uavplan import trajectory
+    from uavplan.geometry import segments_hit_prisms
+    from uavplan.trajectory import nearest_obstacle, obstacle_clearance
+
+    rng = np.random.default_rng(seed)
+    sc = default_scenario()
+    count = 80
+    corners = rng.uniform([5.0, 5.0], [380.0, 320.0], size=(count, 2))
+    size = rng.uniform(1.0, 12.0, size=(count, 2))
+    squares = [
+        [np.array([c, c + s * (1.0, 0.0), c + s, c + s * (0.0, 1.0)])] for c, s in zip(corners, size, strict=True)
+    ]
+    base = rng.uniform(0.0, 250.0, count)
+    prisms = Prisms.from_footprints(squares, base, rng.uniform(5.0, 200.0, count), pad=rng.uniform(0.0, 3.0, count))
+    sc = replace(sc, prisms=prisms, safety=replace(sc.safety, obstacle_margin=0.0))
+    # A random walk of 1000 samples (four blocks), absolute altitudes through the prisms' bands.
+    steps = rng.normal(0.0, 1.0, size=(1000, 3)) * (1.0, 1.0, 0.5)
+    pts = np.cumsum(steps, axis=0) + np.array([200.0, 170.0, 150.0])
+    table = obstacle_clearance(sc, pts)
+    per_point, least, nearest = nearest_obstacle(sc, pts)
+    assert np.array_equal(per_point, table.min(axis=1))
+    assert least == float(table.min()) and nearest == int(np.argmin(table.min(axis=0)))
+    # Lines across the map, 700 samples each (three blocks), some through prisms and some clear of them.
+    verdicts = []
+    for _ in range(8):
+        a, b = rng.uniform([1.0, 1.0, 100.0], [400.0, 340.0, 300.0], size=(2, 3))
+        line = a + np.linspace(0.0, 1.0, 700)[:, None] * (b - a)
+        whole = bool(segments_hit_prisms(sc.keep_out_prisms(), line[:-1], line[1:]).any())
+        assert trajectory._segments_hit(sc.keep_out_prisms(), line) == whole
+        verdicts.append(whole)
+    assert any(verdicts) and not all(verdicts)
+    # Far from every prism (a point alone, then a short line): the reach grows until the nearest is found.
+    lone = np.array([[395.0, 335.0, 500.0]])
+    assert nearest_obstacle(sc, lone)[1] == float(obstacle_clearance(sc, lone).min())

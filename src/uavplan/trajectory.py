@@ -170,6 +170,92 @@ def obstacle_name(scenario: Scenario, k: int) -> str:
     return f"obstacle {k}" if k < count else scenario.prisms.names[k - count]
 
 
+#: Samples per block of the prism checks: each block is tested against the prisms near its bounding box only.
+_PRISM_BLOCK = 256
+
+
+def _footprint_boxes(pr: geometry.Prisms) -> FloatArray:
+    """(P, 4) footprint bounding boxes (xmin, ymin, xmax, ymax) from the cached edge table."""
+    table, offsets = pr.edges()
+    starts = offsets[:-1]
+    lo = [np.minimum.reduceat(table[:, c], starts) for c in (0, 1)]
+    hi = [np.maximum.reduceat(table[:, c], starts) for c in (0, 1)]
+    return np.stack([*lo, *hi], axis=1)
+
+
+def _near(pr: geometry.Prisms, boxes: FloatArray, block: FloatArray, reach: float) -> NDArray[np.intp]:
+    """The prisms whose solid's box (footprint box grown by the pad, base to top) is within ``reach`` of the box
+    of the block's points: any other solid is farther than ``reach`` from each of them."""
+    lo, hi = block.min(axis=0), block.max(axis=0)
+    pad = pr.pad[:, None]
+    gap_xy = np.maximum(np.maximum(boxes[:, :2] - pad - hi[:2], lo[:2] - boxes[:, 2:] - pad), 0.0)
+    gap_z = np.maximum(np.maximum(pr.base - hi[2], lo[2] - pr.top), 0.0)
+    return np.flatnonzero(np.sqrt(gap_xy[:, 0] ** 2 + gap_xy[:, 1] ** 2 + gap_z**2) <= reach)
+
+
+def _prism_nearest(pr: geometry.Prisms, pts: FloatArray, reach: float) -> tuple[FloatArray, float, int]:
+    """Each point's least clearance to the prisms' solids, the least of all and the prism it is to (-1: none).
+
+    Exact: block by block, the prisms within ``reach`` of the block are scored, and ``reach`` grows to the
+    largest least clearance found until no prism outside it could be nearer.
+    """
+    boxes = _footprint_boxes(pr)
+    per_point = np.full(pts.shape[0], np.inf)
+    best, best_prism = math.inf, -1
+    for start in range(0, pts.shape[0], _PRISM_BLOCK):
+        block = pts[start : start + _PRISM_BLOCK]
+        grow = reach
+        while True:
+            idx = _near(pr, boxes, block, grow)
+            if idx.size == 0:
+                grow = max(grow * 4.0, 1.0)
+                continue
+            clear = geometry.prism_clearance(block, pr if idx.size == pr.count else pr.subset(idx))
+            least = clear.min(axis=1)
+            if float(least.max()) <= grow or idx.size == pr.count:
+                break
+            grow = float(least.max())  # the prisms within it include every one nearer than some point's least
+        per_point[start : start + block.shape[0]] = least
+        flat = int(np.argmin(clear))
+        value = float(clear.flat[flat])
+        if value < best:
+            best, best_prism = value, int(idx[flat % idx.size])
+    return per_point, best, best_prism
+
+
+def _segments_hit(pr: geometry.Prisms, pts: FloatArray) -> bool:
+    """Whether a polyline's pieces (absolute (M, 3); one point: the point) meet any of the solid prisms, block by
+    block against the prisms near each block."""
+    if pts.shape[0] == 1:
+        pts = np.vstack([pts, pts])
+    boxes = _footprint_boxes(pr)
+    for start in range(0, pts.shape[0] - 1, _PRISM_BLOCK):
+        block = pts[start : start + _PRISM_BLOCK + 1]  # its last point starts the next block
+        idx = _near(pr, boxes, block, 0.0)
+        if idx.size and geometry.segments_hit_prisms(pr.subset(idx), block[:-1], block[1:]).any():
+            return True
+    return False
+
+
+def nearest_obstacle(scenario: Scenario, pts: FloatArray) -> tuple[FloatArray, float, int | None]:
+    """Each point's least clearance to the obstacle solids (cylinders of radius R, prisms' footprints), the least
+    of all and the column of :func:`obstacle_clearance` it is to (None: no obstacle); without the (M, K + P) table."""
+    cyl = geometry.cylinder_clearance(pts, scenario.obstacles)
+    if cyl.shape[1]:
+        per_obstacle = cyl.min(axis=0)
+        k = int(np.argmin(per_obstacle))
+        per_point, least, nearest = cyl.min(axis=1), float(per_obstacle[k]), k
+    else:
+        per_point, least, nearest = np.full(pts.shape[0], np.inf), math.inf, None
+    if scenario.prisms.count:
+        c = scenario.cost
+        per_prism, prism_least, p = _prism_nearest(scenario.prisms, pts, c.uav_size + c.danger_distance)
+        per_point = np.minimum(per_point, per_prism)
+        if prism_least < least or nearest is None:  # ties go to the cylinder, the earlier column
+            least, nearest = prism_least, scenario.obstacles.count + p
+    return per_point, least, nearest
+
+
 def _curve_hits(scenario: Scenario, pts: FloatArray) -> tuple[bool, bool]:
     """Whether a dense curve meets the collision solids (R + D) and the keep-out solids (margin included).
 
@@ -180,9 +266,8 @@ def _curve_hits(scenario: Scenario, pts: FloatArray) -> tuple[bool, bool]:
     collides = bool(geometry.inside_cylinders(scenario.keep_out_paper(), x, y, z).any())
     violates = bool(geometry.inside_cylinders(scenario.keep_out(), x, y, z).any())
     if scenario.prisms.count:
-        a, b = (pts[:-1], pts[1:]) if pts.shape[0] > 1 else (pts, pts)
-        collides = collides or bool(geometry.segments_hit_prisms(scenario.keep_out_prisms_paper(), a, b).any())
-        violates = violates or bool(geometry.segments_hit_prisms(scenario.keep_out_prisms(), a, b).any())
+        collides = collides or _segments_hit(scenario.keep_out_prisms_paper(), pts)
+        violates = violates or _segments_hit(scenario.keep_out_prisms(), pts)
     return collides, violates
 
 
@@ -197,16 +282,12 @@ def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
     above = geometry.above_ground(terrain, pts)
     low, high = geometry.polyline_ground_profile(terrain, pts)
     zmin, zmax = scenario.altitude
-    clear = obstacle_clearance(scenario, pts)
+    _, min_clear, nearest = nearest_obstacle(scenario, pts)
     safety = scenario.safety
-    if clear.shape[1]:
-        per_obstacle = clear.min(axis=0)
-        k = int(np.argmin(per_obstacle))
-        min_clear = float(per_obstacle[k])
-        nearest: int | None = k
+    if nearest is not None:
         collides, violates = _curve_hits(scenario, pts)
     else:
-        min_clear, nearest, collides, violates = math.inf, None, False, False
+        collides, violates = False, False
     below = (safety.ground_clearance is not None and low < safety.ground_clearance - _SLACK) or (
         safety.max_altitude is not None and high > safety.max_altitude + _SLACK
     )

@@ -30,7 +30,7 @@ from .errors import ExportError
 from .files import write_text_atomic
 from .prism_mesh import MAX_TRIANGULATED, face_outline, triangulate
 from .scenario import Scenario, prisms_to_list
-from .trajectory import obstacle_clearance
+from .trajectory import nearest_obstacle
 from .world.georef import elevation_sha256
 
 FloatArray = NDArray[np.float64]
@@ -161,8 +161,9 @@ def _hover(scenario: Scenario, pts: FloatArray) -> FloatArray:
     terrain = scenario.terrain
     x, y = terrain.clamp(pts[:, 0], pts[:, 1])
     above = pts[:, 2] - terrain.height_at(x, y, check=False)
-    clear = obstacle_clearance(scenario, pts)
-    nearest = clear.min(axis=1) if clear.shape[1] else np.full(pts.shape[0], np.nan)
+    nearest, _, which = nearest_obstacle(scenario, pts)
+    if which is None:
+        nearest = np.full(pts.shape[0], np.nan)
     return np.stack([above, nearest, nearest - scenario.cost.uav_size], axis=1)
 
 
