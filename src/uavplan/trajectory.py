@@ -16,6 +16,7 @@ polyline itself, with a warning naming each corner and the limit it breaks.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -223,18 +224,26 @@ def _prism_nearest(pr: geometry.Prisms, pts: FloatArray, reach: float) -> tuple[
     return per_point, best, best_prism
 
 
-def _segments_hit(pr: geometry.Prisms, pts: FloatArray) -> bool:
-    """Whether a polyline's pieces (absolute (M, 3); one point: the point) meet any of the solid prisms, block by
-    block against the prisms near each block."""
+def polyline_blocks(
+    pr: geometry.Prisms, pts: FloatArray, reach: float = 0.0
+) -> Iterator[tuple[FloatArray, NDArray[np.intp]]]:
+    """A polyline (M, 3; one point: the point) in blocks of :data:`_PRISM_BLOCK` pieces (each block's last point
+    starts the next), each with the prisms whose solid's box is within ``reach`` of the block's box: no piece of
+    the block comes nearer than ``reach`` to any other prism."""
     if pts.shape[0] == 1:
         pts = np.vstack([pts, pts])
     boxes = _footprint_boxes(pr)
     for start in range(0, pts.shape[0] - 1, _PRISM_BLOCK):
-        block = pts[start : start + _PRISM_BLOCK + 1]  # its last point starts the next block
-        idx = _near(pr, boxes, block, 0.0)
-        if idx.size and geometry.segments_hit_prisms(pr.subset(idx), block[:-1], block[1:]).any():
-            return True
-    return False
+        block = pts[start : start + _PRISM_BLOCK + 1]
+        yield block, _near(pr, boxes, block, reach)
+
+
+def _segments_hit(pr: geometry.Prisms, pts: FloatArray) -> bool:
+    """Whether a polyline's pieces (absolute (M, 3)) meet any of the solid prisms, block by block."""
+    return any(
+        idx.size and bool(geometry.segments_hit_prisms(pr.subset(idx), block[:-1], block[1:]).any())
+        for block, idx in polyline_blocks(pr, pts)
+    )
 
 
 def nearest_obstacle(scenario: Scenario, pts: FloatArray) -> tuple[FloatArray, float, int | None]:

@@ -20,7 +20,14 @@ from .. import geometry
 from ..errors import ExportError
 from ..prism_mesh import oriented_rings
 from ..resultfile import PlanFile
-from ..trajectory import CurveSafety, compare_safety, curve_safety, densify_polyline, drop_repeated_points
+from ..trajectory import (
+    CurveSafety,
+    compare_safety,
+    curve_safety,
+    densify_polyline,
+    drop_repeated_points,
+    polyline_blocks,
+)
 from ..vehicle import Vehicle
 from ..world.georef import Georef, pymap3d_module
 
@@ -213,14 +220,17 @@ def _prism_zones(plan: PlanFile, georef: Georef, legs: FloatArray) -> list[Prism
     pr = sc.prisms
     if not pr.count:
         return []
-    reach = pr.pad + sc.cost.uav_size + sc.safety.obstacle_margin
+    reach = sc.cost.uav_size + sc.safety.obstacle_margin
     # The horizontal distance from each leg to each footprint: the legs and the prisms laid flat at altitude 0,
-    # so that every leg is in every prism's band (exact between the samples, unlike a test at the samples).
+    # so that every leg is in every prism's band (exact between the samples, unlike a test at the samples);
+    # block by block, against the prisms within the reach of each block.
     flat = replace(pr, base=np.zeros(pr.count), height=np.zeros(pr.count))
-    ground_level = np.column_stack([legs[:, :2], np.zeros(legs.shape[0])])
-    a, b = (ground_level[:-1], ground_level[1:]) if legs.shape[0] > 1 else (ground_level, ground_level)
-    _, distance = geometry.segment_prism_approach(flat, a, b)
-    over = np.asarray((distance <= reach).any(axis=0))
+    over = np.zeros(pr.count, dtype=bool)
+    for block, idx in polyline_blocks(flat, np.column_stack([legs[:, :2], np.zeros(legs.shape[0])]), reach):
+        if idx.size:
+            near = flat.subset(idx)
+            _, distance = geometry.segment_prism_approach(near, block[:-1], block[1:])
+            over[idx] |= (distance <= near.pad + reach).any(axis=0)
     zones = []
     for p in range(pr.count):
         rings = []
