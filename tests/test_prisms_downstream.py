@@ -615,3 +615,17 @@ def test_blockwise_nearest_and_hits_equal_the_whole_table(seed: int) -> None:
     # Far from every prism (a point alone, then a short line): the reach grows until the nearest is found.
     lone = np.array([[395.0, 335.0, 500.0]])
     assert nearest_obstacle(sc, lone)[1] == float(obstacle_clearance(sc, lone).min())
+
+
+def test_view_refuses_plans_of_other_prisms(result_json: Path, tmp_path: Path) -> None:
+    pytest.importorskip("plotly")
+    from uavplan.errors import ExportError
+    from uavplan.view import write_view_files
+
+    doc = json.loads(result_json.read_text(encoding="utf-8"))
+    doc["scenario"]["prisms"][1]["height"] = 151.0
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps(doc), encoding="utf-8")
+    with pytest.raises(ExportError, match="obstacle set"):
+        write_view_files([result_json, other], tmp_path / "both.html")
+    assert write_view_files([result_json, result_json], tmp_path / "same.html").is_file()
