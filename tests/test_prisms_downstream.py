@@ -166,27 +166,27 @@ def _shoelace(ring: np.ndarray) -> float:
 
 
 def test_top_view_fills_footprints_with_their_holes_open() -> None:
+    from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.figure import Figure
-    from matplotlib.patches import Polygon
 
     from uavplan.plotting import draw_prisms_top
 
     ax = Figure().subplots()
     draw_prisms_top(ax, wall_prisms())
-    faces = [a for a in ax.get_children() if isinstance(a, Polygon)]
-    assert len(faces) == 2
-    l_face = faces[1].get_path()
+    (fills,) = [a for a in ax.get_children() if isinstance(a, PolyCollection)]
+    wall, l_face = fills.get_paths()
     assert l_face.contains_point((350.0, 55.0)) and l_face.contains_point((315.0, 100.0))  # both arms
     assert not l_face.contains_point((312.5, 52.5)) and not l_face.contains_point((350.0, 100.0))  # yard, notch
-    assert faces[0].get_path().contains_point(tuple(_MID))
-    assert len(ax.lines) == 1 + 2  # one outline per ring
+    assert wall.contains_point(tuple(_MID))
+    (outlines,) = [a for a in ax.get_children() if isinstance(a, LineCollection)]
+    assert len(outlines.get_segments()) == 1 + 2  # one outline per ring
     assert sorted(t.get_text() for t in ax.texts) == ["1000", "150.5"]
 
 
 def test_3d_view_draws_walls_and_lids() -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     from uavplan.plotting import draw_prisms_3d
 
@@ -194,9 +194,10 @@ def test_3d_view_draws_walls_and_lids() -> None:
     ax = fig.add_subplot(projection="3d")
     draw_prisms_3d(ax, wall_prisms())
     FigureCanvasAgg(fig).draw()  # the polygons are projected when drawn
-    polys = [c for c in ax.collections if isinstance(c, Poly3DCollection)]
-    assert [len(c.get_paths()) for c in polys] == [4, 1, 10, 1]  # walls, lid; 6 + 4 walls, lid (holes bridged)
-    assert len(ax.lines) == 3
+    (faces,) = [c for c in ax.collections if isinstance(c, Poly3DCollection)]
+    assert len(faces.get_paths()) == 4 + 1 + 10 + 1  # the wall's 4 walls and lid, the block's 6 + 4 and lid
+    (rims,) = [c for c in ax.collections if isinstance(c, Line3DCollection)]
+    assert len(rims.get_segments()) == 3
 
 
 def _pixels(path: Path) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import struct
 import zlib
@@ -14,12 +15,12 @@ matplotlib.use("Agg")
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import QuadMesh
+from matplotlib.collections import LineCollection, PolyCollection, QuadMesh
 from matplotlib.colors import LightSource
 from matplotlib.figure import Figure  # not pyplot: the figures are only saved, and pyplot takes long to import
-from matplotlib.patches import Circle, Polygon
+from matplotlib.patches import Circle
 from mpl_toolkits.mplot3d import proj3d
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from numpy.typing import NDArray
 
 from . import geometry
@@ -139,20 +140,26 @@ def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
 def draw_prisms_3d(
     ax: Any, prisms: Prisms, colour: str = OBSTACLE_COLOUR, alpha: float = 0.55, zorder: int = 2
 ) -> None:
-    """The prisms extruded from their base to their top: shaded walls, the top face (holes open) and its rims."""
+    """The prisms extruded from their base to their top: shaded walls, the top face (holes open) and its rims.
+
+    One collection of faces and one of rims for all prisms (a city's buildings are thousands of artists
+    otherwise), so mplot3d also depth-sorts the faces of neighbouring prisms against each other.
+    """
+    if not prisms.count:
+        return
+    faces: list[FloatArray] = []
+    rims: list[FloatArray] = []
     for p in range(prisms.count):
-        body = Poly3DCollection(
-            walls(prisms, p), facecolors=colour, alpha=alpha, linewidth=0, shade=True, zorder=zorder
-        )
-        ax.add_collection3d(body, autolim=False)
         top = float(prisms.top[p])
+        faces.extend(walls(prisms, p))
         outline = face_outline(prisms, p)
-        face = np.hstack([outline, np.full((outline.shape[0], 1), top)])
-        lid = Poly3DCollection([face], facecolors=colour, alpha=alpha, linewidth=0, shade=True, zorder=zorder)
-        ax.add_collection3d(lid, autolim=False)
+        faces.append(np.hstack([outline, np.full((outline.shape[0], 1), top)]))
         for ring in prisms.rings(p):
             closed = np.vstack([ring, ring[:1]])
-            ax.plot(closed[:, 0], closed[:, 1], np.full(closed.shape[0], top), color=colour, lw=0.8, zorder=zorder)
+            rims.append(np.hstack([closed, np.full((closed.shape[0], 1), top)]))
+    body = Poly3DCollection(faces, facecolors=colour, alpha=alpha, linewidth=0, shade=True, zorder=zorder)
+    ax.add_collection3d(body, autolim=False)
+    ax.add_collection3d(Line3DCollection(rims, colors=colour, linewidths=0.8, zorder=zorder), autolim=False)
 
 
 def obstacles_top(scenario: Scenario) -> float:
@@ -161,26 +168,36 @@ def obstacles_top(scenario: Scenario) -> float:
     return max(tops, default=0.0)
 
 
+#: Prisms labelled with their height in a top view at most (more labels only cover each other).
+MAX_LABELLED = 60
+
+
 def draw_prisms_top(
     ax: Any, prisms: Prisms, colour: str = OBSTACLE_COLOUR, alpha: float = 0.6, label: bool = True, edge: str = "none"
 ) -> None:
-    """The prisms' footprints seen from above: filled (holes open), outlined, each labelled with its height."""
-    for p in range(prisms.count):
-        outline = face_outline(prisms, p)
-        ax.add_artist(Polygon(outline, closed=True, facecolor=colour, alpha=alpha, lw=0))
-        for ring in prisms.rings(p):
-            closed = np.vstack([ring, ring[:1]])
-            ax.plot(
-                closed[:, 0], closed[:, 1], color=colour if edge == "none" else edge, lw=0.9, scalex=False, scaley=False
-            )
-        if label:
-            # At the centroid of the face's largest triangle: inside the footprint even when it is concave.
-            tri = outline[triangulate(outline)]
-            if tri.shape[0]:
-                u, v = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-                area = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
-                cx, cy = tri[int(np.argmax(area))].mean(axis=0)
-                ax.text(cx, cy, f"{prisms.height[p]:g}", ha="center", va="center", fontsize=7, color="w")
+    """The prisms' footprints seen from above: filled (holes open), outlined, each labelled with its height
+    (up to :data:`MAX_LABELLED` prisms); one collection of fills and one of outlines."""
+    if not prisms.count:
+        return
+    outlines = [face_outline(prisms, p) for p in range(prisms.count)]
+    rings = [np.vstack([r, r[:1]]) for p in range(prisms.count) for r in prisms.rings(p)]
+    # add_artist, not add_collection: the limits are the map's, set by the caller.
+    ax.add_artist(PolyCollection(outlines, facecolors=colour, alpha=alpha, linewidths=0))
+    ax.add_artist(LineCollection(rings, colors=colour if edge == "none" else edge, linewidths=0.9))
+    if not label or prisms.count > MAX_LABELLED:
+        return
+    for p, outline in enumerate(outlines):
+        # At the centroid of the face's largest triangle: inside the footprint even when it is concave.
+        tri = outline[triangulate(outline)]
+        if tri.shape[0]:
+            u, v = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+            area = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+            cx, cy = tri[int(np.argmax(area))].mean(axis=0)
+            ax.text(cx, cy, f"{prisms.height[p]:g}", ha="center", va="center", fontsize=7, color="w")
+
+
+#: Point-edge pairs the top view's prism rings may cost; beyond it they are drawn on a coarser grid.
+RING_BUDGET = 5_000_000
 
 
 def _prism_rings_top(ax: Any, scenario: Scenario, gx: FloatArray, gy: FloatArray, threat_ring: bool) -> None:
@@ -193,6 +210,13 @@ def _prism_rings_top(ax: Any, scenario: Scenario, gx: FloatArray, gy: FloatArray
     if not levels or not scenario.prisms.count:
         return
     pr = scenario.prisms
+    edges = pr.edges()[0].shape[0]
+    if gx.size * edges > RING_BUDGET:
+        # The distance field costs cells x edges: a city's buildings get the rings on a coarser grid.
+        cells = int(math.sqrt(RING_BUDGET / edges))
+        if cells < 20:
+            return
+        gx, gy, _ = scenario.terrain.grid(cells)
     gap = (geometry.footprint_distance(pr, gx, gy) - pr.pad).min(axis=-1)
     for level, style, colour, lw in levels:
         ax.contour(gx, gy, gap, levels=[level], colors=colour, linestyles=style, linewidths=lw)
