@@ -175,15 +175,6 @@ def obstacle_name(scenario: Scenario, k: int) -> str:
 _PRISM_BLOCK = 256
 
 
-def _footprint_boxes(pr: geometry.Prisms) -> FloatArray:
-    """(P, 4) footprint bounding boxes (xmin, ymin, xmax, ymax) from the cached edge table."""
-    table, offsets = pr.edges()
-    starts = offsets[:-1]
-    lo = [np.minimum.reduceat(table[:, c], starts) for c in (0, 1)]
-    hi = [np.maximum.reduceat(table[:, c], starts) for c in (0, 1)]
-    return np.stack([*lo, *hi], axis=1)
-
-
 def _near(pr: geometry.Prisms, boxes: FloatArray, block: FloatArray, reach: float) -> NDArray[np.intp]:
     """The prisms whose solid's box (footprint box grown by the pad, base to top) is within ``reach`` of the box
     of the block's points: any other solid is farther than ``reach`` from each of them."""
@@ -200,7 +191,7 @@ def _prism_nearest(pr: geometry.Prisms, pts: FloatArray, reach: float) -> tuple[
     Exact: block by block, the prisms within ``reach`` of the block are scored, and ``reach`` grows to the
     largest least clearance found until no prism outside it could be nearer.
     """
-    boxes = _footprint_boxes(pr)
+    boxes = pr.bounds()
     per_point = np.full(pts.shape[0], np.inf)
     best, best_prism = math.inf, -1
     for start in range(0, pts.shape[0], _PRISM_BLOCK):
@@ -232,7 +223,7 @@ def polyline_blocks(
     the block comes nearer than ``reach`` to any other prism."""
     if pts.shape[0] == 1:
         pts = np.vstack([pts, pts])
-    boxes = _footprint_boxes(pr)
+    boxes = pr.bounds()
     for start in range(0, pts.shape[0] - 1, _PRISM_BLOCK):
         block = pts[start : start + _PRISM_BLOCK + 1]
         yield block, _near(pr, boxes, block, reach)
