@@ -258,7 +258,7 @@ def _straight(sc: Scenario, height: float = 150.0) -> np.ndarray:
 
 
 def test_curve_safety_sees_a_wall_across_the_line() -> None:
-    from uavplan.trajectory import curve_safety, obstacle_clearance, obstacle_name
+    from uavplan.trajectory import curve_safety, obstacle_clearance
 
     sc = wall_scenario()
     pts = _straight(sc)
@@ -266,7 +266,7 @@ def test_curve_safety_sees_a_wall_across_the_line() -> None:
     assert clear.shape == (pts.shape[0], 2)  # no cylinder, two prisms
     safety = curve_safety(sc, pts)
     assert safety.collides and safety.violates_margin
-    assert safety.min_obstacle_clearance < 0 and obstacle_name(sc, safety.nearest_obstacle or 0) == "the wall"
+    assert safety.min_obstacle_clearance < 0 and safety.nearest_obstacle == 0  # column 0: the wall (no cylinder)
     # Without the prisms the same line is clear: the verdict is the prisms'.
     bare = replace(sc, prisms=Prisms.empty())
     assert not curve_safety(bare, pts).collides and obstacle_clearance(bare, pts).shape == (pts.shape[0], 0)

@@ -165,12 +165,6 @@ def obstacle_clearance(scenario: Scenario, pts: FloatArray) -> FloatArray:
     return np.concatenate([cylinders, geometry.prism_clearance(pts, scenario.prisms)], axis=-1)
 
 
-def obstacle_name(scenario: Scenario, k: int) -> str:
-    """The obstacle of column k of :func:`obstacle_clearance`: ``obstacle k`` for a cylinder, a prism's name."""
-    count = scenario.obstacles.count
-    return f"obstacle {k}" if k < count else scenario.prisms.names[k - count]
-
-
 #: Samples per block of the prism checks: each block is tested against the prisms near its bounding box only.
 _PRISM_BLOCK = 256
 
@@ -251,7 +245,7 @@ def nearest_obstacle(scenario: Scenario, pts: FloatArray) -> tuple[FloatArray, f
         c = scenario.cost
         per_prism, prism_least, p = _prism_nearest(scenario.prisms, pts, c.uav_size + c.danger_distance)
         per_point = np.minimum(per_point, per_prism)
-        if prism_least < least or nearest is None:  # ties go to the cylinder, the earlier column
+        if p >= 0 and (prism_least < least or nearest is None):  # ties go to the cylinder, the earlier column
             least, nearest = prism_least, scenario.obstacles.count + p
     return per_point, least, nearest
 
