@@ -166,27 +166,27 @@ def _shoelace(ring: np.ndarray) -> float:
 
 
 def test_top_view_fills_footprints_with_their_holes_open() -> None:
+    from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.figure import Figure
-    from matplotlib.patches import Polygon
 
     from uavplan.plotting import draw_prisms_top
 
     ax = Figure().subplots()
     draw_prisms_top(ax, wall_prisms())
-    faces = [a for a in ax.get_children() if isinstance(a, Polygon)]
-    assert len(faces) == 2
-    l_face = faces[1].get_path()
+    (fills,) = [a for a in ax.get_children() if isinstance(a, PolyCollection)]
+    wall, l_face = fills.get_paths()
     assert l_face.contains_point((350.0, 55.0)) and l_face.contains_point((315.0, 100.0))  # both arms
     assert not l_face.contains_point((312.5, 52.5)) and not l_face.contains_point((350.0, 100.0))  # yard, notch
-    assert faces[0].get_path().contains_point(tuple(_MID))
-    assert len(ax.lines) == 1 + 2  # one outline per ring
+    assert wall.contains_point(tuple(_MID))
+    (outlines,) = [a for a in ax.get_children() if isinstance(a, LineCollection)]
+    assert len(outlines.get_segments()) == 1 + 2  # one outline per ring
     assert sorted(t.get_text() for t in ax.texts) == ["1000", "150.5"]
 
 
 def test_3d_view_draws_walls_and_lids() -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     from uavplan.plotting import draw_prisms_3d
 
@@ -194,9 +194,10 @@ def test_3d_view_draws_walls_and_lids() -> None:
     ax = fig.add_subplot(projection="3d")
     draw_prisms_3d(ax, wall_prisms())
     FigureCanvasAgg(fig).draw()  # the polygons are projected when drawn
-    polys = [c for c in ax.collections if isinstance(c, Poly3DCollection)]
-    assert [len(c.get_paths()) for c in polys] == [4, 1, 10, 1]  # walls, lid; 6 + 4 walls, lid (holes bridged)
-    assert len(ax.lines) == 3
+    (faces,) = [c for c in ax.collections if isinstance(c, Poly3DCollection)]
+    assert len(faces.get_paths()) == 4 + 1 + 10 + 1  # the wall's 4 walls and lid, the block's 6 + 4 and lid
+    (rims,) = [c for c in ax.collections if isinstance(c, Line3DCollection)]
+    assert len(rims.get_segments()) == 3
 
 
 def _pixels(path: Path) -> np.ndarray:
@@ -257,7 +258,7 @@ def _straight(sc: Scenario, height: float = 150.0) -> np.ndarray:
 
 
 def test_curve_safety_sees_a_wall_across_the_line() -> None:
-    from uavplan.trajectory import curve_safety, obstacle_clearance, obstacle_name
+    from uavplan.trajectory import curve_safety, obstacle_clearance
 
     sc = wall_scenario()
     pts = _straight(sc)
@@ -265,7 +266,7 @@ def test_curve_safety_sees_a_wall_across_the_line() -> None:
     assert clear.shape == (pts.shape[0], 2)  # no cylinder, two prisms
     safety = curve_safety(sc, pts)
     assert safety.collides and safety.violates_margin
-    assert safety.min_obstacle_clearance < 0 and obstacle_name(sc, safety.nearest_obstacle or 0) == "the wall"
+    assert safety.min_obstacle_clearance < 0 and safety.nearest_obstacle == 0  # column 0: the wall (no cylinder)
     # Without the prisms the same line is clear: the verdict is the prisms'.
     bare = replace(sc, prisms=Prisms.empty())
     assert not curve_safety(bare, pts).collides and obstacle_clearance(bare, pts).shape == (pts.shape[0], 0)
@@ -371,7 +372,11 @@ def test_validity_scalar_and_batch_tests_agree_with_prisms() -> None:
     model = ValidityModel.of(sc)
     rng = np.random.default_rng(4)
     n = 300
-    xy = rng.uniform([1.0, 1.0], [400.0, 340.0], size=(2 * n, 2))
+    # Half anywhere on the map, half around the prisms (their bounding boxes grown by 10), so that many states
+    # and motions lie near a footprint's edge.
+    near = [rng.uniform(b[:2] - 10.0, b[2:] + 10.0, size=(n // 2, 2)) for b in sc.prisms.bounds()]
+    xy = np.vstack([rng.uniform([1.0, 1.0], [400.0, 340.0], size=(n, 2)), *near])
+    xy = xy[rng.permutation(xy.shape[0])]
     z = sc.terrain.height_at(xy[:, 0], xy[:, 1]) + rng.uniform(80.0, 220.0, 2 * n)
     pts = np.column_stack([xy, z])
     states = model.states_valid(pts)
@@ -380,7 +385,7 @@ def test_validity_scalar_and_batch_tests_agree_with_prisms() -> None:
     batch = model.segments_valid(a, b)
     assert np.array_equal(batch, model.motions_valid(a, b))
     assert np.array_equal(batch, [model.motion_valid(*p, *q) for p, q in zip(a, b, strict=True)])
-    assert (~batch).sum() > 0 and batch.sum() > 0
+    assert (~batch).sum() > 0 and batch.sum() > 0 and (~states).sum() > 20
 
 
 def test_ompl_plans_around_the_wall() -> None:
@@ -569,3 +574,59 @@ def test_e2e_kml_polygons_keep_holes_and_limits(e2e_result: Path, tmp_path: Path
     data = {d.get("name"): d.findtext(f"{k}value") for d in block.iter(f"{k}Data")}
     assert float(data["lower_limit"] or "nan") == zone.base_amsl and data["reference"] == "AMSL"
     assert float(data["upper_limit"] or "nan") == zone.top_amsl
+
+
+# ----------------------------------------------------------------------------------------------
+# the block-wise prism checks equal the whole tables
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_blockwise_nearest_and_hits_equal_the_whole_table(seed: int) -> None:
+    from uavplan import trajectory
+    from uavplan.geometry import segments_hit_prisms
+    from uavplan.trajectory import nearest_obstacle, obstacle_clearance
+
+    rng = np.random.default_rng(seed)
+    sc = default_scenario()
+    count = 80
+    corners = rng.uniform([5.0, 5.0], [380.0, 320.0], size=(count, 2))
+    size = rng.uniform(1.0, 12.0, size=(count, 2))
+    squares = [
+        [np.array([c, c + s * (1.0, 0.0), c + s, c + s * (0.0, 1.0)])] for c, s in zip(corners, size, strict=True)
+    ]
+    base = rng.uniform(0.0, 250.0, count)
+    prisms = Prisms.from_footprints(squares, base, rng.uniform(5.0, 200.0, count), pad=rng.uniform(0.0, 3.0, count))
+    sc = replace(sc, prisms=prisms, safety=replace(sc.safety, obstacle_margin=0.0))
+    # A random walk of 1000 samples (four blocks), absolute altitudes through the prisms' bands.
+    steps = rng.normal(0.0, 1.0, size=(1000, 3)) * (1.0, 1.0, 0.5)
+    pts = np.cumsum(steps, axis=0) + np.array([200.0, 170.0, 150.0])
+    table = obstacle_clearance(sc, pts)
+    per_point, least, nearest = nearest_obstacle(sc, pts)
+    assert np.array_equal(per_point, table.min(axis=1))
+    assert least == float(table.min()) and nearest == int(np.argmin(table.min(axis=0)))
+    # Lines across the map, 700 samples each (three blocks), some through prisms and some clear of them.
+    verdicts = []
+    for _ in range(8):
+        a, b = rng.uniform([1.0, 1.0, 100.0], [400.0, 340.0, 300.0], size=(2, 3))
+        line = a + np.linspace(0.0, 1.0, 700)[:, None] * (b - a)
+        whole = bool(segments_hit_prisms(sc.keep_out_prisms(), line[:-1], line[1:]).any())
+        assert trajectory._segments_hit(sc.keep_out_prisms(), line) == whole
+        verdicts.append(whole)
+    assert any(verdicts) and not all(verdicts)
+    # Far from every prism (a point alone, then a short line): the reach grows until the nearest is found.
+    lone = np.array([[395.0, 335.0, 500.0]])
+    assert nearest_obstacle(sc, lone)[1] == float(obstacle_clearance(sc, lone).min())
+
+
+def test_view_refuses_plans_of_other_prisms(result_json: Path, tmp_path: Path) -> None:
+    pytest.importorskip("plotly")
+    from uavplan.errors import ExportError
+    from uavplan.view import write_view_files
+
+    doc = json.loads(result_json.read_text(encoding="utf-8"))
+    doc["scenario"]["prisms"][1]["height"] = 151.0
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps(doc), encoding="utf-8")
+    with pytest.raises(ExportError, match="obstacle set"):
+        write_view_files([result_json, other], tmp_path / "both.html")
+    assert write_view_files([result_json, result_json], tmp_path / "same.html").is_file()
