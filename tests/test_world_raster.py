@@ -282,7 +282,7 @@ def test_zones_and_buildings_go_through_the_readers(monkeypatch: pytest.MonkeyPa
     from uavplan.geometry import Cylinders, Prisms
 
     seen: dict[str, object] = {}
-    prisms = Prisms.from_footprints([[(100.0, 100.0), (140.0, 100.0), (140.0, 130.0)]], 0.0, 50.0)
+    prisms = Prisms.from_footprints([[[(100.0, 100.0), (140.0, 100.0), (140.0, 130.0)]]], 0.0, 50.0)
 
     def load_sources(terrain, georef, zones, buildings, height):  # type: ignore[no-untyped-def]
         seen.update(terrain=terrain, zones=zones, buildings=buildings, height=height, georef=georef)
