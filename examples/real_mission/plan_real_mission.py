@@ -65,7 +65,11 @@ def main() -> None:
     from make_dem import make_dem
 
     make_dem(args.out / "dem.tif")
-    program = shutil.which("uavplan") or sys.exit("the uavplan command is not on PATH (pip install -e '.[geo]')")
+    # The venv's own command first: `.venv/bin/python examples/...` works without activating the venv.
+    beside = Path(sys.executable).with_name("uavplan")
+    program = str(beside) if beside.is_file() else shutil.which("uavplan")
+    if program is None:
+        sys.exit("the uavplan command is not installed beside this Python nor on PATH (pip install -e '.[geo]')")
     print(ATTRIBUTION)
     for argv in commands(args.out, args.seed):
         subprocess.run([program, *argv], check=True)

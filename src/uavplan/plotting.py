@@ -229,7 +229,7 @@ def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
     ax.set_zlim(0, zmax)
     unit = scenario.terrain.unit
     ax.set_xlabel(f"x ({unit})")
-    ax.set_ylabel(f"y ({unit})")
+    ax.set_ylabel(f"y ({unit}, +y south)")
     ax.set_zlabel("altitude (m)")
     ax.view_init(elev=38, azim=-125)
 
@@ -295,10 +295,11 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: i
     draw_prisms_top(ax, scenario.prisms)
     _prism_rings_top(ax, scenario, gx, gy, threat_ring)
     ax.set_xlim(*scenario.terrain.x_range)
-    ax.set_ylim(*scenario.terrain.y_range)
+    # Reversed, as in the HTML view: map +y runs south (DEM rows), so north is at the top and a real map is not mirrored.
+    ax.set_ylim(*scenario.terrain.y_range[::-1])
     ax.set_aspect("equal")
     ax.set_xlabel(f"x ({scenario.terrain.unit})")
-    ax.set_ylabel(f"y ({scenario.terrain.unit})")
+    ax.set_ylabel(f"y ({scenario.terrain.unit}, +y south)")
     return cs
 
 

@@ -86,7 +86,7 @@ def _draw_static_3d(ax: Any, flight: Flight, terrain: tuple[FloatArray, FloatArr
     ax.set_ylim(*sc.terrain.y_range)
     ax.set_zlim(float(z.min()), _z_top(flight))
     ax.set_xlabel(f"x ({sc.terrain.unit})", fontsize=7, labelpad=-4)
-    ax.set_ylabel(f"y ({sc.terrain.unit})", fontsize=7, labelpad=-4)
+    ax.set_ylabel(f"y ({sc.terrain.unit}, +y south)", fontsize=7, labelpad=-4)
     ax.set_zlabel("altitude (m)", fontsize=7, labelpad=-4)
     ax.tick_params(labelsize=6, pad=-2)
     ax.view_init(elev=42, azim=-60)
@@ -133,10 +133,10 @@ def _draw_top(ax: Any, flight: Flight, moments: list[float]) -> None:
     ax.plot(*start[:2], "s", color="green", ms=6, label="start")
     ax.plot(*goal[:2], "*", color="magenta", ms=10, label="goal")
     ax.set_xlim(*sc.terrain.x_range)
-    ax.set_ylim(*sc.terrain.y_range)
+    ax.set_ylim(*sc.terrain.y_range[::-1])  # north up, as plotting.plot_top
     ax.set_aspect("equal")
     ax.set_xlabel(f"x ({sc.terrain.unit})", fontsize=8)
-    ax.set_ylabel(f"y ({sc.terrain.unit})", fontsize=8)
+    ax.set_ylabel(f"y ({sc.terrain.unit}, +y south)", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.legend(fontsize=6, loc="lower right")
 
