@@ -295,7 +295,7 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: i
     draw_prisms_top(ax, scenario.prisms)
     _prism_rings_top(ax, scenario, gx, gy, threat_ring)
     ax.set_xlim(*scenario.terrain.x_range)
-    # Reversed, as in the HTML view: map +y runs south (DEM rows), so north is at the top and a real map is not mirrored.
+    # Reversed, as in the HTML view: map +y runs south (DEM rows), so north is up and a real map is not mirrored.
     ax.set_ylim(*scenario.terrain.y_range[::-1])
     ax.set_aspect("equal")
     ax.set_xlabel(f"x ({scenario.terrain.unit})")
