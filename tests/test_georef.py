@@ -42,6 +42,14 @@ def test_chrismas_terrain_georeference_is_read_from_its_tags(paper_dem: Path) ->
     assert not ref.pixel_is_point
 
 
+def test_rasterio_and_the_geokeys_decoder_agree_on_the_paper_dem(paper_dem: Path) -> None:
+    """With the geo extra the georeference comes from rasterio; the core's own GeoKeys reading gives the same one."""
+    pytest.importorskip("rasterio")
+    from uavplan.world import georef
+
+    assert georef._rasterio_georef(paper_dem) == georef._geokeys_georef(paper_dem) == read_geotiff_georef(paper_dem)
+
+
 def test_orientation_map_x_east_map_y_south(paper_dem: Path) -> None:
     """Map (1, 1) is the centre of the north-west cell; +x is east and +y (rows) is south, 5 m per cell."""
     ref = read_geotiff_georef(paper_dem)

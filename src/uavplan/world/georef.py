@@ -154,7 +154,17 @@ def _crs_of_geokeys(keys: Mapping[str, Any]) -> str | None:
 
 
 def read_geotiff_georef(path: str | Path) -> RasterGeoref | None:
-    """The georeference of a GeoTIFF (tiepoint, pixel scale, CRS from its GeoKeys), or None when it has none."""
+    """The georeference of a GeoTIFF, or None when it has none: rasterio's CRS and transform when the ``geo`` extra
+    is installed, else (the core alone) the tiepoint, pixel scale and CRS decoded from its GeoKeys."""
+    from .raster import rasterio_available
+
+    if rasterio_available():
+        return _rasterio_georef(path)
+    return _geokeys_georef(path)
+
+
+def _geokeys_georef(path: str | Path) -> RasterGeoref | None:
+    """A GeoTIFF's georeference from its own tags (tifffile), for the core without rasterio; None when unknown."""
     import logging
 
     import tifffile
@@ -172,9 +182,8 @@ def read_geotiff_georef(path: str | Path) -> RasterGeoref | None:
     if len(tie) < 6 or len(scale) < 2 or scale[0] <= 0 or scale[1] <= 0:
         return None
     crs = _crs_of_geokeys(meta)
-    if crs is None:
-        # GeoKeys this decoder does not know (geographic files, other projections): rasterio's reading of them.
-        return _rasterio_georef(path)
+    if crs is None:  # GeoKeys this decoder does not know (geographic files, other projections): needs rasterio
+        return None
     point = int(meta.get("GTRasterTypeGeoKey", 1) or 1) == 2  # RasterPixelIsPoint
     return RasterGeoref(crs, (tie[0], tie[1], tie[3], tie[4]), (scale[0], scale[1]), point)
 
