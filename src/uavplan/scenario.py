@@ -175,8 +175,9 @@ class Scenario:
             k = self._obstacle_holding(x, y, z + ground)
             if k is not None:
                 within = f" + obstacle margin {margin:g}" if margin > 0 else ""
+                named = f"{obs.name_of(k)}, " if obs.name_of(k) else ""
                 raise ScenarioError(
-                    f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside obstacles[{k}] "
+                    f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside {named}obstacles[{k}] "
                     f"(centre ({obs.cx[k]:g}, {obs.cy[k]:g}), radius {obs.radius[k]:g} "
                     f"+ UAV size {self.cost.uav_size:g}{within})"
                 )
@@ -327,7 +328,7 @@ class Scenario:
             return np.array([float(x), float(y), point[2]])
 
         cx, cy = terrain.from_cells(o.cx, o.cy)
-        metric_obstacles = Cylinders(cx, cy, o.base, o.radius * terrain.cell, o.height)
+        metric_obstacles = Cylinders(cx, cy, o.base, o.radius * terrain.cell, o.height, o.names)
         pr = self.prisms
         vx, vy = terrain.from_cells(pr.vertices[:, 0], pr.vertices[:, 1])
         metric_prisms = Prisms(

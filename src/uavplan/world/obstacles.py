@@ -31,19 +31,28 @@ IntArray = NDArray[np.int64]
 
 @dataclass(frozen=True, eq=False)
 class Cylinders:
-    """K vertical solid cylinders as parallel arrays (centre x, y; absolute base altitude; radius; height)."""
+    """K vertical solid cylinders as parallel arrays (centre x, y; absolute base altitude; radius; height).
+
+    ``names`` optionally labels each one in messages (a zone's name); empty for the paper's unnamed cylinders.
+    """
 
     cx: FloatArray
     cy: FloatArray
     base: FloatArray
     radius: FloatArray
     height: FloatArray
+    names: tuple[str, ...] = ()
 
     @classmethod
-    def from_rows(cls, rows: Sequence[Sequence[float]]) -> Cylinders:
+    def from_rows(cls, rows: Sequence[Sequence[float]], names: Sequence[str] = ()) -> Cylinders:
         """Build from rows (x, y, base, radius, height) as in the paper's Table 1."""
         arr = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
-        return cls(*(np.ascontiguousarray(arr[:, i]) for i in range(5)))
+        cx, cy, base, radius, height = (np.ascontiguousarray(arr[:, i]) for i in range(5))
+        return cls(cx, cy, base, radius, height, tuple(names))
+
+    def name_of(self, k: int) -> str | None:
+        """The name of cylinder k, or None when it has none."""
+        return self.names[k] if k < len(self.names) and self.names[k] else None
 
     @property
     def count(self) -> int:
@@ -61,7 +70,8 @@ class Cylinders:
 
     def subset(self, keep: NDArray[np.bool_] | NDArray[np.intp]) -> Cylinders:
         """The cylinders selected by a mask or index array."""
-        return Cylinders(self.cx[keep], self.cy[keep], self.base[keep], self.radius[keep], self.height[keep])
+        names = tuple(self.names[int(k)] for k in np.arange(self.count)[keep]) if self.names else ()
+        return Cylinders(self.cx[keep], self.cy[keep], self.base[keep], self.radius[keep], self.height[keep], names)
 
     def inflated(self, sideways: float, vertical: float = 0.0) -> Cylinders:
         """The cylinders grown by ``sideways`` in radius and ``vertical`` below the base and above the top.
@@ -71,8 +81,10 @@ class Cylinders:
         if sideways == 0.0 and vertical == 0.0:
             return self
         if vertical == 0.0:
-            return Cylinders(self.cx, self.cy, self.base, self.radius + sideways, self.height)
-        return Cylinders(self.cx, self.cy, self.base - vertical, self.radius + sideways, self.height + 2.0 * vertical)
+            return Cylinders(self.cx, self.cy, self.base, self.radius + sideways, self.height, self.names)
+        return Cylinders(
+            self.cx, self.cy, self.base - vertical, self.radius + sideways, self.height + 2.0 * vertical, self.names
+        )
 
 
 #: A footprint: its exterior ring, then its holes; each ring a sequence of (x, y) vertices in map coordinates,

@@ -290,6 +290,7 @@ def zones_to_obstacles(
             np.ascontiguousarray(base),
             np.ascontiguousarray(radii),
             np.ascontiguousarray(height),
+            names=tuple(z.name for z in circles),
         )
     return cylinders, prisms
 
@@ -312,7 +313,8 @@ def concat_cylinders(parts: Sequence[Cylinders]) -> Cylinders:
     if len(full) <= 1:
         # One source (or none): the very same arrays, so scenarios without extra sources stay bit for bit.
         return full[0] if full else (parts[0] if parts else Cylinders.from_rows([]))
-    return Cylinders.from_rows(np.concatenate([c.rows() for c in full]).tolist())
+    names = [name for c in full for name in (c.names or ("",) * c.count)]
+    return Cylinders.from_rows(np.concatenate([c.rows() for c in full]).tolist(), names if any(names) else ())
 
 
 def concat_prisms(parts: Sequence[Prisms]) -> Prisms:
