@@ -471,7 +471,8 @@ def _print_plan(result: PlanResult, seed: int, profile: str, compiled: int) -> N
     sc = result.scenario
     res = result.result
     terms = res.info.get("terms", {})
-    typer.echo(f"scenario {sc.name} (n = {sc.n_waypoints}), {res.algorithm}, seed {seed}, profile {profile}")
+    mode = f"{sc.mode} mode"
+    typer.echo(f"scenario {sc.name} (n = {sc.n_waypoints}, {mode}), {res.algorithm}, seed {seed}, profile {profile}")
     if res.feasible:
         typer.echo(
             f"best cost {res.cost:.3f}  (length {terms['length']:.3f}, threat {terms['threat']:.3f}, "
