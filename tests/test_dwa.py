@@ -440,3 +440,19 @@ def test_vehicle_limits_are_the_papers_in_paper_mode(paper_dem: Path):
     speed = v.cruise_speed / sc.terrain.metres_per_unit
     assert (flight.max_speed, flight.max_climb, flight.max_descent) == (speed, v.climb_rate, v.descent_rate)
     assert vehicle_limits(sc, max_speed=4.0).max_speed == 4.0
+
+
+def test_fly_follows_a_plan_over_the_scenario_it_was_planned_on(tmp_path: Path) -> None:
+    """``fly --plan result.json`` without --scenario flies over the plan's own scenario (here paper:3), not default."""
+    runner = CliRunner()
+    plan_dir = tmp_path / "plan"
+    res = runner.invoke(
+        app, ["plan", "-s", "paper:3", "--pop", "20", "--iters", "5", "--out", str(plan_dir), "--no-figures"]
+    )
+    assert res.exit_code == 0, res.output
+    out = tmp_path / "fly"
+    args = ["fly", "--plan", str(plan_dir / "result.json"), "--out", str(out), "--no-figures", "--time-limit", "3"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output + repr(res.exception)
+    record = json.loads((out / "flight.json").read_text())
+    assert record["scenario"] == "paper:3"

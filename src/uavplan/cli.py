@@ -891,7 +891,9 @@ def fly(
     plan: Annotated[
         Path | None,
         typer.Option(
-            "--plan", help="result.json to follow (its flight_path); else the scenario's default planner plans one."
+            "--plan",
+            help="result.json to follow (its flight_path, over its own scenario unless --scenario or --dem is given); "
+            "else the scenario's default planner plans one.",
         ),
     ] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("fly"),
@@ -981,7 +983,15 @@ def fly(
 
     prepare_output_dir(out)
     mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
-    sc = with_safety_options(_scenario_of_options(scenario, dem, metric, None, *mission), margin, ground_clearance)
+    base = None
+    if plan is not None and scenario == "default" and dem is None and (start_geo, goal_geo) == (None, None):
+        from .resultfile import planned_scenario
+
+        # The plan's own scenario (its prisms, zones, map and mission), not the default one it was not planned on.
+        base = planned_scenario(plan)
+    if base is None:
+        base = _scenario_of_options(scenario, dem, metric, None, *mission)
+    sc = with_safety_options(base, margin, ground_clearance)
     sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
     spheres = list(load_moving_file(moving).spheres) if moving is not None else []
     spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]

@@ -234,6 +234,18 @@ class _ResultSpec(_Block):
     vehicle: _VehicleSpec | None = None
 
 
+def planned_scenario(path: str | os.PathLike[str]) -> Scenario | None:
+    """The scenario a result.json was planned on, or None for a bare path file (only a ``flight_path``)."""
+    p = require_input_file(path, "result file", ExportError)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise ExportError(f"{p} is not a result.json: {' '.join(str(exc).split())}") from None
+    if not isinstance(doc, dict) or "scenario" not in doc:
+        return None
+    return read_plan_file(p).scenario
+
+
 def read_plan_file(path: str | os.PathLike[str]) -> PlanFile:
     """Read a result.json written by ``uavplan plan`` and rebuild its scenario; :class:`ExportError` if it cannot."""
     p = require_input_file(path, "result file", ExportError)
