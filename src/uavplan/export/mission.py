@@ -57,7 +57,7 @@ class ObstacleZone:
     index: int
     lat: float
     lon: float
-    radius_m: float  # R + D: what the cost calls a collision
+    radius_m: float  # R + D + margin: the plan's keep-out radius
     base_amsl: float
     top_amsl: float
     height: float
