@@ -48,6 +48,9 @@ class AutoParams:
     polish_share: Annotated[float, Field(ge=0, lt=1)] = 0.0
     polish_sigma: Positive = 0.02  # CMA-ES step size of the polish, in the [0, 1]-scaled box
     polish_popsize: Annotated[int, Field(ge=2)] = 32  # CMA-ES λ of the polish (IPOP restarts from the best path)
+    # how a stage's paths enter the next: "spread" (waypoints spread along the segments), "corners" (each segment
+    # split only as far as the step bound needs, the other waypoints repeated at the corners), "both" (each path twice)
+    lift: Literal["spread", "corners", "both"] = "spread"
 
 
 class _Stage(Run):
@@ -150,6 +153,59 @@ def lift(coarse: PathProblem, fine: PathProblem, x: FloatArray) -> FloatArray:
     return out
 
 
+def corner_waypoints(points: FloatArray, n: int, r_max: float) -> FloatArray | None:
+    """n interior waypoints on the polyline ``points``: segments split only into pieces of at most ``r_max``.
+
+    The waypoints left over repeat the corners (zero-length steps), so the path has as few distinct
+    waypoints as the encoding's step bound allows; the segment to the goal is not split (it is not encoded).
+    None when the pieces need more than n waypoints.
+    """
+    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    poly = np.vstack([points[:1], points[1:][step > 0.0]])
+    inner = poly[:-1]  # start and the distinct waypoints: the encoded steps run between them
+    if inner.shape[0] < 2:
+        return None
+    seg = np.linalg.norm(np.diff(inner, axis=0), axis=1)
+    parts = np.maximum(np.ceil(seg / (r_max * (1.0 - 1e-9))).astype(np.intp), 1)
+    spare = n - int(parts.sum())
+    if spare < 0:
+        return None
+    # the spare waypoints repeat the corners, as evenly as they go (the first corners get one more)
+    repeat = np.full(parts.shape[0], spare // parts.shape[0], dtype=np.intp)
+    repeat[: spare % parts.shape[0]] += 1
+    out = []
+    for s, (c, extra) in enumerate(zip(parts.tolist(), repeat.tolist(), strict=True)):
+        frac = np.arange(1, c + 1, dtype=np.float64)[:, None] / c
+        out.append(inner[s] + frac * (inner[s + 1] - inner[s]))
+        out.append(np.repeat(inner[s + 1][None], extra, axis=0))
+    return np.vstack(out)
+
+
+def lift_corners(coarse: PathProblem, fine: PathProblem, x: FloatArray) -> FloatArray:
+    """:func:`lift` with :func:`corner_waypoints`: the same paths, extra waypoints at their corners.
+
+    A zero-length step takes the direction of the step after it, so that the search, growing it, moves the
+    waypoint along the path. A path that cannot be held this way is lifted by :func:`lift`.
+    """
+    sc = coarse.scenario
+    enc = fine.encoding
+    n = fine.scenario.n_waypoints
+    wps = coarse.encoding.decode(np.atleast_2d(x))
+    out = lift(coarse, fine, x)
+    for i, w in enumerate(wps):
+        pts = corner_waypoints(np.vstack([sc.start, w, sc.goal]), n, enc.r_max)
+        if pts is None:
+            continue
+        g = enc.encode(pts)
+        r, psi, phi = g[:n], g[n : 2 * n], g[2 * n :]
+        for j in range(n - 2, -1, -1):  # back to front: a run of zero steps takes the direction after it
+            if r[j] == 0.0:
+                psi[j], phi[j] = psi[j + 1], phi[j + 1]
+        if np.allclose(enc.decode(g), pts, rtol=0.0, atol=1e-6):
+            out[i] = g
+    return out
+
+
 #: A chain's paths between stages: the problem they solve, their decision vectors and costs (best first).
 _Carried = tuple[PathProblem, FloatArray, FloatArray]
 
@@ -188,7 +244,7 @@ class Auto(Optimiser):
         seeds = None
         if isinstance(problem, PathProblem):  # the chains' best paths, each chain equally represented
             per = max(1, p.elite // len(chains))
-            lifted = [lift(c[0], problem, c[1][:per]) for c in chains if c is not None]
+            lifted = [self._lift(c[0], problem, c[1][:per]) for c in chains if c is not None]
             seeds = np.vstack(lifted) if lifted else None
         self._stage(run, problem, run.remaining - polish, rng, seeds, initial, 0)
         # The (optional) polish starts from the best path of the whole run (the parent run keeps it).
@@ -199,11 +255,20 @@ class Auto(Optimiser):
         self, run: Run, problem: PathProblem, budget: int, rng: np.random.Generator, carried: _Carried | None
     ) -> _Carried | None:
         """One coarse stage of a chain, from the paths the chain carries (None: a fresh start); its best paths."""
-        seeds = None if carried is None else lift(carried[0], problem, carried[1])
+        seeds = None if carried is None else self._lift(carried[0], problem, carried[1])
         stage = self._stage(run, problem, budget, rng, seeds, None, self.params.elite)
         if stage.elite_f.size == 0:
             return carried
         return problem, stage.elite_x, stage.elite_f
+
+    def _lift(self, coarse: PathProblem, fine: PathProblem, x: FloatArray) -> FloatArray:
+        """A stage's paths as decision vectors of the next stage, as ``params.lift`` says."""
+        mode = self.params.lift
+        if mode == "spread":
+            return lift(coarse, fine, x)
+        if mode == "corners":
+            return lift_corners(coarse, fine, x)
+        return np.vstack([lift(coarse, fine, x), lift_corners(coarse, fine, x)])
 
     def _stage(
         self,
