@@ -10,7 +10,15 @@ import pytest
 from uavplan.errors import ParameterError
 from uavplan.geometry import absolute
 from uavplan.optimisers import available, make_optimiser
-from uavplan.optimisers.auto import AutoParams, insert_waypoints, lift, stage_levels, waypoint_levels
+from uavplan.optimisers.auto import (
+    AutoParams,
+    corner_waypoints,
+    insert_waypoints,
+    lift,
+    lift_corners,
+    stage_levels,
+    waypoint_levels,
+)
 from uavplan.planner import default_algorithm, plan_path
 from uavplan.problem import PathProblem
 from uavplan.scenario import default_scenario, resolve_scenario
@@ -85,6 +93,47 @@ def test_lift_keeps_the_path_of_a_coarse_solution() -> None:
     pb = coarse.path_points(coarse.encoding.encode(back[None])[0])
     pfb = fine.path_points(lift(coarse, fine, coarse.encoding.encode(back[None]))[0])
     assert _distance_to_polyline(pfb[1:-1], pb).max() < 1e-6
+
+
+def test_corner_waypoints_split_segments_only_as_far_as_the_step_bound_needs() -> None:
+    poly = np.array([[0.0, 0, 10], [10, 0, 10], [10, 0, 10], [10, 25, 10], [40, 25, 10], [90, 25, 10]])
+    inner = corner_waypoints(poly, 9, 10.5)
+    assert inner is not None and inner.shape == (9, 3)
+    assert _distance_to_polyline(inner, poly).max() < 1e-9
+    full = np.vstack([poly[:1], inner])  # the segment to the goal is not encoded, so not split
+    steps = np.linalg.norm(np.diff(full, axis=0), axis=1)
+    assert steps.max() <= 10.5
+    # 10 → 1 piece, 25 → 3, 30 → 3: 7 distinct waypoints, the 2 others repeat the first two corners
+    assert np.unique(inner, axis=0).shape[0] == 7 and (steps == 0.0).sum() == 2
+    assert np.array_equal(inner[1], poly[1]) and np.array_equal(inner[-1], poly[4])
+    assert corner_waypoints(poly, 6, 10.5) is None  # 7 pieces do not fit in 6 waypoints
+
+
+def test_lift_corners_keeps_the_path_and_its_corners() -> None:
+    sc = default_scenario(4)
+    coarse, fine = PathProblem(sc), PathProblem(sc.with_waypoints(13))
+    wps = np.array([[120.0, 60, 140], [200, 200, 160], [300, 230, 150], [420, 300, 150]])
+    x = coarse.encoding.encode(wps[None])
+    pc = coarse.path_points(x[0])
+    up = lift_corners(coarse, fine, x)
+    assert up.shape == (1, fine.dim)
+    pf = fine.path_points(up[0])
+    assert _distance_to_polyline(pf[1:-1], pc).max() < 1e-6
+    for corner in pc[1:-1]:  # every corner is a waypoint, and some are repeated
+        assert np.linalg.norm(pf - corner, axis=1).min() < 1e-6
+    distinct = np.unique(np.round(pf[1:-1], 6), axis=0).shape[0]
+    assert distinct < 13
+    # the same length: no waypoint leaves the coarse path, and none is added on the segment to the goal
+    length = np.linalg.norm(np.diff(absolute(sc.terrain, pc), axis=0), axis=1).sum()
+    assert length <= np.linalg.norm(np.diff(absolute(sc.terrain, pf), axis=0), axis=1).sum() + 1e-6
+
+
+def test_auto_with_each_lift_spends_exactly_its_budget() -> None:
+    for mode in ("corners", "both"):
+        plan = plan_path(
+            default_scenario(12), "auto", pop_size=40, evaluations=3000, seed=4, params={"lift": mode}, smoothing="none"
+        )
+        assert plan.result.evaluations == 3000 and plan.result.feasible
 
 
 @pytest.mark.parametrize(("pop", "evals"), [(30, 180), (30, 75), (50, 3000)])
