@@ -48,9 +48,12 @@ class AutoParams:
     polish_share: Annotated[float, Field(ge=0, lt=1)] = 0.0
     polish_sigma: Positive = 0.02  # CMA-ES step size of the polish, in the [0, 1]-scaled box
     polish_popsize: Annotated[int, Field(ge=2)] = 32  # CMA-ES λ of the polish (IPOP restarts from the best path)
-    # how a stage's paths enter the next: "spread" (waypoints spread along the segments), "corners" (each segment
-    # split only as far as the step bound needs, the other waypoints repeated at the corners), "both" (each path twice)
-    lift: Literal["spread", "corners", "both"] = "spread"
+    # how a stage's paths enter a stage of at least ``lift_from`` waypoints: "spread" (waypoints spread along the
+    # segments), "corners" (segments split only as far as the step bound needs, the other waypoints repeated at
+    # the corners) or "both" (each path both ways); into smaller stages always "spread" (measured: at n = 10
+    # the corners cost case 5 its refinement, at n = 20 and 30 they remove case 6's gap)
+    lift: Literal["spread", "corners", "both"] = "both"
+    lift_from: PositiveInt = 12
 
 
 class _Stage(Run):
@@ -262,8 +265,9 @@ class Auto(Optimiser):
         return problem, stage.elite_x, stage.elite_f
 
     def _lift(self, coarse: PathProblem, fine: PathProblem, x: FloatArray) -> FloatArray:
-        """A stage's paths as decision vectors of the next stage, as ``params.lift`` says."""
-        mode = self.params.lift
+        """A stage's paths as decision vectors of the next stage, lifted as ``params.lift`` says."""
+        p = self.params
+        mode = p.lift if fine.scenario.n_waypoints >= p.lift_from else "spread"
         if mode == "spread":
             return lift(coarse, fine, x)
         if mode == "corners":
