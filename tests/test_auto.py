@@ -128,6 +128,16 @@ def test_lift_corners_keeps_the_path_and_its_corners() -> None:
     assert length <= np.linalg.norm(np.diff(absolute(sc.terrain, pf), axis=0), axis=1).sum() + 1e-6
 
 
+def test_stages_below_lift_from_keep_the_spread_lift() -> None:
+    def once(n: int, params: dict[str, object]) -> list[float]:
+        plan = plan_path(default_scenario(n), "auto", pop_size=40, evaluations=3000, seed=2, params=params)
+        return plan.result.x.tolist()
+
+    # at n = 10 every stage (3, 5, 10) is below 11 waypoints: the default is the spread lift exactly
+    assert once(10, {}) == once(10, {"lift": "spread"})
+    assert once(12, {}) != once(12, {"lift": "spread"})
+
+
 def test_auto_with_each_lift_spends_exactly_its_budget() -> None:
     for mode in ("corners", "both"):
         plan = plan_path(

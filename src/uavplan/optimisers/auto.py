@@ -50,10 +50,10 @@ class AutoParams:
     polish_popsize: Annotated[int, Field(ge=2)] = 32  # CMA-ES λ of the polish (IPOP restarts from the best path)
     # how a stage's paths enter a stage of at least ``lift_from`` waypoints: "spread" (waypoints spread along the
     # segments), "corners" (segments split only as far as the step bound needs, the other waypoints repeated at
-    # the corners) or "both" (each path both ways); into smaller stages always "spread" (measured: at n = 10
-    # the corners cost case 5 its refinement, at n = 20 and 30 they remove case 6's gap)
+    # the corners) or "both" (each path both ways); into smaller stages always "spread" (measured: into the
+    # stage at n = 10 the corners cost case 5 its refinement; into 11 to 100 waypoints they help)
     lift: Literal["spread", "corners", "both"] = "both"
-    lift_from: PositiveInt = 12
+    lift_from: PositiveInt = 11
 
 
 class _Stage(Run):
