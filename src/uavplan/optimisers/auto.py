@@ -5,7 +5,10 @@ the budget goes far and the route is chosen (by ACOSRA_R), and grows them to the
 most × 3 (3, 5, 10; 3, 6, 14, 30; 10, 22, 46, 100; ...). Four
 independent chains run through the coarse stages; between stages a chain's best paths, with
 waypoints inserted along their segments (the path itself unchanged), enter the next stage through
-the inverse encoding, and the next L-SHADE population is drawn around them. The chains meet in the
+the inverse encoding, and the next L-SHADE population is drawn around them. Into a stage of 11
+waypoints or more each path enters twice: with the waypoints spread along it, and with its segments
+split only as far as the step bound needs and the other waypoints repeated at its corners (fewer
+points that follow the terrain). The chains meet in the
 L-SHADE stage at n. An optional CMA-ES polish of the best path (``polish_share``) is off: measured,
 it did not help. The same settings serve every scenario; docs/algorithms.md gives each component's
 measured contribution. A problem without waypoints runs the stage at n only.
