@@ -275,6 +275,7 @@ class Auto(Optimiser):
             return lift(coarse, fine, x)
         if mode == "corners":
             return lift_corners(coarse, fine, x)
+        # a path the corner lift cannot hold enters spread twice (lift_corners falls back to lift)
         return np.vstack([lift(coarse, fine, x), lift_corners(coarse, fine, x)])
 
     def _stage(
