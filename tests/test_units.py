@@ -76,5 +76,6 @@ def test_figure_axes_name_the_unit(paper_dem: Path) -> None:
         fig = plt.figure()
         ax = fig.add_subplot(projection="3d")
         finish_3d(ax, scenario, 500.0)
-        assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_zlabel()) == (f"x ({unit})", f"y ({unit})", "altitude (m)")
+        labels = (ax.get_xlabel(), ax.get_ylabel(), ax.get_zlabel())
+        assert labels == (f"x ({unit})", f"y ({unit}, +y south)", "altitude (m)")
         plt.close(fig)

@@ -206,6 +206,7 @@ class _ScenarioSpec(_Block):
 
 class _PlanSafetySpec(_Block):
     flight_path: Literal["smoothed", "rounded", "polyline"] = "polyline"
+    warnings: list[str] | None = None  # the limits the polyline breaks, quoted in the export's notes
 
 
 Positive = Annotated[Finite, Field(gt=0)]
