@@ -7,6 +7,8 @@ import math
 import numpy as np
 from numba import njit
 
+from uavplan._index_numba import segment_candidates, sort_ids
+
 
 @njit(cache=True)
 def _cell_of(elev: np.ndarray, x: float, y: float, cell: float, shift: float) -> tuple[int, int]:
@@ -171,21 +173,74 @@ def _hits_keep_out(keep_out, x0, y0, z0, dx, dy, dz):
 
 
 @njit(cache=True)
+def _hits_listed(keep_out, cand, nc, x0, y0, z0, dx, dy, dz):
+    """:func:`_hits_keep_out` over the solids ``cand[:nc]`` only."""
+    a = dx * dx + dy * dy
+    for j in range(nc):
+        c = cand[j]
+        d = _band_approach(x0, y0, z0, dx, dy, dz, a, keep_out[c, 0], keep_out[c, 1], keep_out[c, 2], keep_out[c, 3])
+        if d >= 0.0 and d <= keep_out[c, 4]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _threat_listed(threat, cyl, cand, nc, x0, y0, z0, dx, dy, dz, a, xlo, xhi, ylo, yhi):
+    """The cylinder loop of :func:`cost_terms` over the listed cylinders ``cand[:nc]`` (any order; reordered):
+    (threat, hit) with the same threat, bit for bit, as the loop over all cylinders.
+
+    A hit makes the threat infinite whatever came before, so the list is first scanned in the order given,
+    stopping at a hit; otherwise the cylinders that add to the threat are sorted and added in cylinder order,
+    as the full loop adds them (every cylinder not listed adds nothing: its box does not meet the segment).
+    """
+    nt = 0
+    for j in range(nc):
+        c = cand[j]
+        reach = cyl[c, 5]
+        if cyl[c, 0] - xhi > reach or xlo - cyl[c, 0] > reach:
+            continue
+        if cyl[c, 1] - yhi > reach or ylo - cyl[c, 1] > reach:
+            continue
+        d = _band_approach(x0, y0, z0, dx, dy, dz, a, cyl[c, 0], cyl[c, 1], cyl[c, 2], cyl[c, 3])
+        if d < 0.0:
+            continue
+        if d <= cyl[c, 4]:
+            return threat, True
+        if d < reach:
+            cand[nt] = c  # nt <= j: overwrites only entries already read
+            nt += 1
+    sort_ids(cand, nt)
+    for j in range(nt):
+        c = cand[j]
+        # The same call on the same numbers: the same d as in the scan.
+        d = _band_approach(x0, y0, z0, dx, dy, dz, a, cyl[c, 0], cyl[c, 1], cyl[c, 2], cyl[c, 3])
+        threat += cyl[c, 5] - d
+    return threat, False
+
+
+@njit(cache=True)
 def cost_terms(
     w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, keep_out, clear_lo, clear_hi, cell, shift,
-    env_hi, env_lo, out,
+    env_hi, env_lo, gheader, gstart, gitems, gzband, out,
 ):  # fmt: skip
     """Fill out[0..3, i] with length, threat, altitude and smoothness of path i.
 
     ``keep_out`` (K', 5) holds the margin solids (empty: none); ``clear_lo``/``clear_hi`` bound the height
     above ground along every segment (±inf: the waypoint band only); ``cell``/``shift`` the DEM look-up;
-    ``env_hi``/``env_lo`` the ground envelopes of radius ``ENVELOPE_RADIUS`` (see :func:`segment_clear`).
+    ``env_hi``/``env_lo`` the ground envelopes of radius ``ENVELOPE_RADIUS`` (see :func:`segment_clear`);
+    ``gheader``..``gzband`` the spatial index over the cylinders (``spatial_index.GridIndex``; 0 columns: none).
     """
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
     npts = n + 2
     nseg = npts - 1
     k = cyl.shape[0]
+    grid = gheader[3] > 0.0
+    stamp = np.full(k if grid else 0, -1, dtype=np.int64)
+    cand = np.empty(k if grid else 0, dtype=np.int64)
+    sid = 0
+    # The index's overall height band, tested here on scalars: a call that passes arrays costs tens of ns.
+    g_zs, g_lo, g_hi = (gheader[6], gheader[7], gheader[8]) if grid else (0.0, 0.0, 0.0)
     mid = 0.5 * (zmin + zmax)
     deg = 180.0 / math.pi
     px = np.empty(npts)
@@ -242,6 +297,19 @@ def cost_terms(
             xhi = max(px[s], px[s + 1])
             ylo = min(py[s], py[s + 1])
             yhi = max(py[s], py[s + 1])
+            if grid:
+                if max(pz[s], pz[s + 1]) + g_zs < g_lo or min(pz[s], pz[s + 1]) - g_zs > g_hi:
+                    continue  # above (or below) every cylinder's band: no threat, no hit
+                nc = segment_candidates(
+                    gheader, gstart, gitems, gzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], stamp,
+                    sid, cand,
+                )  # fmt: skip
+                sid += 1
+                if nc >= 0:
+                    threat, hit = _threat_listed(
+                        threat, cyl, cand, nc, px[s], py[s], pz[s], dx, dy, dz, a, xlo, xhi, ylo, yhi
+                    )
+                    continue
             for c in range(k):
                 # Bounding-box rejection: farther than R + D + L along one axis means no effect.
                 reach = cyl[c, 5]
@@ -261,6 +329,20 @@ def cost_terms(
             threat = math.inf
         if keep_out.shape[0] and not hit and altitude < math.inf:
             for s in range(nseg):
+                if grid:
+                    # The index's boxes cover the keep-out solids too (``spatial_index.cost_index``).
+                    if max(pz[s], pz[s + 1]) + g_zs < g_lo or min(pz[s], pz[s + 1]) - g_zs > g_hi:
+                        continue
+                    nc = segment_candidates(
+                        gheader, gstart, gitems, gzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                        stamp, sid, cand,
+                    )  # fmt: skip
+                    sid += 1
+                    if nc >= 0:
+                        if _hits_listed(keep_out, cand, nc, px[s], py[s], pz[s], sx[s], sy[s], sz[s]):
+                            threat = math.inf
+                            break
+                        continue
                 if _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s]):
                     threat = math.inf
                     break
@@ -359,9 +441,27 @@ def solid_depth(x0, y0, z0, dx, dy, dz, cx, cy, base, top, radius, steps, floor)
 
 
 @njit(cache=True)
+def _depth_listed(depth, cyl, solids, cand, nc, x0, y0, z0, dx, dy, dz, a, steps, floor):
+    """The solid loop of :func:`violation_terms` over the listed solids ``cand[:nc]``: the depths added in solid
+    order (sorted first), as the loop over all solids adds them (a solid not listed adds exactly 0)."""
+    sort_ids(cand, nc)
+    for j in range(nc):
+        c = cand[j]
+        got = solid_depth(
+            x0, y0, z0, dx, dy, dz, solids[c, 0], solids[c, 1], solids[c, 2], solids[c, 3], solids[c, 4], steps, floor
+        )
+        if got == 0.0:
+            d = _band_approach(x0, y0, z0, dx, dy, dz, a, cyl[c, 0], cyl[c, 1], cyl[c, 2], cyl[c, 3])
+            if d >= 0.0 and d <= cyl[c, 4]:
+                got = floor
+        depth += got
+    return depth
+
+
+@njit(cache=True)
 def violation_terms(
     w, start, goal, elev, cyl, solids, zmin, zmax, clear_lo, clear_hi, cell, shift, env_hi, env_lo, steps, floor,
-    out,
+    gheader, gstart, gitems, gzband, out,
 ):  # fmt: skip
     """Fill out[0..2, i] with how far path i is from feasible: depth into the solids, shortfall below, excess above.
 
@@ -369,13 +469,19 @@ def violation_terms(
     the keep-out solids (the paper's R + D cylinders without a margin); a segment that meets one of the R + D
     cylinders in ``cyl`` but (by rounding) not its keep-out solid counts ``floor``. Below: the waypoints under the
     band and the segments under ``clear_lo``; above: the waypoints over the band and the segments over
-    ``clear_hi`` (each segment by its worst cell).
+    ``clear_hi`` (each segment by its worst cell). ``gheader``..``gzband``: the index over both (as in
+    :func:`cost_terms`; its boxes cover the solids and the R + D cylinders).
     """
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
     npts = n + 2
     k = cyl.shape[0]
     ks = solids.shape[0]
+    grid = gheader[3] > 0.0 and ks == k
+    stamp = np.full(k if grid else 0, -1, dtype=np.int64)
+    cand = np.empty(k if grid else 0, dtype=np.int64)
+    sid = 0
+    g_zs, g_lo, g_hi = (gheader[6], gheader[7], gheader[8]) if grid else (0.0, 0.0, 0.0)
     px = np.empty(npts)
     py = np.empty(npts)
     pz = np.empty(npts)
@@ -403,7 +509,20 @@ def violation_terms(
             dy = py[s + 1] - py[s]
             dz = pz[s + 1] - pz[s]
             a = dx * dx + dy * dy
-            for c in range(ks):
+            brute = not grid
+            # With the index: nothing when the segment passes above (or below) every solid, else the listed ones.
+            if grid and not (max(pz[s], pz[s + 1]) + g_zs < g_lo or min(pz[s], pz[s + 1]) - g_zs > g_hi):
+                nc = segment_candidates(
+                    gheader, gstart, gitems, gzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], stamp,
+                    sid, cand,
+                )  # fmt: skip
+                sid += 1
+                if nc >= 0:
+                    depth = _depth_listed(
+                        depth, cyl, solids, cand, nc, px[s], py[s], pz[s], dx, dy, dz, a, steps, floor
+                    )
+                brute = nc < 0
+            for c in range(ks if brute else 0):
                 got = solid_depth(
                     px[s], py[s], pz[s], dx, dy, dz, solids[c, 0], solids[c, 1], solids[c, 2], solids[c, 3],
                     solids[c, 4], steps, floor,

@@ -23,6 +23,7 @@ from . import geometry
 from ._optional import numba_module
 from .geometry import Cylinders
 from .scenario import Scenario
+from .spatial_index import GridIndex, IndexMode, cost_index
 from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -129,6 +130,7 @@ class _Model:
     keep_out_cylinders: Cylinders  # the margin solids; none with margin 0
     clear_lo: float  # least height above ground along segments (-inf: waypoint band only)
     clear_hi: float  # most height above ground along segments (inf: none)
+    index: GridIndex  # over the cylinders' boxes of influence (disabled: brute force)
 
     @property
     def elevation(self) -> FloatArray:
@@ -142,7 +144,7 @@ class _Model:
         return np.ascontiguousarray(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1).reshape(-1, 5))
 
     @classmethod
-    def of(cls, scenario: Scenario) -> _Model:
+    def of(cls, scenario: Scenario, index: IndexMode = "auto") -> _Model:
         o, c, safe = scenario.obstacles, scenario.cost, scenario.safety
         cyl = np.stack(
             [o.cx, o.cy, o.base, o.top, o.radius + c.uav_size, o.radius + c.uav_size + c.danger_distance],
@@ -163,6 +165,7 @@ class _Model:
             keep_out_cylinders=keep_out,
             clear_lo=-np.inf if safe.ground_clearance is None else safe.ground_clearance - GROUND_TOLERANCE,
             clear_hi=np.inf if safe.max_altitude is None else safe.max_altitude + GROUND_TOLERANCE,
+            index=cost_index(scenario, index),
         )
 
 
@@ -172,14 +175,16 @@ def evaluate_paths(
     *,
     backend: Backend = "auto",
     check: bool = True,
+    index: IndexMode = "auto",
 ) -> CostBreakdown:
     """Cost of m paths given as interior waypoints (m, n, 3), z above ground; start and goal are added.
 
     ``check`` raises :class:`~uavplan.errors.OffMapError` for a waypoint off the map; callers that
-    produce waypoints by decoding (always on the map) may skip it.
+    produce waypoints by decoding (always on the map) may skip it. ``index`` "none" makes the numba kernel
+    test every obstacle (the same numbers; for comparison).
     """
     w = _waypoints(scenario, waypoints, check)
-    model = _Model.of(scenario)
+    model = _Model.of(scenario, index)
     use_numba = backend == "numba" or (backend == "auto" and _numba_kernel() is not None)
     if use_numba:
         kernel = _numba_kernel()
@@ -264,12 +269,17 @@ class Violation:
 
 
 def path_violation(
-    scenario: Scenario, waypoints: FloatArray, *, backend: Backend = "auto", check: bool = True
+    scenario: Scenario,
+    waypoints: FloatArray,
+    *,
+    backend: Backend = "auto",
+    check: bool = True,
+    index: IndexMode = "auto",
 ) -> Violation:
     """The violation measure of m paths given as interior waypoints (m, n, 3), z above ground, as in
     :func:`evaluate_paths`: zero exactly for the paths it calls feasible."""
     w = _waypoints(scenario, waypoints, check)
-    model = _Model.of(scenario)
+    model = _Model.of(scenario, index)
     solids = scenario.keep_out()
     module = kernel_module()
     if backend == "numba" and module is None:
@@ -293,6 +303,7 @@ def path_violation(
             *_envelopes_for(module.cost_terms, model),
             geometry.DEPTH_STEPS,
             geometry.DEPTH_FLOOR,
+            *model.index.kernel_args(),
             out,
         )
         return Violation(*out)
@@ -552,6 +563,7 @@ def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:
         model.terrain.cell,
         model.terrain.cell_shift,
         *_envelopes_for(kernel, model),
+        *model.index.kernel_args(),
         out,
     )
     return out

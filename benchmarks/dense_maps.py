@@ -1,0 +1,183 @@
+"""Cost throughput on dense maps: brute force (``index="none"``) and the spatial index side by side, one run.
+
+The issue-23 setup: a 400 × 340 synthetic map (smooth hills), K cylinders (K = 8, 100, 1,000, 10,000) with random
+centres and radii 1-5, standing 5 m on the ground, so every path (100-200 m above ground) passes over all of them:
+none is hit and the brute force tests every pair. ``--paths`` 10-waypoint paths, random (uniform on the map) or
+near-optimal (the straight start-goal line, jittered by a few metres), are scored by the numba kernel with and
+without the index, in the same process; the totals must agree bit for bit (checked). Printed: paths/s, the
+index/brute ratio, the ratio to the 8-cylinder brute force of the same run, and the index's build time and memory.
+``--heights mixed`` (5-150 m) or ``tall`` (300 m) puts the cylinders in the paths' way instead (threat terms, hits).
+
+``--baseline-src DIR`` also times the 8-cylinder case with another checkout's package (e.g. main's src) in a child
+process right after this one, for "today's" throughput.
+
+    .venv/bin/python benchmarks/dense_maps.py [--paths 20000] [--repeat 5] [--baseline-src /work/main/src]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import inspect  # noqa: E402
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from uavplan.cost import evaluate_paths  # noqa: E402
+from uavplan.geometry import Cylinders  # noqa: E402
+from uavplan.scenario import Scenario  # noqa: E402
+from uavplan.world.terrain import Terrain  # noqa: E402
+
+WIDTH, HEIGHT = 400, 340
+COUNTS = (8, 100, 1_000, 10_000)
+
+
+def synthetic_terrain() -> Terrain:
+    """Smooth hills of up to ~60 m over a 400 × 340 grid of 1-unit cells."""
+    y, x = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float64)
+    elev = 30.0 + 20.0 * np.sin(x / 37.0) * np.cos(y / 29.0) + 10.0 * np.sin((x + y) / 53.0)
+    return Terrain(elev, source="synthetic hills")
+
+
+START = np.array([5.0, 5.0, 150.0])
+GOAL = np.array([WIDTH - 5.0, HEIGHT - 5.0, 150.0])
+
+
+def dense_scenario(terrain: Terrain, k: int, seed: int, heights: str = "low") -> Scenario:
+    """K random cylinders on ``terrain``, each standing on the ground under its centre, none within 15 m of the
+    start or goal; ``heights`` "low" (5 m, under every path), "mixed" (5-150 m) or "tall" (300 m)."""
+    rng = np.random.default_rng(seed)
+    cx = np.empty(0)
+    cy = np.empty(0)
+    while cx.shape[0] < k:
+        x = rng.uniform(1.0, WIDTH, k)
+        y = rng.uniform(1.0, HEIGHT, k)
+        far = (np.hypot(x - START[0], y - START[1]) > 15.0) & (np.hypot(x - GOAL[0], y - GOAL[1]) > 15.0)
+        cx, cy = np.concatenate([cx, x[far]])[:k], np.concatenate([cy, y[far]])[:k]
+    base = terrain.height_at(cx, cy)
+    radius = rng.uniform(1.0, 5.0, k)
+    height = {"low": np.full(k, 5.0), "mixed": rng.uniform(5.0, 150.0, k), "tall": np.full(k, 300.0)}[heights]
+    obstacles = Cylinders.from_rows(np.stack([cx, cy, base, radius, height], axis=1))
+    return Scenario(
+        name=f"dense-{k}",
+        terrain=terrain,
+        start=START,
+        goal=GOAL,
+        obstacles=obstacles,
+    )
+
+
+def random_paths(m: int, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Uniform waypoints over the map, 100-200 m above ground."""
+    return np.stack(
+        [rng.uniform(1.0, WIDTH, (m, n)), rng.uniform(1.0, HEIGHT, (m, n)), rng.uniform(100.0, 200.0, (m, n))], axis=2
+    )
+
+
+def near_optimal_paths(sc: Scenario, m: int, n: int, rng: np.random.Generator) -> np.ndarray:
+    """The straight start-goal line at mid-band, each waypoint jittered by N(0, 3 m) in x, y and z."""
+    t = np.arange(1, n + 1) / (n + 1)
+    line = sc.start[None, :] + t[:, None] * (sc.goal - sc.start)[None, :]
+    w = np.broadcast_to(line, (m, n, 3)) + rng.normal(0.0, 3.0, (m, n, 3))
+    w[..., 0] = np.clip(w[..., 0], 1.0, WIDTH)
+    w[..., 1] = np.clip(w[..., 1], 1.0, HEIGHT)
+    return w
+
+
+def _rates(sc: Scenario, w: np.ndarray, repeat: int, variants: list[dict[str, str]]) -> list[tuple[float, np.ndarray]]:
+    """Best paths/s over ``repeat`` rounds of each variant (keyword arguments of evaluate_paths), and its totals;
+    the variants alternate within a round so that the machine's load hits them alike."""
+    totals = [evaluate_paths(sc, w, backend="numba", check=False, **kw).total for kw in variants]  # type: ignore[arg-type]
+    best = [np.inf] * len(variants)
+    for _ in range(repeat):
+        for v, kw in enumerate(variants):
+            t0 = time.perf_counter()
+            evaluate_paths(sc, w, backend="numba", check=False, **kw)  # type: ignore[arg-type]
+            best[v] = min(best[v], time.perf_counter() - t0)
+    return [(w.shape[0] / b, t) for b, t in zip(best, totals, strict=True)]
+
+
+def _worker(paths: int, repeat: int, seed: int) -> dict[str, float]:
+    """Brute-force 8-cylinder rates with whatever uavplan is importable (for --baseline-src)."""
+    terrain = synthetic_terrain()
+    sc = dense_scenario(terrain, 8, seed)
+    rng = np.random.default_rng(seed + 1)
+    kw = {"index": "none"} if "index" in inspect.signature(evaluate_paths).parameters else {}
+    out = {}
+    for kind in ("random", "near-optimal"):
+        w = random_paths(paths, 10, rng) if kind == "random" else near_optimal_paths(sc, paths, 10, rng)
+        out[kind] = _rates(sc, w, repeat, [kw])[0][0]
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the table and print it."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--paths", type=int, default=20_000)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--heights", choices=("low", "mixed", "tall"), default="low", help="cylinder heights (see above)")
+    ap.add_argument("--counts", type=int, nargs="*", default=list(COUNTS))
+    ap.add_argument("--baseline-src", default=None, help="time the 8-cylinder brute force with this src/ too")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        print(json.dumps(_worker(args.paths, args.repeat, args.seed)))
+        return 0
+
+    from uavplan.spatial_index import cost_index
+
+    terrain = synthetic_terrain()
+    print(
+        f"dense_maps: {args.paths} paths of 10 waypoints, 400 x 340 map, {args.heights} cylinders, "
+        f"best of {args.repeat}; paths/s"
+    )
+    head = ("K", 6), ("paths", 12), ("brute", 11), ("index", 11), ("idx/brute", 9), ("idx/brute8", 10), ("build ms", 9)
+    print(" ".join(f"{name:>{width}}" for name, width in head), f"{'MB':>6}")
+    brute8: dict[str, float] = {}
+    for k in args.counts:
+        sc = dense_scenario(terrain, k, args.seed, args.heights)
+        t0 = time.perf_counter()
+        index = cost_index(sc)
+        build = (time.perf_counter() - t0) * 1e3
+        rng = np.random.default_rng(args.seed + 1)
+        for kind in ("random", "near-optimal"):
+            w = random_paths(args.paths, 10, rng) if kind == "random" else near_optimal_paths(sc, args.paths, 10, rng)
+            (brute, tot_b), (fast, tot_i) = _rates(sc, w, args.repeat, [{"index": "none"}, {"index": "auto"}])
+            if not np.array_equal(tot_b, tot_i):
+                print(f"MISMATCH K={k} {kind}: {int(np.sum(tot_b != tot_i))} totals differ", file=sys.stderr)
+                return 1
+            if k == 8:
+                brute8[kind] = brute
+            ref = brute8.get(kind, np.nan)
+            grid = f"{index.shape[0]}x{index.shape[1]}" if index.enabled else "none"
+            print(
+                f"{k:>6} {kind:>12} {brute:>11.4g} {fast:>11.4g} {fast / brute:>9.3f} {fast / ref:>10.3f} "
+                f"{build:>9.2f} {index.nbytes / 1e6:>6.2f}  grid {grid}, feasible {np.isfinite(tot_i).mean():.2f}"
+            )
+    if args.baseline_src:
+        sys.path.insert(0, str(Path(__file__).parent))
+        from _versions import importable_src
+
+        env = dict(os.environ, PYTHONPATH=importable_src(args.baseline_src))
+        cmd = [sys.executable, __file__, "--worker", "--paths", str(args.paths), "--repeat", str(args.repeat)]
+        mine = _worker(args.paths, args.repeat, args.seed)
+        base = json.loads(subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout)
+        for kind in ("random", "near-optimal"):
+            print(
+                f"8 cylinders, {kind}: this checkout {mine[kind]:.4g}, baseline {base[kind]:.4g} paths/s "
+                f"-> {mine[kind] / base[kind]:.3f}x"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,110 @@
+"""numba query of :mod:`uavplan.spatial_index`: the obstacles whose boxes a segment may enter."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Up to this many candidates are sorted by insertion (in place); more by numpy's sort.
+_INSERTION_MAX = 48
+
+
+@njit(cache=True)
+def sort_ids(cand, n):
+    """Sort cand[:n] ascending in place."""
+    if n > _INSERTION_MAX:
+        cand[:n] = np.sort(cand[:n])
+        return
+    for i in range(1, n):
+        v = cand[i]
+        j = i - 1
+        while j >= 0 and cand[j] > v:
+            cand[j + 1] = cand[j]
+            j -= 1
+        cand[j + 1] = v
+
+
+@njit(cache=True)
+def _crossing_t(edge, g0, g1):
+    t = (edge - g0) / (g1 - g0)
+    return min(max(t, 0.0), 1.0)
+
+
+@njit(cache=True)
+def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stamp, sid, cand):
+    """Write into cand the ids (in no particular order: see :func:`sort_ids`) of the obstacles listed in the
+    grid cells the segment crosses at a height inside the cell's band; return how many. ``stamp`` (K,) holds,
+    per obstacle, the last ``sid`` that listed it, so each is listed once per segment (a new ``sid`` each time).
+
+    An Amanatides–Woo walk: the x and y grid-line crossings are merged in order of t, and each piece between
+    two cuts lies in the cell of its midpoint. A piece whose altitude range (grown by the z slack) misses the
+    cell's height band is skipped: no obstacle listed there can reach it inside its own band. Returns -1 (test
+    every obstacle) for a segment with a non-finite coordinate.
+    """
+    if not (math.isfinite(x0) and math.isfinite(y0) and math.isfinite(x1) and math.isfinite(y1)):
+        return -1  # no walk: the caller tests every obstacle
+    if not (math.isfinite(z0) and math.isfinite(z1)):
+        return -1
+    zs = header[6]
+    if max(z0, z1) + zs < header[7] or min(z0, z1) - zs > header[8]:
+        return 0  # the whole segment passes above (or below) every obstacle's band
+    ox = header[0]
+    oy = header[1]
+    h = header[2]
+    nx = int(header[3])
+    ny = int(header[4])
+    gx0 = (x0 - ox) / h
+    gy0 = (y0 - oy) / h
+    gx1 = (x1 - ox) / h
+    gy1 = (y1 - oy) / h
+    kx0 = math.floor(gx0)
+    ky0 = math.floor(gy0)
+    kx1 = math.floor(gx1)
+    ky1 = math.floor(gy1)
+    steps_x = int(abs(kx1 - kx0))
+    steps_y = int(abs(ky1 - ky0))
+    upx = kx1 > kx0
+    upy = ky1 > ky0
+    dz = z1 - z0
+    n = 0
+    ix = 0
+    iy = 0
+    t_prev = 0.0
+    for _ in range(steps_x + steps_y + 1):
+        if ix < steps_x:
+            tx = _crossing_t(kx0 + 1.0 + ix if upx else kx0 - ix, gx0, gx1)
+        else:
+            tx = math.inf
+        if iy < steps_y:
+            ty = _crossing_t(ky0 + 1.0 + iy if upy else ky0 - iy, gy0, gy1)
+        else:
+            ty = math.inf
+        if ix >= steps_x and iy >= steps_y:
+            t_cut = 1.0
+        elif tx <= ty:
+            t_cut = tx
+            ix += 1
+        else:
+            t_cut = ty
+            iy += 1
+        mid = 0.5 * (t_prev + t_cut)
+        col = int(math.floor(gx0 + mid * (gx1 - gx0)))  # noqa: RUF046 (numba needs the explicit int)
+        row = int(math.floor(gy0 + mid * (gy1 - gy0)))  # noqa: RUF046
+        if col >= 0 and col < nx and row >= 0 and row < ny:
+            c = row * nx + col
+            lo = start[c]
+            hi = start[c + 1]
+            if hi > lo:
+                za = z0 + t_prev * dz
+                zb = z0 + t_cut * dz
+                if max(za, zb) + zs >= zband[c, 0] and min(za, zb) - zs <= zband[c, 1]:
+                    for j in range(lo, hi):
+                        o = items[j]
+                        if stamp[o] != sid:
+                            stamp[o] = sid
+                            cand[n] = o
+                            n += 1
+        t_prev = t_cut
+    return n

@@ -1,0 +1,186 @@
+"""A uniform-grid spatial index over the obstacles' boxes of influence, for the numba kernels.
+
+Each obstacle is given as an axis-aligned box (x, y extent and height band) outside which it cannot change
+any result: for a cylinder its centre ± (R + D + L), from base to top. The grid lists every obstacle in every
+cell its box touches, in obstacle order, and keeps per cell the union of the listed height bands; a segment
+then visits only the cells it crosses (see :func:`uavplan._index_numba.segment_candidates`). Prisms plug in
+with their ``bounds()`` grown by pad and threat distance.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from uavplan.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+IndexMode = Literal["auto", "none"]
+
+#: Up to this many obstacles the kernels keep the brute-force loop (the index cannot pay for its walk).
+BRUTE_FORCE_MAX = 16
+#: Most cells a grid may have, whatever the density (bounds the memory of the per-cell arrays).
+MAX_CELLS = 1 << 20
+#: Relative growth of every box (and of the z range of each piece of segment): far above float noise, so a
+#: point that is inside a box in exact arithmetic is inside it after rounding in the walk.
+BOX_SLACK = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class GridIndex:
+    """The grid: ``header`` = (x origin, y origin, cell size, columns, rows, xy slack, z slack, lowest base,
+    highest top; both grown by the z slack), the CSR lists
+    ``start`` (cells + 1) / ``items`` (obstacle ids, ascending within a cell) and ``zband`` (cells, 2): the
+    lowest base and highest top of the obstacles listed in each cell (+inf, -inf when none)."""
+
+    header: FloatArray
+    start: IntArray
+    items: IntArray
+    zband: FloatArray
+    count: int  # obstacles indexed
+
+    @property
+    def enabled(self) -> bool:
+        """False for the empty grid that makes the kernels use brute force."""
+        return int(self.header[3]) > 0
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, columns) of the grid."""
+        return int(self.header[4]), int(self.header[3])
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the index's arrays."""
+        return int(self.header.nbytes + self.start.nbytes + self.items.nbytes + self.zband.nbytes)
+
+    def kernel_args(self) -> tuple[FloatArray, IntArray, IntArray, FloatArray]:
+        """The arrays the numba kernels take, in their order."""
+        return self.header, self.start, self.items, self.zband
+
+
+def empty_index() -> GridIndex:
+    """The disabled index: the kernels loop over every obstacle."""
+    return _EMPTY
+
+
+_EMPTY = GridIndex(
+    header=np.zeros(9),
+    start=np.zeros(1, dtype=np.int64),
+    items=np.zeros(0, dtype=np.int64),
+    zband=np.zeros((0, 2)),
+    count=0,
+)
+
+
+def choose_cell(xlo: FloatArray, ylo: FloatArray, xhi: FloatArray, yhi: FloatArray, area: float) -> float:
+    """A grid cell size from the obstacle density: about the mean box side, and not much finer than the mean
+    spacing √(area / K), so each obstacle is listed in a few cells and each cell lists a few obstacles."""
+    k = xlo.shape[0]
+    side = float(np.mean(np.maximum(xhi - xlo, yhi - ylo)))
+    spacing = math.sqrt(area / k)
+    return max(side, 2.0 * spacing, 1e-6)
+
+
+def build_index(
+    xlo: FloatArray,
+    ylo: FloatArray,
+    xhi: FloatArray,
+    yhi: FloatArray,
+    zlo: FloatArray,
+    zhi: FloatArray,
+    *,
+    cell: float | None = None,
+) -> GridIndex:
+    """The grid over the union of the boxes [xlo, xhi] × [ylo, yhi] (one per obstacle, height band [zlo, zhi]).
+
+    Vectorised: every (obstacle, cell) pair is generated at once and stably sorted by cell.
+    """
+    k = int(xlo.shape[0])
+    if k == 0:
+        return empty_index()
+    scale = 1.0 + float(max(np.max(np.abs(xlo)), np.max(np.abs(xhi)), np.max(np.abs(ylo)), np.max(np.abs(yhi))))
+    slack = BOX_SLACK * scale
+    finite_z = np.concatenate([zlo[np.isfinite(zlo)], zhi[np.isfinite(zhi)]])
+    zscale = 1.0 + float(np.max(np.abs(finite_z), initial=0.0))
+    zslack = BOX_SLACK * zscale
+    bx0, by0 = float(np.min(xlo)) - 2.0 * slack, float(np.min(ylo)) - 2.0 * slack
+    bx1, by1 = float(np.max(xhi)) + 2.0 * slack, float(np.max(yhi)) + 2.0 * slack
+    width, height = max(bx1 - bx0, 1e-6), max(by1 - by0, 1e-6)
+    h = choose_cell(xlo, ylo, xhi, yhi, width * height) if cell is None else float(cell)
+    if not (math.isfinite(h) and h > 0.0):
+        raise ValueError(f"grid cell size must be a positive number, got {h}")
+    h = max(h, math.sqrt(width * height / MAX_CELLS))
+    nx = max(1, math.ceil(width / h))
+    ny = max(1, math.ceil(height / h))
+    while nx * ny > MAX_CELLS:  # rounding up may overshoot the cap by a row or column
+        h *= 1.01
+        nx, ny = max(1, math.ceil(width / h)), max(1, math.ceil(height / h))
+    c0 = np.clip(np.floor((xlo - slack - bx0) / h).astype(np.int64), 0, nx - 1)
+    c1 = np.clip(np.floor((xhi + slack - bx0) / h).astype(np.int64), 0, nx - 1)
+    r0 = np.clip(np.floor((ylo - slack - by0) / h).astype(np.int64), 0, ny - 1)
+    r1 = np.clip(np.floor((yhi + slack - by0) / h).astype(np.int64), 0, ny - 1)
+    wide = c1 - c0 + 1
+    per = wide * (r1 - r0 + 1)
+    total = int(per.sum())
+    owner = np.repeat(np.arange(k, dtype=np.int64), per)
+    # Position of each pair within its obstacle's block of cells, row-major over the block.
+    first = np.cumsum(per) - per
+    local = np.arange(total, dtype=np.int64) - np.repeat(first, per)
+    w_own = wide[owner]
+    cells = (r0[owner] + local // w_own) * nx + c0[owner] + local % w_own
+    order = np.argsort(cells, kind="stable")  # stable: obstacle ids stay ascending within a cell
+    cells = cells[order]
+    items = owner[order]
+    ncell = nx * ny
+    start = np.zeros(ncell + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cells, minlength=ncell), out=start[1:])
+    zband = np.empty((ncell, 2))
+    zband[:, 0] = np.inf
+    zband[:, 1] = -np.inf
+    if total:
+        heads = start[:-1][start[:-1] < start[1:]]
+        filled = cells[heads]
+        zband[filled, 0] = np.minimum.reduceat(zlo[items], heads) - zslack
+        zband[filled, 1] = np.maximum.reduceat(zhi[items], heads) + zslack
+    header = np.array([bx0, by0, h, float(nx), float(ny), slack, zslack, np.min(zlo) - zslack, np.max(zhi) + zslack])
+    return GridIndex(header=header, start=start, items=items, zband=zband, count=k)
+
+
+def cylinder_boxes(rows: FloatArray) -> tuple[FloatArray, ...]:
+    """Boxes of influence of cylinder rows (cx, cy, base, top, reach): centre ± reach, base to top."""
+    cx, cy, base, top, reach = (rows[:, i] for i in range(5))
+    return cx - reach, cy - reach, cx + reach, cy + reach, base, top
+
+
+def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """The index the cost and violation kernels use for ``scenario``, built once per scenario and cached.
+
+    Each cylinder's box covers its threat ring (R + D + L, base to top) and its keep-out solid (with the
+    margin), so one walk serves the threat, the keep-out and the violation loops. ``mode`` "none", or at most
+    :data:`BRUTE_FORCE_MAX` cylinders, gives the disabled index.
+    """
+    o = scenario.obstacles
+    if mode == "none" or o.count <= BRUTE_FORCE_MAX:
+        return empty_index()
+    cached = _CACHE.get(scenario)
+    if cached is not None:
+        return cached
+    c = scenario.cost
+    k = scenario.keep_out()
+    reach = np.maximum(o.radius + c.uav_size + c.danger_distance, k.radius)
+    rows = np.stack([o.cx, o.cy, np.minimum(o.base, k.base), np.maximum(o.top, k.top), reach], axis=1)
+    index = build_index(*cylinder_boxes(rows))
+    _CACHE[scenario] = index
+    return index
+
+
+_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()

@@ -1,0 +1,182 @@
+"""The spatial index (issue 23): the cost and the violation with and without it, bit for bit, on random maps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from uavplan import spatial_index
+from uavplan.cost import evaluate_paths, path_violation
+from uavplan.geometry import Cylinders
+from uavplan.scenario import SafetyParams, Scenario
+from uavplan.world.terrain import Terrain
+
+W, H = 300, 240
+
+
+def _hills() -> Terrain:
+    y, x = np.mgrid[0:H, 0:W].astype(np.float64)
+    return Terrain(30.0 + 20.0 * np.sin(x / 23.0) * np.cos(y / 17.0), source="hills")
+
+
+TERRAIN = _hills()
+
+
+def _scenario(rows: np.ndarray, *, margin: float = 0.0, clearance: float | None = None) -> Scenario:
+    """A scenario with the given cylinder rows, attached after validation (start/goal may lie inside one)."""
+    sc = Scenario(
+        name="dense",
+        terrain=TERRAIN,
+        start=np.array([3.0, 3.0, 120.0]),
+        goal=np.array([W - 3.0, H - 3.0, 120.0]),
+        altitude=(0.0, 250.0),
+        safety=SafetyParams(obstacle_margin=margin, ground_clearance=clearance),
+    )
+    object.__setattr__(sc, "obstacles", Cylinders.from_rows(rows))
+    return sc
+
+
+def _random_rows(k: int, rng: np.random.Generator, huge: int = 0) -> np.ndarray:
+    cx = rng.uniform(0.0, W, k)
+    cy = rng.uniform(0.0, H, k)
+    base = TERRAIN.height_at(np.clip(cx, 1, W), np.clip(cy, 1, H), check=False) - rng.uniform(0.0, 5.0, k)
+    radius = rng.uniform(0.5, 4.0, k)
+    radius[:huge] = rng.uniform(40.0, 120.0, huge)  # boxes covering many cells
+    # A few tall ones, the rest low (a dense map a path can still cross by flying over it).
+    height = np.where(np.arange(k) % max(1, k // 40) == 1, rng.uniform(5.0, 160.0, k), rng.uniform(2.0, 25.0, k))
+    height[:huge] = rng.uniform(2.0, 10.0, huge)
+    return np.stack([cx, cy, base, radius, height], axis=1)
+
+
+def _paths(m: int, rng: np.random.Generator) -> np.ndarray:
+    w = np.stack([rng.uniform(1.0, W, (m, 6)), rng.uniform(1.0, H, (m, 6)), rng.uniform(0.0, 250.0, (m, 6))], axis=2)
+    # Some short paths, as a converged search gives, so that not every path hits.
+    near = np.linspace(3.0, W - 3.0, 6)[None, :] + rng.normal(0.0, 4.0, (m // 2, 6))
+    w[: m // 2, :, 0] = np.clip(near, 1.0, W)
+    w[: m // 2, :, 1] = np.clip(near * (H / W), 1.0, H)
+    w[: m // 4, :, 2] = rng.uniform(20.0, 45.0, (m // 4, 6))  # low: in the low obstacles' rings
+    return w
+
+
+def _assert_same(sc: Scenario, w: np.ndarray) -> None:
+    """Cost and violation with the index and without it: identical arrays (totals bit for bit)."""
+    a = evaluate_paths(sc, w, backend="numba", check=False, index="none")
+    b = evaluate_paths(sc, w, backend="numba", check=False, index="auto")
+    for name in ("total", "length", "threat", "altitude", "smoothness"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    va = path_violation(sc, w, backend="numba", check=False, index="none")
+    vb = path_violation(sc, w, backend="numba", check=False, index="auto")
+    for name in ("keep_out", "below", "above"):
+        np.testing.assert_array_equal(getattr(vb, name), getattr(va, name), err_msg=name)
+
+
+@pytest.mark.parametrize("k", [10, 100, 1000, 10_000])
+@pytest.mark.parametrize("margin", [0.0, 5.0])
+def test_index_matches_brute_force_on_random_maps(k: int, margin: float, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(spatial_index, "BRUTE_FORCE_MAX", 0)  # the index even for 10 cylinders
+    rng = np.random.default_rng(k + int(margin))
+    sc = _scenario(_random_rows(k, rng, huge=3), margin=margin, clearance=5.0 if margin else None)
+    assert spatial_index.cost_index(sc).enabled
+    w = _paths(400 if k < 10_000 else 120, rng)
+    res = evaluate_paths(sc, w, backend="numba", check=False)
+    # The comparison means something: finite threats (sums of many terms) and hits both occur.
+    assert np.isfinite(res.total).any() and not np.isfinite(res.total).all()
+    assert (res.threat[np.isfinite(res.threat)] > 0.0).any()
+    _assert_same(sc, w)
+
+
+def test_obstacles_on_cell_borders_and_segments_along_grid_lines(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Boxes ending exactly on grid lines, and segments running along grid lines and through grid corners."""
+    monkeypatch.setattr(spatial_index, "choose_cell", lambda *args: 20.0)
+    rng = np.random.default_rng(7)
+    k = 400
+    reach_extra = 1.0 + 10.0  # D + L: a box is centre ± (R + 11)
+    radius = rng.choice([4.0, 9.0, 14.0], k)
+    # Two corner cylinders fix the grid's extent (hence its lines); the others put box edges on those lines.
+    corners = [[-5.0, -5.0, 0.0, 4.0, 100.0], [W + 5.0, H + 5.0, 0.0, 4.0, 100.0]]
+    probe = _scenario(np.array(corners * 9))
+    ox, oy, h = spatial_index.cost_index(probe).header[:3]
+    cols = rng.integers(3, int(W / h) - 2, k)
+    rows_ = rng.integers(3, int(H / h) - 2, k)
+    cx = ox + cols * h - (radius + reach_extra) * rng.choice([-1.0, 1.0], k)
+    cy = oy + rows_ * h - (radius + reach_extra) * rng.choice([-1.0, 1.0], k)
+    height = rng.uniform(20.0, 140.0, k)
+    rows = np.concatenate([corners, np.stack([cx, cy, np.zeros(k), radius, height], axis=1)])
+    sc = _scenario(rows)
+    np.testing.assert_array_equal(spatial_index.cost_index(sc).header[:3], [ox, oy, h])
+    m = 300
+    w = np.empty((m, 4, 3))
+    line_x = ox + rng.integers(1, int(W / h), (m, 1)) * h
+    line_y = oy + rng.integers(1, int(H / h), (m, 1)) * h
+    # Alternate waypoints on a vertical and on a horizontal grid line; a third of the paths along one line.
+    w[:, :, 0] = np.where(np.arange(4) % 2 == 0, line_x, rng.uniform(1, W, (m, 4)))
+    w[:, :, 1] = np.where(np.arange(4) % 2 == 1, line_y, rng.uniform(1, H, (m, 4)))
+    w[: m // 3, :, 1] = line_y[: m // 3]
+    w[m // 3 : m // 2, :, 0] = ox + 7 * h
+    w[..., 0] = np.clip(w[..., 0], 1.0, W)
+    w[..., 1] = np.clip(w[..., 1], 1.0, H)
+    w[:, :, 2] = rng.uniform(0.0, 250.0, (m, 4))
+    w[m // 3 : m // 2, :, 2] = 130.0  # level: many threat terms
+    res = evaluate_paths(sc, w, backend="numba", check=False)
+    assert (res.threat[np.isfinite(res.threat)] > 0.0).any() and not np.isfinite(res.total).all()
+    _assert_same(sc, w)
+
+
+def test_candidates_hold_every_obstacle_within_reach() -> None:
+    """Every cylinder whose box of influence a segment meets inside the height band is listed for it."""
+    from uavplan import _index_numba, geometry
+
+    rng = np.random.default_rng(3)
+    rows = _random_rows(2000, rng, huge=5)
+    sc = _scenario(rows)
+    idx = spatial_index.cost_index(sc)
+    reach = rows[:, 3] + sc.cost.uav_size + sc.cost.danger_distance
+    top = rows[:, 2] + rows[:, 4]
+    n_seg = 500
+    p0 = np.stack([rng.uniform(0, W, n_seg), rng.uniform(0, H, n_seg), rng.uniform(0, 200, n_seg)], axis=1)
+    p1 = np.stack([rng.uniform(0, W, n_seg), rng.uniform(0, H, n_seg), rng.uniform(0, 200, n_seg)], axis=1)
+    p1[:100, 0] = p0[:100, 0]  # north-south lines
+    p1[100:150, :2] = p0[100:150, :2]  # vertical lines
+    s = p1 - p0
+    in_band, d = geometry.segment_band_approach(
+        *(p0[:, i, None] for i in range(3)), *(s[:, i, None] for i in range(3)), rows[:, 0], rows[:, 1], rows[:, 2], top
+    )
+    need = in_band & (d < reach)
+    assert need.any(axis=1).mean() > 0.5
+    stamp = np.full(rows.shape[0], -1, dtype=np.int64)
+    cand = np.empty(rows.shape[0], dtype=np.int64)
+    for i in range(n_seg):
+        n = _index_numba.segment_candidates(*idx.kernel_args(), *p0[i], *p1[i], stamp, i, cand)
+        listed = cand[:n].tolist()
+        assert len(set(listed)) == n  # each listed once
+        assert set(np.flatnonzero(need[i]).tolist()) <= set(listed)
+
+
+def test_few_obstacles_or_none_keep_the_brute_force() -> None:
+    rng = np.random.default_rng(5)
+    few = _scenario(_random_rows(spatial_index.BRUTE_FORCE_MAX, rng))
+    assert not spatial_index.cost_index(few).enabled
+    many = _scenario(_random_rows(spatial_index.BRUTE_FORCE_MAX + 1, rng))
+    assert spatial_index.cost_index(many).enabled
+    assert spatial_index.cost_index(many) is spatial_index.cost_index(many)  # built once per scenario
+    assert not spatial_index.cost_index(many, "none").enabled
+
+
+def test_index_layout_and_memory() -> None:
+    rng = np.random.default_rng(11)
+    rows = _random_rows(10_000, rng)
+    sc = _scenario(rows)
+    idx = spatial_index.cost_index(sc)
+    ny, nx = idx.shape
+    assert idx.start.shape == (nx * ny + 1,) and idx.start[-1] == idx.items.shape[0]
+    assert idx.nbytes == idx.header.nbytes + idx.start.nbytes + idx.items.nbytes + idx.zband.nbytes
+    for c in rng.integers(0, nx * ny, 50).tolist():
+        ids = idx.items[idx.start[c] : idx.start[c + 1]]
+        assert np.all(np.diff(ids) > 0)  # ascending, each once
+        if ids.size:  # the cell's band holds every listed cylinder's band
+            assert idx.zband[c, 0] <= rows[ids, 2].min()
+            assert idx.zband[c, 1] >= (rows[ids, 2] + rows[ids, 4]).max()
+        else:
+            assert math.isinf(idx.zband[c, 0]) and math.isinf(idx.zband[c, 1])
