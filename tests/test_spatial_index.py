@@ -180,3 +180,73 @@ def test_index_layout_and_memory() -> None:
             assert idx.zband[c, 1] >= (rows[ids, 2] + rows[ids, 4]).max()
         else:
             assert math.isinf(idx.zband[c, 0]) and math.isinf(idx.zband[c, 1])
+
+
+# ----------------------------------------------------------------------------------------------
+# the terrain pyramid
+
+
+def _rough(rng: np.random.Generator, rows: int, cols: int, cell: float | None) -> Terrain:
+    y, x = np.mgrid[0:rows, 0:cols].astype(np.float64)
+    elev = 40.0 * np.sin(x / 31.0) * np.cos(y / 23.0) + rng.uniform(0.0, 8.0, (rows, cols)) + 0.1 * x
+    if cell is None:
+        return Terrain(elev, source="rough cells")
+    return Terrain(elev, source="rough metric", cell_size_m=cell, metric=True)
+
+
+@pytest.mark.parametrize(("cell", "shape"), [(None, (130, 170)), (5.0, (97, 131)), (1.0, (403, 517))])
+def test_pyramid_check_decides_as_the_exact_profile(cell: float | None, shape: tuple[int, int]) -> None:
+    """Same decisions as ``segment_ground_profile`` on random segments: cell-unit map, 5 m and 1 m metric DEMs."""
+    from uavplan import _cost_numba, geometry
+
+    rng = np.random.default_rng(int(cell or 0) + shape[0])
+    terrain = _rough(rng, *shape, cell)
+    pyr, meta = spatial_index.terrain_pyramid(terrain)
+    assert spatial_index.terrain_pyramid(terrain)[0] is pyr  # built once per terrain
+    n = 3000
+    (x0, x1), (y0, y1) = terrain.x_range, terrain.y_range
+    a = np.stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n), rng.uniform(30.0, 120.0, n)], axis=1)
+    b = np.stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n), rng.uniform(30.0, 120.0, n)], axis=1)
+    short = slice(0, n // 3)  # short segments, as the DWA and the smoothed path check
+    b[short, :2] = np.clip(a[short, :2] + rng.normal(0.0, 6.0 * terrain.cell, (n // 3, 2)), [x0, y0], [x1, y1])
+    b[n // 3 : n // 3 + 100, 0] = a[n // 3 : n // 3 + 100, 0]  # along y only
+    b[n // 3 + 100 : n // 3 + 200, :2] = a[n // 3 + 100 : n // 3 + 200, :2]  # vertical
+    a[-50:, :2] = np.floor(a[-50:, :2] / terrain.cell) * terrain.cell  # from a cell corner
+    low, high = geometry.segment_ground_profile(terrain, a, b)
+    # Bounds near the segment's own extremes, so that the decision is close: some exactly at them.
+    lo_req = low + rng.normal(0.0, 3.0, n)
+    lo_req[:200] = low[:200]
+    lo_req[200:400] = -np.inf
+    hi_req = np.where(rng.random(n) < 0.5, np.inf, high + rng.normal(0.0, 3.0, n))
+    hi_req[400:500] = high[400:500]
+    want = (low >= lo_req) & (high <= hi_req)
+    got = np.array(
+        [
+            _cost_numba.segment_clear_pyramid(
+                terrain.elevation, pyr, meta, *a[i], *b[i], terrain.cell, terrain.cell_shift, lo_req[i], hi_req[i]
+            )
+            for i in range(n)
+        ]
+    )
+    np.testing.assert_array_equal(got, want)
+    assert 0.2 < want.mean() < 0.8
+
+
+def test_pyramid_levels_hold_the_block_extremes() -> None:
+    rng = np.random.default_rng(2)
+    terrain = _rough(rng, 70, 45, None)
+    pyr, meta = spatial_index.terrain_pyramid(terrain)
+    elev = terrain.elevation
+    assert tuple(meta[0]) == (0, 70, 45) and meta[-1, 1] <= 2 and meta[-1, 2] <= 2
+    from uavplan._cost_numba import ENVELOPE_RADIUS
+
+    env_hi, env_lo = terrain.envelopes(ENVELOPE_RADIUS)
+    np.testing.assert_array_equal(pyr[: 70 * 45, 0], env_hi.ravel())
+    np.testing.assert_array_equal(pyr[: 70 * 45, 1], env_lo.ravel())
+    for lev in range(1, meta.shape[0]):
+        off, rows, cols = meta[lev]
+        size = spatial_index.PYRAMID_FACTOR**lev
+        assert rows == -(-70 // size) and cols == -(-45 // size)
+        for r, c in [(0, 0), (rows - 1, cols - 1), (rows // 2, cols // 2)]:
+            block = elev[r * size : (r + 1) * size, c * size : (c + 1) * size]
+            assert pyr[off + r * cols + c, 0] == block.max() and pyr[off + r * cols + c, 1] == block.min()

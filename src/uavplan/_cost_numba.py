@@ -133,6 +133,158 @@ def segment_clear(elev, env_hi, env_lo, x0, y0, z0, x1, y1, z1, cell, shift, cle
     return low >= clear_lo and high <= clear_hi
 
 
+#: log2 of ``spatial_index.PYRAMID_FACTOR``; a node's ground bounds read at most PYRAMID_SPREAD² blocks.
+PYRAMID_SHIFT = 1
+PYRAMID_SPREAD = 3
+
+
+@njit(cache=True)
+def _cut_index(k0, up, g0, g1, lo, count, t):
+    """The first crossing j in [lo, count] of the walk's grid lines (x or y) with t_j >= t (count when none)."""
+    hi = count
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _edge_t(k0 + 1.0 + mid if up else k0 - mid, g0, g1) < t:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
+    """:func:`segment_clear` on the terrain pyramid (``spatial_index.terrain_pyramid``): the same decision.
+
+    The segment's parameter range is cut in halves, depth first and in order of t, down to chunks of at most
+    ``ENVELOPE_CHUNK`` cells. A piece whose altitude clears, with the envelope slack, the highest (lowest)
+    ground over its cells' bounding box grown by one cell (read from the pyramid's blocks; for a chunk, the
+    envelopes at its midpoint's cell as in :func:`segment_clear`) passes whole. A chunk that does not pass is
+    walked exactly as :func:`segment_ground_profile` walks it (the same cuts, midpoints and arithmetic; the walk
+    jumps over the cell pieces of the passed chunks). A skipped cell piece lies in one cell, held by the bounds
+    of every passed piece it touches, so it would pass too.
+    """
+    nrow = elev.shape[0]
+    ncol = elev.shape[1]
+    levels = meta.shape[0]
+    dx = x1 - x0
+    dy = y1 - y0
+    check_hi = clear_hi < math.inf
+    span = max(abs(x1 / cell - x0 / cell), abs(y1 / cell - y0 / cell))
+    depth = 0
+    while span > ENVELOPE_CHUNK and depth < 40:
+        span *= 0.5
+        depth += 1
+    # The exact walk's state (as in segment_ground_profile).
+    off = shift - 1.0
+    gx0 = x0 / cell + off
+    gy0 = y0 / cell + off
+    gx1 = x1 / cell + off
+    gy1 = y1 / cell + off
+    kx0 = math.floor(gx0)
+    ky0 = math.floor(gy0)
+    nx = int(abs(math.floor(gx1) - kx0))
+    ny = int(abs(math.floor(gy1) - ky0))
+    upx = math.floor(gx1) > kx0
+    upy = math.floor(gy1) > ky0
+    ix = 0
+    iy = 0
+    t_prev = 0.0
+    walked = False  # the walk has reached t = 1
+    # Depth-first over the binary tree of pieces [i / 2^d, (i + 1) / 2^d], without a stack.
+    d = 0
+    i = 0
+    while True:
+        scale = 1.0 / (1 << d)
+        ta = i * scale
+        tb = (i + 1) * scale
+        if d == depth:
+            # A chunk of at most ENVELOPE_CHUNK cells: the envelopes around its midpoint's cell hold it.
+            mid = 0.5 * (ta + tb)
+            rm, cm = _cell_of(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
+            ghi = pyr[rm * ncol + cm, 0]
+            glo = pyr[rm * ncol + cm, 1]
+        else:
+            ra, ca = _cell_of(elev, x0 + ta * dx, y0 + ta * dy, cell, shift)
+            rb, cb = _cell_of(elev, x0 + tb * dx, y0 + tb * dy, cell, shift)
+            r0 = max(min(ra, rb) - 1, 0)
+            r1 = min(max(ra, rb) + 1, nrow - 1)
+            c0 = max(min(ca, cb) - 1, 0)
+            c1 = min(max(ca, cb) + 1, ncol - 1)
+            # The finest level at which the node's box meets at most PYRAMID_SPREAD blocks a side.
+            lev = 1
+            sh = PYRAMID_SHIFT
+            while lev < levels - 1 and (
+                (r1 >> sh) - (r0 >> sh) >= PYRAMID_SPREAD or (c1 >> sh) - (c0 >> sh) >= PYRAMID_SPREAD
+            ):
+                lev += 1
+                sh += PYRAMID_SHIFT
+            ghi = -math.inf
+            glo = math.inf
+            base = meta[lev, 0]
+            bcols = meta[lev, 2]
+            for r in range(r0 >> sh, (r1 >> sh) + 1):
+                for c in range(c0 >> sh, (c1 >> sh) + 1):
+                    ghi = max(ghi, pyr[base + r * bcols + c, 0])
+                    glo = min(glo, pyr[base + r * bcols + c, 1])
+        za = _along(z0, z1, ta)
+        zb = _along(z0, z1, tb)
+        passed = min(za, zb) - ghi >= clear_lo + _ENVELOPE_SLACK
+        if passed and check_hi:
+            passed = max(za, zb) - glo <= clear_hi - _ENVELOPE_SLACK
+        if not passed and d < depth:
+            d += 1  # look at both halves, the left one first
+            i *= 2
+            continue
+        if not passed and not walked:
+            # Walk exactly every cell piece that overlaps [ta, tb]: first jump over those ending before ta.
+            if t_prev < ta:
+                jx = _cut_index(kx0, upx, gx0, gx1, ix, nx, ta)
+                jy = _cut_index(ky0, upy, gy0, gy1, iy, ny, ta)
+                if jx > ix:
+                    t_prev = max(t_prev, _edge_t(kx0 + 1.0 + (jx - 1) if upx else kx0 - (jx - 1), gx0, gx1))
+                if jy > iy:
+                    t_prev = max(t_prev, _edge_t(ky0 + 1.0 + (jy - 1) if upy else ky0 - (jy - 1), gy0, gy1))
+                ix = jx
+                iy = jy
+            while True:
+                if ix < nx:
+                    tx = _edge_t(kx0 + 1.0 + ix if upx else kx0 - ix, gx0, gx1)
+                else:
+                    tx = math.inf
+                if iy < ny:
+                    ty = _edge_t(ky0 + 1.0 + iy if upy else ky0 - iy, gy0, gy1)
+                else:
+                    ty = math.inf
+                last = ix >= nx and iy >= ny
+                if last:
+                    t_cut = 1.0
+                elif tx <= ty:
+                    t_cut = tx
+                    ix += 1
+                else:
+                    t_cut = ty
+                    iy += 1
+                mid = 0.5 * (t_prev + t_cut)
+                ground = _ground(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
+                pa = _along(z0, z1, t_prev)
+                pb = _along(z0, z1, t_cut)
+                if min(pa, pb) - ground < clear_lo or max(pa, pb) - ground > clear_hi:
+                    return False
+                t_prev = t_cut
+                if last:
+                    walked = True
+                    break
+                if t_prev >= tb:
+                    break
+        # Next piece in order: climb while this one is a right half, then step to the sibling.
+        while i & 1:
+            i >>= 1
+            d -= 1
+        if d == 0:
+            return True
+        i += 1
+
+
 @njit(cache=True)
 def _band_interval(z0, dz, base, top):
     """The parameters [lo, hi] ⊂ [0, 1] where the segment is inside the height band (lo > hi: never)."""
@@ -221,13 +373,13 @@ def _threat_listed(threat, cyl, cand, nc, x0, y0, z0, dx, dy, dz, a, xlo, xhi, y
 @njit(cache=True)
 def cost_terms(
     w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, keep_out, clear_lo, clear_hi, cell, shift,
-    env_hi, env_lo, gheader, gstart, gitems, gzband, out,
+    pyr, pmeta, gheader, gstart, gitems, gzband, out,
 ):  # fmt: skip
     """Fill out[0..3, i] with length, threat, altitude and smoothness of path i.
 
     ``keep_out`` (K', 5) holds the margin solids (empty: none); ``clear_lo``/``clear_hi`` bound the height
     above ground along every segment (±inf: the waypoint band only); ``cell``/``shift`` the DEM look-up;
-    ``env_hi``/``env_lo`` the ground envelopes of radius ``ENVELOPE_RADIUS`` (see :func:`segment_clear`);
+    ``pyr``/``pmeta`` the terrain pyramid (``spatial_index.terrain_pyramid``, see :func:`segment_clear_pyramid`);
     ``gheader``..``gzband`` the spatial index over the cylinders (``spatial_index.GridIndex``; 0 columns: none).
     """
     profile = clear_lo > -math.inf or clear_hi < math.inf
@@ -348,8 +500,8 @@ def cost_terms(
                     break
         if profile and altitude < math.inf and threat < math.inf:
             for s in range(nseg):
-                ok = segment_clear(
-                    elev, env_hi, env_lo, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
+                ok = segment_clear_pyramid(
+                    elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
                     clear_lo, clear_hi,
                 )  # fmt: skip
                 if not ok:
@@ -460,7 +612,7 @@ def _depth_listed(depth, cyl, solids, cand, nc, x0, y0, z0, dx, dy, dz, a, steps
 
 @njit(cache=True)
 def violation_terms(
-    w, start, goal, elev, cyl, solids, zmin, zmax, clear_lo, clear_hi, cell, shift, env_hi, env_lo, steps, floor,
+    w, start, goal, elev, cyl, solids, zmin, zmax, clear_lo, clear_hi, cell, shift, pyr, pmeta, steps, floor,
     gheader, gstart, gitems, gzband, out,
 ):  # fmt: skip
     """Fill out[0..2, i] with how far path i is from feasible: depth into the solids, shortfall below, excess above.
@@ -533,8 +685,8 @@ def violation_terms(
                         got = floor
                 depth += got
             if profile:
-                ok = segment_clear(
-                    elev, env_hi, env_lo, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
+                ok = segment_clear_pyramid(
+                    elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
                     clear_lo, clear_hi,
                 )  # fmt: skip
                 if not ok:

@@ -23,7 +23,7 @@ from . import geometry
 from ._optional import numba_module
 from .geometry import Cylinders
 from .scenario import Scenario
-from .spatial_index import GridIndex, IndexMode, cost_index
+from .spatial_index import GridIndex, IndexMode, cost_index, no_pyramid, terrain_pyramid
 from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -569,8 +569,8 @@ def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:
     return out
 
 
-def _envelopes_for(kernel: Any, model: _Model) -> tuple[FloatArray, FloatArray]:
-    """The kernel's ground envelopes (only needed, and only computed, when the ground is checked along segments)."""
+def _envelopes_for(kernel: Any, model: _Model) -> tuple[FloatArray, NDArray[np.int64]]:
+    """The kernel's terrain pyramid (only needed, and only built, when the ground is checked along segments)."""
     if model.clear_lo > -np.inf or model.clear_hi < np.inf:
-        return model.terrain.envelopes(kernel_module().ENVELOPE_RADIUS)
-    return model.elevation, model.elevation
+        return terrain_pyramid(model.terrain)
+    return no_pyramid()

@@ -1,4 +1,5 @@
-"""A uniform-grid spatial index over the obstacles' boxes of influence, for the numba kernels.
+"""Spatial indexes for the numba kernels: a uniform grid over the obstacles' boxes of influence, and a terrain
+pyramid (per-block highest and lowest ground).
 
 Each obstacle is given as an axis-aligned box (x, y extent and height band) outside which it cannot change
 any result: for a cylinder its centre ± (R + D + L), from base to top. The grid lists every obstacle in every
@@ -16,6 +17,8 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+
+from uavplan.world.terrain import Terrain
 
 if TYPE_CHECKING:
     from uavplan.scenario import Scenario
@@ -184,3 +187,57 @@ def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
 
 
 _CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+
+
+# ----------------------------------------------------------------------------------------------
+# the terrain pyramid
+
+#: Cells per block side grow by this factor from one pyramid level to the next.
+PYRAMID_FACTOR = 2
+
+
+def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
+    """Per-block highest and lowest ground of ``terrain``, at blocks of 2, 4, 8, ... cells a side (cached).
+
+    Returns ``(pyr, meta)``: ``pyr`` (N, 2) holds every level's blocks row-major (column 0 the highest, 1 the
+    lowest ground), ``meta`` (L + 1, 3) each level's (offset into ``pyr``, rows, columns); level 0 holds, per
+    DEM cell, the kernel's envelopes (the extremes within ``_cost_numba.ENVELOPE_RADIUS`` cells), and the last
+    level has at most 2 × 2 blocks. Read-only, like the elevation.
+    """
+    cached = _PYRAMIDS.get(terrain)
+    if cached is not None:
+        return cached
+    from uavplan._cost_numba import ENVELOPE_RADIUS
+
+    hi = lo = terrain.elevation
+    env_hi, env_lo = terrain.envelopes(ENVELOPE_RADIUS)
+    meta = [(0, hi.shape[0], hi.shape[1])]
+    parts: list[FloatArray] = [np.stack([env_hi.ravel(), env_lo.ravel()], axis=1)]
+    offset = hi.size
+    f = PYRAMID_FACTOR
+    while hi.shape[0] > 2 or hi.shape[1] > 2:
+        rows, cols = -(-hi.shape[0] // f), -(-hi.shape[1] // f)
+        # Edge padding repeats real cells, so a block's extremes are those of its real cells.
+        pad = ((0, rows * f - hi.shape[0]), (0, cols * f - hi.shape[1]))
+        hi = np.pad(hi, pad, mode="edge").reshape(rows, f, cols, f).max(axis=(1, 3))
+        lo = np.pad(lo, pad, mode="edge").reshape(rows, f, cols, f).min(axis=(1, 3))
+        parts.append(np.stack([hi.ravel(), lo.ravel()], axis=1))
+        meta.append((offset, rows, cols))
+        offset += rows * cols
+    pyr = np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros((0, 2)))
+    meta_arr = np.ascontiguousarray(np.array(meta, dtype=np.int64))
+    pyr.setflags(write=False)
+    meta_arr.setflags(write=False)
+    _PYRAMIDS[terrain] = (pyr, meta_arr)
+    return pyr, meta_arr
+
+
+def no_pyramid() -> tuple[FloatArray, IntArray]:
+    """Arrays of the pyramid's types for kernels that do not check the ground along segments (one signature)."""
+    return _NO_PYRAMID
+
+
+_NO_PYRAMID = (np.zeros((0, 2)), np.zeros((1, 3), dtype=np.int64))
+for _a in _NO_PYRAMID:
+    _a.setflags(write=False)
+_PYRAMIDS: weakref.WeakKeyDictionary[Terrain, tuple[FloatArray, IntArray]] = weakref.WeakKeyDictionary()

@@ -35,6 +35,7 @@ from .. import _cost_numba, geometry
 from ..cost import _Model
 from ..geometry import Cylinders
 from ..scenario import Scenario
+from ..spatial_index import no_pyramid, terrain_pyramid
 from ..world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -128,8 +129,8 @@ class ValidityModel:
     # scalar kernels (one planner callback)
 
     @functools.cached_property
-    def _kernel_args(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """(elevation, envelope high, envelope low, solids (K, 5), constants): the numba kernels' first arguments."""
+    def _kernel_args(self) -> tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray, FloatArray]:
+        """(elevation, terrain pyramid and its levels, solids (K, 5), constants): the numba kernels' first arguments."""
         t = self.terrain
         (x0, x1), (y0, y1) = t.x_range, t.y_range
         (slo, shi), (glo, ghi) = self.state_bounds, self.segment_bounds
@@ -137,9 +138,9 @@ class ValidityModel:
         consts = np.array([x0, x1, y0, y1, t.cell, t.cell_shift, slo, shi, glo, ghi, float(along)])
         s = self.solids
         solids = np.ascontiguousarray(np.stack([s.cx, s.cy, s.base, s.top, s.radius], axis=1).reshape(-1, 5))
-        # The envelopes of the cost kernel's ground pre-test (computed only when the ground is checked).
-        env_hi, env_lo = t.envelopes(_cost_numba.ENVELOPE_RADIUS) if along else (t.elevation, t.elevation)
-        return t.elevation, env_hi, env_lo, solids, consts
+        # The terrain pyramid of the cost kernel's ground check (built only when the ground is checked).
+        pyr, pmeta = terrain_pyramid(t) if along else no_pyramid()
+        return t.elevation, pyr, pmeta, solids, consts
 
     @functools.cached_property
     def state_valid(self) -> Callable[[float, float, float], bool]:
@@ -196,7 +197,7 @@ def _segment_meets_solids(ax, ay, az, bx, by, bz, solids):  # pragma: no cover -
 
 
 @njit(cache=True)
-def _motion_ok(elev, env_hi, env_lo, solids, consts, ax, ay, az, bx, by, bz):  # pragma: no cover - numba
+def _motion_ok(elev, pyr, pmeta, solids, consts, ax, ay, az, bx, by, bz):  # pragma: no cover - numba
     """``segments_valid`` for one motion: both ends, the solids, then (when checked) the ground along it."""
     if not (_state_ok(elev, solids, consts, ax, ay, az) and _state_ok(elev, solids, consts, bx, by, bz)):
         return False
@@ -204,12 +205,12 @@ def _motion_ok(elev, env_hi, env_lo, solids, consts, ax, ay, az, bx, by, bz):  #
         return False
     if consts[_ALONG] == 0.0:
         return True
-    return _cost_numba.segment_clear(
-        elev, env_hi, env_lo, ax, ay, az, bx, by, bz, consts[_CELL], consts[_SHIFT], consts[_SEG_LO], consts[_SEG_HI]
+    return _cost_numba.segment_clear_pyramid(
+        elev, pyr, pmeta, ax, ay, az, bx, by, bz, consts[_CELL], consts[_SHIFT], consts[_SEG_LO], consts[_SEG_HI]
     )
 
 
 @njit(cache=True)
-def _motions_ok(elev, env_hi, env_lo, solids, consts, a, b, out):  # pragma: no cover - numba
+def _motions_ok(elev, pyr, pmeta, solids, consts, a, b, out):  # pragma: no cover - numba
     for i in range(a.shape[0]):
-        out[i] = _motion_ok(elev, env_hi, env_lo, solids, consts, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2])
+        out[i] = _motion_ok(elev, pyr, pmeta, solids, consts, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2])

@@ -1,0 +1,140 @@
+"""Whole-path ground clearance against the paper's waypoint-only check (issue 23's terrain targets), one run.
+
+Near-optimal paths: ACOSRA_R's best path on paper:3 (pop 50, 60 iterations, seed 1), copied ``--paths`` times
+with each waypoint jittered by N(0, 1 cell) sideways and N(0, 3 m) in height. They are scored by the numba
+kernel with the paper's model (waypoint-only band check) and with a ground clearance of 100 m along every
+segment (every DEM cell under it), and the ratio of the two throughputs printed. Then the same on the map in
+metres, at its own 5 m cells and resampled (bilinear) to 1 m cells, without the obstacles: the 1 m map's
+whole-path throughput over the 5 m map's.
+
+``--baseline-src DIR`` runs the same in a child process with another checkout's package (e.g. main's src/,
+whose ground check has only the chunk-envelope pre-test), so both ratios are seen side by side.
+
+    UAVPLAN_DATA_DIR=/work/shared/data .venv/bin/python benchmarks/ground_check.py [--paths 20000]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from uavplan.cost import evaluate_paths  # noqa: E402
+from uavplan.geometry import Cylinders  # noqa: E402
+from uavplan.scenario import Scenario, paper_scenario  # noqa: E402
+from uavplan.world.terrain import Terrain  # noqa: E402
+
+CLEARANCE = 100.0
+
+
+def _best_rates(pairs: list[tuple[Scenario, np.ndarray]], repeat: int) -> list[float]:
+    """paths/s of each (scenario, waypoints), best of ``repeat`` rounds that alternate them."""
+    for sc, w in pairs:
+        evaluate_paths(sc, w[:10], backend="numba", check=False)  # compile, pyramid
+    best = [np.inf] * len(pairs)
+    for _ in range(repeat):
+        for i, (sc, w) in enumerate(pairs):
+            t0 = time.perf_counter()
+            evaluate_paths(sc, w, backend="numba", check=False)
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return [w.shape[0] / b for (_, w), b in zip(pairs, best, strict=True)]
+
+
+def _near_optimal(sc: Scenario, m: int, rng: np.random.Generator) -> np.ndarray:
+    from uavplan.planner import plan_path
+
+    res = plan_path(sc, "acosrar", pop_size=50, iterations=60, seed=1)
+    inner = np.asarray(res.points)[1:-1]
+    w = np.broadcast_to(inner, (m, *inner.shape)).copy()
+    w[..., :2] += rng.normal(0.0, sc.terrain.cell, w[..., :2].shape)
+    w[..., 2] += rng.normal(0.0, 3.0, w[..., 2].shape)
+    (x0, x1), (y0, y1) = sc.terrain.x_range, sc.terrain.y_range
+    w[..., 0] = np.clip(w[..., 0], x0, x1)
+    w[..., 1] = np.clip(w[..., 1], y0, y1)
+    w[..., 2] = np.clip(w[..., 2], *sc.altitude)
+    return w
+
+
+def _metric(sc: Scenario, cell: float, elev: np.ndarray) -> Scenario:
+    """``sc`` on a metric map of ``cell``-metre cells, in metres, without obstacles."""
+    terrain = Terrain(elev, source=f"paper DEM at {cell:g} m", cell_size_m=cell, metric=True)
+
+    def metres(p: np.ndarray) -> np.ndarray:
+        return np.array([(p[0] - 0.5) * 5.0, (p[1] - 0.5) * 5.0, p[2]])
+
+    return dataclasses.replace(
+        sc, name=f"{sc.name}@{cell:g}m", terrain=terrain, start=metres(sc.start), goal=metres(sc.goal),
+        obstacles=Cylinders.from_rows([]),
+    )  # fmt: skip
+
+
+def measure(paths: int, repeat: int) -> dict[str, float]:
+    """The throughputs (paths/s) of the table."""
+    from scipy import ndimage
+
+    base = paper_scenario(3)
+    rng = np.random.default_rng(2)
+    w = _near_optimal(base, paths, rng)
+    paper = base.with_safety(obstacle_margin=0.0, ground_clearance=None)
+    whole = base.with_safety(obstacle_margin=0.0, ground_clearance=CLEARANCE)
+    out = dict(zip(("paper3_waypoints", "paper3_whole"), _best_rates([(paper, w), (whole, w)], repeat), strict=True))
+    elev = base.terrain.elevation
+    m5 = _metric(whole, 5.0, np.array(elev))
+    m1 = _metric(whole, 1.0, ndimage.zoom(np.array(elev), 5, order=1, mode="nearest", grid_mode=True))
+    wm = w.copy()
+    wm[..., :2] = (wm[..., :2] - 0.5) * 5.0
+    wm[..., 0] = np.clip(wm[..., 0], 0.0, m5.terrain.x_range[1])
+    wm[..., 1] = np.clip(wm[..., 1], 0.0, m5.terrain.y_range[1])
+    out["metric5_whole"], out["metric1_whole"] = _best_rates([(m5, wm), (m1, wm)], repeat)
+    res5 = evaluate_paths(m5, wm, backend="numba", check=False)
+    res1 = evaluate_paths(m1, wm, backend="numba", check=False)
+    out["feasible_paper3_whole"] = float(evaluate_paths(whole, w, backend="numba", check=False).feasible.mean())
+    out["feasible_metric5"], out["feasible_metric1"] = float(res5.feasible.mean()), float(res1.feasible.mean())
+    return out
+
+
+def _print(label: str, r: dict[str, float]) -> None:
+    print(
+        f"{label}: paper:3 waypoint-only {r['paper3_waypoints']:.4g}, whole-path {r['paper3_whole']:.4g} paths/s "
+        f"-> {r['paper3_whole'] / r['paper3_waypoints']:.3f}x (feasible {r['feasible_paper3_whole']:.2f}); "
+        f"metric 5 m {r['metric5_whole']:.4g}, 1 m {r['metric1_whole']:.4g} paths/s "
+        f"-> {r['metric1_whole'] / r['metric5_whole']:.3f}x (feasible {r['feasible_metric5']:.2f} / "
+        f"{r['feasible_metric1']:.2f})"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the ratios (and the baseline's)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--paths", type=int, default=20_000)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--baseline-src", default=None)
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        print(json.dumps(measure(args.paths, args.repeat)))
+        return 0
+    _print("this checkout", measure(args.paths, args.repeat))
+    if args.baseline_src:
+        sys.path.insert(0, str(Path(__file__).parent))
+        from _versions import importable_src
+
+        env = dict(os.environ, PYTHONPATH=importable_src(args.baseline_src))
+        cmd = [sys.executable, __file__, "--worker", "--paths", str(args.paths), "--repeat", str(args.repeat)]
+        _print("baseline", json.loads(subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
