@@ -8,6 +8,9 @@ without the index, in the same process; the totals must agree bit for bit (check
 index/brute ratio, the ratio to the 8-cylinder brute force of the same run, and the index's build time and memory.
 ``--heights mixed`` (5-150 m) or ``tall`` (300 m) puts the cylinders in the paths' way instead (threat terms, hits).
 
+``--validity [K ...]`` prints OMPL's motion-validity checks/s instead (K = 8 and 5,000 by default), with and
+without the index, in the same run.
+
 ``--baseline-src DIR`` also times the 8-cylinder case with another checkout's package (e.g. main's src) in a child
 process right after this one, for "today's" throughput.
 
@@ -118,6 +121,48 @@ def _worker(paths: int, repeat: int, seed: int) -> dict[str, float]:
     return out
 
 
+def validity_table(terrain: Terrain, counts: list[int], checks: int, repeat: int, seed: int, heights: str) -> None:
+    """OMPL's motion validity (compiled batch and one Python call per check) with and without the index."""
+    import dataclasses
+
+    from uavplan.sampling.validity import ValidityModel
+    from uavplan.spatial_index import empty_index
+
+    rng = np.random.default_rng(seed + 2)
+    a = np.stack([rng.uniform(1, WIDTH, checks), rng.uniform(1, HEIGHT, checks), rng.uniform(100, 200, checks)], 1)
+    b = a + rng.normal(0.0, 20.0, a.shape)  # tree edges of some 30 m
+    b[:, 0], b[:, 1] = terrain.clamp(b[:, 0], b[:, 1])
+    a[:, 2] += terrain.height_at(a[:, 0], a[:, 1])
+    b[:, 2] = np.clip(b[:, 2], 100, 200) + terrain.height_at(b[:, 0], b[:, 1])
+    print(f"OMPL validity: {checks} motions (~30 m, 100-200 m above ground), {heights} cylinders, best of {repeat}")
+    print(f"{'K':>6} {'brute batch':>12} {'index batch':>12} {'brute call':>11} {'index call':>11} {'valid':>6}")
+    for k in counts:
+        sc = dense_scenario(terrain, k, seed, heights)
+        fast = ValidityModel.of(sc)
+        brute = dataclasses.replace(fast, index=empty_index())
+        rates = []
+        for model in (brute, fast):
+            model.motions_valid(a[:2], b[:2])
+            model.motion_valid(*a[0], *b[0])
+        ok = fast.motions_valid(a, b)
+        if not np.array_equal(ok, brute.motions_valid(a, b)):
+            raise SystemExit(f"validity MISMATCH at K={k}")
+        best = [np.inf] * 4
+        few = min(checks, 5000)
+        for _ in range(repeat):
+            for v, model in enumerate((brute, fast)):
+                t0 = time.perf_counter()
+                model.motions_valid(a, b)
+                best[v] = min(best[v], (time.perf_counter() - t0) / checks)
+                call = model.motion_valid
+                t0 = time.perf_counter()
+                for i in range(few):
+                    call(*a[i], *b[i])
+                best[2 + v] = min(best[2 + v], (time.perf_counter() - t0) / few)
+        rates = [1.0 / t for t in best]
+        print(f"{k:>6} {rates[0]:>12.4g} {rates[1]:>12.4g} {rates[2]:>11.4g} {rates[3]:>11.4g} {ok.mean():>6.2f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the table and print it."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -127,10 +172,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--heights", choices=("low", "mixed", "tall"), default="low", help="cylinder heights (see above)")
     ap.add_argument("--counts", type=int, nargs="*", default=list(COUNTS))
     ap.add_argument("--baseline-src", default=None, help="time the 8-cylinder brute force with this src/ too")
+    ap.add_argument("--validity", type=int, nargs="*", default=None, help="OMPL validity table for these K")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
         print(json.dumps(_worker(args.paths, args.repeat, args.seed)))
+        return 0
+    if args.validity is not None:
+        counts = args.validity or [8, 5000]
+        validity_table(synthetic_terrain(), counts, args.paths, args.repeat, args.seed, args.heights)
         return 0
 
     from uavplan.spatial_index import cost_index

@@ -250,3 +250,28 @@ def test_pyramid_levels_hold_the_block_extremes() -> None:
         for r, c in [(0, 0), (rows - 1, cols - 1), (rows // 2, cols // 2)]:
             block = elev[r * size : (r + 1) * size, c * size : (c + 1) * size]
             assert pyr[off + r * cols + c, 0] == block.max() and pyr[off + r * cols + c, 1] == block.min()
+
+
+@pytest.mark.parametrize("margin", [0.0, 5.0])
+def test_validity_with_the_index_matches_brute_force(margin: float) -> None:
+    """OMPL's state and motion validity: the same answers with the index and without it."""
+    import dataclasses
+
+    from uavplan.sampling.validity import ValidityModel
+
+    rng = np.random.default_rng(21)
+    sc = _scenario(_random_rows(3000, rng, huge=2), margin=margin, clearance=5.0)
+    model = ValidityModel.of(sc)
+    assert model.index.enabled
+    brute = dataclasses.replace(model, index=spatial_index.empty_index())
+    m = 3000
+    a = np.stack([rng.uniform(1, W, m), rng.uniform(1, H, m), rng.uniform(20.0, 200.0, m)], axis=1)
+    b = a + rng.normal(0.0, 15.0, a.shape)
+    b[:, 0], b[:, 1] = TERRAIN.clamp(b[:, 0], b[:, 1])
+    got = model.motions_valid(a, b)
+    np.testing.assert_array_equal(got, brute.motions_valid(a, b))
+    np.testing.assert_array_equal(got, model.segments_valid(a, b))  # the numpy reference
+    assert 0.05 < got.mean() < 0.95
+    states = [model.state_valid(*p) for p in a[:500]]
+    assert states == [brute.state_valid(*p) for p in a[:500]]
+    assert states == model.states_valid(a[:500]).tolist()

@@ -108,3 +108,14 @@ def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stam
                             n += 1
         t_prev = t_cut
     return n
+
+
+@njit(cache=True)
+def point_cell(header, x, y):
+    """The grid cell holding the point (x, y), or -1 outside the grid (then no obstacle's box holds it)."""
+    col = math.floor((x - header[0]) / header[2])
+    row = math.floor((y - header[1]) / header[2])
+    nx = int(header[3])
+    if col >= 0 and col < nx and row >= 0 and row < int(header[4]):
+        return int(row) * nx + int(col)
+    return -1

@@ -22,20 +22,23 @@ cost kernel's functions) answer one planner callback at a time, which is what OM
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
 from .. import _cost_numba, geometry
+from .._index_numba import point_cell, segment_candidates
 from ..cost import _Model
 from ..geometry import Cylinders
 from ..scenario import Scenario
-from ..spatial_index import no_pyramid, terrain_pyramid
+from ..spatial_index import GridIndex, empty_index, no_pyramid, terrain_pyramid
 from ..world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -56,6 +59,7 @@ class ValidityModel:
     clear_lo: float  # the cost's least height above ground along segments (-inf: none)
     clear_hi: float  # the cost's most height above ground along segments (inf: none)
     band_along_segments: bool = True
+    index: GridIndex = dataclasses.field(default_factory=empty_index)  # over the solids (the cost's index)
 
     @classmethod
     def of(cls, scenario: Scenario, *, band_along_segments: bool = True) -> ValidityModel:
@@ -64,7 +68,8 @@ class ValidityModel:
         # With a margin the keep-out solids hold the R + D cylinders (wider by the margin, taller by it at
         # both ends), so meeting either is meeting the keep-out solid; without one they are the cylinders.
         solids = m.keep_out_cylinders if m.keep_out_cylinders.count else scenario.keep_out_paper()
-        return cls(m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments)
+        # The cost's index: its boxes hold the keep-out solids (margin or not), in the same order.
+        return cls(m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments, m.index)
 
     @property
     def state_bounds(self) -> tuple[float, float]:
@@ -129,6 +134,13 @@ class ValidityModel:
     # scalar kernels (one planner callback)
 
     @functools.cached_property
+    def _index_args(self) -> tuple[Any, ...]:
+        """The index's arrays and the segment query's scratch (``stamp``: K + 1, its last slot the query count;
+        ``cand``: K), for the kernels."""
+        k = self.solids.count if self.index.enabled else 0
+        return (*self.index.kernel_args(), np.full(k + 1, -1, dtype=np.int64), np.empty(k, dtype=np.int64))
+
+    @functools.cached_property
     def _kernel_args(self) -> tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray, FloatArray]:
         """(elevation, terrain pyramid and its levels, solids (K, 5), constants): the numba kernels' first arguments."""
         t = self.terrain
@@ -149,59 +161,100 @@ class ValidityModel:
         A compiled function with the model's arrays bound, so that a planner's callback pays one call.
         """
         elev, _, _, solids, consts = self._kernel_args
-        return functools.partial(_state_ok, elev, solids, consts)
+        return functools.partial(_state_ok, elev, solids, consts, *self._index_args[:4])
 
     @functools.cached_property
     def motion_valid(self) -> Callable[[float, float, float, float, float, float], bool]:
         """``motion_valid(ax, ay, az, bx, by, bz)``: validity of one straight motion, both ends included (numba
         kernel, as :meth:`segments_valid`; bound like :attr:`state_valid`)."""
-        return functools.partial(_motion_ok, *self._kernel_args)
+        return functools.partial(_motion_ok, *self._kernel_args, *self._index_args)
 
     def motions_valid(self, a: FloatArray, b: FloatArray) -> BoolArray:
         """(m,) :attr:`motion_valid` for many motions, ends included (one compiled loop)."""
         a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
         out = np.empty(a.shape[0], dtype=np.bool_)
-        _motions_ok(*self._kernel_args, a, b, out)
+        args = (*self._kernel_args, *self._index_args, a, b, out)
+        _motions_ok(*args)
         return out
 
 
 @njit(cache=True)
-def _state_ok(elev, solids, consts, x, y, z):  # pragma: no cover - numba
-    """``states_valid`` for one state: on the map, in the bounds above ground, outside every solid."""
+def _state_ok(elev, solids, consts, gheader, gstart, gitems, gzband, x, y, z):  # pragma: no cover - numba
+    """``states_valid`` for one state: on the map, in the bounds above ground, outside every solid (with the
+    index, the solids listed in the state's grid cell: the others' boxes do not hold it)."""
     if not (x >= consts[_X0] and x <= consts[_X1] and y >= consts[_Y0] and y <= consts[_Y1]):
         return False
     above = z - _cost_numba._ground(elev, x, y, consts[_CELL], consts[_SHIFT])
     if not (above >= consts[_STATE_LO] and above <= consts[_STATE_HI]):
         return False
+    if gheader[3] > 0.0:
+        cell = point_cell(gheader, x, y)
+        if cell < 0:
+            return True
+        for j in range(gstart[cell], gstart[cell + 1]):
+            if _holds(solids, gitems[j], x, y, z):
+                return False
+        return True
     for c in range(solids.shape[0]):
-        if z >= solids[c, 2] and z <= solids[c, 3] and math.hypot(x - solids[c, 0], y - solids[c, 1]) <= solids[c, 4]:
+        if _holds(solids, c, x, y, z):
             return False
     return True
 
 
 @njit(cache=True)
-def _segment_meets_solids(ax, ay, az, bx, by, bz, solids):  # pragma: no cover - numba
-    """``geometry.segments_hit_cylinders`` for one segment, with a bounding-box rejection first."""
+def _holds(solids, c, x, y, z):  # pragma: no cover - numba
+    """Solid c holds the point (closed)."""
+    return z >= solids[c, 2] and z <= solids[c, 3] and math.hypot(x - solids[c, 0], y - solids[c, 1]) <= solids[c, 4]
+
+
+@njit(cache=True)
+def _solid_met(ax, ay, az, dx, dy, dz, a, xlo, xhi, ylo, yhi, solids, c):  # pragma: no cover - numba
+    """The segment meets solid c (bounding-box rejection first)."""
+    cx, cy, r = solids[c, 0], solids[c, 1], solids[c, 4]
+    if cx - xhi > r or xlo - cx > r or cy - yhi > r or ylo - cy > r:
+        return False
+    d = _cost_numba._band_approach(ax, ay, az, dx, dy, dz, a, cx, cy, solids[c, 2], solids[c, 3])
+    return d >= 0.0 and d <= r
+
+
+@njit(cache=True)
+def _segment_meets_solids(
+    ax, ay, az, bx, by, bz, solids, gheader, gstart, gitems, gzband, stamp, cand
+):  # pragma: no cover - numba
+    """``geometry.segments_hit_cylinders`` for one segment, with a bounding-box rejection first (with the index:
+    over the solids listed along the segment; whether any is met does not depend on the order)."""
     dx, dy, dz = bx - ax, by - ay, bz - az
     a = dx * dx + dy * dy
     xlo, xhi, ylo, yhi = min(ax, bx), max(ax, bx), min(ay, by), max(ay, by)
-    for c in range(solids.shape[0]):
-        cx, cy, r = solids[c, 0], solids[c, 1], solids[c, 4]
-        if cx - xhi > r or xlo - cx > r or cy - yhi > r or ylo - cy > r:
-            continue
-        d = _cost_numba._band_approach(ax, ay, az, dx, dy, dz, a, cx, cy, solids[c, 2], solids[c, 3])
-        if d >= 0.0 and d <= r:
+    k = solids.shape[0]
+    if gheader[3] > 0.0:
+        if max(az, bz) + gheader[6] < gheader[7] or min(az, bz) - gheader[6] > gheader[8]:
+            return False
+        stamp[k] += 1
+        n = segment_candidates(gheader, gstart, gitems, gzband, ax, ay, az, bx, by, bz, stamp, stamp[k], cand)
+        if n >= 0:
+            for j in range(n):
+                if _solid_met(ax, ay, az, dx, dy, dz, a, xlo, xhi, ylo, yhi, solids, cand[j]):
+                    return True
+            return False
+    for c in range(k):
+        if _solid_met(ax, ay, az, dx, dy, dz, a, xlo, xhi, ylo, yhi, solids, c):
             return True
     return False
 
 
 @njit(cache=True)
-def _motion_ok(elev, pyr, pmeta, solids, consts, ax, ay, az, bx, by, bz):  # pragma: no cover - numba
+def _motion_ok(
+    elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, ax, ay, az, bx, by, bz
+):  # pragma: no cover - numba
     """``segments_valid`` for one motion: both ends, the solids, then (when checked) the ground along it."""
-    if not (_state_ok(elev, solids, consts, ax, ay, az) and _state_ok(elev, solids, consts, bx, by, bz)):
+    if not (
+        _state_ok(elev, solids, consts, gheader, gstart, gitems, gzband, ax, ay, az)
+        and _state_ok(elev, solids, consts, gheader, gstart, gitems, gzband, bx, by, bz)
+    ):
         return False
-    if _segment_meets_solids(ax, ay, az, bx, by, bz, solids):
+    if _segment_meets_solids(ax, ay, az, bx, by, bz, solids, gheader, gstart, gitems, gzband, stamp, cand):
         return False
     if consts[_ALONG] == 0.0:
         return True
@@ -211,6 +264,11 @@ def _motion_ok(elev, pyr, pmeta, solids, consts, ax, ay, az, bx, by, bz):  # pra
 
 
 @njit(cache=True)
-def _motions_ok(elev, pyr, pmeta, solids, consts, a, b, out):  # pragma: no cover - numba
+def _motions_ok(
+    elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, a, b, out
+):  # pragma: no cover - numba
     for i in range(a.shape[0]):
-        out[i] = _motion_ok(elev, pyr, pmeta, solids, consts, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2])
+        out[i] = _motion_ok(
+            elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand,
+            a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
+        )  # fmt: skip
