@@ -275,3 +275,48 @@ def test_validity_with_the_index_matches_brute_force(margin: float) -> None:
     states = [model.state_valid(*p) for p in a[:500]]
     assert states == [brute.state_valid(*p) for p in a[:500]]
     assert states == model.states_valid(a[:500]).tolist()
+
+
+@pytest.mark.parametrize("operator", ["x", "y", "z"])
+def test_repair_with_the_index_matches_brute_force(operator: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The exact repair's kernels (infeasible mask, free intervals along a line, lift): the same waypoints, bit
+    for bit, and the same random draws, with the index and without it."""
+    from uavplan.repair import infeasible_waypoints, repair_waypoints
+
+    rng = np.random.default_rng(31)
+    rows = _random_rows(2500, rng, huge=2)
+    sc = _scenario(rows, margin=3.0)
+    w = np.stack([rng.uniform(1, W, (300, 8)), rng.uniform(1, H, (300, 8)), rng.uniform(0.0, 60.0, (300, 8))], axis=2)
+    w[:, :4, 1] = np.round(w[:, :4, 1] / 10.0) * 10.0  # many waypoints on shared lines
+    bad = infeasible_waypoints(sc, w)
+    assert 0.1 < bad.mean() < 0.9
+    fast = repair_waypoints(sc, w, operator, np.random.default_rng(5))
+    monkeypatch.setattr(spatial_index, "BRUTE_FORCE_MAX", 10**9)  # the brute-force kernels
+    slow = repair_waypoints(sc, w, operator, np.random.default_rng(5))
+    np.testing.assert_array_equal(fast, slow)
+    assert (fast != w).any()
+    reference = repair_waypoints(sc, w, operator, np.random.default_rng(5), backend="numpy")
+    np.testing.assert_allclose(fast, reference, rtol=0, atol=1e-9)
+
+
+def test_curve_safety_with_the_index_matches_brute_force(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The smoothed-path check: the same report (least clearance, nearest obstacle, collisions) either way,
+    for curves near obstacles, through them and far from all of them."""
+    from uavplan.trajectory import curve_safety
+
+    rng = np.random.default_rng(41)
+    rows = _random_rows(1500, rng)
+    rows[:, 0] = np.where(rows[:, 0] > W / 2, rows[:, 0], rows[:, 0] / 3)  # an empty band x in [W/6, W/2]
+    sc = _scenario(rows, margin=4.0)
+    curves = []
+    for _ in range(30):
+        a, b = rng.uniform([1, 1, 20], [W, H, 200], (2, 3))
+        t = np.linspace(0.0, 1.0, 400)[:, None]
+        curves.append(a + t * (b - a))
+    far = np.stack([np.full(50, W / 3), np.linspace(1, H, 50), np.full(50, 300.0)], axis=1)
+    curves.append(far)
+    got = [curve_safety(sc, c).to_dict() for c in curves]
+    monkeypatch.setattr(spatial_index, "BRUTE_FORCE_MAX", 10**9)
+    want = [curve_safety(sc, c).to_dict() for c in curves]
+    assert got == want
+    assert any(g["collides"] for g in got) and not all(g["collides"] for g in got)

@@ -17,6 +17,7 @@ from numba import njit
 # One copy of the MATLAB-rounded cell look-up for every kernel. (numba's cache keys on this file only:
 # after editing _ground, clear __pycache__ so these kernels recompile with it.)
 from ._cost_numba import _ground
+from ._index_numba import line_candidates, point_cell, sort_ids
 
 
 @njit(cache=True)
@@ -108,9 +109,14 @@ def assemble(horiz, dz, psi, phi, phi0, lower, upper, clip, out, clipped):
 
 
 @njit(cache=True)
-def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, out):
-    """(m, n) mask: waypoint inside a cylinder of radius ``radius`` whose height band holds it."""
+def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart, gitems, out):
+    """(m, n) mask: waypoint inside a cylinder of radius ``radius`` whose height band holds it.
+
+    With the spatial index (``gheader``..``gitems``; 0 columns: none) only the cylinders listed in the
+    waypoint's grid cell are tested: the others' boxes do not hold it (and any-of does not depend on order).
+    """
     k = cx.shape[0]
+    grid = gheader[3] > 0.0
     count = 0
     for i in range(w.shape[0]):
         for j in range(w.shape[1]):
@@ -119,7 +125,14 @@ def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, out):
             zabs = 0.0
             have_z = False
             bad = False
-            for c in range(k):
+            lo = 0
+            hi = k
+            if grid:
+                g = point_cell(gheader, x, y)
+                lo = gstart[g] if g >= 0 else 0
+                hi = gstart[g + 1] if g >= 0 else 0
+            for q in range(lo, hi):
+                c = gitems[q] if grid else q
                 ex = x - cx[c]
                 ey = y - cy[c]
                 # A cheap rejection well outside the disc; the decision itself uses hypot, as numpy does.
@@ -140,47 +153,71 @@ def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, out):
 
 
 @njit(cache=True)
-def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo, hi):
+def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo, hi, gheader, gstart, gitems):
     """Move waypoints (rows[p], cols[p]) along ``axis`` to the point u[p] of their line's free part, in place.
 
     ``repair._free_intervals`` and ``_sample_gaps`` for one waypoint at a time: the chords of every
     disc, stably sorted by their low end, their running maximum, then the gaps between them.
+
+    With the spatial index only the discs listed in the grid row (column) holding the line are taken, in disc
+    order, and of those only the ones that cut it: a disc that misses the line gives an empty chord at ``lo``,
+    which adds only gaps of length 0 (exact zeros in the sums, never the gap a draw lands in), so the
+    position is the same, bit for bit.
     """
     k = centre_along.shape[0]
+    grid = gheader[3] > 0.0
     c_lo = np.empty(k)
     c_hi = np.empty(k)
     starts = np.empty(k + 1)
     lengths = np.empty(k + 1)
     cum = np.empty(k + 1)
+    stamp = np.full(k if grid else 0, -1, dtype=np.int64)
+    cand = np.empty(k if grid else 0, dtype=np.int64)
     across = 1 - axis
     for p in range(rows.shape[0]):
         i = rows[p]
         j = cols[p]
         off_pt = w[i, j, across]
-        for c in range(k):
+        nc = k
+        if grid:
+            # The listed discs that cut the line, in disc order.
+            listed = line_candidates(gheader, gstart, gitems, axis, off_pt, stamp, p, cand)
+            nc = 0
+            for q in range(listed):
+                off = off_pt - centre_across[cand[q]]
+                if radius[cand[q]] ** 2 - off**2 > 0.0:
+                    cand[nc] = cand[q]
+                    nc += 1
+            sort_ids(cand, nc)
+        kk = 0  # chords taken so far
+        for q in range(nc):
+            c = cand[q] if grid else q
             off = off_pt - centre_across[c]
             half_sq = radius[c] ** 2 - off**2
             if half_sq > 0.0:
                 half = math.sqrt(half_sq)
                 lo_c = min(max(centre_along[c] - half, lo), hi)
                 hi_c = min(max(centre_along[c] + half, lo), hi)
+            elif grid:
+                continue
             else:
                 lo_c = lo
                 hi_c = lo
             # stable insertion by the chord's low end
-            q = c
+            q = kk
             while q > 0 and c_lo[q - 1] > lo_c:
                 c_lo[q] = c_lo[q - 1]
                 c_hi[q] = c_hi[q - 1]
                 q -= 1
             c_lo[q] = lo_c
             c_hi[q] = hi_c
+            kk += 1
         run = -math.inf
         total = 0.0
-        for g in range(k + 1):
+        for g in range(kk + 1):
             s = lo if g == 0 else run
-            e = c_lo[g] if g < k else hi
-            if g < k:
+            e = c_lo[g] if g < kk else hi
+            if g < kk:
                 run = c_hi[g] if g == 0 else max(run, c_hi[g])
             e = max(e, s)
             starts[g] = s
@@ -189,10 +226,10 @@ def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo,
             cum[g] = total
         target = u[p] * total
         sel = 0
-        for g in range(k + 1):
+        for g in range(kk + 1):
             if cum[g] <= target:
                 sel += 1
-        sel = min(sel, k)
+        sel = min(sel, kk)
         before = cum[sel] - lengths[sel]
         pos = starts[sel] + (target - before)
         if total > 0.0:
@@ -200,12 +237,14 @@ def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo,
 
 
 @njit(cache=True)
-def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, can_lift):
+def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, gheader, gstart, gitems, can_lift):
     """Lift waypoints (rows[p], cols[p]) to ground + zmax - u[p]·room above every covering top, in place.
 
-    ``can_lift[p]`` is False where no room is left (the caller falls back to x or y there).
+    ``can_lift[p]`` is False where no room is left (the caller falls back to x or y there). With the spatial
+    index only the cylinders listed in the waypoint's cell are looked at (the highest top: any order).
     """
     k = cx.shape[0]
+    grid = gheader[3] > 0.0
     for p in range(rows.shape[0]):
         i = rows[p]
         j = cols[p]
@@ -214,7 +253,14 @@ def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, can_lif
         ground = _ground(elev, x, y, cell, shift)
         zabs = w[i, j, 2] + ground
         ceiling = -math.inf
-        for c in range(k):
+        lo = 0
+        hi = k
+        if grid:
+            g = point_cell(gheader, x, y)
+            lo = gstart[g] if g >= 0 else 0
+            hi = gstart[g + 1] if g >= 0 else 0
+        for q in range(lo, hi):
+            c = gitems[q] if grid else q
             if math.hypot(x - cx[c], y - cy[c]) <= radius[c] and top[c] >= zabs:
                 ceiling = max(ceiling, top[c])
         room = ground + zmax - ceiling

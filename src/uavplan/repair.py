@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from . import geometry
 from .encoding import path_kernels
 from .scenario import Scenario
+from .spatial_index import cost_index
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -192,7 +193,9 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     elev = scenario.terrain.elevation
     cell, shift = scenario.terrain.cell, scenario.terrain.cell_shift
     mask = np.empty(w.shape[:2], dtype=np.bool_)
-    if kernels.infeasible(w, elev, o.cx, o.cy, radius, o.base, o.top, cell, shift, mask) == 0:
+    # The cost's index: its boxes hold the keep-out solids (``spatial_index.cost_index``), in the same order.
+    gheader, gstart, gitems, _ = cost_index(scenario).kernel_args()
+    if kernels.infeasible(w, elev, o.cx, o.cy, radius, o.base, o.top, cell, shift, gheader, gstart, gitems, mask) == 0:
         return
     # Row-major: the order of w[bad] in the reference. Contiguous copies, because np.nonzero's are strided
     # views and the subsets below are not: one compiled signature of repair_line and lift instead of two.
@@ -201,14 +204,17 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     def line(axis: int, r: IntArray, c: IntArray) -> None:
         along, across = (o.cx, o.cy) if axis == 0 else (o.cy, o.cx)
         lo, hi = _line_range(scenario, axis)
-        kernels.repair_line(w, r, c, axis, rng.random(r.shape[0]), along, across, radius, lo, hi)
+        u = rng.random(r.shape[0])
+        kernels.repair_line(w, r, c, axis, u, along, across, radius, lo, hi, gheader, gstart, gitems)
 
     if operator != "z":
         line(0 if operator == "x" else 1, rows, cols)
         return
     can_lift = np.empty(rows.shape[0], dtype=np.bool_)
     zmax = float(scenario.altitude[1])
-    kernels.lift(w, rows, cols, rng.random(rows.shape[0]), elev, o.cx, o.cy, radius, o.top, zmax, cell, shift, can_lift)
+    u = rng.random(rows.shape[0])
+    grid = (gheader, gstart, gitems)
+    kernels.lift(w, rows, cols, u, elev, o.cx, o.cy, radius, o.top, zmax, cell, shift, *grid, can_lift)
     if not can_lift.all():
         rest_r, rest_c = rows[~can_lift], cols[~can_lift]
         use_x = np.asarray(rng.random(rest_r.shape[0]) < 0.5)

@@ -158,6 +158,20 @@ def build_index(
     return GridIndex(header=header, start=start, items=items, zband=zband, count=k)
 
 
+def listed_near(index: GridIndex, x: FloatArray, y: FloatArray) -> IntArray:
+    """The obstacles (ascending ids, each once) listed in the grid cells holding the points (x, y): every other
+    obstacle's box of influence holds none of them (numpy; for the checks of a whole sampled curve)."""
+    hdr = index.header
+    nx, ny = int(hdr[3]), int(hdr[4])
+    col = np.floor((np.asarray(x, dtype=np.float64) - hdr[0]) / hdr[2])
+    row = np.floor((np.asarray(y, dtype=np.float64) - hdr[1]) / hdr[2])
+    ok = (col >= 0) & (col < nx) & (row >= 0) & (row < ny)
+    cells = np.unique(row[ok].astype(np.int64) * nx + col[ok].astype(np.int64))
+    first, count = index.start[cells], index.start[cells + 1] - index.start[cells]
+    at = np.repeat(first - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
+    return np.unique(index.items[at])
+
+
 def cylinder_boxes(rows: FloatArray) -> tuple[FloatArray, ...]:
     """Boxes of influence of cylinder rows (cx, cy, base, top, reach): centre ± reach, base to top."""
     cx, cy, base, top, reach = (rows[:, i] for i in range(5))
@@ -172,7 +186,7 @@ def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     :data:`BRUTE_FORCE_MAX` cylinders, gives the disabled index.
     """
     o = scenario.obstacles
-    if mode == "none" or o.count <= BRUTE_FORCE_MAX:
+    if mode == "none" or _MODE[0] == "none" or o.count <= BRUTE_FORCE_MAX:
         return empty_index()
     cached = _CACHE.get(scenario)
     if cached is not None:
@@ -187,6 +201,17 @@ def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
 
 
 _CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_MODE: list[IndexMode] = ["auto"]
+
+
+def set_index_mode(mode: IndexMode) -> IndexMode:
+    """Make every later :func:`cost_index` call use ``mode`` ("none": brute force everywhere, for comparisons
+    such as ``--index none``); returns the previous mode."""
+    if mode not in ("auto", "none"):
+        raise ValueError(f"index mode must be 'auto' or 'none', got {mode!r}")
+    previous = _MODE[0]
+    _MODE[0] = mode
+    return previous
 
 
 # ----------------------------------------------------------------------------------------------

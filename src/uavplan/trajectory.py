@@ -24,10 +24,12 @@ from numpy.typing import NDArray
 
 from . import geometry
 from .scenario import Scenario
+from .spatial_index import cost_index, listed_near
 from .spline import smoothing_spline
 from .vehicle import Vehicle
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 Smoothing = Literal["auto", "csaps", "bspline", "none"]
 
 MAX_SPACING = 1.0
@@ -160,6 +162,37 @@ def obstacle_clearance(scenario: Scenario, pts: FloatArray) -> FloatArray:
     return geometry.cylinder_clearance(pts, scenario.obstacles)
 
 
+def _obstacle_summary(scenario: Scenario, pts: FloatArray) -> tuple[float, int | None, bool, bool]:
+    """(least clearance, its obstacle, collides with R + D, meets a keep-out solid) of the samples ``pts``.
+
+    With the spatial index only the obstacles listed in the samples' grid cells are looked at: the box of every
+    other one (centre ± R + D + L at least) holds no sample, so its clearance exceeds D + L. When the least
+    clearance among the listed ones is within D + L the answer is the full one (the same numbers, the same
+    first nearest obstacle); otherwise every obstacle is looked at.
+    """
+    o = scenario.obstacles
+    if o.count == 0:
+        return math.inf, None, False, False
+    ids: IntArray | None = None
+    index = cost_index(scenario)
+    if index.enabled:
+        ids = listed_near(index, pts[:, 0], pts[:, 1])
+        bound = scenario.cost.uav_size + scenario.cost.danger_distance - 1e-6
+        per_listed = geometry.cylinder_clearance(pts, o.subset(ids)).min(axis=0) if ids.size else np.zeros(0)
+        if not (per_listed.size and per_listed.min() <= bound):
+            ids = None
+    if ids is None:
+        per_obstacle = obstacle_clearance(scenario, pts).min(axis=0)
+        ids = np.arange(o.count)
+    else:
+        per_obstacle = per_listed
+    k = int(np.argmin(per_obstacle))
+    x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
+    collides = bool(geometry.inside_cylinders(scenario.keep_out_paper().subset(ids), x, y, z).any())
+    violates = bool(geometry.inside_cylinders(scenario.keep_out().subset(ids), x, y, z).any())
+    return float(per_obstacle[k]), int(ids[k]), collides, violates
+
+
 def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
     """Check a dense curve (absolute, straight between samples) against the terrain, band, obstacles and margins.
 
@@ -171,17 +204,8 @@ def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
     above = geometry.above_ground(terrain, pts)
     low, high = geometry.polyline_ground_profile(terrain, pts)
     zmin, zmax = scenario.altitude
-    clear = obstacle_clearance(scenario, pts)
+    min_clear, nearest, collides, violates = _obstacle_summary(scenario, pts)
     safety = scenario.safety
-    if clear.shape[1]:
-        per_obstacle = clear.min(axis=0)
-        k = int(np.argmin(per_obstacle))
-        min_clear = float(per_obstacle[k])
-        nearest: int | None = k
-        collides = bool(geometry.inside_cylinders(scenario.keep_out_paper(), pts[:, 0], pts[:, 1], pts[:, 2]).any())
-        violates = bool(geometry.inside_cylinders(scenario.keep_out(), pts[:, 0], pts[:, 1], pts[:, 2]).any())
-    else:
-        min_clear, nearest, collides, violates = math.inf, None, False, False
     below = (safety.ground_clearance is not None and low < safety.ground_clearance - _SLACK) or (
         safety.max_altitude is not None and high > safety.max_altitude + _SLACK
     )
