@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
-from uavplan._index_numba import segment_candidates, sort_ids
+from uavplan._index_numba import edge_t, next_cut, segment_candidates, sort_ids, walk_setup
 
 
 @njit(cache=True)
@@ -34,12 +34,6 @@ def _along(z0: float, z1: float, t: float) -> float:
 
 
 @njit(cache=True)
-def _edge_t(edge: float, g0: float, g1: float) -> float:
-    t = (edge - g0) / (g1 - g0)
-    return min(max(t, 0.0), 1.0)
-
-
-@njit(cache=True)
 def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below=-math.inf, stop_above=math.inf):
     """``geometry.segment_ground_profile`` for one segment: (lowest, highest) height above the ground.
 
@@ -52,12 +46,7 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below
     gy0 = y0 / cell + off
     gx1 = x1 / cell + off
     gy1 = y1 / cell + off
-    kx0 = math.floor(gx0)
-    ky0 = math.floor(gy0)
-    nx = int(abs(math.floor(gx1) - kx0))
-    ny = int(abs(math.floor(gy1) - ky0))
-    upx = math.floor(gx1) > kx0
-    upy = math.floor(gy1) > ky0
+    kx0, ky0, nx, ny, upx, upy = walk_setup(gx0, gy0, gx1, gy1)
     dx = x1 - x0
     dy = y1 - y0
     low = math.inf
@@ -66,22 +55,7 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below
     iy = 0
     t_prev = 0.0
     for _ in range(nx + ny + 1):
-        if ix < nx:
-            tx = _edge_t(kx0 + 1.0 + ix if upx else kx0 - ix, gx0, gx1)
-        else:
-            tx = math.inf
-        if iy < ny:
-            ty = _edge_t(ky0 + 1.0 + iy if upy else ky0 - iy, gy0, gy1)
-        else:
-            ty = math.inf
-        if ix >= nx and iy >= ny:
-            t_cut = 1.0
-        elif tx <= ty:
-            t_cut = tx
-            ix += 1
-        else:
-            t_cut = ty
-            iy += 1
+        t_cut, ix, iy, _last = next_cut(ix, iy, nx, ny, kx0, ky0, upx, upy, gx0, gy0, gx1, gy1)
         mid = 0.5 * (t_prev + t_cut)
         ground = _ground(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
         za = _along(z0, z1, t_prev)
@@ -144,7 +118,7 @@ def _cut_index(k0, up, g0, g1, lo, count, t):
     hi = count
     while lo < hi:
         mid = (lo + hi) // 2
-        if _edge_t(k0 + 1.0 + mid if up else k0 - mid, g0, g1) < t:
+        if edge_t(k0 + 1.0 + mid if up else k0 - mid, g0, g1) < t:
             lo = mid + 1
         else:
             hi = mid
@@ -180,12 +154,7 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
     gy0 = y0 / cell + off
     gx1 = x1 / cell + off
     gy1 = y1 / cell + off
-    kx0 = math.floor(gx0)
-    ky0 = math.floor(gy0)
-    nx = int(abs(math.floor(gx1) - kx0))
-    ny = int(abs(math.floor(gy1) - ky0))
-    upx = math.floor(gx1) > kx0
-    upy = math.floor(gy1) > ky0
+    kx0, ky0, nx, ny, upx, upy = walk_setup(gx0, gy0, gx1, gy1)
     ix = 0
     iy = 0
     t_prev = 0.0
@@ -241,29 +210,13 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
                 jx = _cut_index(kx0, upx, gx0, gx1, ix, nx, ta)
                 jy = _cut_index(ky0, upy, gy0, gy1, iy, ny, ta)
                 if jx > ix:
-                    t_prev = max(t_prev, _edge_t(kx0 + 1.0 + (jx - 1) if upx else kx0 - (jx - 1), gx0, gx1))
+                    t_prev = max(t_prev, edge_t(kx0 + 1.0 + (jx - 1) if upx else kx0 - (jx - 1), gx0, gx1))
                 if jy > iy:
-                    t_prev = max(t_prev, _edge_t(ky0 + 1.0 + (jy - 1) if upy else ky0 - (jy - 1), gy0, gy1))
+                    t_prev = max(t_prev, edge_t(ky0 + 1.0 + (jy - 1) if upy else ky0 - (jy - 1), gy0, gy1))
                 ix = jx
                 iy = jy
             while True:
-                if ix < nx:
-                    tx = _edge_t(kx0 + 1.0 + ix if upx else kx0 - ix, gx0, gx1)
-                else:
-                    tx = math.inf
-                if iy < ny:
-                    ty = _edge_t(ky0 + 1.0 + iy if upy else ky0 - iy, gy0, gy1)
-                else:
-                    ty = math.inf
-                last = ix >= nx and iy >= ny
-                if last:
-                    t_cut = 1.0
-                elif tx <= ty:
-                    t_cut = tx
-                    ix += 1
-                else:
-                    t_cut = ty
-                    iy += 1
+                t_cut, ix, iy, last = next_cut(ix, iy, nx, ny, kx0, ky0, upx, upy, gx0, gy0, gx1, gy1)
                 mid = 0.5 * (t_prev + t_cut)
                 ground = _ground(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
                 pa = _along(z0, z1, t_prev)

@@ -31,9 +31,39 @@ def sort_ids(cand, n):
 
 
 @njit(cache=True)
-def _crossing_t(edge, g0, g1):
+def edge_t(edge, g0, g1):
+    """The walk's parameter t in [0, 1] where the line g0 -> g1 (grid coordinates) crosses the grid line ``edge``."""
     t = (edge - g0) / (g1 - g0)
     return min(max(t, 0.0), 1.0)
+
+
+@njit(cache=True)
+def walk_setup(gx0, gy0, gx1, gy1):
+    """The start of an Amanatides–Woo walk from (gx0, gy0) to (gx1, gy1) in grid coordinates: the first cell's
+    (column, row), how many x and y grid lines it crosses, and whether x and y grow."""
+    kx0 = math.floor(gx0)
+    ky0 = math.floor(gy0)
+    return (
+        kx0,
+        ky0,
+        int(abs(math.floor(gx1) - kx0)),
+        int(abs(math.floor(gy1) - ky0)),
+        math.floor(gx1) > kx0,
+        math.floor(gy1) > ky0,
+    )
+
+
+@njit(cache=True)
+def next_cut(ix, iy, nx, ny, kx0, ky0, upx, upy, gx0, gy0, gx1, gy1):
+    """One step of an Amanatides–Woo walk: the next of the ``nx`` x and ``ny`` y grid-line crossings in order of t
+    (x first on a tie), given ``ix``/``iy`` already taken; returns (t, ix, iy, last), t = 1 once all are taken."""
+    if ix >= nx and iy >= ny:
+        return 1.0, ix, iy, True
+    tx = edge_t(kx0 + 1.0 + ix if upx else kx0 - ix, gx0, gx1) if ix < nx else math.inf
+    ty = edge_t(ky0 + 1.0 + iy if upy else ky0 - iy, gy0, gy1) if iy < ny else math.inf
+    if tx <= ty:
+        return tx, ix + 1, iy, False
+    return ty, ix, iy + 1, False
 
 
 @njit(cache=True)
@@ -63,36 +93,14 @@ def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stam
     gy0 = (y0 - oy) / h
     gx1 = (x1 - ox) / h
     gy1 = (y1 - oy) / h
-    kx0 = math.floor(gx0)
-    ky0 = math.floor(gy0)
-    kx1 = math.floor(gx1)
-    ky1 = math.floor(gy1)
-    steps_x = int(abs(kx1 - kx0))
-    steps_y = int(abs(ky1 - ky0))
-    upx = kx1 > kx0
-    upy = ky1 > ky0
+    kx0, ky0, steps_x, steps_y, upx, upy = walk_setup(gx0, gy0, gx1, gy1)
     dz = z1 - z0
     n = 0
     ix = 0
     iy = 0
     t_prev = 0.0
     for _ in range(steps_x + steps_y + 1):
-        if ix < steps_x:
-            tx = _crossing_t(kx0 + 1.0 + ix if upx else kx0 - ix, gx0, gx1)
-        else:
-            tx = math.inf
-        if iy < steps_y:
-            ty = _crossing_t(ky0 + 1.0 + iy if upy else ky0 - iy, gy0, gy1)
-        else:
-            ty = math.inf
-        if ix >= steps_x and iy >= steps_y:
-            t_cut = 1.0
-        elif tx <= ty:
-            t_cut = tx
-            ix += 1
-        else:
-            t_cut = ty
-            iy += 1
+        t_cut, ix, iy, _last = next_cut(ix, iy, steps_x, steps_y, kx0, ky0, upx, upy, gx0, gy0, gx1, gy1)
         mid = 0.5 * (t_prev + t_cut)
         col = int(math.floor(gx0 + mid * (gx1 - gx0)))  # noqa: RUF046 (numba needs the explicit int)
         row = int(math.floor(gy0 + mid * (gy1 - gy0)))  # noqa: RUF046
@@ -146,3 +154,15 @@ def line_candidates(header, start, items, axis, coord, stamp, sid, cand):
                 cand[n] = o
                 n += 1
     return n
+
+
+@njit(cache=True)
+def listed_range(header, start, x, y, k):
+    """The range of ``items`` listing the obstacles of the cell holding (x, y) (empty off the grid), or (0, k)
+    for the disabled index (the caller then loops over every obstacle)."""
+    if header[3] <= 0.0:
+        return 0, k
+    g = point_cell(header, x, y)
+    if g < 0:
+        return 0, 0
+    return start[g], start[g + 1]

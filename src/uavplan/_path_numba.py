@@ -17,7 +17,7 @@ from numba import njit
 # One copy of the MATLAB-rounded cell look-up for every kernel. (numba's cache keys on this file only:
 # after editing _ground, clear __pycache__ so these kernels recompile with it.)
 from ._cost_numba import _ground
-from ._index_numba import line_candidates, point_cell, sort_ids
+from ._index_numba import line_candidates, listed_range, sort_ids
 
 
 @njit(cache=True)
@@ -125,12 +125,7 @@ def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart,
             zabs = 0.0
             have_z = False
             bad = False
-            lo = 0
-            hi = k
-            if grid:
-                g = point_cell(gheader, x, y)
-                lo = gstart[g] if g >= 0 else 0
-                hi = gstart[g + 1] if g >= 0 else 0
+            lo, hi = listed_range(gheader, gstart, x, y, k)
             for q in range(lo, hi):
                 c = gitems[q] if grid else q
                 ex = x - cx[c]
@@ -253,12 +248,7 @@ def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, gheader
         ground = _ground(elev, x, y, cell, shift)
         zabs = w[i, j, 2] + ground
         ceiling = -math.inf
-        lo = 0
-        hi = k
-        if grid:
-            g = point_cell(gheader, x, y)
-            lo = gstart[g] if g >= 0 else 0
-            hi = gstart[g + 1] if g >= 0 else 0
+        lo, hi = listed_range(gheader, gstart, x, y, k)
         for q in range(lo, hi):
             c = gitems[q] if grid else q
             if math.hypot(x - cx[c], y - cy[c]) <= radius[c] and top[c] >= zabs:

@@ -21,7 +21,15 @@ from typing import Any
 import numpy as np
 
 #: The kernel modules a plan (ACOSRA_R and the other optimisers) or a cost evaluation uses (``uavplan.<name>``).
-KERNEL_MODULES = ("_path_numba", "_cost_numba", "_csv_numba", "_random_numba", "_special_numba", "_cmaes_numba")
+KERNEL_MODULES = (
+    "_path_numba",
+    "_cost_numba",
+    "_index_numba",
+    "_csv_numba",
+    "_random_numba",
+    "_special_numba",
+    "_cmaes_numba",
+)
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from .. import _cost_numba, geometry
-from .._index_numba import point_cell, segment_candidates
+from .._index_numba import listed_range, segment_candidates
 from ..cost import _Model
 from ..geometry import Cylinders
 from ..scenario import Scenario
@@ -188,16 +188,10 @@ def _state_ok(elev, solids, consts, gheader, gstart, gitems, gzband, x, y, z):  
     above = z - _cost_numba._ground(elev, x, y, consts[_CELL], consts[_SHIFT])
     if not (above >= consts[_STATE_LO] and above <= consts[_STATE_HI]):
         return False
-    if gheader[3] > 0.0:
-        cell = point_cell(gheader, x, y)
-        if cell < 0:
-            return True
-        for j in range(gstart[cell], gstart[cell + 1]):
-            if _holds(solids, gitems[j], x, y, z):
-                return False
-        return True
-    for c in range(solids.shape[0]):
-        if _holds(solids, c, x, y, z):
+    grid = gheader[3] > 0.0
+    lo, hi = listed_range(gheader, gstart, x, y, solids.shape[0])
+    for q in range(lo, hi):
+        if _holds(solids, gitems[q] if grid else q, x, y, z):
             return False
     return True
 
