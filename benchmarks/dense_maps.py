@@ -100,11 +100,12 @@ def _rates(sc: Scenario, w: np.ndarray, repeat: int, variants: list[dict[str, st
     the variants alternate within a round so that the machine's load hits them alike."""
     totals = [evaluate_paths(sc, w, backend="numba", check=False, **kw).total for kw in variants]  # type: ignore[arg-type]
     best = [np.inf] * len(variants)
-    for _ in range(repeat):
+    for r in range(repeat + 1):  # the first round only warms up
         for v, kw in enumerate(variants):
             t0 = time.perf_counter()
             evaluate_paths(sc, w, backend="numba", check=False, **kw)  # type: ignore[arg-type]
-            best[v] = min(best[v], time.perf_counter() - t0)
+            if r:
+                best[v] = min(best[v], time.perf_counter() - t0)
     return [(w.shape[0] / b, t) for b, t in zip(best, totals, strict=True)]
 
 

@@ -85,12 +85,13 @@ _EMPTY = GridIndex(
 
 
 def choose_cell(xlo: FloatArray, ylo: FloatArray, xhi: FloatArray, yhi: FloatArray, area: float) -> float:
-    """A grid cell size from the obstacle density: about the mean box side, and not much finer than the mean
-    spacing √(area / K), so each obstacle is listed in a few cells and each cell lists a few obstacles."""
+    """A grid cell size from the obstacle density: the mean box side, or the mean spacing √(area / K) on a sparse
+    map, so each obstacle is listed in a few cells and each cell lists a few obstacles (coarser grids measured
+    slower on sparse maps, finer ones no faster on dense ones: benchmarks/dense_maps.py)."""
     k = xlo.shape[0]
     side = float(np.mean(np.maximum(xhi - xlo, yhi - ylo)))
     spacing = math.sqrt(area / k)
-    return max(side, 2.0 * spacing, 1e-6)
+    return max(side, spacing, 1e-6)
 
 
 def build_index(
