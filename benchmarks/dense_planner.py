@@ -63,7 +63,8 @@ def main() -> None:
     ap.add_argument("--buildings", type=int, default=5000)
     ap.add_argument("--heights", choices=("low", "mixed"), default="low")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--brute", action="store_true", help="also run the dense map without the index")
+    ap.add_argument("--brute", action="store_true", help="also run the dense map without the index (once)")
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     paper = paper_scenario(1)
     dense = dense_paper1(args.buildings, args.heights, args.seed)
@@ -76,17 +77,20 @@ def main() -> None:
     )
     plan_path(paper, "acosrar", pop_size=20, iterations=2, seed=args.seed)  # compile
     plan_path(dense, "acosrar", pop_size=20, iterations=2, seed=args.seed)
-    ref = _run(paper, args.seed)
+    # Best of --repeat rounds alternating the two maps (the machine's load hits both alike).
+    ref, idx = (np.inf, np.inf, np.nan), (np.inf, np.inf, np.nan)
+    for _ in range(args.repeat):
+        ref = min(ref, _run(paper, args.seed))
+        idx = min(idx, _run(dense, args.seed))
     print(f"paper:1             optimiser {ref[0]:7.2f} s, plan_path {ref[1]:7.2f} s, cost {ref[2]:.2f}")
-    runs = [("index", dense)]
+    runs = [("index", dense, idx)]
     if args.brute:
-        runs.append(("brute force", dense))
-    for label, sc in runs:
-        previous = set_index_mode("none" if label == "brute force" else "auto")
+        previous = set_index_mode("none")
         try:
-            got = _run(sc, args.seed)
+            runs.append(("brute force", dense, _run(dense, args.seed)))
         finally:
             set_index_mode(previous)
+    for label, sc, got in runs:
         print(
             f"{sc.name} {label:<11} optimiser {got[0]:7.2f} s ({got[0] / ref[0]:.2f}x), plan_path {got[1]:7.2f} s "
             f"({got[1] / ref[1]:.2f}x), cost {got[2]:.2f}"
