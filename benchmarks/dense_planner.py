@@ -1,10 +1,11 @@
 """ACOSRA_R at the paper budget on a dense map against paper:1 (issue 23's planner target), one process.
 
 The dense map is paper:1 (its DEM, start, goal and cylinders) with ``--buildings`` extra cylinders at random
-(radius 1-3 cells, 10-60 m tall, or 10-150 m with ``--heights mixed``; none within 20 cells of the start or the
-goal). ACOSRA_R runs with the paper's budget (population 500, 200 iterations) on both, with the spatial index,
-and, with ``--brute``, on the dense map without it (slow: every segment against every cylinder). Printed: the
-optimiser's wall time, the whole plan_path time (with the flight-path checks) and the ratios to paper:1.
+(radius 1-3 cells, 10-60 m tall: under the band, which starts 100 m above ground, so a path exists; none within
+20 cells of the start or the goal). ACOSRA_R runs with the paper's budget (population 500, 200 iterations) on
+both, with the spatial index, and, with ``--brute``, on the dense map without it (slow: every segment against
+every cylinder). Printed: the optimiser's wall time, the whole plan_path time (with the flight-path checks) and
+the ratios to paper:1.
 
     UAVPLAN_DATA_DIR=/work/shared/data .venv/bin/python benchmarks/dense_planner.py [--buildings 5000] [--brute]
 """
@@ -30,7 +31,7 @@ from uavplan.scenario import Scenario, paper_scenario  # noqa: E402
 from uavplan.spatial_index import cost_index, set_index_mode  # noqa: E402
 
 
-def dense_paper1(count: int, heights: str, seed: int) -> Scenario:
+def dense_paper1(count: int, seed: int) -> Scenario:
     """paper:1 with ``count`` random buildings (cylinders) added after its own."""
     base = paper_scenario(1)
     t = base.terrain
@@ -44,7 +45,7 @@ def dense_paper1(count: int, heights: str, seed: int) -> Scenario:
             xs.append(x)
             ys.append(y)
     cx, cy = np.array(xs), np.array(ys)
-    top = 60.0 if heights == "low" else 150.0
+    top = 60.0
     rows = np.stack([cx, cy, t.height_at(cx, cy), rng.uniform(1.0, 3.0, count), rng.uniform(10.0, top, count)], axis=1)
     obstacles = Cylinders.from_rows(np.concatenate([base.obstacles.rows(), rows]))
     return dataclasses.replace(base, name=f"paper:1+{count}", obstacles=obstacles)
@@ -61,18 +62,17 @@ def main() -> None:
     """Print the table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--buildings", type=int, default=5000)
-    ap.add_argument("--heights", choices=("low", "mixed"), default="low")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--brute", action="store_true", help="also run the dense map without the index (once)")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     paper = paper_scenario(1)
-    dense = dense_paper1(args.buildings, args.heights, args.seed)
+    dense = dense_paper1(args.buildings, args.seed)
     t0 = time.perf_counter()
     index = cost_index(dense)
     build = time.perf_counter() - t0
     print(
-        f"{dense.name} ({args.heights}): index {index.shape[0]}x{index.shape[1]} cells, {index.nbytes / 1e6:.2f} MB, "
+        f"{dense.name}: index {index.shape[0]}x{index.shape[1]} cells, {index.nbytes / 1e6:.2f} MB, "
         f"built in {build * 1e3:.1f} ms"
     )
     plan_path(paper, "acosrar", pop_size=20, iterations=2, seed=args.seed)  # compile

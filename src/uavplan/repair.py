@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from . import geometry
 from .encoding import path_kernels
 from .scenario import Scenario
-from .spatial_index import cost_index
+from .spatial_index import keep_out_index
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -193,8 +193,7 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     elev = scenario.terrain.elevation
     cell, shift = scenario.terrain.cell, scenario.terrain.cell_shift
     mask = np.empty(w.shape[:2], dtype=np.bool_)
-    # The cost's index: its boxes hold the keep-out solids (``spatial_index.cost_index``), in the same order.
-    gheader, gstart, gitems, _ = cost_index(scenario).kernel_args()
+    gheader, gstart, gitems, _ = keep_out_index(scenario).kernel_args()
     if kernels.infeasible(w, elev, o.cx, o.cy, radius, o.base, o.top, cell, shift, gheader, gstart, gitems, mask) == 0:
         return
     # Row-major: the order of w[bad] in the reference. Contiguous copies, because np.nonzero's are strided

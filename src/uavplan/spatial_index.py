@@ -201,7 +201,24 @@ def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     return index
 
 
+def keep_out_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """The index over the keep-out solids alone (``scenario.keep_out()``: R + D + margin, the band grown by the
+    margin), built once per scenario: tighter boxes than :func:`cost_index` for the point and line queries of the
+    repair and of OMPL's validity, which test only those solids (or the R + D cylinders inside them)."""
+    o = scenario.obstacles
+    if mode == "none" or _MODE[0] == "none" or o.count <= BRUTE_FORCE_MAX:
+        return empty_index()
+    cached = _KEEP_OUT_CACHE.get(scenario)
+    if cached is not None:
+        return cached
+    k = scenario.keep_out()
+    index = build_index(*cylinder_boxes(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1)))
+    _KEEP_OUT_CACHE[scenario] = index
+    return index
+
+
 _CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_KEEP_OUT_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _MODE: list[IndexMode] = ["auto"]
 
 

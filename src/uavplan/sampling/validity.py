@@ -38,7 +38,7 @@ from .._index_numba import listed_range, segment_candidates
 from ..cost import _Model
 from ..geometry import Cylinders
 from ..scenario import Scenario
-from ..spatial_index import GridIndex, empty_index, no_pyramid, terrain_pyramid
+from ..spatial_index import GridIndex, empty_index, keep_out_index, no_pyramid, terrain_pyramid
 from ..world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -68,8 +68,9 @@ class ValidityModel:
         # With a margin the keep-out solids hold the R + D cylinders (wider by the margin, taller by it at
         # both ends), so meeting either is meeting the keep-out solid; without one they are the cylinders.
         solids = m.keep_out_cylinders if m.keep_out_cylinders.count else scenario.keep_out_paper()
-        # The cost's index: its boxes hold the keep-out solids (margin or not), in the same order.
-        return cls(m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments, m.index)
+        # The solids are scenario.keep_out() either way (a zero margin inflates by nothing): its index.
+        index = keep_out_index(scenario)
+        return cls(m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments, index)
 
     @property
     def state_bounds(self) -> tuple[float, float]:
