@@ -7,7 +7,9 @@ import math
 import numpy as np
 from numba import njit
 
-from uavplan._index_numba import edge_t, next_cut, segment_candidates, sort_ids, walk_setup
+from ._index_numba import edge_t, next_cut, segment_candidates, sort_ids, walk_setup
+from ._prism_numba import band_interval as _band_interval
+from ._prism_numba import hits_prisms, prism_threat, prisms_depth
 
 
 @njit(cache=True)
@@ -239,18 +241,6 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
 
 
 @njit(cache=True)
-def _band_interval(z0, dz, base, top):
-    """The parameters [lo, hi] ⊂ [0, 1] where the segment is inside the height band (lo > hi: never)."""
-    if dz == 0.0:
-        if z0 < base or z0 > top:
-            return 1.0, 0.0
-        return 0.0, 1.0
-    ta = (base - z0) / dz
-    tb = (top - z0) / dz
-    return max(0.0, min(ta, tb)), min(1.0, max(ta, tb))
-
-
-@njit(cache=True)
 def _band_approach(x0, y0, z0, dx, dy, dz, a, cx, cy, base, top):
     """``geometry.segment_band_approach`` for one segment and cylinder: the closest horizontal approach to the
     axis while inside the height band, or -1 when the segment never is (a = dx² + dy²)."""
@@ -326,7 +316,7 @@ def _threat_listed(threat, cyl, cand, nc, x0, y0, z0, dx, dy, dz, a, xlo, xhi, y
 @njit(cache=True)
 def cost_terms(
     w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, keep_out, clear_lo, clear_hi, cell, shift,
-    pyr, pmeta, gheader, gstart, gitems, gzband, out,
+    pyr, pmeta, gheader, gstart, gitems, gzband, pedges, poffsets, prows, pkeep, out,
 ):  # fmt: skip
     """Fill out[0..3, i] with length, threat, altitude and smoothness of path i.
 
@@ -334,7 +324,11 @@ def cost_terms(
     above ground along every segment (±inf: the waypoint band only); ``cell``/``shift`` the DEM look-up;
     ``pyr``/``pmeta`` the terrain pyramid (``spatial_index.terrain_pyramid``, see :func:`segment_clear_pyramid`);
     ``gheader``..``gzband`` the spatial index over the cylinders (``spatial_index.GridIndex``; 0 columns: none).
+    The prisms (layout of :mod:`uavplan._prism_numba`): ``pedges``/``poffsets`` their edges, ``prows`` the paper
+    solids (pad + D) with the threat reach, ``pkeep`` the margin solids (empty: none).
     """
+    nprism = prows.shape[0]
+    nkeep = keep_out.shape[0] + pkeep.shape[0]
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
     npts = n + 2
@@ -402,20 +396,22 @@ def cost_terms(
             xhi = max(px[s], px[s + 1])
             ylo = min(py[s], py[s + 1])
             yhi = max(py[s], py[s + 1])
+            listed = False
             if grid:
                 if max(pz[s], pz[s + 1]) + g_zs < g_lo or min(pz[s], pz[s + 1]) - g_zs > g_hi:
-                    continue  # above (or below) every cylinder's band: no threat, no hit
-                nc = segment_candidates(
-                    gheader, gstart, gitems, gzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], stamp,
-                    sid, cand,
-                )  # fmt: skip
-                sid += 1
-                if nc >= 0:
-                    threat, hit = _threat_listed(
-                        threat, cyl, cand, nc, px[s], py[s], pz[s], dx, dy, dz, a, xlo, xhi, ylo, yhi
-                    )
-                    continue
-            for c in range(k):
+                    listed = True  # above (or below) every cylinder's band: no threat, no hit
+                else:
+                    nc = segment_candidates(
+                        gheader, gstart, gitems, gzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], stamp,
+                        sid, cand,
+                    )  # fmt: skip
+                    sid += 1
+                    if nc >= 0:
+                        listed = True
+                        threat, hit = _threat_listed(
+                            threat, cyl, cand, nc, px[s], py[s], pz[s], dx, dy, dz, a, xlo, xhi, ylo, yhi
+                        )
+            for c in range(0 if listed else k):
                 # Bounding-box rejection: farther than R + D + L along one axis means no effect.
                 reach = cyl[c, 5]
                 if cyl[c, 0] - xhi > reach or xlo - cyl[c, 0] > reach:
@@ -430,25 +426,33 @@ def cost_terms(
                     break
                 if d < cyl[c, 5]:
                     threat += cyl[c, 5] - d
+            if nprism and not hit:
+                got, hit = prism_threat(prows, poffsets, pedges, px[s], py[s], pz[s], dx, dy, dz)
+                threat += got
         if hit:
             threat = math.inf
-        if keep_out.shape[0] and not hit and altitude < math.inf:
+        if nkeep and not hit and altitude < math.inf:
             for s in range(nseg):
+                bad = False
+                listed = False
                 if grid:
                     # The index's boxes cover the keep-out solids too (``spatial_index.cost_index``).
                     if max(pz[s], pz[s + 1]) + g_zs < g_lo or min(pz[s], pz[s + 1]) - g_zs > g_hi:
-                        continue
-                    nc = segment_candidates(
-                        gheader, gstart, gitems, gzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
-                        stamp, sid, cand,
-                    )  # fmt: skip
-                    sid += 1
-                    if nc >= 0:
-                        if _hits_listed(keep_out, cand, nc, px[s], py[s], pz[s], sx[s], sy[s], sz[s]):
-                            threat = math.inf
-                            break
-                        continue
-                if _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s]):
+                        listed = True  # above (or below) every cylinder's band
+                    else:
+                        nc = segment_candidates(
+                            gheader, gstart, gitems, gzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                            stamp, sid, cand,
+                        )  # fmt: skip
+                        sid += 1
+                        if nc >= 0:
+                            listed = True
+                            bad = _hits_listed(keep_out, cand, nc, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
+                if not listed:
+                    bad = _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
+                if not bad and pkeep.shape[0] > 0:
+                    bad = hits_prisms(pkeep, poffsets, pedges, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
+                if bad:
                     threat = math.inf
                     break
         if profile and altitude < math.inf and threat < math.inf:
@@ -566,7 +570,7 @@ def _depth_listed(depth, cyl, solids, cand, nc, x0, y0, z0, dx, dy, dz, a, steps
 @njit(cache=True)
 def violation_terms(
     w, start, goal, elev, cyl, solids, zmin, zmax, clear_lo, clear_hi, cell, shift, pyr, pmeta, steps, floor,
-    gheader, gstart, gitems, gzband, out,
+    gheader, gstart, gitems, gzband, pedges, poffsets, psolids, ppaper, out,
 ):  # fmt: skip
     """Fill out[0..2, i] with how far path i is from feasible: depth into the solids, shortfall below, excess above.
 
@@ -575,7 +579,8 @@ def violation_terms(
     cylinders in ``cyl`` but (by rounding) not its keep-out solid counts ``floor``. Below: the waypoints under the
     band and the segments under ``clear_lo``; above: the waypoints over the band and the segments over
     ``clear_hi`` (each segment by its worst cell). ``gheader``..``gzband``: the index over both (as in
-    :func:`cost_terms`; its boxes cover the solids and the R + D cylinders).
+    :func:`cost_terms`; its boxes cover the solids and the R + D cylinders). The prisms' keep-out solids
+    ``psolids`` and paper solids ``ppaper`` (layout of :mod:`uavplan._prism_numba`) add their depths the same way.
     """
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
@@ -637,6 +642,8 @@ def violation_terms(
                     if d >= 0.0 and d <= cyl[c, 4]:
                         got = floor
                 depth += got
+            if psolids.shape[0]:
+                depth += prisms_depth(psolids, ppaper, poffsets, pedges, px[s], py[s], pz[s], dx, dy, dz, steps, floor)
             if profile:
                 ok = segment_clear_pyramid(
                     elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,

@@ -22,7 +22,7 @@ import typer
 from typer._click.exceptions import ClickException, NoArgsIsHelpError
 from typer.core import TyperGroup
 
-from .errors import ParameterError, UavplanError
+from .errors import ParameterError, ScenarioError, UavplanError
 
 if TYPE_CHECKING:
     from .optimisers.base import Progress
@@ -141,7 +141,11 @@ ScenarioOpt = Annotated[
     str, typer.Option("--scenario", "-s", help="paper:1 ... paper:9, 'default', or a TOML scenario file.")
 ]
 DemOpt = Annotated[
-    Path | None, typer.Option("--dem", help="ChrismasTerrain.tif for the paper scenarios (else $UAVPLAN_DATA_DIR).")
+    Path | None,
+    typer.Option(
+        "--dem",
+        help="ChrismasTerrain.tif for the paper scenarios (else $UAVPLAN_DATA_DIR); any GeoTIFF/COG/VRT with --from.",
+    ),
 ]
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of the random generator (>= 0).")]
 PopOpt = Annotated[int, typer.Option("--pop", min=1, help="Population / archive size.")]
@@ -170,6 +174,86 @@ BankAngleOpt = Annotated[
     float | None,
     typer.Option("--bank-angle", help="Vehicle's maximum bank angle (°; 30): turn radius v² / (g tan φ)."),
 ]
+
+
+# A mission on the Earth with no TOML (issue 22): --dem with --from and --to build a flight scenario.
+FromOpt = Annotated[
+    str | None, typer.Option("--from", help="Start LAT,LON,AGL (degrees WGS 84, metres above ground); needs --dem.")
+]
+ToOpt = Annotated[str | None, typer.Option("--to", help="Goal LAT,LON,AGL (with --from and --dem).")]
+BandOpt = Annotated[
+    str | None, typer.Option("--band", help="Altitude band LO,HI in metres above ground (with --from; 30,120).")
+]
+ZonesOpt = Annotated[
+    list[Path] | None, typer.Option("--zones", help="No-fly zones file (GeoJSON, ED-269, KML); repeatable.")
+]
+BuildingsOpt = Annotated[
+    list[Path] | None, typer.Option("--buildings", help="OSM buildings (.osm or .osm.pbf); repeatable.")
+]
+BuildingHeightOpt = Annotated[
+    float | None,
+    typer.Option("--default-building-height", help="Height (m) of a building with no height or levels tag (10)."),
+]
+CrsOpt = Annotated[
+    str | None, typer.Option("--crs", help="The map's CRS, e.g. EPSG:32633 (default: the DEM's, or UTM).")
+]
+FillNodataOpt = Annotated[
+    bool, typer.Option("--fill-nodata", help="Fill the DEM's no-data cells from the nearest valid cell.")
+]
+
+
+def _scenario_of_options(
+    scenario: str,
+    dem: Path | None,
+    metric: bool,
+    waypoints: int | None,
+    ends: tuple[str | None, str | None],
+    band: str | None,
+    zones: list[Path] | None,
+    buildings: list[Path] | None,
+    building_height: float | None,
+    crs: str | None,
+    fill_nodata: bool,
+) -> Any:
+    """The scenario the options name: ``--dem --from --to`` (world.mission.build_mission_scenario), else
+    ``--scenario``."""
+    from .scenario import resolve_scenario
+
+    if ends == (None, None):
+        options: dict[str, object] = {"--band": band, "--zones": zones, "--buildings": buildings, "--crs": crs}
+        options |= {"--default-building-height": building_height, "--fill-nodata": fill_nodata or None}
+        given = [name for name, value in options.items() if value is not None and value != []]
+        if given:
+            raise ScenarioError(f"{', '.join(given)} belong to a mission given with --dem --from --to")
+        return resolve_scenario(scenario, waypoints, dem, metric=metric)
+    from .world.mission import (
+        DEFAULT_BAND,
+        DEFAULT_BUILDING_HEIGHT,
+        MissionSpec,
+        build_mission_scenario,
+        parse_band,
+        parse_geo_point,
+    )
+
+    if scenario != "default" or metric:
+        raise ScenarioError("--from/--to build the scenario themselves: give neither --scenario nor --metric")
+    if ends[0] is None or ends[1] is None:
+        raise ScenarioError("a mission on the Earth needs both --from LAT,LON,AGL and --to LAT,LON,AGL")
+    if dem is None:
+        raise ScenarioError("--from/--to need the DEM they are on: --dem DEM.tif (any GeoTIFF, COG or VRT)")
+    spec = MissionSpec(
+        dem=dem,
+        start=parse_geo_point(ends[0], "--from"),
+        goal=parse_geo_point(ends[1], "--to"),
+        band=parse_band(band) if band is not None else DEFAULT_BAND,
+        zones=tuple(zones or ()),
+        buildings=tuple(buildings or ()),
+        default_building_height=DEFAULT_BUILDING_HEIGHT if building_height is None else building_height,
+        waypoints=10 if waypoints is None else waypoints,
+        crs=crs,
+        fill_nodata=fill_nodata,
+    )
+    return build_mission_scenario(spec)
 
 
 def _with_vehicle(
@@ -202,13 +286,22 @@ def cost(
     margin: MarginOpt = None,
     ground_clearance: ClearanceOpt = None,
     metric: MetricOpt = False,
+    start_geo: FromOpt = None,
+    goal_geo: ToOpt = None,
+    band: BandOpt = None,
+    zones: ZonesOpt = None,
+    buildings: BuildingsOpt = None,
+    default_building_height: BuildingHeightOpt = None,
+    crs: CrsOpt = None,
+    fill_nodata: FillNodataOpt = False,
 ) -> None:
-    """Evaluate the flight cost of the paths in a waypoint CSV."""
+    """Evaluate the flight cost of the paths in a waypoint CSV (on the mission of --dem --from --to, if given)."""
     from .cost import evaluate_grouped
     from .pathio import read_waypoint_table
-    from .scenario import resolve_scenario, with_safety_options
+    from .scenario import with_safety_options
 
-    sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
+    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
+    sc = with_safety_options(_scenario_of_options(scenario, dem, metric, None, *mission), margin, ground_clearance)
     table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
     res = evaluate_grouped(sc, table.points, table.starts, table.counts, check=False)  # checked on reading
     if as_json:
@@ -311,12 +404,22 @@ def plan(
     descent_rate: DescentRateOpt = None,
     turn_radius: TurnRadiusOpt = None,
     bank_angle: BankAngleOpt = None,
+    start_geo: FromOpt = None,
+    goal_geo: ToOpt = None,
+    band: BandOpt = None,
+    zones: ZonesOpt = None,
+    buildings: BuildingsOpt = None,
+    default_building_height: BuildingHeightOpt = None,
+    crs: CrsOpt = None,
+    fill_nodata: FillNodataOpt = False,
 ) -> None:
-    """Plan a path with an optimiser, verify its smoothed flight path and write the results."""
+    """Plan a path with an optimiser, verify its smoothed flight path and write the results.
+
+    With --from and --to (and --dem) the mission is built from them, with no TOML."""
     from .figure_worker import FigureWorker
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, default_algorithm, plan_path, write_plan
-    from .scenario import resolve_scenario, with_safety_options
+    from .scenario import with_safety_options
     from .warmup import compiled_here
 
     if smoothing not in ("auto", "csaps", "bspline", "none"):
@@ -330,7 +433,8 @@ def plan(
     budget = budget_for(pop, iters, evals)
     if out is not None:
         prepare_output_dir(out)
-    sc = with_safety_options(resolve_scenario(scenario, waypoints, dem, metric=metric), margin, ground_clearance)
+    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
+    sc = with_safety_options(_scenario_of_options(scenario, dem, metric, waypoints, *mission), margin, ground_clearance)
     sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
     algorithm = algorithm or default_algorithm(sc)
     check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
@@ -827,8 +931,18 @@ def fly(
     descent_rate: DescentRateOpt = None,
     turn_radius: TurnRadiusOpt = None,
     bank_angle: BankAngleOpt = None,
+    start_geo: FromOpt = None,
+    goal_geo: ToOpt = None,
+    band: BandOpt = None,
+    zones: ZonesOpt = None,
+    buildings: BuildingsOpt = None,
+    default_building_height: BuildingHeightOpt = None,
+    crs: CrsOpt = None,
+    fill_nodata: FillNodataOpt = False,
 ) -> None:
-    """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11)."""
+    """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11).
+
+    With --from and --to (and --dem) the mission is built from them as ``plan`` builds it."""
     import importlib.util
 
     from .files import prepare_output_dir, try_write
@@ -840,7 +954,7 @@ def fly(
     from .local.obstacles import MovingObstacles, load_moving_file, parse_obstacle_flag
     from .local.simulate import simulate, write_flight_json, write_trajectory_csv
     from .planner import default_algorithm
-    from .scenario import resolve_scenario, with_safety_options
+    from .scenario import with_safety_options
 
     for flag, value, positive in (
         ("--dt", dt, True),
@@ -865,7 +979,8 @@ def fly(
         check_flight_steps(time_limit, dt)
 
     prepare_output_dir(out)
-    sc = with_safety_options(resolve_scenario(scenario, dem=dem, metric=metric), margin, ground_clearance)
+    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
+    sc = with_safety_options(_scenario_of_options(scenario, dem, metric, None, *mission), margin, ground_clearance)
     sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
     spheres = list(load_moving_file(moving).spheres) if moving is not None else []
     spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import struct
 import zlib
@@ -14,15 +15,18 @@ matplotlib.use("Agg")
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import QuadMesh
+from matplotlib.collections import LineCollection, PolyCollection, QuadMesh
 from matplotlib.colors import LightSource
 from matplotlib.figure import Figure  # not pyplot: the figures are only saved, and pyplot takes long to import
 from matplotlib.patches import Circle
 from mpl_toolkits.mplot3d import proj3d
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from numpy.typing import NDArray
 
+from . import geometry
+from .prism_mesh import face_outline, triangulate, walls
 from .scenario import Scenario
+from .world.obstacles import Prisms
 
 FloatArray = NDArray[np.float64]
 TERRAIN_CMAP = "RdYlGn"  # low ground red, high ground green, as in the paper's figures
@@ -133,6 +137,91 @@ def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
         ax.plot(top[:, 0], top[:, 1], top[:, 2], color=OBSTACLE_COLOUR, lw=0.8, zorder=2)
 
 
+def draw_prisms_3d(
+    ax: Any, prisms: Prisms, colour: str = OBSTACLE_COLOUR, alpha: float = 0.55, zorder: int = 2
+) -> None:
+    """The prisms extruded from their base to their top: shaded walls, the top face (holes open) and its rims.
+
+    One collection of faces and one of rims for all prisms (a city's buildings are thousands of artists
+    otherwise), so mplot3d also depth-sorts the faces of neighbouring prisms against each other.
+    """
+    if not prisms.count:
+        return
+    faces: list[FloatArray] = []
+    rims: list[FloatArray] = []
+    for p in range(prisms.count):
+        top = float(prisms.top[p])
+        faces.extend(walls(prisms, p))
+        outline = face_outline(prisms, p)
+        faces.append(np.hstack([outline, np.full((outline.shape[0], 1), top)]))
+        for ring in prisms.rings(p):
+            closed = np.vstack([ring, ring[:1]])
+            rims.append(np.hstack([closed, np.full((closed.shape[0], 1), top)]))
+    body = Poly3DCollection(faces, facecolors=colour, alpha=alpha, linewidth=0, shade=True, zorder=zorder)
+    ax.add_collection3d(body, autolim=False)
+    ax.add_collection3d(Line3DCollection(rims, colors=colour, linewidths=0.8, zorder=zorder), autolim=False)
+
+
+def obstacles_top(scenario: Scenario) -> float:
+    """The highest top face of the scenario's cylinders and prisms (0 with none)."""
+    tops = [float(o.top.max()) for o in (scenario.obstacles, scenario.prisms) if o.count]
+    return max(tops, default=0.0)
+
+
+#: Prisms labelled with their height in a top view at most (more labels only cover each other).
+MAX_LABELLED = 60
+
+
+def draw_prisms_top(
+    ax: Any, prisms: Prisms, colour: str = OBSTACLE_COLOUR, alpha: float = 0.6, label: bool = True, edge: str = "none"
+) -> None:
+    """The prisms' footprints seen from above: filled (holes open), outlined, each labelled with its height
+    (up to :data:`MAX_LABELLED` prisms); one collection of fills and one of outlines."""
+    if not prisms.count:
+        return
+    outlines = [face_outline(prisms, p) for p in range(prisms.count)]
+    rings = [np.vstack([r, r[:1]]) for p in range(prisms.count) for r in prisms.rings(p)]
+    # add_artist, not add_collection: the limits are the map's, set by the caller.
+    ax.add_artist(PolyCollection(outlines, facecolors=colour, alpha=alpha, linewidths=0))
+    ax.add_artist(LineCollection(rings, colors=colour if edge == "none" else edge, linewidths=0.9))
+    if not label or prisms.count > MAX_LABELLED:
+        return
+    for p, outline in enumerate(outlines):
+        # At the centroid of the face's largest triangle: inside the footprint even when it is concave.
+        tri = outline[triangulate(outline)]
+        if tri.shape[0]:
+            u, v = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+            area = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+            cx, cy = tri[int(np.argmax(area))].mean(axis=0)
+            ax.text(cx, cy, f"{prisms.height[p]:g}", ha="center", va="center", fontsize=7, color="w")
+
+
+#: Point-edge pairs the top view's prism rings may cost; beyond it they are drawn on a coarser grid.
+RING_BUDGET = 5_000_000
+
+
+def _prism_rings_top(ax: Any, scenario: Scenario, gx: FloatArray, gy: FloatArray, threat_ring: bool) -> None:
+    """The prisms' threat ring (D + L beyond the footprint) and keep-out ring (D + margin), as contours of the
+    horizontal distance to the nearest footprint on the top view's grid."""
+    c, margin = scenario.cost, scenario.safety.obstacle_margin
+    levels = [(c.uav_size + c.danger_distance, "--", OBSTACLE_COLOUR, 0.9)] if threat_ring else []
+    if margin > 0:
+        levels.append((c.uav_size + margin, ":", "k", 0.8))
+    if not levels or not scenario.prisms.count:
+        return
+    pr = scenario.prisms
+    edges = pr.edges()[0].shape[0]
+    if gx.size * edges > RING_BUDGET:
+        # The distance field costs cells x edges: a city's buildings get the rings on a coarser grid.
+        cells = int(math.sqrt(RING_BUDGET / edges))
+        if cells < 20:
+            return
+        gx, gy, _ = scenario.terrain.grid(cells)
+    gap = (geometry.footprint_distance(pr, gx, gy) - pr.pad).min(axis=-1)
+    for level, style, colour, lw in levels:
+        ax.contour(gx, gy, gap, levels=[level], colors=colour, linestyles=style, linewidths=lw)
+
+
 def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
     """Map extent, altitude range, axis labels and the paper's viewing angle of a 3-D axes."""
     ax.set_xlim(*scenario.terrain.x_range)
@@ -140,7 +229,7 @@ def finish_3d(ax: Any, scenario: Scenario, zmax: float) -> None:
     ax.set_zlim(0, zmax)
     unit = scenario.terrain.unit
     ax.set_xlabel(f"x ({unit})")
-    ax.set_ylabel(f"y ({unit})")
+    ax.set_ylabel(f"y ({unit}, +y south)")
     ax.set_zlabel("altitude (m)")
     ax.view_init(elev=38, azim=-125)
 
@@ -152,7 +241,7 @@ def plot_3d(
     path: str | os.PathLike[str],
     title: str = "",
 ) -> None:
-    """Paper Fig. 9: terrain, cylinders, the flight path and its coloured waypoints."""
+    """Paper Fig. 9: terrain, cylinders and prisms, the flight path and its coloured waypoints."""
     fig = Figure(figsize=(9, 7), dpi=DPI)
     ax = fig.add_subplot(projection="3d")
     # Layers in zorder (terrain, cylinders, path, markers), as in the flight figures: mplot3d's own depth order
@@ -160,6 +249,7 @@ def plot_3d(
     ax.computed_zorder = False
     draw_terrain_3d(ax, scenario)
     draw_cylinders_3d(ax, scenario)
+    draw_prisms_3d(ax, scenario.prisms)
     curve = flight if flight is not None else waypoints_abs
     ax.plot(curve[:, 0], curve[:, 1], curve[:, 2], color="#1f4fd1", lw=2.2, label="flight path", zorder=10)
     inner = waypoints_abs[1:-1]
@@ -176,7 +266,7 @@ def plot_3d(
     )
     ax.scatter(*waypoints_abs[0], marker="s", color="k", s=60, label="start", zorder=12)
     ax.scatter(*waypoints_abs[-1], marker="o", color="k", s=60, label="goal", zorder=12)
-    top = max(float(scenario.obstacles.top.max()) if scenario.obstacles.count else 0.0, float(curve[:, 2].max()))
+    top = max(obstacles_top(scenario), float(curve[:, 2].max()))
     finish_3d(ax, scenario, top * 1.05)
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title)
@@ -187,7 +277,7 @@ def plot_3d(
 
 def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: int = CONTOUR_CELLS) -> Any:
     """Terrain contours and obstacle discs (with the R + D + L threat ring, and the keep-out ring R + D + margin
-    when the scenario has a margin) in map coordinates."""
+    when the scenario has a margin) and prism footprints (with the same rings around them) in map coordinates."""
     gx, gy, gz = scenario.terrain.grid(max_cells)
     cs = ax.contourf(gx, gy, gz, levels=16, cmap=TERRAIN_CMAP, alpha=0.85)
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
@@ -202,11 +292,14 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: i
         if keep_out is not None:
             ax.add_artist(Circle((o.cx[k], o.cy[k]), keep_out.radius[k], fill=False, ls=":", color="k", lw=0.8))
         ax.text(o.cx[k], o.cy[k], f"{o.height[k]:g}", ha="center", va="center", fontsize=7, color="w")
+    draw_prisms_top(ax, scenario.prisms)
+    _prism_rings_top(ax, scenario, gx, gy, threat_ring)
     ax.set_xlim(*scenario.terrain.x_range)
-    ax.set_ylim(*scenario.terrain.y_range)
+    # Reversed, as in the HTML view: map +y runs south (DEM rows), so north is up and a real map is not mirrored.
+    ax.set_ylim(*scenario.terrain.y_range[::-1])
     ax.set_aspect("equal")
     ax.set_xlabel(f"x ({scenario.terrain.unit})")
-    ax.set_ylabel(f"y ({scenario.terrain.unit})")
+    ax.set_ylabel(f"y ({scenario.terrain.unit}, +y south)")
     return cs
 
 

@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ScenarioError
-from .geometry import Cylinders, Prisms, first_cylinder_holding
+from .geometry import Cylinders, Prisms, first_cylinder_holding, first_prism_holding
 from .limits import MAX_WAYPOINTS
 from .vehicle import Vehicle
 from .world.terrain import Terrain, load_paper_dem, synthetic_terrain
@@ -65,6 +65,33 @@ class SafetyParams:
     def along_segments(self) -> bool:
         """True when the terrain is checked along the segments, not only at the waypoints."""
         return self.ground_clearance is not None or self.max_altitude is not None
+
+
+def prisms_to_list(prisms: Prisms) -> list[dict[str, Any]]:
+    """The prisms as result.json records them: per prism its name, rings (map x, y), base, height and pad."""
+    return [
+        {
+            "name": prisms.names[p],
+            "rings": [ring.tolist() for ring in prisms.rings(p)],
+            "base": float(prisms.base[p]),
+            "height": float(prisms.height[p]),
+            "pad": float(prisms.pad[p]),
+        }
+        for p in range(prisms.count)
+    ]
+
+
+def prisms_from_list(records: list[dict[str, Any]]) -> Prisms:
+    """The prisms of :func:`prisms_to_list`'s records (checked by the reader beforehand)."""
+    if not records:
+        return Prisms.empty()
+    return Prisms.from_footprints(
+        [[np.asarray(ring, dtype=np.float64) for ring in r["rings"]] for r in records],
+        np.array([float(r["base"]) for r in records]),
+        np.array([float(r["height"]) for r in records]),
+        names=[str(r["name"]) for r in records],
+        pad=np.array([float(r.get("pad", 0.0)) for r in records]),
+    )
 
 
 #: The margin and ground clearance of ``default`` and TOML scenarios (the paper's keep 0 and waypoint-only checks).
@@ -135,6 +162,7 @@ class Scenario:
             neg = np.flatnonzero(arr < 0)
             if neg.size:
                 raise ScenarioError(f"{self.name}: obstacles[{neg[0]}].{what}: must be >= 0, got {arr[neg[0]]:g}")
+        self._validate_prisms()
         self._validate_safety()
         margin = self.safety.obstacle_margin
         for what, point in (("start", self.start), ("goal", self.goal)):
@@ -147,10 +175,19 @@ class Scenario:
             k = self._obstacle_holding(x, y, z + ground)
             if k is not None:
                 within = f" + obstacle margin {margin:g}" if margin > 0 else ""
+                named = f"{obs.name_of(k)}, " if obs.name_of(k) else ""
                 raise ScenarioError(
-                    f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside obstacles[{k}] "
+                    f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside {named}obstacles[{k}] "
                     f"(centre ({obs.cx[k]:g}, {obs.cy[k]:g}), radius {obs.radius[k]:g} "
                     f"+ UAV size {self.cost.uav_size:g}{within})"
+                )
+            p = first_prism_holding(self.keep_out_prisms(), x, y, z + ground) if self.prisms.count else None
+            if p is not None:
+                within = f" + obstacle margin {margin:g}" if margin > 0 else ""
+                raise ScenarioError(
+                    f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside {self.prisms.names[p]} "
+                    f"(footprint + UAV size {self.cost.uav_size:g}{within}, {self.prisms.base[p]:g} to "
+                    f"{self.prisms.top[p]:g} m)"
                 )
             clearance, ceiling = self.safety.ground_clearance, self.safety.max_altitude
             if clearance is not None and z < clearance:
@@ -166,6 +203,53 @@ class Scenario:
     def flight_mode(self) -> bool:
         """True for a flight-mode scenario: searches rank by the feasibility rules and never give up early."""
         return self.mode == "flight"
+
+    def _validate_prisms(self) -> None:
+        """Finite vertices and limits, heights and pads >= 0, and at least 3 distinct vertices per ring (vectorised:
+        a city has thousands of buildings, and every ``replace`` validates again)."""
+        pr = self.prisms
+        if pr.count == 0:
+            return
+        if len(pr.names) != pr.count:
+            raise ScenarioError(f"{self.name}: prisms: {len(pr.names)} names for {pr.count} prisms")
+        rings = pr.ring_start.shape[0] - 1
+        ring_of_vertex = np.repeat(np.arange(rings), np.diff(pr.ring_start))
+        prism_of_ring = np.repeat(np.arange(pr.count), np.diff(pr.prism_ring))
+        bad_vertex = ~np.isfinite(pr.vertices).all(axis=1)
+        bad = ~(np.isfinite(pr.base) & np.isfinite(pr.height) & np.isfinite(pr.pad))
+        bad[prism_of_ring[ring_of_vertex[bad_vertex]]] = True
+        if bad.any():
+            p = int(np.flatnonzero(bad)[0])
+            raise ScenarioError(f"{self.name}: {pr.names[p]}: every vertex, base and height must be a finite number")
+        for what, values in (("height", pr.height), ("pad", pr.pad)):
+            neg = np.flatnonzero(values < 0)
+            if neg.size:
+                p = int(neg[0])
+                raise ScenarioError(f"{self.name}: {pr.names[p]}: {what} must be >= 0, got {values[p]:g}")
+        # distinct vertices per ring, up to 3: its first vertex, the first one unlike it, and any unlike both
+        sizes = np.diff(pr.ring_start)
+        distinct = np.zeros(rings, dtype=np.int64)
+        filled = np.flatnonzero(sizes > 0)
+        if filled.size:
+            starts = pr.ring_start[filled]
+            index = np.arange(pr.vertices.shape[0])
+            first = pr.vertices[pr.ring_start[ring_of_vertex]]
+            unlike_first = (pr.vertices != first).any(axis=1)
+            second_at = np.minimum.reduceat(np.where(unlike_first, index, index.shape[0]), starts)
+            has_second = second_at < index.shape[0]
+            second = np.zeros(rings, dtype=np.int64)
+            second[filled] = np.where(has_second, second_at, starts)
+            unlike_both = unlike_first & (pr.vertices != pr.vertices[second[ring_of_vertex]]).any(axis=1)
+            has_third = np.logical_or.reduceat(unlike_both, starts)
+            distinct[filled] = 1 + has_second.astype(np.int64) + has_third.astype(np.int64)
+        few = np.flatnonzero(distinct < 3)
+        if few.size:
+            ring = int(few[0])
+            p = int(prism_of_ring[ring])
+            kind = "the exterior ring" if ring == pr.prism_ring[p] else f"hole {ring - int(pr.prism_ring[p])}"
+            raise ScenarioError(
+                f"{self.name}: {pr.names[p]}: {kind} needs at least 3 distinct vertices, got {int(distinct[ring])}"
+            )
 
     def _validate_safety(self) -> None:
         s = self.safety
@@ -190,6 +274,15 @@ class Scenario:
     def keep_out_paper(self) -> Cylinders:
         """The paper's collision solids: radius R + D from base to top (no margin)."""
         return self.obstacles.inflated(self.cost.uav_size)
+
+    def keep_out_prisms(self) -> Prisms:
+        """The prisms a path must not meet: pad grown by D + margin, the band by the margin below and above."""
+        m = self.safety.obstacle_margin
+        return self.prisms.inflated(self.cost.uav_size + m, m)
+
+    def keep_out_prisms_paper(self) -> Prisms:
+        """The prisms' collision solids without a margin: pad grown by D (as :meth:`keep_out_paper`)."""
+        return self.prisms.inflated(self.cost.uav_size)
 
     def _obstacle_holding(self, x: float, y: float, z_abs: float) -> int | None:
         return first_cylinder_holding(self.keep_out(), x, y, z_abs)
@@ -235,9 +328,20 @@ class Scenario:
             return np.array([float(x), float(y), point[2]])
 
         cx, cy = terrain.from_cells(o.cx, o.cy)
-        metric_obstacles = Cylinders(cx, cy, o.base, o.radius * terrain.cell, o.height)
+        metric_obstacles = Cylinders(cx, cy, o.base, o.radius * terrain.cell, o.height, o.names)
+        pr = self.prisms
+        vx, vy = terrain.from_cells(pr.vertices[:, 0], pr.vertices[:, 1])
+        metric_prisms = Prisms(
+            np.ascontiguousarray(np.stack([vx, vy], axis=1).reshape(-1, 2)),
+            pr.ring_start, pr.prism_ring, pr.base, pr.height, pr.pad * terrain.cell, pr.names,
+        )  # fmt: skip
         return replace(
-            self, terrain=terrain, start=moved(self.start), goal=moved(self.goal), obstacles=metric_obstacles
+            self,
+            terrain=terrain,
+            start=moved(self.start),
+            goal=moved(self.goal),
+            obstacles=metric_obstacles,
+            prisms=metric_prisms,
         )
 
     def with_safety(self, **changes: float | None) -> Scenario:
@@ -287,10 +391,15 @@ class Scenario:
                 "ground_clearance": self.safety.ground_clearance,
                 "max_altitude": self.safety.max_altitude,
             },
+            # only written when there are prisms, so a cylinder-only description is what it was before prisms
+            **({"prisms": self._describe_prisms()} if self.prisms.count else {}),
             # only flight mode is written, so a paper-mode description (and the study stores' scenario hash of it)
             # is what it was before modes existed
             **({"mode": self.mode} if self.flight_mode else {}),
         }
+
+    def _describe_prisms(self) -> list[dict[str, Any]]:
+        return prisms_to_list(self.prisms)
 
 
 # --------------------------------------------------------------------------------------------

@@ -16,6 +16,7 @@ polyline itself, with a warning naming each corner and the limit it breaks.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -143,7 +144,7 @@ class CurveSafety:
     samples: int
     length: float
     min_obstacle_clearance: float  # Euclidean distance to the nearest obstacle solid (radius R); < 0 inside
-    nearest_obstacle: int | None
+    nearest_obstacle: int | None  # column of :func:`obstacle_clearance`: cylinders first, then prisms
     collides: bool  # meets a solid of radius R + D (what the cost calls a collision)
     min_ground_clearance: float  # min height above ground, over every DEM cell the curve crosses
     max_height_above_ground: float
@@ -158,12 +159,102 @@ class CurveSafety:
 
 
 def obstacle_clearance(scenario: Scenario, pts: FloatArray) -> FloatArray:
-    """(M, K) signed Euclidean distance from each point to each solid cylinder of radius R (negative inside)."""
-    return geometry.cylinder_clearance(pts, scenario.obstacles)
+    """(M, K + P) signed Euclidean distance from each point to each solid cylinder of radius R, then to each
+    prism's footprint solid (negative inside)."""
+    cylinders = geometry.cylinder_clearance(pts, scenario.obstacles)
+    if scenario.prisms.count == 0:
+        return cylinders
+    return np.concatenate([cylinders, geometry.prism_clearance(pts, scenario.prisms)], axis=-1)
+
+
+#: Samples per block of the prism checks: each block is tested against the prisms near its bounding box only.
+_PRISM_BLOCK = 256
+
+
+def _near(pr: geometry.Prisms, boxes: FloatArray, block: FloatArray, reach: float) -> NDArray[np.intp]:
+    """The prisms whose solid's box (footprint box grown by the pad, base to top) is within ``reach`` of the box
+    of the block's points: any other solid is farther than ``reach`` from each of them."""
+    lo, hi = block.min(axis=0), block.max(axis=0)
+    pad = pr.pad[:, None]
+    gap_xy = np.maximum(np.maximum(boxes[:, :2] - pad - hi[:2], lo[:2] - boxes[:, 2:] - pad), 0.0)
+    gap_z = np.maximum(np.maximum(pr.base - hi[2], lo[2] - pr.top), 0.0)
+    return np.flatnonzero(np.sqrt(gap_xy[:, 0] ** 2 + gap_xy[:, 1] ** 2 + gap_z**2) <= reach)
+
+
+def _prism_nearest(pr: geometry.Prisms, pts: FloatArray, reach: float) -> tuple[FloatArray, float, int]:
+    """Each point's least clearance to the prisms' solids, the least of all and the prism it is to (-1: none).
+
+    Exact: block by block, the prisms within ``reach`` of the block are scored, and ``reach`` grows to the
+    largest least clearance found until no prism outside it could be nearer.
+    """
+    boxes = pr.bounds()
+    per_point = np.full(pts.shape[0], np.inf)
+    best, best_prism = math.inf, -1
+    for start in range(0, pts.shape[0], _PRISM_BLOCK):
+        block = pts[start : start + _PRISM_BLOCK]
+        grow = reach
+        while True:
+            idx = _near(pr, boxes, block, grow)
+            if idx.size == 0:
+                grow = max(grow * 4.0, 1.0)
+                continue
+            clear = geometry.prism_clearance(block, pr if idx.size == pr.count else pr.subset(idx))
+            least = clear.min(axis=1)
+            if float(least.max()) <= grow or idx.size == pr.count:
+                break
+            grow = float(least.max())  # the prisms within it include every one nearer than some point's least
+        per_point[start : start + block.shape[0]] = least
+        flat = int(np.argmin(clear))
+        value = float(clear.flat[flat])
+        if value < best:
+            best, best_prism = value, int(idx[flat % idx.size])
+    return per_point, best, best_prism
+
+
+def polyline_blocks(
+    pr: geometry.Prisms, pts: FloatArray, reach: float = 0.0
+) -> Iterator[tuple[FloatArray, NDArray[np.intp]]]:
+    """A polyline (M, 3; one point: the point) in blocks of :data:`_PRISM_BLOCK` pieces (each block's last point
+    starts the next), each with the prisms whose solid's box is within ``reach`` of the block's box: no piece of
+    the block comes nearer than ``reach`` to any other prism."""
+    if pts.shape[0] == 1:
+        pts = np.vstack([pts, pts])
+    boxes = pr.bounds()
+    for start in range(0, pts.shape[0] - 1, _PRISM_BLOCK):
+        block = pts[start : start + _PRISM_BLOCK + 1]
+        yield block, _near(pr, boxes, block, reach)
+
+
+def _segments_hit(pr: geometry.Prisms, pts: FloatArray) -> bool:
+    """Whether a polyline's pieces (absolute (M, 3)) meet any of the solid prisms, block by block."""
+    return any(
+        idx.size and bool(geometry.segments_hit_prisms(pr.subset(idx), block[:-1], block[1:]).any())
+        for block, idx in polyline_blocks(pr, pts)
+    )
+
+
+def nearest_obstacle(scenario: Scenario, pts: FloatArray) -> tuple[FloatArray, float, int | None]:
+    """Each point's least clearance to the obstacle solids (cylinders of radius R, prisms' footprints), the least
+    of all and the column of :func:`obstacle_clearance` it is to (None: no obstacle); without the (M, K + P) table."""
+    cyl = geometry.cylinder_clearance(pts, scenario.obstacles)
+    if cyl.shape[1]:
+        per_obstacle = cyl.min(axis=0)
+        k = int(np.argmin(per_obstacle))
+        per_point, least, nearest = cyl.min(axis=1), float(per_obstacle[k]), k
+    else:
+        per_point, least, nearest = np.full(pts.shape[0], np.inf), math.inf, None
+    if scenario.prisms.count:
+        c = scenario.cost
+        per_prism, prism_least, p = _prism_nearest(scenario.prisms, pts, c.uav_size + c.danger_distance)
+        per_point = np.minimum(per_point, per_prism)
+        if p >= 0 and (prism_least < least or nearest is None):  # ties go to the cylinder, the earlier column
+            least, nearest = prism_least, scenario.obstacles.count + p
+    return per_point, least, nearest
 
 
 def _obstacle_summary(scenario: Scenario, pts: FloatArray) -> tuple[float, int | None, bool, bool]:
-    """(least clearance, its obstacle, collides with R + D, meets a keep-out solid) of the samples ``pts``.
+    """(least clearance, its cylinder, collides with R + D, meets a keep-out solid) of the samples ``pts``, over
+    the cylinders (the prisms: :func:`_prism_nearest`, :func:`_segments_hit`).
 
     With the spatial index only the obstacles listed in the samples' grid cells are looked at: the box of every
     other one (centre ± R + D + L at least) holds no sample, so its clearance exceeds D + L. When the least
@@ -182,7 +273,7 @@ def _obstacle_summary(scenario: Scenario, pts: FloatArray) -> tuple[float, int |
         if not (per_listed.size and per_listed.min() <= bound):
             ids = None
     if ids is None:
-        per_obstacle = obstacle_clearance(scenario, pts).min(axis=0)
+        per_obstacle = geometry.cylinder_clearance(pts, o).min(axis=0)
         ids = np.arange(o.count)
     else:
         per_obstacle = per_listed
@@ -205,6 +296,13 @@ def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
     low, high = geometry.polyline_ground_profile(terrain, pts)
     zmin, zmax = scenario.altitude
     min_clear, nearest, collides, violates = _obstacle_summary(scenario, pts)
+    if scenario.prisms.count:
+        c = scenario.cost
+        _, prism_least, p = _prism_nearest(scenario.prisms, pts, c.uav_size + c.danger_distance)
+        if p >= 0 and (prism_least < min_clear or nearest is None):  # ties go to the cylinder, the earlier column
+            min_clear, nearest = prism_least, scenario.obstacles.count + p
+        collides = collides or _segments_hit(scenario.keep_out_prisms_paper(), pts)
+        violates = violates or _segments_hit(scenario.keep_out_prisms(), pts)
     safety = scenario.safety
     below = (safety.ground_clearance is not None and low < safety.ground_clearance - _SLACK) or (
         safety.max_altitude is not None and high > safety.max_altitude + _SLACK
@@ -826,7 +924,7 @@ def corner_warnings(poly_abs: FloatArray, limits: FlightLimits) -> list[str]:
 def required_clearances(scenario: Scenario) -> dict[str, float | None]:
     """The least distance to an obstacle's solid (R) sideways and above its top, and the least height above the
     ground, that a flight must keep (None: none)."""
-    safety, any_obstacle = scenario.safety, scenario.obstacles.count > 0
+    safety, any_obstacle = scenario.safety, scenario.obstacles.count + scenario.prisms.count > 0
     return {
         "obstacle": scenario.cost.uav_size + safety.obstacle_margin if any_obstacle else None,
         # the paper's solid is R + D wide but ends at the top face: above it the margin alone is kept

@@ -1,6 +1,6 @@
 """The interactive 3-D view: a self-contained HTML page (plotly, its JavaScript embedded, no network needed).
 
-Terrain surface (downsampled), the cylinders and their R + D shells, the start and goal, and per
+Terrain surface (downsampled), the cylinders and their R + D shells, the prisms extruded, the start and goal, and per
 plan its waypoints and flown path with hover read-outs of height above ground and clearance to
 the nearest obstacle. Several plans of one scenario share a page, to compare algorithms. The y
 axis is reversed so that north is up (map y runs south, as DEM rows do). plotly is the optional
@@ -28,14 +28,16 @@ from numpy.typing import NDArray
 
 from .errors import ExportError
 from .files import write_text_atomic
-from .scenario import Scenario
-from .trajectory import obstacle_clearance
+from .prism_mesh import MAX_TRIANGULATED, face_outline, triangulate
+from .scenario import Scenario, prisms_to_list
+from .trajectory import nearest_obstacle
 from .world.georef import elevation_sha256
 
 FloatArray = NDArray[np.float64]
 VIEW_HINT = "pip install 'uavplan[view]'"
 SURFACE_CELLS = 150
 CYLINDER_SIDES = 40
+PRISM_COLOUR = "#6b4c9a"
 COLOURS = ("#1f4fd1", "#d1371f", "#1fa34a", "#9b1fd1", "#d18a1f", "#1fb8c9", "#7a7a7a", "#c91f8c")
 #: Set on <body> once plotly has drawn the page: the number of traces (the browser test reads it).
 DRAWN_ATTRIBUTE = "data-uavplan-traces"
@@ -102,13 +104,66 @@ def _cylinder_mesh(scenario: Scenario, extra: float) -> tuple[FloatArray, NDArra
     return np.vstack(verts), np.vstack(tris).astype(np.int64), text
 
 
+def _prism_mesh(scenario: Scenario) -> tuple[FloatArray, NDArray[np.int64], list[str]]:
+    """Vertices, triangles and per-vertex hover text of every prism: walls (two triangles per ring edge) and the
+    top face (holes open; left open above :data:`MAX_TRIANGULATED` vertices)."""
+    pr = scenario.prisms
+    verts: list[FloatArray] = []
+    tris: list[NDArray[np.int64]] = []
+    text: list[str] = []
+    first = 0
+    for p in range(pr.count):
+        base, top = float(pr.base[p]), float(pr.top[p])
+        label = f"{pr.names[p]}: base {base:g} m, top {top:g} m" + (f", pad {pr.pad[p]:g}" if pr.pad[p] else "")
+        for ring in pr.rings(p):
+            n = ring.shape[0]
+            verts += [np.column_stack([ring, np.full(n, base)]), np.column_stack([ring, np.full(n, top)])]
+            i = np.arange(n)
+            j = (i + 1) % n
+            b, bj, t, tj = first + i, first + j, first + n + i, first + n + j
+            tris += [np.stack([b, bj, t], 1), np.stack([bj, tj, t], 1)]
+            first += 2 * n
+        outline = face_outline(pr, p)
+        if outline.shape[0] <= MAX_TRIANGULATED:
+            verts.append(np.column_stack([outline, np.full(outline.shape[0], top)]))
+            tris.append(first + triangulate(outline))
+            first += outline.shape[0]
+        text += [label] * (first - len(text))
+    if not verts:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), []
+    return np.vstack(verts), np.vstack(tris).astype(np.int64), text
+
+
+def _mesh_trace(
+    v: FloatArray, tri: NDArray[np.int64], text: list[str], colour: str, opacity: float, name: str
+) -> dict[str, Any]:
+    """A plotly mesh3d trace of vertices, triangles and per-vertex hover text."""
+    return {
+        "type": "mesh3d",
+        "x": v[:, 0],
+        "y": v[:, 1],
+        "z": v[:, 2],
+        "i": tri[:, 0],
+        "j": tri[:, 1],
+        "k": tri[:, 2],
+        "color": colour,
+        "opacity": opacity,
+        "name": name,
+        "showlegend": True,
+        "text": text,
+        "hovertemplate": "%{text}<extra></extra>",
+        "flatshading": True,
+    }
+
+
 def _hover(scenario: Scenario, pts: FloatArray) -> FloatArray:
     """(n, 3) per point: height above ground, clearance to the nearest cylinder (R), to its R + D shell."""
     terrain = scenario.terrain
     x, y = terrain.clamp(pts[:, 0], pts[:, 1])
     above = pts[:, 2] - terrain.height_at(x, y, check=False)
-    clear = obstacle_clearance(scenario, pts)
-    nearest = clear.min(axis=1) if clear.shape[1] else np.full(pts.shape[0], np.nan)
+    nearest, _, which = nearest_obstacle(scenario, pts)
+    if which is None:
+        nearest = np.full(pts.shape[0], np.nan)
     return np.stack([above, nearest, nearest - scenario.cost.uav_size], axis=1)
 
 
@@ -149,25 +204,9 @@ def figure_spec(scenario: Scenario, curves: Sequence[Curve], title: str = "") ->
                 )
             )
         for extra, colour, opacity, name in shells:
-            v, tri, text = _cylinder_mesh(scenario, extra)
-            traces.append(
-                {
-                    "type": "mesh3d",
-                    "x": v[:, 0],
-                    "y": v[:, 1],
-                    "z": v[:, 2],
-                    "i": tri[:, 0],
-                    "j": tri[:, 1],
-                    "k": tri[:, 2],
-                    "color": colour,
-                    "opacity": opacity,
-                    "name": name,
-                    "showlegend": True,
-                    "text": text,
-                    "hovertemplate": "%{text}<extra></extra>",
-                    "flatshading": True,
-                }
-            )
+            traces.append(_mesh_trace(*_cylinder_mesh(scenario, extra), colour, opacity, name))
+    if scenario.prisms.count:
+        traces.append(_mesh_trace(*_prism_mesh(scenario), PRISM_COLOUR, 0.6, "prisms (zones, buildings)"))
     ground = scenario.terrain.height_at(
         np.array([scenario.start[0], scenario.goal[0]]), np.array([scenario.start[1], scenario.goal[1]])
     )
@@ -208,8 +247,9 @@ def figure_spec(scenario: Scenario, curves: Sequence[Curve], title: str = "") ->
         )
     t = scenario.terrain
     top = max(float(t.max_elevation), *(float(c.points[:, 2].max()) for c in curves))
-    if scenario.obstacles.count:
-        top = max(top, float(scenario.obstacles.top.max()))
+    for solids in (scenario.obstacles, scenario.prisms):
+        if solids.count:
+            top = max(top, float(solids.top.max()))
     layout = {
         "template": plotly_template(),
         "title": {"text": title},
@@ -284,7 +324,12 @@ def plan_curves(doc: dict[str, Any], label: str, colour: str) -> list[Curve]:
 
 
 def _signature(scenario: Scenario) -> str:
-    return elevation_sha256(scenario.terrain) + hashlib.sha256(scenario.obstacles.rows().tobytes()).hexdigest()
+    prisms = json.dumps(prisms_to_list(scenario.prisms)).encode()
+    return (
+        elevation_sha256(scenario.terrain)
+        + hashlib.sha256(scenario.obstacles.rows().tobytes()).hexdigest()
+        + (hashlib.sha256(prisms).hexdigest() if scenario.prisms.count else "")
+    )
 
 
 def write_view_files(results: Sequence[str | os.PathLike[str]], out: str | os.PathLike[str]) -> Path:

@@ -25,6 +25,7 @@ KERNEL_MODULES = (
     "_path_numba",
     "_cost_numba",
     "_index_numba",
+    "_prism_numba",
     "_csv_numba",
     "_random_numba",
     "_special_numba",

@@ -8,7 +8,8 @@ them with :mod:`uavplan.geometry` and :class:`~uavplan.world.terrain.Terrain`:
 - a **state** is valid when it is on the map, its height above ground is inside the altitude band
   (and at least the ground clearance, at most the maximum altitude, when the scenario sets them)
   and it is outside every solid the cost forbids: the cylinders of radius R + UAV size and, with an
-  obstacle margin, the keep-out solids (R + D + margin, base - margin to top + margin);
+  obstacle margin, the keep-out solids (R + D + margin, base - margin to top + margin), and the prisms
+  grown alike (pad D + margin, base - margin to top + margin);
 - a **segment** is clear when it meets none of those solids (the cost's exact test);
 - the ground along a segment is checked exactly over the DEM's cells
   (:func:`~uavplan.geometry.segment_ground_profile`): with ``band_along_segments`` (the default for
@@ -17,7 +18,7 @@ them with :mod:`uavplan.geometry` and :class:`~uavplan.world.terrain.Terrain`:
   along-segment limits (ground clearance, maximum altitude) are checked, which is the cost's rule.
 
 The batch functions (numpy, on geometry.py) are the reference; the scalar kernels (numba, on the
-cost kernel's functions) answer one planner callback at a time, which is what OMPL asks for.
+cost kernel's functions and ``_prism_numba``'s) answer one planner callback at a time, which is what OMPL asks for.
 """
 
 from __future__ import annotations
@@ -33,10 +34,10 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from .. import _cost_numba, geometry
+from .. import _cost_numba, _prism_numba, geometry
 from .._index_numba import listed_range, segment_candidates
-from ..cost import _Model
-from ..geometry import Cylinders
+from ..cost import _Model, _prism_rows
+from ..geometry import Cylinders, Prisms
 from ..scenario import Scenario
 from ..spatial_index import GridIndex, empty_index, keep_out_index, no_pyramid, terrain_pyramid
 from ..world.terrain import Terrain
@@ -60,6 +61,9 @@ class ValidityModel:
     clear_hi: float  # the cost's most height above ground along segments (inf: none)
     band_along_segments: bool = True
     index: GridIndex = dataclasses.field(default_factory=empty_index)  # over the solids (the cost's index)
+    #: the prisms no state or segment may meet: pad grown by D + margin, band by the margin (with margin 0 the
+    #: cost's collision prisms, grown by D)
+    prisms: Prisms = dataclasses.field(default_factory=Prisms.empty)
 
     @classmethod
     def of(cls, scenario: Scenario, *, band_along_segments: bool = True) -> ValidityModel:
@@ -70,7 +74,8 @@ class ValidityModel:
         solids = m.keep_out_cylinders if m.keep_out_cylinders.count else scenario.keep_out_paper()
         # The solids are scenario.keep_out() either way (a zero margin inflates by nothing): its index.
         index = keep_out_index(scenario)
-        return cls(m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments, index)
+        prisms = scenario.keep_out_prisms()
+        return cls(m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments, index, prisms)
 
     @property
     def state_bounds(self) -> tuple[float, float]:
@@ -103,13 +108,18 @@ class ValidityModel:
         lo, hi = self.state_bounds
         above = geometry.above_ground(self.terrain, p)
         inside = geometry.inside_cylinders(self.solids, p[:, 0], p[:, 1], p[:, 2]).any(axis=-1)
+        if self.prisms.count:
+            inside |= geometry.inside_prisms(self.prisms, p[:, 0], p[:, 1], p[:, 2]).any(axis=-1)
         return np.asarray(self.terrain.contains(p[:, 0], p[:, 1]) & (above >= lo) & (above <= hi) & ~inside)
 
     def segments_clear(self, a: FloatArray, b: FloatArray) -> BoolArray:
         """(m,) True where the segment a -> b (absolute, (m, 3) each) meets no solid (the cost's exact test)."""
         a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
-        return np.asarray(~geometry.segments_hit_cylinders(self.solids, a, b))
+        hit = geometry.segments_hit_cylinders(self.solids, a, b)
+        if self.prisms.count:
+            hit |= geometry.segments_hit_prisms(self.prisms, a, b)
+        return np.asarray(~hit)
 
     def segments_in_band(self, a: FloatArray, b: FloatArray) -> BoolArray:
         """(m,) True where the height above ground stays within :attr:`segment_bounds` along the whole segment
@@ -156,27 +166,42 @@ class ValidityModel:
         return t.elevation, pyr, pmeta, solids, consts
 
     @functools.cached_property
+    def _prism_args(self) -> tuple[FloatArray, NDArray[np.int64], FloatArray]:
+        """(rows (P, 8), offsets (P + 1,), edges (E, 4)): the prisms in the layout of ``_prism_numba``."""
+        table, offsets = self.prisms.edges()
+        return _prism_rows(self.prisms, self.prisms.pad), offsets, np.ascontiguousarray(table.reshape(-1, 4))
+
+    @functools.cached_property
     def state_valid(self) -> Callable[[float, float, float], bool]:
         """``state_valid(x, y, z)``: validity of one absolute state (numba kernel, same rule as :meth:`states_valid`).
 
         A compiled function with the model's arrays bound, so that a planner's callback pays one call.
         """
         elev, _, _, solids, consts = self._kernel_args
-        return functools.partial(_state_ok, elev, solids, consts, *self._index_args[:4])
+        args: tuple[Any, ...] = (elev, solids, consts, *self._index_args[:4])
+        if not self.prisms.count:
+            return functools.partial(_state_ok, *args)
+        return functools.partial(_state_ok_prisms, *(*args, *self._prism_args))
 
     @functools.cached_property
     def motion_valid(self) -> Callable[[float, float, float, float, float, float], bool]:
         """``motion_valid(ax, ay, az, bx, by, bz)``: validity of one straight motion, both ends included (numba
         kernel, as :meth:`segments_valid`; bound like :attr:`state_valid`)."""
-        return functools.partial(_motion_ok, *self._kernel_args, *self._index_args)
+        args: tuple[Any, ...] = (*self._kernel_args, *self._index_args)
+        if not self.prisms.count:
+            return functools.partial(_motion_ok, *args)
+        return functools.partial(_motion_ok_prisms, *(*args, *self._prism_args))
 
     def motions_valid(self, a: FloatArray, b: FloatArray) -> BoolArray:
         """(m,) :attr:`motion_valid` for many motions, ends included (one compiled loop)."""
         a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
         out = np.empty(a.shape[0], dtype=np.bool_)
-        args = (*self._kernel_args, *self._index_args, a, b, out)
-        _motions_ok(*args)
+        args: tuple[Any, ...] = (*self._kernel_args, *self._index_args)
+        if self.prisms.count:
+            _motions_ok_prisms(*(*args, *self._prism_args, a, b, out))
+        else:
+            _motions_ok(*(*args, a, b, out))
         return out
 
 
@@ -265,5 +290,39 @@ def _motions_ok(
     for i in range(a.shape[0]):
         out[i] = _motion_ok(
             elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand,
+            a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
+        )  # fmt: skip
+
+
+@njit(cache=True)
+def _state_ok_prisms(
+    elev, solids, consts, gheader, gstart, gitems, gzband, rows, offsets, edges, x, y, z
+):  # pragma: no cover - numba
+    """``_state_ok`` and outside every prism (a zero-length segment meets a solid exactly when it is inside)."""
+    if not _state_ok(elev, solids, consts, gheader, gstart, gitems, gzband, x, y, z):
+        return False
+    return not _prism_numba.hits_prisms(rows, offsets, edges, x, y, z, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True)
+def _motion_ok_prisms(
+    elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, rows, offsets, edges,
+    ax, ay, az, bx, by, bz,
+):  # pragma: no cover - numba  # fmt: skip
+    """``_motion_ok`` and clear of every prism (a segment clear of a solid has both its ends outside it)."""
+    if _prism_numba.hits_prisms(rows, offsets, edges, ax, ay, az, bx - ax, by - ay, bz - az):
+        return False
+    return _motion_ok(
+        elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, ax, ay, az, bx, by, bz
+    )
+
+
+@njit(cache=True)
+def _motions_ok_prisms(
+    elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, rows, offsets, edges, a, b, out
+):  # pragma: no cover - numba
+    for i in range(a.shape[0]):
+        out[i] = _motion_ok_prisms(
+            elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, rows, offsets, edges,
             a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
         )  # fmt: skip
