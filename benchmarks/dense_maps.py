@@ -7,6 +7,8 @@ near-optimal (the straight start-goal line, jittered by a few metres), are score
 without the index, in the same process; the totals must agree bit for bit (checked). Printed: paths/s, the
 index/brute ratio, the ratio to the 8-cylinder brute force of the same run, and the index's build time and memory.
 ``--heights mixed`` (5-150 m) or ``tall`` (300 m) puts the cylinders in the paths' way instead (threat terms, hits).
+``--obstacles`` picks the kinds: cylinders, prisms (squares as wide as the cylinders) and a mix (half each); every
+ratio "idx/x8" is against the brute force with 8 cylinders, measured first in the same run.
 
 ``--validity [K ...]`` prints OMPL's motion-validity checks/s instead (K = 8 and 5,000 by default), with and
 without the index, in the same run.
@@ -35,12 +37,13 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from uavplan.cost import evaluate_paths  # noqa: E402
-from uavplan.geometry import Cylinders  # noqa: E402
+from uavplan.geometry import Cylinders, Prisms  # noqa: E402
 from uavplan.scenario import Scenario  # noqa: E402
 from uavplan.world.terrain import Terrain  # noqa: E402
 
 WIDTH, HEIGHT = 400, 340
 COUNTS = (8, 100, 1_000, 10_000)
+KINDS = ("cylinders", "prisms", "mix")
 
 
 def synthetic_terrain() -> Terrain:
@@ -54,9 +57,10 @@ START = np.array([5.0, 5.0, 150.0])
 GOAL = np.array([WIDTH - 5.0, HEIGHT - 5.0, 150.0])
 
 
-def dense_scenario(terrain: Terrain, k: int, seed: int, heights: str = "low") -> Scenario:
-    """K random cylinders on ``terrain``, each standing on the ground under its centre, none within 15 m of the
-    start or goal; ``heights`` "low" (5 m, under every path), "mixed" (5-150 m) or "tall" (300 m)."""
+def dense_scenario(terrain: Terrain, k: int, seed: int, heights: str = "low", kind: str = "cylinders") -> Scenario:
+    """K random obstacles on ``terrain``, each standing on the ground under its centre, none within 15 m of the
+    start or goal; ``heights`` "low" (5 m, under every path), "mixed" (5-150 m) or "tall" (300 m); ``kind``
+    "cylinders" (radius 1-5), "prisms" (axis-aligned squares of half-side 1-5) or "mix" (every other one a prism)."""
     rng = np.random.default_rng(seed)
     cx = np.empty(0)
     cy = np.empty(0)
@@ -68,13 +72,18 @@ def dense_scenario(terrain: Terrain, k: int, seed: int, heights: str = "low") ->
     base = terrain.height_at(cx, cy)
     radius = rng.uniform(1.0, 5.0, k)
     height = {"low": np.full(k, 5.0), "mixed": rng.uniform(5.0, 150.0, k), "tall": np.full(k, 300.0)}[heights]
-    obstacles = Cylinders.from_rows(np.stack([cx, cy, base, radius, height], axis=1))
+    square = {"cylinders": np.zeros(k, bool), "prisms": np.ones(k, bool), "mix": np.arange(k) % 2 == 1}[kind]
+    obstacles = Cylinders.from_rows(np.stack([cx, cy, base, radius, height], axis=1)[~square])
+    corners = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    fps = [[np.array([x, y]) + r * corners] for x, y, r in zip(cx[square], cy[square], radius[square], strict=True)]
+    prisms = Prisms.from_footprints(fps, base[square], height[square])
     return Scenario(
         name=f"dense-{k}",
         terrain=terrain,
         start=START,
         goal=GOAL,
         obstacles=obstacles,
+        prisms=prisms,
     )
 
 
@@ -172,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--heights", choices=("low", "mixed", "tall"), default="low", help="cylinder heights (see above)")
     ap.add_argument("--counts", type=int, nargs="*", default=list(COUNTS))
+    ap.add_argument("--obstacles", nargs="*", choices=KINDS, default=list(KINDS), help="obstacle kinds (see above)")
     ap.add_argument("--baseline-src", default=None, help="time the 8-cylinder brute force with this src/ too")
     ap.add_argument("--validity", type=int, nargs="*", default=None, help="OMPL validity table for these K")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -184,35 +194,38 @@ def main(argv: list[str] | None = None) -> int:
         validity_table(synthetic_terrain(), counts, args.paths, args.repeat, args.seed, args.heights)
         return 0
 
-    from uavplan.spatial_index import cost_index
+    from uavplan.spatial_index import cost_index, prism_index
 
     terrain = synthetic_terrain()
     print(
-        f"dense_maps: {args.paths} paths of 10 waypoints, 400 x 340 map, {args.heights} cylinders, "
-        f"best of {args.repeat}; paths/s"
+        f"dense_maps: {args.paths} paths of 10 waypoints, 400 x 340 map, {args.heights} obstacles, "
+        f"best of {args.repeat}; paths/s; x8: against the brute force with 8 cylinders of this run"
     )
-    head = ("K", 6), ("paths", 12), ("brute", 11), ("index", 11), ("idx/brute", 9), ("idx/brute8", 10), ("build ms", 9)
-    print(" ".join(f"{name:>{width}}" for name, width in head), f"{'MB':>6}")
+    head = ("obstacles", 16), ("paths", 12), ("brute", 11), ("index", 11), ("idx/brute", 9), ("idx/x8", 7)
+    print(" ".join(f"{name:>{width}}" for name, width in head), f"{'build ms':>9} {'MB':>6}")
     brute8: dict[str, float] = {}
-    for k in args.counts:
-        sc = dense_scenario(terrain, k, args.seed, args.heights)
+    cases = [(8, "cylinders")] + [
+        (k, kind) for kind in args.obstacles for k in args.counts if (k, kind) != (8, "cylinders")
+    ]
+    for k, kind in cases:
+        sc = dense_scenario(terrain, k, args.seed, args.heights, kind)
         t0 = time.perf_counter()
-        index = cost_index(sc)
+        indexes = [cost_index(sc), prism_index(sc)]
         build = (time.perf_counter() - t0) * 1e3
         rng = np.random.default_rng(args.seed + 1)
-        for kind in ("random", "near-optimal"):
-            w = random_paths(args.paths, 10, rng) if kind == "random" else near_optimal_paths(sc, args.paths, 10, rng)
+        for paths in ("random", "near-optimal"):
+            w = random_paths(args.paths, 10, rng) if paths == "random" else near_optimal_paths(sc, args.paths, 10, rng)
             (brute, tot_b), (fast, tot_i) = _rates(sc, w, args.repeat, [{"index": "none"}, {"index": "auto"}])
             if not np.array_equal(tot_b, tot_i):
-                print(f"MISMATCH K={k} {kind}: {int(np.sum(tot_b != tot_i))} totals differ", file=sys.stderr)
+                print(f"MISMATCH {k} {kind} {paths}: {int(np.sum(tot_b != tot_i))} totals differ", file=sys.stderr)
                 return 1
-            if k == 8:
-                brute8[kind] = brute
-            ref = brute8.get(kind, np.nan)
-            grid = f"{index.shape[0]}x{index.shape[1]}" if index.enabled else "none"
+            if (k, kind) == (8, "cylinders"):
+                brute8[paths] = brute
+            grid = "+".join(f"{i.shape[0]}x{i.shape[1]}" for i in indexes if i.enabled) or "none"
             print(
-                f"{k:>6} {kind:>12} {brute:>11.4g} {fast:>11.4g} {fast / brute:>9.3f} {fast / ref:>10.3f} "
-                f"{build:>9.2f} {index.nbytes / 1e6:>6.2f}  grid {grid}, feasible {np.isfinite(tot_i).mean():.2f}"
+                f"{f'{k} {kind}':>16} {paths:>12} {brute:>11.4g} {fast:>11.4g} {fast / brute:>9.3f} "
+                f"{fast / brute8[paths]:>7.3f} {build:>9.2f} {sum(i.nbytes for i in indexes) / 1e6:>6.2f}  "
+                f"grid {grid}, feasible {np.isfinite(tot_i).mean():.2f}"
             )
     if args.baseline_src:
         sys.path.insert(0, str(Path(__file__).parent))

@@ -314,9 +314,23 @@ def _threat_listed(threat, cyl, cand, nc, x0, y0, z0, dx, dy, dz, a, xlo, xhi, y
 
 
 @njit(cache=True)
+def _prism_ids(pall, header, start, items, zband, x0, y0, z0, x1, y1, z1, stamp, sid, cand):
+    """The prisms a segment's loop visits, ascending (ids, count): those the index lists along it (sorted, so that
+    sums run in prism order as over all of them), or every prism (``pall``) without the index."""
+    if header[3] <= 0.0:
+        return pall, pall.shape[0]
+    n = segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stamp, sid, cand)
+    if n < 0:
+        return pall, pall.shape[0]
+    sort_ids(cand, n)
+    return cand, n
+
+
+@njit(cache=True)
 def cost_terms(
     w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, keep_out, clear_lo, clear_hi, cell, shift,
-    pyr, pmeta, gheader, gstart, gitems, gzband, pedges, poffsets, prows, pkeep, out,
+    pyr, pmeta, gheader, gstart, gitems, gzband, pedges, poffsets, prows, pkeep, pheader, pstart, pitems, pzband,
+    out,
 ):  # fmt: skip
     """Fill out[0..3, i] with length, threat, altitude and smoothness of path i.
 
@@ -325,9 +339,15 @@ def cost_terms(
     ``pyr``/``pmeta`` the terrain pyramid (``spatial_index.terrain_pyramid``, see :func:`segment_clear_pyramid`);
     ``gheader``..``gzband`` the spatial index over the cylinders (``spatial_index.GridIndex``; 0 columns: none).
     The prisms (layout of :mod:`uavplan._prism_numba`): ``pedges``/``poffsets`` their edges, ``prows`` the paper
-    solids (pad + D) with the threat reach, ``pkeep`` the margin solids (empty: none).
+    solids (pad + D) with the threat reach, ``pkeep`` the margin solids (empty: none); ``pheader``..``pzband``
+    the spatial index over the prisms (``spatial_index.prism_index``; 0 columns: none).
     """
     nprism = prows.shape[0]
+    pgrid = pheader[3] > 0.0
+    pall = np.arange(nprism)
+    pstamp = np.full(nprism if pgrid else 0, -1, dtype=np.int64)
+    pcand = np.empty(nprism if pgrid else 0, dtype=np.int64)
+    psid = 0
     nkeep = keep_out.shape[0] + pkeep.shape[0]
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
@@ -427,7 +447,12 @@ def cost_terms(
                 if d < cyl[c, 5]:
                     threat += cyl[c, 5] - d
             if nprism and not hit:
-                got, hit = prism_threat(prows, poffsets, pedges, px[s], py[s], pz[s], dx, dy, dz)
+                ids, nids = _prism_ids(
+                    pall, pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                    pstamp, psid, pcand,
+                )  # fmt: skip
+                psid += 1
+                got, hit = prism_threat(prows, poffsets, pedges, ids, nids, px[s], py[s], pz[s], dx, dy, dz)
                 threat += got
         if hit:
             threat = math.inf
@@ -451,7 +476,12 @@ def cost_terms(
                 if not listed:
                     bad = _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
                 if not bad and pkeep.shape[0] > 0:
-                    bad = hits_prisms(pkeep, poffsets, pedges, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
+                    ids, nids = _prism_ids(
+                        pall, pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                        pstamp, psid, pcand,
+                    )  # fmt: skip
+                    psid += 1
+                    bad = hits_prisms(pkeep, poffsets, pedges, ids, nids, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
                 if bad:
                     threat = math.inf
                     break
@@ -570,7 +600,7 @@ def _depth_listed(depth, cyl, solids, cand, nc, x0, y0, z0, dx, dy, dz, a, steps
 @njit(cache=True)
 def violation_terms(
     w, start, goal, elev, cyl, solids, zmin, zmax, clear_lo, clear_hi, cell, shift, pyr, pmeta, steps, floor,
-    gheader, gstart, gitems, gzband, pedges, poffsets, psolids, ppaper, out,
+    gheader, gstart, gitems, gzband, pedges, poffsets, psolids, ppaper, pheader, pstart, pitems, pzband, out,
 ):  # fmt: skip
     """Fill out[0..2, i] with how far path i is from feasible: depth into the solids, shortfall below, excess above.
 
@@ -580,8 +610,14 @@ def violation_terms(
     band and the segments under ``clear_lo``; above: the waypoints over the band and the segments over
     ``clear_hi`` (each segment by its worst cell). ``gheader``..``gzband``: the index over both (as in
     :func:`cost_terms`; its boxes cover the solids and the R + D cylinders). The prisms' keep-out solids
-    ``psolids`` and paper solids ``ppaper`` (layout of :mod:`uavplan._prism_numba`) add their depths the same way.
+    ``psolids`` and paper solids ``ppaper`` (layout of :mod:`uavplan._prism_numba`) add their depths the same way,
+    over the prisms the index ``pheader``..``pzband`` lists along the segment (as in :func:`cost_terms`).
     """
+    nprism = psolids.shape[0]
+    pgrid = pheader[3] > 0.0
+    pall = np.arange(nprism)
+    pstamp = np.full(nprism if pgrid else 0, -1, dtype=np.int64)
+    pcand = np.empty(nprism if pgrid else 0, dtype=np.int64)
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
     npts = n + 2
@@ -642,8 +678,14 @@ def violation_terms(
                     if d >= 0.0 and d <= cyl[c, 4]:
                         got = floor
                 depth += got
-            if psolids.shape[0]:
-                depth += prisms_depth(psolids, ppaper, poffsets, pedges, px[s], py[s], pz[s], dx, dy, dz, steps, floor)
+            if nprism:
+                ids, nids = _prism_ids(
+                    pall, pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                    pstamp, s + i * npts, pcand,
+                )  # fmt: skip
+                depth += prisms_depth(
+                    psolids, ppaper, poffsets, pedges, ids, nids, px[s], py[s], pz[s], dx, dy, dz, steps, floor
+                )
             if profile:
                 ok = segment_clear_pyramid(
                     elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,

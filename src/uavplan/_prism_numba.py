@@ -139,15 +139,17 @@ def _far(rows, p, reach, xlo, xhi, ylo, yhi):
 
 
 @njit(cache=True)
-def prism_threat(rows, offsets, edges, x0, y0, z0, dx, dy, dz):
-    """Threat of one segment against every prism ((reach - d) summed where d < reach), and whether it meets a
-    solid (d <= pad: the threat is then meaningless)."""
+def prism_threat(rows, offsets, edges, ids, n, x0, y0, z0, dx, dy, dz):
+    """Threat of one segment against the prisms ``ids[:n]`` (ascending: all of them, or those the spatial index
+    lists; the others add nothing) ((reach - d) summed where d < reach), and whether it meets a solid (d <= pad:
+    the threat is then meaningless)."""
     xlo = min(x0, x0 + dx)
     xhi = max(x0, x0 + dx)
     ylo = min(y0, y0 + dy)
     yhi = max(y0, y0 + dy)
     threat = 0.0
-    for p in range(rows.shape[0]):
+    for q in range(n):
+        p = ids[q]
         reach = rows[p, REACH]
         if _far(rows, p, reach, xlo, xhi, ylo, yhi):
             continue
@@ -162,13 +164,14 @@ def prism_threat(rows, offsets, edges, x0, y0, z0, dx, dy, dz):
 
 
 @njit(cache=True)
-def hits_prisms(rows, offsets, edges, x0, y0, z0, dx, dy, dz):
-    """``geometry.segments_hit_prisms`` for one segment."""
+def hits_prisms(rows, offsets, edges, ids, n, x0, y0, z0, dx, dy, dz):
+    """``geometry.segments_hit_prisms`` for one segment and the prisms ``ids[:n]`` (any order: any-of)."""
     xlo = min(x0, x0 + dx)
     xhi = max(x0, x0 + dx)
     ylo = min(y0, y0 + dy)
     yhi = max(y0, y0 + dy)
-    for p in range(rows.shape[0]):
+    for q in range(n):
+        p = ids[q]
         if _far(rows, p, rows[p, PAD], xlo, xhi, ylo, yhi):
             continue
         d = prism_gap(x0, y0, z0, dx, dy, dz, edges, offsets[p], offsets[p + 1], rows[p, BASE], rows[p, TOP])
@@ -213,15 +216,17 @@ def prism_depth(x0, y0, z0, dx, dy, dz, edges, e0, e1, base, top, pad, steps, fl
 
 
 @njit(cache=True)
-def prisms_depth(solids, paper, offsets, edges, x0, y0, z0, dx, dy, dz, steps, floor):
-    """Σ over prisms of the segment's depth in the keep-out solids ``solids``; ``floor`` for a prism whose paper
-    solid (``paper``: pad + D) it meets where rounding keeps it off the keep-out solid."""
+def prisms_depth(solids, paper, offsets, edges, ids, n, x0, y0, z0, dx, dy, dz, steps, floor):
+    """Σ over the prisms ``ids[:n]`` (ascending; the others add exactly 0) of the segment's depth in the keep-out
+    solids ``solids``; ``floor`` for a prism whose paper solid (``paper``: pad + D) it meets where rounding keeps
+    it off the keep-out solid."""
     xlo = min(x0, x0 + dx)
     xhi = max(x0, x0 + dx)
     ylo = min(y0, y0 + dy)
     yhi = max(y0, y0 + dy)
     total = 0.0
-    for p in range(solids.shape[0]):
+    for q in range(n):
+        p = ids[q]
         # farther than the keep-out pad from the bbox: off the keep-out solid and the paper one inside it
         if _far(solids, p, solids[p, PAD], xlo, xhi, ylo, yhi):
             continue
@@ -236,6 +241,11 @@ def prisms_depth(solids, paper, offsets, edges, x0, y0, z0, dx, dy, dz, steps, f
                 got = floor
         total += got
     return total
+
+
+def all_ids(n: int) -> np.ndarray:
+    """The id list of every one of n prisms (the brute-force loops)."""
+    return np.arange(n, dtype=np.int64)
 
 
 def empty_rows() -> np.ndarray:

@@ -412,6 +412,12 @@ def plan(
     default_building_height: BuildingHeightOpt = None,
     crs: CrsOpt = None,
     fill_nodata: FillNodataOpt = False,
+    index: Annotated[
+        str,
+        typer.Option(
+            "--index", help="auto: the spatial index on dense maps; none: test every obstacle (for comparison)."
+        ),
+    ] = "auto",
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results.
 
@@ -420,49 +426,59 @@ def plan(
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, default_algorithm, plan_path, write_plan
     from .scenario import with_safety_options
+    from .spatial_index import set_index_mode
     from .warmup import compiled_here
 
     if smoothing not in ("auto", "csaps", "bspline", "none"):
         raise ParameterError(f"--smoothing must be auto, csaps, bspline or none, got '{smoothing}'")
     check_profile(profile)
-    params = _parse_params(param)
-    if planner_time is not None:
-        if not (algorithm or "").strip().lower().startswith("ompl"):
-            raise ParameterError("--time is the budget of the ompl-* planners; the optimisers take --iters or --evals")
-        params["time"] = planner_time
-    budget = budget_for(pop, iters, evals)
-    if out is not None:
-        prepare_output_dir(out)
-    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
-    sc = with_safety_options(_scenario_of_options(scenario, dem, metric, waypoints, *mission), margin, ground_clearance)
-    sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
-    algorithm = algorithm or default_algorithm(sc)
-    check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
-    # Started before the search, once the request is known to be good: it imports matplotlib meanwhile.
-    figure_worker = FigureWorker.start() if out is not None and figures else None
+    previous_index = set_index_mode(index)  # type: ignore[arg-type]  # checked there (ParameterError)
     try:
-        compiled_before = compiled_here()  # the process may have compiled before (a notebook, the tests)
-        with _progress(budget) as callback:
-            result = plan_path(
-                sc,
-                algorithm,
-                pop_size=pop,
-                iterations=iters,
-                evaluations=evals,
-                seed=seed,
-                profile=profile,
-                params=params,
-                smoothing=smoothing,  # type: ignore[arg-type]
-                callback=callback,
-            )
-        _print_plan(result, seed, profile, compiled_here() - compiled_before)  # after the (transient) progress bar
+        params = _parse_params(param)
+        if planner_time is not None:
+            if not (algorithm or "").strip().lower().startswith("ompl"):
+                raise ParameterError(
+                    "--time is the budget of the ompl-* planners; the optimisers take --iters or --evals"
+                )
+            params["time"] = planner_time
+        budget = budget_for(pop, iters, evals)
         if out is not None:
-            written = write_plan(result, out, figures=figures, figure_worker=figure_worker)
-            typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
-            _report_failures(written.failed)
+            prepare_output_dir(out)
+        mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
+        sc = with_safety_options(
+            _scenario_of_options(scenario, dem, metric, waypoints, *mission), margin, ground_clearance
+        )
+        sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
+        algorithm = algorithm or default_algorithm(sc)
+        check_plan_request(sc, algorithm, pop_size=pop, profile=profile, params=params)
+        # Started before the search, once the request is known to be good: it imports matplotlib meanwhile.
+        figure_worker = FigureWorker.start() if out is not None and figures else None
+        try:
+            compiled_before = compiled_here()  # the process may have compiled before (a notebook, the tests)
+            with _progress(budget) as callback:
+                result = plan_path(
+                    sc,
+                    algorithm,
+                    pop_size=pop,
+                    iterations=iters,
+                    evaluations=evals,
+                    seed=seed,
+                    profile=profile,
+                    params=params,
+                    smoothing=smoothing,  # type: ignore[arg-type]
+                    callback=callback,
+                )
+            _print_plan(result, seed, profile, compiled_here() - compiled_before)  # after the (transient) progress bar
+            if out is not None:
+                written = write_plan(result, out, figures=figures, figure_worker=figure_worker)
+                typer.echo(f"wrote {', '.join(str(p) for p in written.files.values())}")
+                _report_failures(written.failed)
+        finally:
+            if figure_worker is not None:
+                figure_worker.close()
+
     finally:
-        if figure_worker is not None:
-            figure_worker.close()
+        set_index_mode(previous_index)
 
 
 def _print_plan(result: PlanResult, seed: int, profile: str, compiled: int) -> None:

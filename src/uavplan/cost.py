@@ -24,7 +24,7 @@ from . import geometry
 from ._optional import numba_module
 from .geometry import Cylinders, Prisms
 from .scenario import Scenario
-from .spatial_index import GridIndex, IndexMode, cost_index, no_pyramid, terrain_pyramid
+from .spatial_index import GridIndex, IndexMode, cost_index, no_pyramid, prism_index, terrain_pyramid
 from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -132,6 +132,7 @@ class _Model:
     clear_lo: float  # least height above ground along segments (-inf: waypoint band only)
     clear_hi: float  # most height above ground along segments (inf: none)
     index: GridIndex  # over the cylinders' boxes of influence (disabled: brute force)
+    prism_index: GridIndex  # over the prisms' boxes of influence (disabled: brute force)
     prisms: Prisms  # the prisms' paper collision solids (pad + D, base to top)
     prism_reach: FloatArray  # (P,) the threat ring's reach beyond the footprint: pad + D + L
     keep_out_prisms: Prisms  # the prisms' margin solids; none with margin 0
@@ -184,6 +185,7 @@ class _Model:
             clear_lo=-np.inf if safe.ground_clearance is None else safe.ground_clearance - GROUND_TOLERANCE,
             clear_hi=np.inf if safe.max_altitude is None else safe.max_altitude + GROUND_TOLERANCE,
             index=cost_index(scenario, index),
+            prism_index=prism_index(scenario, index),
             prisms=prisms,
             prism_reach=reach,
             keep_out_prisms=keep_out_prisms,
@@ -343,6 +345,7 @@ def path_violation(
             *model.prism_edges,
             _prism_rows(prism_solids, prism_solids.pad) if prism_solids.count else _NO_ROWS,
             model.prism_rows,
+            *model.prism_index.kernel_args(),
             out,
         )
         return Violation(*out)
@@ -643,6 +646,7 @@ def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:
         *model.prism_edges,
         model.prism_rows,
         model.keep_out_prism_rows,
+        *model.prism_index.kernel_args(),
         out,
     )
     return out

@@ -25,6 +25,7 @@ from .pathio import write_path_csv
 from .problem import PathProblem
 from .repair import RepairParams, RepairStyle
 from .scenario import Scenario
+from .spatial_index import batch_obstacles
 from .trajectory import FlightPath, Smoothing, flight_path
 from .world.georef import terrain_record
 
@@ -164,7 +165,7 @@ def _optimiser_for(
         overrides.update(CODE_PROFILE)
     overrides.update(params or {})
     optimiser = make_optimiser(info.name, **overrides)
-    check_batch(optimiser.population_size, scenario.n_waypoints, scenario.obstacles.count)
+    check_batch(optimiser.population_size, scenario.n_waypoints, batch_obstacles(scenario))
     return optimiser
 
 

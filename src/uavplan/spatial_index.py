@@ -4,8 +4,8 @@ pyramid (per-block highest and lowest ground).
 Each obstacle is given as an axis-aligned box (x, y extent and height band) outside which it cannot change
 any result: for a cylinder its centre ± (R + D + L), from base to top. The grid lists every obstacle in every
 cell its box touches, in obstacle order, and keeps per cell the union of the listed height bands; a segment
-then visits only the cells it crosses (see :func:`uavplan._index_numba.segment_candidates`). Prisms plug in
-with their ``bounds()`` grown by pad and threat distance.
+then visits only the cells it crosses (see :func:`uavplan._index_numba.segment_candidates`). Prisms have their
+own grid (:func:`prism_index`): their ``bounds()`` grown by pad and threat distance.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from uavplan.errors import ParameterError
 from uavplan.world.terrain import Terrain
 
 if TYPE_CHECKING:
@@ -173,6 +174,24 @@ def listed_near(index: GridIndex, x: FloatArray, y: FloatArray) -> IntArray:
     return np.unique(index.items[at])
 
 
+def listed_in_box(index: GridIndex, xlo: float, ylo: float, xhi: float, yhi: float) -> IntArray:
+    """The obstacles (ascending ids, each once) listed in the grid cells that meet the box [xlo, xhi] x [ylo, yhi]:
+    every other obstacle's box of influence misses it (numpy; for the DWA's obstacles near the UAV)."""
+    hdr = index.header
+    nx, ny, h = int(hdr[3]), int(hdr[4]), float(hdr[2])
+    c0 = max(math.floor((xlo - hdr[0]) / h) - 1, 0)  # one cell more each side: rounding on a grid line
+    c1 = min(math.floor((xhi - hdr[0]) / h) + 1, nx - 1)
+    r0 = max(math.floor((ylo - hdr[1]) / h) - 1, 0)
+    r1 = min(math.floor((yhi - hdr[1]) / h) + 1, ny - 1)
+    if c0 > c1 or r0 > r1:
+        return np.zeros(0, dtype=np.int64)
+    rows = np.arange(r0, r1 + 1, dtype=np.int64)
+    first, last = index.start[rows * nx + c0], index.start[rows * nx + c1 + 1]  # a row's cells are contiguous
+    count = last - first
+    at = np.repeat(first - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
+    return np.unique(index.items[at])
+
+
 def cylinder_boxes(rows: FloatArray) -> tuple[FloatArray, ...]:
     """Boxes of influence of cylinder rows (cx, cy, base, top, reach): centre ± reach, base to top."""
     cx, cy, base, top, reach = (rows[:, i] for i in range(5))
@@ -217,16 +236,55 @@ def keep_out_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     return index
 
 
+def prism_boxes(bounds: FloatArray, reach: FloatArray, base: FloatArray, top: FloatArray) -> tuple[FloatArray, ...]:
+    """Boxes of influence of prisms: the footprint boxes ``bounds`` (P, 4) grown by ``reach``, base to top."""
+    return bounds[:, 0] - reach, bounds[:, 1] - reach, bounds[:, 2] + reach, bounds[:, 3] + reach, base, top
+
+
+def prism_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """The index over the prisms the cost, violation and validity kernels use for ``scenario`` (cached).
+
+    Each prism's box is its footprint box grown by the larger of the threat reach (pad + D + L) and the keep-out
+    pad (pad + D + margin), over the union of the paper band and the keep-out band (grown by the margin): one
+    walk serves the threat, the keep-out, the violation and the validity loops. ``mode`` "none", or at most
+    :data:`BRUTE_FORCE_MAX` prisms, gives the disabled index.
+    """
+    pr = scenario.prisms
+    if mode == "none" or _MODE[0] == "none" or pr.count <= BRUTE_FORCE_MAX:
+        return empty_index()
+    cached = _PRISM_CACHE.get(scenario)
+    if cached is not None:
+        return cached
+    c, m = scenario.cost, scenario.safety.obstacle_margin
+    reach = pr.pad + c.uav_size + max(c.danger_distance, m)
+    index = build_index(*prism_boxes(pr.bounds(), reach, pr.base - m, pr.top + m))
+    _PRISM_CACHE[scenario] = index
+    return index
+
+
 _CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_PRISM_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _KEEP_OUT_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _MODE: list[IndexMode] = ["auto"]
 
 
+def batch_obstacles(scenario: Scenario) -> int:
+    """The obstacle count that sizes one batch's (segment x obstacle) arrays (``limits.check_batch``): 1 when the
+    numba cost and repair kernels run on the cylinder index (their work per path no longer grows with the count,
+    and they allocate no such arrays), else every cylinder (the numpy backends; the repair runs numpy with prisms)."""
+    from uavplan._optional import numba_module
+
+    k = scenario.obstacles.count
+    if scenario.prisms.count or numba_module("_cost_numba") is None or numba_module("_path_numba") is None:
+        return k
+    return 1 if cost_index(scenario).enabled else k
+
+
 def set_index_mode(mode: IndexMode) -> IndexMode:
-    """Make every later :func:`cost_index` call use ``mode`` ("none": brute force everywhere, for comparisons
-    such as ``--index none``); returns the previous mode."""
+    """Make every later index call (:func:`cost_index`, :func:`keep_out_index`, :func:`prism_index`) use ``mode``
+    ("none": brute force everywhere, for comparisons such as ``plan --index none``); returns the previous mode."""
     if mode not in ("auto", "none"):
-        raise ValueError(f"index mode must be 'auto' or 'none', got {mode!r}")
+        raise ParameterError(f"--index must be auto or none, got {mode!r}")
     previous = _MODE[0]
     _MODE[0] = mode
     return previous

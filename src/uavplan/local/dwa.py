@@ -49,12 +49,14 @@ from ..geometry import (
 )
 from ..limits import check_rollout_points
 from ..scenario import Scenario
+from ..spatial_index import GridIndex, cost_index, listed_in_box, prism_index
 from .dynamics import UavLimits, brake_command, sample_window
 from .errors import FlightParameterError
 from .globalpath import GlobalPath, absolute_point
 from .obstacles import MovingObstacles
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 _EPS = 1e-9
 
 
@@ -178,6 +180,10 @@ class DwaPlanner:
         self._sigma = np.arange(self._stop_steps, dtype=np.float64) * lim.dt  # time braking, after the first step
         self._cyl = scenario.obstacles
         self._prisms = scenario.prisms  # grown by the same inflation as the cylinders, sideways and vertically
+        # The spatial indexes (boxes of influence hold each obstacle's own solid): the static constraint looks
+        # only at the obstacles listed near the UAV (disabled indexes: at every one).
+        self._cyl_index = cost_index(scenario)
+        self._prism_index = prism_index(scenario)
         # The scenario's obstacle margin holds for the local planner too (when larger than its own).
         self._inflate = scenario.cost.uav_size + max(prm.static_margin, scenario.safety.obstacle_margin)
         self._moving_req = scenario.cost.uav_size + prm.moving_margin + prm.moving_margin_rate * tau
@@ -311,9 +317,12 @@ class DwaPlanner:
             fams.append((self._inflate - h_lo).max(1))
             now.append(self._inflate - (p[2] - ground))
         cyl = self._cyl
+        reach = self._reach + prm.static_influence
         if cyl.count:
-            near = np.hypot(cyl.cx - p[0], cyl.cy - p[1]) - cyl.radius <= self._reach + prm.static_influence
-            cyl = cyl.subset(near)
+            ids = self._listed_near(self._cyl_index, p, reach)
+            cx, cy, r = (cyl.cx, cyl.cy, cyl.radius) if ids is None else (cyl.cx[ids], cyl.cy[ids], cyl.radius[ids])
+            near = np.hypot(cx - p[0], cy - p[1]) - r <= reach
+            cyl = cyl.subset(near if ids is None else ids[near])
         if cyl.count:
             fam, worst, clear = _solid_violations(cylinder_gaps(pts, cyl), cylinder_gaps(p, cyl), self._inflate)
             fams.append(fam)
@@ -321,8 +330,13 @@ class DwaPlanner:
             extra["cyl_clear"] = clear  # (S, C)
         prisms = self._prisms
         if prisms.count:
-            near = footprint_distance(prisms, p[0], p[1]) - prisms.pad <= self._reach + prm.static_influence
-            prisms = prisms.subset(near) if not near.all() else prisms
+            ids = self._listed_near(self._prism_index, p, reach)
+            if ids is None:
+                near = footprint_distance(prisms, p[0], p[1]) - prisms.pad <= reach
+                prisms = prisms.subset(near) if not near.all() else prisms
+            else:
+                listed = prisms.subset(ids)
+                prisms = listed.subset(footprint_distance(listed, p[0], p[1]) - listed.pad <= reach)
         if prisms.count:
             fam, worst, clear = _solid_violations(prism_gaps(pts, prisms), prism_gaps(p, prisms), self._inflate)
             fams.append(fam)
@@ -509,6 +523,14 @@ class DwaPlanner:
             ok &= (gap > self._moving_req0).all(axis=(1, 2))
         first = np.flatnonzero(ok)
         return dirs[int(first[0])] if first.size else dirs[0]
+
+    @staticmethod
+    def _listed_near(index: GridIndex, p: FloatArray, reach: float) -> IntArray | None:
+        """The obstacles the index lists within ``reach`` (horizontally, as a box) of p, ascending; None without
+        the index. Every obstacle whose own solid comes within ``reach`` of p is among them."""
+        if not index.enabled:
+            return None
+        return listed_in_box(index, p[0] - reach, p[1] - reach, p[0] + reach, p[1] + reach)
 
     def _static_clear(self, pts: FloatArray, p: FloatArray) -> NDArray[np.bool_]:
         """For each row of points (R, L, 3): on the map, in the band, in the corridor, off the inflated cylinders

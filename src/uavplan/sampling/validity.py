@@ -39,7 +39,7 @@ from .._index_numba import listed_range, segment_candidates
 from ..cost import _Model, _prism_rows
 from ..geometry import Cylinders, Prisms
 from ..scenario import Scenario
-from ..spatial_index import GridIndex, empty_index, keep_out_index, no_pyramid, terrain_pyramid
+from ..spatial_index import GridIndex, empty_index, keep_out_index, no_pyramid, prism_index, terrain_pyramid
 from ..world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -64,6 +64,7 @@ class ValidityModel:
     #: the prisms no state or segment may meet: pad grown by D + margin, band by the margin (with margin 0 the
     #: cost's collision prisms, grown by D)
     prisms: Prisms = dataclasses.field(default_factory=Prisms.empty)
+    prism_index: GridIndex = dataclasses.field(default_factory=empty_index)  # over the prisms (the cost's)
 
     @classmethod
     def of(cls, scenario: Scenario, *, band_along_segments: bool = True) -> ValidityModel:
@@ -75,7 +76,10 @@ class ValidityModel:
         # The solids are scenario.keep_out() either way (a zero margin inflates by nothing): its index.
         index = keep_out_index(scenario)
         prisms = scenario.keep_out_prisms()
-        return cls(m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments, index, prisms)
+        return cls(
+            m.terrain, solids, m.zmin, m.zmax, m.clear_lo, m.clear_hi, band_along_segments, index, prisms,
+            prism_index(scenario),
+        )  # fmt: skip
 
     @property
     def state_bounds(self) -> tuple[float, float]:
@@ -166,10 +170,17 @@ class ValidityModel:
         return t.elevation, pyr, pmeta, solids, consts
 
     @functools.cached_property
-    def _prism_args(self) -> tuple[FloatArray, NDArray[np.int64], FloatArray]:
-        """(rows (P, 8), offsets (P + 1,), edges (E, 4)): the prisms in the layout of ``_prism_numba``."""
+    def _prism_args(self) -> tuple[Any, ...]:
+        """(rows (P, 8), offsets (P + 1,), edges (E, 4)): the prisms in the layout of ``_prism_numba``; then the
+        prism index's arrays, every prism's id and the segment query's scratch (as :attr:`_index_args`)."""
         table, offsets = self.prisms.edges()
-        return _prism_rows(self.prisms, self.prisms.pad), offsets, np.ascontiguousarray(table.reshape(-1, 4))
+        p = self.prisms.count
+        q = p if self.prism_index.enabled else 0
+        return (
+            _prism_rows(self.prisms, self.prisms.pad), offsets, np.ascontiguousarray(table.reshape(-1, 4)),
+            *self.prism_index.kernel_args(), _prism_numba.all_ids(p),
+            np.full(q + 1, -1, dtype=np.int64), np.empty(q, dtype=np.int64),
+        )  # fmt: skip
 
     @functools.cached_property
     def state_valid(self) -> Callable[[float, float, float], bool]:
@@ -296,21 +307,34 @@ def _motions_ok(
 
 @njit(cache=True)
 def _state_ok_prisms(
-    elev, solids, consts, gheader, gstart, gitems, gzband, rows, offsets, edges, x, y, z
-):  # pragma: no cover - numba
-    """``_state_ok`` and outside every prism (a zero-length segment meets a solid exactly when it is inside)."""
+    elev, solids, consts, gheader, gstart, gitems, gzband, rows, offsets, edges, pheader, pstart, pitems, pzband,
+    pall, pstamp, pcand, x, y, z,
+):  # pragma: no cover - numba  # fmt: skip
+    """``_state_ok`` and outside every prism (a zero-length segment meets a solid exactly when it is inside); with
+    the prism index, the prisms listed in the state's cell (the others' boxes do not hold it)."""
     if not _state_ok(elev, solids, consts, gheader, gstart, gitems, gzband, x, y, z):
         return False
-    return not _prism_numba.hits_prisms(rows, offsets, edges, x, y, z, 0.0, 0.0, 0.0)
+    if pheader[3] > 0.0:
+        lo, hi = listed_range(pheader, pstart, x, y, 0)
+        return not _prism_numba.hits_prisms(rows, offsets, edges, pitems[lo:hi], hi - lo, x, y, z, 0.0, 0.0, 0.0)
+    return not _prism_numba.hits_prisms(rows, offsets, edges, pall, pall.shape[0], x, y, z, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True)
 def _motion_ok_prisms(
     elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, rows, offsets, edges,
-    ax, ay, az, bx, by, bz,
+    pheader, pstart, pitems, pzband, pall, pstamp, pcand, ax, ay, az, bx, by, bz,
 ):  # pragma: no cover - numba  # fmt: skip
-    """``_motion_ok`` and clear of every prism (a segment clear of a solid has both its ends outside it)."""
-    if _prism_numba.hits_prisms(rows, offsets, edges, ax, ay, az, bx - ax, by - ay, bz - az):
+    """``_motion_ok`` and clear of every prism (a segment clear of a solid has both its ends outside it); with the
+    prism index, the prisms listed along it (any-of: the order cannot matter)."""
+    ids, n = pall, pall.shape[0]
+    if pheader[3] > 0.0:
+        q = pall.shape[0]
+        pstamp[q] += 1
+        got = segment_candidates(pheader, pstart, pitems, pzband, ax, ay, az, bx, by, bz, pstamp, pstamp[q], pcand)
+        if got >= 0:
+            ids, n = pcand, got
+    if _prism_numba.hits_prisms(rows, offsets, edges, ids, n, ax, ay, az, bx - ax, by - ay, bz - az):
         return False
     return _motion_ok(
         elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, ax, ay, az, bx, by, bz
@@ -319,10 +343,11 @@ def _motion_ok_prisms(
 
 @njit(cache=True)
 def _motions_ok_prisms(
-    elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, rows, offsets, edges, a, b, out
-):  # pragma: no cover - numba
+    elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, rows, offsets, edges,
+    pheader, pstart, pitems, pzband, pall, pstamp, pcand, a, b, out,
+):  # pragma: no cover - numba  # fmt: skip
     for i in range(a.shape[0]):
         out[i] = _motion_ok_prisms(
             elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, rows, offsets, edges,
-            a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
+            pheader, pstart, pitems, pzband, pall, pstamp, pcand, a[i, 0], a[i, 1], a[i, 2], b[i, 0], b[i, 1], b[i, 2],
         )  # fmt: skip

@@ -1,0 +1,265 @@
+"""The spatial index (issue 23) over prisms and mixed maps: cost, violation, validity and the DWA with and without
+it, bit for bit; the ``plan --index`` switch."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from uavplan import spatial_index
+from uavplan.cost import evaluate_paths, path_violation
+from uavplan.geometry import Cylinders, Prisms
+from uavplan.scenario import SafetyParams, Scenario
+from uavplan.world.terrain import Terrain
+
+W, H = 300, 240
+
+
+def _hills() -> Terrain:
+    y, x = np.mgrid[0:H, 0:W].astype(np.float64)
+    return Terrain(30.0 + 20.0 * np.sin(x / 23.0) * np.cos(y / 17.0), source="hills")
+
+
+TERRAIN = _hills()
+
+
+def _footprint(cx: float, cy: float, half: float, turn: float, kind: int) -> list[np.ndarray]:
+    """A square (kind 0), an L (kind 1) or a square with a square hole (kind 2), turned by ``turn`` radians."""
+    if kind == 1:
+        ring = np.array([[-1, -1], [1, -1], [1, 0], [0, 0], [0, 1], [-1, 1]], dtype=np.float64)
+    else:
+        ring = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float64)
+    rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    rings = [ring]
+    if kind == 2:
+        rings.append(0.4 * ring[::-1])
+    return [np.array([cx, cy]) + half * r @ rot.T for r in rings]
+
+
+def _random_prisms(p: int, rng: np.random.Generator, huge: int = 0) -> Prisms:
+    cx, cy = rng.uniform(0.0, W, p), rng.uniform(0.0, H, p)
+    half = rng.uniform(0.5, 4.0, p)
+    half[:huge] = rng.uniform(40.0, 100.0, huge)  # boxes covering many cells
+    fps = [_footprint(cx[i], cy[i], half[i], rng.uniform(0, np.pi), int(rng.integers(0, 3))) for i in range(p)]
+    base = TERRAIN.height_at(np.clip(cx, 1, W), np.clip(cy, 1, H), check=False) - rng.uniform(0.0, 5.0, p)
+    height = np.where(np.arange(p) % max(1, p // 40) == 1, rng.uniform(5.0, 160.0, p), rng.uniform(2.0, 25.0, p))
+    height[:huge] = rng.uniform(2.0, 10.0, huge)
+    return Prisms.from_footprints(fps, base, height, pad=rng.uniform(0.0, 1.0, p))
+
+
+def _random_rows(k: int, rng: np.random.Generator) -> np.ndarray:
+    cx, cy = rng.uniform(0.0, W, k), rng.uniform(0.0, H, k)
+    base = TERRAIN.height_at(np.clip(cx, 1, W), np.clip(cy, 1, H), check=False) - rng.uniform(0.0, 5.0, k)
+    return np.stack([cx, cy, base, rng.uniform(0.5, 4.0, k), rng.uniform(2.0, 25.0, k)], axis=1)
+
+
+def _scenario(
+    prisms: Prisms, rows: np.ndarray | None = None, *, margin: float = 0.0, clearance: float | None = None
+) -> Scenario:
+    """A scenario with these prisms (and cylinders), attached after validation (start/goal may lie inside one)."""
+    sc = Scenario(
+        name="dense-prisms",
+        terrain=TERRAIN,
+        start=np.array([3.0, 3.0, 120.0]),
+        goal=np.array([W - 3.0, H - 3.0, 120.0]),
+        altitude=(0.0, 250.0),
+        safety=SafetyParams(obstacle_margin=margin, ground_clearance=clearance),
+    )
+    object.__setattr__(sc, "obstacles", Cylinders.from_rows(np.zeros((0, 5)) if rows is None else rows))
+    object.__setattr__(sc, "prisms", prisms)
+    return sc
+
+
+def _paths(m: int, rng: np.random.Generator) -> np.ndarray:
+    w = np.stack([rng.uniform(1.0, W, (m, 6)), rng.uniform(1.0, H, (m, 6)), rng.uniform(0.0, 250.0, (m, 6))], axis=2)
+    near = np.linspace(3.0, W - 3.0, 6)[None, :] + rng.normal(0.0, 4.0, (m // 2, 6))
+    w[: m // 2, :, 0] = np.clip(near, 1.0, W)
+    w[: m // 2, :, 1] = np.clip(near * (H / W), 1.0, H)
+    w[: m // 4, :, 2] = rng.uniform(20.0, 45.0, (m // 4, 6))  # low: in the low obstacles' rings
+    return w
+
+
+def _assert_same(sc: Scenario, w: np.ndarray) -> None:
+    """Cost and violation with the indexes and without them: identical arrays (totals bit for bit)."""
+    a = evaluate_paths(sc, w, backend="numba", check=False, index="none")
+    b = evaluate_paths(sc, w, backend="numba", check=False, index="auto")
+    for name in ("total", "length", "threat", "altitude", "smoothness"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    va = path_violation(sc, w, backend="numba", check=False, index="none")
+    vb = path_violation(sc, w, backend="numba", check=False, index="auto")
+    for name in ("keep_out", "below", "above"):
+        np.testing.assert_array_equal(getattr(vb, name), getattr(va, name), err_msg=name)
+
+
+@pytest.mark.parametrize("p", [10, 100, 1000, 10_000])
+@pytest.mark.parametrize("margin", [0.0, 5.0])
+def test_prism_index_matches_brute_force_on_random_maps(p: int, margin: float, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(spatial_index, "BRUTE_FORCE_MAX", 0)  # the index even for 10 prisms
+    rng = np.random.default_rng(p + int(margin))
+    rows = _random_rows(p // 2, rng) if p >= 100 else None  # a mix of cylinders and prisms
+    sc = _scenario(_random_prisms(p, rng, huge=3), rows, margin=margin, clearance=5.0 if margin else None)
+    assert spatial_index.prism_index(sc).enabled
+    w = _paths(300 if p < 10_000 else 80, rng)
+    res = evaluate_paths(sc, w, backend="numba", check=False)
+    # The comparison means something: finite threats (sums of many terms) and hits both occur.
+    assert np.isfinite(res.total).any() and not np.isfinite(res.total).all()
+    assert (res.threat[np.isfinite(res.threat)] > 0.0).any()
+    viol = path_violation(sc, w, backend="numba", check=False)
+    assert (viol.keep_out > 0.0).any()
+    _assert_same(sc, w)
+    # And the numpy reference agrees on feasibility.
+    ref = evaluate_paths(sc, w, backend="numpy", check=False)
+    np.testing.assert_array_equal(np.isfinite(res.total), np.isfinite(ref.total))
+
+
+def test_prisms_on_cell_borders_and_segments_along_grid_lines(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Prism boxes ending exactly on grid lines, and segments along grid lines and through grid corners."""
+    monkeypatch.setattr(spatial_index, "choose_cell", lambda *args: 20.0)
+    rng = np.random.default_rng(7)
+    p = 300
+    reach = 1.0 + 10.0  # D + L beyond the pad (0): a box is the footprint box ± 11
+    # Two corner prisms fix the grid's extent (hence its lines); the others put box edges on those lines.
+    ends = [_footprint(-5.0, -5.0, 2.0, 0.0, 0), _footprint(W + 5, H + 5, 2.0, 0.0, 0)]
+    corners = Prisms.from_footprints(ends * 9, 0.0, 100.0)
+    ox, oy, h = spatial_index.prism_index(_scenario(corners)).header[:3]
+    half = rng.choice([3.0, 8.0, 13.0], p)
+    sx, sy = rng.choice([-1.0, 1.0], p), rng.choice([-1.0, 1.0], p)
+    cx = ox + rng.integers(3, int(W / h) - 2, p) * h - (half + reach) * sx
+    cy = oy + rng.integers(3, int(H / h) - 2, p) * h - (half + reach) * sy
+    fps = [_footprint(cx[i], cy[i], half[i], 0.0, 0) for i in range(p)]
+    fps = [*ends, *fps]
+    sc = _scenario(Prisms.from_footprints(fps, 0.0, rng.uniform(20.0, 140.0, p + 2)))
+    np.testing.assert_array_equal(spatial_index.prism_index(sc).header[:3], [ox, oy, h])
+    m = 300
+    w = np.empty((m, 4, 3))
+    line_x = ox + rng.integers(1, int(W / h), (m, 1)) * h
+    line_y = oy + rng.integers(1, int(H / h), (m, 1)) * h
+    w[:, :, 0] = np.where(np.arange(4) % 2 == 0, line_x, rng.uniform(1, W, (m, 4)))
+    w[:, :, 1] = np.where(np.arange(4) % 2 == 1, line_y, rng.uniform(1, H, (m, 4)))
+    w[: m // 3, :, 1] = line_y[: m // 3]
+    w[m // 3 : m // 2, :, 0] = ox + 7 * h
+    w[..., 0] = np.clip(w[..., 0], 1.0, W)
+    w[..., 1] = np.clip(w[..., 1], 1.0, H)
+    w[:, :, 2] = rng.uniform(0.0, 250.0, (m, 4))
+    w[m // 3 : m // 2, :, 2] = 130.0  # level: many threat terms
+    res = evaluate_paths(sc, w, backend="numba", check=False)
+    assert (res.threat[np.isfinite(res.threat)] > 0.0).any() and not np.isfinite(res.total).all()
+    _assert_same(sc, w)
+
+
+@pytest.mark.parametrize("margin", [0.0, 5.0])
+def test_validity_with_the_prism_index_matches_brute_force(margin: float) -> None:
+    """OMPL's state and motion validity with prisms: the same answers with the index, without it and in numpy."""
+    from uavplan.sampling.validity import ValidityModel
+
+    rng = np.random.default_rng(21)
+    sc = _scenario(_random_prisms(3000, rng, huge=2), _random_rows(500, rng), margin=margin, clearance=5.0)
+    model = ValidityModel.of(sc)
+    assert model.prism_index.enabled
+    brute = dataclasses.replace(model, index=spatial_index.empty_index(), prism_index=spatial_index.empty_index())
+    m = 3000
+    a = np.stack([rng.uniform(1, W, m), rng.uniform(1, H, m), rng.uniform(20.0, 200.0, m)], axis=1)
+    b = a + rng.normal(0.0, 15.0, a.shape)
+    b[:, 0], b[:, 1] = TERRAIN.clamp(b[:, 0], b[:, 1])
+    got = model.motions_valid(a, b)
+    np.testing.assert_array_equal(got, brute.motions_valid(a, b))
+    np.testing.assert_array_equal(got, model.segments_valid(a, b))  # the numpy reference
+    assert 0.05 < got.mean() < 0.95
+    states = [model.state_valid(*q) for q in a[:500]]
+    assert states == [brute.state_valid(*q) for q in a[:500]]
+    assert states == model.states_valid(a[:500]).tolist()
+    assert not all(states) and any(states)
+
+
+def test_prism_index_cached_and_disabled_on_request() -> None:
+    """Built once per scenario; ``index="none"``, the global mode and a few prisms give the disabled one."""
+    rng = np.random.default_rng(3)
+    sc = _scenario(_random_prisms(200, rng))
+    index = spatial_index.prism_index(sc)
+    assert index.enabled and spatial_index.prism_index(sc) is index and index.count == 200
+    assert not spatial_index.prism_index(sc, "none").enabled
+    previous = spatial_index.set_index_mode("none")
+    try:
+        assert not spatial_index.prism_index(sc).enabled
+    finally:
+        spatial_index.set_index_mode(previous)
+    assert not spatial_index.prism_index(_scenario(_random_prisms(spatial_index.BRUTE_FORCE_MAX, rng))).enabled
+
+
+def test_plan_index_none_gives_the_same_plan_and_restores_the_mode(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``plan --index none`` (brute force) prints the plan ``--index auto`` prints; a bad value is a one-line error."""
+    from typer.testing import CliRunner
+
+    from uavplan.cli import app
+
+    monkeypatch.setattr(spatial_index, "BRUTE_FORCE_MAX", 0)  # the default scenario's cylinders indexed
+    fast = ["plan", "-s", "default", "--pop", "12", "--iters", "2", "--no-figures"]
+    auto = CliRunner().invoke(app, [*fast, "--index", "auto"])
+    none = CliRunner().invoke(app, [*fast, "--index", "none"])
+    assert auto.exit_code == 0 and none.exit_code == 0, (auto.output, none.output)
+    # The same plan, word for word, but for the timings (and the note on compiling that comes with them).
+    keep = [line for line in auto.stdout.splitlines() if "best cost" in line or "path" in line]
+    assert keep and keep == [line for line in none.stdout.splitlines() if "best cost" in line or "path" in line]
+    assert spatial_index.set_index_mode("auto") == "auto"  # plan put the mode back
+    bad = CliRunner().invoke(app, [*fast, "--index", "grid"])
+    assert bad.exit_code != 0 and "--index must be auto or none" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_dwa_on_the_indexes_flies_as_brute_force() -> None:
+    """The DWA's static constraint looks only at the obstacles the indexes list near the UAV: the same flight,
+    step for step, as over every obstacle."""
+    from uavplan.local import GlobalPath, simulate
+
+    rng = np.random.default_rng(11)
+    terrain = Terrain(np.zeros((200, 600)), source="flat")
+    sc = Scenario(
+        name="dense-corridor",
+        terrain=terrain,
+        start=np.array([20.0, 100.0, 150.0]),
+        goal=np.array([580.0, 100.0, 150.0]),
+    )
+    k = 400
+    cx, cy = rng.uniform(60.0, 540.0, k), rng.uniform(0.0, 200.0, k)
+    rows = np.stack([cx, cy, np.zeros(k), rng.uniform(1.0, 4.0, k), rng.uniform(20.0, 130.0, k)], axis=1)
+    px, py = rng.uniform(60.0, 540.0, k), rng.uniform(0.0, 200.0, k)
+    fps = [_footprint(px[i], py[i], rng.uniform(1.0, 4.0), rng.uniform(0.0, np.pi), i % 3) for i in range(k)]
+    object.__setattr__(sc, "obstacles", Cylinders.from_rows(rows))
+    object.__setattr__(sc, "prisms", Prisms.from_footprints(fps, 0.0, rng.uniform(20.0, 130.0, k)))
+    assert spatial_index.cost_index(sc).enabled and spatial_index.prism_index(sc).enabled
+    path = GlobalPath(np.array([[20.0, 100.0, 150.0], [580.0, 100.0, 150.0]]))
+    fast = simulate(sc, path, time_limit=12.0)
+    previous = spatial_index.set_index_mode("none")
+    try:
+        slow = simulate(sc, path, time_limit=12.0)
+    finally:
+        spatial_index.set_index_mode(previous)
+    np.testing.assert_array_equal(fast.log.pos, slow.log.pos)
+    np.testing.assert_array_equal(fast.log.clear_static, slow.log.clear_static)
+    timing = {"ms_per_step"}
+    assert {k: v for k, v in fast.metrics.items() if k not in timing} == {
+        k: v for k, v in slow.metrics.items() if k not in timing
+    }
+    assert np.isfinite(fast.log.clear_static).all() and fast.log.pos.shape[0] > 20
+
+
+def test_the_batch_limit_counts_obstacles_only_where_the_arrays_grow_with_them() -> None:
+    """Population 500 on a 5,000-cylinder map passes ``check_batch`` on the index (the numba kernels allocate
+    nothing per obstacle); brute force, or prisms (the numpy repair), still count every cylinder."""
+    from uavplan.errors import ResourceLimitError
+    from uavplan.limits import check_batch
+
+    rng = np.random.default_rng(5)
+    sc = _scenario(Prisms.empty(), _random_rows(5000, rng))
+    assert spatial_index.batch_obstacles(sc) == 1
+    check_batch(500, 10, spatial_index.batch_obstacles(sc))
+    previous = spatial_index.set_index_mode("none")
+    try:
+        assert spatial_index.batch_obstacles(sc) == 5000
+        with pytest.raises(ResourceLimitError, match="population 500"):
+            check_batch(500, 10, spatial_index.batch_obstacles(sc))
+    finally:
+        spatial_index.set_index_mode(previous)
+    assert spatial_index.batch_obstacles(_scenario(_random_prisms(20, rng), _random_rows(5000, rng))) == 5000
