@@ -314,19 +314,6 @@ def _threat_listed(threat, cyl, cand, nc, x0, y0, z0, dx, dy, dz, a, xlo, xhi, y
 
 
 @njit(cache=True)
-def _prism_ids(pall, header, start, items, zband, x0, y0, z0, x1, y1, z1, stamp, sid, cand):
-    """The prisms a segment's loop visits, ascending (ids, count): those the index lists along it (sorted, so that
-    sums run in prism order as over all of them), or every prism (``pall``) without the index."""
-    if header[3] <= 0.0:
-        return pall, pall.shape[0]
-    n = segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stamp, sid, cand)
-    if n < 0:
-        return pall, pall.shape[0]
-    sort_ids(cand, n)
-    return cand, n
-
-
-@njit(cache=True)
 def cost_terms(
     w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, keep_out, clear_lo, clear_hi, cell, shift,
     pyr, pmeta, gheader, gstart, gitems, gzband, pedges, poffsets, prows, pkeep, pheader, pstart, pitems, pzband,
@@ -348,6 +335,8 @@ def cost_terms(
     pstamp = np.full(nprism if pgrid else 0, -1, dtype=np.int64)
     pcand = np.empty(nprism if pgrid else 0, dtype=np.int64)
     psid = 0
+    # The prism index's overall height band, as scalars (as for the cylinders' below).
+    p_zs, p_lo, p_hi = (pheader[6], pheader[7], pheader[8]) if pgrid else (0.0, 0.0, 0.0)
     nkeep = keep_out.shape[0] + pkeep.shape[0]
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
@@ -447,13 +436,24 @@ def cost_terms(
                 if d < cyl[c, 5]:
                     threat += cyl[c, 5] - d
             if nprism and not hit:
-                ids, nids = _prism_ids(
-                    pall, pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
-                    pstamp, psid, pcand,
-                )  # fmt: skip
-                psid += 1
-                got, hit = prism_threat(prows, poffsets, pedges, ids, nids, px[s], py[s], pz[s], dx, dy, dz)
-                threat += got
+                nids = nprism
+                if pgrid:
+                    nids = 0
+                    if not (max(pz[s], pz[s + 1]) + p_zs < p_lo or min(pz[s], pz[s + 1]) - p_zs > p_hi):
+                        nids = segment_candidates(
+                            pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                            pstamp, psid, pcand,
+                        )  # fmt: skip
+                        psid += 1
+                if nids > 0 and pgrid:
+                    # The listed prisms in prism order: their threat terms add as over all of them (the others'
+                    # boxes miss the segment: they add nothing).
+                    sort_ids(pcand, nids)
+                    got, hit = prism_threat(prows, poffsets, pedges, pcand, nids, px[s], py[s], pz[s], dx, dy, dz)
+                    threat += got
+                elif nids != 0:  # no index, or a segment it cannot walk (-1): every prism
+                    got, hit = prism_threat(prows, poffsets, pedges, pall, nprism, px[s], py[s], pz[s], dx, dy, dz)
+                    threat += got
         if hit:
             threat = math.inf
         if nkeep and not hit and altitude < math.inf:
@@ -476,12 +476,18 @@ def cost_terms(
                 if not listed:
                     bad = _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
                 if not bad and pkeep.shape[0] > 0:
-                    ids, nids = _prism_ids(
-                        pall, pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
-                        pstamp, psid, pcand,
-                    )  # fmt: skip
-                    psid += 1
-                    bad = hits_prisms(pkeep, poffsets, pedges, ids, nids, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
+                    nids = nprism
+                    if pgrid:
+                        nids = segment_candidates(
+                            pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                            pstamp, psid, pcand,
+                        )  # fmt: skip
+                        psid += 1
+                    ax, ay, az = px[s], py[s], pz[s]
+                    if nids > 0 and pgrid:  # any-of: the order of the listed prisms cannot matter
+                        bad = hits_prisms(pkeep, poffsets, pedges, pcand, nids, ax, ay, az, sx[s], sy[s], sz[s])
+                    elif nids != 0:
+                        bad = hits_prisms(pkeep, poffsets, pedges, pall, nprism, ax, ay, az, sx[s], sy[s], sz[s])
                 if bad:
                     threat = math.inf
                     break
@@ -679,13 +685,21 @@ def violation_terms(
                         got = floor
                 depth += got
             if nprism:
-                ids, nids = _prism_ids(
-                    pall, pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
-                    pstamp, s + i * npts, pcand,
-                )  # fmt: skip
-                depth += prisms_depth(
-                    psolids, ppaper, poffsets, pedges, ids, nids, px[s], py[s], pz[s], dx, dy, dz, steps, floor
-                )
+                nids = nprism
+                if pgrid:
+                    nids = segment_candidates(
+                        pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                        pstamp, s + i * npts, pcand,
+                    )  # fmt: skip
+                if nids > 0 and pgrid:
+                    sort_ids(pcand, nids)  # in prism order: the depths add as over all prisms (the others add 0)
+                    depth += prisms_depth(
+                        psolids, ppaper, poffsets, pedges, pcand, nids, px[s], py[s], pz[s], dx, dy, dz, steps, floor
+                    )
+                elif nids != 0:
+                    depth += prisms_depth(
+                        psolids, ppaper, poffsets, pedges, pall, nprism, px[s], py[s], pz[s], dx, dy, dz, steps, floor
+                    )
             if profile:
                 ok = segment_clear_pyramid(
                     elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
