@@ -114,6 +114,41 @@ PYRAMID_SHIFT = 1
 PYRAMID_SPREAD = 3
 
 
+@njit(cache=True, inline="always")
+def clears_blocks(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
+    """True when the whole segment clears, with the envelope slack, the highest (lowest) ground over its cells'
+    bounding box grown by one cell, read from the coarsest pyramid blocks that cover it at most
+    ``PYRAMID_SPREAD`` a side (the root test of :func:`segment_clear_pyramid`, which then passes too). Inlined
+    into the kernels' segment loops: most segments of a path far above the ground pass here without a call."""
+    levels = meta.shape[0]
+    if levels < 2:
+        return False
+    nrow = elev.shape[0]
+    ncol = elev.shape[1]
+    ra, ca = _cell_of(elev, x0, y0, cell, shift)
+    rb, cb = _cell_of(elev, x1, y1, cell, shift)
+    r0 = max(min(ra, rb) - 1, 0)
+    r1 = min(max(ra, rb) + 1, nrow - 1)
+    c0 = max(min(ca, cb) - 1, 0)
+    c1 = min(max(ca, cb) + 1, ncol - 1)
+    lev = 1
+    sh = PYRAMID_SHIFT
+    while lev < levels - 1 and ((r1 >> sh) - (r0 >> sh) >= PYRAMID_SPREAD or (c1 >> sh) - (c0 >> sh) >= PYRAMID_SPREAD):
+        lev += 1
+        sh += PYRAMID_SHIFT
+    base = meta[lev, 0]
+    bcols = meta[lev, 2]
+    ghi = -math.inf
+    glo = math.inf
+    for r in range(r0 >> sh, (r1 >> sh) + 1):
+        for c in range(c0 >> sh, (c1 >> sh) + 1):
+            ghi = max(ghi, pyr[base + r * bcols + c, 0])
+            glo = min(glo, pyr[base + r * bcols + c, 1])
+    if min(z0, z1) - ghi < clear_lo + _ENVELOPE_SLACK:
+        return False
+    return clear_hi == math.inf or max(z0, z1) - glo <= clear_hi - _ENVELOPE_SLACK
+
+
 @njit(cache=True)
 def _cut_index(k0, up, g0, g1, lo, count, t):
     """The first crossing j in [lo, count] of the walk's grid lines (x or y) with t_j >= t (count when none)."""
@@ -493,6 +528,11 @@ def cost_terms(
                     break
         if profile and altitude < math.inf and threat < math.inf:
             for s in range(nseg):
+                if clears_blocks(
+                    elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
+                    clear_lo, clear_hi,
+                ):  # fmt: skip
+                    continue
                 ok = segment_clear_pyramid(
                     elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
                     clear_lo, clear_hi,
