@@ -171,13 +171,17 @@ def test_index_layout_and_memory() -> None:
     idx = spatial_index.cost_index(sc)
     ny, nx = idx.shape
     assert idx.start.shape == (nx * ny + 1,) and idx.start[-1] == idx.items.shape[0]
+    assert idx.zband.shape == (nx * ny + idx.items.shape[0], 2)
     assert idx.nbytes == idx.header.nbytes + idx.start.nbytes + idx.items.nbytes + idx.zband.nbytes
     for c in rng.integers(0, nx * ny, 50).tolist():
         ids = idx.items[idx.start[c] : idx.start[c + 1]]
         assert np.all(np.diff(ids) > 0)  # ascending, each once
-        if ids.size:  # the cell's band holds every listed cylinder's band
+        if ids.size:  # the cell's band holds every listed cylinder's band, and so does each listing's own row
             assert idx.zband[c, 0] <= rows[ids, 2].min()
             assert idx.zband[c, 1] >= (rows[ids, 2] + rows[ids, 4]).max()
+            own = nx * ny + np.arange(idx.start[c], idx.start[c + 1])
+            assert np.all(idx.zband[own, 0] <= rows[ids, 2])
+            assert np.all(idx.zband[own, 1] >= rows[ids, 2] + rows[ids, 4])
         else:
             assert math.isinf(idx.zband[c, 0]) and math.isinf(idx.zband[c, 1])
 

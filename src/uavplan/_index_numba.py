@@ -66,7 +66,7 @@ def next_cut(ix, iy, nx, ny, kx0, ky0, upx, upy, gx0, gy0, gx1, gy1):
     return ty, ix, iy + 1, False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stamp, sid, cand):
     """Write into cand the ids (in no particular order: see :func:`sort_ids`) of the obstacles listed in the
     grid cells the segment crosses at a height inside the cell's band; return how many. ``stamp`` (K,) holds,
@@ -74,8 +74,8 @@ def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stam
 
     An Amanatides–Woo walk: the x and y grid-line crossings are merged in order of t, and each piece between
     two cuts lies in the cell of its midpoint. A piece whose altitude range (grown by the z slack) misses the
-    cell's height band is skipped: no obstacle listed there can reach it inside its own band. Returns -1 (test
-    every obstacle) for a segment with a non-finite coordinate.
+    cell's height band is skipped, and so is a listed obstacle whose own band it misses: neither can reach it
+    inside its own band. Returns -1 (test every obstacle) for a segment with a non-finite coordinate.
     """
     if not (math.isfinite(x0) and math.isfinite(y0) and math.isfinite(x1) and math.isfinite(y1)):
         return -1  # no walk: the caller tests every obstacle
@@ -89,6 +89,7 @@ def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stam
     h = header[2]
     nx = int(header[3])
     ny = int(header[4])
+    ncell = nx * ny
     gx0 = (x0 - ox) / h
     gy0 = (y0 - oy) / h
     gx1 = (x1 - ox) / h
@@ -111,10 +112,13 @@ def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stam
             if hi > lo:
                 za = z0 + t_prev * dz
                 zb = z0 + t_cut * dz
-                if max(za, zb) + zs >= zband[c, 0] and min(za, zb) - zs <= zband[c, 1]:
+                ztop = max(za, zb) + zs
+                zbot = min(za, zb) - zs
+                if ztop >= zband[c, 0] and zbot <= zband[c, 1]:
                     for j in range(lo, hi):
                         o = items[j]
-                        if stamp[o] != sid:
+                        # Listed once, and only by a piece inside its own band (zband row ncell + j).
+                        if stamp[o] != sid and ztop >= zband[ncell + j, 0] and zbot <= zband[ncell + j, 1]:
                             stamp[o] = sid
                             cand[n] = o
                             n += 1

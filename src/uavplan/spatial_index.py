@@ -42,8 +42,9 @@ BOX_SLACK = 1e-9
 class GridIndex:
     """The grid: ``header`` = (x origin, y origin, cell size, columns, rows, xy slack, z slack, lowest base,
     highest top; both grown by the z slack), the CSR lists
-    ``start`` (cells + 1) / ``items`` (obstacle ids, ascending within a cell) and ``zband`` (cells, 2): the
-    lowest base and highest top of the obstacles listed in each cell (+inf, -inf when none)."""
+    ``start`` (cells + 1) / ``items`` (obstacle ids, ascending within a cell) and ``zband`` (cells + items, 2):
+    the lowest base and highest top of the obstacles listed in each cell (+inf, -inf when none), then the band of
+    each listing ``items[j]`` (row cells + j); every band grown by the z slack."""
 
     header: FloatArray
     start: IntArray
@@ -148,14 +149,18 @@ def build_index(
     ncell = nx * ny
     start = np.zeros(ncell + 1, dtype=np.int64)
     np.cumsum(np.bincount(cells, minlength=ncell), out=start[1:])
-    zband = np.empty((ncell, 2))
-    zband[:, 0] = np.inf
-    zband[:, 1] = -np.inf
+    zband = np.empty((ncell + total, 2))
+    zband[:ncell, 0] = np.inf
+    zband[:ncell, 1] = -np.inf
     if total:
         heads = start[:-1][start[:-1] < start[1:]]
         filled = cells[heads]
         zband[filled, 0] = np.minimum.reduceat(zlo[items], heads) - zslack
         zband[filled, 1] = np.maximum.reduceat(zhi[items], heads) + zslack
+        # Then each listing's own band (row ncell + j for items[j]): a cell's tallest obstacle does not make its
+        # low ones candidates of a piece passing above them.
+        zband[ncell:, 0] = zlo[items] - zslack
+        zband[ncell:, 1] = zhi[items] + zslack
     header = np.array([bx0, by0, h, float(nx), float(ny), slack, zslack, np.min(zlo) - zslack, np.max(zhi) + zslack])
     return GridIndex(header=header, start=start, items=items, zband=zband, count=k)
 
