@@ -131,8 +131,10 @@ def _worker(paths: int, repeat: int, seed: int) -> dict[str, float]:
     return out
 
 
-def validity_table(terrain: Terrain, counts: list[int], checks: int, repeat: int, seed: int, heights: str) -> None:
-    """OMPL's motion validity (compiled batch and one Python call per check) with and without the index."""
+def validity_table(
+    terrain: Terrain, counts: list[int], checks: int, repeat: int, seed: int, heights: str, kinds: list[str]
+) -> None:
+    """OMPL's motion validity (compiled batch and one Python call per check) with and without the indexes."""
     import dataclasses
 
     from uavplan.sampling.validity import ValidityModel
@@ -144,12 +146,13 @@ def validity_table(terrain: Terrain, counts: list[int], checks: int, repeat: int
     b[:, 0], b[:, 1] = terrain.clamp(b[:, 0], b[:, 1])
     a[:, 2] += terrain.height_at(a[:, 0], a[:, 1])
     b[:, 2] = np.clip(b[:, 2], 100, 200) + terrain.height_at(b[:, 0], b[:, 1])
-    print(f"OMPL validity: {checks} motions (~30 m, 100-200 m above ground), {heights} cylinders, best of {repeat}")
-    print(f"{'K':>6} {'brute batch':>12} {'index batch':>12} {'brute call':>11} {'index call':>11} {'valid':>6}")
-    for k in counts:
-        sc = dense_scenario(terrain, k, seed, heights)
+    print(f"OMPL validity: {checks} motions (~30 m, 100-200 m above ground), {heights} obstacles, best of {repeat}")
+    head = ("obstacles", 16), ("brute batch", 12), ("index batch", 12), ("brute call", 11), ("index call", 11)
+    print(" ".join(f"{name:>{width}}" for name, width in head), f"{'valid':>6}")
+    for k, kind in [(k, kind) for kind in kinds for k in counts]:
+        sc = dense_scenario(terrain, k, seed, heights, kind)
         fast = ValidityModel.of(sc)
-        brute = dataclasses.replace(fast, index=empty_index())
+        brute = dataclasses.replace(fast, index=empty_index(), prism_index=empty_index())
         rates = []
         for model in (brute, fast):
             model.motions_valid(a[:2], b[:2])
@@ -170,7 +173,8 @@ def validity_table(terrain: Terrain, counts: list[int], checks: int, repeat: int
                     call(*a[i], *b[i])
                 best[2 + v] = min(best[2 + v], (time.perf_counter() - t0) / few)
         rates = [1.0 / t for t in best]
-        print(f"{k:>6} {rates[0]:>12.4g} {rates[1]:>12.4g} {rates[2]:>11.4g} {rates[3]:>11.4g} {ok.mean():>6.2f}")
+        name = f"{k} {kind}"
+        print(f"{name:>16} {rates[0]:>12.4g} {rates[1]:>12.4g} {rates[2]:>11.4g} {rates[3]:>11.4g} {ok.mean():>6.2f}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -191,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.validity is not None:
         counts = args.validity or [8, 5000]
-        validity_table(synthetic_terrain(), counts, args.paths, args.repeat, args.seed, args.heights)
+        validity_table(synthetic_terrain(), counts, args.paths, args.repeat, args.seed, args.heights, args.obstacles)
         return 0
 
     from uavplan.spatial_index import cost_index, prism_index
