@@ -263,3 +263,25 @@ def test_the_batch_limit_counts_obstacles_only_where_the_arrays_grow_with_them()
     finally:
         spatial_index.set_index_mode(previous)
     assert spatial_index.batch_obstacles(_scenario(_random_prisms(20, rng), _random_rows(5000, rng))) == 5000
+
+
+@pytest.mark.parametrize("axis", [0, 1])
+def test_line_lists_hold_every_disc_a_line_cuts(axis: int) -> None:
+    """The repair's line lists: a line through a band border or a disc's edge finds every disc it cuts."""
+    rng = np.random.default_rng(13 + axis)
+    rows = _random_rows(3000, rng)
+    rows[:5, 3] = rng.uniform(60.0, 120.0, 5)  # huge discs spanning many bands
+    sc = _scenario(Prisms.empty(), rows, margin=2.0)
+    meta, start, items = spatial_index.keep_out_lines(sc, axis)
+    assert meta[2] > 0 and spatial_index.keep_out_lines(sc, axis)[1] is start  # cached
+    k = sc.keep_out()
+    across = k.cy if axis == 0 else k.cx
+    borders = meta[0] + meta[1] * np.arange(int(meta[2]) + 1)
+    coords = np.concatenate([borders, np.nextafter(borders, -np.inf), across + k.radius, across - k.radius])
+    coords = np.concatenate([coords, np.nextafter(across + k.radius, -np.inf), rng.uniform(-20, W + 20, 500)])
+    for c in coords:
+        b = int(np.floor((c - meta[0]) / meta[1]))
+        listed = items[start[b] : start[b + 1]] if 0 <= b < meta[2] else np.zeros(0, dtype=np.int64)
+        assert np.all(np.diff(listed) > 0)
+        cut = np.flatnonzero(k.radius**2 - (c - across) ** 2 > 0.0)
+        assert np.isin(cut, listed).all()

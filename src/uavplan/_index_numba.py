@@ -1,4 +1,4 @@
-"""numba queries of :mod:`uavplan.spatial_index`: the obstacles whose boxes a segment, a point or a line may meet.
+"""numba queries of :mod:`uavplan.spatial_index`: the obstacles whose boxes a segment or a point may meet.
 
 (numba's cache keys on each kernel's own file: after editing this one, clear __pycache__ so that the kernels of
 _cost_numba, _path_numba and sampling/validity recompile with it.)
@@ -135,29 +135,6 @@ def point_cell(header, x, y):
     if col >= 0 and col < nx and row >= 0 and row < int(header[4]):
         return int(row) * nx + int(col)
     return -1
-
-
-@njit(cache=True)
-def line_candidates(header, start, items, axis, coord, stamp, sid, cand):
-    """Write into cand (in no particular order) the ids of the obstacles listed in the grid row (axis 0: the line
-    y = coord along x) or column (axis 1: x = coord along y) holding the line; return how many (0 off the grid)."""
-    h = header[2]
-    nx = int(header[3])
-    ny = int(header[4])
-    k = math.floor((coord - (header[1] if axis == 0 else header[0])) / h)
-    if k < 0 or k >= (ny if axis == 0 else nx):
-        return 0
-    k = int(k)
-    n = 0
-    for q in range(nx if axis == 0 else ny):
-        c = k * nx + q if axis == 0 else q * nx + k
-        for j in range(start[c], start[c + 1]):
-            o = items[j]
-            if stamp[o] != sid:
-                stamp[o] = sid
-                cand[n] = o
-                n += 1
-    return n
 
 
 @njit(cache=True)

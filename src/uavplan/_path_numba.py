@@ -17,7 +17,7 @@ from numba import njit
 # One copy of the MATLAB-rounded cell look-up for every kernel. (numba's cache keys on this file only:
 # after editing _ground, clear __pycache__ so these kernels recompile with it.)
 from ._cost_numba import _ground
-from ._index_numba import line_candidates, listed_range, sort_ids
+from ._index_numba import listed_range
 
 
 @njit(cache=True)
@@ -148,25 +148,25 @@ def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart,
 
 
 @njit(cache=True)
-def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo, hi, gheader, gstart, gitems):
+def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo, hi, lmeta, lstart, litems):
     """Move waypoints (rows[p], cols[p]) along ``axis`` to the point u[p] of their line's free part, in place.
 
     ``repair._free_intervals`` and ``_sample_gaps`` for one waypoint at a time: the chords of every
     disc, stably sorted by their low end, their running maximum, then the gaps between them.
 
-    With the spatial index only the discs listed in the grid row (column) holding the line are taken, in disc
-    order, and of those only the ones that cut it: a disc that misses the line gives an empty chord at ``lo``,
-    which adds only gaps of length 0 (exact zeros in the sums, never the gap a draw lands in), so the
-    position is the same, bit for bit.
+    With the spatial index (``spatial_index.keep_out_lines``: meta, start, items; meta[2] = 0: none) only the
+    discs listed in the band of lines holding the line are taken, in disc order (the lists are ascending), and of
+    those only the ones that cut it: a disc that misses the line gives an empty chord at ``lo``, which adds only
+    gaps of length 0 (exact zeros in the sums, never the gap a draw lands in), so the position is the same, bit
+    for bit.
     """
     k = centre_along.shape[0]
-    grid = gheader[3] > 0.0
+    grid = lmeta[2] > 0.0
     c_lo = np.empty(k)
     c_hi = np.empty(k)
     starts = np.empty(k + 1)
     lengths = np.empty(k + 1)
     cum = np.empty(k + 1)
-    stamp = np.full(k if grid else 0, -1, dtype=np.int64)
     cand = np.empty(k if grid else 0, dtype=np.int64)
     across = 1 - axis
     for p in range(rows.shape[0]):
@@ -176,14 +176,15 @@ def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo,
         nc = k
         if grid:
             # The listed discs that cut the line, in disc order.
-            listed = line_candidates(gheader, gstart, gitems, axis, off_pt, stamp, p, cand)
             nc = 0
-            for q in range(listed):
-                off = off_pt - centre_across[cand[q]]
-                if radius[cand[q]] ** 2 - off**2 > 0.0:
-                    cand[nc] = cand[q]
-                    nc += 1
-            sort_ids(cand, nc)
+            b = math.floor((off_pt - lmeta[0]) / lmeta[1])
+            if b >= 0 and b < lmeta[2]:
+                for q in range(lstart[int(b)], lstart[int(b) + 1]):
+                    c = litems[q]
+                    off = off_pt - centre_across[c]
+                    if radius[c] ** 2 - off**2 > 0.0:
+                        cand[nc] = c
+                        nc += 1
         kk = 0  # chords taken so far
         for q in range(nc):
             c = cand[q] if grid else q

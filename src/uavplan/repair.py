@@ -31,7 +31,7 @@ from . import geometry
 from .encoding import path_kernels
 from .geometry import Prisms
 from .scenario import Scenario
-from .spatial_index import keep_out_index
+from .spatial_index import keep_out_index, keep_out_lines
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -332,7 +332,7 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
         along, across = (o.cx, o.cy) if axis == 0 else (o.cy, o.cx)
         lo, hi = _line_range(scenario, axis)
         u = rng.random(r.shape[0])
-        kernels.repair_line(w, r, c, axis, u, along, across, radius, lo, hi, gheader, gstart, gitems)
+        kernels.repair_line(w, r, c, axis, u, along, across, radius, lo, hi, *keep_out_lines(scenario, axis))
 
     if operator != "z":
         line(0 if operator == "x" else 1, rows, cols)

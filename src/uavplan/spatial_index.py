@@ -241,6 +241,47 @@ def keep_out_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     return index
 
 
+def line_lists(index: GridIndex, lo: FloatArray, hi: FloatArray, axis: int) -> tuple[FloatArray, IntArray, IntArray]:
+    """For the repair's lines along ``axis`` (0: y = const, listed by y; 1: x = const, listed by x): each
+    obstacle's extent [lo, hi] across the lines, listed in every band of the index's rows (columns) it meets.
+
+    Returns ``(meta, start, items)``: meta = (origin, width, bands), then CSR lists, ascending within a band, each
+    obstacle once: the lines in a band can meet only the obstacles it lists. Disabled index: meta[2] = 0.
+    """
+    if not index.enabled:
+        return np.zeros(3), np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    hdr = index.header
+    origin, width = float(hdr[1] if axis == 0 else hdr[0]), float(hdr[2])
+    bands = int(hdr[4] if axis == 0 else hdr[3])
+    slack = float(hdr[5])
+    b0 = np.clip(np.floor((lo - slack - origin) / width).astype(np.int64), 0, bands - 1)
+    b1 = np.clip(np.floor((hi + slack - origin) / width).astype(np.int64), 0, bands - 1)
+    per = b1 - b0 + 1
+    owner = np.repeat(np.arange(lo.shape[0], dtype=np.int64), per)
+    band = np.repeat(b0, per) + np.arange(int(per.sum()), dtype=np.int64) - np.repeat(np.cumsum(per) - per, per)
+    order = np.argsort(band, kind="stable")  # stable: ids stay ascending within a band
+    start = np.zeros(bands + 1, dtype=np.int64)
+    np.cumsum(np.bincount(band, minlength=bands), out=start[1:])
+    return np.array([origin, width, float(bands)]), start, owner[order]
+
+
+def keep_out_lines(scenario: Scenario, axis: int) -> tuple[FloatArray, IntArray, IntArray]:
+    """:func:`line_lists` of the keep-out solids (discs of ``scenario.keep_out()``) on :func:`keep_out_index`'s
+    rows (axis 0) or columns (axis 1), built once per scenario and axis."""
+    index = keep_out_index(scenario)
+    if not index.enabled:
+        return line_lists(index, np.zeros(0), np.zeros(0), axis)
+    cached = _LINES_CACHE.get(scenario)
+    if cached is None:
+        cached = {}
+        _LINES_CACHE[scenario] = cached
+    if axis not in cached:
+        k = scenario.keep_out()
+        across = k.cy if axis == 0 else k.cx
+        cached[axis] = line_lists(index, across - k.radius, across + k.radius, axis)
+    return cached[axis]
+
+
 def prism_boxes(bounds: FloatArray, reach: FloatArray, base: FloatArray, top: FloatArray) -> tuple[FloatArray, ...]:
     """Boxes of influence of prisms: the footprint boxes ``bounds`` (P, 4) grown by ``reach``, base to top."""
     return bounds[:, 0] - reach, bounds[:, 1] - reach, bounds[:, 2] + reach, bounds[:, 3] + reach, base, top
@@ -269,6 +310,9 @@ def prism_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
 
 _CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _PRISM_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_LINES_CACHE: weakref.WeakKeyDictionary[Scenario, dict[int, tuple[FloatArray, IntArray, IntArray]]] = (
+    weakref.WeakKeyDictionary()
+)
 _KEEP_OUT_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _MODE: list[IndexMode] = ["auto"]
 
