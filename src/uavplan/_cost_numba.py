@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ._index_numba import edge_t, next_cut, segment_candidates, sort_ids, walk_setup
 from ._prism_numba import band_interval as _band_interval
 from ._prism_numba import hits_prisms, prism_threat, prisms_depth
 
@@ -35,12 +36,6 @@ def _along(z0: float, z1: float, t: float) -> float:
 
 
 @njit(cache=True)
-def _edge_t(edge: float, g0: float, g1: float) -> float:
-    t = (edge - g0) / (g1 - g0)
-    return min(max(t, 0.0), 1.0)
-
-
-@njit(cache=True)
 def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below=-math.inf, stop_above=math.inf):
     """``geometry.segment_ground_profile`` for one segment: (lowest, highest) height above the ground.
 
@@ -53,12 +48,7 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below
     gy0 = y0 / cell + off
     gx1 = x1 / cell + off
     gy1 = y1 / cell + off
-    kx0 = math.floor(gx0)
-    ky0 = math.floor(gy0)
-    nx = int(abs(math.floor(gx1) - kx0))
-    ny = int(abs(math.floor(gy1) - ky0))
-    upx = math.floor(gx1) > kx0
-    upy = math.floor(gy1) > ky0
+    kx0, ky0, nx, ny, upx, upy = walk_setup(gx0, gy0, gx1, gy1)
     dx = x1 - x0
     dy = y1 - y0
     low = math.inf
@@ -67,22 +57,7 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below
     iy = 0
     t_prev = 0.0
     for _ in range(nx + ny + 1):
-        if ix < nx:
-            tx = _edge_t(kx0 + 1.0 + ix if upx else kx0 - ix, gx0, gx1)
-        else:
-            tx = math.inf
-        if iy < ny:
-            ty = _edge_t(ky0 + 1.0 + iy if upy else ky0 - iy, gy0, gy1)
-        else:
-            ty = math.inf
-        if ix >= nx and iy >= ny:
-            t_cut = 1.0
-        elif tx <= ty:
-            t_cut = tx
-            ix += 1
-        else:
-            t_cut = ty
-            iy += 1
+        t_cut, ix, iy, _last = next_cut(ix, iy, nx, ny, kx0, ky0, upx, upy, gx0, gy0, gx1, gy1)
         mid = 0.5 * (t_prev + t_cut)
         ground = _ground(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
         za = _along(z0, z1, t_prev)
@@ -134,6 +109,172 @@ def segment_clear(elev, env_hi, env_lo, x0, y0, z0, x1, y1, z1, cell, shift, cle
     return low >= clear_lo and high <= clear_hi
 
 
+#: log2 of ``spatial_index.PYRAMID_FACTOR``; a node's ground bounds read at most PYRAMID_SPREAD² blocks.
+PYRAMID_SHIFT = 1
+PYRAMID_SPREAD = 3
+
+
+@njit(cache=True, inline="always")
+def clears_blocks(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
+    """True when the whole segment clears, with the envelope slack, the highest (lowest) ground over its cells'
+    bounding box grown by one cell, read from the coarsest pyramid blocks that cover it at most
+    ``PYRAMID_SPREAD`` a side (the root test of :func:`segment_clear_pyramid`, which then passes too). Inlined
+    into the kernels' segment loops: most segments of a path far above the ground pass here without a call."""
+    levels = meta.shape[0]
+    if levels < 2:
+        return False
+    nrow = elev.shape[0]
+    ncol = elev.shape[1]
+    ra, ca = _cell_of(elev, x0, y0, cell, shift)
+    rb, cb = _cell_of(elev, x1, y1, cell, shift)
+    r0 = max(min(ra, rb) - 1, 0)
+    r1 = min(max(ra, rb) + 1, nrow - 1)
+    c0 = max(min(ca, cb) - 1, 0)
+    c1 = min(max(ca, cb) + 1, ncol - 1)
+    lev = 1
+    sh = PYRAMID_SHIFT
+    while lev < levels - 1 and ((r1 >> sh) - (r0 >> sh) >= PYRAMID_SPREAD or (c1 >> sh) - (c0 >> sh) >= PYRAMID_SPREAD):
+        lev += 1
+        sh += PYRAMID_SHIFT
+    base = meta[lev, 0]
+    bcols = meta[lev, 2]
+    ghi = -math.inf
+    glo = math.inf
+    for r in range(r0 >> sh, (r1 >> sh) + 1):
+        for c in range(c0 >> sh, (c1 >> sh) + 1):
+            ghi = max(ghi, pyr[base + r * bcols + c, 0])
+            glo = min(glo, pyr[base + r * bcols + c, 1])
+    if min(z0, z1) - ghi < clear_lo + _ENVELOPE_SLACK:
+        return False
+    return clear_hi == math.inf or max(z0, z1) - glo <= clear_hi - _ENVELOPE_SLACK
+
+
+@njit(cache=True)
+def _cut_index(k0, up, g0, g1, lo, count, t):
+    """The first crossing j in [lo, count] of the walk's grid lines (x or y) with t_j >= t (count when none)."""
+    hi = count
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if edge_t(k0 + 1.0 + mid if up else k0 - mid, g0, g1) < t:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
+    """:func:`segment_clear` on the terrain pyramid (``spatial_index.terrain_pyramid``): the same decision.
+
+    The segment's parameter range is cut in halves, depth first and in order of t, down to chunks of at most
+    ``ENVELOPE_CHUNK`` cells. A piece whose altitude clears, with the envelope slack, the highest (lowest)
+    ground over its cells' bounding box grown by one cell (read from the pyramid's blocks; for a chunk, the
+    envelopes at its midpoint's cell as in :func:`segment_clear`) passes whole. A chunk that does not pass is
+    walked exactly as :func:`segment_ground_profile` walks it (the same cuts, midpoints and arithmetic; the walk
+    jumps over the cell pieces of the passed chunks). A skipped cell piece lies in one cell, held by the bounds
+    of every passed piece it touches, so it would pass too.
+    """
+    nrow = elev.shape[0]
+    ncol = elev.shape[1]
+    levels = meta.shape[0]
+    dx = x1 - x0
+    dy = y1 - y0
+    check_hi = clear_hi < math.inf
+    span = max(abs(x1 / cell - x0 / cell), abs(y1 / cell - y0 / cell))
+    depth = 0
+    while span > ENVELOPE_CHUNK and depth < 40:
+        span *= 0.5
+        depth += 1
+    # The exact walk's state (as in segment_ground_profile).
+    off = shift - 1.0
+    gx0 = x0 / cell + off
+    gy0 = y0 / cell + off
+    gx1 = x1 / cell + off
+    gy1 = y1 / cell + off
+    kx0, ky0, nx, ny, upx, upy = walk_setup(gx0, gy0, gx1, gy1)
+    ix = 0
+    iy = 0
+    t_prev = 0.0
+    walked = False  # the walk has reached t = 1
+    # Depth-first over the binary tree of pieces [i / 2^d, (i + 1) / 2^d], without a stack.
+    d = 0
+    i = 0
+    while True:
+        scale = 1.0 / (1 << d)
+        ta = i * scale
+        tb = (i + 1) * scale
+        if d == depth:
+            # A chunk of at most ENVELOPE_CHUNK cells: the envelopes around its midpoint's cell hold it.
+            mid = 0.5 * (ta + tb)
+            rm, cm = _cell_of(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
+            ghi = pyr[rm * ncol + cm, 0]
+            glo = pyr[rm * ncol + cm, 1]
+        else:
+            ra, ca = _cell_of(elev, x0 + ta * dx, y0 + ta * dy, cell, shift)
+            rb, cb = _cell_of(elev, x0 + tb * dx, y0 + tb * dy, cell, shift)
+            r0 = max(min(ra, rb) - 1, 0)
+            r1 = min(max(ra, rb) + 1, nrow - 1)
+            c0 = max(min(ca, cb) - 1, 0)
+            c1 = min(max(ca, cb) + 1, ncol - 1)
+            # The finest level at which the node's box meets at most PYRAMID_SPREAD blocks a side.
+            lev = 1
+            sh = PYRAMID_SHIFT
+            while lev < levels - 1 and (
+                (r1 >> sh) - (r0 >> sh) >= PYRAMID_SPREAD or (c1 >> sh) - (c0 >> sh) >= PYRAMID_SPREAD
+            ):
+                lev += 1
+                sh += PYRAMID_SHIFT
+            ghi = -math.inf
+            glo = math.inf
+            base = meta[lev, 0]
+            bcols = meta[lev, 2]
+            for r in range(r0 >> sh, (r1 >> sh) + 1):
+                for c in range(c0 >> sh, (c1 >> sh) + 1):
+                    ghi = max(ghi, pyr[base + r * bcols + c, 0])
+                    glo = min(glo, pyr[base + r * bcols + c, 1])
+        za = _along(z0, z1, ta)
+        zb = _along(z0, z1, tb)
+        passed = min(za, zb) - ghi >= clear_lo + _ENVELOPE_SLACK
+        if passed and check_hi:
+            passed = max(za, zb) - glo <= clear_hi - _ENVELOPE_SLACK
+        if not passed and d < depth:
+            d += 1  # look at both halves, the left one first
+            i *= 2
+            continue
+        if not passed and not walked:
+            # Walk exactly every cell piece that overlaps [ta, tb]: first jump over those ending before ta.
+            if t_prev < ta:
+                jx = _cut_index(kx0, upx, gx0, gx1, ix, nx, ta)
+                jy = _cut_index(ky0, upy, gy0, gy1, iy, ny, ta)
+                if jx > ix:
+                    t_prev = max(t_prev, edge_t(kx0 + 1.0 + (jx - 1) if upx else kx0 - (jx - 1), gx0, gx1))
+                if jy > iy:
+                    t_prev = max(t_prev, edge_t(ky0 + 1.0 + (jy - 1) if upy else ky0 - (jy - 1), gy0, gy1))
+                ix = jx
+                iy = jy
+            while True:
+                t_cut, ix, iy, last = next_cut(ix, iy, nx, ny, kx0, ky0, upx, upy, gx0, gy0, gx1, gy1)
+                mid = 0.5 * (t_prev + t_cut)
+                ground = _ground(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
+                pa = _along(z0, z1, t_prev)
+                pb = _along(z0, z1, t_cut)
+                if min(pa, pb) - ground < clear_lo or max(pa, pb) - ground > clear_hi:
+                    return False
+                t_prev = t_cut
+                if last:
+                    walked = True
+                    break
+                if t_prev >= tb:
+                    break
+        # Next piece in order: climb while this one is a right half, then step to the sibling.
+        while i & 1:
+            i >>= 1
+            d -= 1
+        if d == 0:
+            return True
+        i += 1
+
+
 @njit(cache=True)
 def _band_approach(x0, y0, z0, dx, dy, dz, a, cx, cy, base, top):
     """``geometry.segment_band_approach`` for one segment and cylinder: the closest horizontal approach to the
@@ -162,25 +303,87 @@ def _hits_keep_out(keep_out, x0, y0, z0, dx, dy, dz):
 
 
 @njit(cache=True)
+def _hits_listed(keep_out, cand, nc, x0, y0, z0, dx, dy, dz):
+    """:func:`_hits_keep_out` over the solids ``cand[:nc]`` only."""
+    a = dx * dx + dy * dy
+    for j in range(nc):
+        c = cand[j]
+        d = _band_approach(x0, y0, z0, dx, dy, dz, a, keep_out[c, 0], keep_out[c, 1], keep_out[c, 2], keep_out[c, 3])
+        if d >= 0.0 and d <= keep_out[c, 4]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _threat_listed(threat, cyl, cand, nc, x0, y0, z0, dx, dy, dz, a, xlo, xhi, ylo, yhi):
+    """The cylinder loop of :func:`cost_terms` over the listed cylinders ``cand[:nc]`` (any order; reordered):
+    (threat, hit) with the same threat, bit for bit, as the loop over all cylinders.
+
+    A hit makes the threat infinite whatever came before, so the list is first scanned in the order given,
+    stopping at a hit; otherwise the cylinders that add to the threat are sorted and added in cylinder order,
+    as the full loop adds them (every cylinder not listed adds nothing: its box does not meet the segment).
+    """
+    nt = 0
+    for j in range(nc):
+        c = cand[j]
+        reach = cyl[c, 5]
+        if cyl[c, 0] - xhi > reach or xlo - cyl[c, 0] > reach:
+            continue
+        if cyl[c, 1] - yhi > reach or ylo - cyl[c, 1] > reach:
+            continue
+        d = _band_approach(x0, y0, z0, dx, dy, dz, a, cyl[c, 0], cyl[c, 1], cyl[c, 2], cyl[c, 3])
+        if d < 0.0:
+            continue
+        if d <= cyl[c, 4]:
+            return threat, True
+        if d < reach:
+            cand[nt] = c  # nt <= j: overwrites only entries already read
+            nt += 1
+    sort_ids(cand, nt)
+    for j in range(nt):
+        c = cand[j]
+        # The same call on the same numbers: the same d as in the scan.
+        d = _band_approach(x0, y0, z0, dx, dy, dz, a, cyl[c, 0], cyl[c, 1], cyl[c, 2], cyl[c, 3])
+        threat += cyl[c, 5] - d
+    return threat, False
+
+
+@njit(cache=True)
 def cost_terms(
     w, start, goal, elev, cyl, zmin, zmax, turn_max, climb_max, keep_out, clear_lo, clear_hi, cell, shift,
-    env_hi, env_lo, pedges, poffsets, prows, pkeep, out,
+    pyr, pmeta, gheader, gstart, gitems, gzband, pedges, poffsets, prows, pkeep, pheader, pstart, pitems, pzband,
+    out,
 ):  # fmt: skip
     """Fill out[0..3, i] with length, threat, altitude and smoothness of path i.
 
     ``keep_out`` (K', 5) holds the margin solids (empty: none); ``clear_lo``/``clear_hi`` bound the height
     above ground along every segment (±inf: the waypoint band only); ``cell``/``shift`` the DEM look-up;
-    ``env_hi``/``env_lo`` the ground envelopes of radius ``ENVELOPE_RADIUS`` (see :func:`segment_clear`).
+    ``pyr``/``pmeta`` the terrain pyramid (``spatial_index.terrain_pyramid``, see :func:`segment_clear_pyramid`);
+    ``gheader``..``gzband`` the spatial index over the cylinders (``spatial_index.GridIndex``; 0 columns: none).
     The prisms (layout of :mod:`uavplan._prism_numba`): ``pedges``/``poffsets`` their edges, ``prows`` the paper
-    solids (pad + D) with the threat reach, ``pkeep`` the margin solids (empty: none).
+    solids (pad + D) with the threat reach, ``pkeep`` the margin solids (empty: none); ``pheader``..``pzband``
+    the spatial index over the prisms (``spatial_index.prism_index``; 0 columns: none).
     """
     nprism = prows.shape[0]
+    pgrid = pheader[3] > 0.0
+    pall = np.arange(nprism)
+    pstamp = np.full(nprism if pgrid else 0, -1, dtype=np.int64)
+    pcand = np.empty(nprism if pgrid else 0, dtype=np.int64)
+    psid = 0
+    # The prism index's overall height band, as scalars (as for the cylinders' below).
+    p_zs, p_lo, p_hi = (pheader[6], pheader[7], pheader[8]) if pgrid else (0.0, 0.0, 0.0)
     nkeep = keep_out.shape[0] + pkeep.shape[0]
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
     npts = n + 2
     nseg = npts - 1
     k = cyl.shape[0]
+    grid = gheader[3] > 0.0
+    stamp = np.full(k if grid else 0, -1, dtype=np.int64)
+    cand = np.empty(k if grid else 0, dtype=np.int64)
+    sid = 0
+    # The index's overall height band, tested here on scalars: a call that passes arrays costs tens of ns.
+    g_zs, g_lo, g_hi = (gheader[6], gheader[7], gheader[8]) if grid else (0.0, 0.0, 0.0)
     mid = 0.5 * (zmin + zmax)
     deg = 180.0 / math.pi
     px = np.empty(npts)
@@ -237,7 +440,22 @@ def cost_terms(
             xhi = max(px[s], px[s + 1])
             ylo = min(py[s], py[s + 1])
             yhi = max(py[s], py[s + 1])
-            for c in range(k):
+            listed = False
+            if grid:
+                if max(pz[s], pz[s + 1]) + g_zs < g_lo or min(pz[s], pz[s + 1]) - g_zs > g_hi:
+                    listed = True  # above (or below) every cylinder's band: no threat, no hit
+                else:
+                    nc = segment_candidates(
+                        gheader, gstart, gitems, gzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], stamp,
+                        sid, cand,
+                    )  # fmt: skip
+                    sid += 1
+                    if nc >= 0:
+                        listed = True
+                        threat, hit = _threat_listed(
+                            threat, cyl, cand, nc, px[s], py[s], pz[s], dx, dy, dz, a, xlo, xhi, ylo, yhi
+                        )
+            for c in range(0 if listed else k):
                 # Bounding-box rejection: farther than R + D + L along one axis means no effect.
                 reach = cyl[c, 5]
                 if cyl[c, 0] - xhi > reach or xlo - cyl[c, 0] > reach:
@@ -253,22 +471,70 @@ def cost_terms(
                 if d < cyl[c, 5]:
                     threat += cyl[c, 5] - d
             if nprism and not hit:
-                got, hit = prism_threat(prows, poffsets, pedges, px[s], py[s], pz[s], dx, dy, dz)
-                threat += got
+                nids = nprism
+                if pgrid:
+                    nids = 0
+                    if not (max(pz[s], pz[s + 1]) + p_zs < p_lo or min(pz[s], pz[s + 1]) - p_zs > p_hi):
+                        nids = segment_candidates(
+                            pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                            pstamp, psid, pcand,
+                        )  # fmt: skip
+                        psid += 1
+                if nids > 0 and pgrid:
+                    # The listed prisms in prism order: their threat terms add as over all of them (the others'
+                    # boxes miss the segment: they add nothing).
+                    sort_ids(pcand, nids)
+                    got, hit = prism_threat(prows, poffsets, pedges, pcand, nids, px[s], py[s], pz[s], dx, dy, dz)
+                    threat += got
+                elif nids != 0:  # no index, or a segment it cannot walk (-1): every prism
+                    got, hit = prism_threat(prows, poffsets, pedges, pall, nprism, px[s], py[s], pz[s], dx, dy, dz)
+                    threat += got
         if hit:
             threat = math.inf
         if nkeep and not hit and altitude < math.inf:
             for s in range(nseg):
-                bad = _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
+                bad = False
+                listed = False
+                if grid:
+                    # The index's boxes cover the keep-out solids too (``spatial_index.cost_index``).
+                    if max(pz[s], pz[s + 1]) + g_zs < g_lo or min(pz[s], pz[s + 1]) - g_zs > g_hi:
+                        listed = True  # above (or below) every cylinder's band
+                    else:
+                        nc = segment_candidates(
+                            gheader, gstart, gitems, gzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                            stamp, sid, cand,
+                        )  # fmt: skip
+                        sid += 1
+                        if nc >= 0:
+                            listed = True
+                            bad = _hits_listed(keep_out, cand, nc, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
+                if not listed:
+                    bad = _hits_keep_out(keep_out, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
                 if not bad and pkeep.shape[0] > 0:
-                    bad = hits_prisms(pkeep, poffsets, pedges, px[s], py[s], pz[s], sx[s], sy[s], sz[s])
+                    nids = nprism
+                    if pgrid:
+                        nids = segment_candidates(
+                            pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                            pstamp, psid, pcand,
+                        )  # fmt: skip
+                        psid += 1
+                    ax, ay, az = px[s], py[s], pz[s]
+                    if nids > 0 and pgrid:  # any-of: the order of the listed prisms cannot matter
+                        bad = hits_prisms(pkeep, poffsets, pedges, pcand, nids, ax, ay, az, sx[s], sy[s], sz[s])
+                    elif nids != 0:
+                        bad = hits_prisms(pkeep, poffsets, pedges, pall, nprism, ax, ay, az, sx[s], sy[s], sz[s])
                 if bad:
                     threat = math.inf
                     break
         if profile and altitude < math.inf and threat < math.inf:
             for s in range(nseg):
-                ok = segment_clear(
-                    elev, env_hi, env_lo, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
+                if clears_blocks(
+                    elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
+                    clear_lo, clear_hi,
+                ):  # fmt: skip
+                    continue
+                ok = segment_clear_pyramid(
+                    elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
                     clear_lo, clear_hi,
                 )  # fmt: skip
                 if not ok:
@@ -360,9 +626,27 @@ def solid_depth(x0, y0, z0, dx, dy, dz, cx, cy, base, top, radius, steps, floor)
 
 
 @njit(cache=True)
+def _depth_listed(depth, cyl, solids, cand, nc, x0, y0, z0, dx, dy, dz, a, steps, floor):
+    """The solid loop of :func:`violation_terms` over the listed solids ``cand[:nc]``: the depths added in solid
+    order (sorted first), as the loop over all solids adds them (a solid not listed adds exactly 0)."""
+    sort_ids(cand, nc)
+    for j in range(nc):
+        c = cand[j]
+        got = solid_depth(
+            x0, y0, z0, dx, dy, dz, solids[c, 0], solids[c, 1], solids[c, 2], solids[c, 3], solids[c, 4], steps, floor
+        )
+        if got == 0.0:
+            d = _band_approach(x0, y0, z0, dx, dy, dz, a, cyl[c, 0], cyl[c, 1], cyl[c, 2], cyl[c, 3])
+            if d >= 0.0 and d <= cyl[c, 4]:
+                got = floor
+        depth += got
+    return depth
+
+
+@njit(cache=True)
 def violation_terms(
-    w, start, goal, elev, cyl, solids, zmin, zmax, clear_lo, clear_hi, cell, shift, env_hi, env_lo, steps, floor,
-    pedges, poffsets, psolids, ppaper, out,
+    w, start, goal, elev, cyl, solids, zmin, zmax, clear_lo, clear_hi, cell, shift, pyr, pmeta, steps, floor,
+    gheader, gstart, gitems, gzband, pedges, poffsets, psolids, ppaper, pheader, pstart, pitems, pzband, out,
 ):  # fmt: skip
     """Fill out[0..2, i] with how far path i is from feasible: depth into the solids, shortfall below, excess above.
 
@@ -370,14 +654,26 @@ def violation_terms(
     the keep-out solids (the paper's R + D cylinders without a margin); a segment that meets one of the R + D
     cylinders in ``cyl`` but (by rounding) not its keep-out solid counts ``floor``. Below: the waypoints under the
     band and the segments under ``clear_lo``; above: the waypoints over the band and the segments over
-    ``clear_hi`` (each segment by its worst cell). The prisms' keep-out solids ``psolids`` and paper solids
-    ``ppaper`` (layout of :mod:`uavplan._prism_numba`) add their depths the same way.
+    ``clear_hi`` (each segment by its worst cell). ``gheader``..``gzband``: the index over both (as in
+    :func:`cost_terms`; its boxes cover the solids and the R + D cylinders). The prisms' keep-out solids
+    ``psolids`` and paper solids ``ppaper`` (layout of :mod:`uavplan._prism_numba`) add their depths the same way,
+    over the prisms the index ``pheader``..``pzband`` lists along the segment (as in :func:`cost_terms`).
     """
+    nprism = psolids.shape[0]
+    pgrid = pheader[3] > 0.0
+    pall = np.arange(nprism)
+    pstamp = np.full(nprism if pgrid else 0, -1, dtype=np.int64)
+    pcand = np.empty(nprism if pgrid else 0, dtype=np.int64)
     profile = clear_lo > -math.inf or clear_hi < math.inf
     m, n = w.shape[0], w.shape[1]
     npts = n + 2
     k = cyl.shape[0]
     ks = solids.shape[0]
+    grid = gheader[3] > 0.0 and ks == k
+    stamp = np.full(k if grid else 0, -1, dtype=np.int64)
+    cand = np.empty(k if grid else 0, dtype=np.int64)
+    sid = 0
+    g_zs, g_lo, g_hi = (gheader[6], gheader[7], gheader[8]) if grid else (0.0, 0.0, 0.0)
     px = np.empty(npts)
     py = np.empty(npts)
     pz = np.empty(npts)
@@ -405,7 +701,20 @@ def violation_terms(
             dy = py[s + 1] - py[s]
             dz = pz[s + 1] - pz[s]
             a = dx * dx + dy * dy
-            for c in range(ks):
+            brute = not grid
+            # With the index: nothing when the segment passes above (or below) every solid, else the listed ones.
+            if grid and not (max(pz[s], pz[s + 1]) + g_zs < g_lo or min(pz[s], pz[s + 1]) - g_zs > g_hi):
+                nc = segment_candidates(
+                    gheader, gstart, gitems, gzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], stamp,
+                    sid, cand,
+                )  # fmt: skip
+                sid += 1
+                if nc >= 0:
+                    depth = _depth_listed(
+                        depth, cyl, solids, cand, nc, px[s], py[s], pz[s], dx, dy, dz, a, steps, floor
+                    )
+                brute = nc < 0
+            for c in range(ks if brute else 0):
                 got = solid_depth(
                     px[s], py[s], pz[s], dx, dy, dz, solids[c, 0], solids[c, 1], solids[c, 2], solids[c, 3],
                     solids[c, 4], steps, floor,
@@ -415,11 +724,25 @@ def violation_terms(
                     if d >= 0.0 and d <= cyl[c, 4]:
                         got = floor
                 depth += got
-            if psolids.shape[0]:
-                depth += prisms_depth(psolids, ppaper, poffsets, pedges, px[s], py[s], pz[s], dx, dy, dz, steps, floor)
+            if nprism:
+                nids = nprism
+                if pgrid:
+                    nids = segment_candidates(
+                        pheader, pstart, pitems, pzband, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1],
+                        pstamp, s + i * npts, pcand,
+                    )  # fmt: skip
+                if nids > 0 and pgrid:
+                    sort_ids(pcand, nids)  # in prism order: the depths add as over all prisms (the others add 0)
+                    depth += prisms_depth(
+                        psolids, ppaper, poffsets, pedges, pcand, nids, px[s], py[s], pz[s], dx, dy, dz, steps, floor
+                    )
+                elif nids != 0:
+                    depth += prisms_depth(
+                        psolids, ppaper, poffsets, pedges, pall, nprism, px[s], py[s], pz[s], dx, dy, dz, steps, floor
+                    )
             if profile:
-                ok = segment_clear(
-                    elev, env_hi, env_lo, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
+                ok = segment_clear_pyramid(
+                    elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
                     clear_lo, clear_hi,
                 )  # fmt: skip
                 if not ok:

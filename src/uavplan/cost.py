@@ -24,6 +24,7 @@ from . import geometry
 from ._optional import numba_module
 from .geometry import Cylinders, Prisms
 from .scenario import Scenario
+from .spatial_index import GridIndex, IndexMode, cost_index, no_pyramid, prism_index, terrain_pyramid
 from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -130,6 +131,8 @@ class _Model:
     keep_out_cylinders: Cylinders  # the margin solids; none with margin 0
     clear_lo: float  # least height above ground along segments (-inf: waypoint band only)
     clear_hi: float  # most height above ground along segments (inf: none)
+    index: GridIndex  # over the cylinders' boxes of influence (disabled: brute force)
+    prism_index: GridIndex  # over the prisms' boxes of influence (disabled: brute force)
     prisms: Prisms  # the prisms' paper collision solids (pad + D, base to top)
     prism_reach: FloatArray  # (P,) the threat ring's reach beyond the footprint: pad + D + L
     keep_out_prisms: Prisms  # the prisms' margin solids; none with margin 0
@@ -153,7 +156,7 @@ class _Model:
         return self.prisms.edges()
 
     @classmethod
-    def of(cls, scenario: Scenario) -> _Model:
+    def of(cls, scenario: Scenario, index: IndexMode = "auto") -> _Model:
         o, c, safe = scenario.obstacles, scenario.cost, scenario.safety
         cyl = np.stack(
             [o.cx, o.cy, o.base, o.top, o.radius + c.uav_size, o.radius + c.uav_size + c.danger_distance],
@@ -181,6 +184,8 @@ class _Model:
             keep_out_cylinders=keep_out,
             clear_lo=-np.inf if safe.ground_clearance is None else safe.ground_clearance - GROUND_TOLERANCE,
             clear_hi=np.inf if safe.max_altitude is None else safe.max_altitude + GROUND_TOLERANCE,
+            index=cost_index(scenario, index),
+            prism_index=prism_index(scenario, index),
             prisms=prisms,
             prism_reach=reach,
             keep_out_prisms=keep_out_prisms,
@@ -207,14 +212,16 @@ def evaluate_paths(
     *,
     backend: Backend = "auto",
     check: bool = True,
+    index: IndexMode = "auto",
 ) -> CostBreakdown:
     """Cost of m paths given as interior waypoints (m, n, 3), z above ground; start and goal are added.
 
     ``check`` raises :class:`~uavplan.errors.OffMapError` for a waypoint off the map; callers that
-    produce waypoints by decoding (always on the map) may skip it.
+    produce waypoints by decoding (always on the map) may skip it. ``index`` "none" makes the numba kernel
+    test every obstacle (the same numbers; for comparison).
     """
     w = _waypoints(scenario, waypoints, check)
-    model = _Model.of(scenario)
+    model = _Model.of(scenario, index)
     use_numba = backend == "numba" or (backend == "auto" and _numba_kernel() is not None)
     if use_numba:
         kernel = _numba_kernel()
@@ -299,12 +306,17 @@ class Violation:
 
 
 def path_violation(
-    scenario: Scenario, waypoints: FloatArray, *, backend: Backend = "auto", check: bool = True
+    scenario: Scenario,
+    waypoints: FloatArray,
+    *,
+    backend: Backend = "auto",
+    check: bool = True,
+    index: IndexMode = "auto",
 ) -> Violation:
     """The violation measure of m paths given as interior waypoints (m, n, 3), z above ground, as in
     :func:`evaluate_paths`: zero exactly for the paths it calls feasible."""
     w = _waypoints(scenario, waypoints, check)
-    model = _Model.of(scenario)
+    model = _Model.of(scenario, index)
     solids = scenario.keep_out()
     prism_solids = scenario.keep_out_prisms()
     module = kernel_module()
@@ -329,9 +341,11 @@ def path_violation(
             *_envelopes_for(module.cost_terms, model),
             geometry.DEPTH_STEPS,
             geometry.DEPTH_FLOOR,
+            *model.index.kernel_args(),
             *model.prism_edges,
             _prism_rows(prism_solids, prism_solids.pad) if prism_solids.count else _NO_ROWS,
             model.prism_rows,
+            *model.prism_index.kernel_args(),
             out,
         )
         return Violation(*out)
@@ -628,16 +642,18 @@ def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:
         model.terrain.cell,
         model.terrain.cell_shift,
         *_envelopes_for(kernel, model),
+        *model.index.kernel_args(),
         *model.prism_edges,
         model.prism_rows,
         model.keep_out_prism_rows,
+        *model.prism_index.kernel_args(),
         out,
     )
     return out
 
 
-def _envelopes_for(kernel: Any, model: _Model) -> tuple[FloatArray, FloatArray]:
-    """The kernel's ground envelopes (only needed, and only computed, when the ground is checked along segments)."""
+def _envelopes_for(kernel: Any, model: _Model) -> tuple[FloatArray, NDArray[np.int64]]:
+    """The kernel's terrain pyramid (only needed, and only built, when the ground is checked along segments)."""
     if model.clear_lo > -np.inf or model.clear_hi < np.inf:
-        return model.terrain.envelopes(kernel_module().ENVELOPE_RADIUS)
-    return model.elevation, model.elevation
+        return terrain_pyramid(model.terrain)
+    return no_pyramid()

@@ -31,6 +31,7 @@ from . import geometry
 from .encoding import path_kernels
 from .geometry import Prisms
 from .scenario import Scenario
+from .spatial_index import keep_out_index, keep_out_lines
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -320,7 +321,8 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     elev = scenario.terrain.elevation
     cell, shift = scenario.terrain.cell, scenario.terrain.cell_shift
     mask = np.empty(w.shape[:2], dtype=np.bool_)
-    if kernels.infeasible(w, elev, o.cx, o.cy, radius, o.base, o.top, cell, shift, mask) == 0:
+    gheader, gstart, gitems, _ = keep_out_index(scenario).kernel_args()
+    if kernels.infeasible(w, elev, o.cx, o.cy, radius, o.base, o.top, cell, shift, gheader, gstart, gitems, mask) == 0:
         return
     # Row-major: the order of w[bad] in the reference. Contiguous copies, because np.nonzero's are strided
     # views and the subsets below are not: one compiled signature of repair_line and lift instead of two.
@@ -329,14 +331,17 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     def line(axis: int, r: IntArray, c: IntArray) -> None:
         along, across = (o.cx, o.cy) if axis == 0 else (o.cy, o.cx)
         lo, hi = _line_range(scenario, axis)
-        kernels.repair_line(w, r, c, axis, rng.random(r.shape[0]), along, across, radius, lo, hi)
+        u = rng.random(r.shape[0])
+        kernels.repair_line(w, r, c, axis, u, along, across, radius, lo, hi, *keep_out_lines(scenario, axis))
 
     if operator != "z":
         line(0 if operator == "x" else 1, rows, cols)
         return
     can_lift = np.empty(rows.shape[0], dtype=np.bool_)
     zmax = float(scenario.altitude[1])
-    kernels.lift(w, rows, cols, rng.random(rows.shape[0]), elev, o.cx, o.cy, radius, o.top, zmax, cell, shift, can_lift)
+    u = rng.random(rows.shape[0])
+    grid = (gheader, gstart, gitems)
+    kernels.lift(w, rows, cols, u, elev, o.cx, o.cy, radius, o.top, zmax, cell, shift, *grid, can_lift)
     if not can_lift.all():
         rest_r, rest_c = rows[~can_lift], cols[~can_lift]
         use_x = np.asarray(rng.random(rest_r.shape[0]) < 0.5)

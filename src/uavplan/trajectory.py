@@ -25,10 +25,12 @@ from numpy.typing import NDArray
 
 from . import geometry
 from .scenario import Scenario
+from .spatial_index import cost_index, listed_near
 from .spline import smoothing_spline
 from .vehicle import Vehicle
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 Smoothing = Literal["auto", "csaps", "bspline", "none"]
 
 MAX_SPACING = 1.0
@@ -250,19 +252,36 @@ def nearest_obstacle(scenario: Scenario, pts: FloatArray) -> tuple[FloatArray, f
     return per_point, least, nearest
 
 
-def _curve_hits(scenario: Scenario, pts: FloatArray) -> tuple[bool, bool]:
-    """Whether a dense curve meets the collision solids (R + D) and the keep-out solids (margin included).
+def _obstacle_summary(scenario: Scenario, pts: FloatArray) -> tuple[float, int | None, bool, bool]:
+    """(least clearance, its cylinder, collides with R + D, meets a keep-out solid) of the samples ``pts``, over
+    the cylinders (the prisms: :func:`_prism_nearest`, :func:`_segments_hit`).
 
-    Cylinders are tested at the samples; prisms (whose walls may be thinner than a sample step) on the
-    straight pieces between them.
+    With the spatial index only the obstacles listed in the samples' grid cells are looked at: the box of every
+    other one (centre ± R + D + L at least) holds no sample, so its clearance exceeds D + L. When the least
+    clearance among the listed ones is within D + L the answer is the full one (the same numbers, the same
+    first nearest obstacle); otherwise every obstacle is looked at.
     """
+    o = scenario.obstacles
+    if o.count == 0:
+        return math.inf, None, False, False
+    ids: IntArray | None = None
+    index = cost_index(scenario)
+    if index.enabled:
+        ids = listed_near(index, pts[:, 0], pts[:, 1])
+        bound = scenario.cost.uav_size + scenario.cost.danger_distance - 1e-6
+        per_listed = geometry.cylinder_clearance(pts, o.subset(ids)).min(axis=0) if ids.size else np.zeros(0)
+        if not (per_listed.size and per_listed.min() <= bound):
+            ids = None
+    if ids is None:
+        per_obstacle = geometry.cylinder_clearance(pts, o).min(axis=0)
+        ids = np.arange(o.count)
+    else:
+        per_obstacle = per_listed
+    k = int(np.argmin(per_obstacle))
     x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
-    collides = bool(geometry.inside_cylinders(scenario.keep_out_paper(), x, y, z).any())
-    violates = bool(geometry.inside_cylinders(scenario.keep_out(), x, y, z).any())
-    if scenario.prisms.count:
-        collides = collides or _segments_hit(scenario.keep_out_prisms_paper(), pts)
-        violates = violates or _segments_hit(scenario.keep_out_prisms(), pts)
-    return collides, violates
+    collides = bool(geometry.inside_cylinders(scenario.keep_out_paper().subset(ids), x, y, z).any())
+    violates = bool(geometry.inside_cylinders(scenario.keep_out().subset(ids), x, y, z).any())
+    return float(per_obstacle[k]), int(ids[k]), collides, violates
 
 
 def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
@@ -276,12 +295,15 @@ def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
     above = geometry.above_ground(terrain, pts)
     low, high = geometry.polyline_ground_profile(terrain, pts)
     zmin, zmax = scenario.altitude
-    _, min_clear, nearest = nearest_obstacle(scenario, pts)
+    min_clear, nearest, collides, violates = _obstacle_summary(scenario, pts)
+    if scenario.prisms.count:
+        c = scenario.cost
+        _, prism_least, p = _prism_nearest(scenario.prisms, pts, c.uav_size + c.danger_distance)
+        if p >= 0 and (prism_least < min_clear or nearest is None):  # ties go to the cylinder, the earlier column
+            min_clear, nearest = prism_least, scenario.obstacles.count + p
+        collides = collides or _segments_hit(scenario.keep_out_prisms_paper(), pts)
+        violates = violates or _segments_hit(scenario.keep_out_prisms(), pts)
     safety = scenario.safety
-    if nearest is not None:
-        collides, violates = _curve_hits(scenario, pts)
-    else:
-        collides, violates = False, False
     below = (safety.ground_clearance is not None and low < safety.ground_clearance - _SLACK) or (
         safety.max_altitude is not None and high > safety.max_altitude + _SLACK
     )

@@ -24,6 +24,7 @@ import numpy as np
 KERNEL_MODULES = (
     "_path_numba",
     "_cost_numba",
+    "_index_numba",
     "_prism_numba",
     "_csv_numba",
     "_random_numba",

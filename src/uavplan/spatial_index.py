@@ -1,0 +1,393 @@
+"""Spatial indexes for the numba kernels: a uniform grid over the obstacles' boxes of influence, and a terrain
+pyramid (per-block highest and lowest ground).
+
+Each obstacle is given as an axis-aligned box (x, y extent and height band) outside which it cannot change
+any result: for a cylinder its centre ± (R + D + L), from base to top. The grid lists every obstacle in every
+cell its box touches, in obstacle order, and keeps per cell the union of the listed height bands; a segment
+then visits only the cells it crosses (see :func:`uavplan._index_numba.segment_candidates`). Prisms have their
+own grid (:func:`prism_index`): their ``bounds()`` grown by pad and threat distance.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavplan.errors import ParameterError
+from uavplan.world.terrain import Terrain
+
+if TYPE_CHECKING:
+    from uavplan.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+IndexMode = Literal["auto", "none"]
+
+#: Up to this many obstacles the kernels keep the brute-force loop (the index cannot pay for its walk).
+BRUTE_FORCE_MAX = 16
+#: Most cells a grid may have, whatever the density (bounds the memory of the per-cell arrays).
+MAX_CELLS = 1 << 20
+#: Relative growth of every box (and of the z range of each piece of segment): far above float noise, so a
+#: point that is inside a box in exact arithmetic is inside it after rounding in the walk.
+BOX_SLACK = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class GridIndex:
+    """The grid: ``header`` = (x origin, y origin, cell size, columns, rows, xy slack, z slack, lowest base,
+    highest top; both grown by the z slack), the CSR lists
+    ``start`` (cells + 1) / ``items`` (obstacle ids, ascending within a cell) and ``zband`` (cells + items, 2):
+    the lowest base and highest top of the obstacles listed in each cell (+inf, -inf when none), then the band of
+    each listing ``items[j]`` (row cells + j); every band grown by the z slack."""
+
+    header: FloatArray
+    start: IntArray
+    items: IntArray
+    zband: FloatArray
+    count: int  # obstacles indexed
+
+    @property
+    def enabled(self) -> bool:
+        """False for the empty grid that makes the kernels use brute force."""
+        return int(self.header[3]) > 0
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, columns) of the grid."""
+        return int(self.header[4]), int(self.header[3])
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the index's arrays."""
+        return int(self.header.nbytes + self.start.nbytes + self.items.nbytes + self.zband.nbytes)
+
+    def kernel_args(self) -> tuple[FloatArray, IntArray, IntArray, FloatArray]:
+        """The arrays the numba kernels take, in their order."""
+        return self.header, self.start, self.items, self.zband
+
+
+def empty_index() -> GridIndex:
+    """The disabled index: the kernels loop over every obstacle."""
+    return _EMPTY
+
+
+_EMPTY = GridIndex(
+    header=np.zeros(9),
+    start=np.zeros(1, dtype=np.int64),
+    items=np.zeros(0, dtype=np.int64),
+    zband=np.zeros((0, 2)),
+    count=0,
+)
+
+
+def choose_cell(xlo: FloatArray, ylo: FloatArray, xhi: FloatArray, yhi: FloatArray, area: float) -> float:
+    """A grid cell size from the obstacle density: the mean box side, or the mean spacing √(area / K) on a sparse
+    map, so each obstacle is listed in a few cells and each cell lists a few obstacles (coarser grids measured
+    slower on sparse maps, finer ones no faster on dense ones: benchmarks/dense_maps.py)."""
+    k = xlo.shape[0]
+    side = float(np.mean(np.maximum(xhi - xlo, yhi - ylo)))
+    spacing = math.sqrt(area / k)
+    return max(side, spacing, 1e-6)
+
+
+def build_index(
+    xlo: FloatArray,
+    ylo: FloatArray,
+    xhi: FloatArray,
+    yhi: FloatArray,
+    zlo: FloatArray,
+    zhi: FloatArray,
+    *,
+    cell: float | None = None,
+) -> GridIndex:
+    """The grid over the union of the boxes [xlo, xhi] × [ylo, yhi] (one per obstacle, height band [zlo, zhi]).
+
+    Vectorised: every (obstacle, cell) pair is generated at once and stably sorted by cell.
+    """
+    k = int(xlo.shape[0])
+    if k == 0:
+        return empty_index()
+    scale = 1.0 + float(max(np.max(np.abs(xlo)), np.max(np.abs(xhi)), np.max(np.abs(ylo)), np.max(np.abs(yhi))))
+    slack = BOX_SLACK * scale
+    finite_z = np.concatenate([zlo[np.isfinite(zlo)], zhi[np.isfinite(zhi)]])
+    zscale = 1.0 + float(np.max(np.abs(finite_z), initial=0.0))
+    zslack = BOX_SLACK * zscale
+    bx0, by0 = float(np.min(xlo)) - 2.0 * slack, float(np.min(ylo)) - 2.0 * slack
+    bx1, by1 = float(np.max(xhi)) + 2.0 * slack, float(np.max(yhi)) + 2.0 * slack
+    width, height = max(bx1 - bx0, 1e-6), max(by1 - by0, 1e-6)
+    h = choose_cell(xlo, ylo, xhi, yhi, width * height) if cell is None else float(cell)
+    if not (math.isfinite(h) and h > 0.0):
+        raise ValueError(f"grid cell size must be a positive number, got {h}")
+    h = max(h, math.sqrt(width * height / MAX_CELLS))
+    nx = max(1, math.ceil(width / h))
+    ny = max(1, math.ceil(height / h))
+    while nx * ny > MAX_CELLS:  # rounding up may overshoot the cap by a row or column
+        h *= 1.01
+        nx, ny = max(1, math.ceil(width / h)), max(1, math.ceil(height / h))
+    c0 = np.clip(np.floor((xlo - slack - bx0) / h).astype(np.int64), 0, nx - 1)
+    c1 = np.clip(np.floor((xhi + slack - bx0) / h).astype(np.int64), 0, nx - 1)
+    r0 = np.clip(np.floor((ylo - slack - by0) / h).astype(np.int64), 0, ny - 1)
+    r1 = np.clip(np.floor((yhi + slack - by0) / h).astype(np.int64), 0, ny - 1)
+    wide = c1 - c0 + 1
+    per = wide * (r1 - r0 + 1)
+    total = int(per.sum())
+    owner = np.repeat(np.arange(k, dtype=np.int64), per)
+    # Position of each pair within its obstacle's block of cells, row-major over the block.
+    first = np.cumsum(per) - per
+    local = np.arange(total, dtype=np.int64) - np.repeat(first, per)
+    w_own = wide[owner]
+    cells = (r0[owner] + local // w_own) * nx + c0[owner] + local % w_own
+    order = np.argsort(cells, kind="stable")  # stable: obstacle ids stay ascending within a cell
+    cells = cells[order]
+    items = owner[order]
+    ncell = nx * ny
+    start = np.zeros(ncell + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cells, minlength=ncell), out=start[1:])
+    zband = np.empty((ncell + total, 2))
+    zband[:ncell, 0] = np.inf
+    zband[:ncell, 1] = -np.inf
+    if total:
+        heads = start[:-1][start[:-1] < start[1:]]
+        filled = cells[heads]
+        zband[filled, 0] = np.minimum.reduceat(zlo[items], heads) - zslack
+        zband[filled, 1] = np.maximum.reduceat(zhi[items], heads) + zslack
+        # Then each listing's own band (row ncell + j for items[j]): a cell's tallest obstacle does not make its
+        # low ones candidates of a piece passing above them.
+        zband[ncell:, 0] = zlo[items] - zslack
+        zband[ncell:, 1] = zhi[items] + zslack
+    header = np.array([bx0, by0, h, float(nx), float(ny), slack, zslack, np.min(zlo) - zslack, np.max(zhi) + zslack])
+    return GridIndex(header=header, start=start, items=items, zband=zband, count=k)
+
+
+def listed_near(index: GridIndex, x: FloatArray, y: FloatArray) -> IntArray:
+    """The obstacles (ascending ids, each once) listed in the grid cells holding the points (x, y): every other
+    obstacle's box of influence holds none of them (numpy; for the checks of a whole sampled curve)."""
+    hdr = index.header
+    nx, ny = int(hdr[3]), int(hdr[4])
+    col = np.floor((np.asarray(x, dtype=np.float64) - hdr[0]) / hdr[2])
+    row = np.floor((np.asarray(y, dtype=np.float64) - hdr[1]) / hdr[2])
+    ok = (col >= 0) & (col < nx) & (row >= 0) & (row < ny)
+    cells = np.unique(row[ok].astype(np.int64) * nx + col[ok].astype(np.int64))
+    first, count = index.start[cells], index.start[cells + 1] - index.start[cells]
+    at = np.repeat(first - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
+    return np.unique(index.items[at])
+
+
+def listed_in_box(index: GridIndex, xlo: float, ylo: float, xhi: float, yhi: float) -> IntArray:
+    """The obstacles (ascending ids, each once) listed in the grid cells that meet the box [xlo, xhi] x [ylo, yhi]:
+    every other obstacle's box of influence misses it (numpy; for the DWA's obstacles near the UAV)."""
+    hdr = index.header
+    nx, ny, h = int(hdr[3]), int(hdr[4]), float(hdr[2])
+    c0 = max(math.floor((xlo - hdr[0]) / h) - 1, 0)  # one cell more each side: rounding on a grid line
+    c1 = min(math.floor((xhi - hdr[0]) / h) + 1, nx - 1)
+    r0 = max(math.floor((ylo - hdr[1]) / h) - 1, 0)
+    r1 = min(math.floor((yhi - hdr[1]) / h) + 1, ny - 1)
+    if c0 > c1 or r0 > r1:
+        return np.zeros(0, dtype=np.int64)
+    rows = np.arange(r0, r1 + 1, dtype=np.int64)
+    first, last = index.start[rows * nx + c0], index.start[rows * nx + c1 + 1]  # a row's cells are contiguous
+    count = last - first
+    at = np.repeat(first - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
+    return np.unique(index.items[at])
+
+
+def cylinder_boxes(rows: FloatArray) -> tuple[FloatArray, ...]:
+    """Boxes of influence of cylinder rows (cx, cy, base, top, reach): centre ± reach, base to top."""
+    cx, cy, base, top, reach = (rows[:, i] for i in range(5))
+    return cx - reach, cy - reach, cx + reach, cy + reach, base, top
+
+
+def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """The index the cost and violation kernels use for ``scenario``, built once per scenario and cached.
+
+    Each cylinder's box covers its threat ring (R + D + L, base to top) and its keep-out solid (with the
+    margin), so one walk serves the threat, the keep-out and the violation loops. ``mode`` "none", or at most
+    :data:`BRUTE_FORCE_MAX` cylinders, gives the disabled index.
+    """
+    o = scenario.obstacles
+    if mode == "none" or _MODE[0] == "none" or o.count <= BRUTE_FORCE_MAX:
+        return empty_index()
+    cached = _CACHE.get(scenario)
+    if cached is not None:
+        return cached
+    c = scenario.cost
+    k = scenario.keep_out()
+    reach = np.maximum(o.radius + c.uav_size + c.danger_distance, k.radius)
+    rows = np.stack([o.cx, o.cy, np.minimum(o.base, k.base), np.maximum(o.top, k.top), reach], axis=1)
+    index = build_index(*cylinder_boxes(rows))
+    _CACHE[scenario] = index
+    return index
+
+
+def keep_out_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """The index over the keep-out solids alone (``scenario.keep_out()``: R + D + margin, the band grown by the
+    margin), built once per scenario: tighter boxes than :func:`cost_index` for the point and line queries of the
+    repair and of OMPL's validity, which test only those solids (or the R + D cylinders inside them)."""
+    o = scenario.obstacles
+    if mode == "none" or _MODE[0] == "none" or o.count <= BRUTE_FORCE_MAX:
+        return empty_index()
+    cached = _KEEP_OUT_CACHE.get(scenario)
+    if cached is not None:
+        return cached
+    k = scenario.keep_out()
+    index = build_index(*cylinder_boxes(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1)))
+    _KEEP_OUT_CACHE[scenario] = index
+    return index
+
+
+def line_lists(index: GridIndex, lo: FloatArray, hi: FloatArray, axis: int) -> tuple[FloatArray, IntArray, IntArray]:
+    """For the repair's lines along ``axis`` (0: y = const, listed by y; 1: x = const, listed by x): each
+    obstacle's extent [lo, hi] across the lines, listed in every band of the index's rows (columns) it meets.
+
+    Returns ``(meta, start, items)``: meta = (origin, width, bands), then CSR lists, ascending within a band, each
+    obstacle once: the lines in a band can meet only the obstacles it lists. Disabled index: meta[2] = 0.
+    """
+    if not index.enabled:
+        return np.zeros(3), np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    hdr = index.header
+    origin, width = float(hdr[1] if axis == 0 else hdr[0]), float(hdr[2])
+    bands = int(hdr[4] if axis == 0 else hdr[3])
+    slack = float(hdr[5])
+    b0 = np.clip(np.floor((lo - slack - origin) / width).astype(np.int64), 0, bands - 1)
+    b1 = np.clip(np.floor((hi + slack - origin) / width).astype(np.int64), 0, bands - 1)
+    per = b1 - b0 + 1
+    owner = np.repeat(np.arange(lo.shape[0], dtype=np.int64), per)
+    band = np.repeat(b0, per) + np.arange(int(per.sum()), dtype=np.int64) - np.repeat(np.cumsum(per) - per, per)
+    order = np.argsort(band, kind="stable")  # stable: ids stay ascending within a band
+    start = np.zeros(bands + 1, dtype=np.int64)
+    np.cumsum(np.bincount(band, minlength=bands), out=start[1:])
+    return np.array([origin, width, float(bands)]), start, owner[order]
+
+
+def keep_out_lines(scenario: Scenario, axis: int) -> tuple[FloatArray, IntArray, IntArray]:
+    """:func:`line_lists` of the keep-out solids (discs of ``scenario.keep_out()``) on :func:`keep_out_index`'s
+    rows (axis 0) or columns (axis 1), built once per scenario and axis."""
+    index = keep_out_index(scenario)
+    if not index.enabled:
+        return line_lists(index, np.zeros(0), np.zeros(0), axis)
+    cached = _LINES_CACHE.get(scenario)
+    if cached is None:
+        cached = {}
+        _LINES_CACHE[scenario] = cached
+    if axis not in cached:
+        k = scenario.keep_out()
+        across = k.cy if axis == 0 else k.cx
+        cached[axis] = line_lists(index, across - k.radius, across + k.radius, axis)
+    return cached[axis]
+
+
+def prism_boxes(bounds: FloatArray, reach: FloatArray, base: FloatArray, top: FloatArray) -> tuple[FloatArray, ...]:
+    """Boxes of influence of prisms: the footprint boxes ``bounds`` (P, 4) grown by ``reach``, base to top."""
+    return bounds[:, 0] - reach, bounds[:, 1] - reach, bounds[:, 2] + reach, bounds[:, 3] + reach, base, top
+
+
+def prism_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """The index over the prisms the cost, violation and validity kernels use for ``scenario`` (cached).
+
+    Each prism's box is its footprint box grown by the larger of the threat reach (pad + D + L) and the keep-out
+    pad (pad + D + margin), over the union of the paper band and the keep-out band (grown by the margin): one
+    walk serves the threat, the keep-out, the violation and the validity loops. ``mode`` "none", or at most
+    :data:`BRUTE_FORCE_MAX` prisms, gives the disabled index.
+    """
+    pr = scenario.prisms
+    if mode == "none" or _MODE[0] == "none" or pr.count <= BRUTE_FORCE_MAX:
+        return empty_index()
+    cached = _PRISM_CACHE.get(scenario)
+    if cached is not None:
+        return cached
+    c, m = scenario.cost, scenario.safety.obstacle_margin
+    reach = pr.pad + c.uav_size + max(c.danger_distance, m)
+    index = build_index(*prism_boxes(pr.bounds(), reach, pr.base - m, pr.top + m))
+    _PRISM_CACHE[scenario] = index
+    return index
+
+
+_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_PRISM_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_LINES_CACHE: weakref.WeakKeyDictionary[Scenario, dict[int, tuple[FloatArray, IntArray, IntArray]]] = (
+    weakref.WeakKeyDictionary()
+)
+_KEEP_OUT_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_MODE: list[IndexMode] = ["auto"]
+
+
+def batch_obstacles(scenario: Scenario) -> int:
+    """The obstacle count that sizes one batch's (segment x obstacle) arrays (``limits.check_batch``): 1 when the
+    numba cost and repair kernels run on the cylinder index (their work per path no longer grows with the count,
+    and they allocate no such arrays), else every cylinder (the numpy backends; the repair runs numpy with prisms)."""
+    from uavplan._optional import numba_module
+
+    k = scenario.obstacles.count
+    if scenario.prisms.count or numba_module("_cost_numba") is None or numba_module("_path_numba") is None:
+        return k
+    return 1 if cost_index(scenario).enabled else k
+
+
+def set_index_mode(mode: IndexMode) -> IndexMode:
+    """Make every later index call (:func:`cost_index`, :func:`keep_out_index`, :func:`prism_index`) use ``mode``
+    ("none": brute force everywhere, for comparisons such as ``plan --index none``); returns the previous mode."""
+    if mode not in ("auto", "none"):
+        raise ParameterError(f"--index must be auto or none, got {mode!r}")
+    previous = _MODE[0]
+    _MODE[0] = mode
+    return previous
+
+
+# ----------------------------------------------------------------------------------------------
+# the terrain pyramid
+
+#: Cells per block side grow by this factor from one pyramid level to the next.
+PYRAMID_FACTOR = 2
+
+
+def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
+    """Per-block highest and lowest ground of ``terrain``, at blocks of 2, 4, 8, ... cells a side (cached).
+
+    Returns ``(pyr, meta)``: ``pyr`` (N, 2) holds every level's blocks row-major (column 0 the highest, 1 the
+    lowest ground), ``meta`` (L + 1, 3) each level's (offset into ``pyr``, rows, columns); level 0 holds, per
+    DEM cell, the kernel's envelopes (the extremes within ``_cost_numba.ENVELOPE_RADIUS`` cells), and the last
+    level has at most 2 × 2 blocks. Read-only, like the elevation.
+    """
+    cached = _PYRAMIDS.get(terrain)
+    if cached is not None:
+        return cached
+    from uavplan._cost_numba import ENVELOPE_RADIUS
+
+    hi = lo = terrain.elevation
+    env_hi, env_lo = terrain.envelopes(ENVELOPE_RADIUS)
+    meta = [(0, hi.shape[0], hi.shape[1])]
+    parts: list[FloatArray] = [np.stack([env_hi.ravel(), env_lo.ravel()], axis=1)]
+    offset = hi.size
+    f = PYRAMID_FACTOR
+    while hi.shape[0] > 2 or hi.shape[1] > 2:
+        rows, cols = -(-hi.shape[0] // f), -(-hi.shape[1] // f)
+        # Edge padding repeats real cells, so a block's extremes are those of its real cells.
+        pad = ((0, rows * f - hi.shape[0]), (0, cols * f - hi.shape[1]))
+        hi = np.pad(hi, pad, mode="edge").reshape(rows, f, cols, f).max(axis=(1, 3))
+        lo = np.pad(lo, pad, mode="edge").reshape(rows, f, cols, f).min(axis=(1, 3))
+        parts.append(np.stack([hi.ravel(), lo.ravel()], axis=1))
+        meta.append((offset, rows, cols))
+        offset += rows * cols
+    pyr = np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros((0, 2)))
+    meta_arr = np.ascontiguousarray(np.array(meta, dtype=np.int64))
+    pyr.setflags(write=False)
+    meta_arr.setflags(write=False)
+    _PYRAMIDS[terrain] = (pyr, meta_arr)
+    return pyr, meta_arr
+
+
+def no_pyramid() -> tuple[FloatArray, IntArray]:
+    """Arrays of the pyramid's types for kernels that do not check the ground along segments (one signature)."""
+    return _NO_PYRAMID
+
+
+_NO_PYRAMID = (np.zeros((0, 2)), np.zeros((1, 3), dtype=np.int64))
+for _a in _NO_PYRAMID:
+    _a.setflags(write=False)
+_PYRAMIDS: weakref.WeakKeyDictionary[Terrain, tuple[FloatArray, IntArray]] = weakref.WeakKeyDictionary()
