@@ -37,9 +37,15 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from uavplan.cost import evaluate_paths  # noqa: E402
-from uavplan.geometry import Cylinders, Prisms  # noqa: E402
+from uavplan.geometry import Cylinders  # noqa: E402
 from uavplan.scenario import Scenario  # noqa: E402
-from uavplan.world.terrain import Terrain  # noqa: E402
+
+try:  # the --baseline-src child may import a version from before world/ and prisms (issue 22)
+    from uavplan.geometry import Prisms
+    from uavplan.world.terrain import Terrain
+except ImportError:
+    Prisms = None  # type: ignore[assignment,misc]
+    from uavplan.terrain import Terrain  # type: ignore[no-redef]
 
 WIDTH, HEIGHT = 400, 340
 COUNTS = (8, 100, 1_000, 10_000)
@@ -76,15 +82,8 @@ def dense_scenario(terrain: Terrain, k: int, seed: int, heights: str = "low", ki
     obstacles = Cylinders.from_rows(np.stack([cx, cy, base, radius, height], axis=1)[~square])
     corners = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
     fps = [[np.array([x, y]) + r * corners] for x, y, r in zip(cx[square], cy[square], radius[square], strict=True)]
-    prisms = Prisms.from_footprints(fps, base[square], height[square])
-    return Scenario(
-        name=f"dense-{k}",
-        terrain=terrain,
-        start=START,
-        goal=GOAL,
-        obstacles=obstacles,
-        prisms=prisms,
-    )
+    extra = {"prisms": Prisms.from_footprints(fps, base[square], height[square])} if Prisms is not None else {}
+    return Scenario(name=f"dense-{k}", terrain=terrain, start=START, goal=GOAL, obstacles=obstacles, **extra)
 
 
 def random_paths(m: int, n: int, rng: np.random.Generator) -> np.ndarray:
