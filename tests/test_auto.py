@@ -16,6 +16,7 @@ from uavplan.optimisers.auto import (
     insert_waypoints,
     lift,
     lift_corners,
+    pruned_paths,
     stage_levels,
     waypoint_levels,
 )
@@ -222,3 +223,49 @@ def test_the_cli_plans_user_scenarios_with_auto_and_paper_cases_with_acosrar(pap
     assert paper.exit_code == 0 and ", acosrar, seed 1" in paper.stdout
     named = CliRunner().invoke(app, ["plan", "-s", "default", "-a", "de", *fast])
     assert named.exit_code == 0 and ", de, seed 1" in named.stdout
+
+
+def test_pruning_is_off_up_to_n_34_and_on_at_long_missions() -> None:
+    """The paper's n (10-30) run exactly as without pruning (bit-identical); n = 40 is pruned."""
+
+    def once(n: int, params: dict[str, object]) -> tuple[float, list[float]]:
+        plan = plan_path(default_scenario(n), "auto", pop_size=40, evaluations=3000, seed=2, params=params)
+        return plan.result.cost, plan.result.x.tolist()
+
+    off = {"prune_from": 10**6}
+    for n in (10, 20, 30):
+        assert once(n, {}) == once(n, off)
+    assert once(40, {}) != once(40, off)
+
+
+def test_pruned_paths_drop_runs_of_corners_and_keep_the_others() -> None:
+    sc = default_scenario(4).with_waypoints(12)
+    problem = PathProblem(sc)
+    corners = np.array([[100.0, 60, 150], [180, 160, 150], [260, 200, 150], [330, 260, 150]])
+    pts = corner_waypoints(np.vstack([sc.start, corners, sc.goal]), 12, problem.encoding.r_max)
+    assert pts is not None
+    x = problem.encoding.encode(pts)
+    assert np.allclose(problem.encoding.decode(x[None])[0], pts, rtol=0.0, atol=1e-6)
+    full = np.vstack([sc.start, pts, sc.goal])
+    poly = full[np.r_[True, np.linalg.norm(np.diff(full, axis=0), axis=1) > 0.0]]  # start, distinct points, goal
+    m = poly.shape[0] - 2
+    one, two = pruned_paths(problem, x), pruned_paths(problem, x, span=2)
+    assert one.shape == (m, problem.dim) and two.shape == (2 * m - 1, problem.dim)
+    assert np.array_equal(two[:m], one)
+    for i, row in enumerate(one):  # row i is the path without point i, through the other points
+        kept = np.delete(poly, i + 1, axis=0)
+        path = np.vstack([sc.start, problem.encoding.decode(row[None])[0], sc.goal])
+        assert _distance_to_polyline(path, kept).max() < 1e-6
+        for c in kept:
+            assert np.linalg.norm(path - c, axis=1).min() < 1e-6
+    for c in corners:  # dropping a true corner takes the path off it
+        row = one[np.flatnonzero(np.all(poly[1:-1] == c, axis=1))[0]]
+        path = np.vstack([sc.start, problem.encoding.decode(row[None])[0], sc.goal])
+        assert np.linalg.norm(path - c, axis=1).min() > 1.0
+
+
+def test_a_pruned_long_mission_spends_exactly_the_budget() -> None:
+    plan = plan_path(default_scenario(40), "auto", pop_size=40, evaluations=4000, seed=1, smoothing="none")
+    assert plan.result.evaluations == 4000 and plan.result.feasible
+    hist = plan.result.history
+    assert np.all(hist[1:] <= hist[:-1])

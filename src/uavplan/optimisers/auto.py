@@ -57,6 +57,12 @@ class AutoParams:
     # stage at n = 10 the corners cost case 5 its refinement; into 11 to 100 waypoints they help)
     lift: Literal["spread", "corners", "both"] = "both"
     lift_from: PositiveInt = 11
+    # long missions (n >= prune_from): the share of the budget kept back for pruning the best path's corners
+    # (greedy: drop the corner whose removal lowers the cost most, the freed waypoints repeating the corners)
+    prune_share: Annotated[float, Field(ge=0, lt=1)] = 0.03
+    prune_from: PositiveInt = 35
+    prune_span: PositiveInt = 1  # pruning: up to this many consecutive corners dropped at once
+    prune_split: Annotated[float, Field(gt=0, le=1)] = 0.5  # long missions: share of the stage at n before pruning
 
 
 class _Stage(Run):
@@ -190,8 +196,7 @@ def corner_waypoints(points: FloatArray, n: int, r_max: float) -> FloatArray | N
 def lift_corners(coarse: PathProblem, fine: PathProblem, x: FloatArray) -> FloatArray:
     """:func:`lift` with :func:`corner_waypoints`: the same paths, extra waypoints at their corners.
 
-    A zero-length step takes the direction of the step after it, so that the search, growing it, moves the
-    waypoint along the path. A path that cannot be held this way is lifted by :func:`lift`.
+    A path that cannot be held this way is lifted by :func:`lift` (:func:`_encode_corners` gives the vector).
     """
     sc = coarse.scenario
     enc = fine.encoding
@@ -200,16 +205,48 @@ def lift_corners(coarse: PathProblem, fine: PathProblem, x: FloatArray) -> Float
     out = lift(coarse, fine, x)
     for i, w in enumerate(wps):
         pts = corner_waypoints(np.vstack([sc.start, w, sc.goal]), n, enc.r_max)
-        if pts is None:
-            continue
-        g = enc.encode(pts)
-        r, psi, phi = g[:n], g[n : 2 * n], g[2 * n :]
-        for j in range(n - 2, -1, -1):  # back to front: a run of zero steps takes the direction after it
-            if r[j] == 0.0:
-                psi[j], phi[j] = psi[j + 1], phi[j + 1]
-        if np.allclose(enc.decode(g), pts, rtol=0.0, atol=1e-6):
+        g = None if pts is None else _encode_corners(fine, pts)
+        if g is not None:
             out[i] = g
     return out
+
+
+def _encode_corners(problem: PathProblem, pts: FloatArray) -> FloatArray | None:
+    """The decision vector of waypoints ``pts`` with repeated corners; None when the encoding cannot hold them.
+
+    A zero-length step takes the direction of the step after it, so that the search, growing it, moves the
+    waypoint along the path.
+    """
+    enc = problem.encoding
+    n = problem.scenario.n_waypoints
+    g = enc.encode(pts)
+    r, psi, phi = g[:n], g[n : 2 * n], g[2 * n :]
+    for j in range(n - 2, -1, -1):  # back to front: a run of zero steps takes the direction after it
+        if r[j] == 0.0:
+            psi[j], phi[j] = psi[j + 1], phi[j + 1]
+    if np.allclose(enc.decode(g), pts, rtol=0.0, atol=1e-6):
+        return g
+    return None
+
+
+def pruned_paths(problem: PathProblem, x: FloatArray, span: int = 1) -> FloatArray:
+    """Decision vectors of the path ``x`` with a run of 1 to ``span`` consecutive distinct corners dropped.
+
+    One row per run; the waypoints freed repeat the remaining corners (:func:`corner_waypoints`); runs
+    whose removal the encoding cannot hold give no row.
+    """
+    sc = problem.scenario
+    pts = np.vstack([sc.start, problem.encoding.decode(np.atleast_2d(x))[0], sc.goal])
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    poly = np.vstack([pts[:1], pts[1:][step > 0.0]])
+    rows = []
+    for k in range(1, span + 1):
+        for i in range(1, poly.shape[0] - k):
+            w = corner_waypoints(np.delete(poly, range(i, i + k), axis=0), sc.n_waypoints, problem.encoding.r_max)
+            g = None if w is None else _encode_corners(problem, w)
+            if g is not None:
+                rows.append(g)
+    return np.asarray(rows).reshape(-1, problem.dim)
 
 
 #: A chain's paths between stages: the problem they solve, their decision vectors and costs (best first).
@@ -252,7 +289,10 @@ class Auto(Optimiser):
             per = max(1, p.elite // len(chains))
             lifted = [self._lift(c[0], problem, c[1][:per]) for c in chains if c is not None]
             seeds = np.vstack(lifted) if lifted else None
-        self._stage(run, problem, run.remaining - polish, rng, seeds, initial, 0)
+        if isinstance(problem, PathProblem) and problem.scenario.n_waypoints >= p.prune_from:
+            self._final_pruned(problem, run, rng, seeds, initial, polish, total)
+        else:
+            self._stage(run, problem, run.remaining - polish, rng, seeds, initial, 0)
         # The (optional) polish starts from the best path of the whole run (the parent run keeps it).
         if not run.exhausted and run.best_x is not None:
             self._polish(problem, run, rng, run.best_x[None], np.array([run.best_f]))
@@ -318,6 +358,44 @@ class Auto(Optimiser):
             opt = make_optimiser(algorithm, pop_size=p.stage_pop)
             opt._search(problem, stage, rng, start)
         return stage
+
+    def _final_pruned(
+        self,
+        problem: PathProblem,
+        run: Run,
+        rng: np.random.Generator,
+        seeds: FloatArray | None,
+        initial: InitialPopulation,
+        polish: int,
+        total: int,
+    ) -> None:
+        """The stage at n on a long mission: L-SHADE, pruning, L-SHADE again around the pruned paths, pruning."""
+        p = self.params
+        half = int(p.prune_share * total) // 2  # each pruning's budget (it stops when no drop pays)
+        first = int(p.prune_split * (run.remaining - polish - 2 * half))
+        stage = self._stage(run, problem, first, rng, seeds, initial, p.elite)
+        if run.best_x is None:
+            return
+        self._prune(problem, run, half)
+        again = np.vstack([run.best_x[None], stage.elite_x])
+        self._stage(run, problem, run.remaining - polish - half, rng, again, None, 0)
+        self._prune(problem, run, run.remaining - polish)
+        # what the last pruning left (it stops when no drop pays) goes to a last search around the best path
+        if run.remaining > polish and run.best_x is not None:
+            self._stage(run, problem, run.remaining - polish, rng, run.best_x[None], None, 0)
+
+    def _prune(self, problem: PathProblem, run: Run, budget: int) -> None:
+        """Greedy corner pruning of the best path: while it pays, drop the corner whose removal helps most."""
+        stop = run.remaining - budget
+        while run.best_x is not None and run.remaining > stop:
+            cand = pruned_paths(problem, run.best_x, self.params.prune_span)[: run.remaining - stop]
+            if cand.shape[0] == 0:
+                return
+            best = run.best_f
+            f = run.evaluate(cand)
+            run.end_iteration()
+            if not f.min() < best:
+                return
 
     def _polish(self, problem: Problem, run: Run, rng: np.random.Generator, x: FloatArray, f: FloatArray) -> None:
         """CMA-ES from the best path with a small step size, restarts from the best-so-far, to the end."""
