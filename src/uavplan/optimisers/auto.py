@@ -9,9 +9,12 @@ the inverse encoding, and the next L-SHADE population is drawn around them. Into
 waypoints or more each path enters twice: with the waypoints spread along it, and with its segments
 split only as far as the step bound needs and the other waypoints repeated at its corners (fewer
 points that follow the terrain). The chains meet in the
-L-SHADE stage at n. An optional CMA-ES polish of the best path (``polish_share``) is off: measured,
-it did not help. The same settings serve every scenario; docs/algorithms.md gives each component's
-measured contribution. A problem without waypoints runs the stage at n only.
+L-SHADE stage at n. On long missions (n >= 35; never at the paper's n) the stage at n is cut into
+rounds: after each, the best path's corners are pruned greedily (drop the run of up to 3 corners whose
+removal lowers the cost most, while one does; the freed waypoints repeat the other corners), and the next
+round's L-SHADE starts around the pruned path. An optional CMA-ES polish of the best path
+(``polish_share``) is off: measured, it did not help. The same settings serve every scenario;
+docs/algorithms.md gives each component's measured contribution. A problem without waypoints runs the stage at n only.
 """
 
 from __future__ import annotations
@@ -59,10 +62,11 @@ class AutoParams:
     lift_from: PositiveInt = 11
     # long missions (n >= prune_from): the share of the budget kept back for pruning the best path's corners
     # (greedy: drop the corner whose removal lowers the cost most, the freed waypoints repeating the corners)
-    prune_share: Annotated[float, Field(ge=0, lt=1)] = 0.03
+    prune_share: Annotated[float, Field(ge=0, lt=1)] = 0.06
     prune_from: PositiveInt = 35
-    prune_span: PositiveInt = 1  # pruning: up to this many consecutive corners dropped at once
-    prune_split: Annotated[float, Field(gt=0, le=1)] = 0.5  # long missions: share of the stage at n before pruning
+    prune_span: PositiveInt = 3  # pruning: up to this many consecutive corners dropped at once
+    prune_rounds: PositiveInt = 4  # long missions: prunings of the stage at n, each followed by more L-SHADE
+    prune_split: Annotated[float, Field(gt=0, le=1)] = 0.25  # long missions: the stage at n's share before pruning
 
 
 class _Stage(Run):
@@ -369,17 +373,20 @@ class Auto(Optimiser):
         polish: int,
         total: int,
     ) -> None:
-        """The stage at n on a long mission: L-SHADE, pruning, L-SHADE again around the pruned paths, pruning."""
+        """The stage at n on a long mission: L-SHADE, then ``prune_rounds`` times pruning and L-SHADE around it."""
         p = self.params
-        half = int(p.prune_share * total) // 2  # each pruning's budget (it stops when no drop pays)
-        first = int(p.prune_split * (run.remaining - polish - 2 * half))
+        each = int(p.prune_share * total) // p.prune_rounds  # each pruning's budget (it stops when no drop pays)
+        search = run.remaining - polish - p.prune_rounds * each
+        first = int(p.prune_split * search)
+        later = (search - first) // max(p.prune_rounds - 1, 1)
         stage = self._stage(run, problem, first, rng, seeds, initial, p.elite)
-        if run.best_x is None:
-            return
-        self._prune(problem, run, half)
-        again = np.vstack([run.best_x[None], stage.elite_x])
-        self._stage(run, problem, run.remaining - polish - half, rng, again, None, 0)
-        self._prune(problem, run, run.remaining - polish)
+        for k in range(p.prune_rounds):
+            if run.best_x is None:
+                return
+            if k:  # around the pruned path and the last stage's best paths
+                again = np.vstack([run.best_x[None], stage.elite_x])
+                stage = self._stage(run, problem, later, rng, again, None, p.elite)
+            self._prune(problem, run, run.remaining - polish - (p.prune_rounds - 1 - k) * (each + later))
         # what the last pruning left (it stops when no drop pays) goes to a last search around the best path
         if run.remaining > polish and run.best_x is not None:
             self._stage(run, problem, run.remaining - polish, rng, run.best_x[None], None, 0)
