@@ -10,7 +10,7 @@ waypoints or more each path enters twice: with the waypoints spread along it, an
 split only as far as the step bound needs and the other waypoints repeated at its corners (fewer
 points that follow the terrain). The chains meet in the
 L-SHADE stage at n. On long missions (n >= 35; never at the paper's n) the stage at n is cut into
-rounds: after each, the best path's corners are pruned greedily (drop the run of up to 3 corners whose
+rounds: after each, the best path's corners are pruned greedily (drop the run of up to 5 corners whose
 removal lowers the cost most, while one does; the freed waypoints repeat the other corners), and the next
 round's L-SHADE starts around the pruned path. An optional CMA-ES polish of the best path
 (``polish_share``) is off: measured, it did not help. The same settings serve every scenario;
@@ -64,7 +64,7 @@ class AutoParams:
     # (greedy: drop the corner whose removal lowers the cost most, the freed waypoints repeating the corners)
     prune_share: Annotated[float, Field(ge=0, lt=1)] = 0.06
     prune_from: PositiveInt = 35
-    prune_span: PositiveInt = 3  # pruning: up to this many consecutive corners dropped at once
+    prune_span: PositiveInt = 5  # pruning: up to this many consecutive corners dropped at once
     prune_rounds: PositiveInt = 4  # long missions: prunings of the stage at n, each followed by more L-SHADE
     prune_split: Annotated[float, Field(gt=0, le=1)] = 0.25  # long missions: the stage at n's share before pruning
 
