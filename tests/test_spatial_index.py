@@ -236,24 +236,50 @@ def test_pyramid_check_decides_as_the_exact_profile(cell: float | None, shape: t
     assert 0.2 < want.mean() < 0.8
 
 
-def test_pyramid_levels_hold_the_block_extremes() -> None:
+def test_pyramid_levels_hold_the_window_extremes() -> None:
     rng = np.random.default_rng(2)
     terrain = _rough(rng, 70, 45, None)
     pyr, meta = spatial_index.terrain_pyramid(terrain)
     elev = terrain.elevation
-    assert tuple(meta[0]) == (0, 70, 45) and meta[-1, 1] <= 2 and meta[-1, 2] <= 2
-    from uavplan._cost_numba import ENVELOPE_RADIUS
+    width = spatial_index.PYRAMID_WINDOW
+    assert tuple(meta[0]) == (0, 70, 45)
+    from uavplan._cost_numba import ENVELOPE_RADIUS, PYRAMID_WINDOW
 
+    assert width == PYRAMID_WINDOW
     env_hi, env_lo = terrain.envelopes(ENVELOPE_RADIUS)
     np.testing.assert_array_equal(pyr[: 70 * 45, 0], env_hi.ravel())
     np.testing.assert_array_equal(pyr[: 70 * 45, 1], env_lo.ravel())
     for lev in range(1, meta.shape[0]):
         off, rows, cols = meta[lev]
-        size = spatial_index.PYRAMID_FACTOR**lev
-        assert rows == -(-70 // size) and cols == -(-45 // size)
-        for r, c in [(0, 0), (rows - 1, cols - 1), (rows // 2, cols // 2)]:
-            block = elev[r * size : (r + 1) * size, c * size : (c + 1) * size]
-            assert pyr[off + r * cols + c, 0] == block.max() and pyr[off + r * cols + c, 1] == block.min()
+        stride = 2**lev
+        assert rows == -(-70 // stride) and cols == -(-45 // stride)
+        for r in range(rows):
+            for c in range(cols):
+                window = elev[r * stride : (r + width) * stride, c * stride : (c + width) * stride]
+                assert pyr[off + r * cols + c, 0] == window.max() and pyr[off + r * cols + c, 1] == window.min()
+    # The last level's first window holds the whole map; the one below does not.
+    assert (width - 1) * 2 ** (meta.shape[0] - 1) >= 69 > (width - 1) * 2 ** (meta.shape[0] - 2)
+    assert pyr[meta[-1, 0], 0] == elev.max() and pyr[meta[-1, 0], 1] == elev.min()
+
+
+@pytest.mark.parametrize("shape", [(70, 45), (2, 300), (129, 3), (2, 2)])
+def test_ground_bounds_hold_every_box(shape: tuple[int, int]) -> None:
+    """One read bounds the ground over any box of cells: the highest at least, the lowest at most its extremes."""
+    from uavplan import _cost_numba
+
+    rng = np.random.default_rng(shape[0])
+    terrain = Terrain(rng.normal(100.0, 30.0, shape), source="noise")
+    pyr, meta = spatial_index.terrain_pyramid(terrain)
+    elev = terrain.elevation
+    rows, cols = shape
+    for _ in range(3000):
+        r0, r1 = np.sort(rng.integers(0, rows, 2))
+        c0, c1 = np.sort(rng.integers(0, cols, 2))
+        if rng.random() < 0.5:  # small boxes too: level 0 and the finest windows
+            r1, c1 = min(r0 + rng.integers(0, 14), rows - 1), min(c0 + rng.integers(0, 14), cols - 1)
+        hi, lo = _cost_numba.ground_bounds(pyr, meta, cols, r0, r1, c0, c1)
+        box = elev[r0 : r1 + 1, c0 : c1 + 1]
+        assert hi >= box.max() and lo <= box.min()
 
 
 @pytest.mark.parametrize("margin", [0.0, 5.0])

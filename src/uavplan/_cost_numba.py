@@ -109,44 +109,59 @@ def segment_clear(elev, env_hi, env_lo, x0, y0, z0, x1, y1, z1, cell, shift, cle
     return low >= clear_lo and high <= clear_hi
 
 
-#: log2 of ``spatial_index.PYRAMID_FACTOR``; a node's ground bounds read at most PYRAMID_SPREAD² blocks.
-PYRAMID_SHIFT = 1
-PYRAMID_SPREAD = 3
+#: Cells (at most) of the first pieces a segment that fails its root test is cut into.
+FIRST_PIECE = 1000000
+
+#: Strides per window side of the pyramid's levels k >= 1 (``spatial_index.PYRAMID_WINDOW``).
+PYRAMID_WINDOW = 8
+
+
+@njit(cache=True)
+def pyramid_entry(levels, ncol, r0, r1, c0, c1):
+    """Where the pyramid (``spatial_index.terrain_pyramid``) bounds the ground over the cells [r0, r1] x [c0, c1]
+    with one read, as (level, row, column): level 0 (the cell's envelopes) when the box lies within
+    ``ENVELOPE_RADIUS`` cells of its middle cell, else the window of the finest level k whose windows hold the
+    box from its first cell's stride (at most (PYRAMID_WINDOW - 1) * 2^k cells a side); the last level's first
+    window holds the whole map. Scalars only: the callers read ``pyr`` themselves (see :func:`ground_bounds`)."""
+    rm = (r0 + r1) >> 1
+    cm = (c0 + c1) >> 1
+    if max(max(rm - r0, r1 - rm), max(cm - c0, c1 - cm)) <= ENVELOPE_RADIUS:
+        return 0, rm, cm
+    side = max(r1 - r0, c1 - c0)
+    lev = 1
+    while lev < levels - 1 and (PYRAMID_WINDOW - 1) << lev < side:
+        lev += 1
+    return lev, r0 >> lev, c0 >> lev
+
+
+@njit(cache=True)
+def ground_bounds(pyr, meta, ncol, r0, r1, c0, c1):
+    """(highest, lowest) ground over the cells [r0, r1] x [c0, c1], or beyond, with one read of the pyramid (at
+    :func:`pyramid_entry`). For tests and cold paths: a helper that returns two array reads costs the hot loops
+    ~15 ns a call, so they index ``pyr`` themselves."""
+    lev, r, c = pyramid_entry(meta.shape[0], ncol, r0, r1, c0, c1)
+    at = meta[lev, 0] + r * meta[lev, 2] + c
+    return pyr[at, 0], pyr[at, 1]
 
 
 @njit(cache=True, inline="always")
-def clears_blocks(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
-    """True when the whole segment clears, with the envelope slack, the highest (lowest) ground over its cells'
-    bounding box grown by one cell, read from the coarsest pyramid blocks that cover it at most
-    ``PYRAMID_SPREAD`` a side (the root test of :func:`segment_clear_pyramid`, which then passes too). Inlined
-    into the kernels' segment loops: most segments of a path far above the ground pass here without a call."""
-    levels = meta.shape[0]
-    if levels < 2:
+def _box_rows(nrow, ra, rb):
+    """The rows (or columns) between two cells, grown by one cell and clamped to the map."""
+    return max(min(ra, rb) - 1, 0), min(max(ra, rb) + 1, nrow - 1)
+
+
+@njit(cache=True, inline="always")
+def _clears(ghi, glo, za, zb, clear_lo, clear_hi):
+    """True when the altitudes za..zb clear the ground bounds (ghi, glo) by [clear_lo, clear_hi], with the slack."""
+    if min(za, zb) - ghi < clear_lo + _ENVELOPE_SLACK:
         return False
-    nrow = elev.shape[0]
-    ncol = elev.shape[1]
-    ra, ca = _cell_of(elev, x0, y0, cell, shift)
-    rb, cb = _cell_of(elev, x1, y1, cell, shift)
-    r0 = max(min(ra, rb) - 1, 0)
-    r1 = min(max(ra, rb) + 1, nrow - 1)
-    c0 = max(min(ca, cb) - 1, 0)
-    c1 = min(max(ca, cb) + 1, ncol - 1)
-    lev = 1
-    sh = PYRAMID_SHIFT
-    while lev < levels - 1 and ((r1 >> sh) - (r0 >> sh) >= PYRAMID_SPREAD or (c1 >> sh) - (c0 >> sh) >= PYRAMID_SPREAD):
-        lev += 1
-        sh += PYRAMID_SHIFT
-    base = meta[lev, 0]
-    bcols = meta[lev, 2]
-    ghi = -math.inf
-    glo = math.inf
-    for r in range(r0 >> sh, (r1 >> sh) + 1):
-        for c in range(c0 >> sh, (c1 >> sh) + 1):
-            ghi = max(ghi, pyr[base + r * bcols + c, 0])
-            glo = min(glo, pyr[base + r * bcols + c, 1])
-    if min(z0, z1) - ghi < clear_lo + _ENVELOPE_SLACK:
-        return False
-    return clear_hi == math.inf or max(z0, z1) - glo <= clear_hi - _ENVELOPE_SLACK
+    return clear_hi == math.inf or max(za, zb) - glo <= clear_hi - _ENVELOPE_SLACK
+
+
+@njit(cache=True, inline="always")
+def _grid_cell(g, count):
+    """The cell holding grid coordinate g, clamped to [0, count) (as ``_cell_of``, up to rounding)."""
+    return min(max(int(math.floor(g)), 0), count - 1)  # noqa: RUF046
 
 
 @njit(cache=True)
@@ -168,21 +183,25 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
 
     The segment's parameter range is cut in halves, depth first and in order of t, down to chunks of at most
     ``ENVELOPE_CHUNK`` cells. A piece whose altitude clears, with the envelope slack, the highest (lowest)
-    ground over its cells' bounding box grown by one cell (read from the pyramid's blocks; for a chunk, the
-    envelopes at its midpoint's cell as in :func:`segment_clear`) passes whole. A chunk that does not pass is
-    walked exactly as :func:`segment_ground_profile` walks it (the same cuts, midpoints and arithmetic; the walk
-    jumps over the cell pieces of the passed chunks). A skipped cell piece lies in one cell, held by the bounds
-    of every passed piece it touches, so it would pass too.
+    ground over its cells' bounding box grown by one cell (:func:`ground_bounds`, one read) passes whole. A chunk
+    that does not pass is walked exactly as :func:`segment_ground_profile` walks it (the same cuts, midpoints and
+    arithmetic; the walk jumps over the cell pieces of the passed chunks). A skipped cell piece lies in one cell,
+    held by the bounds of every passed piece it touches, so it would pass too.
     """
     nrow = elev.shape[0]
     ncol = elev.shape[1]
     levels = meta.shape[0]
+    if levels < 2:  # no pyramid: the exact walk
+        low, high = segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi)
+        return low >= clear_lo and high <= clear_hi
     dx = x1 - x0
     dy = y1 - y0
-    check_hi = clear_hi < math.inf
     span = max(abs(x1 / cell - x0 / cell), abs(y1 / cell - y0 / cell))
     depth = 0
+    first = 0  # the depth of the first pieces tested: the root and the pieces above FIRST_PIECE cells would fail
     while span > ENVELOPE_CHUNK and depth < 40:
+        if span > FIRST_PIECE:
+            first += 1
         span *= 0.5
         depth += 1
     # The exact walk's state (as in segment_ground_profile).
@@ -196,50 +215,30 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
     iy = 0
     t_prev = 0.0
     walked = False  # the walk has reached t = 1
-    # Depth-first over the binary tree of pieces [i / 2^d, (i + 1) / 2^d], without a stack.
-    d = 0
+    # Depth-first over the binary tree of pieces [i / 2^d, (i + 1) / 2^d], without a stack. The cell of a
+    # piece's start is the previous piece's end (the same dyadic t, so the same point): one look-up per piece,
+    # from the grid coordinates (a rounding off a cell edge moves a cell by one: the box's growth holds it).
+    gdx = gx1 - gx0
+    gdy = gy1 - gy0
+    ra = _grid_cell(gy0, nrow)
+    ca = _grid_cell(gx0, ncol)
+    d = first
     i = 0
+    scale = 1.0 / (1 << first)
     while True:
-        scale = 1.0 / (1 << d)
         ta = i * scale
         tb = (i + 1) * scale
-        if d == depth:
-            # A chunk of at most ENVELOPE_CHUNK cells: the envelopes around its midpoint's cell hold it.
-            mid = 0.5 * (ta + tb)
-            rm, cm = _cell_of(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
-            ghi = pyr[rm * ncol + cm, 0]
-            glo = pyr[rm * ncol + cm, 1]
-        else:
-            ra, ca = _cell_of(elev, x0 + ta * dx, y0 + ta * dy, cell, shift)
-            rb, cb = _cell_of(elev, x0 + tb * dx, y0 + tb * dy, cell, shift)
-            r0 = max(min(ra, rb) - 1, 0)
-            r1 = min(max(ra, rb) + 1, nrow - 1)
-            c0 = max(min(ca, cb) - 1, 0)
-            c1 = min(max(ca, cb) + 1, ncol - 1)
-            # The finest level at which the node's box meets at most PYRAMID_SPREAD blocks a side.
-            lev = 1
-            sh = PYRAMID_SHIFT
-            while lev < levels - 1 and (
-                (r1 >> sh) - (r0 >> sh) >= PYRAMID_SPREAD or (c1 >> sh) - (c0 >> sh) >= PYRAMID_SPREAD
-            ):
-                lev += 1
-                sh += PYRAMID_SHIFT
-            ghi = -math.inf
-            glo = math.inf
-            base = meta[lev, 0]
-            bcols = meta[lev, 2]
-            for r in range(r0 >> sh, (r1 >> sh) + 1):
-                for c in range(c0 >> sh, (c1 >> sh) + 1):
-                    ghi = max(ghi, pyr[base + r * bcols + c, 0])
-                    glo = min(glo, pyr[base + r * bcols + c, 1])
-        za = _along(z0, z1, ta)
-        zb = _along(z0, z1, tb)
-        passed = min(za, zb) - ghi >= clear_lo + _ENVELOPE_SLACK
-        if passed and check_hi:
-            passed = max(za, zb) - glo <= clear_hi - _ENVELOPE_SLACK
+        rb = _grid_cell(gy0 + tb * gdy, nrow)
+        cb = _grid_cell(gx0 + tb * gdx, ncol)
+        r0, r1 = _box_rows(nrow, ra, rb)
+        c0, c1 = _box_rows(ncol, ca, cb)
+        lev, r, c = pyramid_entry(levels, ncol, r0, r1, c0, c1)
+        at = meta[lev, 0] + r * meta[lev, 2] + c
+        passed = _clears(pyr[at, 0], pyr[at, 1], _along(z0, z1, ta), _along(z0, z1, tb), clear_lo, clear_hi)
         if not passed and d < depth:
             d += 1  # look at both halves, the left one first
             i *= 2
+            scale *= 0.5
             continue
         if not passed and not walked:
             # Walk exactly every cell piece that overlaps [ta, tb]: first jump over those ending before ta.
@@ -267,9 +266,12 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
                 if t_prev >= tb:
                     break
         # Next piece in order: climb while this one is a right half, then step to the sibling.
+        ra = rb
+        ca = cb
         while i & 1:
             i >>= 1
             d -= 1
+            scale *= 2.0
         if d == 0:
             return True
         i += 1
@@ -398,23 +400,32 @@ def cost_terms(
     seglen = np.empty(nseg)
     cos_turn = math.cos(turn_max / deg)
     cos_climb = math.cos(climb_max / deg)
+    # The waypoints' DEM cells, kept for the ground check's first test.
+    prow = np.empty(npts, dtype=np.int64)
+    pcol = np.empty(npts, dtype=np.int64)
+    nrow = elev.shape[0]
+    ncol = elev.shape[1]
+    plevels = pmeta.shape[0]
     for i in range(m):
         px[0] = start[0]
         py[0] = start[1]
-        pz[0] = start[2] + _ground(elev, start[0], start[1], cell, shift)
+        prow[0], pcol[0] = _cell_of(elev, start[0], start[1], cell, shift)
+        pz[0] = start[2] + elev[prow[0], pcol[0]]
         altitude = 0.0
         for j in range(n):
             px[j + 1] = w[i, j, 0]
             py[j + 1] = w[i, j, 1]
             zr = w[i, j, 2]
-            pz[j + 1] = zr + _ground(elev, px[j + 1], py[j + 1], cell, shift)
+            prow[j + 1], pcol[j + 1] = _cell_of(elev, px[j + 1], py[j + 1], cell, shift)
+            pz[j + 1] = zr + elev[prow[j + 1], pcol[j + 1]]
             if zr >= zmin and zr <= zmax:
                 altitude += abs(zr - mid)
             else:
                 altitude = math.inf
         px[npts - 1] = goal[0]
         py[npts - 1] = goal[1]
-        pz[npts - 1] = goal[2] + _ground(elev, goal[0], goal[1], cell, shift)
+        prow[npts - 1], pcol[npts - 1] = _cell_of(elev, goal[0], goal[1], cell, shift)
+        pz[npts - 1] = goal[2] + elev[prow[npts - 1], pcol[npts - 1]]
 
         length = 0.0
         threat = 0.0
@@ -528,11 +539,15 @@ def cost_terms(
                     break
         if profile and altitude < math.inf and threat < math.inf:
             for s in range(nseg):
-                if clears_blocks(
-                    elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
-                    clear_lo, clear_hi,
-                ):  # fmt: skip
-                    continue
+                # The root test of segment_clear_pyramid on the waypoints' own cells, inlined here by hand: a
+                # helper that takes the arrays costs ~8 ns a call, more than the test itself.
+                if plevels >= 2:
+                    r0, r1 = _box_rows(nrow, prow[s], prow[s + 1])
+                    c0, c1 = _box_rows(ncol, pcol[s], pcol[s + 1])
+                    lev, r, c = pyramid_entry(plevels, ncol, r0, r1, c0, c1)
+                    at = pmeta[lev, 0] + r * pmeta[lev, 2] + c
+                    if _clears(pyr[at, 0], pyr[at, 1], pz[s], pz[s + 1], clear_lo, clear_hi):
+                        continue
                 ok = segment_clear_pyramid(
                     elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
                     clear_lo, clear_hi,

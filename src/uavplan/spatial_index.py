@@ -342,44 +342,66 @@ def set_index_mode(mode: IndexMode) -> IndexMode:
 # ----------------------------------------------------------------------------------------------
 # the terrain pyramid
 
-#: Cells per block side grow by this factor from one pyramid level to the next.
-PYRAMID_FACTOR = 2
+#: A window of level k >= 1 spans PYRAMID_WINDOW strides of 2^k cells a side; consecutive windows overlap.
+PYRAMID_WINDOW = 8
 
 
 def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
-    """Per-block highest and lowest ground of ``terrain``, at blocks of 2, 4, 8, ... cells a side (cached).
+    """Highest and lowest ground of ``terrain`` over overlapping windows of every scale, for one-read bounds (cached).
 
-    Returns ``(pyr, meta)``: ``pyr`` (N, 2) holds every level's blocks row-major (column 0 the highest, 1 the
-    lowest ground), ``meta`` (L + 1, 3) each level's (offset into ``pyr``, rows, columns); level 0 holds, per
-    DEM cell, the kernel's envelopes (the extremes within ``_cost_numba.ENVELOPE_RADIUS`` cells), and the last
-    level has at most 2 × 2 blocks. Read-only, like the elevation.
+    Returns ``(pyr, meta)``: ``pyr`` (N, 2) holds every level's entries row-major (column 0 the highest, 1 the
+    lowest ground), ``meta`` (L + 1, 3) each level's (offset into ``pyr``, rows, columns). Level 0 holds, per
+    DEM cell, the extremes within ``_cost_numba.ENVELOPE_RADIUS`` cells. Level k >= 1 holds, per stride
+    s = 2^k, the extremes over the window of ``PYRAMID_WINDOW`` strides a side that starts at that stride's
+    first cell, so that any box of cells at most (PYRAMID_WINDOW - 1) * s a side lies in the window of its
+    first cell's stride (``_cost_numba.ground_bounds``). Levels go up until one window holds the whole map.
+    Read-only, like the elevation.
     """
     cached = _PYRAMIDS.get(terrain)
     if cached is not None:
         return cached
     from uavplan._cost_numba import ENVELOPE_RADIUS
 
-    hi = lo = terrain.elevation
+    elev = terrain.elevation
     env_hi, env_lo = terrain.envelopes(ENVELOPE_RADIUS)
-    meta = [(0, hi.shape[0], hi.shape[1])]
+    meta = [(0, elev.shape[0], elev.shape[1])]
     parts: list[FloatArray] = [np.stack([env_hi.ravel(), env_lo.ravel()], axis=1)]
-    offset = hi.size
-    f = PYRAMID_FACTOR
-    while hi.shape[0] > 2 or hi.shape[1] > 2:
-        rows, cols = -(-hi.shape[0] // f), -(-hi.shape[1] // f)
-        # Edge padding repeats real cells, so a block's extremes are those of its real cells.
-        pad = ((0, rows * f - hi.shape[0]), (0, cols * f - hi.shape[1]))
-        hi = np.pad(hi, pad, mode="edge").reshape(rows, f, cols, f).max(axis=(1, 3))
-        lo = np.pad(lo, pad, mode="edge").reshape(rows, f, cols, f).min(axis=(1, 3))
-        parts.append(np.stack([hi.ravel(), lo.ravel()], axis=1))
+    offset = elev.size
+    hi = lo = elev
+    span = max(elev.shape) - 1
+    level = 0
+    while level == 0 or (PYRAMID_WINDOW - 1) << level < span:
+        level += 1
+        # The extremes per stride of 2^level cells, halving the previous level's (edge padding repeats real cells).
+        rows, cols = -(-hi.shape[0] // 2), -(-hi.shape[1] // 2)
+        pad = ((0, rows * 2 - hi.shape[0]), (0, cols * 2 - hi.shape[1]))
+        hi = np.pad(hi, pad, mode="edge").reshape(rows, 2, cols, 2).max(axis=(1, 3))
+        lo = np.pad(lo, pad, mode="edge").reshape(rows, 2, cols, 2).min(axis=(1, 3))
+        win_hi, win_lo = _window_extremes(hi, lo, PYRAMID_WINDOW)
+        parts.append(np.stack([win_hi.ravel(), win_lo.ravel()], axis=1))
         meta.append((offset, rows, cols))
         offset += rows * cols
-    pyr = np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros((0, 2)))
+    pyr = np.ascontiguousarray(np.concatenate(parts))
     meta_arr = np.ascontiguousarray(np.array(meta, dtype=np.int64))
     pyr.setflags(write=False)
     meta_arr.setflags(write=False)
     _PYRAMIDS[terrain] = (pyr, meta_arr)
     return pyr, meta_arr
+
+
+def _window_extremes(hi: FloatArray, lo: FloatArray, width: int) -> tuple[FloatArray, FloatArray]:
+    """Per entry, the extremes over the ``width`` x ``width`` entries that start at it (cut at the far edges)."""
+    for axis in (0, 1):
+        n = hi.shape[axis]
+        pad = [(0, 0), (0, 0)]
+        pad[axis] = (0, width - 1)
+        ph = np.pad(hi, pad, mode="edge")
+        pl = np.pad(lo, pad, mode="edge")
+        hi, lo = ph.take(range(n), axis=axis), pl.take(range(n), axis=axis)
+        for shift in range(1, width):
+            hi = np.maximum(hi, ph.take(range(shift, shift + n), axis=axis))
+            lo = np.minimum(lo, pl.take(range(shift, shift + n), axis=axis))
+    return hi, lo
 
 
 def no_pyramid() -> tuple[FloatArray, IntArray]:
