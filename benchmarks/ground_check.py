@@ -66,6 +66,32 @@ def _near_optimal(sc: Scenario, m: int, rng: np.random.Generator) -> np.ndarray:
     return w
 
 
+def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
+    """Why the whole-path check costs what it does: per path, the segments whose one-read root test (their cells'
+    box on the terrain pyramid) fails, so that the pyramid's tree must look closer, and their exact least height
+    above the ground clearance (m)."""
+    from uavplan import _cost_numba, geometry
+    from uavplan.spatial_index import terrain_pyramid
+
+    t = sc.terrain
+    pyr, meta = terrain_pyramid(t)
+    pts = np.concatenate([np.broadcast_to(sc.start, (len(w), 1, 3)), w, np.broadcast_to(sc.goal, (len(w), 1, 3))], 1)
+    pts = pts.copy()
+    pts[..., 2] += t.height_at(pts[..., 0], pts[..., 1])
+    a, b = pts[:, :-1].reshape(-1, 3), pts[:, 1:].reshape(-1, 3)
+    ra, ca = t.cell_index(a[:, 0], a[:, 1])
+    rb, cb = t.cell_index(b[:, 0], b[:, 1])
+    clear = float(sc.safety.ground_clearance or 0.0)
+    hard = np.zeros(len(a), dtype=bool)
+    for q in range(len(a)):
+        r0, r1 = max(min(ra[q], rb[q]) - 1, 0), min(max(ra[q], rb[q]) + 1, t.height - 1)
+        c0, c1 = max(min(ca[q], cb[q]) - 1, 0), min(max(ca[q], cb[q]) + 1, t.width - 1)
+        ghi, _ = _cost_numba.ground_bounds(pyr, meta, t.width, r0, r1, c0, c1)
+        hard[q] = min(a[q, 2], b[q, 2]) - ghi < clear + 1e-9
+    low, _ = geometry.segment_ground_profile(t, a[hard], b[hard])
+    return {"hard_per_path": float(hard.sum() / len(w)), "hard_margin_median": float(np.median(low - clear))}
+
+
 def _metric(sc: Scenario, cell: float, elev: np.ndarray) -> Scenario:
     """``sc`` on a metric map of ``cell``-metre cells, in metres, without obstacles."""
     terrain = Terrain(elev, source=f"paper DEM at {cell:g} m", cell_size_m=cell, metric=True)
@@ -100,6 +126,7 @@ def measure(paths: int, repeat: int) -> dict[str, float]:
     res5 = evaluate_paths(m5, wm, backend="numba", check=False)
     res1 = evaluate_paths(m1, wm, backend="numba", check=False)
     out["feasible_paper3_whole"] = float(evaluate_paths(whole, w, backend="numba", check=False).feasible.mean())
+    out.update(_hard_segments(whole, w[:1000]))
     out["feasible_metric5"], out["feasible_metric1"] = float(res5.feasible.mean()), float(res1.feasible.mean())
     return out
 
@@ -111,6 +138,10 @@ def _print(label: str, r: dict[str, float]) -> None:
         f"metric 5 m {r['metric5_whole']:.4g}, 1 m {r['metric1_whole']:.4g} paths/s "
         f"-> {r['metric1_whole'] / r['metric5_whole']:.3f}x (feasible {r['feasible_metric5']:.2f} / "
         f"{r['feasible_metric1']:.2f})"
+    )
+    print(
+        f"  {r['hard_per_path']:.2f} segments per paper:3 path fail the one-read test; their least height above "
+        f"the clearance is {r['hard_margin_median']:.1f} m (median): the pyramid must look at them closely"
     )
 
 
