@@ -342,7 +342,7 @@ def set_index_mode(mode: IndexMode) -> IndexMode:
 # ----------------------------------------------------------------------------------------------
 # the terrain pyramid
 
-#: A window of level k >= 1 spans PYRAMID_WINDOW strides of 2^k cells a side; consecutive windows overlap.
+#: A window of level k >= 1 spans PYRAMID_WINDOW (a power of two) strides of 2^k cells a side; they overlap.
 PYRAMID_WINDOW = 8
 
 
@@ -364,24 +364,26 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
 
     elev = terrain.elevation
     env_hi, env_lo = terrain.envelopes(ENVELOPE_RADIUS)
-    meta = [(0, elev.shape[0], elev.shape[1])]
-    parts: list[FloatArray] = [np.stack([env_hi.ravel(), env_lo.ravel()], axis=1)]
-    offset = elev.size
-    hi = lo = elev
     span = max(elev.shape) - 1
-    level = 0
-    while level == 0 or (PYRAMID_WINDOW - 1) << level < span:
-        level += 1
+    shapes = [elev.shape]
+    while len(shapes) == 1 or (PYRAMID_WINDOW - 1) << (len(shapes) - 1) < span:
+        shapes.append((-(-shapes[-1][0] // 2), -(-shapes[-1][1] // 2)))
+    offsets = np.cumsum([0] + [r * c for r, c in shapes])
+    pyr = np.empty((int(offsets[-1]), 2))
+    pyr[: elev.size, 0] = env_hi.ravel()
+    pyr[: elev.size, 1] = env_lo.ravel()
+    hi = lo = elev
+    for level in range(1, len(shapes)):
         # The extremes per stride of 2^level cells, halving the previous level's (edge padding repeats real cells).
-        rows, cols = -(-hi.shape[0] // 2), -(-hi.shape[1] // 2)
+        rows, cols = shapes[level]
         pad = ((0, rows * 2 - hi.shape[0]), (0, cols * 2 - hi.shape[1]))
-        hi = np.pad(hi, pad, mode="edge").reshape(rows, 2, cols, 2).max(axis=(1, 3))
-        lo = np.pad(lo, pad, mode="edge").reshape(rows, 2, cols, 2).min(axis=(1, 3))
+        hi, lo = np.pad(hi, pad, mode="edge"), np.pad(lo, pad, mode="edge")
+        hi = np.maximum(np.maximum(hi[0::2, 0::2], hi[1::2, 0::2]), np.maximum(hi[0::2, 1::2], hi[1::2, 1::2]))
+        lo = np.minimum(np.minimum(lo[0::2, 0::2], lo[1::2, 0::2]), np.minimum(lo[0::2, 1::2], lo[1::2, 1::2]))
         win_hi, win_lo = _window_extremes(hi, lo, PYRAMID_WINDOW)
-        parts.append(np.stack([win_hi.ravel(), win_lo.ravel()], axis=1))
-        meta.append((offset, rows, cols))
-        offset += rows * cols
-    pyr = np.ascontiguousarray(np.concatenate(parts))
+        pyr[offsets[level] : offsets[level + 1], 0] = win_hi.ravel()
+        pyr[offsets[level] : offsets[level + 1], 1] = win_lo.ravel()
+    meta = [(int(offsets[k]), r, c) for k, (r, c) in enumerate(shapes)]
     meta_arr = np.ascontiguousarray(np.array(meta, dtype=np.int64))
     pyr.setflags(write=False)
     meta_arr.setflags(write=False)
@@ -390,17 +392,25 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
 
 
 def _window_extremes(hi: FloatArray, lo: FloatArray, width: int) -> tuple[FloatArray, FloatArray]:
-    """Per entry, the extremes over the ``width`` x ``width`` entries that start at it (cut at the far edges)."""
+    """Per entry, the extremes over the ``width`` x ``width`` entries that start at it (cut at the far edges);
+    ``width`` a power of two, by doubling: the extremes over 2, 4, ... entries along each axis."""
     for axis in (0, 1):
         n = hi.shape[axis]
         pad = [(0, 0), (0, 0)]
         pad[axis] = (0, width - 1)
-        ph = np.pad(hi, pad, mode="edge")
-        pl = np.pad(lo, pad, mode="edge")
-        hi, lo = ph.take(range(n), axis=axis), pl.take(range(n), axis=axis)
-        for shift in range(1, width):
-            hi = np.maximum(hi, ph.take(range(shift, shift + n), axis=axis))
-            lo = np.minimum(lo, pl.take(range(shift, shift + n), axis=axis))
+        hi, lo = np.pad(hi, pad, mode="edge"), np.pad(lo, pad, mode="edge")
+        span = 1
+        while span < width:
+            head = [slice(None), slice(None)]
+            tail = [slice(None), slice(None)]
+            head[axis] = slice(0, hi.shape[axis] - span)
+            tail[axis] = slice(span, None)
+            hi = np.maximum(hi[tuple(head)], hi[tuple(tail)])
+            lo = np.minimum(lo[tuple(head)], lo[tuple(tail)])
+            span *= 2
+        keep = [slice(None), slice(None)]
+        keep[axis] = slice(0, n)
+        hi, lo = hi[tuple(keep)], lo[tuple(keep)]
     return hi, lo
 
 
