@@ -121,3 +121,34 @@ def test_result_json_lists_the_flight_path_a_sample_per_line(tmp_path: Path) -> 
     assert len(samples) > 100
     assert text.count("\n") < 2 * len(samples) + 400  # not a number per line
     assert np.array_equal(np.asarray(samples), np.asarray(plan.flight_path))
+
+
+def test_cylinder_names_read_back_from_result_json(tmp_path: Path) -> None:
+    """Named cylinders (zones) keep their names in result.json, so fly and export name them as plan did."""
+    import dataclasses
+
+    from uavplan.errors import ExportError
+    from uavplan.resultfile import planned_scenario
+
+    sc = default_scenario()
+    names = tuple(f"zone {k}" for k in range(sc.obstacles.count))
+    named = dataclasses.replace(sc, obstacles=dataclasses.replace(sc.obstacles, names=names))
+    write_plan(plan_path(named, "acor", pop_size=10, iterations=2, seed=2, smoothing="none"), tmp_path, figures=False)
+    back = planned_scenario(tmp_path / "result.json")
+    assert back is not None and back.obstacles.names == names
+    np.testing.assert_array_equal(back.obstacles.rows(), sc.obstacles.rows())
+    # Unnamed (paper) cylinders write no names: the description is what it was before names existed.
+    assert "obstacle_names" not in sc.describe() and named.describe()["obstacle_names"] == list(names)
+    pytest.importorskip("pymap3d")
+    from uavplan.export import export_plan
+
+    export_plan(tmp_path / "result.json", "geojson", tmp_path / "m.geojson", origin=(60.0, 25.0, 0.0))
+    features = json.loads((tmp_path / "m.geojson").read_text())["features"]
+    assert [f["properties"]["name"] for f in features if f["properties"].get("kind") == "obstacle"] == list(names)
+    export_plan(tmp_path / "result.json", "kml", tmp_path / "m.kml", origin=(60.0, 25.0, 0.0))
+    assert all(f"<name>{n}</name>" in (tmp_path / "m.kml").read_text() for n in names)
+    doc = json.loads((tmp_path / "result.json").read_text())
+    doc["scenario"]["obstacle_names"] = names[:-1]
+    (tmp_path / "result.json").write_text(json.dumps(doc))
+    with pytest.raises(ExportError, match="obstacle_names"):
+        planned_scenario(tmp_path / "result.json")

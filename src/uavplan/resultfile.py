@@ -11,7 +11,7 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
 from .errors import ExportError, TerrainError, UavplanError
 from .files import require_input_file
@@ -197,11 +197,18 @@ class _ScenarioSpec(_Block):
     altitude: tuple[Finite, Finite]
     waypoints: Annotated[Count, Field(ge=1)]
     obstacles: list[tuple[Finite, Finite, Finite, Finite, Finite]] = []
+    obstacle_names: list[str] = []  # only written when the cylinders are named (zones)
     prisms: list[_PrismSpec] = []  # absent in files written before prisms existed
     cost: _CostSpec
     encoding: _EncodingSpec
     safety: _SafetySpec | None = None
     mode: Literal["paper", "flight"] = "paper"
+
+    @model_validator(mode="after")
+    def _one_name_per_cylinder(self) -> _ScenarioSpec:
+        if self.obstacle_names and len(self.obstacle_names) != len(self.obstacles):
+            raise ValueError(f"obstacle_names: {len(self.obstacle_names)} names for {len(self.obstacles)} obstacles")
+        return self
 
 
 class _PlanSafetySpec(_Block):
@@ -340,7 +347,7 @@ def _scenario_of(doc: dict[str, Any]) -> Scenario:
         goal=np.asarray(sc["goal"], dtype=np.float64),
         altitude=(float(sc["altitude"][0]), float(sc["altitude"][1])),
         n_waypoints=int(sc["waypoints"]),
-        obstacles=Cylinders.from_rows(sc["obstacles"]),
+        obstacles=Cylinders.from_rows(sc["obstacles"], names=[str(n) for n in sc.get("obstacle_names") or ()]),
         prisms=prisms_from_list(sc.get("prisms") or []),
         cost=CostParams(
             tuple(float(w) for w in cost["weights"]),  # type: ignore[arg-type]

@@ -373,6 +373,8 @@ class Scenario:
             "altitude": list(self.altitude),
             "waypoints": self.n_waypoints,
             "obstacles": self.obstacles.rows().tolist(),
+            # only written when named, so an unnamed (paper) description is what it was before names existed
+            **({"obstacle_names": list(self.obstacles.names)} if any(self.obstacles.names) else {}),
             "cost": {
                 "weights": list(self.cost.weights),
                 "uav_size": self.cost.uav_size,

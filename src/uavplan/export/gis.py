@@ -55,6 +55,7 @@ def geojson_document(mission: Mission) -> dict[str, Any]:
                 "properties": {
                     "kind": "obstacle",
                     "index": z.index,
+                    **({"name": z.name} if z.name else {}),
                     "base": z.base_amsl,
                     "height": z.height,
                     "top": z.top_amsl,
@@ -127,7 +128,7 @@ def kml_text(mission: Mission) -> str:
     for z in mission.obstacles:
         ring = [(float(la), float(lo), z.top_amsl) for la, lo in z.ring]
         parts.append(
-            f"<Placemark><name>obstacle {z.index}</name><description>base {z.base_amsl!r} m, top {z.top_amsl!r} m "
+            f"<Placemark><name>{escape(z.label)}</name><description>base {z.base_amsl!r} m, top {z.top_amsl!r} m "
             f"AMSL, radius {z.radius_m!r} m</description><styleUrl>#obstacle</styleUrl><Polygon><extrude>1</extrude>"
             f"<altitudeMode>absolute</altitudeMode><outerBoundaryIs><LinearRing><coordinates>{_coords(ring)}"
             "</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark>"

@@ -63,6 +63,12 @@ class ObstacleZone:
     height: float
     ring: FloatArray  # (RING_POINTS + 1, 2) lat, lon, closed, counter-clockwise on the map of the Earth
     flown_over: bool  # the path passes horizontally within R + D (above the top): no 2-D exclusion fence
+    name: str | None = None  # the zone's name, when the scenario names its cylinders
+
+    @property
+    def label(self) -> str:
+        """How messages and exports call it: its name, else "obstacle <index>"."""
+        return self.name or f"obstacle {self.index}"
 
 
 @dataclass(frozen=True)
@@ -208,6 +214,7 @@ def _zones(plan: PlanFile, georef: Georef, legs: FloatArray) -> list[ObstacleZon
                 height=float(o.height[k]),
                 ring=np.stack([ring_lat, ring_lon], axis=1),
                 flown_over=bool((horizontal <= r).any()),
+                name=o.name_of(k),
             )
         )
     return zones
@@ -281,11 +288,10 @@ def build_mission(
     home_lat, home_lon, home_amsl = (float(v) for v in georef.to_geodetic(pts[0, 0], pts[0, 1], ground))
     legs = densify_polyline(pts)
     zones = _zones(plan, georef, legs)
-    over = [z.index for z in zones if z.flown_over]
+    over = [z.name or str(z.index) for z in zones if z.flown_over]
     if over:
         notes.append(
-            "obstacles flown over (not fenced, a 2-D exclusion circle would forbid the path): "
-            + ", ".join(str(i) for i in over)
+            "obstacles flown over (not fenced, a 2-D exclusion circle would forbid the path): " + ", ".join(over)
         )
     prism_zones = _prism_zones(plan, georef, legs)
     over_prisms = [z.name for z in prism_zones if z.flown_over]
