@@ -134,3 +134,14 @@ def test_to_metric_scales_footprints() -> None:
     x, y = metric.terrain.from_cells(np.array([60.0, 70.0, 70.0]), np.array([60.0, 60.0, 70.0]))
     np.testing.assert_array_equal(metric.prisms.vertices, np.stack([x, y], axis=1))
     assert metric.prisms.pad[0] == 10.0 and metric.prisms.names == ("a",)
+
+
+def test_start_inside_a_cylinder_of_a_mixed_list_names_its_toml_index(tmp_path: Path) -> None:
+    """In a list that mixes polygons and cylinders, the message gives the cylinder's [[obstacles]] index."""
+    cylinder = TOML[TOML.index("[[obstacles]]\ncenter") : TOML.index("[[obstacles]]\npolygon")]
+    mixed = TOML.replace(cylinder, "") + "\n" + cylinder
+    mixed = mixed.replace("start = [10, 10, 150]", "start = [60, 45, 150]")
+    with pytest.raises(ScenarioError, match=r"mission\.start: .* is inside obstacles\[2\] \(centre \(60, 45\)"):
+        load_scenario_file(_write(tmp_path, mixed))
+    only = _write(tmp_path, TOML[: TOML.index("[[obstacles]]\npolygon")])
+    assert "obstacle_names" not in load_scenario_file(only).describe()  # cylinder-only: described as before

@@ -175,9 +175,9 @@ class Scenario:
             k = self._obstacle_holding(x, y, z + ground)
             if k is not None:
                 within = f" + obstacle margin {margin:g}" if margin > 0 else ""
-                named = f"{obs.name_of(k)}, " if obs.name_of(k) else ""
+                label = obs.name_of(k) or f"obstacles[{k}]"
                 raise ScenarioError(
-                    f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside {named}obstacles[{k}] "
+                    f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside {label} "
                     f"(centre ({obs.cx[k]:g}, {obs.cy[k]:g}), radius {obs.radius[k]:g} "
                     f"+ UAV size {self.cost.uav_size:g}{within})"
                 )

@@ -340,15 +340,19 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             raise ScenarioError(f"{p}: terrain.cell_size: {exc}") from exc
     assert not isinstance(start, _GeoPoint) and not isinstance(goal, _GeoPoint)
     inline = [(i, o) for i, o in enumerate(spec.obstacles) if isinstance(o, _Obstacle)]
-    rows = [(*o.center, o.base, o.radius, o.height) for _, o in inline if o.center is not None and o.radius is not None]
+    circles = [(i, o) for i, o in inline if o.center is not None and o.radius is not None]
+    rows = [(*o.center, o.base, o.radius, o.height) for _, o in circles]
     polygons = [(i, o) for i, o in inline if o.polygon is not None]
+    # In a list that mixes kinds a cylinder's place among the cylinders is not its [[obstacles]] index: name it by
+    # the index (only then, so that a cylinder-only scenario is described as before names existed).
+    circle_names = [f"obstacles[{i}]" for i, _ in circles] if len(circles) != len(spec.obstacles) else []
     prisms = Prisms.from_footprints(
         [[o.polygon or [], *o.holes] for _, o in polygons],
         [o.base for _, o in polygons],
         [o.height for _, o in polygons],
         names=[o.name or f"obstacles[{i}]" for i, o in polygons],
     )
-    cylinders, prisms = _world_obstacles(spec, p, terrain, t.origin, (Cylinders.from_rows(rows), prisms))
+    cylinders, prisms = _world_obstacles(spec, p, terrain, t.origin, (Cylinders.from_rows(rows, circle_names), prisms))
 
     c = spec.cost
     try:
