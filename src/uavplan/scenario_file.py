@@ -340,8 +340,10 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             raise ScenarioError(f"{p}: terrain.cell_size: {exc}") from exc
     assert not isinstance(start, _GeoPoint) and not isinstance(goal, _GeoPoint)
     inline = [(i, o) for i, o in enumerate(spec.obstacles) if isinstance(o, _Obstacle)]
-    circles = [(i, o) for i, o in inline if o.center is not None and o.radius is not None]
-    rows = [(*o.center, o.base, o.radius, o.height) for _, o in circles]
+    circles = [
+        (i, (*o.center, o.base, o.radius, o.height)) for i, o in inline if o.center is not None and o.radius is not None
+    ]
+    rows = [row for _, row in circles]
     polygons = [(i, o) for i, o in inline if o.polygon is not None]
     # In a list that mixes kinds a cylinder's place among the cylinders is not its [[obstacles]] index: name it by
     # the index (only then, so that a cylinder-only scenario is described as before names existed).
