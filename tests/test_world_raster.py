@@ -98,6 +98,12 @@ def test_utm_zone_of_a_point() -> None:
     assert utm_crs(46.5, 7.4) == "EPSG:32632"
     assert utm_crs(-10.5, 105.6) == "EPSG:32748"
     assert utm_crs(10.0, 179.99) == "EPSG:32660" and utm_crs(0.0, -180.0) == "EPSG:32601"
+    # The grid's exceptions: Bergen (5.3 E) is in zone 32, not 31; Svalbard's zones are 31, 33, 35, 37.
+    assert utm_crs(60.39, 5.32) == "EPSG:32632" and utm_crs(55.9, 5.32) == "EPSG:32631"
+    assert utm_crs(64.0, 5.32) == "EPSG:32631" and utm_crs(60.0, 12.0) == "EPSG:32633"
+    assert [utm_crs(78.2, lon) for lon in (8.9, 15.6, 20.9, 27.0, 41.9, 42.0)] == [
+        "EPSG:32631", "EPSG:32633", "EPSG:32633", "EPSG:32635", "EPSG:32637", "EPSG:32638"
+    ]  # fmt: skip
 
 
 def test_crop_margin_rule() -> None:

@@ -282,8 +282,13 @@ def raster_info(path: str | os.PathLike[str]) -> RasterInfo:
 
 
 def utm_crs(lat: float, lon: float) -> str:
-    """The WGS 84 UTM zone of a point (the standard 6° zones; Norway's and Svalbard's exceptions not applied)."""
+    """The WGS 84 UTM zone of a point: the 6° zones, with the grid's exceptions (south-west Norway is in zone 32,
+    Svalbard in 31, 33, 35 and 37)."""
     zone = min(60, math.floor((lon + 180.0) / 6.0) + 1)
+    if 56.0 <= lat < 64.0 and 3.0 <= lon < 12.0:
+        zone = 32
+    elif 72.0 <= lat < 84.0 and 0.0 <= lon < 42.0:
+        zone = 31 if lon < 9.0 else 33 if lon < 21.0 else 35 if lon < 33.0 else 37
     return f"EPSG:{(32600 if lat >= 0 else 32700) + zone}"
 
 
