@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import flat_terrain
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -198,6 +198,8 @@ def polylines(draw: st.DrawFn) -> np.ndarray:
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(polylines(), st.sampled_from([1.0, 17.7, 40.0]))
+# A repeated waypoint once hid the corner after it from the warnings (the exact repeat was kept).
+@example(np.array([[20.0, 150.0, 150.0], [10.0, 199.0, 110.0], [10.0, 199.0, 110.0], [280.0, 150.0, 150.0]]), 40.0)
 def test_flight_path_keeps_the_limits_or_says_which(pts: np.ndarray, radius: float) -> None:
     sc = _flat_scenario(vehicle=Vehicle(turn_radius=radius))
     fp = flight_path(sc, pts)

@@ -50,17 +50,23 @@ def densify_polyline(points: FloatArray, spacing: float = MAX_SPACING) -> FloatA
 
 
 def drop_repeated_points(points: FloatArray, tol: float = 1.0) -> FloatArray:
-    """The polyline without vertices closer than ``tol`` to the previous kept one (start and goal kept).
+    """The polyline without vertices closer than ``tol`` to the previous kept one, nor equal to it (start and goal
+    kept; ``tol`` 0 drops the exact repeats).
 
     Waypoints with r = 0 repeat a point; a spline over the node index then loops back on itself.
     """
+
+    def repeats(a: FloatArray, b: FloatArray) -> bool:
+        gap = float(np.linalg.norm(a - b))
+        return gap < tol or gap == 0.0
+
     keep = [0]
     for i in range(1, points.shape[0] - 1):
-        if np.linalg.norm(points[i] - points[keep[-1]]) >= tol:
+        if not repeats(points[i], points[keep[-1]]):
             keep.append(i)
     last = points.shape[0] - 1
     if last > 0:
-        if len(keep) > 1 and np.linalg.norm(points[last] - points[keep[-1]]) < tol:
+        if len(keep) > 1 and repeats(points[last], points[keep[-1]]):
             keep[-1] = last
         else:
             keep.append(last)
