@@ -137,7 +137,7 @@ def test_real_mission_plans_and_exports_a_safe_path(tmp_path: Path) -> None:
     ("start", "zones", "message"),
     [
         ("60.1710,24.9440,40", "zones.geojson", "mission.start: .* is inside zone 'event area (fictional)'"),
-        ("60.1745,24.9480,40", "zones.geojson", "mission.start: .* inside zone 'hospital helipad (fictional)', obst"),
+        ("60.1745,24.9480,40", "zones.geojson", "mission.start: .* inside zone 'hospital helipad (fictional)' .centre"),
         ("60.1665,24.9370,40", "empty.geojson", "empty.geojson: the file has no features"),
         ("60.1665,24.9370,40", "crs.geojson", "crs.geojson: crs: unknown CRS 'EPSG:3857'"),
     ],
