@@ -115,11 +115,11 @@ def test_synthetic_deterministic_and_seeded() -> None:
 # loading files
 
 
-def test_load_npy_clamps_negative(tmp_path: Path) -> None:
+def test_load_npy_keeps_ground_below_sea_level(tmp_path: Path) -> None:
     grid = indexed_grid() - 150.0
     np.save(tmp_path / "dem.npy", grid)
     t = load_dem(tmp_path / "dem.npy")
-    np.testing.assert_array_equal(t.elevation, np.maximum(grid, 0.0))
+    np.testing.assert_array_equal(t.elevation, grid)
     assert t.elevation.dtype == np.float64
     assert (t.width, t.height) == (7, 5)
 
@@ -150,9 +150,21 @@ def test_load_npz_two_unnamed_arrays_is_an_error(tmp_path: Path) -> None:
 def test_load_geotiff_float_and_int(tmp_path: Path) -> None:
     grid = indexed_grid() - 50.0
     tifffile.imwrite(tmp_path / "f32.tif", grid.astype(np.float32))
-    np.testing.assert_array_equal(load_dem(tmp_path / "f32.tif").elevation, np.maximum(grid, 0.0))
+    np.testing.assert_array_equal(load_dem(tmp_path / "f32.tif").elevation, grid)
     tifffile.imwrite(tmp_path / "i16.tiff", grid.astype(np.int16))
-    np.testing.assert_array_equal(load_dem(tmp_path / "i16.tiff").elevation, np.maximum(grid, 0.0))
+    np.testing.assert_array_equal(load_dem(tmp_path / "i16.tiff").elevation, grid)
+
+
+def test_a_void_value_without_a_nodata_tag_is_no_data(tmp_path: Path) -> None:
+    """SRTM's -32768 voids, untagged: below any land, so no-data (refused in one line, or filled)."""
+    grid = indexed_grid().astype(np.int16)
+    grid[2, 3] = -32768
+    tifffile.imwrite(tmp_path / "voids.tif", grid)
+    message = r"1 no-data cell\(s\), the first at row 2, column 3 \(-32768 m, below any land\)"
+    with pytest.raises(TerrainError, match=message):
+        load_dem(tmp_path / "voids.tif")
+    filled = load_dem(tmp_path / "voids.tif", fill_nodata=True).elevation
+    assert filled[2, 3] in {grid[1, 3], grid[3, 3], grid[2, 2], grid[2, 4]} and filled.min() >= 0
 
 
 def test_load_geotiff_nodata_tag_and_pixel_scale(tmp_path: Path) -> None:
@@ -195,17 +207,17 @@ def test_nan_cells_error_names_count_and_first_cell(tmp_path: Path) -> None:
     assert "\n" not in msg
 
 
-def test_fill_nodata_nearest_and_clamped(tmp_path: Path) -> None:
+def test_fill_nodata_nearest(tmp_path: Path) -> None:
     grid = np.full((4, 5), 10.0)
-    grid[:, 0] = -3.0  # negative ground next to a hole: the filled value is clamped too
+    grid[:, 0] = -3.0  # ground below sea level next to a hole: kept, and a fill may take it
     grid[1, 1] = np.nan
     grid[3, 4] = np.nan
     np.save(tmp_path / "nan.npy", grid)
     t = load_dem(tmp_path / "nan.npy", fill_nodata=True)
     assert np.all(np.isfinite(t.elevation))
     assert t.elevation[3, 4] == 10.0
-    assert t.elevation[1, 1] in {0.0, 10.0}
-    np.testing.assert_array_equal(t.elevation[:, 0], 0.0)
+    assert t.elevation[1, 1] in {-3.0, 10.0}
+    np.testing.assert_array_equal(t.elevation[:, 0], -3.0)
     np.save(tmp_path / "allnan.npy", np.full((3, 3), np.nan))
     with pytest.raises(TerrainError, match="every cell"):
         load_dem(tmp_path / "allnan.npy", fill_nodata=True)

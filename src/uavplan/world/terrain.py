@@ -236,17 +236,26 @@ class Terrain:
         return f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}]"
 
 
+#: Ground below this (m) is taken for no-data: lower than any land (and than open-pit mines), as void fills are.
+LOWEST_GROUND_M = -1000.0
+
+
 def _check_nodata(elev: NDArray[np.float64], nodata: float | None, source: str, fill: bool) -> FloatArray:
-    """Reject or fill NaN/no-data cells; clamp negative ground to 0 as the reference code does."""
+    """Reject or fill NaN/no-data cells. Ground below sea level is kept (the Dead Sea, polders): only the paper's
+    DEM is clamped at 0, as the reference code does (:func:`load_paper_dem`)."""
     bad = ~np.isfinite(elev)
     if nodata is not None and np.isfinite(nodata):
         bad |= elev == nodata
+    # Below any land (the Dead Sea's shore is at -430 m): a void value such as SRTM's -32768 without a nodata tag.
+    bad |= elev < LOWEST_GROUND_M
     count = int(bad.sum())
     if count:
         if not fill:
             row, col = (int(v) for v in np.argwhere(bad)[0])
+            value = float(elev[row, col])
+            what = f" ({value:g} m, below any land)" if value < LOWEST_GROUND_M else ""
             raise TerrainError(
-                f"DEM {source}: {count} no-data cell(s), the first at row {row}, column {col} "
+                f"DEM {source}: {count} no-data cell(s), the first at row {row}, column {col}{what} "
                 f"(map x={col + 1}, y={row + 1}); set fill_nodata = true in [terrain] to fill them "
                 "from the nearest valid cell"
             )
@@ -256,7 +265,7 @@ def _check_nodata(elev: NDArray[np.float64], nodata: float | None, source: str, 
 
         _, (rows, cols) = ndimage.distance_transform_edt(bad, return_indices=True)
         elev = elev[rows, cols]
-    return np.maximum(elev, 0.0)
+    return elev
 
 
 def _read_geotiff(path: Path) -> tuple[NDArray[np.float64], float | None, float | None]:
@@ -409,5 +418,10 @@ def load_paper_dem(dem: str | os.PathLike[str] | None = None) -> Terrain:
                 "results may not match the paper",
                 stacklevel=2,
             )
-        _PAPER_CACHE[key] = load_dem(path)
+        terrain = load_dem(path)
+        # The reference code clamps negative ground to 0 (the published DEM has none: 48.9 m to 296.0 m).
+        if float(terrain.elevation.min()) < 0.0:
+            clamped = np.maximum(terrain.elevation, 0.0)
+            terrain = Terrain(clamped, source=terrain.source, cell_size_m=terrain.cell_size_m)
+        _PAPER_CACHE[key] = terrain
     return _PAPER_CACHE[key]
