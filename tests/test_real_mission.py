@@ -158,3 +158,36 @@ def test_cli_zone_errors_are_one_line(tmp_path: Path, start: str, zones: str, me
     # (world.raster's affine products may print a PendingDeprecationWarning first under pytest: not ours to judge)
     lines = [line for line in result.output.strip().splitlines() if not line.startswith("warning:")]
     assert len(lines) == 1 and re.search(message.replace("(", r"\(").replace(")", r"\)"), lines[0]), result.output
+
+
+def test_crop_margin_sets_how_much_dem_is_read(tmp_path: Path) -> None:
+    """--crop-margin / [terrain] crop_margin: the metres of DEM read around the start-goal box."""
+    from typer.testing import CliRunner
+
+    from uavplan.cli import app
+    from uavplan.errors import ScenarioError
+    from uavplan.scenario_file import load_scenario_file
+    from uavplan.world.mission import mission_terrain, parse_geo_point
+
+    dem = runpy.run_path(str(EXAMPLE / "make_dem.py"))["make_dem"](tmp_path / "dem.tif")
+    ends = (parse_geo_point("60.1665,24.9370,40", "--from"), parse_geo_point("60.1770,24.9510,40", "--to"))
+    default, _ = mission_terrain(dem, ends)
+    wide, _ = mission_terrain(dem, ends, crop_margin=1500.0)
+    tight, _ = mission_terrain(dem, ends, crop_margin=0.0)
+    # The default margin is 500 m here (the span is ~1.4 km); 1,500 m reads more, up to the file's edges.
+    assert tight.width < default.width < wide.width and tight.height < default.height < wide.height
+    toml = tmp_path / "m.toml"
+    text = (
+        f'[terrain]\ndem = "{dem}"\ncrop_margin = 1500\n[mission]\naltitude = [30, 120]\n'
+        "start = { lat = 60.1665, lon = 24.9370, agl = 40 }\ngoal = { lat = 60.1770, lon = 24.9510, agl = 40 }\n"
+    )
+    toml.write_text(text, encoding="utf-8")
+    assert load_scenario_file(toml).terrain.elevation.shape == wide.elevation.shape
+    toml.write_text(f'[terrain]\ndem = "{dem}"\ncrop_margin = 100\n[mission]\nstart = [10, 10, 40]\n'
+                    "goal = [100, 100, 40]\n", encoding="utf-8")  # fmt: skip
+    with pytest.raises(ScenarioError, match=r"terrain\.crop_margin: crops a DEM to a mission given in lat/lon"):
+        load_scenario_file(toml)
+    res = CliRunner().invoke(app, ["plan", "--crop-margin", "100", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "--crop-margin belong to a mission given with --dem --from --to" in res.output
+    with pytest.raises(ScenarioError, match="crop margin must be a finite number >= 0"):
+        mission_terrain(dem, ends, crop_margin=-1.0)

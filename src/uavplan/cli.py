@@ -200,6 +200,10 @@ CrsOpt = Annotated[
 FillNodataOpt = Annotated[
     bool, typer.Option("--fill-nodata", help="Fill the DEM's no-data cells from the nearest valid cell.")
 ]
+CropMarginOpt = Annotated[
+    float | None,
+    typer.Option("--crop-margin", help="Metres of DEM read around the start-goal box (max(500 m, 20 %) of the span)."),
+]
 
 
 def _scenario_of_options(
@@ -214,6 +218,7 @@ def _scenario_of_options(
     building_height: float | None,
     crs: str | None,
     fill_nodata: bool,
+    crop_margin: float | None = None,
 ) -> Any:
     """The scenario the options name: ``--dem --from --to`` (world.mission.build_mission_scenario), else
     ``--scenario``."""
@@ -222,6 +227,7 @@ def _scenario_of_options(
     if ends == (None, None):
         options: dict[str, object] = {"--band": band, "--zones": zones, "--buildings": buildings, "--crs": crs}
         options |= {"--default-building-height": building_height, "--fill-nodata": fill_nodata or None}
+        options["--crop-margin"] = crop_margin
         given = [name for name, value in options.items() if value is not None and value != []]
         if given:
             raise ScenarioError(f"{', '.join(given)} belong to a mission given with --dem --from --to")
@@ -252,6 +258,7 @@ def _scenario_of_options(
         waypoints=10 if waypoints is None else waypoints,
         crs=crs,
         fill_nodata=fill_nodata,
+        crop_margin=crop_margin,
     )
     return build_mission_scenario(spec)
 
@@ -294,13 +301,14 @@ def cost(
     default_building_height: BuildingHeightOpt = None,
     crs: CrsOpt = None,
     fill_nodata: FillNodataOpt = False,
+    crop_margin: CropMarginOpt = None,
 ) -> None:
     """Evaluate the flight cost of the paths in a waypoint CSV (on the mission of --dem --from --to, if given)."""
     from .cost import evaluate_grouped
     from .pathio import read_waypoint_table
     from .scenario import with_safety_options
 
-    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
+    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata, crop_margin
     sc = with_safety_options(_scenario_of_options(scenario, dem, metric, None, *mission), margin, ground_clearance)
     table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
     res = evaluate_grouped(sc, table.points, table.starts, table.counts, check=False)  # checked on reading
@@ -412,6 +420,7 @@ def plan(
     default_building_height: BuildingHeightOpt = None,
     crs: CrsOpt = None,
     fill_nodata: FillNodataOpt = False,
+    crop_margin: CropMarginOpt = None,
     index: Annotated[
         str,
         typer.Option(
@@ -444,7 +453,7 @@ def plan(
         budget = budget_for(pop, iters, evals)
         if out is not None:
             prepare_output_dir(out)
-        mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
+        mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata, crop_margin
         sc = with_safety_options(
             _scenario_of_options(scenario, dem, metric, waypoints, *mission), margin, ground_clearance
         )
@@ -958,6 +967,7 @@ def fly(
     default_building_height: BuildingHeightOpt = None,
     crs: CrsOpt = None,
     fill_nodata: FillNodataOpt = False,
+    crop_margin: CropMarginOpt = None,
 ) -> None:
     """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11).
 
@@ -998,7 +1008,7 @@ def fly(
         check_flight_steps(time_limit, dt)
 
     prepare_output_dir(out)
-    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata
+    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata, crop_margin
     base = None
     if plan is not None and scenario == "default" and dem is None and (start_geo, goal_geo) == (None, None):
         from .resultfile import planned_scenario

@@ -44,6 +44,8 @@ class _TerrainSpec(BaseModel):
     crs: str | None = None
     # What the DEM's heights are measured from (world.raster.parse_vertical_datum); default: as the file states.
     vertical_datum: str | None = None
+    # Metres of DEM read around a lat/lon mission's start-goal box (default max(500 m, 20 % of their distance)).
+    crop_margin: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
 
     @model_validator(mode="after")
     def _one_source(self) -> _TerrainSpec:
@@ -249,7 +251,9 @@ def _crs_terrain(
     datum = parse_vertical_datum(t.vertical_datum) if t.vertical_datum is not None else None
     if isinstance(start, _GeoPoint) and isinstance(goal, _GeoPoint):
         ends = (start.point(), goal.point())
-        terrain, georef = mission_terrain(dem, ends, crs=t.crs, vertical_datum=datum, fill_nodata=t.fill_nodata)
+        terrain, georef = mission_terrain(
+            dem, ends, crs=t.crs, vertical_datum=datum, fill_nodata=t.fill_nodata, crop_margin=t.crop_margin
+        )
         s = point_on_map(terrain, georef, ends[0], "mission.start")
         g = point_on_map(terrain, georef, ends[1], "mission.goal")
         return terrain, (float(s[0]), float(s[1]), float(s[2])), (float(g[0]), float(g[1]), float(g[2]))
@@ -315,6 +319,8 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
     t = spec.terrain
     m = spec.mission
     start, goal = m.start, m.goal
+    if t.crop_margin is not None and not isinstance(start, _GeoPoint):
+        raise ScenarioError(f"{p}: terrain.crop_margin: crops a DEM to a mission given in lat/lon; this one is not")
     if t.dem is not None:
         dem_path = Path(t.dem)
         if not dem_path.is_absolute():

@@ -109,10 +109,19 @@ def mission_terrain(
     crs: str | None = None,
     vertical_datum: VerticalDatum | None = None,
     fill_nodata: bool = False,
+    crop_margin: float | None = None,
 ) -> tuple[Terrain, Georef]:
-    """The DEM cropped to the mission's points (:mod:`uavplan.world.raster`) and its georeference."""
+    """The DEM cropped to the mission's points (:mod:`uavplan.world.raster`; ``crop_margin`` metres around their
+    box, default :func:`~uavplan.world.raster.crop_margin`) and its georeference."""
+    if crop_margin is not None and not (math.isfinite(crop_margin) and crop_margin >= 0):
+        raise ScenarioError(f"the crop margin must be a finite number >= 0 (metres), got {crop_margin:g}")
     terrain = load_raster(
-        dem, [(p.lon, p.lat) for p in points], crs=crs, fill_nodata=fill_nodata, vertical_datum=vertical_datum
+        dem,
+        [(p.lon, p.lat) for p in points],
+        crs=crs,
+        fill_nodata=fill_nodata,
+        vertical_datum=vertical_datum,
+        margin_m=crop_margin,
     )
     return terrain, terrain_georef(terrain)
 
@@ -132,6 +141,7 @@ class MissionSpec:
     crs: str | None = None
     vertical_datum: VerticalDatum | None = None
     fill_nodata: bool = False
+    crop_margin: float | None = None  # metres of DEM around the start-goal box (None: world.raster.crop_margin)
     name: str | None = None
 
 
@@ -152,6 +162,7 @@ def build_mission_scenario(spec: MissionSpec) -> Scenario:
         crs=spec.crs,
         vertical_datum=spec.vertical_datum,
         fill_nodata=spec.fill_nodata,
+        crop_margin=spec.crop_margin,
     )
     start = point_on_map(terrain, georef, spec.start, "--from")
     goal = point_on_map(terrain, georef, spec.goal, "--to")
