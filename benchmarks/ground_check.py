@@ -7,6 +7,9 @@ segment (every DEM cell under it), and the ratio of the two throughputs printed.
 metres, at its own 5 m cells and resampled (bilinear) to 1 m cells, without the obstacles: the 1 m map's
 whole-path throughput over the 5 m map's.
 
+A second set: the last ``--paths`` paths a flight-mode ACOSRA_R run (the whole-path clearance in its cost)
+evaluates on paper:3, scored the same two ways.
+
 ``--baseline-src DIR`` runs the same in a child process with another checkout's package (e.g. main's src/,
 whose ground check has only the chunk-envelope pre-test), so both ratios are seen side by side.
 
@@ -64,6 +67,23 @@ def _near_optimal(sc: Scenario, m: int, rng: np.random.Generator) -> np.ndarray:
     w[..., 1] = np.clip(w[..., 1], y0, y1)
     w[..., 2] = np.clip(w[..., 2], *sc.altitude)
     return w
+
+
+def _search_paths(sc: Scenario, m: int) -> np.ndarray:
+    """The other near-optimal set: the last ``m`` paths ACOSRA_R evaluates on ``sc`` (flight mode, the whole-path
+    clearance in its cost; population 100, 100 iterations, seed 1), as the optimiser meets them late in a run."""
+    from uavplan.optimisers import make_optimiser
+    from uavplan.problem import PathProblem
+
+    seen: list[np.ndarray] = []
+
+    class Recording(PathProblem):
+        def _evaluate(self, population: np.ndarray) -> np.ndarray:
+            seen.append(self.encoding.decode(population))
+            return super()._evaluate(population)
+
+    make_optimiser("acosrar", pop_size=100).run(Recording(sc), 100 * 100, np.random.default_rng(1))
+    return np.concatenate(seen)[-m:]
 
 
 def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
@@ -127,6 +147,9 @@ def measure(paths: int, repeat: int) -> dict[str, float]:
     res1 = evaluate_paths(m1, wm, backend="numba", check=False)
     out["feasible_paper3_whole"] = float(evaluate_paths(whole, w, backend="numba", check=False).feasible.mean())
     out.update(_hard_segments(whole, w[:1000]))
+    late = _search_paths(whole, paths)
+    out["late_waypoints"], out["late_whole"] = _best_rates([(paper, late), (whole, late)], repeat)
+    out["feasible_late"] = float(evaluate_paths(whole, late, backend="numba", check=False).feasible.mean())
     out["feasible_metric5"], out["feasible_metric1"] = float(res5.feasible.mean()), float(res1.feasible.mean())
     return out
 
@@ -138,6 +161,11 @@ def _print(label: str, r: dict[str, float]) -> None:
         f"metric 5 m {r['metric5_whole']:.4g}, 1 m {r['metric1_whole']:.4g} paths/s "
         f"-> {r['metric1_whole'] / r['metric5_whole']:.3f}x (feasible {r['feasible_metric5']:.2f} / "
         f"{r['feasible_metric1']:.2f})"
+    )
+    print(
+        f"  late paths of a flight-mode ACOSRA_R run on paper:3: waypoint-only {r['late_waypoints']:.4g}, whole-path "
+        f"{r['late_whole']:.4g} paths/s -> {r['late_whole'] / r['late_waypoints']:.3f}x "
+        f"(feasible {r['feasible_late']:.2f})"
     )
     print(
         f"  {r['hard_per_path']:.2f} segments per paper:3 path fail the one-read test; their least height above "
