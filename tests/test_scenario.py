@@ -247,7 +247,7 @@ def test_toml_relative_dem_and_name_default(tmp_path: Path) -> None:
     sc = load_scenario_file(write(tmp_path, text, "relative.toml"))
     assert sc.name == "relative"
     assert (sc.terrain.width, sc.terrain.height) == (60, 50)
-    assert sc.terrain.elevation[0, 0] == 0.0
+    assert sc.terrain.elevation[0, 0] == -7.0  # ground below sea level is kept
     assert sc.n_waypoints == 10 and sc.altitude == (100.0, 200.0)
 
 
