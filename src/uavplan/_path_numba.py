@@ -18,6 +18,7 @@ from numba import njit
 # after editing _ground, clear __pycache__ so these kernels recompile with it.)
 from ._cost_numba import _ground
 from ._index_numba import listed_range
+from ._prism_numba import BASE, TOP, covers, line_blocks
 
 
 @njit(cache=True)
@@ -109,14 +110,21 @@ def assemble(horiz, dz, psi, phi, phi0, lower, upper, clip, out, clipped):
 
 
 @njit(cache=True)
-def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart, gitems, out):
-    """(m, n) mask: waypoint inside a cylinder of radius ``radius`` whose height band holds it.
+def infeasible(
+    w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart, gitems,
+    prows, poffsets, pedges, pheader, pstart, pitems, out,
+):  # fmt: skip
+    """(m, n) mask: waypoint inside a cylinder of radius ``radius`` whose height band holds it, or inside a prism
+    (``prows`` in ``_prism_numba``'s layout: the keep-out solids, their pads and bands) whose band holds it.
 
-    With the spatial index (``gheader``..``gitems``; 0 columns: none) only the cylinders listed in the
-    waypoint's grid cell are tested: the others' boxes do not hold it (and any-of does not depend on order).
+    With the spatial indexes (``gheader``..``gitems`` over the cylinders, ``pheader``..``pitems`` over the prisms;
+    0 columns: none) only the obstacles listed in the waypoint's grid cell are tested: the others' boxes do not
+    hold it (and any-of does not depend on order).
     """
     k = cx.shape[0]
+    n_prisms = prows.shape[0]
     grid = gheader[3] > 0.0
+    pgrid = pheader[3] > 0.0
     count = 0
     for i in range(w.shape[0]):
         for j in range(w.shape[1]):
@@ -141,6 +149,17 @@ def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart,
                 if math.hypot(ex, ey) <= radius[c]:
                     bad = True
                     break
+            if not bad and n_prisms:
+                lo, hi = listed_range(pheader, pstart, x, y, n_prisms)
+                for q in range(lo, hi):
+                    p = pitems[q] if pgrid else q
+                    if not have_z:
+                        zabs = w[i, j, 2] + _ground(elev, x, y, cell, shift)
+                        have_z = True
+                    # geometry.inside_prisms: covered horizontally and base <= z <= top (the band first: cheaper)
+                    if zabs >= prows[p, BASE] and zabs <= prows[p, TOP] and covers(prows, poffsets, pedges, p, x, y):
+                        bad = True
+                        break
             out[i, j] = bad
             if bad:
                 count += 1
@@ -148,99 +167,131 @@ def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart,
 
 
 @njit(cache=True)
-def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo, hi, lmeta, lstart, litems):
+def repair_line(
+    w, rows, cols, axis, u, centre_along, centre_across, radius, lo, hi, lmeta, lstart, litems,
+    prows, poffsets, pedges, pmeta, pstart, pitems,
+):  # fmt: skip
     """Move waypoints (rows[p], cols[p]) along ``axis`` to the point u[p] of their line's free part, in place.
 
-    ``repair._free_intervals`` and ``_sample_gaps`` for one waypoint at a time: the chords of every
-    disc, stably sorted by their low end, their running maximum, then the gaps between them.
+    ``repair._exact_line`` and ``_sample_gaps`` for one waypoint at a time: the blocked intervals (the discs'
+    chords, and the prisms' blocks of ``_prism_numba.line_blocks``), sorted by their low end, their running
+    maximum, then the gaps between them. The free set, and so every gap of positive length, its start and the
+    running sums of the lengths, depend only on the union of the intervals, not on their order or on intervals
+    that exclude nothing ([lo, lo]: a disc that misses the line, a prism that does not span it); such intervals
+    add only gaps of length 0 (exact zeros in the sums, never the gap a draw lands in), and the last gap (where a
+    draw of u·total = total lands) is kept whatever its length, so the position is the reference's, bit for bit.
 
-    With the spatial index (``spatial_index.keep_out_lines``: meta, start, items; meta[2] = 0: none) only the
-    discs listed in the band of lines holding the line are taken, in disc order (the lists are ascending), and of
-    those only the ones that cut it: a disc that misses the line gives an empty chord at ``lo``, which adds only
-    gaps of length 0 (exact zeros in the sums, never the gap a draw lands in), so the position is the same, bit
-    for bit.
+    With the spatial index (``spatial_index.line_lists``: meta, start, items; meta[2] = 0: none), of the discs
+    (``lmeta``..``litems``) and of the prisms (``pmeta``..``pitems``), only the obstacles listed in the band of
+    lines holding the line are measured.
     """
     k = centre_along.shape[0]
+    n_prisms = prows.shape[0]
     grid = lmeta[2] > 0.0
-    c_lo = np.empty(k)
-    c_hi = np.empty(k)
-    starts = np.empty(k + 1)
-    lengths = np.empty(k + 1)
-    cum = np.empty(k + 1)
-    cand = np.empty(k if grid else 0, dtype=np.int64)
+    pgrid = pmeta[2] > 0.0
+    n_edges = pedges.shape[0]
+    most_edges = 1
+    for p in range(n_prisms):
+        most_edges = max(most_edges, poffsets[p + 1] - poffsets[p])
+    # every chord, and per prism at most one interval per edge grown by the pad and one per two crossings
+    cap = k + n_edges + n_edges // 2 + n_prisms + 1
+    c_lo = np.empty(cap)
+    c_hi = np.empty(cap)
+    starts = np.empty(cap + 1)
+    lengths = np.empty(cap + 1)
+    cum = np.empty(cap + 1)
+    xs = np.empty(most_edges)
     across = 1 - axis
     for p in range(rows.shape[0]):
         i = rows[p]
         j = cols[p]
         off_pt = w[i, j, across]
-        nc = k
-        if grid:
-            # The listed discs that cut the line, in disc order.
-            nc = 0
-            b = math.floor((off_pt - lmeta[0]) / lmeta[1])
-            if b >= 0 and b < lmeta[2]:
-                for q in range(lstart[int(b)], lstart[int(b) + 1]):
-                    c = litems[q]
-                    off = off_pt - centre_across[c]
-                    if radius[c] ** 2 - off**2 > 0.0:
-                        cand[nc] = c
-                        nc += 1
-        kk = 0  # chords taken so far
-        for q in range(nc):
-            c = cand[q] if grid else q
+        kk = 0  # intervals taken so far
+        q0, q1 = _band_range(lmeta, lstart, off_pt, k)
+        for q in range(q0, q1):
+            c = litems[q] if grid else q
             off = off_pt - centre_across[c]
             half_sq = radius[c] ** 2 - off**2
             if half_sq > 0.0:
                 half = math.sqrt(half_sq)
-                lo_c = min(max(centre_along[c] - half, lo), hi)
-                hi_c = min(max(centre_along[c] + half, lo), hi)
-            elif grid:
-                continue
-            else:
-                lo_c = lo
-                hi_c = lo
-            # stable insertion by the chord's low end
-            q = kk
-            while q > 0 and c_lo[q - 1] > lo_c:
-                c_lo[q] = c_lo[q - 1]
-                c_hi[q] = c_hi[q - 1]
-                q -= 1
-            c_lo[q] = lo_c
-            c_hi[q] = hi_c
-            kk += 1
-        run = -math.inf
+                c_lo[kk] = min(max(centre_along[c] - half, lo), hi)
+                c_hi[kk] = min(max(centre_along[c] + half, lo), hi)
+                kk += 1
+        q0, q1 = _band_range(pmeta, pstart, off_pt, n_prisms)
+        for q in range(q0, q1):
+            b = pitems[q] if pgrid else q
+            kk = line_blocks(prows, poffsets, pedges, b, axis, off_pt, lo, hi, xs, c_lo, c_hi, kk)
+        _sort_pairs(c_lo, c_hi, kk)
+        # the gaps of positive length, then the last one (from the running maximum to hi)
+        ng = 0
+        run = lo
         total = 0.0
         for g in range(kk + 1):
-            s = lo if g == 0 else run
-            e = c_lo[g] if g < kk else hi
+            s = run
+            e = max(c_lo[g], s) if g < kk else max(hi, s)
             if g < kk:
-                run = c_hi[g] if g == 0 else max(run, c_hi[g])
-            e = max(e, s)
-            starts[g] = s
-            lengths[g] = e - s
-            total += lengths[g]
-            cum[g] = total
+                run = max(run, c_hi[g])
+            if e > s or g == kk:
+                starts[ng] = s
+                lengths[ng] = e - s
+                total += lengths[ng]
+                cum[ng] = total
+                ng += 1
         target = u[p] * total
         sel = 0
-        for g in range(kk + 1):
+        for g in range(ng):
             if cum[g] <= target:
                 sel += 1
-        sel = min(sel, kk)
+        sel = min(sel, ng - 1)
         before = cum[sel] - lengths[sel]
         pos = starts[sel] + (target - before)
         if total > 0.0:
             w[i, j, axis] = min(max(pos, lo), hi)
 
 
+@njit(cache=True, inline="always")
+def _band_range(meta, start, across, count):
+    """The range of a line list's items for the band of lines holding ``across`` (empty outside the grid), or
+    (0, count) for the disabled index (every obstacle)."""
+    if not meta[2] > 0.0:
+        return 0, count
+    b = math.floor((across - meta[0]) / meta[1])
+    if b >= 0 and b < meta[2]:
+        return start[int(b)], start[int(b) + 1]
+    return 0, 0
+
+
+@njit(cache=True, inline="always")
+def _sort_pairs(keys, vals, n):
+    """Sort keys[:n] ascending in place, carrying vals along (Shell sort with Ciura's gaps; ties in any order)."""
+    for gap in (701, 301, 132, 57, 23, 10, 4, 1):
+        for i in range(gap, n):
+            kv = keys[i]
+            vv = vals[i]
+            j = i
+            while j >= gap and keys[j - gap] > kv:
+                keys[j] = keys[j - gap]
+                vals[j] = vals[j - gap]
+                j -= gap
+            keys[j] = kv
+            vals[j] = vv
+
+
 @njit(cache=True)
-def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, gheader, gstart, gitems, can_lift):
+def lift(
+    w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, gheader, gstart, gitems,
+    prows, poffsets, pedges, pheader, pstart, pitems, can_lift,
+):  # fmt: skip
     """Lift waypoints (rows[p], cols[p]) to ground + zmax - u[p]·room above every covering top, in place.
 
-    ``can_lift[p]`` is False where no room is left (the caller falls back to x or y there). With the spatial
-    index only the cylinders listed in the waypoint's cell are looked at (the highest top: any order).
+    ``can_lift[p]`` is False where no room is left (the caller falls back to x or y there). A cylinder covers
+    within its radius, a prism within its footprint grown by its pad (``prows``: the keep-out solids); with the
+    spatial indexes only the obstacles listed in the waypoint's cell are looked at (the highest top: any order).
     """
     k = cx.shape[0]
+    n_prisms = prows.shape[0]
     grid = gheader[3] > 0.0
+    pgrid = pheader[3] > 0.0
     for p in range(rows.shape[0]):
         i = rows[p]
         j = cols[p]
@@ -254,6 +305,11 @@ def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, gheader
             c = gitems[q] if grid else q
             if math.hypot(x - cx[c], y - cy[c]) <= radius[c] and top[c] >= zabs:
                 ceiling = max(ceiling, top[c])
+        lo, hi = listed_range(pheader, pstart, x, y, n_prisms)
+        for q in range(lo, hi):
+            b = pitems[q] if pgrid else q
+            if prows[b, TOP] >= zabs and covers(prows, poffsets, pedges, b, x, y):
+                ceiling = max(ceiling, prows[b, TOP])
         room = ground + zmax - ceiling
         ok = room > 0.0
         can_lift[p] = ok

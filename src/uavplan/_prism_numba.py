@@ -243,6 +243,128 @@ def prisms_depth(solids, paper, offsets, edges, ids, n, x0, y0, z0, dx, dy, dz, 
     return total
 
 
+@njit(cache=True)
+def covers(rows, offsets, edges, p, x, y):
+    """``geometry.prisms_covering`` for one point and prism: its footprint bbox grown by the pad holds the point
+    and the signed distance to the footprint is at most the pad (the same comparisons, so the same answer)."""
+    pad = rows[p, PAD]
+    if not (x >= rows[p, XMIN] - pad and x <= rows[p, XMAX] + pad):
+        return False
+    if not (y >= rows[p, YMIN] - pad and y <= rows[p, YMAX] + pad):
+        return False
+    return signed_footprint_distance(edges, offsets[p], offsets[p + 1], x, y) <= pad
+
+
+@njit(cache=True)
+def _capsule(a0, c0, a1, c1, pad, q):
+    """``repair._capsule_on_lines`` for one edge and line (the coordinate along it s, across it q): the interval
+    of s within ``pad`` of the edge (a0, c0)-(a1, c1); empty when lo > hi. Branches stand for numpy's selections,
+    so no division by zero is evaluated (numba would raise)."""
+    lo = math.inf
+    hi = -math.inf
+    for end in range(2):
+        ea = a0 if end == 0 else a1
+        ec = c0 if end == 0 else c1
+        off = q - ec
+        half_sq = pad * pad - off * off
+        if half_sq >= 0.0:
+            half = math.sqrt(half_sq)
+            lo = min(lo, ea - half)
+            hi = max(hi, ea + half)
+    da = a1 - a0
+    dc = c1 - c0
+    length = math.hypot(da, dc)
+    if not length > 0.0:
+        return lo, hi
+    ua = da / length
+    uc = dc / length
+    w = q - c0
+    # the projection on the edge within [0, length]: linear in s unless the edge runs across the lines
+    if ua == 0.0:
+        proj = w * uc >= 0.0 and w * uc <= length
+        p_lo = -math.inf if proj else math.inf
+        p_hi = math.inf if proj else -math.inf
+    elif ua > 0:
+        p_lo = (0.0 - w * uc) / ua + a0
+        p_hi = (length - w * uc) / ua + a0
+    else:
+        p_lo = (length - w * uc) / ua + a0
+        p_hi = (0.0 - w * uc) / ua + a0
+    # the distance from the edge's line within the pad: linear in s unless the edge runs along the lines
+    if uc == 0.0:
+        side = abs(w) * abs(ua) <= pad
+        s_lo = -math.inf if side else math.inf
+        s_hi = math.inf if side else -math.inf
+    elif uc > 0:
+        s_lo = (-pad + w * ua) / uc + a0
+        s_hi = (pad + w * ua) / uc + a0
+    else:
+        s_lo = (pad + w * ua) / uc + a0
+        s_hi = (-pad + w * ua) / uc + a0
+    b_lo = max(p_lo, s_lo)
+    b_hi = min(p_hi, s_hi)
+    if b_lo <= b_hi:
+        lo = min(lo, b_lo)
+        hi = max(hi, b_hi)
+    return lo, hi
+
+
+@njit(cache=True)
+def line_blocks(rows, offsets, edges, p, axis, q, lo, hi, xs, out_lo, out_hi, n):
+    """Append to ``out_lo``/``out_hi`` from index n the intervals by which prism p's footprint grown by its pad
+    blocks the line along ``axis`` at the across coordinate q, as ``repair.prism_line_blocks`` gives them for a
+    line it pairs with p, each clipped to [lo, hi] (``np.clip``); returns the new count.
+
+    The same tests (the grown bbox spans q) and the same arithmetic, so the same interval ends, bit for bit;
+    only intervals clipped to [lo, lo], which exclude nothing, are left out. ``xs`` is scratch for the edge
+    crossings (at least as long as p's edge count).
+    """
+    pad = rows[p, PAD]
+    span_lo = rows[p, YMIN if axis == 0 else XMIN] - pad
+    span_hi = rows[p, YMAX if axis == 0 else XMAX] + pad
+    if not (q >= span_lo and q <= span_hi):
+        return n
+    ia = 0 if axis == 0 else 1  # the coordinate along the line, then across it
+    ic = 1 - ia
+    e0 = offsets[p]
+    e1 = offsets[p + 1]
+    nx = 0
+    for e in range(e0, e1):
+        a0 = edges[e, ia]
+        c0 = edges[e, ic]
+        a1 = edges[e, 2 + ia]
+        c1 = edges[e, 2 + ic]
+        if (c0 > q) != (c1 > q):  # the even-odd rule's half-open crossing
+            xs[nx] = a0 + (q - c0) * (a1 - a0) / (c1 - c0)
+            nx += 1
+        b_lo, b_hi = _capsule(a0, c0, a1, c1, pad, q)
+        if b_lo <= b_hi:
+            n = _put_clipped(b_lo, b_hi, lo, hi, out_lo, out_hi, n)
+    # inside: between consecutive crossings in order along the line (first and second, third and fourth, ...)
+    for i in range(1, nx):
+        v = xs[i]
+        j = i - 1
+        while j >= 0 and xs[j] > v:
+            xs[j + 1] = xs[j]
+            j -= 1
+        xs[j + 1] = v
+    for r in range(0, nx, 2):
+        if r + 1 < e1 - e0:
+            n = _put_clipped(xs[r], xs[r + 1] if r + 1 < nx else math.inf, lo, hi, out_lo, out_hi, n)
+    return n
+
+
+@njit(cache=True, inline="always")
+def _put_clipped(a, b, lo, hi, out_lo, out_hi, n):
+    """Append [a, b] clipped to [lo, hi] unless it clips to [lo, lo]; returns the new count."""
+    c_hi = min(max(b, lo), hi)
+    if c_hi == lo:
+        return n
+    out_lo[n] = min(max(a, lo), hi)
+    out_hi[n] = c_hi
+    return n + 1
+
+
 def all_ids(n: int) -> np.ndarray:
     """The id list of every one of n prisms (the brute-force loops)."""
     return np.arange(n, dtype=np.int64)

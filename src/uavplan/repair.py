@@ -9,18 +9,20 @@ Two styles:
   top and at most ground + zmax; when no such height exists it falls back to x or y. Prisms count the
   same way: inside the footprint grown by D + margin within the band widened by the margin; a line
   loses the exact parts within that reach of the footprint (:func:`prism_line_blocks`), and z lifts
-  above the highest covering ceiling + margin. With prisms the numpy operators run (the kernels know
-  cylinders only), drawing the same random numbers.
+  above the highest covering ceiling + margin.
 - ``reference``: the authors' MATLAB operators, quirks included (strict ``< R`` test with no UAV
   size and no height check, a 200-point candidate grid, chords that accumulate over a path's
-  waypoints, and a z lift that can end below the top of a tall obstacle).
+  waypoints, and a z lift that can end below the top of a tall obstacle). They know cylinders only:
+  prisms are ignored (a waypoint inside a prism stays there).
 
 All operators are vectorised over the population; the exact style also runs as numba kernels
-(``_path_numba``) that take the same random numbers, with the numpy code kept as the reference.
+(``_path_numba``, cylinders and prisms, on the spatial indexes) that take the same random numbers and
+give the same waypoints bit for bit, with the numpy code kept as the reference.
 """
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -28,10 +30,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import geometry
+from .cost import _prism_rows
 from .encoding import path_kernels
 from .geometry import Prisms
 from .scenario import Scenario
-from .spatial_index import keep_out_index, keep_out_lines
+from .spatial_index import keep_out_index, keep_out_lines, line_lists, prism_index
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -88,12 +91,11 @@ def repair_waypoints(
     w = np.array(waypoints, dtype=np.float64, copy=True)
     if (scenario.obstacles.count == 0 and scenario.prisms.count == 0) or w.size == 0:
         return w
-    if params.style == "reference":  # the authors' operators know cylinders only
+    if params.style == "reference":  # the authors' operators know cylinders only: prisms are ignored
         if operator == "z":
             return _reference_z(scenario, w, rng)
         return _reference_xy(scenario, w, 0 if operator == "x" else 1, rng, params.accumulate_chords)
-    # the kernels know cylinders only: with prisms the numpy operators run (same draws, prisms added)
-    kernels = path_kernels() if backend == "auto" and scenario.prisms.count == 0 else None
+    kernels = path_kernels() if backend == "auto" else None
     if kernels is not None:
         _exact_numba(kernels, scenario, w, operator, rng)
         return w
@@ -322,7 +324,10 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     cell, shift = scenario.terrain.cell, scenario.terrain.cell_shift
     mask = np.empty(w.shape[:2], dtype=np.bool_)
     gheader, gstart, gitems, _ = keep_out_index(scenario).kernel_args()
-    if kernels.infeasible(w, elev, o.cx, o.cy, radius, o.base, o.top, cell, shift, gheader, gstart, gitems, mask) == 0:
+    solids = _prism_solids(scenario)  # rows, offsets, edges of the keep-out prisms
+    pgrid = prism_index(scenario).kernel_args()[:3]
+    cyl = (o.cx, o.cy, radius, o.base, o.top, cell, shift, gheader, gstart, gitems)
+    if kernels.infeasible(w, elev, *cyl, *solids, *pgrid, mask) == 0:
         return
     # Row-major: the order of w[bad] in the reference. Contiguous copies, because np.nonzero's are strided
     # views and the subsets below are not: one compiled signature of repair_line and lift instead of two.
@@ -332,7 +337,8 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
         along, across = (o.cx, o.cy) if axis == 0 else (o.cy, o.cx)
         lo, hi = _line_range(scenario, axis)
         u = rng.random(r.shape[0])
-        kernels.repair_line(w, r, c, axis, u, along, across, radius, lo, hi, *keep_out_lines(scenario, axis))
+        discs, blocks = keep_out_lines(scenario, axis), _prism_lines(scenario, axis)
+        kernels.repair_line(w, r, c, axis, u, along, across, radius, lo, hi, *discs, *solids, *blocks)
 
     if operator != "z":
         line(0 if operator == "x" else 1, rows, cols)
@@ -341,13 +347,55 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     zmax = float(scenario.altitude[1])
     u = rng.random(rows.shape[0])
     grid = (gheader, gstart, gitems)
-    kernels.lift(w, rows, cols, u, elev, o.cx, o.cy, radius, o.top, zmax, cell, shift, *grid, can_lift)
+    kernels.lift(w, rows, cols, u, elev, o.cx, o.cy, radius, o.top, zmax, cell, shift, *grid, *solids, *pgrid, can_lift)
     if not can_lift.all():
         rest_r, rest_c = rows[~can_lift], cols[~can_lift]
         use_x = np.asarray(rng.random(rest_r.shape[0]) < 0.5)
         for axis, pick in ((0, use_x), (1, ~use_x)):
             if pick.any():
                 line(axis, rest_r[pick], rest_c[pick])
+
+
+def _prism_solids(scenario: Scenario) -> tuple[FloatArray, IntArray, FloatArray]:
+    """The keep-out prisms in ``_prism_numba``'s layout (rows (P, 8), edge offsets (P + 1,), edges (E, 4)), built
+    once per scenario; empty arrays of the same types without prisms (one compiled signature)."""
+    cached = _SOLIDS.get(scenario)
+    if cached is None:
+        pr = scenario.keep_out_prisms()
+        if pr.count == 0:
+            cached = _NO_SOLIDS
+        else:
+            table, offsets = pr.edges()
+            # own writable copies: a read-only array would be another type to numba (one more signature)
+            cached = (
+                np.array(_prism_rows(pr, pr.pad), dtype=np.float64, order="C"),
+                np.array(offsets, dtype=np.int64, order="C"),
+                np.array(table.reshape(-1, 4), dtype=np.float64, order="C"),
+            )
+        _SOLIDS[scenario] = cached
+    return cached
+
+
+def _prism_lines(scenario: Scenario, axis: int) -> tuple[FloatArray, IntArray, IntArray]:
+    """:func:`spatial_index.line_lists` of the keep-out prisms (their footprint bboxes grown by the pad, across the
+    lines) on :func:`spatial_index.prism_index`'s rows (axis 0) or columns (axis 1), built once per scenario and
+    axis; the disabled lists (every prism) when that index is."""
+    index = prism_index(scenario)
+    if not index.enabled:
+        return line_lists(index, np.zeros(0), np.zeros(0), axis)
+    cached = _PRISM_LINES.setdefault(scenario, {})
+    if axis not in cached:
+        pr = scenario.keep_out_prisms()
+        b = pr.bounds()
+        cached[axis] = line_lists(index, b[:, 1 - axis] - pr.pad, b[:, 3 - axis] + pr.pad, axis)
+    return cached[axis]
+
+
+_NO_SOLIDS = (np.zeros((0, 8)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)))
+_SOLIDS: weakref.WeakKeyDictionary[Scenario, tuple[FloatArray, IntArray, FloatArray]] = weakref.WeakKeyDictionary()
+_PRISM_LINES: weakref.WeakKeyDictionary[Scenario, dict[int, tuple[FloatArray, IntArray, IntArray]]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 # ----------------------------------------------------------------------------------------------
