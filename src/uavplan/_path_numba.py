@@ -18,7 +18,7 @@ from numba import njit
 # after editing _ground, clear __pycache__ so these kernels recompile with it.)
 from ._cost_numba import _ground
 from ._index_numba import listed_range
-from ._prism_numba import BASE, TOP, covers, line_blocks
+from ._prism_numba import BASE, TOP, _sort_pairs, covers, line_blocks
 
 
 @njit(cache=True)
@@ -112,12 +112,12 @@ def assemble(horiz, dz, psi, phi, phi0, lower, upper, clip, out, clipped):
 @njit(cache=True)
 def infeasible(
     w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart, gitems,
-    prows, poffsets, pedges, pheader, pstart, pitems, out,
+    prows, poffsets, pedges, pheader, pstart, pitems, pzband, out,
 ):  # fmt: skip
     """(m, n) mask: waypoint inside a cylinder of radius ``radius`` whose height band holds it, or inside a prism
     (``prows`` in ``_prism_numba``'s layout: the keep-out solids, their pads and bands) whose band holds it.
 
-    With the spatial indexes (``gheader``..``gitems`` over the cylinders, ``pheader``..``pitems`` over the prisms;
+    With the spatial indexes (``gheader``..``gitems`` over the cylinders, ``pheader``..``pzband`` over the prisms;
     0 columns: none) only the obstacles listed in the waypoint's grid cell are tested: the others' boxes do not
     hold it (and any-of does not depend on order).
     """
@@ -125,6 +125,7 @@ def infeasible(
     n_prisms = prows.shape[0]
     grid = gheader[3] > 0.0
     pgrid = pheader[3] > 0.0
+    pcells = int(pheader[3]) * int(pheader[4])
     count = 0
     for i in range(w.shape[0]):
         for j in range(w.shape[1]):
@@ -151,12 +152,19 @@ def infeasible(
                     break
             if not bad and n_prisms:
                 lo, hi = listed_range(pheader, pstart, x, y, n_prisms)
+                if hi > lo and not have_z:
+                    zabs = w[i, j, 2] + _ground(elev, x, y, cell, shift)
+                    have_z = True
                 for q in range(lo, hi):
-                    p = pitems[q] if pgrid else q
-                    if not have_z:
-                        zabs = w[i, j, 2] + _ground(elev, x, y, cell, shift)
-                        have_z = True
-                    # geometry.inside_prisms: covered horizontally and base <= z <= top (the band first: cheaper)
+                    if pgrid:
+                        # the listing's own band (grown by the slack), stored along the listings: most prisms
+                        # above or below the waypoint cost one sequential read
+                        if not (zabs >= pzband[pcells + q, 0] and zabs <= pzband[pcells + q, 1]):
+                            continue
+                        p = pitems[q]
+                    else:
+                        p = q
+                    # geometry.inside_prisms: base <= z <= top and covered horizontally (bbox, then distance)
                     if zabs >= prows[p, BASE] and zabs <= prows[p, TOP] and covers(prows, poffsets, pedges, p, x, y):
                         bad = True
                         break
@@ -169,17 +177,18 @@ def infeasible(
 @njit(cache=True)
 def repair_line(
     w, rows, cols, axis, u, centre_along, centre_across, radius, lo, hi, lmeta, lstart, litems,
-    prows, poffsets, pedges, pmeta, pstart, pitems,
+    prows, poffsets, pedges, pterms, pmeta, pstart, pitems,
 ):  # fmt: skip
     """Move waypoints (rows[p], cols[p]) along ``axis`` to the point u[p] of their line's free part, in place.
 
     ``repair._exact_line`` and ``_sample_gaps`` for one waypoint at a time: the blocked intervals (the discs'
-    chords, and the prisms' blocks of ``_prism_numba.line_blocks``), sorted by their low end, their running
-    maximum, then the gaps between them. The free set, and so every gap of positive length, its start and the
-    running sums of the lengths, depend only on the union of the intervals, not on their order or on intervals
-    that exclude nothing ([lo, lo]: a disc that misses the line, a prism that does not span it); such intervals
-    add only gaps of length 0 (exact zeros in the sums, never the gap a draw lands in), and the last gap (where a
-    draw of u·total = total lands) is kept whatever its length, so the position is the reference's, bit for bit.
+    chords, and the prisms' blocks of ``_prism_numba.line_blocks``, ``pterms`` its edge terms), sorted by their
+    low end, their running maximum, then the gaps between them. The free set, and so every gap of positive
+    length, its start and the running sums of the lengths, depend only on the union of the intervals, not on
+    their order or on intervals that exclude nothing ([lo, lo]: a disc that misses the line, a prism that does
+    not span it); such intervals add only gaps of length 0 (exact zeros in the sums, never the gap a draw lands
+    in), and the last gap (where a draw of u·total = total lands) is kept whatever its length, so the position is
+    the reference's, bit for bit.
 
     With the spatial index (``spatial_index.line_lists``: meta, start, items; meta[2] = 0: none), of the discs
     (``lmeta``..``litems``) and of the prisms (``pmeta``..``pitems``), only the obstacles listed in the band of
@@ -220,7 +229,7 @@ def repair_line(
         q0, q1 = _band_range(pmeta, pstart, off_pt, n_prisms)
         for q in range(q0, q1):
             b = pitems[q] if pgrid else q
-            kk = line_blocks(prows, poffsets, pedges, b, axis, off_pt, lo, hi, xs, c_lo, c_hi, kk)
+            kk = line_blocks(prows, poffsets, pedges, pterms, b, axis, off_pt, lo, hi, xs, c_lo, c_hi, kk)
         _sort_pairs(c_lo, c_hi, kk)
         # the gaps of positive length, then the last one (from the running maximum to hi)
         ng = 0
@@ -249,7 +258,7 @@ def repair_line(
             w[i, j, axis] = min(max(pos, lo), hi)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _band_range(meta, start, across, count):
     """The range of a line list's items for the band of lines holding ``across`` (empty outside the grid), or
     (0, count) for the disabled index (every obstacle)."""
@@ -259,22 +268,6 @@ def _band_range(meta, start, across, count):
     if b >= 0 and b < meta[2]:
         return start[int(b)], start[int(b) + 1]
     return 0, 0
-
-
-@njit(cache=True, inline="always")
-def _sort_pairs(keys, vals, n):
-    """Sort keys[:n] ascending in place, carrying vals along (Shell sort with Ciura's gaps; ties in any order)."""
-    for gap in (701, 301, 132, 57, 23, 10, 4, 1):
-        for i in range(gap, n):
-            kv = keys[i]
-            vv = vals[i]
-            j = i
-            while j >= gap and keys[j - gap] > kv:
-                keys[j] = keys[j - gap]
-                vals[j] = vals[j - gap]
-                j -= gap
-            keys[j] = kv
-            vals[j] = vv
 
 
 @njit(cache=True)

@@ -244,40 +244,41 @@ def prisms_depth(solids, paper, offsets, edges, ids, n, x0, y0, z0, dx, dy, dz, 
 
 
 @njit(cache=True)
-def covers(rows, offsets, edges, p, x, y):
-    """``geometry.prisms_covering`` for one point and prism: its footprint bbox grown by the pad holds the point
-    and the signed distance to the footprint is at most the pad (the same comparisons, so the same answer)."""
+def in_grown_box(rows, p, x, y):
+    """True when prism p's footprint bbox grown by its pad holds the point (``geometry.prisms_covering``'s filter)."""
     pad = rows[p, PAD]
     if not (x >= rows[p, XMIN] - pad and x <= rows[p, XMAX] + pad):
         return False
-    if not (y >= rows[p, YMIN] - pad and y <= rows[p, YMAX] + pad):
-        return False
-    return signed_footprint_distance(edges, offsets[p], offsets[p + 1], x, y) <= pad
+    return y >= rows[p, YMIN] - pad and y <= rows[p, YMAX] + pad
 
 
 @njit(cache=True)
-def _capsule(a0, c0, a1, c1, pad, q):
+def covers(rows, offsets, edges, p, x, y):
+    """``geometry.prisms_covering`` for one point and prism: its footprint bbox grown by the pad holds the point
+    and the signed distance to the footprint is at most the pad (the same comparisons, so the same answer)."""
+    if not in_grown_box(rows, p, x, y):
+        return False
+    return signed_footprint_distance(edges, offsets[p], offsets[p + 1], x, y) <= rows[p, PAD]
+
+
+@njit(cache=True)
+def _capsule(a0, c0, a1, c1, pad, q, length, ua, uc):
     """``repair._capsule_on_lines`` for one edge and line (the coordinate along it s, across it q): the interval
-    of s within ``pad`` of the edge (a0, c0)-(a1, c1); empty when lo > hi. Branches stand for numpy's selections,
-    so no division by zero is evaluated (numba would raise)."""
+    of s within ``pad`` of the edge (a0, c0)-(a1, c1), of length ``length`` and unit direction (ua, uc) (see
+    :func:`edge_terms`); empty when lo > hi. Branches stand for numpy's selections, so no division by zero is
+    evaluated (numba would raise)."""
     lo = math.inf
     hi = -math.inf
     for end in range(2):
         ea = a0 if end == 0 else a1
-        ec = c0 if end == 0 else c1
-        off = q - ec
+        off = q - (c0 if end == 0 else c1)
         half_sq = pad * pad - off * off
         if half_sq >= 0.0:
             half = math.sqrt(half_sq)
             lo = min(lo, ea - half)
             hi = max(hi, ea + half)
-    da = a1 - a0
-    dc = c1 - c0
-    length = math.hypot(da, dc)
     if not length > 0.0:
         return lo, hi
-    ua = da / length
-    uc = dc / length
     w = q - c0
     # the projection on the edge within [0, length]: linear in s unless the edge runs across the lines
     if ua == 0.0:
@@ -309,15 +310,35 @@ def _capsule(a0, c0, a1, c1, pad, q):
     return lo, hi
 
 
-@njit(cache=True)
-def line_blocks(rows, offsets, edges, p, axis, q, lo, hi, xs, out_lo, out_hi, n):
-    """Append to ``out_lo``/``out_hi`` from index n the intervals by which prism p's footprint grown by its pad
-    blocks the line along ``axis`` at the across coordinate q, as ``repair.prism_line_blocks`` gives them for a
-    line it pairs with p, each clipped to [lo, hi] (``np.clip``); returns the new count.
+def edge_terms(edges: np.ndarray) -> np.ndarray:
+    """(E, 6) per edge, for lines along x then along y: the edge's length and the unit direction's components
+    along and across the lines (NaN for a degenerate edge), computed as ``repair._capsule_on_lines`` does."""
+    out = np.empty((edges.shape[0], 6))
+    for axis in (0, 1):
+        ia, ic = (0, 1) if axis == 0 else (1, 0)
+        da, dc = edges[:, 2 + ia] - edges[:, ia], edges[:, 2 + ic] - edges[:, ic]
+        length = np.hypot(da, dc)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[:, 3 * axis], out[:, 3 * axis + 1], out[:, 3 * axis + 2] = length, da / length, dc / length
+    return out
 
-    The same tests (the grown bbox spans q) and the same arithmetic, so the same interval ends, bit for bit;
-    only intervals clipped to [lo, lo], which exclude nothing, are left out. ``xs`` is scratch for the edge
-    crossings (at least as long as p's edge count).
+
+@njit(cache=True)
+def _clip(v, lo, hi):
+    """``np.clip`` of one number."""
+    return min(max(v, lo), hi)
+
+
+@njit(cache=True)
+def line_blocks(rows, offsets, edges, terms, p, axis, q, lo, hi, xs, out_lo, out_hi, n):
+    """Append to ``out_lo``/``out_hi`` from index n the blocked intervals of the line along ``axis`` at the across
+    coordinate q by prism p's footprint grown by its pad, as ``repair.prism_line_blocks`` gives them for a line it
+    pairs with p, each clipped to [lo, hi] (``np.clip``), then merged where they overlap; returns the new count.
+
+    The same tests (the grown bbox spans q) and the same arithmetic (``terms``: :func:`edge_terms`), so the same
+    interval ends, bit for bit; the merge keeps their union, which is all the repair's gaps depend on, and
+    intervals clipped to [lo, lo], which exclude nothing, are left out. ``xs`` is scratch for the edge crossings
+    (at least as long as p's edge count).
     """
     pad = rows[p, PAD]
     span_lo = rows[p, YMIN if axis == 0 else XMIN] - pad
@@ -328,6 +349,7 @@ def line_blocks(rows, offsets, edges, p, axis, q, lo, hi, xs, out_lo, out_hi, n)
     ic = 1 - ia
     e0 = offsets[p]
     e1 = offsets[p + 1]
+    first = n
     nx = 0
     for e in range(e0, e1):
         a0 = edges[e, ia]
@@ -337,32 +359,51 @@ def line_blocks(rows, offsets, edges, p, axis, q, lo, hi, xs, out_lo, out_hi, n)
         if (c0 > q) != (c1 > q):  # the even-odd rule's half-open crossing
             xs[nx] = a0 + (q - c0) * (a1 - a0) / (c1 - c0)
             nx += 1
-        b_lo, b_hi = _capsule(a0, c0, a1, c1, pad, q)
-        if b_lo <= b_hi:
-            n = _put_clipped(b_lo, b_hi, lo, hi, out_lo, out_hi, n)
+        t = 3 * axis
+        b_lo, b_hi = _capsule(a0, c0, a1, c1, pad, q, terms[e, t], terms[e, t + 1], terms[e, t + 2])
+        if b_lo <= b_hi and _clip(b_hi, lo, hi) != lo:
+            out_lo[n] = _clip(b_lo, lo, hi)
+            out_hi[n] = _clip(b_hi, lo, hi)
+            n += 1
     # inside: between consecutive crossings in order along the line (first and second, third and fourth, ...)
-    for i in range(1, nx):
-        v = xs[i]
-        j = i - 1
-        while j >= 0 and xs[j] > v:
-            xs[j + 1] = xs[j]
-            j -= 1
-        xs[j + 1] = v
+    _sort_pairs(xs, xs, nx)
     for r in range(0, nx, 2):
         if r + 1 < e1 - e0:
-            n = _put_clipped(xs[r], xs[r + 1] if r + 1 < nx else math.inf, lo, hi, out_lo, out_hi, n)
-    return n
+            b_hi = _clip(xs[r + 1] if r + 1 < nx else math.inf, lo, hi)
+            if b_hi != lo:
+                out_lo[n] = _clip(xs[r], lo, hi)
+                out_hi[n] = b_hi
+                n += 1
+    # merge this prism's overlapping intervals: fewer for the caller to sort, the same union
+    _sort_pairs(out_lo[first:n], out_hi[first:n], n - first)
+    last = first
+    for r in range(first + 1, n):
+        if out_lo[r] <= out_hi[last]:
+            out_hi[last] = max(out_hi[last], out_hi[r])
+        else:
+            last += 1
+            out_lo[last] = out_lo[r]
+            out_hi[last] = out_hi[r]
+    return min(n, last + 1)
 
 
-@njit(cache=True, inline="always")
-def _put_clipped(a, b, lo, hi, out_lo, out_hi, n):
-    """Append [a, b] clipped to [lo, hi] unless it clips to [lo, lo]; returns the new count."""
-    c_hi = min(max(b, lo), hi)
-    if c_hi == lo:
-        return n
-    out_lo[n] = min(max(a, lo), hi)
-    out_hi[n] = c_hi
-    return n + 1
+@njit(cache=True)
+def _sort_pairs(keys, vals, n):
+    """Sort keys[:n] ascending in place, carrying vals along (``vals`` may be ``keys``); insertion sort up to 16,
+    else Shell sort with Ciura's gaps; ties in any order."""
+    for gap in (701, 301, 132, 57, 23, 10, 4, 1):
+        if gap > 1 and (n <= 16 or gap >= n):
+            continue
+        for i in range(gap, n):
+            kv = keys[i]
+            vv = vals[i]
+            j = i
+            while j >= gap and keys[j - gap] > kv:
+                keys[j] = keys[j - gap]
+                vals[j] = vals[j - gap]
+                j -= gap
+            keys[j] = kv
+            vals[j] = vv
 
 
 def all_ids(n: int) -> np.ndarray:

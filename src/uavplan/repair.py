@@ -34,7 +34,16 @@ from .cost import _prism_rows
 from .encoding import path_kernels
 from .geometry import Prisms
 from .scenario import Scenario
-from .spatial_index import keep_out_index, keep_out_lines, line_lists, prism_index
+from .spatial_index import (
+    GridIndex,
+    build_index,
+    empty_index,
+    keep_out_index,
+    keep_out_lines,
+    line_lists,
+    prism_boxes,
+    prism_index,
+)
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -324,8 +333,8 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     cell, shift = scenario.terrain.cell, scenario.terrain.cell_shift
     mask = np.empty(w.shape[:2], dtype=np.bool_)
     gheader, gstart, gitems, _ = keep_out_index(scenario).kernel_args()
-    solids = _prism_solids(scenario)  # rows, offsets, edges of the keep-out prisms
-    pgrid = prism_index(scenario).kernel_args()[:3]
+    *solids, terms = _prism_solids(scenario)  # rows, offsets, edges of the keep-out prisms; the edges' terms
+    pgrid = _keep_out_prism_index(scenario).kernel_args()
     cyl = (o.cx, o.cy, radius, o.base, o.top, cell, shift, gheader, gstart, gitems)
     if kernels.infeasible(w, elev, *cyl, *solids, *pgrid, mask) == 0:
         return
@@ -338,7 +347,7 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
         lo, hi = _line_range(scenario, axis)
         u = rng.random(r.shape[0])
         discs, blocks = keep_out_lines(scenario, axis), _prism_lines(scenario, axis)
-        kernels.repair_line(w, r, c, axis, u, along, across, radius, lo, hi, *discs, *solids, *blocks)
+        kernels.repair_line(w, r, c, axis, u, along, across, radius, lo, hi, *discs, *solids, terms, *blocks)
 
     if operator != "z":
         line(0 if operator == "x" else 1, rows, cols)
@@ -346,8 +355,8 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     can_lift = np.empty(rows.shape[0], dtype=np.bool_)
     zmax = float(scenario.altitude[1])
     u = rng.random(rows.shape[0])
-    grid = (gheader, gstart, gitems)
-    kernels.lift(w, rows, cols, u, elev, o.cx, o.cy, radius, o.top, zmax, cell, shift, *grid, *solids, *pgrid, can_lift)
+    grid = (gheader, gstart, gitems, *solids, *pgrid[:3])
+    kernels.lift(w, rows, cols, u, elev, o.cx, o.cy, radius, o.top, zmax, cell, shift, *grid, can_lift)
     if not can_lift.all():
         rest_r, rest_c = rows[~can_lift], cols[~can_lift]
         use_x = np.asarray(rng.random(rest_r.shape[0]) < 0.5)
@@ -356,31 +365,47 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
                 line(axis, rest_r[pick], rest_c[pick])
 
 
-def _prism_solids(scenario: Scenario) -> tuple[FloatArray, IntArray, FloatArray]:
-    """The keep-out prisms in ``_prism_numba``'s layout (rows (P, 8), edge offsets (P + 1,), edges (E, 4)), built
-    once per scenario; empty arrays of the same types without prisms (one compiled signature)."""
+def _prism_solids(scenario: Scenario) -> tuple[FloatArray, IntArray, FloatArray, FloatArray]:
+    """The keep-out prisms in ``_prism_numba``'s layout (rows (P, 8), edge offsets (P + 1,), edges (E, 4)) and the
+    edges' terms for the line moves (``_prism_numba.edge_terms``), built once per scenario; empty arrays of the same
+    types without prisms (one compiled signature)."""
     cached = _SOLIDS.get(scenario)
     if cached is None:
         pr = scenario.keep_out_prisms()
         if pr.count == 0:
             cached = _NO_SOLIDS
         else:
+            from ._prism_numba import edge_terms
+
             table, offsets = pr.edges()
             # own writable copies: a read-only array would be another type to numba (one more signature)
-            cached = (
-                np.array(_prism_rows(pr, pr.pad), dtype=np.float64, order="C"),
-                np.array(offsets, dtype=np.int64, order="C"),
-                np.array(table.reshape(-1, 4), dtype=np.float64, order="C"),
-            )
+            edges = np.array(table.reshape(-1, 4), dtype=np.float64, order="C")
+            rows = np.array(_prism_rows(pr, pr.pad), dtype=np.float64, order="C")
+            cached = (rows, np.array(offsets, dtype=np.int64, order="C"), edges, edge_terms(edges))
         _SOLIDS[scenario] = cached
+    return cached
+
+
+def _keep_out_prism_index(scenario: Scenario) -> GridIndex:
+    """The index over the keep-out prisms alone (footprint bbox grown by D + margin, the band grown by the margin),
+    built once per scenario: tighter boxes than :func:`spatial_index.prism_index` (which also holds the threat
+    reach) for the repair's point and line queries, as :func:`spatial_index.keep_out_index` for the cylinders.
+    Disabled when that one is (``set_index_mode("none")``, or few prisms)."""
+    if not prism_index(scenario).enabled:
+        return empty_index()
+    cached = _PRISM_INDEX.get(scenario)
+    if cached is None:
+        pr = scenario.keep_out_prisms()
+        cached = build_index(*prism_boxes(pr.bounds(), pr.pad, pr.base, pr.top))
+        _PRISM_INDEX[scenario] = cached
     return cached
 
 
 def _prism_lines(scenario: Scenario, axis: int) -> tuple[FloatArray, IntArray, IntArray]:
     """:func:`spatial_index.line_lists` of the keep-out prisms (their footprint bboxes grown by the pad, across the
-    lines) on :func:`spatial_index.prism_index`'s rows (axis 0) or columns (axis 1), built once per scenario and
-    axis; the disabled lists (every prism) when that index is."""
-    index = prism_index(scenario)
+    lines) on :func:`_keep_out_prism_index`'s rows (axis 0) or columns (axis 1), built once per scenario and axis;
+    the disabled lists (every prism) when that index is."""
+    index = _keep_out_prism_index(scenario)
     if not index.enabled:
         return line_lists(index, np.zeros(0), np.zeros(0), axis)
     cached = _PRISM_LINES.setdefault(scenario, {})
@@ -391,8 +416,11 @@ def _prism_lines(scenario: Scenario, axis: int) -> tuple[FloatArray, IntArray, I
     return cached[axis]
 
 
-_NO_SOLIDS = (np.zeros((0, 8)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)))
-_SOLIDS: weakref.WeakKeyDictionary[Scenario, tuple[FloatArray, IntArray, FloatArray]] = weakref.WeakKeyDictionary()
+_NO_SOLIDS = (np.zeros((0, 8)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)), np.zeros((0, 6)))
+_SOLIDS: weakref.WeakKeyDictionary[Scenario, tuple[FloatArray, IntArray, FloatArray, FloatArray]] = (
+    weakref.WeakKeyDictionary()
+)
+_PRISM_INDEX: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _PRISM_LINES: weakref.WeakKeyDictionary[Scenario, dict[int, tuple[FloatArray, IntArray, IntArray]]] = (
     weakref.WeakKeyDictionary()
 )
