@@ -9,8 +9,9 @@ index, the kernels by brute force (``set_index_mode("none")``) and the numpy ope
 before); the three must agree bit for bit (checked). ``--heights`` as dense_maps.py: "low" (5 m, under every path:
 the repair finds nothing to move, so this times the infeasibility test), "mixed" (5-150 m: many waypoints inside
 one, the moves themselves) or "tall" (300 m). Printed: repaired paths/s (best of ``--repeat``, the three operators'
-paths over their time), the share of waypoints moved, and each rate's ratio to the 8-cylinder numba index rate of
-the same run (x8) and to the numpy operators on the same map.
+paths over their time), the share of waypoints moved, and each rate's ratio (x8) to the 8-cylinder rate of the same
+run (the better of its two numba columns, which run the same brute-force code: up to 16 obstacles the index is off),
+and the index's ratio to the numpy operators on the same map.
 
 ``--mission`` then times ACOSRA_R on examples/real_mission (central Helsinki, 446 OSM buildings and one zone prism,
 margin 5 m; README "Plan a real mission"; needs the geo and example extras) with the numba repair and with the numpy
@@ -96,7 +97,9 @@ def repair_table(paths: int, repeat: int, seed: int, heights: str) -> None:
             rng = np.random.default_rng(seed + 1)
             w = random_paths(paths, 10, rng) if population == "random" else near_optimal_paths(sc, paths, 10, rng)
             got = rates(sc, w, repeat, seed)
-            ref.setdefault(population, got["numba index"])
+            # with 8 cylinders the index is off (brute force either way): the same code twice, so the better of
+            # the two is the 8-cylinder rate (the ratios err low, not high)
+            ref.setdefault(population, max(got["numba index"], got["numba brute"]))
             moved = float(infeasible_waypoints(sc, w).mean())
             cells = " ".join(f"{got[v] / 1e3:>13.1f} k ({got[v] / ref[population]:5.2f})" for v in VARIANTS)
             label = f"{k:,} {kind}"

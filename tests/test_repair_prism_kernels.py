@@ -81,6 +81,25 @@ def test_numba_repair_equals_the_numpy_prism_repair(count: int, cylinders: int) 
             spatial_index.set_index_mode(previous)
 
 
+@pytest.mark.parametrize("heights", [(2.0, 25.0), (5.0, 150.0)])
+def test_dense_cylinders_alone_are_unchanged(heights: tuple[float, float]) -> None:
+    """The cylinders' kernels now skip a cell whose band the waypoint is above or below (the map's ground range, then
+    its own ground): the same bits as the numpy repair on 3,000 low or mixed cylinders."""
+    rng = np.random.default_rng(int(heights[1]))
+    rows = _random_rows(3_000, rng)
+    rows[:, 4] = rng.uniform(*heights, rows.shape[0])
+    sc = _scenario(Prisms.empty(), rows, margin=1.0)
+    w = _waypoints(_scenario(_prisms(50, rng)), 300, rng)
+    assert infeasible_waypoints(sc, w).any()
+    for mode in ("auto", "none"):
+        previous = spatial_index.set_index_mode(mode)
+        try:
+            for operator in ("x", "y", "z"):
+                _agree(sc, w, operator, 23)
+        finally:
+            spatial_index.set_index_mode(previous)
+
+
 def test_the_index_is_used_and_lists_every_prism_a_line_meets() -> None:
     """On a dense map the per-band lists hold a small share of the prisms, yet every prism whose grown bbox spans
     a line is listed in that line's band (the kernel then measures it as the numpy repair does)."""

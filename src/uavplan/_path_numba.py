@@ -17,7 +17,7 @@ from numba import njit
 # One copy of the MATLAB-rounded cell look-up for every kernel. (numba's cache keys on this file only:
 # after editing _ground, clear __pycache__ so these kernels recompile with it.)
 from ._cost_numba import _ground
-from ._index_numba import listed_range
+from ._index_numba import listed_range, point_cell
 from ._prism_numba import BASE, TOP, _sort_pairs, covers, line_blocks
 
 
@@ -111,21 +111,19 @@ def assemble(horiz, dz, psi, phi, phi0, lower, upper, clip, out, clipped):
 
 @njit(cache=True)
 def infeasible(
-    w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart, gitems,
+    w, elev, ground, cx, cy, radius, base, top, cell, shift, gheader, gstart, gitems, gzband,
     prows, poffsets, pedges, pheader, pstart, pitems, pzband, out,
 ):  # fmt: skip
     """(m, n) mask: waypoint inside a cylinder of radius ``radius`` whose height band holds it, or inside a prism
     (``prows`` in ``_prism_numba``'s layout: the keep-out solids, their pads and bands) whose band holds it.
 
-    With the spatial indexes (``gheader``..``gitems`` over the cylinders, ``pheader``..``pzband`` over the prisms;
-    0 columns: none) only the obstacles listed in the waypoint's grid cell are tested: the others' boxes do not
-    hold it (and any-of does not depend on order).
+    With the spatial indexes (``gheader``..``gzband`` over the cylinders, ``pheader``..``pzband`` over the prisms;
+    0 columns: none) only the obstacles listed in the waypoint's grid cell are tested (the others' boxes do not
+    hold it, and any-of does not depend on order), and none when the waypoint is above or below the cell's band;
+    ``ground`` holds the map's lowest and highest elevation.
     """
     k = cx.shape[0]
     n_prisms = prows.shape[0]
-    grid = gheader[3] > 0.0
-    pgrid = pheader[3] > 0.0
-    pcells = int(pheader[3]) * int(pheader[4])
     count = 0
     for i in range(w.shape[0]):
         for j in range(w.shape[1]):
@@ -134,9 +132,19 @@ def infeasible(
             zabs = 0.0
             have_z = False
             bad = False
-            lo, hi = listed_range(gheader, gstart, x, y, k)
+            z = w[i, j, 2]
+            lo, hi, g = _cell_listings(gheader, gstart, x, y, k)
+            # above or below every obstacle the cell lists, whatever the ground (within the map's lowest and
+            # highest): none of them is tested and the DEM is not read
+            if g >= 0 and not (z + ground[1] >= gzband[g, 0] and z + ground[0] <= gzband[g, 1]):
+                hi = lo
+            if g >= 0 and hi > lo:
+                zabs = z + _ground(elev, x, y, cell, shift)
+                have_z = True
+                if not (zabs >= gzband[g, 0] and zabs <= gzband[g, 1]):
+                    hi = lo
             for q in range(lo, hi):
-                c = gitems[q] if grid else q
+                c = gitems[q] if g >= 0 else q
                 ex = x - cx[c]
                 ey = y - cy[c]
                 # A cheap rejection well outside the disc; the decision itself uses hypot, as numpy does.
@@ -151,15 +159,20 @@ def infeasible(
                     bad = True
                     break
             if not bad and n_prisms:
-                lo, hi = listed_range(pheader, pstart, x, y, n_prisms)
+                lo, hi, g = _cell_listings(pheader, pstart, x, y, n_prisms)
+                if g >= 0 and not (z + ground[1] >= pzband[g, 0] and z + ground[0] <= pzband[g, 1]):
+                    hi = lo
                 if hi > lo and not have_z:
                     zabs = w[i, j, 2] + _ground(elev, x, y, cell, shift)
                     have_z = True
+                if g >= 0 and not (zabs >= pzband[g, 0] and zabs <= pzband[g, 1]):
+                    hi = lo
+                cells = int(pheader[3]) * int(pheader[4])
                 for q in range(lo, hi):
-                    if pgrid:
-                        # the listing's own band (grown by the slack), stored along the listings: most prisms
-                        # above or below the waypoint cost one sequential read
-                        if not (zabs >= pzband[pcells + q, 0] and zabs <= pzband[pcells + q, 1]):
+                    if g >= 0:
+                        # the listing's own band (grown by the slack), stored along the listings: a prism above or
+                        # below the waypoint costs one sequential read
+                        if not (zabs >= pzband[cells + q, 0] and zabs <= pzband[cells + q, 1]):
                             continue
                         p = pitems[q]
                     else:
@@ -172,6 +185,18 @@ def infeasible(
             if bad:
                 count += 1
     return count
+
+
+@njit(cache=True)
+def _cell_listings(header, start, x, y, count):
+    """(lo, hi, cell): the range of the index's items listing the obstacles of the cell holding (x, y) (empty off
+    the grid, cell -2), or (0, count, -1) for the disabled index (every obstacle)."""
+    if not header[3] > 0.0:
+        return 0, count, -1
+    g = point_cell(header, x, y)
+    if g < 0:
+        return 0, 0, -2
+    return start[g], start[g + 1], g
 
 
 @njit(cache=True)

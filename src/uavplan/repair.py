@@ -44,6 +44,7 @@ from .spatial_index import (
     prism_boxes,
     prism_index,
 )
+from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -332,11 +333,11 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     elev = scenario.terrain.elevation
     cell, shift = scenario.terrain.cell, scenario.terrain.cell_shift
     mask = np.empty(w.shape[:2], dtype=np.bool_)
-    gheader, gstart, gitems, _ = keep_out_index(scenario).kernel_args()
+    gheader, gstart, gitems, gzband = keep_out_index(scenario).kernel_args()
     *solids, terms = _prism_solids(scenario)  # rows, offsets, edges of the keep-out prisms; the edges' terms
     pgrid = _keep_out_prism_index(scenario).kernel_args()
-    cyl = (o.cx, o.cy, radius, o.base, o.top, cell, shift, gheader, gstart, gitems)
-    if kernels.infeasible(w, elev, *cyl, *solids, *pgrid, mask) == 0:
+    cyl = (o.cx, o.cy, radius, o.base, o.top, cell, shift, gheader, gstart, gitems, gzband)
+    if kernels.infeasible(w, elev, _ground_range(scenario), *cyl, *solids, *pgrid, mask) == 0:
         return
     # Row-major: the order of w[bad] in the reference. Contiguous copies, because np.nonzero's are strided
     # views and the subsets below are not: one compiled signature of repair_line and lift instead of two.
@@ -386,6 +387,16 @@ def _prism_solids(scenario: Scenario) -> tuple[FloatArray, IntArray, FloatArray,
     return cached
 
 
+def _ground_range(scenario: Scenario) -> FloatArray:
+    """The map's lowest and highest elevation (2,), once per terrain: every ground look-up lies within them."""
+    cached = _GROUND_RANGE.get(scenario.terrain)
+    if cached is None:
+        elev = scenario.terrain.elevation
+        cached = np.array([np.min(elev), np.max(elev)], dtype=np.float64)
+        _GROUND_RANGE[scenario.terrain] = cached
+    return cached
+
+
 def _keep_out_prism_index(scenario: Scenario) -> GridIndex:
     """The index over the keep-out prisms alone (footprint bbox grown by D + margin, the band grown by the margin),
     built once per scenario: tighter boxes than :func:`spatial_index.prism_index` (which also holds the threat
@@ -420,6 +431,7 @@ _NO_SOLIDS = (np.zeros((0, 8)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)), n
 _SOLIDS: weakref.WeakKeyDictionary[Scenario, tuple[FloatArray, IntArray, FloatArray, FloatArray]] = (
     weakref.WeakKeyDictionary()
 )
+_GROUND_RANGE: weakref.WeakKeyDictionary[Terrain, FloatArray] = weakref.WeakKeyDictionary()
 _PRISM_INDEX: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _PRISM_LINES: weakref.WeakKeyDictionary[Scenario, dict[int, tuple[FloatArray, IntArray, IntArray]]] = (
     weakref.WeakKeyDictionary()
