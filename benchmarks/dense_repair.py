@@ -150,7 +150,9 @@ def mission_table(pop: int, iterations: int, repeat: int, seed: int) -> None:
     saved = problem_module.repair_waypoints
     problem_module.repair_waypoints = _timed_repairs(log)  # type: ignore[assignment]
     try:
-        plan_path(sc, "acosrar", pop_size=20, iterations=2, seed=seed, smoothing="none")  # compile
+        for on in (False, True):  # compile, and a first run of each repair
+            with numpy_repair(on):
+                plan_path(sc, "acosrar", pop_size=20, iterations=2, seed=seed, smoothing="none")
         best: dict[str, tuple[float, float]] = {}
         plans: dict[str, Any] = {}
         for _ in range(repeat):
@@ -181,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--paths", type=int, default=2_000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--heights", nargs="+", default=["low", "mixed"], choices=["low", "mixed", "tall"])
+    ap.add_argument("--heights", nargs="*", default=["low", "mixed"], choices=["low", "mixed", "tall"])
     ap.add_argument("--mission", action="store_true", help="also time ACOSRA_R on the real example")
     ap.add_argument("--pop", type=int, default=500)
     ap.add_argument("--iterations", type=int, default=200)
