@@ -18,7 +18,7 @@ from numba import njit
 # after editing _ground, clear __pycache__ so these kernels recompile with it.)
 from ._cost_numba import _ground
 from ._index_numba import listed_range, point_cell
-from ._prism_numba import BASE, TOP, _sort_pairs, covers, line_blocks
+from ._prism_numba import BASE, PAD, TOP, XMIN, YMIN, _sort_pairs, covers, line_blocks
 
 
 @njit(cache=True)
@@ -236,6 +236,7 @@ def repair_line(
     cum = np.empty(cap + 1)
     xs = np.empty(most_edges)
     across = 1 - axis
+    span_lo = YMIN if axis == 0 else XMIN  # the prisms' bbox across the lines (and + 2: its high end)
     for p in range(rows.shape[0]):
         i = rows[p]
         j = cols[p]
@@ -254,6 +255,10 @@ def repair_line(
         q0, q1 = _band_range(pmeta, pstart, off_pt, n_prisms)
         for q in range(q0, q1):
             b = pitems[q] if pgrid else q
+            # line_blocks' own first test, here: about half the prisms a band lists miss its line
+            pad = prows[b, PAD]
+            if not (off_pt >= prows[b, span_lo] - pad and off_pt <= prows[b, span_lo + 2] + pad):
+                continue
             kk = line_blocks(prows, poffsets, pedges, pterms, b, axis, off_pt, lo, hi, xs, c_lo, c_hi, kk)
         _sort_pairs(c_lo, c_hi, kk)
         # the gaps of positive length, then the last one (from the running maximum to hi)
