@@ -63,6 +63,17 @@ def _agree(sc: Scenario, w: np.ndarray, operator: str, seed: int) -> None:
     assert r1.random() == r2.random()
 
 
+def _agree_everywhere(sc: Scenario, w: np.ndarray, seed: int) -> None:
+    """:func:`_agree` for every operator, on the spatial index and by brute force."""
+    for mode in ("auto", "none"):
+        previous = spatial_index.set_index_mode(mode)
+        try:
+            for operator in ("x", "y", "z"):
+                _agree(sc, w, operator, seed)
+        finally:
+            spatial_index.set_index_mode(previous)
+
+
 @pytest.mark.parametrize("count", [10, 40, 300, 2_000, 10_000])
 @pytest.mark.parametrize("cylinders", [0, 200])
 def test_numba_repair_equals_the_numpy_prism_repair(count: int, cylinders: int) -> None:
@@ -72,13 +83,7 @@ def test_numba_repair_equals_the_numpy_prism_repair(count: int, cylinders: int) 
     w = _waypoints(sc, 300 if count < 10_000 else 120, rng)
     bad = infeasible_waypoints(sc, w)
     assert 0.05 < bad.mean() < 0.95  # something to repair, and something left alone
-    for mode in ("auto", "none"):
-        previous = spatial_index.set_index_mode(mode)
-        try:
-            for operator in ("x", "y", "z"):
-                _agree(sc, w, operator, 17)
-        finally:
-            spatial_index.set_index_mode(previous)
+    _agree_everywhere(sc, w, 17)
 
 
 @pytest.mark.parametrize("heights", [(2.0, 25.0), (5.0, 150.0)])
@@ -91,13 +96,7 @@ def test_dense_cylinders_alone_are_unchanged(heights: tuple[float, float]) -> No
     sc = _scenario(Prisms.empty(), rows, margin=1.0)
     w = _waypoints(_scenario(_prisms(50, rng)), 300, rng)
     assert infeasible_waypoints(sc, w).any()
-    for mode in ("auto", "none"):
-        previous = spatial_index.set_index_mode(mode)
-        try:
-            for operator in ("x", "y", "z"):
-                _agree(sc, w, operator, 23)
-        finally:
-            spatial_index.set_index_mode(previous)
+    _agree_everywhere(sc, w, 23)
 
 
 def test_the_index_is_used_and_lists_every_prism_a_line_meets() -> None:

@@ -133,11 +133,11 @@ def infeasible(
             have_z = False
             bad = False
             z = w[i, j, 2]
-            lo, hi, g = _cell_listings(gheader, gstart, x, y, k)
-            # above or below every obstacle the cell lists, whatever the ground (within the map's lowest and
-            # highest): none of them is tested and the DEM is not read
-            if g >= 0 and not (z + ground[1] >= gzband[g, 0] and z + ground[0] <= gzband[g, 1]):
-                hi = lo
+            # the waypoint's lowest and highest absolute altitude, whatever the ground under it (the map's lowest
+            # and highest): above or below every obstacle of the map or of the cell, the DEM is not read
+            zlo = z + ground[0]
+            zhi = z + ground[1]
+            lo, hi, g = _cell_listings(gheader, gstart, gzband, x, y, zlo, zhi, k)
             if g >= 0 and hi > lo:
                 zabs = z + _ground(elev, x, y, cell, shift)
                 have_z = True
@@ -159,9 +159,7 @@ def infeasible(
                     bad = True
                     break
             if not bad and n_prisms:
-                lo, hi, g = _cell_listings(pheader, pstart, x, y, n_prisms)
-                if g >= 0 and not (z + ground[1] >= pzband[g, 0] and z + ground[0] <= pzband[g, 1]):
-                    hi = lo
+                lo, hi, g = _cell_listings(pheader, pstart, pzband, x, y, zlo, zhi, n_prisms)
                 if hi > lo and not have_z:
                     zabs = w[i, j, 2] + _ground(elev, x, y, cell, shift)
                     have_z = True
@@ -188,13 +186,16 @@ def infeasible(
 
 
 @njit(cache=True)
-def _cell_listings(header, start, x, y, count):
-    """(lo, hi, cell): the range of the index's items listing the obstacles of the cell holding (x, y) (empty off
-    the grid, cell -2), or (0, count, -1) for the disabled index (every obstacle)."""
+def _cell_listings(header, start, zband, x, y, zlo, zhi, count):
+    """(lo, hi, cell): the range of the index's items listing the obstacles of the cell holding (x, y), or (0, count,
+    -1) for the disabled index (every obstacle); empty (cell -2) off the grid, or when the altitudes [zlo, zhi] miss
+    the band of every obstacle (``header``) or of the cell's."""
     if not header[3] > 0.0:
         return 0, count, -1
+    if not (zhi >= header[7] and zlo <= header[8]):
+        return 0, 0, -2
     g = point_cell(header, x, y)
-    if g < 0:
+    if g < 0 or not (zhi >= zband[g, 0] and zlo <= zband[g, 1]):
         return 0, 0, -2
     return start[g], start[g + 1], g
 
