@@ -17,7 +17,7 @@ from numba import njit
 # One copy of the MATLAB-rounded cell look-up for every kernel. (numba's cache keys on this file only:
 # after editing _ground, clear __pycache__ so these kernels recompile with it.)
 from ._cost_numba import _ground
-from ._index_numba import listed_range, point_cell
+from ._index_numba import listed_range
 from ._prism_numba import BASE, PAD, TOP, XMIN, YMIN, _sort_pairs, covers, line_blocks
 
 
@@ -124,6 +124,10 @@ def infeasible(
     """
     k = cx.shape[0]
     n_prisms = prows.shape[0]
+    # the grids' headers as numbers: a call that passes arrays costs tens of ns here, one per waypoint adds up
+    gon, gz0, gz1, gx, gy, gh, gnx, gny = _grid_numbers(gheader)
+    pon, pz0, pz1, px, py, ph, pnx, pny = _grid_numbers(pheader)
+    pcells = pnx * pny
     count = 0
     for i in range(w.shape[0]):
         for j in range(w.shape[1]):
@@ -137,7 +141,13 @@ def infeasible(
             # and highest): above or below every obstacle of the map or of the cell, the DEM is not read
             zlo = z + ground[0]
             zhi = z + ground[1]
-            lo, hi, g = _cell_listings(gheader, gstart, gzband, x, y, zlo, zhi, k)
+            lo, hi, g = 0, k, -1  # the disabled index: every cylinder
+            if gon:
+                lo, hi, g = 0, 0, -2
+                if zhi >= gz0 and zlo <= gz1:
+                    c = _grid_cell(x, y, gx, gy, gh, gnx, gny)
+                    if c >= 0 and zhi >= gzband[c, 0] and zlo <= gzband[c, 1]:
+                        lo, hi, g = gstart[c], gstart[c + 1], c
             if g >= 0 and hi > lo:
                 zabs = z + _ground(elev, x, y, cell, shift)
                 have_z = True
@@ -159,18 +169,23 @@ def infeasible(
                     bad = True
                     break
             if not bad and n_prisms:
-                lo, hi, g = _cell_listings(pheader, pstart, pzband, x, y, zlo, zhi, n_prisms)
+                lo, hi, g = 0, n_prisms, -1
+                if pon:
+                    lo, hi, g = 0, 0, -2
+                    if zhi >= pz0 and zlo <= pz1:
+                        c = _grid_cell(x, y, px, py, ph, pnx, pny)
+                        if c >= 0 and zhi >= pzband[c, 0] and zlo <= pzband[c, 1]:
+                            lo, hi, g = pstart[c], pstart[c + 1], c
                 if hi > lo and not have_z:
                     zabs = w[i, j, 2] + _ground(elev, x, y, cell, shift)
                     have_z = True
                 if g >= 0 and not (zabs >= pzband[g, 0] and zabs <= pzband[g, 1]):
                     hi = lo
-                cells = int(pheader[3]) * int(pheader[4])
                 for q in range(lo, hi):
                     if g >= 0:
                         # the listing's own band (grown by the slack), stored along the listings: a prism above or
                         # below the waypoint costs one sequential read
-                        if not (zabs >= pzband[cells + q, 0] and zabs <= pzband[cells + q, 1]):
+                        if not (zabs >= pzband[pcells + q, 0] and zabs <= pzband[pcells + q, 1]):
                             continue
                         p = pitems[q]
                     else:
@@ -186,18 +201,23 @@ def infeasible(
 
 
 @njit(cache=True)
-def _cell_listings(header, start, zband, x, y, zlo, zhi, count):
-    """(lo, hi, cell): the range of the index's items listing the obstacles of the cell holding (x, y), or (0, count,
-    -1) for the disabled index (every obstacle); empty (cell -2) off the grid, or when the altitudes [zlo, zhi] miss
-    the band of every obstacle (``header``) or of the cell's."""
-    if not header[3] > 0.0:
-        return 0, count, -1
-    if not (zhi >= header[7] and zlo <= header[8]):
-        return 0, 0, -2
-    g = point_cell(header, x, y)
-    if g < 0 or not (zhi >= zband[g, 0] and zlo <= zband[g, 1]):
-        return 0, 0, -2
-    return start[g], start[g + 1], g
+def _grid_numbers(header):
+    """A grid header's numbers for :func:`infeasible`: enabled, its band (lowest base, highest top), origin, cell
+    size, columns and rows."""
+    return (
+        header[3] > 0.0, header[7], header[8], header[0], header[1], header[2], int(header[3]), int(header[4]),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _grid_cell(x, y, x0, y0, h, nx, ny):
+    """``_index_numba.point_cell`` on the header's numbers (the same arithmetic, so the same cell): the cell holding
+    (x, y), or -1 off the grid."""
+    col = math.floor((x - x0) / h)
+    row = math.floor((y - y0) / h)
+    if col >= 0 and col < nx and row >= 0 and row < ny:
+        return int(row) * nx + int(col)
+    return -1
 
 
 @njit(cache=True)
