@@ -281,7 +281,7 @@ def repair_line(
             if not (off_pt >= prows[b, span_lo] - pad and off_pt <= prows[b, span_lo + 2] + pad):
                 continue
             kk = line_blocks(prows, poffsets, pedges, pterms, b, axis, off_pt, lo, hi, xs, c_lo, c_hi, kk)
-        _sort_pairs(c_lo, c_hi, kk)
+        _sort_pairs(c_lo, c_hi, 0, kk)
         # the gaps of positive length, then the last one (from the running maximum to hi)
         ng = 0
         run = lo

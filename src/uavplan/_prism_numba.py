@@ -366,7 +366,7 @@ def line_blocks(rows, offsets, edges, terms, p, axis, q, lo, hi, xs, out_lo, out
             out_hi[n] = _clip(b_hi, lo, hi)
             n += 1
     # inside: between consecutive crossings in order along the line (first and second, third and fourth, ...)
-    _sort_pairs(xs, xs, nx)
+    _sort_pairs(xs, xs, 0, nx)
     for r in range(0, nx, 2):
         if r + 1 < e1 - e0:
             b_hi = _clip(xs[r + 1] if r + 1 < nx else math.inf, lo, hi)
@@ -375,7 +375,7 @@ def line_blocks(rows, offsets, edges, terms, p, axis, q, lo, hi, xs, out_lo, out
                 out_hi[n] = b_hi
                 n += 1
     # merge this prism's overlapping intervals: fewer for the caller to sort, the same union
-    _sort_pairs(out_lo[first:n], out_hi[first:n], n - first)
+    _sort_pairs(out_lo, out_hi, first, n)
     last = first
     for r in range(first + 1, n):
         if out_lo[r] <= out_hi[last]:
@@ -388,17 +388,18 @@ def line_blocks(rows, offsets, edges, terms, p, axis, q, lo, hi, xs, out_lo, out
 
 
 @njit(cache=True)
-def _sort_pairs(keys, vals, n):
-    """Sort keys[:n] ascending in place, carrying vals along (``vals`` may be ``keys``); insertion sort up to 16,
-    else Shell sort with Ciura's gaps; ties in any order."""
+def _sort_pairs(keys, vals, start, stop):
+    """Sort keys[start:stop] ascending in place, carrying vals along (``vals`` may be ``keys``); insertion sort up to
+    16, else Shell sort with Ciura's gaps; ties in any order."""
+    n = stop - start
     for gap in (701, 301, 132, 57, 23, 10, 4, 1):
         if gap > 1 and (n <= 16 or gap >= n):
             continue
-        for i in range(gap, n):
+        for i in range(start + gap, stop):
             kv = keys[i]
             vv = vals[i]
             j = i
-            while j >= gap and keys[j - gap] > kv:
+            while j - gap >= start and keys[j - gap] > kv:
                 keys[j] = keys[j - gap]
                 vals[j] = vals[j - gap]
                 j -= gap
