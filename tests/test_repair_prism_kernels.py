@@ -144,6 +144,7 @@ def test_repaired_waypoints_leave_every_solid() -> None:
         assert not (infeasible_waypoints(sc, fixed) & (moved | ~bad)).any()
 
 
+@pytest.mark.timeout(240)  # alone on an empty numba cache it compiles every kernel of a plan (>60 s under load)
 def test_a_plan_on_a_prism_map_is_the_same_with_either_repair(monkeypatch: pytest.MonkeyPatch) -> None:
     """ACOSRA_R repairs every iteration: the numba repair leaves its whole run (best path, cost) unchanged."""
     from uavplan.planner import plan_path
