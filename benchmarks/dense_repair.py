@@ -21,6 +21,14 @@ repair_waypoints, and the ratios.
 
     taskset -c 1 .venv/bin/python benchmarks/dense_repair.py [--paths 2000] [--repeat 3] [--heights low mixed]
         [--mission] [--pop 500] [--iterations 200]
+
+Measured at fcc0777 (``--paths 1000 --repeat 3``; 2 shared cores, load 3-4: the two 8-cylinder columns, the same
+code, differed by up to 4x, so read the ratios as rough), random / near-optimal populations, x8 = ratio to 8
+cylinders: low obstacles, 5,000 prisms 5.23 / 5.14 M paths/s (0.88 / 0.88), 875x / 1,041x the numpy operators;
+5,000 cylinders 0.90 / 0.97, mix 0.83 / 0.90. Mixed heights (16 % of random waypoints moved): 5,000 prisms 34 k /
+209 k paths/s, 15x / 39x numpy; 5,000 cylinders 82 k / 685 k. ``--mission --repeat 2``: ACOSRA_R at the paper
+budget on the real example, optimiser 13.87 s -> 2.24 s (0.16x), of which repair 11.73 s -> 0.44 s (0.038x), the
+same plan.
 """
 
 from __future__ import annotations
