@@ -18,6 +18,7 @@ from numba import njit
 # after editing _ground, clear __pycache__ so these kernels recompile with it.)
 from ._cost_numba import _ground
 from ._index_numba import listed_range
+from ._prism_numba import BASE, PAD, TOP, XMIN, YMIN, _sort_pairs, covers, line_blocks
 
 
 @njit(cache=True)
@@ -109,14 +110,24 @@ def assemble(horiz, dz, psi, phi, phi0, lower, upper, clip, out, clipped):
 
 
 @njit(cache=True)
-def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart, gitems, out):
-    """(m, n) mask: waypoint inside a cylinder of radius ``radius`` whose height band holds it.
+def infeasible(
+    w, elev, ground, cx, cy, radius, base, top, cell, shift, gheader, gstart, gitems, gzband,
+    prows, poffsets, pedges, pheader, pstart, pitems, pzband, out,
+):  # fmt: skip
+    """(m, n) mask: waypoint inside a cylinder of radius ``radius`` whose height band holds it, or inside a prism
+    (``prows`` in ``_prism_numba``'s layout: the keep-out solids, their pads and bands) whose band holds it.
 
-    With the spatial index (``gheader``..``gitems``; 0 columns: none) only the cylinders listed in the
-    waypoint's grid cell are tested: the others' boxes do not hold it (and any-of does not depend on order).
+    With the spatial indexes (``gheader``..``gzband`` over the cylinders, ``pheader``..``pzband`` over the prisms;
+    0 columns: none) only the obstacles listed in the waypoint's grid cell are tested (the others' boxes do not
+    hold it, and any-of does not depend on order), and none when the waypoint is above or below the cell's band;
+    ``ground`` holds the map's lowest and highest elevation.
     """
     k = cx.shape[0]
-    grid = gheader[3] > 0.0
+    n_prisms = prows.shape[0]
+    # the grids' headers as numbers: a call that passes arrays costs tens of ns here, one per waypoint adds up
+    gon, gz0, gz1, gx, gy, gh, gnx, gny = _grid_numbers(gheader)
+    pon, pz0, pz1, px, py, ph, pnx, pny = _grid_numbers(pheader)
+    pcells = pnx * pny
     count = 0
     for i in range(w.shape[0]):
         for j in range(w.shape[1]):
@@ -125,9 +136,25 @@ def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart,
             zabs = 0.0
             have_z = False
             bad = False
-            lo, hi = listed_range(gheader, gstart, x, y, k)
+            z = w[i, j, 2]
+            # the waypoint's lowest and highest absolute altitude, whatever the ground under it (the map's lowest
+            # and highest): above or below every obstacle of the map or of the cell, the DEM is not read
+            zlo = z + ground[0]
+            zhi = z + ground[1]
+            lo, hi, g = 0, k, -1  # the disabled index: every cylinder
+            if gon:
+                lo, hi, g = 0, 0, -2
+                if zhi >= gz0 and zlo <= gz1:
+                    c = _grid_cell(x, y, gx, gy, gh, gnx, gny)
+                    if c >= 0 and zhi >= gzband[c, 0] and zlo <= gzband[c, 1]:
+                        lo, hi, g = gstart[c], gstart[c + 1], c
+            if g >= 0 and hi > lo:
+                zabs = z + _ground(elev, x, y, cell, shift)
+                have_z = True
+                if not (zabs >= gzband[g, 0] and zabs <= gzband[g, 1]):
+                    hi = lo
             for q in range(lo, hi):
-                c = gitems[q] if grid else q
+                c = gitems[q] if g >= 0 else q
                 ex = x - cx[c]
                 ey = y - cy[c]
                 # A cheap rejection well outside the disc; the decision itself uses hypot, as numpy does.
@@ -141,6 +168,32 @@ def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart,
                 if math.hypot(ex, ey) <= radius[c]:
                     bad = True
                     break
+            if not bad and n_prisms:
+                lo, hi, g = 0, n_prisms, -1
+                if pon:
+                    lo, hi, g = 0, 0, -2
+                    if zhi >= pz0 and zlo <= pz1:
+                        c = _grid_cell(x, y, px, py, ph, pnx, pny)
+                        if c >= 0 and zhi >= pzband[c, 0] and zlo <= pzband[c, 1]:
+                            lo, hi, g = pstart[c], pstart[c + 1], c
+                if hi > lo and not have_z:
+                    zabs = w[i, j, 2] + _ground(elev, x, y, cell, shift)
+                    have_z = True
+                if g >= 0 and not (zabs >= pzband[g, 0] and zabs <= pzband[g, 1]):
+                    hi = lo
+                for q in range(lo, hi):
+                    if g >= 0:
+                        # the listing's own band (grown by the slack), stored along the listings: a prism above or
+                        # below the waypoint costs one sequential read
+                        if not (zabs >= pzband[pcells + q, 0] and zabs <= pzband[pcells + q, 1]):
+                            continue
+                        p = pitems[q]
+                    else:
+                        p = q
+                    # geometry.inside_prisms: base <= z <= top and covered horizontally (bbox, then distance)
+                    if zabs >= prows[p, BASE] and zabs <= prows[p, TOP] and covers(prows, poffsets, pedges, p, x, y):
+                        bad = True
+                        break
             out[i, j] = bad
             if bad:
                 count += 1
@@ -148,84 +201,108 @@ def infeasible(w, elev, cx, cy, radius, base, top, cell, shift, gheader, gstart,
 
 
 @njit(cache=True)
-def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo, hi, lmeta, lstart, litems):
+def _grid_numbers(header):
+    """A grid header's numbers for :func:`infeasible`: enabled, its band (lowest base, highest top), origin, cell
+    size, columns and rows."""
+    return (
+        header[3] > 0.0, header[7], header[8], header[0], header[1], header[2], int(header[3]), int(header[4]),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _grid_cell(x, y, x0, y0, h, nx, ny):
+    """``_index_numba.point_cell`` on the header's numbers (the same arithmetic, so the same cell): the cell holding
+    (x, y), or -1 off the grid."""
+    col = math.floor((x - x0) / h)
+    row = math.floor((y - y0) / h)
+    if col >= 0 and col < nx and row >= 0 and row < ny:
+        return int(row) * nx + int(col)
+    return -1
+
+
+@njit(cache=True)
+def repair_line(
+    w, rows, cols, axis, u, centre_along, centre_across, radius, lo, hi, lmeta, lstart, litems,
+    prows, poffsets, pedges, pterms, pmeta, pstart, pitems,
+):  # fmt: skip
     """Move waypoints (rows[p], cols[p]) along ``axis`` to the point u[p] of their line's free part, in place.
 
-    ``repair._free_intervals`` and ``_sample_gaps`` for one waypoint at a time: the chords of every
-    disc, stably sorted by their low end, their running maximum, then the gaps between them.
+    ``repair._exact_line`` and ``_sample_gaps`` for one waypoint at a time: the blocked intervals (the discs'
+    chords, and the prisms' blocks of ``_prism_numba.line_blocks``, ``pterms`` its edge terms), sorted by their
+    low end, their running maximum, then the gaps between them. The free set, and so every gap of positive
+    length, its start and the running sums of the lengths, depend only on the union of the intervals, not on
+    their order or on intervals that exclude nothing ([lo, lo]: a disc that misses the line, a prism that does
+    not span it); such intervals add only gaps of length 0 (exact zeros in the sums, never the gap a draw lands
+    in), and the last gap (where a draw of u·total = total lands) is kept whatever its length, so the position is
+    the reference's, bit for bit.
 
-    With the spatial index (``spatial_index.keep_out_lines``: meta, start, items; meta[2] = 0: none) only the
-    discs listed in the band of lines holding the line are taken, in disc order (the lists are ascending), and of
-    those only the ones that cut it: a disc that misses the line gives an empty chord at ``lo``, which adds only
-    gaps of length 0 (exact zeros in the sums, never the gap a draw lands in), so the position is the same, bit
-    for bit.
+    With the spatial index (``spatial_index.line_lists``: meta, start, items; meta[2] = 0: none), of the discs
+    (``lmeta``..``litems``) and of the prisms (``pmeta``..``pitems``), only the obstacles listed in the band of
+    lines holding the line are measured.
     """
     k = centre_along.shape[0]
+    n_prisms = prows.shape[0]
     grid = lmeta[2] > 0.0
-    c_lo = np.empty(k)
-    c_hi = np.empty(k)
-    starts = np.empty(k + 1)
-    lengths = np.empty(k + 1)
-    cum = np.empty(k + 1)
-    cand = np.empty(k if grid else 0, dtype=np.int64)
+    pgrid = pmeta[2] > 0.0
+    n_edges = pedges.shape[0]
+    most_edges = 1
+    for p in range(n_prisms):
+        most_edges = max(most_edges, poffsets[p + 1] - poffsets[p])
+    # every chord, and per prism at most one interval per edge grown by the pad and one per two crossings
+    cap = k + n_edges + n_edges // 2 + n_prisms + 1
+    c_lo = np.empty(cap)
+    c_hi = np.empty(cap)
+    starts = np.empty(cap + 1)
+    lengths = np.empty(cap + 1)
+    cum = np.empty(cap + 1)
+    xs = np.empty(most_edges)
     across = 1 - axis
+    span_lo = YMIN if axis == 0 else XMIN  # the prisms' bbox across the lines (and + 2: its high end)
     for p in range(rows.shape[0]):
         i = rows[p]
         j = cols[p]
         off_pt = w[i, j, across]
-        nc = k
-        if grid:
-            # The listed discs that cut the line, in disc order.
-            nc = 0
-            b = math.floor((off_pt - lmeta[0]) / lmeta[1])
-            if b >= 0 and b < lmeta[2]:
-                for q in range(lstart[int(b)], lstart[int(b) + 1]):
-                    c = litems[q]
-                    off = off_pt - centre_across[c]
-                    if radius[c] ** 2 - off**2 > 0.0:
-                        cand[nc] = c
-                        nc += 1
-        kk = 0  # chords taken so far
-        for q in range(nc):
-            c = cand[q] if grid else q
+        kk = 0  # intervals taken so far
+        q0, q1 = _band_range(lmeta, lstart, off_pt, k)
+        for q in range(q0, q1):
+            c = litems[q] if grid else q
             off = off_pt - centre_across[c]
             half_sq = radius[c] ** 2 - off**2
             if half_sq > 0.0:
                 half = math.sqrt(half_sq)
-                lo_c = min(max(centre_along[c] - half, lo), hi)
-                hi_c = min(max(centre_along[c] + half, lo), hi)
-            elif grid:
+                c_lo[kk] = min(max(centre_along[c] - half, lo), hi)
+                c_hi[kk] = min(max(centre_along[c] + half, lo), hi)
+                kk += 1
+        q0, q1 = _band_range(pmeta, pstart, off_pt, n_prisms)
+        for q in range(q0, q1):
+            b = pitems[q] if pgrid else q
+            # line_blocks' own first test, here: about half the prisms a band lists miss its line
+            pad = prows[b, PAD]
+            if not (off_pt >= prows[b, span_lo] - pad and off_pt <= prows[b, span_lo + 2] + pad):
                 continue
-            else:
-                lo_c = lo
-                hi_c = lo
-            # stable insertion by the chord's low end
-            q = kk
-            while q > 0 and c_lo[q - 1] > lo_c:
-                c_lo[q] = c_lo[q - 1]
-                c_hi[q] = c_hi[q - 1]
-                q -= 1
-            c_lo[q] = lo_c
-            c_hi[q] = hi_c
-            kk += 1
-        run = -math.inf
+            kk = line_blocks(prows, poffsets, pedges, pterms, b, axis, off_pt, lo, hi, xs, c_lo, c_hi, kk)
+        _sort_pairs(c_lo, c_hi, 0, kk)
+        # the gaps of positive length, then the last one (from the running maximum to hi)
+        ng = 0
+        run = lo
         total = 0.0
         for g in range(kk + 1):
-            s = lo if g == 0 else run
-            e = c_lo[g] if g < kk else hi
+            s = run
+            e = max(c_lo[g], s) if g < kk else max(hi, s)
             if g < kk:
-                run = c_hi[g] if g == 0 else max(run, c_hi[g])
-            e = max(e, s)
-            starts[g] = s
-            lengths[g] = e - s
-            total += lengths[g]
-            cum[g] = total
+                run = max(run, c_hi[g])
+            if e > s or g == kk:
+                starts[ng] = s
+                lengths[ng] = e - s
+                total += lengths[ng]
+                cum[ng] = total
+                ng += 1
         target = u[p] * total
         sel = 0
-        for g in range(kk + 1):
+        for g in range(ng):
             if cum[g] <= target:
                 sel += 1
-        sel = min(sel, kk)
+        sel = min(sel, ng - 1)
         before = cum[sel] - lengths[sel]
         pos = starts[sel] + (target - before)
         if total > 0.0:
@@ -233,14 +310,32 @@ def repair_line(w, rows, cols, axis, u, centre_along, centre_across, radius, lo,
 
 
 @njit(cache=True)
-def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, gheader, gstart, gitems, can_lift):
+def _band_range(meta, start, across, count):
+    """The range of a line list's items for the band of lines holding ``across`` (empty outside the grid), or
+    (0, count) for the disabled index (every obstacle)."""
+    if not meta[2] > 0.0:
+        return 0, count
+    b = math.floor((across - meta[0]) / meta[1])
+    if b >= 0 and b < meta[2]:
+        return start[int(b)], start[int(b) + 1]
+    return 0, 0
+
+
+@njit(cache=True)
+def lift(
+    w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, gheader, gstart, gitems,
+    prows, poffsets, pedges, pheader, pstart, pitems, can_lift,
+):  # fmt: skip
     """Lift waypoints (rows[p], cols[p]) to ground + zmax - u[p]·room above every covering top, in place.
 
-    ``can_lift[p]`` is False where no room is left (the caller falls back to x or y there). With the spatial
-    index only the cylinders listed in the waypoint's cell are looked at (the highest top: any order).
+    ``can_lift[p]`` is False where no room is left (the caller falls back to x or y there). A cylinder covers
+    within its radius, a prism within its footprint grown by its pad (``prows``: the keep-out solids); with the
+    spatial indexes only the obstacles listed in the waypoint's cell are looked at (the highest top: any order).
     """
     k = cx.shape[0]
+    n_prisms = prows.shape[0]
     grid = gheader[3] > 0.0
+    pgrid = pheader[3] > 0.0
     for p in range(rows.shape[0]):
         i = rows[p]
         j = cols[p]
@@ -254,6 +349,11 @@ def lift(w, rows, cols, u, elev, cx, cy, radius, top, zmax, cell, shift, gheader
             c = gitems[q] if grid else q
             if math.hypot(x - cx[c], y - cy[c]) <= radius[c] and top[c] >= zabs:
                 ceiling = max(ceiling, top[c])
+        lo, hi = listed_range(pheader, pstart, x, y, n_prisms)
+        for q in range(lo, hi):
+            b = pitems[q] if pgrid else q
+            if prows[b, TOP] >= zabs and covers(prows, poffsets, pedges, b, x, y):
+                ceiling = max(ceiling, prows[b, TOP])
         room = ground + zmax - ceiling
         ok = room > 0.0
         can_lift[p] = ok
