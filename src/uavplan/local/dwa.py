@@ -39,21 +39,15 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import (
-    above_ground,
-    cylinder_gaps,
-    footprint_distance,
-    prism_gaps,
-    push_out_of_cylinders,
-    push_out_of_prisms,
-)
+from ..geometry import above_ground, push_out_of_cylinders, push_out_of_prisms
 from ..limits import check_rollout_points
 from ..scenario import Scenario
-from ..spatial_index import GridIndex, cost_index, listed_in_box, prism_index
+from ..spatial_index import cost_index, prism_index
 from .dynamics import UavLimits, brake_command, sample_window
 from .errors import FlightParameterError
 from .globalpath import GlobalPath, absolute_point
 from .obstacles import MovingObstacles
+from .statics import StaticSolids, coordinate_slack
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -133,19 +127,6 @@ def _proximity(clearance: FloatArray, influence: float) -> FloatArray:
     return np.square(np.clip(1.0 - clearance / influence, 0.0, None))
 
 
-def _solid_violations(
-    gaps: tuple[FloatArray, FloatArray], gaps_now: tuple[FloatArray, FloatArray], inflate: float
-) -> tuple[FloatArray, float, FloatArray]:
-    """From the sideways and vertical gaps to static solids (cylinders or prisms) of the rollout points (S, K, C)
-    and of the current position (C,): each sample's worst violation of the ``inflate`` distance, the current one,
-    and each sample's clearance to each solid over its rollout (S, C)."""
-    side, vertical = gaps
-    fam = np.minimum(inflate - side, inflate - vertical).max(axis=(1, 2))
-    side0, vertical0 = gaps_now
-    worst = float(np.minimum(inflate - side0, inflate - vertical0).max())
-    return fam, worst, np.hypot(np.maximum(side, 0.0), np.maximum(vertical, 0.0)).min(axis=1)
-
-
 class DwaPlanner:
     """The local planner: holds the scene, the global path and the progress along it."""
 
@@ -181,9 +162,13 @@ class DwaPlanner:
         self._cyl = scenario.obstacles
         self._prisms = scenario.prisms  # grown by the same inflation as the cylinders, sideways and vertically
         # The spatial indexes (boxes of influence hold each obstacle's own solid): the static constraint looks
-        # only at the obstacles listed near the UAV (disabled indexes: at every one).
-        self._cyl_index = cost_index(scenario)
-        self._prism_index = prism_index(scenario)
+        # only at the obstacles listed near the UAV (disabled indexes: at every one), measured by numba kernels.
+        self._cyl_solids = StaticSolids.of_cylinders(self._cyl, cost_index(scenario))
+        self._prism_solids = StaticSolids.of_prisms(self._prisms, prism_index(scenario))
+        terrain = scenario.terrain
+        elev = terrain.elevation
+        ranges = np.array([*terrain.x_range, *terrain.y_range, elev.min(), elev.max(), *scenario.altitude])
+        self._slack = max(coordinate_slack(ranges), self._cyl_solids.slack, self._prism_solids.slack)
         # The scenario's obstacle margin holds for the local planner too (when larger than its own).
         self._inflate = scenario.cost.uav_size + max(prm.static_margin, scenario.safety.obstacle_margin)
         self._moving_req = scenario.cost.uav_size + prm.moving_margin + prm.moving_margin_rate * tau
@@ -316,29 +301,14 @@ class DwaPlanner:
         else:
             fams.append((self._inflate - h_lo).max(1))
             now.append(self._inflate - (p[2] - ground))
-        cyl = self._cyl
         reach = self._reach + prm.static_influence
-        if cyl.count:
-            ids = self._listed_near(self._cyl_index, p, reach)
-            cx, cy, r = (cyl.cx, cyl.cy, cyl.radius) if ids is None else (cyl.cx[ids], cyl.cy[ids], cyl.radius[ids])
-            near = np.hypot(cx - p[0], cy - p[1]) - r <= reach
-            cyl = cyl.subset(near if ids is None else ids[near])
-        if cyl.count:
-            fam, worst, clear = _solid_violations(cylinder_gaps(pts, cyl), cylinder_gaps(p, cyl), self._inflate)
-            fams.append(fam)
-            now.append(worst)
-            extra["cyl_clear"] = clear  # (S, C)
-        prisms = self._prisms
-        if prisms.count:
-            ids = self._listed_near(self._prism_index, p, reach)
-            if ids is None:
-                near = footprint_distance(prisms, p[0], p[1]) - prisms.pad <= reach
-                prisms = prisms.subset(near) if not near.all() else prisms
-            else:
-                listed = prisms.subset(ids)
-                prisms = listed.subset(footprint_distance(listed, p[0], p[1]) - listed.pad <= reach)
-        if prisms.count:
-            fam, worst, clear = _solid_violations(prism_gaps(pts, prisms), prism_gaps(p, prisms), self._inflate)
+        # A rollout point farther than this from a solid neither violates it nor adds to its proximity cost.
+        far = self._inflate + prm.static_influence + self._slack
+        for solids in (self._cyl_solids, self._prism_solids):
+            got = solids.near(p, reach)
+            if got is None:
+                continue
+            fam, worst, clear = solids.violations(pts, got, self._inflate, far)
             fams.append(fam)
             now.append(worst)
             # The proximity cost sums over cylinders and prisms alike: (S, C + P).
@@ -524,14 +494,6 @@ class DwaPlanner:
         first = np.flatnonzero(ok)
         return dirs[int(first[0])] if first.size else dirs[0]
 
-    @staticmethod
-    def _listed_near(index: GridIndex, p: FloatArray, reach: float) -> IntArray | None:
-        """The obstacles the index lists within ``reach`` (horizontally, as a box) of p, ascending; None without
-        the index. Every obstacle whose own solid comes within ``reach`` of p is among them."""
-        if not index.enabled:
-            return None
-        return listed_in_box(index, p[0] - reach, p[1] - reach, p[0] + reach, p[1] + reach)
-
     def _static_clear(self, pts: FloatArray, p: FloatArray) -> NDArray[np.bool_]:
         """For each row of points (R, L, 3): on the map, in the band, in the corridor, off the inflated cylinders
         and prisms."""
@@ -541,12 +503,8 @@ class DwaPlanner:
         ok = terrain.contains(x, y).all(axis=1)
         h = above_ground(terrain, pts)
         ok &= ((h >= sc.altitude[0]) & (h <= sc.altitude[1])).all(axis=1)
-        if self._cyl.count:
-            radial, vertical = cylinder_gaps(pts, self._cyl)
-            ok &= ~((radial < self._inflate) & (vertical < self._inflate)).any(axis=(1, 2))
-        if self._prisms.count:
-            horizontal, vertical = prism_gaps(pts, self._prisms)
-            ok &= ~((horizontal < self._inflate) & (vertical < self._inflate)).any(axis=(1, 2))
+        ok &= ~self._cyl_solids.violated(pts, p, self._inflate)
+        ok &= ~self._prism_solids.violated(pts, p, self._inflate)
         window = float(np.max(np.linalg.norm(pts - p, axis=-1))) + prm.corridor + 10.0
         ok &= (self.path.distances(pts, self.s - window, self.s + window) <= prm.corridor).all(axis=1)
         return np.asarray(ok, dtype=bool)

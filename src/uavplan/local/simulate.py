@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import math
 import os
 import time
@@ -17,11 +18,13 @@ from ..files import readable_json
 from ..geometry import above_ground
 from ..limits import check_flight_steps
 from ..scenario import Scenario, prisms_to_list
+from ..spatial_index import empty_index
 from ..trajectory import obstacle_clearance
 from .dwa import DwaParams, DwaPlanner
 from .dynamics import UavLimits, step
 from .globalpath import GlobalPath, absolute_point
 from .obstacles import MovingObstacles
+from .statics import StaticSolids
 
 FloatArray = NDArray[np.float64]
 
@@ -39,17 +42,31 @@ class FlightLog:
     tier: NDArray[np.int64]  #: 1 horizon, 2 stopping rollout, 3 emergency (band/corridor relaxed), 0 braked; row 0: -1
     visible: NDArray[np.int64]
     step_ms: FloatArray  #: wall time of that decision
-    #: (N, K + P) signed distance to each cylinder (R, no margin), then to each prism (its footprint solid)
-    clear_static: FloatArray = field(init=False)
+    #: (N,) least signed distance to the static solids: the cylinders (R, no margin) and the prisms (their
+    #: footprint solids); inf without any
+    least_static: FloatArray = field(init=False)
+    #: (K + P,) each cylinder's, then each prism's, least signed distance over the flight
+    static_min: FloatArray = field(init=False)
     clear_moving: FloatArray = field(init=False)  #: (N, M) distance to each sphere's surface
     clear_ground: FloatArray = field(init=False)  #: (N,) height above the ground
     deviation: FloatArray = field(init=False)  #: (N,) distance to the global path
+    scenario: Scenario | None = field(default=None, repr=False)  #: the scene flown (for :attr:`clear_static`)
 
     @property
     def clearance(self) -> FloatArray:
-        """Nearest clearance of each row over cylinders, spheres and the ground."""
-        parts = [self.clear_ground[:, None], self.clear_static, self.clear_moving]
+        """Nearest clearance of each row over cylinders, prisms, spheres and the ground."""
+        parts = [self.clear_ground[:, None], self.least_static[:, None], self.clear_moving]
         return np.concatenate(parts, axis=1).min(axis=1)
+
+    @functools.cached_property
+    def clear_static(self) -> FloatArray:
+        """(N, K + P) signed distance to each cylinder, then to each prism, computed on demand (the record keeps
+        only its row and column minima, :attr:`least_static` and :attr:`static_min`: on a dense map the table is
+        steps x thousands of obstacles)."""
+        if self.scenario is None:
+            raise ValueError("this flight log has no scenario to measure the static clearances against")
+        count = self.scenario.obstacles.count + self.scenario.prisms.count
+        return obstacle_clearance(self.scenario, self.pos).reshape(self.pos.shape[0], count)
 
 
 @dataclass
@@ -69,10 +86,20 @@ class Flight:
     reference: GlobalPath | None = None
 
 
+def static_clearances(scenario: Scenario, pos: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The row and column minima of ``obstacle_clearance(scenario, pos)`` (per point (N,), per cylinder then
+    prism (K + P,)), by numba kernels that measure only the pairs a box bound cannot dismiss, without the table."""
+    per_point = np.full(pos.shape[0], np.inf)
+    none = empty_index()
+    per_cyl = StaticSolids.of_cylinders(scenario.obstacles, none).least_clearances(pos, per_point)
+    per_prism = StaticSolids.of_prisms(scenario.prisms, none).least_clearances(pos, per_point)
+    return per_point, np.concatenate([per_cyl, per_prism])
+
+
 def _fill_clearances(log: FlightLog, scenario: Scenario, path: GlobalPath, moving: MovingObstacles) -> None:
     pos = log.pos
-    count = scenario.obstacles.count + scenario.prisms.count
-    log.clear_static = obstacle_clearance(scenario, pos).reshape(pos.shape[0], count)
+    log.scenario = scenario
+    log.least_static, log.static_min = static_clearances(scenario, pos)
     log.clear_moving = moving.clearance(pos, log.t).reshape(pos.shape[0], moving.count)
     log.clear_ground = above_ground(scenario.terrain, pos)
     log.deviation = path.exact_distances(pos)
@@ -152,7 +179,7 @@ def flight_metrics(flight: Flight) -> dict[str, Any]:
     log = flight.log
     steps = log.t.shape[0] - 1
     length = float(np.linalg.norm(np.diff(log.pos, axis=0), axis=1).sum())
-    hit_static = np.any(log.clear_static < 0, axis=1) if log.clear_static.size else np.zeros(steps + 1, bool)
+    hit_static = log.least_static < 0
     hit_moving = np.any(log.clear_moving < 0, axis=1) if log.clear_moving.size else np.zeros(steps + 1, bool)
     hit_ground = log.clear_ground < 0
     step_ms = log.step_ms[1:]
@@ -167,7 +194,7 @@ def flight_metrics(flight: Flight) -> dict[str, Any]:
         "final_distance_to_goal_m": float(np.linalg.norm(log.pos[-1] - goal)),
         "min_clearance_m": {
             "overall": float(log.clearance.min()),
-            "static": [_min_or_none(log.clear_static[:, i]) for i in range(log.clear_static.shape[1])],
+            "static": [float(v) for v in log.static_min],
             "moving": {names[i]: _min_or_none(log.clear_moving[:, i]) for i in range(log.clear_moving.shape[1])},
             "ground": float(log.clear_ground.min()),
         },
@@ -244,7 +271,7 @@ def write_trajectory_csv(flight: Flight, path: str | os.PathLike[str]) -> Path:
                 "visible_moving",
             ]
         )
-        cs = log.clear_static.min(axis=1) if log.clear_static.size else np.full(log.t.shape, np.inf)
+        cs = log.least_static
         cm = log.clear_moving.min(axis=1) if log.clear_moving.size else np.full(log.t.shape, np.inf)
         clearance = log.clearance
         # repr: the shortest text that reads back to the same double (positions are exact, as in path.csv)

@@ -1,0 +1,173 @@
+"""numba kernels of the DWA's static solids (cylinders and prisms): the rollouts' violations and clearances over
+the solids near the UAV, and the flight record's least clearances, without a points x solids table.
+
+Each mirrors its numpy reference operation for operation (:func:`uavplan.geometry.cylinder_gaps`,
+:func:`uavplan.geometry.prism_gaps`, :func:`uavplan.geometry.cylinder_clearance`,
+:func:`uavplan.geometry.prism_clearance`), so the numbers that decide anything are the same bit for bit; what they
+skip is what a box test proves cannot matter (tests/test_dwa_dense.py checks both against the references).
+
+(numba's cache keys on each kernel's own file: after editing this one, clear __pycache__.)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .._prism_numba import signed_footprint_distance
+
+#: Solid kinds: a cylinder row is (cx, cy, radius, base, top, cx, cy, radius...) and a prism row its footprint bbox.
+CYLINDER, PRISM = 0, 1
+
+
+@njit(cache=True, inline="always")
+def _box_gap(kind, c, x, y, geo):
+    """A lower bound of the horizontal gap (distance to the axis minus radius, footprint distance minus pad) of the
+    point (x, y) to solid c, from its box (geo: cx, cy, radius for a cylinder, xmin, ymin, xmax, ymax, pad)."""
+    if kind == CYLINDER:
+        r = geo[c, 2]
+        return max(abs(x - geo[c, 0]) - r, abs(y - geo[c, 1]) - r)
+    pad = geo[c, 4]
+    return max(max(geo[c, 0] - x, x - geo[c, 2]), max(geo[c, 1] - y, y - geo[c, 3])) - pad
+
+
+@njit(cache=True, inline="always")
+def _side_gap(kind, c, x, y, geo, offsets, edges, ids):
+    """The exact horizontal gap of ``cylinder_gaps`` / ``prism_gaps`` (ids: the solid's index into the edge table)."""
+    if kind == CYLINDER:
+        return math.hypot(x - geo[c, 0], y - geo[c, 1]) - geo[c, 2]
+    p = ids[c]
+    return signed_footprint_distance(edges, offsets[p], offsets[p + 1], x, y) - geo[c, 4]
+
+
+@njit(cache=True)
+def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far, fam, clear):
+    """Over the rollouts ``pts`` (S, K, 3) and the solids c (C,): ``fam[s]`` = the worst violation
+    max over k, c of min(inflate - side, inflate - vertical) and ``clear[s, c]`` = min over k of
+    hypot(max(side, 0), max(vertical, 0)), as ``dwa._solid_violations`` computes them from the gaps.
+
+    A point whose vertical gap or box gap to a solid exceeds ``far`` (> inflate) is skipped: its violation is
+    negative and its clearance above ``far``. So ``fam`` is exact where positive (else <= 0; -inf when nothing was
+    measured) and ``clear`` exact where at most ``far`` (else above it; inf when nothing was measured)."""
+    s_count, k_count = pts.shape[0], pts.shape[1]
+    c_count = base.shape[0]
+    for s in range(s_count):
+        fam[s] = -math.inf
+    clear[:, :] = math.inf
+    # The bounding box of every sample's rollout, then of all of them: most solids are dismissed whole.
+    lo = np.empty((s_count, 3))
+    hi = np.empty((s_count, 3))
+    for s in range(s_count):
+        for d in range(3):
+            a = pts[s, 0, d]
+            b = a
+            for k in range(1, k_count):
+                v = pts[s, k, d]
+                a = min(a, v)
+                b = max(b, v)
+            lo[s, d] = a
+            hi[s, d] = b
+    glo = np.empty(3)
+    ghi = np.empty(3)
+    for d in range(3):
+        glo[d] = lo[:, d].min()
+        ghi[d] = hi[:, d].max()
+    for c in range(c_count):
+        if base[c] - ghi[2] > far or glo[2] - top[c] > far:
+            continue
+        if _box_lower(kind, c, glo, ghi, geo) > far:
+            continue
+        for s in range(s_count):
+            if base[c] - hi[s, 2] > far or lo[s, 2] - top[c] > far:
+                continue
+            if _box_lower(kind, c, lo[s], hi[s], geo) > far:
+                continue
+            best = clear[s, c]
+            worst = fam[s]
+            for k in range(k_count):
+                x = pts[s, k, 0]
+                y = pts[s, k, 1]
+                z = pts[s, k, 2]
+                vertical = max(base[c] - z, z - top[c])
+                if vertical > far or _box_gap(kind, c, x, y, geo) > far:
+                    continue
+                side = _side_gap(kind, c, x, y, geo, offsets, edges, ids)
+                v = min(inflate - side, inflate - vertical)
+                if v > worst:
+                    worst = v
+                d = math.hypot(max(side, 0.0), max(vertical, 0.0))
+                if d < best:
+                    best = d
+            clear[s, c] = best
+            fam[s] = worst
+
+
+@njit(cache=True, inline="always")
+def _box_lower(kind, c, lo, hi, geo):
+    """A lower bound of the box gap of any point of the box [lo, hi] (x, y) to solid c (see :func:`_box_gap`)."""
+    if kind == CYLINDER:
+        r = geo[c, 2]
+        gx = max(lo[0] - geo[c, 0], geo[c, 0] - hi[0])
+        gy = max(lo[1] - geo[c, 1], geo[c, 1] - hi[1])
+        return max(gx, gy) - r
+    pad = geo[c, 4]
+    gx = max(geo[c, 0] - hi[0], lo[0] - geo[c, 2])
+    gy = max(geo[c, 1] - hi[1], lo[1] - geo[c, 3])
+    return max(gx, gy) - pad
+
+
+@njit(cache=True)
+def point_gaps(kind, x, y, z, geo, base, top, offsets, edges, ids, side, vertical):
+    """The gaps of one point to the solids c (C,), exactly as ``cylinder_gaps`` / ``prism_gaps``."""
+    for c in range(base.shape[0]):
+        side[c] = _side_gap(kind, c, x, y, geo, offsets, edges, ids)
+        vertical[c] = max(base[c] - z, z - top[c])
+
+
+@njit(cache=True, inline="always")
+def _clearance(kind, c, x, y, z, geo, base, top, offsets, edges, ids):
+    """``cylinder_clearance`` / ``prism_clearance`` of one point and solid: signed, negative inside."""
+    side = _side_gap(kind, c, x, y, geo, offsets, edges, ids)
+    vertical = max(base[c] - z, z - top[c])
+    if side < 0.0 and vertical < 0.0:
+        return max(side, vertical)
+    return math.hypot(max(side, 0.0), max(vertical, 0.0))
+
+
+@njit(cache=True, inline="always")
+def _lower(kind, c, x, y, z, geo, base, top, slack):
+    """A lower bound (by ``slack`` under) of the clearance of the point to solid c when it is positive."""
+    return max(_box_gap(kind, c, x, y, geo), max(base[c] - z, z - top[c])) - slack
+
+
+@njit(cache=True)
+def least_clearances(kind, pos, geo, base, top, offsets, edges, ids, slack, per_point, per_solid):
+    """Fold the clearances of the points ``pos`` (N, 3) to the solids c into ``per_point`` (N,) and ``per_solid``
+    (C,) (running minima, updated in place): the row and column minima of the (N, C) table of
+    ``cylinder_clearance`` / ``prism_clearance``, without it. A pair is measured only when its box bound is
+    below the running minimum it could lower."""
+    n = pos.shape[0]
+    c_count = base.shape[0]
+    # Per solid: its nearest point, starting from the one nearest its box (so the bound dismisses the others).
+    for c in range(c_count):
+        first = 0
+        low = math.inf
+        for i in range(n):
+            b = _lower(kind, c, pos[i, 0], pos[i, 1], pos[i, 2], geo, base, top, slack)
+            if b < low:
+                low = b
+                first = i
+        best = per_solid[c]
+        for j in range(n):
+            i = (first + j) % n
+            x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+            if _lower(kind, c, x, y, z, geo, base, top, slack) >= max(best, per_point[i]):
+                continue
+            d = _clearance(kind, c, x, y, z, geo, base, top, offsets, edges, ids)
+            if d < best:
+                best = d
+            if d < per_point[i]:
+                per_point[i] = d
+        per_solid[c] = best
