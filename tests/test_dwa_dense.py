@@ -222,3 +222,23 @@ def test_dense_flight_is_the_reference_step_for_step(seed: int) -> None:
     assert log.pos.shape[0] > 150 and (log.visible > 0).any() and log.least_static.min() < 15.0  # solids in reach
     np.testing.assert_array_equal(log.least_static, log.clear_static.min(axis=1))
     assert fast.metrics["min_clearance_m"]["static"] == log.clear_static.min(axis=0).tolist()  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("seed", [7, 8])
+def test_reference_push_visits_only_the_touched_solids_and_moves_as_over_all(seed: int) -> None:
+    """The DWA's reference path pushed out of the solids it comes near, one touched solid after another, lands
+    exactly where the geometry's pushes over every solid put it (and says so alike)."""
+    from uavplan.geometry import push_out_of_cylinders, push_out_of_prisms
+
+    _, kinds = _random_solids(seed)
+    rng = np.random.default_rng(seed)
+    moved_any = 0
+    for _ in range(8):
+        pts = np.cumsum(rng.normal(0.0, 3.0, (300, 3)), axis=0) + np.array([20.0, 80.0, 40.0])
+        for solids, push in zip(kinds, (push_out_of_cylinders, push_out_of_prisms), strict=True):
+            want, got = pts.copy(), pts.copy()
+            flag = push(want, solids.source, 6.0)  # type: ignore[arg-type]
+            assert dwa_module._push_out(got, solids, push, 6.0) == flag
+            np.testing.assert_array_equal(got, want)
+            moved_any += int(flag)
+    assert moved_any >= 4

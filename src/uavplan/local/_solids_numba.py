@@ -171,3 +171,28 @@ def least_clearances(kind, pos, geo, base, top, offsets, edges, ids, slack, per_
             if d < per_point[i]:
                 per_point[i] = d
         per_solid[c] = best
+
+
+@njit(cache=True)
+def first_touched(kind, pts, geo, base, top, offsets, edges, ids, gap, slack, start):
+    """The first solid c >= ``start`` that a point of ``pts`` (M, 3) comes closer to than ``gap`` both sideways and
+    vertically (``(side < gap) & (vertical < gap)``, the test of ``geometry.push_out_of_cylinders`` /
+    ``push_out_of_prisms``), or -1. A point whose box gap exceeds ``gap + slack`` is not measured."""
+    m = pts.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for d in range(3):
+        lo[d] = pts[:, d].min()
+        hi[d] = pts[:, d].max()
+    for c in range(start, base.shape[0]):
+        if base[c] - hi[2] >= gap or lo[2] - top[c] >= gap or _box_lower(kind, c, lo, hi, geo) > gap + slack:
+            continue
+        for i in range(m):
+            x = pts[i, 0]
+            y = pts[i, 1]
+            z = pts[i, 2]
+            if max(base[c] - z, z - top[c]) >= gap or _box_gap(kind, c, x, y, geo) > gap + slack:
+                continue
+            if _side_gap(kind, c, x, y, geo, offsets, edges, ids) < gap:
+                return c
+    return -1

@@ -33,6 +33,7 @@ Only spheres within ``sense`` metres (surface distance) are seen: the environmen
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
@@ -127,6 +128,20 @@ def _proximity(clearance: FloatArray, influence: float) -> FloatArray:
     return np.square(np.clip(1.0 - clearance / influence, 0.0, None))
 
 
+def _push_out(
+    pts: FloatArray, solids: StaticSolids, push: Callable[[FloatArray, Any, float], bool], gap: float
+) -> bool:
+    """``push(pts, solids, gap)`` (one of the geometry's pushes out of the solids, which visit every solid in order)
+    on only the solids it moves points off: the first one touched, then the first after it on the moved points,
+    and so on. In place; True when a point moved."""
+    moved = False
+    k = solids.first_touched(pts, gap, 0)
+    while k >= 0:
+        moved |= push(pts, solids.source.subset(np.array([k])), gap)
+        k = solids.first_touched(pts, gap, k + 1)
+    return moved
+
+
 class DwaPlanner:
     """The local planner: holds the scene, the global path and the progress along it."""
 
@@ -210,10 +225,10 @@ class DwaPlanner:
         zmin, zmax = sc.altitude
         moved = False
         for _ in range(2):
-            if push_out_of_cylinders(pts, self._cyl, self._inflate + slack):
+            if _push_out(pts, self._cyl_solids, push_out_of_cylinders, self._inflate + slack):
                 moved = True
                 pts[:, 0], pts[:, 1] = terrain.clamp(pts[:, 0], pts[:, 1])
-            if self._prisms.count and push_out_of_prisms(pts, self._prisms, self._inflate + slack):
+            if _push_out(pts, self._prism_solids, push_out_of_prisms, self._inflate + slack):
                 moved = True
                 pts[:, 0], pts[:, 1] = terrain.clamp(pts[:, 0], pts[:, 1])
             row, col = terrain.cell_index(pts[:, 0], pts[:, 1])

@@ -175,6 +175,27 @@ class StaticSolids:
         fam, _, _ = self.violations(pts, got, inflate, inflate + slack)
         return np.asarray(fam > 0.0)
 
+    def first_touched(self, pts: FloatArray, gap: float, start: int) -> int:
+        """The first solid from ``start`` on that a point of ``pts`` (M, 3) comes closer to than ``gap`` sideways and
+        vertically (the test of the pushes out of the solids), or -1."""
+        if self.count == 0 or pts.shape[0] == 0:
+            return -1
+        return int(
+            kernels.first_touched(
+                self.kind,
+                np.ascontiguousarray(pts, dtype=np.float64),
+                self.geo,
+                self.base,
+                self.top,
+                self.offsets,
+                self.edges,
+                self._all,
+                gap,
+                coordinate_slack(pts, self.geo[:, :2]),
+                start,
+            )
+        )
+
     def least_clearances(self, pos: FloatArray, per_point: FloatArray) -> FloatArray:
         """Each solid's least signed clearance (``cylinder_clearance`` / ``prism_clearance``) over the points
         ``pos`` (N, 3); ``per_point`` (N,) is lowered in place to each point's least over these solids too."""
