@@ -96,9 +96,10 @@ class _ReferenceSolids(StaticSolids):
         return cylinder_gaps(pts, src.subset(ids)) if isinstance(src, Cylinders) else prism_gaps(pts, src.subset(ids))
 
     def violations(
-        self, pts: np.ndarray, got: NearSet, inflate: float, far: float
-    ) -> tuple[np.ndarray, float, np.ndarray]:
-        return reference_violations(self._gaps(pts, got.ids), (got.side, got.vertical), inflate)
+        self, pts: np.ndarray, got: NearSet, inflate: float, far: float, influence: float = 1.0
+    ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+        fam, worst, clear = reference_violations(self._gaps(pts, got.ids), (got.side, got.vertical), inflate)
+        return fam, worst, clear, dwa_module._proximity(clear - inflate, influence)
 
     def violated(self, pts: np.ndarray, p: np.ndarray, inflate: float) -> np.ndarray:
         if self.count == 0:
@@ -129,7 +130,8 @@ def test_rollout_kernel_is_the_numpy_reference_where_it_decides(seed: int) -> No
     rng = np.random.default_rng(seed)
     _, kinds = _random_solids(seed)
     pts = _rollouts(rng, 300, 13)
-    inflate, far = 3.0, 18.0
+    inflate, influence = 3.0, 15.0
+    far = inflate + influence + 1e-6
     checked = hits = misses = 0
     for solids in kinds:
         got = solids.near(pts[0, 0], 1e9)  # every solid, with its gaps at the first point
@@ -139,9 +141,11 @@ def test_rollout_kernel_is_the_numpy_reference_where_it_decides(seed: int) -> No
         assert want is not None
         np.testing.assert_array_equal(got.side, want.side)
         np.testing.assert_array_equal(got.vertical, want.vertical)
-        fam, worst, clear = solids.violations(pts, got, inflate, far)
-        ref_fam, ref_worst, ref_clear = ref.violations(pts, want, inflate, far)
+        fam, worst, clear, prox = solids.violations(pts, got, inflate, far, influence)
+        ref_fam, ref_worst, ref_clear, ref_prox = ref.violations(pts, want, inflate, far, influence)
         assert worst == ref_worst
+        np.testing.assert_array_equal(prox, ref_prox)
+        assert (prox > 0).any()
         hot = ref_fam > 0.0
         assert hot.any() and (~hot).any()
         np.testing.assert_array_equal(fam[hot], ref_fam[hot])

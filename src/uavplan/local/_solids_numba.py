@@ -34,28 +34,30 @@ def _box_gap(kind, c, x, y, geo):
 
 
 @njit(cache=True, inline="always")
-def _side_gap(kind, c, x, y, geo, offsets, edges, ids):
-    """The exact horizontal gap of ``cylinder_gaps`` / ``prism_gaps`` (ids: the solid's index into the edge table)."""
+def _side_gap(kind, c, x, y, geo, offsets, edges):
+    """The exact horizontal gap of ``cylinder_gaps`` / ``prism_gaps`` to solid c."""
     if kind == CYLINDER:
         return math.hypot(x - geo[c, 0], y - geo[c, 1]) - geo[c, 2]
-    p = ids[c]
-    return signed_footprint_distance(edges, offsets[p], offsets[p + 1], x, y) - geo[c, 4]
+    return signed_footprint_distance(edges, offsets[c], offsets[c + 1], x, y) - geo[c, 4]
 
 
-@njit(cache=True)
-def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far, fam, clear):
-    """Over the rollouts ``pts`` (S, K, 3) and the solids c (C,): ``fam[s]`` = the worst violation
-    max over k, c of min(inflate - side, inflate - vertical) and ``clear[s, c]`` = min over k of
-    hypot(max(side, 0), max(vertical, 0)), as ``dwa._solid_violations`` computes them from the gaps.
+@njit(cache=True, error_model="numpy")  # numpy's division by zero (a zero influence), no exception
+def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far, influence, fam, clear, prox):
+    """Over the rollouts ``pts`` (S, K, 3) and the solids ``ids`` (C,): ``fam[s]`` = the worst violation
+    max over k, c of min(inflate - side, inflate - vertical), ``clear[s, c]`` = min over k of
+    hypot(max(side, 0), max(vertical, 0)), as ``statics.reference_violations`` computes them from the gaps, and
+    ``prox[s, c]`` = ``dwa._proximity(clear - inflate, influence)``.
 
-    A point whose vertical gap or box gap to a solid exceeds ``far`` (> inflate) is skipped: its violation is
-    negative and its clearance above ``far``. So ``fam`` is exact where positive (else <= 0; -inf when nothing was
-    measured) and ``clear`` exact where at most ``far`` (else above it; inf when nothing was measured)."""
+    A point whose vertical gap or box gap to a solid exceeds ``far`` (> inflate + influence) is skipped: its
+    violation is negative and its clearance above ``far``. So ``fam`` is exact where positive (else <= 0; -inf
+    when nothing was measured), ``clear`` exact where at most ``far`` (else above it; inf when nothing was
+    measured) and ``prox`` exact everywhere (0 beyond ``far``)."""
     s_count, k_count = pts.shape[0], pts.shape[1]
-    c_count = base.shape[0]
+    c_count = ids.shape[0]
     for s in range(s_count):
         fam[s] = -math.inf
     clear[:, :] = math.inf
+    prox[:, :] = 0.0
     # The bounding box of every sample's rollout, then of all of them: most solids are dismissed whole.
     lo = np.empty((s_count, 3))
     hi = np.empty((s_count, 3))
@@ -74,7 +76,8 @@ def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far,
     for d in range(3):
         glo[d] = lo[:, d].min()
         ghi[d] = hi[:, d].max()
-    for c in range(c_count):
+    for j in range(c_count):
+        c = ids[j]
         if base[c] - ghi[2] > far or glo[2] - top[c] > far:
             continue
         if _box_lower(kind, c, glo, ghi, geo) > far:
@@ -84,7 +87,7 @@ def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far,
                 continue
             if _box_lower(kind, c, lo[s], hi[s], geo) > far:
                 continue
-            best = clear[s, c]
+            best = math.inf
             worst = fam[s]
             for k in range(k_count):
                 x = pts[s, k, 0]
@@ -93,15 +96,64 @@ def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far,
                 vertical = max(base[c] - z, z - top[c])
                 if vertical > far or _box_gap(kind, c, x, y, geo) > far:
                     continue
-                side = _side_gap(kind, c, x, y, geo, offsets, edges, ids)
+                side = _side_gap(kind, c, x, y, geo, offsets, edges)
                 v = min(inflate - side, inflate - vertical)
                 if v > worst:
                     worst = v
                 d = math.hypot(max(side, 0.0), max(vertical, 0.0))
                 if d < best:
                     best = d
-            clear[s, c] = best
+            clear[s, j] = best
             fam[s] = worst
+            # np.square(np.clip(1 - (clear - inflate) / influence, 0, None)), operation for operation
+            q = max(1.0 - (best - inflate) / influence, 0.0)
+            prox[s, j] = q * q
+
+
+@njit(cache=True)
+def near_solids(
+    kind, header, start, items, x, y, z, reach, geo, base, top, offsets, edges, slack, mark, out, side, vertical
+):
+    """The solids whose horizontal gap at (x, y) is at most ``reach``: of those the grid ``header``/``start``/
+    ``items`` lists in the cells meeting the box p ± reach (one cell more each side, as
+    ``spatial_index.listed_in_box``), or of all without the grid (``header[3]`` = 0). Writes their ids
+    (ascending) into ``out`` and their gaps at (x, y, z) into ``side`` and ``vertical``; returns how many.
+    ``mark`` (all False, count,) is scratch, left all False."""
+    n = 0
+    if header[3] > 0.0:
+        h = header[2]
+        nx = int(header[3])
+        ny = int(header[4])
+        c0 = max(math.floor((x - reach - header[0]) / h) - 1, 0)
+        c1 = min(math.floor((x + reach - header[0]) / h) + 1, nx - 1)
+        r0 = max(math.floor((y - reach - header[1]) / h) - 1, 0)
+        r1 = min(math.floor((y + reach - header[1]) / h) + 1, ny - 1)
+        for r in range(r0, r1 + 1):
+            for j in range(start[r * nx + c0], start[r * nx + c1 + 1]):
+                o = items[j]
+                if not mark[o]:
+                    mark[o] = True
+                    out[n] = o
+                    n += 1
+        for q in range(n):
+            mark[out[q]] = False
+        out[:n] = np.sort(out[:n])
+    else:
+        n = base.shape[0]
+        for o in range(n):
+            out[o] = o
+    m = 0
+    for q in range(n):
+        c = out[q]
+        if _box_gap(kind, c, x, y, geo) > reach + slack:
+            continue  # its exact gap is beyond reach too
+        g = _side_gap(kind, c, x, y, geo, offsets, edges)
+        if g <= reach:
+            out[m] = c
+            side[m] = g
+            vertical[m] = max(base[c] - z, z - top[c])
+            m += 1
+    return m
 
 
 @njit(cache=True, inline="always")
@@ -118,18 +170,10 @@ def _box_lower(kind, c, lo, hi, geo):
     return max(gx, gy) - pad
 
 
-@njit(cache=True)
-def point_gaps(kind, x, y, z, geo, base, top, offsets, edges, ids, side, vertical):
-    """The gaps of one point to the solids c (C,), exactly as ``cylinder_gaps`` / ``prism_gaps``."""
-    for c in range(base.shape[0]):
-        side[c] = _side_gap(kind, c, x, y, geo, offsets, edges, ids)
-        vertical[c] = max(base[c] - z, z - top[c])
-
-
 @njit(cache=True, inline="always")
-def _clearance(kind, c, x, y, z, geo, base, top, offsets, edges, ids):
+def _clearance(kind, c, x, y, z, geo, base, top, offsets, edges):
     """``cylinder_clearance`` / ``prism_clearance`` of one point and solid: signed, negative inside."""
-    side = _side_gap(kind, c, x, y, geo, offsets, edges, ids)
+    side = _side_gap(kind, c, x, y, geo, offsets, edges)
     vertical = max(base[c] - z, z - top[c])
     if side < 0.0 and vertical < 0.0:
         return max(side, vertical)
@@ -143,7 +187,7 @@ def _lower(kind, c, x, y, z, geo, base, top, slack):
 
 
 @njit(cache=True)
-def least_clearances(kind, pos, geo, base, top, offsets, edges, ids, slack, per_point, per_solid):
+def least_clearances(kind, pos, geo, base, top, offsets, edges, slack, per_point, per_solid):
     """Fold the clearances of the points ``pos`` (N, 3) to the solids c into ``per_point`` (N,) and ``per_solid``
     (C,) (running minima, updated in place): the row and column minima of the (N, C) table of
     ``cylinder_clearance`` / ``prism_clearance``, without it. A pair is measured only when its box bound is
@@ -165,7 +209,7 @@ def least_clearances(kind, pos, geo, base, top, offsets, edges, ids, slack, per_
             x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
             if _lower(kind, c, x, y, z, geo, base, top, slack) >= max(best, per_point[i]):
                 continue
-            d = _clearance(kind, c, x, y, z, geo, base, top, offsets, edges, ids)
+            d = _clearance(kind, c, x, y, z, geo, base, top, offsets, edges)
             if d < best:
                 best = d
             if d < per_point[i]:
@@ -174,7 +218,7 @@ def least_clearances(kind, pos, geo, base, top, offsets, edges, ids, slack, per_
 
 
 @njit(cache=True)
-def first_touched(kind, pts, geo, base, top, offsets, edges, ids, gap, slack, start):
+def first_touched(kind, pts, geo, base, top, offsets, edges, gap, slack, start):
     """The first solid c >= ``start`` that a point of ``pts`` (M, 3) comes closer to than ``gap`` both sideways and
     vertically (``(side < gap) & (vertical < gap)``, the test of ``geometry.push_out_of_cylinders`` /
     ``push_out_of_prisms``), or -1. A point whose box gap exceeds ``gap + slack`` is not measured."""
@@ -193,6 +237,6 @@ def first_touched(kind, pts, geo, base, top, offsets, edges, ids, gap, slack, st
             z = pts[i, 2]
             if max(base[c] - z, z - top[c]) >= gap or _box_gap(kind, c, x, y, geo) > gap + slack:
                 continue
-            if _side_gap(kind, c, x, y, geo, offsets, edges, ids) < gap:
+            if _side_gap(kind, c, x, y, geo, offsets, edges) < gap:
                 return c
     return -1

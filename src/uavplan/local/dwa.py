@@ -323,11 +323,11 @@ class DwaPlanner:
             got = solids.near(p, reach)
             if got is None:
                 continue
-            fam, worst, clear = solids.violations(pts, got, self._inflate, far)
+            fam, worst, _, prox = solids.violations(pts, got, self._inflate, far, prm.static_influence)
             fams.append(fam)
             now.append(worst)
             # The proximity cost sums over cylinders and prisms alike: (S, C + P).
-            extra["cyl_clear"] = np.concatenate([extra["cyl_clear"], clear], axis=1) if "cyl_clear" in extra else clear
+            extra["prox"] = np.concatenate([extra["prox"], prox], axis=1) if "prox" in extra else prox
         if not mission:
             return fams, now, extra
         # Corridor: a rollout point is within reach of p, so its nearest path point is within reach + dev_now
@@ -405,8 +405,8 @@ class DwaPlanner:
             + prm.w_path * np.square(extra["dev"] / prm.corridor).mean(axis=1)
             + prm.w_moving * moving_cost
         )
-        if "cyl_clear" in extra:
-            cost += prm.w_static * _proximity(extra["cyl_clear"] - self._inflate, prm.static_influence).sum(axis=1)
+        if "prox" in extra:
+            cost += prm.w_static * extra["prox"].sum(axis=1)
         if prm.w_band:
             cost += prm.w_band * _proximity(extra["band_clear"], prm.band_influence)
 

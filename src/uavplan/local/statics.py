@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..geometry import Cylinders, Prisms
-from ..spatial_index import GridIndex, listed_in_box
+from ..spatial_index import GridIndex
 from . import _solids_numba as kernels
 
 FloatArray = NDArray[np.float64]
@@ -76,7 +76,12 @@ class StaticSolids:
         self.index = index
         self.edges, self.offsets = (np.ascontiguousarray(a) for a in edges)
         self.count = int(self.base.shape[0])
-        self._all = np.arange(self.count, dtype=np.int64)
+        self._slack = self.slack
+        # scratch of the near query: marks, ids and gaps
+        self._mark = np.zeros(self.count, dtype=np.bool_)
+        self._out = np.empty(self.count, dtype=np.int64)
+        self._side = np.empty(self.count)
+        self._vertical = np.empty(self.count)
 
     @classmethod
     def of_cylinders(cls, cyl: Cylinders, index: GridIndex) -> StaticSolids:
@@ -102,77 +107,72 @@ class StaticSolids:
         """The margin of the box tests for these solids' coordinates."""
         return coordinate_slack(self.geo[:, :4] if self.kind == kernels.PRISM else self.geo[:, :2], self.base, self.top)
 
-    def gaps_at(self, ids: IntArray, x: float, y: float, z: float) -> tuple[FloatArray, FloatArray]:
-        """The horizontal and vertical gaps of the point to the solids ``ids`` (``cylinder_gaps`` / ``prism_gaps``)."""
-        side = np.empty(ids.shape[0])
-        vertical = np.empty(ids.shape[0])
-        kernels.point_gaps(
-            self.kind,
-            x,
-            y,
-            z,
-            self.geo[ids],
-            self.base[ids],
-            self.top[ids],
-            self.offsets,
-            self.edges,
-            ids,
-            side,
-            vertical,
-        )
-        return side, vertical
-
     def near(self, p: FloatArray, reach: float) -> NearSet | None:
         """The solids whose horizontal gap at p is at most ``reach`` (of those the index lists within it; all without
-        the index), or None when there is none."""
+        the index) with their gaps at p (``cylinder_gaps`` / ``prism_gaps``), or None when there is none."""
         if self.count == 0:
             return None
-        if self.index.enabled:
-            x, y = float(p[0]), float(p[1])
-            listed = listed_in_box(self.index, x - reach, y - reach, x + reach, y + reach)
-        else:
-            listed = self._all
-        side, vertical = self.gaps_at(listed, float(p[0]), float(p[1]), float(p[2]))
-        keep = side <= reach
-        if not keep.any():
+        n = kernels.near_solids(
+            self.kind,
+            *self.index.kernel_args()[:3],
+            float(p[0]),
+            float(p[1]),
+            float(p[2]),
+            reach,
+            self.geo,
+            self.base,
+            self.top,
+            self.offsets,
+            self.edges,
+            self._slack,
+            self._mark,
+            self._out,
+            self._side,
+            self._vertical,
+        )
+        if n == 0:
             return None
-        return NearSet(listed[keep], side[keep], vertical[keep])
+        return NearSet(self._out[:n].copy(), self._side[:n].copy(), self._vertical[:n].copy())
 
     def violations(
-        self, pts: FloatArray, got: NearSet, inflate: float, far: float
-    ) -> tuple[FloatArray, float, FloatArray]:
-        """Each rollout's worst violation of the ``inflate`` distance (S,), the current one at p, and each rollout's
-        clearance to each solid (S, C), as :func:`reference_violations` from the gaps: exact where the violation is
-        positive and where the clearance is at most ``far`` (the others: below 0, above ``far``)."""
+        self, pts: FloatArray, got: NearSet, inflate: float, far: float, influence: float = 1.0
+    ) -> tuple[FloatArray, float, FloatArray, FloatArray]:
+        """Each rollout's worst violation of the ``inflate`` distance (S,), the current one at p, each rollout's
+        clearance to each solid (S, C), as :func:`reference_violations` from the gaps (exact where the violation is
+        positive and where the clearance is at most ``far``; the others: below 0, above ``far``), and the
+        proximity cost of each clearance, ``dwa._proximity(clear - inflate, influence)`` (S, C), exact (``far``
+        must be beyond inflate + influence)."""
         ids = got.ids
         fam = np.empty(pts.shape[0])
         clear = np.empty((pts.shape[0], ids.shape[0]))
+        prox = np.empty((pts.shape[0], ids.shape[0]))
         kernels.rollout_solids(
             self.kind,
-            np.ascontiguousarray(pts),
-            self.geo[ids],
-            self.base[ids],
-            self.top[ids],
+            np.ascontiguousarray(pts, dtype=np.float64),
+            self.geo,
+            self.base,
+            self.top,
             self.offsets,
             self.edges,
             ids,
             inflate,
             far,
+            influence,
             fam,
             clear,
+            prox,
         )
         worst = float(np.minimum(inflate - got.side, inflate - got.vertical).max())
-        return fam, worst, clear
+        return fam, worst, clear, prox
 
     def violated(self, pts: FloatArray, p: FloatArray, inflate: float) -> NDArray[np.bool_]:
         """For each row of points (R, L, 3) around p: whether one comes closer than ``inflate`` both sideways and
         vertically to a solid (``(side < inflate) & (vertical < inflate)`` anywhere)."""
-        slack = self.slack
-        reach = float(np.max(np.hypot(pts[..., 0] - p[0], pts[..., 1] - p[1]))) + inflate + slack
+        reach = float(np.max(np.hypot(pts[..., 0] - p[0], pts[..., 1] - p[1]))) + inflate + self._slack
         got = self.near(p, reach)
         if got is None:
             return np.zeros(pts.shape[0], dtype=bool)
-        fam, _, _ = self.violations(pts, got, inflate, inflate + slack)
+        fam = self.violations(pts, got, inflate, inflate + self._slack)[0]
         return np.asarray(fam > 0.0)
 
     def first_touched(self, pts: FloatArray, gap: float, start: int) -> int:
@@ -189,7 +189,6 @@ class StaticSolids:
                 self.top,
                 self.offsets,
                 self.edges,
-                self._all,
                 gap,
                 coordinate_slack(pts, self.geo[:, :2]),
                 start,
@@ -210,7 +209,6 @@ class StaticSolids:
                 self.top,
                 self.offsets,
                 self.edges,
-                self._all,
                 slack,
                 per_point,
                 per_solid,
