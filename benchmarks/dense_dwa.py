@@ -6,9 +6,10 @@ is, but far under the 150 m flight), and the mix with mixed heights (5-150 m: in
 (examples/real_mission: central Helsinki, its 446 OSM buildings as prisms, margin 5 m) with and without its
 buildings. On each map the UAV flies ``--seconds`` of its mission (the straight start-goal line on the synthetic
 maps, a short ACOSRA_R plan on the real one) with the spatial index and with ``--index none`` (brute force); both
-flights must be the same step for step (checked). Printed: ms per step (best mean of ``--repeat`` flights, the
-two variants alternating), the index/none ratio and the rate against the 8-cylinder flight of this run (x8: 1.0
-is as fast, the issue's target is >= 0.5). Needs the geo and example extras for the real example (else skipped).
+flights must be the same step for step (checked). Printed: ms per step (the least median of ``--repeat`` flights, the
+variants alternating), the none/index ratio and the step rate against the 8-cylinder flight timed in the same
+rounds (x8: 1.0 is as fast, the issue's target is >= 0.5). The real example needs the geo and example extras
+(else it is skipped).
 
     taskset -c 1 .venv/bin/python benchmarks/dense_dwa.py [--seconds 15] [--repeat 3] [--no-real]
 """
@@ -52,7 +53,7 @@ def planned_path(sc: Scenario) -> GlobalPath:
 
 
 def fly(sc: Scenario, path: GlobalPath, seconds: float, index: str) -> tuple[float, np.ndarray, float]:
-    """(mean ms per control step, the positions flown, the seconds the whole flight took) with ``index``."""
+    """(median ms per control step, the positions flown, the seconds the whole flight took) with ``index``."""
     previous = set_index_mode(index)  # type: ignore[arg-type]
     try:
         t0 = time.perf_counter()
@@ -60,7 +61,7 @@ def fly(sc: Scenario, path: GlobalPath, seconds: float, index: str) -> tuple[flo
         wall = time.perf_counter() - t0
     finally:
         set_index_mode(previous)
-    return float(flight.log.step_ms[1:].mean()), flight.log.pos, wall
+    return float(np.median(flight.log.step_ms[1:])), flight.log.pos, wall
 
 
 def cases(args: argparse.Namespace, tmp: Path) -> list[tuple[str, Callable[[], tuple[Scenario, GlobalPath]]]]:
@@ -112,30 +113,32 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     print(
         f"dense_dwa: {args.seconds:g} s of flight per run (dt 0.1 s), best mean of {args.repeat}; "
-        "ms per DWA step; x8: step rate against the 8 cylinders of this run (index)"
+        "ms per DWA step; x8: step rate against the 8-cylinder flight (index) timed alongside"
     )
     print(f"{'map':>20} {'obstacles':>10} {'index ms':>9} {'none ms':>9} {'none/idx':>8} {'x8':>6} {'x8 none':>7}")
-    base: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, build in cases(args, Path(tmp)):
+        maps = cases(args, Path(tmp))
+        base_sc, base_path = maps[0][1]()
+        fly(base_sc, base_path, 1.0, "auto")  # compile and warm up
+        for name, build in maps:
             sc, path = build()
-            fly(sc, path, 1.0, "auto")  # compile and warm up
-            best = {"auto": np.inf, "none": np.inf}
+            fly(sc, path, 1.0, "auto")
+            best = {"8": np.inf, "auto": np.inf, "none": np.inf}
             pos: dict[str, np.ndarray] = {}
             for _ in range(args.repeat):
-                for index in ("auto", "none"):  # alternating: the machine's load hits both alike
-                    ms, pos[index], _ = fly(sc, path, args.seconds, index)
-                    best[index] = min(best[index], ms)
+                # Alternating, the 8-cylinder flight among them: the machine's load hits every variant alike.
+                for variant, index in (("8", "auto"), ("auto", "auto"), ("none", "none")):
+                    scene, route = (base_sc, base_path) if variant == "8" else (sc, path)
+                    ms, pos[variant], _ = fly(scene, route, args.seconds, index)
+                    best[variant] = min(best[variant], ms)
             if not np.array_equal(pos["auto"], pos["none"]):
                 print(f"MISMATCH {name}: the index and brute-force flights differ", file=sys.stderr)
                 return 1
-            if not base:
-                base = dict(best)
             count = sc.obstacles.count + sc.prisms.count
-            auto, none = best["auto"], best["none"]
+            auto, none, base = best["auto"], best["none"], best["8"]
             print(
-                f"{name:>20} {count:>10} {auto:>9.3f} {none:>9.3f} {none / auto:>8.2f} {base['auto'] / auto:>6.2f} "
-                f"{base['auto'] / none:>7.2f}  ({pos['auto'].shape[0] - 1} steps)"
+                f"{name:>20} {count:>10} {auto:>9.3f} {none:>9.3f} {none / auto:>8.2f} {base / auto:>6.2f} "
+                f"{base / none:>7.2f}  (8 cylinders {base:.3f} ms; {pos['auto'].shape[0] - 1} steps)"
             )
     return 0
 

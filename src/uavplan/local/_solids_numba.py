@@ -42,16 +42,17 @@ def _side_gap(kind, c, x, y, geo, offsets, edges):
 
 
 @njit(cache=True, error_model="numpy")  # numpy's division by zero (a zero influence), no exception
-def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far, influence, fam, clear, prox):
+def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far, influence, slack, fam, clear, prox):
     """Over the rollouts ``pts`` (S, K, 3) and the solids ``ids`` (C,): ``fam[s]`` = the worst violation
     max over k, c of min(inflate - side, inflate - vertical), ``clear[s, c]`` = min over k of
     hypot(max(side, 0), max(vertical, 0)), as ``statics.reference_violations`` computes them from the gaps, and
     ``prox[s, c]`` = ``dwa._proximity(clear - inflate, influence)``.
 
     A point whose vertical gap or box gap to a solid exceeds ``far`` (> inflate + influence) is skipped: its
-    violation is negative and its clearance above ``far``. So ``fam`` is exact where positive (else <= 0; -inf
-    when nothing was measured), ``clear`` exact where at most ``far`` (else above it; inf when nothing was
-    measured) and ``prox`` exact everywhere (0 beyond ``far``)."""
+    violation is negative and its clearance above ``far``; so is one whose gaps (the box gap less ``slack``) are
+    at least ``inflate`` and the least clearance found so far (it neither violates nor lowers that). So ``fam`` is
+    exact where positive (else <= 0; -inf when nothing was measured), ``clear`` exact where at most ``far`` (else
+    above it; inf when nothing was measured) and ``prox`` exact everywhere (0 beyond ``far``)."""
     s_count, k_count = pts.shape[0], pts.shape[1]
     c_count = ids.shape[0]
     for s in range(s_count):
@@ -94,8 +95,9 @@ def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far,
                 y = pts[s, k, 1]
                 z = pts[s, k, 2]
                 vertical = max(base[c] - z, z - top[c])
-                if vertical > far or _box_gap(kind, c, x, y, geo) > far:
-                    continue
+                low = max(_box_gap(kind, c, x, y, geo) - slack, vertical)  # <= its clearance, its side or vertical gap
+                if low > far or (low >= best and low >= inflate):
+                    continue  # it can neither lower the clearance nor violate
                 side = _side_gap(kind, c, x, y, geo, offsets, edges)
                 v = min(inflate - side, inflate - vertical)
                 if v > worst:

@@ -158,6 +158,7 @@ class StaticSolids:
             inflate,
             far,
             influence,
+            self._slack,
             fam,
             clear,
             prox,
