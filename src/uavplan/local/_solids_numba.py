@@ -50,7 +50,8 @@ def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far,
 
     A point whose vertical gap or box gap to a solid exceeds ``far`` (> inflate + influence) is skipped: its
     violation is negative and its clearance above ``far``; so is one whose gaps (the box gap less ``slack``) are
-    at least ``inflate`` and the least clearance found so far (it neither violates nor lowers that). So ``fam`` is
+    at least ``inflate`` and whose box bound of the clearance is beyond ``far`` or the least found so far (it
+    neither violates nor lowers that, or only beyond ``far``). So ``fam`` is
     exact where positive (else <= 0; -inf when nothing was measured), ``clear`` exact where at most ``far`` (else
     above it; inf when nothing was measured) and ``prox`` exact everywhere (0 beyond ``far``)."""
     s_count, k_count = pts.shape[0], pts.shape[1]
@@ -95,9 +96,14 @@ def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far,
                 y = pts[s, k, 1]
                 z = pts[s, k, 2]
                 vertical = max(base[c] - z, z - top[c])
-                low = max(_box_gap(kind, c, x, y, geo) - slack, vertical)  # <= its clearance, its side or vertical gap
-                if low > far or (low >= best and low >= inflate):
-                    continue  # it can neither lower the clearance nor violate
+                box = _box_gap(kind, c, x, y, geo) - slack  # <= its side gap
+                low = max(box, vertical)
+                if low > far:
+                    continue
+                if low >= inflate:  # it cannot violate: is its clearance beyond the least found, or beyond far?
+                    bound = _hypot_bound(box, vertical)
+                    if bound >= best or bound > far:
+                        continue
                 side = _side_gap(kind, c, x, y, geo, offsets, edges)
                 v = min(inflate - side, inflate - vertical)
                 if v > worst:
@@ -183,9 +189,21 @@ def _clearance(kind, c, x, y, z, geo, base, top, offsets, edges):
 
 
 @njit(cache=True, inline="always")
+def _hypot_bound(box, vertical):
+    """A lower bound of the clearance hypot(max(side, 0), max(vertical, 0)) of a point outside the solid, from a
+    lower bound ``box`` of its side gap (a hair under: hypot's rounding)."""
+    return math.hypot(max(box, 0.0), max(vertical, 0.0)) * (1.0 - 1e-12)
+
+
+@njit(cache=True, inline="always")
 def _lower(kind, c, x, y, z, geo, base, top, slack):
-    """A lower bound (by ``slack`` under) of the clearance of the point to solid c when it is positive."""
-    return max(_box_gap(kind, c, x, y, geo), max(base[c] - z, z - top[c])) - slack
+    """A lower bound of the signed clearance of the point to solid c (``_clearance``): the box bound of its
+    Euclidean distance outside, the larger gap (both negative) inside."""
+    box = _box_gap(kind, c, x, y, geo) - slack
+    vertical = max(base[c] - z, z - top[c])
+    if box > 0.0 or vertical > 0.0:
+        return _hypot_bound(box, vertical)
+    return max(box, vertical)
 
 
 @njit(cache=True)
@@ -201,15 +219,19 @@ def least_clearances(kind, pos, geo, base, top, offsets, edges, slack, per_point
         first = 0
         low = math.inf
         for i in range(n):
-            b = _lower(kind, c, pos[i, 0], pos[i, 1], pos[i, 2], geo, base, top, slack)
+            b = max(_box_gap(kind, c, pos[i, 0], pos[i, 1], geo), max(base[c] - pos[i, 2], pos[i, 2] - top[c]))
             if b < low:
                 low = b
                 first = i
         best = per_solid[c]
         for j in range(n):
-            i = (first + j) % n
+            i = first + j if first + j < n else first + j - n
             x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
-            if _lower(kind, c, x, y, z, geo, base, top, slack) >= max(best, per_point[i]):
+            above = max(best, per_point[i])
+            # the cheap bound first (the larger gap, at most the clearance), then the Euclidean one
+            if max(_box_gap(kind, c, x, y, geo) - slack, max(base[c] - z, z - top[c])) >= above:
+                continue
+            if _lower(kind, c, x, y, z, geo, base, top, slack) >= above:
                 continue
             d = _clearance(kind, c, x, y, z, geo, base, top, offsets, edges)
             if d < best:
