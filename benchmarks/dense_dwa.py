@@ -7,8 +7,9 @@ is, but far under the 150 m flight), and the mix with mixed heights (5-150 m: in
 buildings. On each map the UAV flies ``--seconds`` of its mission (the straight start-goal line on the synthetic
 maps, a short ACOSRA_R plan on the real one) with the spatial index and with ``--index none`` (brute force); both
 flights must be the same step for step (checked). Printed: ms per step (the least median of ``--repeat`` flights, the
-variants alternating), the none/index ratio and the step rate against the 8-cylinder flight timed in the same
-rounds (x8: 1.0 is as fast, the issue's target is >= 0.5). The real example needs the geo and example extras
+variants alternating), the none/index ratio and the step rate against a reference flight timed in the same
+rounds (x ref: 1.0 is as fast; the 8-cylinder map, or for the real buildings the real example without them; the
+issue's target is >= 0.5). The real example needs the geo and example extras
 (else it is skipped).
 
     taskset -c 1 .venv/bin/python benchmarks/dense_dwa.py [--seconds 15] [--repeat 3] [--no-real]
@@ -64,23 +65,27 @@ def fly(sc: Scenario, path: GlobalPath, seconds: float, index: str) -> tuple[flo
     return float(np.median(flight.log.step_ms[1:])), flight.log.pos, wall
 
 
-def cases(args: argparse.Namespace, tmp: Path) -> list[tuple[str, Callable[[], tuple[Scenario, GlobalPath]]]]:
-    """The maps, each built when its turn comes."""
+Build = Callable[[], tuple[Scenario, GlobalPath]]
+
+
+def cases(args: argparse.Namespace, tmp: Path) -> list[tuple[str, Build, Build]]:
+    """The maps (name, build, the reference map's build), each built when its turn comes."""
     terrain = synthetic_terrain()
 
-    def synthetic(k: int, heights: str, kind: str) -> Callable[[], tuple[Scenario, GlobalPath]]:
+    def synthetic(k: int, heights: str, kind: str) -> Build:
         def build() -> tuple[Scenario, GlobalPath]:
             sc = dense_scenario(terrain, k, args.seed, heights, kind)
             return sc, straight_path(sc)
 
         return build
 
+    eight = synthetic(8, "low", "cylinders")
     out = [
-        ("8 cylinders", synthetic(8, "low", "cylinders")),
-        ("5000 cylinders", synthetic(5000, "low", "cylinders")),
-        ("5000 prisms", synthetic(5000, "low", "prisms")),
-        ("5000 mix", synthetic(5000, "low", "mix")),
-        ("5000 mix, mixed h", synthetic(5000, "mixed", "mix")),
+        ("8 cylinders", eight, eight),
+        ("5000 cylinders", synthetic(5000, "low", "cylinders"), eight),
+        ("5000 prisms", synthetic(5000, "low", "prisms"), eight),
+        ("5000 mix", synthetic(5000, "low", "mix"), eight),
+        ("5000 mix, mixed h", synthetic(5000, "mixed", "mix"), eight),
     ]
     if not args.no_real:
         try:
@@ -90,16 +95,19 @@ def cases(args: argparse.Namespace, tmp: Path) -> list[tuple[str, Callable[[], t
         except (ImportError, SystemExit) as exc:
             print(f"(real example skipped: {exc})")
             return out
+        cache: dict[bool, tuple[Scenario, GlobalPath]] = {}
 
-        def real(buildings: bool) -> Callable[[], tuple[Scenario, GlobalPath]]:
+        def real(buildings: bool) -> Build:
             def build() -> tuple[Scenario, GlobalPath]:
-                full = mission(tmp, buildings=True)
-                sc = full if buildings else mission(tmp, buildings=False)
-                return sc, planned_path(full)  # the same path with and without the buildings
+                if buildings not in cache:
+                    full = mission(tmp, buildings=True)
+                    path = planned_path(full)  # the same path with and without the buildings
+                    cache[True], cache[False] = (full, path), (mission(tmp, buildings=False), path)
+                return cache[buildings]
 
             return build
 
-        out += [("real, no buildings", real(False)), ("real, 446 buildings", real(True))]
+        out += [("real, no buildings", real(False), eight), ("real, 446 buildings", real(True), real(False))]
     return out
 
 
@@ -112,33 +120,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-real", action="store_true", help="skip the real example")
     args = ap.parse_args(argv)
     print(
-        f"dense_dwa: {args.seconds:g} s of flight per run (dt 0.1 s), best mean of {args.repeat}; "
-        "ms per DWA step; x8: step rate against the 8-cylinder flight (index) timed alongside"
+        f"dense_dwa: {args.seconds:g} s of flight per run (dt 0.1 s), best median of {args.repeat}; ms per DWA "
+        "step; x ref: step rate against the reference map's flight (index) timed in the same rounds (8 cylinders; "
+        "for the real example's buildings, the real example without them)"
     )
-    print(f"{'map':>20} {'obstacles':>10} {'index ms':>9} {'none ms':>9} {'none/idx':>8} {'x8':>6} {'x8 none':>7}")
+    head = ("map", 20), ("obstacles", 10), ("index ms", 9), ("none ms", 9), ("none/idx", 8), ("x ref", 6)
+    print(" ".join(f"{name:>{width}}" for name, width in head), f"{'x ref none':>10}")
     with tempfile.TemporaryDirectory() as tmp:
-        maps = cases(args, Path(tmp))
-        base_sc, base_path = maps[0][1]()
-        fly(base_sc, base_path, 1.0, "auto")  # compile and warm up
-        for name, build in maps:
+        for name, build, reference in cases(args, Path(tmp)):
             sc, path = build()
-            fly(sc, path, 1.0, "auto")
-            best = {"8": np.inf, "auto": np.inf, "none": np.inf}
+            ref_sc, ref_path = reference()
+            fly(sc, path, 1.0, "auto")  # compile and warm up
+            fly(ref_sc, ref_path, 1.0, "auto")
+            best = {"ref": np.inf, "auto": np.inf, "none": np.inf}
             pos: dict[str, np.ndarray] = {}
             for _ in range(args.repeat):
-                # Alternating, the 8-cylinder flight among them: the machine's load hits every variant alike.
-                for variant, index in (("8", "auto"), ("auto", "auto"), ("none", "none")):
-                    scene, route = (base_sc, base_path) if variant == "8" else (sc, path)
+                # Alternating, the reference flight among them: the machine's load hits every variant alike.
+                for variant, index in (("ref", "auto"), ("auto", "auto"), ("none", "none")):
+                    scene, route = (ref_sc, ref_path) if variant == "ref" else (sc, path)
                     ms, pos[variant], _ = fly(scene, route, args.seconds, index)
                     best[variant] = min(best[variant], ms)
             if not np.array_equal(pos["auto"], pos["none"]):
                 print(f"MISMATCH {name}: the index and brute-force flights differ", file=sys.stderr)
                 return 1
             count = sc.obstacles.count + sc.prisms.count
-            auto, none, base = best["auto"], best["none"], best["8"]
+            auto, none, ref = best["auto"], best["none"], best["ref"]
             print(
-                f"{name:>20} {count:>10} {auto:>9.3f} {none:>9.3f} {none / auto:>8.2f} {base / auto:>6.2f} "
-                f"{base / none:>7.2f}  (8 cylinders {base:.3f} ms; {pos['auto'].shape[0] - 1} steps)"
+                f"{name:>20} {count:>10} {auto:>9.3f} {none:>9.3f} {none / auto:>8.2f} {ref / auto:>6.2f} "
+                f"{ref / none:>10.2f}  (reference {ref:.3f} ms; {pos['auto'].shape[0] - 1} steps)"
             )
     return 0
 
