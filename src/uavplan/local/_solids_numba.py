@@ -20,6 +20,8 @@ from .._prism_numba import signed_footprint_distance
 
 #: Solid kinds: a cylinder row is (cx, cy, radius, base, top, cx, cy, radius...) and a prism row its footprint bbox.
 CYLINDER, PRISM = 0, 1
+#: Samples per group of the rollout kernel's box tests.
+_GROUP = 16
 
 
 @njit(cache=True, inline="always")
@@ -73,18 +75,35 @@ def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far,
                 b = max(b, v)
             lo[s, d] = a
             hi[s, d] = b
-    glo = np.empty(3)
-    ghi = np.empty(3)
+    # Groups of consecutive samples (neighbours in the window's lattice: alike rollouts) and their boxes.
+    g_count = (s_count + _GROUP - 1) // _GROUP
+    glo = np.empty((g_count + 1, 3))
+    ghi = np.empty((g_count + 1, 3))
     for d in range(3):
-        glo[d] = lo[:, d].min()
-        ghi[d] = hi[:, d].max()
+        for g in range(g_count):
+            glo[g, d] = lo[g * _GROUP : min((g + 1) * _GROUP, s_count), d].min()
+            ghi[g, d] = hi[g * _GROUP : min((g + 1) * _GROUP, s_count), d].max()
+        glo[g_count, d] = glo[:g_count, d].min()  # and of all the samples
+        ghi[g_count, d] = ghi[:g_count, d].max()
     for j in range(c_count):
         c = ids[j]
-        if base[c] - ghi[2] > far or glo[2] - top[c] > far:
+        if base[c] - ghi[g_count, 2] > far or glo[g_count, 2] - top[c] > far:
             continue
-        if _box_lower(kind, c, glo, ghi, geo) > far:
+        if _box_lower(kind, c, glo[g_count], ghi[g_count], geo) > far:
             continue
         for s in range(s_count):
+            if s % _GROUP == 0:
+                g = s // _GROUP
+                if (
+                    base[c] - ghi[g, 2] > far
+                    or glo[g, 2] - top[c] > far
+                    or _box_lower(kind, c, glo[g], ghi[g], geo) > far
+                ):
+                    s_skip = min(s + _GROUP, s_count)
+                else:
+                    s_skip = s
+            if s < s_skip:
+                continue
             if base[c] - hi[s, 2] > far or lo[s, 2] - top[c] > far:
                 continue
             if _box_lower(kind, c, lo[s], hi[s], geo) > far:
