@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_dense_index import _footprint  # squares, Ls and holed squares, turned
 
 from uavplan import spatial_index
 from uavplan.geometry import Cylinders, Prisms, cylinder_gaps, footprint_distance, prism_gaps
@@ -27,19 +28,6 @@ def _terrain() -> Terrain:
 
 
 TERRAIN = _terrain()
-
-
-def _footprint(cx: float, cy: float, half: float, turn: float, kind: int) -> list[np.ndarray]:
-    """A square (kind 0), an L (kind 1, concave) or a square with a square hole (kind 2), turned by ``turn``."""
-    if kind == 1:
-        ring = np.array([[-1, -1], [1, -1], [1, 0], [0, 0], [0, 1], [-1, 1]], dtype=np.float64)
-    else:
-        ring = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float64)
-    rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
-    rings = [ring]
-    if kind == 2:
-        rings.append(0.4 * ring[::-1])
-    return [np.array([cx, cy]) + half * r @ rot.T for r in rings]
 
 
 def _dense(k: int, seed: int, top: float = 150.0) -> Scenario:

@@ -44,7 +44,7 @@ def _side_gap(kind, c, x, y, geo, offsets, edges):
 
 
 @njit(cache=True, error_model="numpy")  # numpy's division by zero (a zero influence), no exception
-def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far, influence, slack, fam, clear, prox):
+def rollout_solids(kind, geo, base, top, offsets, edges, pts, ids, inflate, far, influence, slack, fam, clear, prox):
     """Over the rollouts ``pts`` (S, K, 3) and the solids ``ids`` (C,): ``fam[s]`` = the worst violation
     max over k, c of min(inflate - side, inflate - vertical), ``clear[s, c]`` = min over k of
     hypot(max(side, 0), max(vertical, 0)), as ``statics.reference_violations`` computes them from the gaps, and
@@ -139,7 +139,7 @@ def rollout_solids(kind, pts, geo, base, top, offsets, edges, ids, inflate, far,
 
 @njit(cache=True)
 def near_solids(
-    kind, header, start, items, x, y, z, reach, geo, base, top, offsets, edges, slack, mark, out, side, vertical
+    kind, geo, base, top, offsets, edges, header, start, items, x, y, z, reach, slack, mark, out, side, vertical
 ):
     """The solids whose horizontal gap at (x, y) is at most ``reach``: of those the grid ``header``/``start``/
     ``items`` lists in the cells meeting the box p ± reach (one cell more each side, as
@@ -226,7 +226,7 @@ def _lower(kind, c, x, y, z, geo, base, top, slack):
 
 
 @njit(cache=True)
-def least_clearances(kind, pos, geo, base, top, offsets, edges, slack, per_point, per_solid):
+def least_clearances(kind, geo, base, top, offsets, edges, pos, slack, per_point, per_solid):
     """Fold the clearances of the points ``pos`` (N, 3) to the solids c into ``per_point`` (N,) and ``per_solid``
     (C,) (running minima, updated in place): the row and column minima of the (N, C) table of
     ``cylinder_clearance`` / ``prism_clearance``, without it. A pair is measured only when its box bound is
@@ -261,7 +261,7 @@ def least_clearances(kind, pos, geo, base, top, offsets, edges, slack, per_point
 
 
 @njit(cache=True)
-def first_touched(kind, pts, geo, base, top, offsets, edges, gap, slack, start):
+def first_touched(kind, geo, base, top, offsets, edges, pts, gap, slack, start):
     """The first solid c >= ``start`` that a point of ``pts`` (M, 3) comes closer to than ``gap`` both sideways and
     vertically (``(side < gap) & (vertical < gap)``, the test of ``geometry.push_out_of_cylinders`` /
     ``push_out_of_prisms``), or -1. A point whose box gap exceeds ``gap + slack`` is not measured."""

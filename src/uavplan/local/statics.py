@@ -77,6 +77,8 @@ class StaticSolids:
         self.edges, self.offsets = (np.ascontiguousarray(a) for a in edges)
         self.count = int(self.base.shape[0])
         self._slack = self.slack
+        #: the solids as every kernel takes them first
+        self._args = (self.kind, self.geo, self.base, self.top, self.offsets, self.edges)
         # scratch of the near query: marks, ids and gaps
         self._mark = np.zeros(self.count, dtype=np.bool_)
         self._out = np.empty(self.count, dtype=np.int64)
@@ -113,17 +115,12 @@ class StaticSolids:
         if self.count == 0:
             return None
         n = kernels.near_solids(
-            self.kind,
+            *self._args,
             *self.index.kernel_args()[:3],
             float(p[0]),
             float(p[1]),
             float(p[2]),
             reach,
-            self.geo,
-            self.base,
-            self.top,
-            self.offsets,
-            self.edges,
             self._slack,
             self._mark,
             self._out,
@@ -147,13 +144,8 @@ class StaticSolids:
         clear = np.empty((pts.shape[0], ids.shape[0]))
         prox = np.empty((pts.shape[0], ids.shape[0]))
         kernels.rollout_solids(
-            self.kind,
+            *self._args,
             np.ascontiguousarray(pts, dtype=np.float64),
-            self.geo,
-            self.base,
-            self.top,
-            self.offsets,
-            self.edges,
             ids,
             inflate,
             far,
@@ -181,20 +173,9 @@ class StaticSolids:
         vertically (the test of the pushes out of the solids), or -1."""
         if self.count == 0 or pts.shape[0] == 0:
             return -1
-        return int(
-            kernels.first_touched(
-                self.kind,
-                np.ascontiguousarray(pts, dtype=np.float64),
-                self.geo,
-                self.base,
-                self.top,
-                self.offsets,
-                self.edges,
-                gap,
-                coordinate_slack(pts, self.geo[:, :2]),
-                start,
-            )
-        )
+        pts = np.ascontiguousarray(pts, dtype=np.float64)
+        slack = coordinate_slack(pts, self.geo[:, :2])
+        return int(kernels.first_touched(*self._args, pts, gap, slack, start))
 
     def least_clearances(self, pos: FloatArray, per_point: FloatArray) -> FloatArray:
         """Each solid's least signed clearance (``cylinder_clearance`` / ``prism_clearance``) over the points
@@ -202,16 +183,6 @@ class StaticSolids:
         per_solid = np.full(self.count, np.inf)
         if self.count and pos.shape[0]:
             slack = coordinate_slack(pos, self.geo[:, :2], self.base, self.top)
-            kernels.least_clearances(
-                self.kind,
-                np.ascontiguousarray(pos, dtype=np.float64),
-                self.geo,
-                self.base,
-                self.top,
-                self.offsets,
-                self.edges,
-                slack,
-                per_point,
-                per_solid,
-            )
+            pos = np.ascontiguousarray(pos, dtype=np.float64)
+            kernels.least_clearances(*self._args, pos, slack, per_point, per_solid)
         return per_solid
