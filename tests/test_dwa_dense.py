@@ -234,3 +234,37 @@ def test_reference_push_visits_only_the_touched_solids_and_moves_as_over_all(see
             np.testing.assert_array_equal(got, want)
             moved_any += int(flag)
     assert moved_any >= 4
+
+
+def test_near_query_on_the_index_is_the_brute_force_anywhere_on_the_map() -> None:
+    """The solids near the UAV from the grid (which covers only the obstacles' corner of the map) are those of
+    the loop over all of them, with the same gaps, wherever the UAV is: over the cluster, at its edges, far off."""
+    rng = np.random.default_rng(9)
+    sc = _dense(60, 9, top=60.0)
+    k = sc.obstacles.count
+    rows = sc.obstacles.rows()
+    rows[:, 0], rows[:, 1] = rng.uniform(0.0, 60.0, k), rng.uniform(0.0, 60.0, k)
+    object.__setattr__(sc, "obstacles", Cylinders.from_rows(rows))
+    fps = [_footprint(x, y, 2.0, 0.3, i % 3) for i, (x, y) in enumerate(rng.uniform(0.0, 60.0, (60, 2)))]
+    object.__setattr__(sc, "prisms", Prisms.from_footprints(fps, 20.0, 30.0))
+    none = spatial_index.empty_index()
+    pairs = [
+        (
+            StaticSolids.of_cylinders(sc.obstacles, spatial_index.cost_index(sc)),
+            StaticSolids.of_cylinders(sc.obstacles, none),
+        ),
+        (StaticSolids.of_prisms(sc.prisms, spatial_index.prism_index(sc)), StaticSolids.of_prisms(sc.prisms, none)),
+    ]
+    found = 0
+    for fast, slow in pairs:
+        assert fast.index.enabled
+        for x, y in [*rng.uniform(-40.0, 120.0, (40, 2)), (350.0, 150.0), (-500.0, 30.0), (30.0, 900.0)]:
+            p = np.array([x, y, 45.0])
+            got, want = fast.near(p, 25.0), slow.near(p, 25.0)
+            assert (got is None) == (want is None)
+            if got is not None and want is not None:
+                np.testing.assert_array_equal(got.ids, want.ids)
+                np.testing.assert_array_equal(got.side, want.side)
+                np.testing.assert_array_equal(got.vertical, want.vertical)
+                found += got.ids.size
+    assert found > 50

@@ -155,6 +155,8 @@ def near_solids(
         c1 = min(math.floor((x + reach - header[0]) / h) + 1, nx - 1)
         r0 = max(math.floor((y - reach - header[1]) / h) - 1, 0)
         r1 = min(math.floor((y + reach - header[1]) / h) + 1, ny - 1)
+        if c0 > c1:
+            r1 = r0 - 1  # the box misses the grid: nothing listed
         for r in range(r0, r1 + 1):
             for j in range(start[r * nx + c0], start[r * nx + c1 + 1]):
                 o = items[j]
