@@ -24,7 +24,7 @@ CYLINDER, PRISM = 0, 1
 _GROUP = 16
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _box_gap(kind, c, x, y, geo):
     """A lower bound of the horizontal gap (distance to the axis minus radius, footprint distance minus pad) of the
     point (x, y) to solid c, from its box (geo: cx, cy, radius for a cylinder, xmin, ymin, xmax, ymax, pad)."""
@@ -35,7 +35,7 @@ def _box_gap(kind, c, x, y, geo):
     return max(max(geo[c, 0] - x, x - geo[c, 2]), max(geo[c, 1] - y, y - geo[c, 3])) - pad
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _side_gap(kind, c, x, y, geo, offsets, edges):
     """The exact horizontal gap of ``cylinder_gaps`` / ``prism_gaps`` to solid c."""
     if kind == CYLINDER:
@@ -185,7 +185,7 @@ def near_solids(
     return m
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _box_lower(kind, c, lo, hi, geo):
     """A lower bound of the box gap of any point of the box [lo, hi] (x, y) to solid c (see :func:`_box_gap`)."""
     if kind == CYLINDER:
@@ -199,7 +199,7 @@ def _box_lower(kind, c, lo, hi, geo):
     return max(gx, gy) - pad
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _clearance(kind, c, x, y, z, geo, base, top, offsets, edges):
     """``cylinder_clearance`` / ``prism_clearance`` of one point and solid: signed, negative inside."""
     side = _side_gap(kind, c, x, y, geo, offsets, edges)
@@ -209,14 +209,14 @@ def _clearance(kind, c, x, y, z, geo, base, top, offsets, edges):
     return math.hypot(max(side, 0.0), max(vertical, 0.0))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _hypot_bound(box, vertical):
     """A lower bound of the clearance hypot(max(side, 0), max(vertical, 0)) of a point outside the solid, from a
     lower bound ``box`` of its side gap (a hair under: hypot's rounding)."""
     return math.hypot(max(box, 0.0), max(vertical, 0.0)) * (1.0 - 1e-12)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _lower(kind, c, x, y, z, geo, base, top, slack):
     """A lower bound of the signed clearance of the point to solid c (``_clearance``): the box bound of its
     Euclidean distance outside, the larger gap (both negative) inside."""
