@@ -108,6 +108,9 @@ def _rollouts(rng: np.random.Generator, s: int, k: int) -> np.ndarray:
     """Random straight rollouts (S, K, 3) from random points over the map, low enough to meet many solids."""
     start = np.stack([rng.uniform(0, W, s), rng.uniform(0, H, s), rng.uniform(15.0, 90.0, s)], axis=1)
     step = rng.normal(0.0, 3.0, (s, 3))
+    # and bunches of 20 as the narrow dynamic window makes them: one start, steps a few per cent apart
+    start[s // 2 :] = np.repeat(start[s // 2 :: 20], 20, axis=0)[: s - s // 2]
+    step[s // 2 :] = np.repeat(step[s // 2 :: 20], 20, axis=0)[: s - s // 2] + rng.normal(0.0, 0.1, (s - s // 2, 3))
     return start[:, None, :] + np.arange(k)[None, :, None] * step[:, None, :]
 
 
@@ -120,7 +123,7 @@ def test_rollout_kernel_is_the_numpy_reference_where_it_decides(seed: int) -> No
     pts = _rollouts(rng, 300, 13)
     inflate, influence = 3.0, 15.0
     far = inflate + influence + 1e-6
-    checked = hits = misses = 0
+    checked = hits = misses = bunched = 0
     for solids in kinds:
         got = solids.near(pts[0, 0], 1e9)  # every solid, with its gaps at the first point
         assert got is not None and got.ids.shape[0] == solids.count
@@ -129,20 +132,24 @@ def test_rollout_kernel_is_the_numpy_reference_where_it_decides(seed: int) -> No
         assert want is not None
         np.testing.assert_array_equal(got.side, want.side)
         np.testing.assert_array_equal(got.vertical, want.vertical)
-        fam, worst, clear, prox = solids.violations(pts, got, inflate, far, influence)
-        ref_fam, ref_worst, ref_clear, ref_prox = ref.violations(pts, want, inflate, far, influence)
-        assert worst == ref_worst
-        np.testing.assert_array_equal(prox, ref_prox)
-        assert (prox > 0).any()
-        hot = ref_fam > 0.0
-        assert hot.any() and (~hot).any()
-        np.testing.assert_array_equal(fam[hot], ref_fam[hot])
-        assert (fam[~hot] <= 0.0).all()
-        near = ref_clear <= far
-        assert near.any() and (~near).any()
-        np.testing.assert_array_equal(clear[near], ref_clear[near])
-        assert (clear[~near] > far).all()
-        checked += int(near.sum())
+        # All the rollouts at once, and each bunch alone (the kernel then skips the points a bunch keeps far).
+        sets = [pts] + [pts[i : i + 20] for i in range(150, 300, 20)]
+        for which, sub in enumerate(sets):
+            fam, worst, clear, prox = solids.violations(sub, got, inflate, far, influence)
+            ref_fam, ref_worst, ref_clear, ref_prox = ref.violations(sub, want, inflate, far, influence)
+            assert worst == ref_worst
+            np.testing.assert_array_equal(prox, ref_prox)
+            hot = ref_fam > 0.0
+            np.testing.assert_array_equal(fam[hot], ref_fam[hot])
+            assert (fam[~hot] <= 0.0).all()
+            near = ref_clear <= far
+            np.testing.assert_array_equal(clear[near], ref_clear[near])
+            assert (clear[~near] > far).all()
+            if which == 0:
+                assert (prox > 0).any() and hot.any() and (~hot).any() and near.any() and (~near).any()
+                checked += int(near.sum())
+            else:
+                bunched += int(near.sum())
         # Rows of points fanning out from beside a few solids: violated exactly where the reference (over every
         # solid) says so.
         centre = solids.geo[:3, :2] if solids.kind == CYLINDER else 0.5 * (solids.geo[:3, :2] + solids.geo[:3, 2:4])
@@ -153,7 +160,7 @@ def test_rollout_kernel_is_the_numpy_reference_where_it_decides(seed: int) -> No
             np.testing.assert_array_equal(solids.violated(rows, p, inflate), want_v)
             hits += int(want_v.sum())
             misses += int((~want_v).sum())
-    assert checked > 1000 and hits > 10 and misses > 10
+    assert checked > 1000 and bunched > 100 and hits > 10 and misses > 10
 
 
 def test_record_clearances_are_the_tables_minima() -> None:

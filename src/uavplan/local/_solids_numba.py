@@ -75,6 +75,23 @@ def rollout_solids(kind, geo, base, top, offsets, edges, pts, ids, inflate, far,
                 b = max(b, v)
             lo[s, d] = a
             hi[s, d] = b
+    # The k-th points of all the rollouts: the first sample's and how far the others stray from it horizontally,
+    # and their heights (the window is narrow, so they bunch: a solid far from a bunch skips those points).
+    tube = np.empty(k_count)
+    tlo = np.empty(k_count)
+    thi = np.empty(k_count)
+    for k in range(k_count):
+        spread = 0.0
+        zl = pts[0, k, 2]
+        zh = zl
+        for s in range(1, s_count):
+            spread = max(spread, math.hypot(pts[s, k, 0] - pts[0, k, 0], pts[s, k, 1] - pts[0, k, 1]))
+            zl = min(zl, pts[s, k, 2])
+            zh = max(zh, pts[s, k, 2])
+        tube[k] = spread * (1.0 + 1e-12) + slack
+        tlo[k] = zl
+        thi[k] = zh
+    active = np.empty(k_count, dtype=np.int64)
     # Groups of consecutive samples (neighbours in the window's lattice: alike rollouts) and their boxes.
     g_count = (s_count + _GROUP - 1) // _GROUP
     glo = np.empty((g_count + 1, 3))
@@ -90,6 +107,16 @@ def rollout_solids(kind, geo, base, top, offsets, edges, pts, ids, inflate, far,
         if base[c] - ghi[g_count, 2] > far or glo[g_count, 2] - top[c] > far:
             continue
         if _box_lower(kind, c, glo[g_count], ghi[g_count], geo) > far:
+            continue
+        n_active = 0
+        for k in range(k_count):
+            if base[c] - thi[k] > far or tlo[k] - top[c] > far:
+                continue
+            if _box_gap(kind, c, pts[0, k, 0], pts[0, k, 1], geo) - tube[k] > far:
+                continue  # every rollout's k-th point is within tube[k] of the first's: its box gap exceeds far
+            active[n_active] = k
+            n_active += 1
+        if n_active == 0:
             continue
         for s in range(s_count):
             if s % _GROUP == 0:
@@ -110,7 +137,8 @@ def rollout_solids(kind, geo, base, top, offsets, edges, pts, ids, inflate, far,
                 continue
             best = math.inf
             worst = fam[s]
-            for k in range(k_count):
+            for q in range(n_active):
+                k = active[q]
                 x = pts[s, k, 0]
                 y = pts[s, k, 1]
                 z = pts[s, k, 2]
