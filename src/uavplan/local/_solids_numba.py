@@ -190,20 +190,22 @@ def near_solids(
                 o = items[j]
                 if not mark[o]:
                     mark[o] = True
-                    out[n] = o
-                    n += 1
-        for q in range(n):
-            mark[out[q]] = False
+                    # a box gap beyond reach: its exact gap is too (kept out before the sort)
+                    if _box_gap(kind, o, x, y, geo) <= reach + slack:
+                        out[n] = o
+                        n += 1
+        for r in range(r0, r1 + 1):  # unmark what the walk marked
+            for j in range(start[r * nx + c0], start[r * nx + c1 + 1]):
+                mark[items[j]] = False
         out[:n] = np.sort(out[:n])
     else:
-        n = base.shape[0]
-        for o in range(n):
-            out[o] = o
+        for o in range(base.shape[0]):
+            if _box_gap(kind, o, x, y, geo) <= reach + slack:
+                out[n] = o
+                n += 1
     m = 0
     for q in range(n):
         c = out[q]
-        if _box_gap(kind, c, x, y, geo) > reach + slack:
-            continue  # its exact gap is beyond reach too
         g = _side_gap(kind, c, x, y, geo, offsets, edges)
         if g <= reach:
             out[m] = c
