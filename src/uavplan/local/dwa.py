@@ -33,27 +33,22 @@ Only spheres within ``sense`` metres (surface distance) are seen: the environmen
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..geometry import (
-    above_ground,
-    cylinder_gaps,
-    footprint_distance,
-    prism_gaps,
-    push_out_of_cylinders,
-    push_out_of_prisms,
-)
+from ..geometry import above_ground, push_out_of_cylinders, push_out_of_prisms
 from ..limits import check_rollout_points
 from ..scenario import Scenario
-from ..spatial_index import GridIndex, cost_index, listed_in_box, prism_index
+from ..spatial_index import cost_index, prism_index
 from .dynamics import UavLimits, brake_command, sample_window
 from .errors import FlightParameterError
 from .globalpath import GlobalPath, absolute_point
 from .obstacles import MovingObstacles
+from .statics import StaticSolids, coordinate_slack
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -133,17 +128,18 @@ def _proximity(clearance: FloatArray, influence: float) -> FloatArray:
     return np.square(np.clip(1.0 - clearance / influence, 0.0, None))
 
 
-def _solid_violations(
-    gaps: tuple[FloatArray, FloatArray], gaps_now: tuple[FloatArray, FloatArray], inflate: float
-) -> tuple[FloatArray, float, FloatArray]:
-    """From the sideways and vertical gaps to static solids (cylinders or prisms) of the rollout points (S, K, C)
-    and of the current position (C,): each sample's worst violation of the ``inflate`` distance, the current one,
-    and each sample's clearance to each solid over its rollout (S, C)."""
-    side, vertical = gaps
-    fam = np.minimum(inflate - side, inflate - vertical).max(axis=(1, 2))
-    side0, vertical0 = gaps_now
-    worst = float(np.minimum(inflate - side0, inflate - vertical0).max())
-    return fam, worst, np.hypot(np.maximum(side, 0.0), np.maximum(vertical, 0.0)).min(axis=1)
+def _push_out(
+    pts: FloatArray, solids: StaticSolids, push: Callable[[FloatArray, Any, float], bool], gap: float
+) -> bool:
+    """``push(pts, solids, gap)`` (one of the geometry's pushes out of the solids, which visit every solid in order)
+    on only the solids it moves points off: the first one touched, then the first after it on the moved points,
+    and so on. In place; True when a point moved."""
+    moved = False
+    k = solids.first_touched(pts, gap, 0)
+    while k >= 0:
+        moved |= push(pts, solids.source.subset(np.array([k])), gap)
+        k = solids.first_touched(pts, gap, k + 1)
+    return moved
 
 
 class DwaPlanner:
@@ -181,9 +177,13 @@ class DwaPlanner:
         self._cyl = scenario.obstacles
         self._prisms = scenario.prisms  # grown by the same inflation as the cylinders, sideways and vertically
         # The spatial indexes (boxes of influence hold each obstacle's own solid): the static constraint looks
-        # only at the obstacles listed near the UAV (disabled indexes: at every one).
-        self._cyl_index = cost_index(scenario)
-        self._prism_index = prism_index(scenario)
+        # only at the obstacles listed near the UAV (disabled indexes: at every one), measured by numba kernels.
+        self._cyl_solids = StaticSolids.of_cylinders(self._cyl, cost_index(scenario))
+        self._prism_solids = StaticSolids.of_prisms(self._prisms, prism_index(scenario))
+        terrain = scenario.terrain
+        elev = terrain.elevation
+        ranges = np.array([*terrain.x_range, *terrain.y_range, elev.min(), elev.max(), *scenario.altitude])
+        self._slack = max(coordinate_slack(ranges), self._cyl_solids.slack, self._prism_solids.slack)
         # The scenario's obstacle margin holds for the local planner too (when larger than its own).
         self._inflate = scenario.cost.uav_size + max(prm.static_margin, scenario.safety.obstacle_margin)
         self._moving_req = scenario.cost.uav_size + prm.moving_margin + prm.moving_margin_rate * tau
@@ -225,10 +225,10 @@ class DwaPlanner:
         zmin, zmax = sc.altitude
         moved = False
         for _ in range(2):
-            if push_out_of_cylinders(pts, self._cyl, self._inflate + slack):
+            if _push_out(pts, self._cyl_solids, push_out_of_cylinders, self._inflate + slack):
                 moved = True
                 pts[:, 0], pts[:, 1] = terrain.clamp(pts[:, 0], pts[:, 1])
-            if self._prisms.count and push_out_of_prisms(pts, self._prisms, self._inflate + slack):
+            if _push_out(pts, self._prism_solids, push_out_of_prisms, self._inflate + slack):
                 moved = True
                 pts[:, 0], pts[:, 1] = terrain.clamp(pts[:, 0], pts[:, 1])
             row, col = terrain.cell_index(pts[:, 0], pts[:, 1])
@@ -316,33 +316,18 @@ class DwaPlanner:
         else:
             fams.append((self._inflate - h_lo).max(1))
             now.append(self._inflate - (p[2] - ground))
-        cyl = self._cyl
         reach = self._reach + prm.static_influence
-        if cyl.count:
-            ids = self._listed_near(self._cyl_index, p, reach)
-            cx, cy, r = (cyl.cx, cyl.cy, cyl.radius) if ids is None else (cyl.cx[ids], cyl.cy[ids], cyl.radius[ids])
-            near = np.hypot(cx - p[0], cy - p[1]) - r <= reach
-            cyl = cyl.subset(near if ids is None else ids[near])
-        if cyl.count:
-            fam, worst, clear = _solid_violations(cylinder_gaps(pts, cyl), cylinder_gaps(p, cyl), self._inflate)
-            fams.append(fam)
-            now.append(worst)
-            extra["cyl_clear"] = clear  # (S, C)
-        prisms = self._prisms
-        if prisms.count:
-            ids = self._listed_near(self._prism_index, p, reach)
-            if ids is None:
-                near = footprint_distance(prisms, p[0], p[1]) - prisms.pad <= reach
-                prisms = prisms.subset(near) if not near.all() else prisms
-            else:
-                listed = prisms.subset(ids)
-                prisms = listed.subset(footprint_distance(listed, p[0], p[1]) - listed.pad <= reach)
-        if prisms.count:
-            fam, worst, clear = _solid_violations(prism_gaps(pts, prisms), prism_gaps(p, prisms), self._inflate)
+        # A rollout point farther than this from a solid neither violates it nor adds to its proximity cost.
+        far = self._inflate + prm.static_influence + self._slack
+        for solids in (self._cyl_solids, self._prism_solids):
+            got = solids.near(p, reach)
+            if got is None:
+                continue
+            fam, worst, _, prox = solids.violations(pts, got, self._inflate, far, prm.static_influence)
             fams.append(fam)
             now.append(worst)
             # The proximity cost sums over cylinders and prisms alike: (S, C + P).
-            extra["cyl_clear"] = np.concatenate([extra["cyl_clear"], clear], axis=1) if "cyl_clear" in extra else clear
+            extra["prox"] = np.concatenate([extra["prox"], prox], axis=1) if "prox" in extra else prox
         if not mission:
             return fams, now, extra
         # Corridor: a rollout point is within reach of p, so its nearest path point is within reach + dev_now
@@ -420,8 +405,8 @@ class DwaPlanner:
             + prm.w_path * np.square(extra["dev"] / prm.corridor).mean(axis=1)
             + prm.w_moving * moving_cost
         )
-        if "cyl_clear" in extra:
-            cost += prm.w_static * _proximity(extra["cyl_clear"] - self._inflate, prm.static_influence).sum(axis=1)
+        if "prox" in extra:
+            cost += prm.w_static * extra["prox"].sum(axis=1)
         if prm.w_band:
             cost += prm.w_band * _proximity(extra["band_clear"], prm.band_influence)
 
@@ -524,14 +509,6 @@ class DwaPlanner:
         first = np.flatnonzero(ok)
         return dirs[int(first[0])] if first.size else dirs[0]
 
-    @staticmethod
-    def _listed_near(index: GridIndex, p: FloatArray, reach: float) -> IntArray | None:
-        """The obstacles the index lists within ``reach`` (horizontally, as a box) of p, ascending; None without
-        the index. Every obstacle whose own solid comes within ``reach`` of p is among them."""
-        if not index.enabled:
-            return None
-        return listed_in_box(index, p[0] - reach, p[1] - reach, p[0] + reach, p[1] + reach)
-
     def _static_clear(self, pts: FloatArray, p: FloatArray) -> NDArray[np.bool_]:
         """For each row of points (R, L, 3): on the map, in the band, in the corridor, off the inflated cylinders
         and prisms."""
@@ -541,12 +518,8 @@ class DwaPlanner:
         ok = terrain.contains(x, y).all(axis=1)
         h = above_ground(terrain, pts)
         ok &= ((h >= sc.altitude[0]) & (h <= sc.altitude[1])).all(axis=1)
-        if self._cyl.count:
-            radial, vertical = cylinder_gaps(pts, self._cyl)
-            ok &= ~((radial < self._inflate) & (vertical < self._inflate)).any(axis=(1, 2))
-        if self._prisms.count:
-            horizontal, vertical = prism_gaps(pts, self._prisms)
-            ok &= ~((horizontal < self._inflate) & (vertical < self._inflate)).any(axis=(1, 2))
+        ok &= ~self._cyl_solids.violated(pts, p, self._inflate)
+        ok &= ~self._prism_solids.violated(pts, p, self._inflate)
         window = float(np.max(np.linalg.norm(pts - p, axis=-1))) + prm.corridor + 10.0
         ok &= (self.path.distances(pts, self.s - window, self.s + window) <= prm.corridor).all(axis=1)
         return np.asarray(ok, dtype=bool)
