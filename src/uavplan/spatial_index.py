@@ -197,6 +197,43 @@ def listed_in_box(index: GridIndex, xlo: float, ylo: float, xhi: float, yhi: flo
     return np.unique(index.items[at])
 
 
+def boxes_near(
+    boxes: FloatArray, lo: FloatArray, hi: FloatArray, reach: float = 0.0, index: GridIndex | None = None
+) -> IntArray:
+    """The obstacles (ascending ids) whose box ``boxes[k]`` = (xlo, ylo, zlo, xhi, yhi, zhi) comes within Euclidean
+    distance ``reach`` of the box [lo, hi] (two 3-vectors); 0: the boxes meet.
+
+    A superset of the exact answer by a slack far above float noise (:data:`BOX_SLACK`), so a point inside a box, or
+    within ``reach`` of it, in exact arithmetic is never missed. With an enabled ``index`` whose boxes hold
+    ``boxes`` (e.g. :func:`cost_index` for the cylinders' solids, :func:`prism_index` for the prisms'), only the
+    obstacles listed near the box are measured (numpy; for the checks of a sampled curve, block by block).
+    """
+    scale = 1.0 + float(max(np.max(np.abs(lo)), np.max(np.abs(hi))))
+    reach = reach * (1.0 + BOX_SLACK) + BOX_SLACK * scale
+    ids: IntArray | None = None
+    if index is not None and index.enabled:
+        ids = listed_in_box(index, lo[0] - reach, lo[1] - reach, hi[0] + reach, hi[1] + reach)
+        boxes = boxes[ids]
+    gap_x = np.maximum(np.maximum(boxes[:, 0] - hi[0], lo[0] - boxes[:, 3]), 0.0)
+    gap_y = np.maximum(np.maximum(boxes[:, 1] - hi[1], lo[1] - boxes[:, 4]), 0.0)
+    gap_z = np.maximum(np.maximum(boxes[:, 2] - hi[2], lo[2] - boxes[:, 5]), 0.0)
+    near = np.flatnonzero(gap_x * gap_x + gap_y * gap_y + gap_z * gap_z <= reach * reach)
+    return near if ids is None else ids[near]
+
+
+def cylinder_solid_boxes(
+    cx: FloatArray, cy: FloatArray, radius: FloatArray, base: FloatArray, top: FloatArray
+) -> FloatArray:
+    """(K, 6) boxes (xlo, ylo, zlo, xhi, yhi, zhi) of solid cylinders, the layout :func:`boxes_near` takes."""
+    return np.stack([cx - radius, cy - radius, base, cx + radius, cy + radius, top], axis=1).reshape(-1, 6)
+
+
+def prism_solid_boxes(bounds: FloatArray, pad: FloatArray, base: FloatArray, top: FloatArray) -> FloatArray:
+    """(P, 6) boxes of solid prisms: the footprint boxes ``bounds`` (P, 4) grown by the pad, base to top."""
+    b = bounds.reshape(-1, 4)
+    return np.stack([b[:, 0] - pad, b[:, 1] - pad, base, b[:, 2] + pad, b[:, 3] + pad, top], axis=1).reshape(-1, 6)
+
+
 def cylinder_boxes(rows: FloatArray) -> tuple[FloatArray, ...]:
     """Boxes of influence of cylinder rows (cx, cy, base, top, reach): centre ± reach, base to top."""
     cx, cy, base, top, reach = (rows[:, i] for i in range(5))

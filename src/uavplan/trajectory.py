@@ -16,7 +16,8 @@ polyline itself, with a warning naming each corner and the limit it breaks.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections import deque
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -25,7 +26,7 @@ from numpy.typing import NDArray
 
 from . import geometry
 from .scenario import Scenario
-from .spatial_index import cost_index, listed_near
+from .spatial_index import GridIndex, boxes_near, cost_index, cylinder_solid_boxes, prism_index, prism_solid_boxes
 from .spline import smoothing_spline
 from .vehicle import Vehicle
 
@@ -167,85 +168,150 @@ def obstacle_clearance(scenario: Scenario, pts: FloatArray) -> FloatArray:
     return np.concatenate([cylinders, geometry.prism_clearance(pts, scenario.prisms)], axis=-1)
 
 
-#: Samples per block of the prism checks: each block is tested against the prisms near its bounding box only.
+#: Samples per block of the obstacle checks: each block is tested against the obstacles near its bounding box only.
 _PRISM_BLOCK = 256
 
 
-def _near(pr: geometry.Prisms, boxes: FloatArray, block: FloatArray, reach: float) -> NDArray[np.intp]:
-    """The prisms whose solid's box (footprint box grown by the pad, base to top) is within ``reach`` of the box
-    of the block's points: any other solid is farther than ``reach`` from each of them."""
-    lo, hi = block.min(axis=0), block.max(axis=0)
-    pad = pr.pad[:, None]
-    gap_xy = np.maximum(np.maximum(boxes[:, :2] - pad - hi[:2], lo[:2] - boxes[:, 2:] - pad), 0.0)
-    gap_z = np.maximum(np.maximum(pr.base - hi[2], lo[2] - pr.top), 0.0)
-    return np.flatnonzero(np.sqrt(gap_xy[:, 0] ** 2 + gap_xy[:, 1] ** 2 + gap_z**2) <= reach)
+def _cylinder_boxes(cyl: geometry.Cylinders) -> FloatArray:
+    """(K, 6) boxes of the solid cylinders (:func:`spatial_index.boxes_near`'s layout)."""
+    return cylinder_solid_boxes(cyl.cx, cyl.cy, cyl.radius, cyl.base, cyl.top)
 
 
-def _prism_nearest(pr: geometry.Prisms, pts: FloatArray, reach: float) -> tuple[FloatArray, float, int]:
-    """Each point's least clearance to the prisms' solids, the least of all and the prism it is to (-1: none).
+def _prism_boxes(pr: geometry.Prisms) -> FloatArray:
+    """(P, 6) boxes of the solid prisms (footprint box grown by the pad, base to top)."""
+    return prism_solid_boxes(pr.bounds(), pr.pad, pr.base, pr.top)
 
-    Exact: block by block, the prisms within ``reach`` of the block are scored, and ``reach`` grows to the
-    largest least clearance found until no prism outside it could be nearer.
+
+def _least_clearance(
+    pts: FloatArray,
+    boxes: FloatArray,
+    clearance: Callable[[FloatArray, IntArray], FloatArray],
+    reach: float,
+    index: GridIndex | None = None,
+    *,
+    each: bool = True,
+) -> tuple[FloatArray, float, int]:
+    """Each point's least clearance to the solids whose boxes are ``boxes`` (with ``each``; else +inf), the least of
+    all and the first solid (lowest id) it is to (-1: none): the numbers of the whole (M, K) table
+    ``clearance(pts, every id)``, which is never built.
+
+    Block by block, only the solids within a distance ``grow`` of the block (:func:`spatial_index.boxes_near`, on
+    ``index`` when given) are scored, starting at ``reach``. Every solid left out is farther than ``grow`` from every
+    point of the block, so a point's least is exact once it is at most ``grow``, and the block's least once it is at
+    most ``grow`` or more than the least of all found so far (``each`` False: the least of all alone, far cheaper
+    when the curve is far from every solid). Otherwise ``grow`` rises to the least found and the block (or its
+    points still open) is scored again, after the other blocks.
     """
-    boxes = pr.bounds()
-    per_point = np.full(pts.shape[0], np.inf)
-    best, best_prism = math.inf, -1
-    for start in range(0, pts.shape[0], _PRISM_BLOCK):
-        block = pts[start : start + _PRISM_BLOCK]
-        grow = reach
-        while True:
-            idx = _near(pr, boxes, block, grow)
-            if idx.size == 0:
-                grow = max(grow * 4.0, 1.0)
-                continue
-            clear = geometry.prism_clearance(block, pr if idx.size == pr.count else pr.subset(idx))
+    count = boxes.shape[0]
+    least_each = np.full(pts.shape[0], np.inf)
+    best, best_id = math.inf, -1
+    if count == 0 or pts.shape[0] == 0:
+        return least_each, best, best_id
+    every = np.arange(count)
+    queue = deque(
+        (np.arange(s, min(s + _PRISM_BLOCK, pts.shape[0])), reach) for s in range(0, pts.shape[0], _PRISM_BLOCK)
+    )
+    while queue:
+        sel, grow = queue.popleft()
+        block = pts[sel]
+        # A non-finite distance (NaN samples): every solid, as the whole table.
+        idx = boxes_near(boxes, block.min(axis=0), block.max(axis=0), grow, index) if math.isfinite(grow) else every
+        if idx.size == 0:
+            if each or best == math.inf:
+                queue.append((sel, max(grow * 4.0, 1.0)))
+            elif grow < best:  # else nothing within the least found so far: the block cannot beat it
+                queue.append((sel, best))
+            continue
+        clear = clearance(block, idx)
+        per_solid = clear.min(axis=0)
+        j = int(np.argmin(per_solid))  # ids ascending: the first solid at the block's least
+        value = float(per_solid[j])
+        # The whole table's argmin is the lowest id at the least of all: ties between blocks go to the lower id.
+        if value < best or (value == best and int(idx[j]) < best_id):
+            best, best_id = value, int(idx[j])
+        exact = idx.size == count
+        if each:
             least = clear.min(axis=1)
-            if float(least.max()) <= grow or idx.size == pr.count:
-                break
-            grow = float(least.max())  # the prisms within it include every one nearer than some point's least
-        per_point[start : start + block.shape[0]] = least
-        flat = int(np.argmin(clear))
-        value = float(clear.flat[flat])
-        if value < best:
-            best, best_prism = value, int(idx[flat % idx.size])
-    return per_point, best, best_prism
+            done = exact | (least <= grow)
+            least_each[sel[done]] = least[done]
+            if not done.all():  # the solids within the largest open least include each open point's nearest
+                queue.append((sel[~done], float(least[~done].max())))
+        elif not (exact or value <= grow or grow >= best):
+            queue.append((sel, best))
+    return least_each, best, best_id
+
+
+def _cylinder_nearest(scenario: Scenario, pts: FloatArray, each: bool) -> tuple[FloatArray, float, int]:
+    """:func:`_least_clearance` over the cylinders' solids of radius R (on the cost index)."""
+    o = scenario.obstacles
+
+    def clearance(block: FloatArray, ids: IntArray) -> FloatArray:
+        return geometry.cylinder_clearance(block, o if ids.size == o.count else o.subset(ids))
+
+    c = scenario.cost
+    reach = c.uav_size + c.danger_distance
+    return _least_clearance(pts, _cylinder_boxes(o), clearance, reach, cost_index(scenario), each=each)
+
+
+def _prism_nearest(scenario: Scenario, pts: FloatArray, each: bool) -> tuple[FloatArray, float, int]:
+    """:func:`_least_clearance` over the prisms' solids (footprint grown by the pad; on the prism index)."""
+    pr = scenario.prisms
+
+    def clearance(block: FloatArray, ids: IntArray) -> FloatArray:
+        return geometry.prism_clearance(block, pr if ids.size == pr.count else pr.subset(ids))
+
+    c = scenario.cost
+    reach = c.uav_size + c.danger_distance
+    return _least_clearance(pts, _prism_boxes(pr), clearance, reach, prism_index(scenario), each=each)
 
 
 def polyline_blocks(
-    pr: geometry.Prisms, pts: FloatArray, reach: float = 0.0
-) -> Iterator[tuple[FloatArray, NDArray[np.intp]]]:
+    pr: geometry.Prisms, pts: FloatArray, reach: float = 0.0, index: GridIndex | None = None
+) -> Iterator[tuple[FloatArray, IntArray]]:
     """A polyline (M, 3; one point: the point) in blocks of :data:`_PRISM_BLOCK` pieces (each block's last point
     starts the next), each with the prisms whose solid's box is within ``reach`` of the block's box: no piece of
-    the block comes nearer than ``reach`` to any other prism."""
+    the block comes nearer than ``reach`` to any other prism. ``index``: a prism index whose boxes hold the solids'
+    (e.g. ``prism_index(scenario)`` for its keep-out prisms), to look only at the prisms listed near each block."""
     if pts.shape[0] == 1:
         pts = np.vstack([pts, pts])
-    boxes = pr.bounds()
+    boxes = _prism_boxes(pr)
     for start in range(0, pts.shape[0] - 1, _PRISM_BLOCK):
         block = pts[start : start + _PRISM_BLOCK + 1]
-        yield block, _near(pr, boxes, block, reach)
+        yield block, boxes_near(boxes, block.min(axis=0), block.max(axis=0), reach, index)
 
 
-def _segments_hit(pr: geometry.Prisms, pts: FloatArray) -> bool:
+def _segments_hit(pr: geometry.Prisms, pts: FloatArray, index: GridIndex | None = None) -> bool:
     """Whether a polyline's pieces (absolute (M, 3)) meet any of the solid prisms, block by block."""
     return any(
         idx.size and bool(geometry.segments_hit_prisms(pr.subset(idx), block[:-1], block[1:]).any())
-        for block, idx in polyline_blocks(pr, pts)
+        for block, idx in polyline_blocks(pr, pts, index=index)
     )
+
+
+def _points_inside(cyl: geometry.Cylinders, pts: FloatArray, index: GridIndex | None) -> bool:
+    """Whether any point (absolute (M, 3)) lies in a solid cylinder, block by block against the cylinders whose
+    box meets the block's."""
+    boxes = _cylinder_boxes(cyl)
+    for start in range(0, pts.shape[0], _PRISM_BLOCK):
+        block = pts[start : start + _PRISM_BLOCK]
+        idx = boxes_near(boxes, block.min(axis=0), block.max(axis=0), 0.0, index)
+        if idx.size and bool(geometry.inside_cylinders(cyl.subset(idx), block[:, 0], block[:, 1], block[:, 2]).any()):
+            return True
+    return False
 
 
 def nearest_obstacle(scenario: Scenario, pts: FloatArray) -> tuple[FloatArray, float, int | None]:
     """Each point's least clearance to the obstacle solids (cylinders of radius R, prisms' footprints), the least
     of all and the column of :func:`obstacle_clearance` it is to (None: no obstacle); without the (M, K + P) table."""
-    cyl = geometry.cylinder_clearance(pts, scenario.obstacles)
-    if cyl.shape[1]:
-        per_obstacle = cyl.min(axis=0)
-        k = int(np.argmin(per_obstacle))
-        per_point, least, nearest = cyl.min(axis=1), float(per_obstacle[k]), k
-    else:
-        per_point, least, nearest = np.full(pts.shape[0], np.inf), math.inf, None
+    return _nearest(scenario, pts, True)
+
+
+def _nearest(scenario: Scenario, pts: FloatArray, each: bool) -> tuple[FloatArray, float, int | None]:
+    """:func:`nearest_obstacle`; with ``each`` False the per-point array is +inf (the least of all alone)."""
+    per_point, least, k = _cylinder_nearest(scenario, pts, each)
+    nearest = k if k >= 0 else None
     if scenario.prisms.count:
-        c = scenario.cost
-        per_prism, prism_least, p = _prism_nearest(scenario.prisms, pts, c.uav_size + c.danger_distance)
+        per_prism, prism_least, p = _prism_nearest(scenario, pts, each)
         per_point = np.minimum(per_point, per_prism)
         if p >= 0 and (prism_least < least or nearest is None):  # ties go to the cylinder, the earlier column
             least, nearest = prism_least, scenario.obstacles.count + p
@@ -253,35 +319,23 @@ def nearest_obstacle(scenario: Scenario, pts: FloatArray) -> tuple[FloatArray, f
 
 
 def _obstacle_summary(scenario: Scenario, pts: FloatArray) -> tuple[float, int | None, bool, bool]:
-    """(least clearance, its cylinder, collides with R + D, meets a keep-out solid) of the samples ``pts``, over
-    the cylinders (the prisms: :func:`_prism_nearest`, :func:`_segments_hit`).
+    """(least clearance, its column of :func:`obstacle_clearance`, collides with R + D, meets a keep-out solid) of
+    the samples ``pts``, cylinders then prisms (the prisms' pieces between samples too: :func:`_segments_hit`).
 
-    With the spatial index only the obstacles listed in the samples' grid cells are looked at: the box of every
-    other one (centre ± R + D + L at least) holds no sample, so its clearance exceeds D + L. When the least
-    clearance among the listed ones is within D + L the answer is the full one (the same numbers, the same
-    first nearest obstacle); otherwise every obstacle is looked at.
+    Block by block over the obstacles near each block (found on the spatial indexes): the same numbers, and the
+    same first nearest obstacle, as the whole tables.
     """
-    o = scenario.obstacles
-    if o.count == 0:
-        return math.inf, None, False, False
-    ids: IntArray | None = None
-    index = cost_index(scenario)
-    if index.enabled:
-        ids = listed_near(index, pts[:, 0], pts[:, 1])
-        bound = scenario.cost.uav_size + scenario.cost.danger_distance - 1e-6
-        per_listed = geometry.cylinder_clearance(pts, o.subset(ids)).min(axis=0) if ids.size else np.zeros(0)
-        if not (per_listed.size and per_listed.min() <= bound):
-            ids = None
-    if ids is None:
-        per_obstacle = geometry.cylinder_clearance(pts, o).min(axis=0)
-        ids = np.arange(o.count)
-    else:
-        per_obstacle = per_listed
-    k = int(np.argmin(per_obstacle))
-    x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
-    collides = bool(geometry.inside_cylinders(scenario.keep_out_paper().subset(ids), x, y, z).any())
-    violates = bool(geometry.inside_cylinders(scenario.keep_out().subset(ids), x, y, z).any())
-    return float(per_obstacle[k]), int(ids[k]), collides, violates
+    _, least, nearest = _nearest(scenario, pts, False)
+    collides = violates = False
+    if scenario.obstacles.count:
+        index = cost_index(scenario)  # its boxes hold every keep-out solid (margin or not)
+        collides = _points_inside(scenario.keep_out_paper(), pts, index)
+        violates = _points_inside(scenario.keep_out(), pts, index)
+    if scenario.prisms.count:
+        index = prism_index(scenario)
+        collides = collides or _segments_hit(scenario.keep_out_prisms_paper(), pts, index)
+        violates = violates or _segments_hit(scenario.keep_out_prisms(), pts, index)
+    return least, nearest, collides, violates
 
 
 def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
@@ -296,13 +350,6 @@ def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
     low, high = geometry.polyline_ground_profile(terrain, pts)
     zmin, zmax = scenario.altitude
     min_clear, nearest, collides, violates = _obstacle_summary(scenario, pts)
-    if scenario.prisms.count:
-        c = scenario.cost
-        _, prism_least, p = _prism_nearest(scenario.prisms, pts, c.uav_size + c.danger_distance)
-        if p >= 0 and (prism_least < min_clear or nearest is None):  # ties go to the cylinder, the earlier column
-            min_clear, nearest = prism_least, scenario.obstacles.count + p
-        collides = collides or _segments_hit(scenario.keep_out_prisms_paper(), pts)
-        violates = violates or _segments_hit(scenario.keep_out_prisms(), pts)
     safety = scenario.safety
     below = (safety.ground_clearance is not None and low < safety.ground_clearance - _SLACK) or (
         safety.max_altitude is not None and high > safety.max_altitude + _SLACK
