@@ -24,7 +24,16 @@ from . import geometry
 from ._optional import numba_module
 from .geometry import Cylinders, Prisms
 from .scenario import Scenario
-from .spatial_index import GridIndex, IndexMode, cost_index, no_pyramid, prism_index, terrain_pyramid
+from .spatial_index import (
+    GridIndex,
+    IndexMode,
+    boxes_near,
+    cost_index,
+    cylinder_solid_boxes,
+    no_pyramid,
+    prism_index,
+    terrain_pyramid,
+)
 from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -409,14 +418,19 @@ def worst_violation(scenario: Scenario, points: FloatArray) -> WorstViolation | 
         elif z > hi:
             found.append(WorstViolation("band_high", z - hi, x, y, j))
     solids = scenario.keep_out()
-    depth = geometry.segments_solid_depth(solids, pts[:-1], pts[1:])
+    # Only the solids whose boxes meet a segment's can be entered (ascending ids: the same first deepest pair).
+    ids = _solids_met(
+        cylinder_solid_boxes(solids.cx, solids.cy, solids.radius, solids.base, solids.top), pts, cost_index(scenario)
+    )
+    depth = geometry.segments_solid_depth(solids.subset(ids), pts[:-1], pts[1:])
     if depth.size and depth.max() > 0.0:
-        seg, k = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        seg, col = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        k = int(ids[col])
         t = np.linspace(0.0, 1.0, 1001)[:, None]
         along = pts[seg] + t * (pts[seg + 1] - pts[seg])
         inside = -geometry.cylinder_clearance(along, solids.subset(np.array([k])))[:, 0]
         px, py = along[int(np.argmax(inside)), :2]
-        found.append(WorstViolation("keep_out", float(depth[seg, k]), float(px), float(py), int(k)))
+        found.append(WorstViolation("keep_out", float(depth[seg, col]), float(px), float(py), k))
     prisms = scenario.keep_out_prisms()
     depth = geometry.segments_prism_depth(prisms, pts[:-1], pts[1:])
     if depth.size and depth.max() > 0.0:
@@ -442,6 +456,14 @@ def worst_violation(scenario: Scenario, points: FloatArray) -> WorstViolation | 
                 i = int(pick(geometry.above_ground(scenario.terrain, along)))
                 found.append(WorstViolation(name, float(excess[worst]), float(along[i, 0]), float(along[i, 1]), -1))  # type: ignore[arg-type]
     return max(found, key=lambda v: v.amount) if found else None
+
+
+def _solids_met(boxes: FloatArray, pts: FloatArray, index: GridIndex) -> NDArray[np.intp]:
+    """The solids (ascending ids) whose boxes meet the box of some segment of the polyline ``pts`` (absolute)."""
+    if pts.shape[0] < 2:
+        return np.zeros(0, dtype=np.intp)
+    lo, hi = np.minimum(pts[:-1], pts[1:]), np.maximum(pts[:-1], pts[1:])
+    return np.unique(np.concatenate([boxes_near(boxes, a, b, 0.0, index) for a, b in zip(lo, hi, strict=True)]))
 
 
 def _full_paths(model: _Model, w: FloatArray) -> FloatArray:
