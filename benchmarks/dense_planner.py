@@ -5,7 +5,9 @@ The dense map is paper:1 (its DEM, start, goal and cylinders) with ``--buildings
 20 cells of the start or the goal). ACOSRA_R runs with the paper's budget (population 500, 200 iterations) on
 both, with the spatial index, and, with ``--brute``, on the dense map without it (slow: every segment against
 every cylinder). Printed: the optimiser's wall time, the whole plan_path time (with the flight-path checks) and
-the ratios to paper:1.
+the ratios to paper:1, then every phase of plan_path side by side (of each map's fastest round): the checks before
+the search, the search (its cost evaluations, its repairs, the rest: decoding, the optimiser's own work), the
+flight path (cleaning the polyline, every curve_safety call, the rest: smoothing, shape) and worst_violation.
 
     UAVPLAN_DATA_DIR=/work/shared/data .venv/bin/python benchmarks/dense_planner.py [--buildings 5000] [--brute]
 """
@@ -20,11 +22,16 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
 os.environ.setdefault("UAVPLAN_MAX_BATCH", str(10**9))
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import dataclasses  # noqa: E402
+import functools  # noqa: E402
 import time  # noqa: E402
+from collections.abc import Callable, Iterator  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from uavplan import planner, problem, trajectory  # noqa: E402
 from uavplan.geometry import Cylinders  # noqa: E402
 from uavplan.planner import plan_path  # noqa: E402
 from uavplan.scenario import Scenario, paper_scenario  # noqa: E402
@@ -51,11 +58,97 @@ def dense_paper1(count: int, seed: int) -> Scenario:
     return dataclasses.replace(base, name=f"paper:1+{count}", obstacles=obstacles)
 
 
-def _run(sc: Scenario, seed: int) -> tuple[float, float, float]:
-    """(optimiser wall time, plan_path time, best cost)."""
-    t0 = time.perf_counter()
-    res = plan_path(sc, "acosrar", seed=seed)
-    return res.result.wall_time, time.perf_counter() - t0, float(res.result.cost)
+#: (module, function name, phase): the functions timed, each where plan_path's code looks it up.
+_TIMED = (
+    (planner, "_optimiser_for", "checks"),
+    (problem, "evaluate_paths", "cost"),
+    (problem, "repair_waypoints", "repair"),
+    (planner, "flight_path", "flight"),
+    (trajectory, "clean_polyline", "clean"),
+    (trajectory, "curve_safety", "safety"),
+    (planner, "worst_violation", "worst"),
+)
+#: (label, phase or a derived one) in print order.
+_ROWS = (
+    ("checks before the search", "checks"),
+    ("search (optimiser)", "search"),
+    ("  cost evaluations", "cost"),
+    ("  repairs", "repair"),
+    ("  rest of the search", "search_rest"),
+    ("flight path", "flight"),
+    ("  clean_polyline", "clean"),
+    ("  curve_safety (all calls)", "safety"),
+    ("  rest of the flight path", "flight_rest"),
+    ("worst_violation", "worst"),
+    ("rest of plan_path", "rest"),
+    ("plan_path", "total"),
+)
+
+
+@contextlib.contextmanager
+def _phase_timers(times: dict[str, float]) -> Iterator[None]:
+    """Accumulate into ``times`` the wall time spent in each of :data:`_TIMED` (inclusive) while active, and in
+    ``safety_in_clean`` that of the curve_safety calls made by clean_polyline."""
+    active: list[str] = []
+
+    def timed(fn: Callable[..., Any], phase: str) -> Callable[..., Any]:
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            nested = "clean" in active
+            active.append(phase)
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent = time.perf_counter() - t0
+                active.pop()
+                times[phase] = times.get(phase, 0.0) + spent
+                if phase == "safety" and nested:
+                    times["safety_in_clean"] = times.get("safety_in_clean", 0.0) + spent
+
+        return wrapper
+
+    saved = [(module, name, getattr(module, name)) for module, name, _ in _TIMED]
+    try:
+        for (module, name, original), (_, _, phase) in zip(saved, _TIMED, strict=True):
+            setattr(module, name, timed(original, phase))
+        yield
+    finally:
+        for module, name, original in saved:
+            setattr(module, name, original)
+
+
+def _run(sc: Scenario, seed: int) -> tuple[float, float, float, dict[str, float]]:
+    """(optimiser wall time, plan_path time, best cost, the phases' times)."""
+    times: dict[str, float] = {}
+    with _phase_timers(times):
+        t0 = time.perf_counter()
+        res = plan_path(sc, "acosrar", seed=seed)
+        total = time.perf_counter() - t0
+    times["total"] = total
+    times["search"] = res.result.wall_time
+    times["search_rest"] = times["search"] - times.get("cost", 0.0) - times.get("repair", 0.0)
+    # curve_safety inside clean_polyline counts in both rows; the rest of the flight path excludes both
+    inside = times.get("clean", 0.0) + times.get("safety", 0.0) - times.get("safety_in_clean", 0.0)
+    times["flight_rest"] = times.get("flight", 0.0) - min(inside, times.get("flight", 0.0))
+    times["rest"] = total - sum(times.get(k, 0.0) for k in ("checks", "search", "flight", "worst"))
+    return res.result.wall_time, total, float(res.result.cost), times
+
+
+def _phase_table(ref: dict[str, float], runs: list[tuple[str, dict[str, float]]]) -> None:
+    """Print each phase's time on paper:1 and on every other run, with the ratio to paper:1."""
+    widths = [max(14, len(label)) for label, _ in runs]
+    head = f"{'phase':<28}{'paper:1':>10}" + "".join(
+        f"  {label:>{w + 2}}{'ratio':>8}" for (label, _), w in zip(runs, widths, strict=True)
+    )
+    print(head)
+    for label, key in _ROWS:
+        line = f"{label:<28}{ref.get(key, 0.0) * 1e3:8.1f}ms"
+        for (_, times), w in zip(runs, widths, strict=True):
+            got, base = times.get(key, 0.0), ref.get(key, 0.0)
+            ratio = f"{got / base:7.2f}x" if base > 1e-4 else f"{'-':>8}"
+            line += f"  {got * 1e3:{w}.1f}ms{ratio}"
+        print(line)
 
 
 def main() -> None:
@@ -78,10 +171,11 @@ def main() -> None:
     plan_path(paper, "acosrar", pop_size=20, iterations=2, seed=args.seed)  # compile
     plan_path(dense, "acosrar", pop_size=20, iterations=2, seed=args.seed)
     # Best of --repeat rounds alternating the two maps (the machine's load hits both alike).
-    ref, idx = (np.inf, np.inf, np.nan), (np.inf, np.inf, np.nan)
+    ref: tuple[float, float, float, dict[str, float]] = (np.inf, np.inf, np.nan, {})
+    idx = ref
     for _ in range(args.repeat):
-        ref = min(ref, _run(paper, args.seed))
-        idx = min(idx, _run(dense, args.seed))
+        ref = min(ref, _run(paper, args.seed), key=lambda r: r[1])  # the fastest plan_path of each map
+        idx = min(idx, _run(dense, args.seed), key=lambda r: r[1])
     print(f"paper:1             optimiser {ref[0]:7.2f} s, plan_path {ref[1]:7.2f} s, cost {ref[2]:.2f}")
     runs = [("index", dense, idx)]
     if args.brute:
@@ -95,6 +189,8 @@ def main() -> None:
             f"{sc.name} {label:<11} optimiser {got[0]:7.2f} s ({got[0] / ref[0]:.2f}x), plan_path {got[1]:7.2f} s "
             f"({got[1] / ref[1]:.2f}x), cost {got[2]:.2f}"
         )
+    print()
+    _phase_table(ref[3], [(f"{sc.name} {label}", got[3]) for label, sc, got in runs])
 
 
 if __name__ == "__main__":
