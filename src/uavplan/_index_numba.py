@@ -75,7 +75,9 @@ def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stam
     An Amanatides–Woo walk: the x and y grid-line crossings are merged in order of t, and each piece between
     two cuts lies in the cell of its midpoint. A piece whose altitude range (grown by the z slack) misses the
     cell's height band is skipped, and so is a listed obstacle whose own band it misses: neither can reach it
-    inside its own band. Returns -1 (test every obstacle) for a segment with a non-finite coordinate.
+    inside its own band. On a grid listed by top (``spatial_index.by_top``, header[9] = 1) a cell is read only down
+    to its first listing whose top is under the piece: every later one's is too. Returns -1 (test every obstacle)
+    for a segment with a non-finite coordinate.
     """
     if not (math.isfinite(x0) and math.isfinite(y0) and math.isfinite(x1) and math.isfinite(y1)):
         return -1  # no walk: the caller tests every obstacle
@@ -90,6 +92,7 @@ def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stam
     nx = int(header[3])
     ny = int(header[4])
     ncell = nx * ny
+    by_top = header[9] > 0.0
     gx0 = (x0 - ox) / h
     gy0 = (y0 - oy) / h
     gx1 = (x1 - ox) / h
@@ -116,6 +119,8 @@ def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stam
                 zbot = min(za, zb) - zs
                 if ztop >= zband[c, 0] and zbot <= zband[c, 1]:
                     for j in range(lo, hi):
+                        if by_top and zbot > zband[ncell + j, 1]:
+                            break  # this listing's top and every later one's are under the piece
                         o = items[j]
                         # Listed once, and only by a piece inside its own band (zband row ncell + j).
                         if stamp[o] != sid and ztop >= zband[ncell + j, 0] and zbot <= zband[ncell + j, 1]:

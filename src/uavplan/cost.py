@@ -29,9 +29,10 @@ from .spatial_index import (
     IndexMode,
     boxes_near,
     cost_index,
+    cost_scan_index,
     cylinder_solid_boxes,
     no_pyramid,
-    prism_index,
+    prism_scan_index,
     terrain_pyramid,
 )
 from .world.terrain import Terrain
@@ -193,8 +194,9 @@ class _Model:
             keep_out_cylinders=keep_out,
             clear_lo=-np.inf if safe.ground_clearance is None else safe.ground_clearance - GROUND_TOLERANCE,
             clear_hi=np.inf if safe.max_altitude is None else safe.max_altitude + GROUND_TOLERANCE,
-            index=cost_index(scenario, index),
-            prism_index=prism_index(scenario, index),
+            # The kernels sort (or any-of) their candidates: they walk the grids listed by top.
+            index=cost_scan_index(scenario, index),
+            prism_index=prism_scan_index(scenario, index),
             prisms=prisms,
             prism_reach=reach,
             keep_out_prisms=keep_out_prisms,

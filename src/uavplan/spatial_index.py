@@ -41,7 +41,7 @@ BOX_SLACK = 1e-9
 @dataclass(frozen=True, eq=False)
 class GridIndex:
     """The grid: ``header`` = (x origin, y origin, cell size, columns, rows, xy slack, z slack, lowest base,
-    highest top; both grown by the z slack), the CSR lists
+    highest top, both grown by the z slack; 1 when each cell lists by top (:func:`by_top`), else 0), the CSR lists
     ``start`` (cells + 1) / ``items`` (obstacle ids, ascending within a cell) and ``zband`` (cells + items, 2):
     the lowest base and highest top of the obstacles listed in each cell (+inf, -inf when none), then the band of
     each listing ``items[j]`` (row cells + j); every band grown by the z slack."""
@@ -78,7 +78,7 @@ def empty_index() -> GridIndex:
 
 
 _EMPTY = GridIndex(
-    header=np.zeros(9),
+    header=np.zeros(10),
     start=np.zeros(1, dtype=np.int64),
     items=np.zeros(0, dtype=np.int64),
     zband=np.zeros((0, 2)),
@@ -161,8 +161,27 @@ def build_index(
         # low ones candidates of a piece passing above them.
         zband[ncell:, 0] = zlo[items] - zslack
         zband[ncell:, 1] = zhi[items] + zslack
-    header = np.array([bx0, by0, h, float(nx), float(ny), slack, zslack, np.min(zlo) - zslack, np.max(zhi) + zslack])
+    header = np.array(
+        [bx0, by0, h, float(nx), float(ny), slack, zslack, np.min(zlo) - zslack, np.max(zhi) + zslack, 0.0]
+    )
     return GridIndex(header=header, start=start, items=items, zband=zband, count=k)
+
+
+def by_top(index: GridIndex) -> GridIndex:
+    """The same grid with each cell's listings ordered by their own band's top, highest first (ties: ascending
+    ids), and flagged so (header[9] = 1): a segment's walk (:func:`uavplan._index_numba.segment_candidates`) then
+    stops reading a cell at its first listing whose top is under the piece, which on a map of low buildings under
+    the paths is nearly the first. For kernels that sort or any-of their candidates (the cost and violation)."""
+    if not index.enabled:
+        return index
+    ncell = index.start.shape[0] - 1
+    cell = np.repeat(np.arange(ncell), np.diff(index.start))
+    order = np.lexsort((-index.zband[ncell:, 1], cell))  # by cell, then top descending; stable: ids ascending
+    zband = index.zband.copy()
+    zband[ncell:] = index.zband[ncell:][order]
+    header = index.header.copy()
+    header[9] = 1.0
+    return GridIndex(header=header, start=index.start, items=index.items[order], zband=zband, count=index.count)
 
 
 def listed_near(index: GridIndex, x: FloatArray, y: FloatArray) -> IntArray:
@@ -253,13 +272,42 @@ def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     cached = _CACHE.get(scenario)
     if cached is not None:
         return cached
-    c = scenario.cost
-    k = scenario.keep_out()
-    reach = np.maximum(o.radius + c.uav_size + c.danger_distance, k.radius)
-    rows = np.stack([o.cx, o.cy, np.minimum(o.base, k.base), np.maximum(o.top, k.top), reach], axis=1)
-    index = build_index(*cylinder_boxes(rows))
+    index = build_index(*_cost_boxes(scenario))
     _CACHE[scenario] = index
     return index
+
+
+def _cost_boxes(scenario: Scenario) -> tuple[FloatArray, ...]:
+    """The boxes :func:`cost_index` grids: each cylinder's threat ring and keep-out solid."""
+    o, c = scenario.obstacles, scenario.cost
+    k = scenario.keep_out()
+    reach = np.maximum(o.radius + c.uav_size + c.danger_distance, k.radius)
+    return cylinder_boxes(np.stack([o.cx, o.cy, np.minimum(o.base, k.base), np.maximum(o.top, k.top), reach], axis=1))
+
+
+#: The cost kernels' grids (:func:`cost_scan_index`) have cells this many times the side of :func:`choose_cell`'s:
+#: listed by top, a cell costs little more to read for its extra low listings, and a segment crosses fewer cells
+#: (benchmarks/dense_planner.py).
+SCAN_CELL_FACTOR = 2.0
+
+
+def cost_scan_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """The grid the cost and violation kernels walk for ``scenario`` (cached): :func:`cost_index`'s boxes on cells
+    :data:`SCAN_CELL_FACTOR` times larger, listed :func:`by_top`. Disabled exactly when :func:`cost_index` is."""
+    if not cost_index(scenario, mode).enabled:
+        return empty_index()
+    cached = _SCAN_CACHE.get(scenario)
+    if cached is None:
+        cached = _scan_index(_cost_boxes(scenario))
+        _SCAN_CACHE[scenario] = cached
+    return cached
+
+
+def _scan_index(boxes: tuple[FloatArray, ...]) -> GridIndex:
+    """:func:`build_index` of the boxes on cells :data:`SCAN_CELL_FACTOR` times larger, listed :func:`by_top`."""
+    xlo, ylo, xhi, yhi = boxes[:4]
+    area = max(float(np.max(xhi) - np.min(xlo)), 1e-6) * max(float(np.max(yhi) - np.min(ylo)), 1e-6)
+    return by_top(build_index(*boxes, cell=SCAN_CELL_FACTOR * choose_cell(xlo, ylo, xhi, yhi, area)))
 
 
 def keep_out_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
@@ -338,11 +386,27 @@ def prism_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     cached = _PRISM_CACHE.get(scenario)
     if cached is not None:
         return cached
-    c, m = scenario.cost, scenario.safety.obstacle_margin
-    reach = pr.pad + c.uav_size + max(c.danger_distance, m)
-    index = build_index(*prism_boxes(pr.bounds(), reach, pr.base - m, pr.top + m))
+    index = build_index(*_prism_index_boxes(scenario))
     _PRISM_CACHE[scenario] = index
     return index
+
+
+def _prism_index_boxes(scenario: Scenario) -> tuple[FloatArray, ...]:
+    """The boxes :func:`prism_index` grids: each prism's threat reach and keep-out pad, paper and keep-out bands."""
+    pr, c, m = scenario.prisms, scenario.cost, scenario.safety.obstacle_margin
+    reach = pr.pad + c.uav_size + max(c.danger_distance, m)
+    return prism_boxes(pr.bounds(), reach, pr.base - m, pr.top + m)
+
+
+def prism_scan_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """:func:`cost_scan_index` of the prisms: :func:`prism_index`'s boxes, larger cells, listed by top (cached)."""
+    if not prism_index(scenario, mode).enabled:
+        return empty_index()
+    cached = _PRISM_SCAN_CACHE.get(scenario)
+    if cached is None:
+        cached = _scan_index(_prism_index_boxes(scenario))
+        _PRISM_SCAN_CACHE[scenario] = cached
+    return cached
 
 
 _CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
@@ -351,6 +415,8 @@ _LINES_CACHE: weakref.WeakKeyDictionary[Scenario, dict[int, tuple[FloatArray, In
     weakref.WeakKeyDictionary()
 )
 _KEEP_OUT_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_SCAN_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_PRISM_SCAN_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _MODE: list[IndexMode] = ["auto"]
 
 
