@@ -285,9 +285,10 @@ def _cost_boxes(scenario: Scenario) -> tuple[FloatArray, ...]:
     return cylinder_boxes(np.stack([o.cx, o.cy, np.minimum(o.base, k.base), np.maximum(o.top, k.top), reach], axis=1))
 
 
-#: The cost kernels' grids (:func:`cost_scan_index`) have cells this many times the side of :func:`choose_cell`'s:
-#: listed by top, a cell costs little more to read for its extra low listings, and a segment crosses fewer cells
-#: (benchmarks/dense_planner.py).
+#: The cylinder cost kernels' grid (:func:`cost_scan_index`) has cells this many times the side of
+#: :func:`choose_cell`'s: listed by top, a cell costs little more to read for its extra low listings, and a segment
+#: crosses fewer cells. The prisms' keeps :func:`prism_index`'s cells: each extra candidate prism costs an exact
+#: test of its edges (both measured on paper:1 + 5,000 cylinders and benchmarks/dense_maps.py's maps).
 SCAN_CELL_FACTOR = 2.0
 
 
@@ -298,16 +299,12 @@ def cost_scan_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
         return empty_index()
     cached = _SCAN_CACHE.get(scenario)
     if cached is None:
-        cached = _scan_index(_cost_boxes(scenario))
+        xlo, ylo, xhi, yhi, zlo, zhi = _cost_boxes(scenario)
+        area = max(float(np.max(xhi) - np.min(xlo)), 1e-6) * max(float(np.max(yhi) - np.min(ylo)), 1e-6)
+        cell = SCAN_CELL_FACTOR * choose_cell(xlo, ylo, xhi, yhi, area)
+        cached = by_top(build_index(xlo, ylo, xhi, yhi, zlo, zhi, cell=cell))
         _SCAN_CACHE[scenario] = cached
     return cached
-
-
-def _scan_index(boxes: tuple[FloatArray, ...]) -> GridIndex:
-    """:func:`build_index` of the boxes on cells :data:`SCAN_CELL_FACTOR` times larger, listed :func:`by_top`."""
-    xlo, ylo, xhi, yhi = boxes[:4]
-    area = max(float(np.max(xhi) - np.min(xlo)), 1e-6) * max(float(np.max(yhi) - np.min(ylo)), 1e-6)
-    return by_top(build_index(*boxes, cell=SCAN_CELL_FACTOR * choose_cell(xlo, ylo, xhi, yhi, area)))
 
 
 def keep_out_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
@@ -386,25 +383,22 @@ def prism_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     cached = _PRISM_CACHE.get(scenario)
     if cached is not None:
         return cached
-    index = build_index(*_prism_index_boxes(scenario))
+    c, m = scenario.cost, scenario.safety.obstacle_margin
+    reach = pr.pad + c.uav_size + max(c.danger_distance, m)
+    index = build_index(*prism_boxes(pr.bounds(), reach, pr.base - m, pr.top + m))
     _PRISM_CACHE[scenario] = index
     return index
 
 
-def _prism_index_boxes(scenario: Scenario) -> tuple[FloatArray, ...]:
-    """The boxes :func:`prism_index` grids: each prism's threat reach and keep-out pad, paper and keep-out bands."""
-    pr, c, m = scenario.prisms, scenario.cost, scenario.safety.obstacle_margin
-    reach = pr.pad + c.uav_size + max(c.danger_distance, m)
-    return prism_boxes(pr.bounds(), reach, pr.base - m, pr.top + m)
-
-
 def prism_scan_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
-    """:func:`cost_scan_index` of the prisms: :func:`prism_index`'s boxes, larger cells, listed by top (cached)."""
-    if not prism_index(scenario, mode).enabled:
-        return empty_index()
+    """The grid the cost and violation kernels walk over the prisms (cached): :func:`prism_index` listed
+    :func:`by_top`."""
+    index = prism_index(scenario, mode)
+    if not index.enabled:
+        return index
     cached = _PRISM_SCAN_CACHE.get(scenario)
     if cached is None:
-        cached = _scan_index(_prism_index_boxes(scenario))
+        cached = by_top(index)
         _PRISM_SCAN_CACHE[scenario] = cached
     return cached
 
