@@ -265,6 +265,27 @@ def test_the_batch_limit_counts_obstacles_only_where_the_arrays_grow_with_them()
     assert spatial_index.batch_obstacles(_scenario(_random_prisms(20, rng), _random_rows(5000, rng))) == 5000
 
 
+def test_the_batch_limit_counts_the_prisms_the_numpy_repair_tabulates() -> None:
+    """With prisms the repair runs numpy, whose (waypoints x prisms) table grows with them: the larger count."""
+    from uavplan import geometry
+    from uavplan.errors import ResourceLimitError
+    from uavplan.limits import check_batch
+    from uavplan.repair import infeasible_waypoints
+
+    rng = np.random.default_rng(6)
+    many = _scenario(_random_prisms(5000, rng), _random_rows(20, rng))
+    assert spatial_index.batch_obstacles(many) == 5000
+    with pytest.raises(ResourceLimitError, match="5000 obstacle"):
+        check_batch(500, 10, spatial_index.batch_obstacles(many))
+    few = _scenario(_random_prisms(300, rng))
+    assert spatial_index.batch_obstacles(few) == 300
+    check_batch(500, 10, spatial_index.batch_obstacles(few))
+    # the table it sizes: one row per waypoint, one column per prism
+    w = np.stack([rng.uniform(1, W, (4, 3)), rng.uniform(1, H, (4, 3)), rng.uniform(0.0, 60.0, (4, 3))], axis=2)
+    assert geometry.inside_prisms(few.keep_out_prisms(), w[..., 0], w[..., 1], w[..., 2]).shape == (4, 3, 300)
+    assert infeasible_waypoints(few, w).shape == (4, 3)
+
+
 @pytest.mark.parametrize("axis", [0, 1])
 def test_line_lists_hold_every_disc_a_line_cuts(axis: int) -> None:
     """The repair's line lists: a line through a band border or a disc's edge finds every disc it cuts."""

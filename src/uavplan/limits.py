@@ -27,8 +27,9 @@ def _env_int(name: str, default: int) -> int:
 
 #: Largest DEM, in cells (400 MB as float64; a 7,000 × 7,000 map). Override: $UAVPLAN_MAX_DEM_CELLS.
 MAX_DEM_CELLS = 50_000_000
-#: Largest population batch, as pop_size × (waypoints + 1) × max(cylinders, 1): the size of the
-#: segment × obstacle arrays the numpy cost and the repair build (160 MB each). Override: $UAVPLAN_MAX_BATCH.
+#: Largest population batch, as pop_size × (waypoints + 1) × max(obstacles, 1): the size of the segment × obstacle
+#: arrays the numpy cost and the repair build (160 MB each; the obstacle count: ``spatial_index.batch_obstacles``).
+#: Override: $UAVPLAN_MAX_BATCH.
 MAX_BATCH_ELEMENTS = 20_000_000
 #: Largest evaluation budget of one run (about 15 minutes of cost evaluation at 10 waypoints).
 MAX_EVALUATIONS = 1_000_000_000

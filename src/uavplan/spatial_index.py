@@ -415,15 +415,19 @@ _MODE: list[IndexMode] = ["auto"]
 
 
 def batch_obstacles(scenario: Scenario) -> int:
-    """The obstacle count that sizes one batch's (segment x obstacle) arrays (``limits.check_batch``): 1 when the
-    numba cost and repair kernels run on the cylinder index (their work per path no longer grows with the count,
-    and they allocate no such arrays), else every cylinder (the numpy backends; the repair runs numpy with prisms)."""
+    """The obstacle count that sizes one batch's (waypoint or segment x obstacle) arrays (``limits.check_batch``),
+    from the backends that will run: the numba cost and repair kernels build none, so with the cylinder index
+    (their work per path no longer grows with the count) 1, without it every cylinder; the numpy cost, and the
+    numpy repair that runs whenever there are prisms (``repair.repair_waypoints``: the kernels know cylinders
+    only), build one table per kind, (batch x cylinders) and (batch x prisms), so the larger count."""
     from uavplan._optional import numba_module
 
-    k = scenario.obstacles.count
-    if scenario.prisms.count or numba_module("_cost_numba") is None or numba_module("_path_numba") is None:
-        return k
-    return 1 if cost_index(scenario).enabled else k
+    k, p = scenario.obstacles.count, scenario.prisms.count
+    # The repair's rule (repair.repair_waypoints): its kernels run only on a map without prisms.
+    kernels_repair = numba_module("_path_numba") is not None and p == 0
+    if numba_module("_cost_numba") is not None and kernels_repair:
+        return 1 if cost_index(scenario).enabled else k
+    return max(k, p)
 
 
 def set_index_mode(mode: IndexMode) -> IndexMode:
