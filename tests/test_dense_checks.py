@@ -1,5 +1,6 @@
-"""The checks after the search on dense maps (issue 23): the flight path's obstacle figures, the per-point nearest
-obstacle and the worst breach, found on the spatial indexes, equal the whole (points x obstacles) tables."""
+"""Dense maps (issue 23): the checks after the search (the flight path's obstacle figures, the per-point nearest
+obstacle, the worst breach) found on the spatial indexes equal the whole (points x obstacles) tables; the cost
+kernels' grids listed by top give the same candidates, and the same cost and violation as brute force."""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from uavplan import geometry, spatial_index
-from uavplan.cost import worst_violation
+from uavplan import _index_numba, geometry, spatial_index
+from uavplan.cost import evaluate_paths, path_violation, worst_violation
 from uavplan.geometry import Cylinders, Prisms
 from uavplan.scenario import SafetyParams, Scenario
 from uavplan.trajectory import curve_safety, nearest_obstacle, obstacle_clearance
@@ -47,14 +48,14 @@ def _prisms(p: int, rng: np.random.Generator) -> Prisms:
     return Prisms.from_footprints(squares, base, height, pad=rng.uniform(0.0, 1.5, p))
 
 
-def _scenario(rows: np.ndarray, prisms: Prisms, margin: float) -> Scenario:
+def _scenario(rows: np.ndarray, prisms: Prisms, margin: float, clearance: float | None = None) -> Scenario:
     sc = Scenario(
         name="dense-checks",
         terrain=TERRAIN,
         start=np.array([2.0, 2.0, 100.0]),
         goal=np.array([W - 2.0, H - 2.0, 100.0]),
         altitude=(0.0, 300.0),
-        safety=SafetyParams(obstacle_margin=margin),
+        safety=SafetyParams(obstacle_margin=margin, ground_clearance=clearance),
     )
     object.__setattr__(sc, "obstacles", Cylinders.from_rows(rows))
     object.__setattr__(sc, "prisms", prisms)
@@ -184,3 +185,76 @@ def test_worst_violation_on_the_index_equals_brute_force(monkeypatch: pytest.Mon
             assert (fast.amount, fast.index) == (float(depth[seg, k]), int(k))
             found.append(fast.index)
     assert found
+
+
+# ----------------------------------------------------------------------------------------------
+# the cost kernels' grids listed by top
+
+
+def test_by_top_lists_the_same_obstacles_by_top_and_finds_the_same_candidates() -> None:
+    rng = np.random.default_rng(2)
+    rows = _cylinders(3000, rng)
+    rows[::50, 4] = 30.0  # equal heights on one base: ties keep ascending ids
+    rows[::50, 2] = 40.0
+    sc = _scenario(rows, Prisms.empty(), 0.0)
+    idx = spatial_index.cost_index(sc)
+    top = spatial_index.by_top(idx)
+    assert idx.header[9] == 0.0 and top.header[9] == 1.0
+    np.testing.assert_array_equal(top.start, idx.start)
+    ncell = idx.start.shape[0] - 1
+    for c in range(ncell):
+        a, b = idx.start[c], idx.start[c + 1]
+        assert sorted(top.items[a:b].tolist()) == idx.items[a:b].tolist()
+        tops = top.zband[ncell + a : ncell + b, 1]
+        assert np.all(np.diff(tops) <= 0.0)  # highest first
+        ties = np.flatnonzero(np.diff(tops) == 0.0)
+        assert np.all(top.items[a:b][ties] < top.items[a:b][ties + 1])  # ties by id
+        np.testing.assert_array_equal(top.zband[ncell + a : ncell + b], idx.zband[ncell + idx_order(idx, top, a, b)])
+    assert spatial_index.by_top(spatial_index.empty_index()) is spatial_index.empty_index()
+    # The walk: the same set of candidates for every segment, levels above, among and under the obstacles.
+    n = 2000
+    p0 = np.stack([rng.uniform(0, W, n), rng.uniform(0, H, n), rng.uniform(0, 250, n)], axis=1)
+    p1 = np.stack([rng.uniform(0, W, n), rng.uniform(0, H, n), rng.uniform(0, 250, n)], axis=1)
+    p1[:300, 2] = p0[:300, 2]
+    stamp = np.full(rows.shape[0], -1, dtype=np.int64)
+    cand = np.empty(rows.shape[0], dtype=np.int64)
+    listed = 0
+    for i in range(n):
+        k = _index_numba.segment_candidates(*idx.kernel_args(), *p0[i], *p1[i], stamp, 2 * i, cand)
+        want = sorted(cand[:k].tolist())
+        k = _index_numba.segment_candidates(*top.kernel_args(), *p0[i], *p1[i], stamp, 2 * i + 1, cand)
+        assert sorted(cand[:k].tolist()) == want
+        listed += len(want)
+    assert listed > n
+
+
+def idx_order(idx: spatial_index.GridIndex, top: spatial_index.GridIndex, a: int, b: int) -> np.ndarray:
+    """Where each listing of ``top`` in [a, b) sits in ``idx``'s listing of the same cell."""
+    where = {int(o): a + j for j, o in enumerate(idx.items[a:b])}
+    return np.array([where[int(o)] for o in top.items[a:b]], dtype=np.int64)
+
+
+@pytest.mark.parametrize(("k", "p", "margin"), [(40, 0, 0.0), (5000, 0, 4.0), (0, 3000, 0.0), (1000, 1000, 4.0)])
+def test_cost_and_violation_on_the_scan_grids_equal_brute_force(k: int, p: int, margin: float) -> None:
+    rng = np.random.default_rng(k + p)
+    rows = _cylinders(k, rng) if k else np.zeros((0, 5))
+    sc = _scenario(rows, _prisms(p, rng) if p else Prisms.empty(), margin, 5.0 if margin else None)
+    assert spatial_index.cost_scan_index(sc).enabled == (k > spatial_index.BRUTE_FORCE_MAX)
+    assert spatial_index.prism_scan_index(sc).enabled == (p > spatial_index.BRUTE_FORCE_MAX)
+    m = 3000
+    w = np.stack([rng.uniform(1, W, (m, 6)), rng.uniform(1, H, (m, 6)), rng.uniform(0.0, 250.0, (m, 6))], axis=2)
+    near = np.linspace(3.0, W - 3.0, 6)[None, :] + rng.normal(0.0, 4.0, (m // 2, 6))
+    w[: m // 2, :, 0] = np.clip(near, 1.0, W)
+    w[: m // 2, :, 1] = np.clip(near * (H / W), 1.0, H)
+    w[: m // 4, :, 2] = rng.uniform(20.0, 45.0, (m // 4, 6))
+    w[m // 4 : m // 2, :, 2] = 130.0  # level paths over the low obstacles: the early stop
+    a = evaluate_paths(sc, w, backend="numba", check=False, index="none")
+    b = evaluate_paths(sc, w, backend="numba", check=False)
+    for name in ("total", "length", "threat", "altitude", "smoothness"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    assert np.isfinite(b.total).any() and not np.isfinite(b.total).all()
+    assert (b.threat[np.isfinite(b.threat)] > 0.0).any()
+    va = path_violation(sc, w, backend="numba", check=False, index="none")
+    vb = path_violation(sc, w, backend="numba", check=False)
+    for name in ("keep_out", "below", "above"):
+        np.testing.assert_array_equal(getattr(vb, name), getattr(va, name), err_msg=name)

@@ -241,28 +241,25 @@ def _least_clearance(
     return least_each, best, best_id
 
 
-def _cylinder_nearest(scenario: Scenario, pts: FloatArray, each: bool) -> tuple[FloatArray, float, int]:
-    """:func:`_least_clearance` over the cylinders' solids of radius R (on the cost index)."""
-    o = scenario.obstacles
+def _kind_nearest(scenario: Scenario, pts: FloatArray, each: bool, prisms: bool) -> tuple[FloatArray, float, int]:
+    """:func:`_least_clearance` over the cylinders' solids of radius R (on the cost index), or with ``prisms`` over
+    the prisms' solids (footprint grown by the pad; on the prism index)."""
+    if prisms:
+        pr = scenario.prisms
+        boxes, index = _prism_boxes(pr), prism_index(scenario)
 
-    def clearance(block: FloatArray, ids: IntArray) -> FloatArray:
-        return geometry.cylinder_clearance(block, o if ids.size == o.count else o.subset(ids))
+        def clearance(block: FloatArray, ids: IntArray) -> FloatArray:
+            return geometry.prism_clearance(block, pr if ids.size == pr.count else pr.subset(ids))
 
-    c = scenario.cost
-    reach = c.uav_size + c.danger_distance
-    return _least_clearance(pts, _cylinder_boxes(o), clearance, reach, cost_index(scenario), each=each)
+    else:
+        o = scenario.obstacles
+        boxes, index = _cylinder_boxes(o), cost_index(scenario)
 
-
-def _prism_nearest(scenario: Scenario, pts: FloatArray, each: bool) -> tuple[FloatArray, float, int]:
-    """:func:`_least_clearance` over the prisms' solids (footprint grown by the pad; on the prism index)."""
-    pr = scenario.prisms
-
-    def clearance(block: FloatArray, ids: IntArray) -> FloatArray:
-        return geometry.prism_clearance(block, pr if ids.size == pr.count else pr.subset(ids))
+        def clearance(block: FloatArray, ids: IntArray) -> FloatArray:
+            return geometry.cylinder_clearance(block, o if ids.size == o.count else o.subset(ids))
 
     c = scenario.cost
-    reach = c.uav_size + c.danger_distance
-    return _least_clearance(pts, _prism_boxes(pr), clearance, reach, prism_index(scenario), each=each)
+    return _least_clearance(pts, boxes, clearance, c.uav_size + c.danger_distance, index, each=each)
 
 
 def polyline_blocks(
@@ -308,10 +305,10 @@ def nearest_obstacle(scenario: Scenario, pts: FloatArray) -> tuple[FloatArray, f
 
 def _nearest(scenario: Scenario, pts: FloatArray, each: bool) -> tuple[FloatArray, float, int | None]:
     """:func:`nearest_obstacle`; with ``each`` False the per-point array is +inf (the least of all alone)."""
-    per_point, least, k = _cylinder_nearest(scenario, pts, each)
+    per_point, least, k = _kind_nearest(scenario, pts, each, prisms=False)
     nearest = k if k >= 0 else None
     if scenario.prisms.count:
-        per_prism, prism_least, p = _prism_nearest(scenario, pts, each)
+        per_prism, prism_least, p = _kind_nearest(scenario, pts, each, prisms=True)
         per_point = np.minimum(per_point, per_prism)
         if p >= 0 and (prism_least < least or nearest is None):  # ties go to the cylinder, the earlier column
             least, nearest = prism_least, scenario.obstacles.count + p
