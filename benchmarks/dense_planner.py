@@ -8,6 +8,8 @@ every cylinder). Printed: the optimiser's wall time, the whole plan_path time (w
 the ratios to paper:1, then every phase of plan_path side by side (of each map's fastest round): the checks before
 the search, the search (its cost evaluations, its repairs, the rest: decoding, the optimiser's own work), the
 flight path (cleaning the polyline, every curve_safety call, the rest: smoothing, shape) and worst_violation.
+``--clock cpu`` times everything in this process's CPU time instead of wall time: on a machine shared with other
+busy processes the wall time also counts the waits for a core, the CPU time far less.
 
     UAVPLAN_DATA_DIR=/work/shared/data .venv/bin/python benchmarks/dense_planner.py [--buildings 5000] [--brute]
 """
@@ -33,6 +35,7 @@ import numpy as np  # noqa: E402
 
 from uavplan import planner, problem, trajectory  # noqa: E402
 from uavplan.geometry import Cylinders  # noqa: E402
+from uavplan.optimisers.base import Optimiser  # noqa: E402
 from uavplan.planner import plan_path  # noqa: E402
 from uavplan.scenario import Scenario, paper_scenario  # noqa: E402
 from uavplan.spatial_index import cost_index, set_index_mode  # noqa: E402
@@ -58,9 +61,13 @@ def dense_paper1(count: int, seed: int) -> Scenario:
     return dataclasses.replace(base, name=f"paper:1+{count}", obstacles=obstacles)
 
 
-#: (module, function name, phase): the functions timed, each where plan_path's code looks it up.
-_TIMED = (
+#: The clock of every time printed (``--clock``).
+CLOCK = [time.perf_counter]
+
+#: (module or class, function name, phase): the functions timed, each where plan_path's code looks it up.
+_TIMED: tuple[tuple[Any, str, str], ...] = (
     (planner, "_optimiser_for", "checks"),
+    (Optimiser, "run", "search"),
     (problem, "evaluate_paths", "cost"),
     (problem, "repair_waypoints", "repair"),
     (planner, "flight_path", "flight"),
@@ -96,11 +103,11 @@ def _phase_timers(times: dict[str, float]) -> Iterator[None]:
         def wrapper(*args: Any, **kwargs: Any) -> Any:
             nested = "clean" in active
             active.append(phase)
-            t0 = time.perf_counter()
+            t0 = CLOCK[0]()
             try:
                 return fn(*args, **kwargs)
             finally:
-                spent = time.perf_counter() - t0
+                spent = CLOCK[0]() - t0
                 active.pop()
                 times[phase] = times.get(phase, 0.0) + spent
                 if phase == "safety" and nested:
@@ -119,20 +126,19 @@ def _phase_timers(times: dict[str, float]) -> Iterator[None]:
 
 
 def _run(sc: Scenario, seed: int) -> tuple[float, float, float, dict[str, float]]:
-    """(optimiser wall time, plan_path time, best cost, the phases' times)."""
+    """(optimiser time, plan_path time, best cost, the phases' times), on :data:`CLOCK`."""
     times: dict[str, float] = {}
     with _phase_timers(times):
-        t0 = time.perf_counter()
+        t0 = CLOCK[0]()
         res = plan_path(sc, "acosrar", seed=seed)
-        total = time.perf_counter() - t0
+        total = CLOCK[0]() - t0
     times["total"] = total
-    times["search"] = res.result.wall_time
     times["search_rest"] = times["search"] - times.get("cost", 0.0) - times.get("repair", 0.0)
     # curve_safety inside clean_polyline counts in both rows; the rest of the flight path excludes both
     inside = times.get("clean", 0.0) + times.get("safety", 0.0) - times.get("safety_in_clean", 0.0)
     times["flight_rest"] = times.get("flight", 0.0) - min(inside, times.get("flight", 0.0))
     times["rest"] = total - sum(times.get(k, 0.0) for k in ("checks", "search", "flight", "worst"))
-    return res.result.wall_time, total, float(res.result.cost), times
+    return times["search"], total, float(res.result.cost), times
 
 
 def _phase_table(ref: dict[str, float], runs: list[tuple[str, dict[str, float]]]) -> None:
@@ -158,7 +164,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--brute", action="store_true", help="also run the dense map without the index (once)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="wall time, or this process's CPU time")
     args = ap.parse_args()
+    CLOCK[0] = time.process_time if args.clock == "cpu" else time.perf_counter
     paper = paper_scenario(1)
     dense = dense_paper1(args.buildings, args.seed)
     t0 = time.perf_counter()
