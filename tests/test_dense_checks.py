@@ -258,3 +258,22 @@ def test_cost_and_violation_on_the_scan_grids_equal_brute_force(k: int, p: int, 
     vb = path_violation(sc, w, backend="numba", check=False)
     for name in ("keep_out", "below", "above"):
         np.testing.assert_array_equal(getattr(vb, name), getattr(va, name), err_msg=name)
+
+
+def test_the_cost_models_solids_follow_the_scenarios_obstacles() -> None:
+    """The kernels' obstacle rows are kept per scenario: swapping its obstacles or prisms rebuilds them."""
+    rng = np.random.default_rng(9)
+    sc = _scenario(np.zeros((0, 5)), Prisms.empty(), 0.0)
+    w = np.array([[[W / 2, H / 2, 60.0]]])
+    clear = evaluate_paths(sc, w, check=False).total[0]
+    blocker = np.array([[W / 2, H / 2, 0.0, 10.0, 400.0]])
+    object.__setattr__(sc, "obstacles", Cylinders.from_rows(blocker))
+    assert math.isfinite(clear) and not math.isfinite(evaluate_paths(sc, w, check=False).total[0])
+    object.__setattr__(sc, "obstacles", Cylinders.from_rows(np.zeros((0, 5))))
+    assert evaluate_paths(sc, w, check=False).total[0] == clear
+    object.__setattr__(sc, "prisms", _prisms(200, rng))
+    np.testing.assert_array_equal(
+        evaluate_paths(sc, w, check=False).total, evaluate_paths(sc, w, check=False, index="none").total
+    )
+    fresh = _scenario(np.zeros((0, 5)), sc.prisms, 0.0)
+    assert evaluate_paths(sc, w, check=False).total[0] == evaluate_paths(fresh, w, check=False).total[0]

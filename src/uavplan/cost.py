@@ -14,6 +14,7 @@ Two backends compute the same numbers: plain numpy (chunked arrays) and a numba 
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -139,6 +140,7 @@ class _Model:
     climb_max: float
     weights: FloatArray
     keep_out_cylinders: Cylinders  # the margin solids; none with margin 0
+    keep_out: FloatArray  # (K', 5) the margin solids for the kernels: cx, cy, base, top, radius
     clear_lo: float  # least height above ground along segments (-inf: waypoint band only)
     clear_hi: float  # most height above ground along segments (inf: none)
     index: GridIndex  # over the cylinders' boxes of influence (disabled: brute force)
@@ -155,56 +157,67 @@ class _Model:
         return self.terrain.elevation
 
     @property
-    def keep_out(self) -> FloatArray:
-        """(K', 5) array of the margin solids for the kernel: cx, cy, base, top, radius."""
-        k = self.keep_out_cylinders
-        return np.ascontiguousarray(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1).reshape(-1, 5))
-
-    @property
     def prism_edges(self) -> tuple[FloatArray, NDArray[np.int64]]:
         """The prisms' edges (E, 4) and per-prism offsets (P + 1,) for the kernels (shared by every solid)."""
         return self.prisms.edges()
 
     @classmethod
     def of(cls, scenario: Scenario, index: IndexMode = "auto") -> _Model:
-        o, c, safe = scenario.obstacles, scenario.cost, scenario.safety
-        cyl = np.stack(
-            [o.cx, o.cy, o.base, o.top, o.radius + c.uav_size, o.radius + c.uav_size + c.danger_distance],
-            axis=1,
-        ).reshape(-1, 6)
-        # With a margin the collision solids grow; the threat ring stays R + D + L around the obstacle.
-        keep_out = scenario.keep_out() if safe.obstacle_margin > 0.0 else Cylinders.from_rows([])
-        if scenario.prisms.count:
-            prisms = scenario.keep_out_prisms_paper()
-            keep_out_prisms = scenario.keep_out_prisms() if safe.obstacle_margin > 0.0 else _NO_PRISMS
-            reach = prisms.pad + c.danger_distance
-            rows, keep_rows = _prism_rows(prisms, reach), _prism_rows(keep_out_prisms, keep_out_prisms.pad)
-        else:  # a cylinder-only scenario pays nothing for prisms (the model is built at every evaluation)
-            prisms, keep_out_prisms, reach, rows, keep_rows = _NO_PRISMS, _NO_PRISMS, _NO_REACH, _NO_ROWS, _NO_ROWS
+        c, safe = scenario.cost, scenario.safety
         return cls(
             terrain=scenario.terrain,
             start=scenario.start,
             goal=scenario.goal,
-            cyl=np.ascontiguousarray(cyl),
             zmin=scenario.altitude[0],
             zmax=scenario.altitude[1],
             turn_max=c.turn_max_deg,
             climb_max=c.climb_max_deg,
             weights=np.asarray(c.weights, dtype=np.float64),
-            keep_out_cylinders=keep_out,
             clear_lo=-np.inf if safe.ground_clearance is None else safe.ground_clearance - GROUND_TOLERANCE,
             clear_hi=np.inf if safe.max_altitude is None else safe.max_altitude + GROUND_TOLERANCE,
             # The kernels sort (or any-of) their candidates: they walk the grids listed by top.
             index=cost_scan_index(scenario, index),
             prism_index=prism_scan_index(scenario, index),
-            prisms=prisms,
-            prism_reach=reach,
-            keep_out_prisms=keep_out_prisms,
-            prism_rows=rows,
-            keep_out_prism_rows=keep_rows,
+            **_solids(scenario),
         )
 
 
+def _solids(scenario: Scenario) -> dict[str, Any]:
+    """The obstacle fields of :class:`_Model` (the solids and their kernel rows), built once per scenario and
+    obstacles: the search asks at every evaluation, and on a city's prisms their rows took a tenth of it."""
+    key = (scenario.obstacles, scenario.prisms, scenario.cost, scenario.safety)
+    cached = _SOLIDS.get(scenario)
+    if cached is not None and all(a is b for a, b in zip(cached[0], key, strict=True)):
+        return cached[1]
+    o, c, safe = scenario.obstacles, scenario.cost, scenario.safety
+    cyl = np.stack(
+        [o.cx, o.cy, o.base, o.top, o.radius + c.uav_size, o.radius + c.uav_size + c.danger_distance], axis=1
+    ).reshape(-1, 6)
+    # With a margin the collision solids grow; the threat ring stays R + D + L around the obstacle.
+    keep_out = scenario.keep_out() if safe.obstacle_margin > 0.0 else Cylinders.from_rows([])
+    if scenario.prisms.count:
+        prisms = scenario.keep_out_prisms_paper()
+        keep_out_prisms = scenario.keep_out_prisms() if safe.obstacle_margin > 0.0 else _NO_PRISMS
+        reach = prisms.pad + c.danger_distance
+        rows, keep_rows = _prism_rows(prisms, reach), _prism_rows(keep_out_prisms, keep_out_prisms.pad)
+    else:  # a cylinder-only scenario pays nothing for prisms
+        prisms, keep_out_prisms, reach, rows, keep_rows = _NO_PRISMS, _NO_PRISMS, _NO_REACH, _NO_ROWS, _NO_ROWS
+    k = keep_out
+    solids = {
+        "cyl": np.ascontiguousarray(cyl),
+        "keep_out_cylinders": k,
+        "keep_out": np.ascontiguousarray(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1).reshape(-1, 5)),
+        "prisms": prisms,
+        "prism_reach": reach,
+        "keep_out_prisms": keep_out_prisms,
+        "prism_rows": rows,
+        "keep_out_prism_rows": keep_rows,
+    }
+    _SOLIDS[scenario] = (key, solids)
+    return solids
+
+
+_SOLIDS: weakref.WeakKeyDictionary[Scenario, tuple[tuple[Any, ...], dict[str, Any]]] = weakref.WeakKeyDictionary()
 _NO_PRISMS = Prisms.empty()
 _NO_REACH = np.zeros(0)
 _NO_ROWS = np.zeros((0, 8))

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -114,7 +114,7 @@ class Prisms:
     height: FloatArray
     pad: FloatArray
     names: tuple[str, ...] = ()
-    _cache: dict[str, tuple[FloatArray, IntArray]] = field(init=False, repr=False, default_factory=dict)
+    _cache: dict[str, Any] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         count = int(self.base.shape[0])
@@ -186,18 +186,22 @@ class Prisms:
             following[ends[filled] - 1] = first[filled]
             table = np.ascontiguousarray(np.concatenate([self.vertices, self.vertices[following]], axis=1))
             self._cache["edges"] = (table, np.ascontiguousarray(self.ring_start[self.prism_ring]))
-        return self._cache["edges"]
+        return cast(tuple[FloatArray, IntArray], self._cache["edges"])
 
     def bounds(self) -> FloatArray:
         """(P, 4) footprint bounding boxes (xmin, ymin, xmax, ymax), not grown by the pad (over all the rings of a
-        prism: its holes lie inside its exterior)."""
+        prism: its holes lie inside its exterior); cached, read-only (the cost model asks at every evaluation)."""
         if self.count == 0:
             return np.empty((0, 4))
-        table, offsets = self.edges()
-        starts = offsets[:-1]
-        lo = np.minimum.reduceat(table[:, :2], starts, axis=0)
-        hi = np.maximum.reduceat(table[:, :2], starts, axis=0)
-        return np.ascontiguousarray(np.concatenate([lo, hi], axis=1))
+        if "bounds" not in self._cache:
+            table, offsets = self.edges()
+            starts = offsets[:-1]
+            lo = np.minimum.reduceat(table[:, :2], starts, axis=0)
+            hi = np.maximum.reduceat(table[:, :2], starts, axis=0)
+            box = np.ascontiguousarray(np.concatenate([lo, hi], axis=1))
+            box.setflags(write=False)
+            self._cache["bounds"] = box
+        return cast(FloatArray, self._cache["bounds"])
 
     def subset(self, keep: NDArray[np.bool_] | NDArray[np.intp]) -> Prisms:
         """The prisms selected by a mask or index array."""
@@ -226,7 +230,7 @@ class Prisms:
             self.pad + sideways,
             self.names,
         )
-        # the same footprints: share their cached edge table (computed once for every grown copy)
+        # the same footprints: share their cached edge table and boxes (computed once for every grown copy)
         object.__setattr__(grown, "_cache", self._cache)
         return grown
 
