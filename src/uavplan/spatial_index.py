@@ -260,7 +260,8 @@ def cylinder_boxes(rows: FloatArray) -> tuple[FloatArray, ...]:
 
 
 def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
-    """The index the cost and violation kernels use for ``scenario``, built once per scenario and cached.
+    """The index over the cylinders for ``scenario``, built once per scenario and cached (the flight-path checks and
+    the DWA query it; the cost and violation kernels walk :func:`cost_scan_index`, the same boxes listed by top).
 
     Each cylinder's box covers its threat ring (R + D + L, base to top) and its keep-out solid (with the
     margin), so one walk serves the threat, the keep-out and the violation loops. ``mode`` "none", or at most
@@ -370,7 +371,8 @@ def prism_boxes(bounds: FloatArray, reach: FloatArray, base: FloatArray, top: Fl
 
 
 def prism_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
-    """The index over the prisms the cost, violation and validity kernels use for ``scenario`` (cached).
+    """The index over the prisms for ``scenario`` (cached): the validity kernels and the flight-path checks use it,
+    the cost and violation kernels its copy listed by top (:func:`prism_scan_index`).
 
     Each prism's box is its footprint box grown by the larger of the threat reach (pad + D + L) and the keep-out
     pad (pad + D + margin), over the union of the paper band and the keep-out band (grown by the margin): one
