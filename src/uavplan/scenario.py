@@ -175,9 +175,9 @@ class Scenario:
             k = self._obstacle_holding(x, y, z + ground)
             if k is not None:
                 within = f" + obstacle margin {margin:g}" if margin > 0 else ""
-                named = f"{obs.name_of(k)}, " if obs.name_of(k) else ""
+                label = obs.name_of(k) or f"obstacles[{k}]"
                 raise ScenarioError(
-                    f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside {named}obstacles[{k}] "
+                    f"{self.name}: mission.{what}: ({x:g}, {y:g}, {z:g} above ground) is inside {label} "
                     f"(centre ({obs.cx[k]:g}, {obs.cy[k]:g}), radius {obs.radius[k]:g} "
                     f"+ UAV size {self.cost.uav_size:g}{within})"
                 )
@@ -373,6 +373,8 @@ class Scenario:
             "altitude": list(self.altitude),
             "waypoints": self.n_waypoints,
             "obstacles": self.obstacles.rows().tolist(),
+            # only written when named, so an unnamed (paper) description is what it was before names existed
+            **({"obstacle_names": list(self.obstacles.names)} if any(self.obstacles.names) else {}),
             "cost": {
                 "weights": list(self.cost.weights),
                 "uav_size": self.cost.uav_size,

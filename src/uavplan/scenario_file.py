@@ -44,6 +44,8 @@ class _TerrainSpec(BaseModel):
     crs: str | None = None
     # What the DEM's heights are measured from (world.raster.parse_vertical_datum); default: as the file states.
     vertical_datum: str | None = None
+    # Metres of DEM read around a lat/lon mission's start-goal box (default max(500 m, 20 % of their distance)).
+    crop_margin: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
 
     @model_validator(mode="after")
     def _one_source(self) -> _TerrainSpec:
@@ -249,7 +251,9 @@ def _crs_terrain(
     datum = parse_vertical_datum(t.vertical_datum) if t.vertical_datum is not None else None
     if isinstance(start, _GeoPoint) and isinstance(goal, _GeoPoint):
         ends = (start.point(), goal.point())
-        terrain, georef = mission_terrain(dem, ends, crs=t.crs, vertical_datum=datum, fill_nodata=t.fill_nodata)
+        terrain, georef = mission_terrain(
+            dem, ends, crs=t.crs, vertical_datum=datum, fill_nodata=t.fill_nodata, crop_margin=t.crop_margin
+        )
         s = point_on_map(terrain, georef, ends[0], "mission.start")
         g = point_on_map(terrain, georef, ends[1], "mission.goal")
         return terrain, (float(s[0]), float(s[1]), float(s[2])), (float(g[0]), float(g[1]), float(g[2]))
@@ -315,6 +319,8 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
     t = spec.terrain
     m = spec.mission
     start, goal = m.start, m.goal
+    if t.crop_margin is not None and not isinstance(start, _GeoPoint):
+        raise ScenarioError(f"{p}: terrain.crop_margin: crops a DEM to a mission given in lat/lon; this one is not")
     if t.dem is not None:
         dem_path = Path(t.dem)
         if not dem_path.is_absolute():
@@ -340,15 +346,21 @@ def load_scenario_file(path: str | os.PathLike[str], n_waypoints: int | None = N
             raise ScenarioError(f"{p}: terrain.cell_size: {exc}") from exc
     assert not isinstance(start, _GeoPoint) and not isinstance(goal, _GeoPoint)
     inline = [(i, o) for i, o in enumerate(spec.obstacles) if isinstance(o, _Obstacle)]
-    rows = [(*o.center, o.base, o.radius, o.height) for _, o in inline if o.center is not None and o.radius is not None]
+    circles = [
+        (i, (*o.center, o.base, o.radius, o.height)) for i, o in inline if o.center is not None and o.radius is not None
+    ]
+    rows = [row for _, row in circles]
     polygons = [(i, o) for i, o in inline if o.polygon is not None]
+    # In a list that mixes kinds a cylinder's place among the cylinders is not its [[obstacles]] index: name it by
+    # the index (only then, so that a cylinder-only scenario is described as before names existed).
+    circle_names = [f"obstacles[{i}]" for i, _ in circles] if len(circles) != len(spec.obstacles) else []
     prisms = Prisms.from_footprints(
         [[o.polygon or [], *o.holes] for _, o in polygons],
         [o.base for _, o in polygons],
         [o.height for _, o in polygons],
         names=[o.name or f"obstacles[{i}]" for i, o in polygons],
     )
-    cylinders, prisms = _world_obstacles(spec, p, terrain, t.origin, (Cylinders.from_rows(rows), prisms))
+    cylinders, prisms = _world_obstacles(spec, p, terrain, t.origin, (Cylinders.from_rows(rows, circle_names), prisms))
 
     c = spec.cost
     try:

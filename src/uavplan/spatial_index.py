@@ -445,44 +445,76 @@ def set_index_mode(mode: IndexMode) -> IndexMode:
 # ----------------------------------------------------------------------------------------------
 # the terrain pyramid
 
-#: Cells per block side grow by this factor from one pyramid level to the next.
-PYRAMID_FACTOR = 2
+#: A window of level k >= 1 spans PYRAMID_WINDOW (a power of two) strides of 2^k cells a side; they overlap.
+PYRAMID_WINDOW = 8
 
 
 def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
-    """Per-block highest and lowest ground of ``terrain``, at blocks of 2, 4, 8, ... cells a side (cached).
+    """Highest and lowest ground of ``terrain`` over overlapping windows of every scale, for one-read bounds (cached).
 
-    Returns ``(pyr, meta)``: ``pyr`` (N, 2) holds every level's blocks row-major (column 0 the highest, 1 the
-    lowest ground), ``meta`` (L + 1, 3) each level's (offset into ``pyr``, rows, columns); level 0 holds, per
-    DEM cell, the kernel's envelopes (the extremes within ``_cost_numba.ENVELOPE_RADIUS`` cells), and the last
-    level has at most 2 × 2 blocks. Read-only, like the elevation.
+    Returns ``(pyr, meta)``: ``pyr`` (N, 2) holds every level's entries row-major (column 0 the highest, 1 the
+    lowest ground), ``meta`` (L + 1, 3) each level's (offset into ``pyr``, rows, columns). Level 0 holds, per
+    DEM cell, the extremes within ``_cost_numba.ENVELOPE_RADIUS`` cells. Level k >= 1 holds, per stride
+    s = 2^k, the extremes over the window of ``PYRAMID_WINDOW`` strides a side that starts at that stride's
+    first cell, so that any box of cells at most (PYRAMID_WINDOW - 1) * s a side lies in the window of its
+    first cell's stride (``_cost_numba.ground_bounds``). Levels go up until one window holds the whole map.
+    Read-only, like the elevation.
     """
     cached = _PYRAMIDS.get(terrain)
     if cached is not None:
         return cached
     from uavplan._cost_numba import ENVELOPE_RADIUS
 
-    hi = lo = terrain.elevation
+    elev = terrain.elevation
     env_hi, env_lo = terrain.envelopes(ENVELOPE_RADIUS)
-    meta = [(0, hi.shape[0], hi.shape[1])]
-    parts: list[FloatArray] = [np.stack([env_hi.ravel(), env_lo.ravel()], axis=1)]
-    offset = hi.size
-    f = PYRAMID_FACTOR
-    while hi.shape[0] > 2 or hi.shape[1] > 2:
-        rows, cols = -(-hi.shape[0] // f), -(-hi.shape[1] // f)
-        # Edge padding repeats real cells, so a block's extremes are those of its real cells.
-        pad = ((0, rows * f - hi.shape[0]), (0, cols * f - hi.shape[1]))
-        hi = np.pad(hi, pad, mode="edge").reshape(rows, f, cols, f).max(axis=(1, 3))
-        lo = np.pad(lo, pad, mode="edge").reshape(rows, f, cols, f).min(axis=(1, 3))
-        parts.append(np.stack([hi.ravel(), lo.ravel()], axis=1))
-        meta.append((offset, rows, cols))
-        offset += rows * cols
-    pyr = np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros((0, 2)))
+    span = max(elev.shape) - 1
+    shapes = [elev.shape]
+    while len(shapes) == 1 or (PYRAMID_WINDOW - 1) << (len(shapes) - 1) < span:
+        shapes.append((-(-shapes[-1][0] // 2), -(-shapes[-1][1] // 2)))
+    offsets = np.cumsum([0] + [r * c for r, c in shapes])
+    pyr = np.empty((int(offsets[-1]), 2))
+    pyr[: elev.size, 0] = env_hi.ravel()
+    pyr[: elev.size, 1] = env_lo.ravel()
+    hi = lo = elev
+    for level in range(1, len(shapes)):
+        # The extremes per stride of 2^level cells, halving the previous level's (edge padding repeats real cells).
+        rows, cols = shapes[level]
+        pad = ((0, rows * 2 - hi.shape[0]), (0, cols * 2 - hi.shape[1]))
+        hi, lo = np.pad(hi, pad, mode="edge"), np.pad(lo, pad, mode="edge")
+        hi = np.maximum(np.maximum(hi[0::2, 0::2], hi[1::2, 0::2]), np.maximum(hi[0::2, 1::2], hi[1::2, 1::2]))
+        lo = np.minimum(np.minimum(lo[0::2, 0::2], lo[1::2, 0::2]), np.minimum(lo[0::2, 1::2], lo[1::2, 1::2]))
+        win_hi, win_lo = _window_extremes(hi, lo, PYRAMID_WINDOW)
+        pyr[offsets[level] : offsets[level + 1], 0] = win_hi.ravel()
+        pyr[offsets[level] : offsets[level + 1], 1] = win_lo.ravel()
+    meta = [(int(offsets[k]), r, c) for k, (r, c) in enumerate(shapes)]
     meta_arr = np.ascontiguousarray(np.array(meta, dtype=np.int64))
     pyr.setflags(write=False)
     meta_arr.setflags(write=False)
     _PYRAMIDS[terrain] = (pyr, meta_arr)
     return pyr, meta_arr
+
+
+def _window_extremes(hi: FloatArray, lo: FloatArray, width: int) -> tuple[FloatArray, FloatArray]:
+    """Per entry, the extremes over the ``width`` x ``width`` entries that start at it (cut at the far edges);
+    ``width`` a power of two, by doubling: the extremes over 2, 4, ... entries along each axis."""
+    for axis in (0, 1):
+        n = hi.shape[axis]
+        pad = [(0, 0), (0, 0)]
+        pad[axis] = (0, width - 1)
+        hi, lo = np.pad(hi, pad, mode="edge"), np.pad(lo, pad, mode="edge")
+        span = 1
+        while span < width:
+            head = [slice(None), slice(None)]
+            tail = [slice(None), slice(None)]
+            head[axis] = slice(0, hi.shape[axis] - span)
+            tail[axis] = slice(span, None)
+            hi = np.maximum(hi[tuple(head)], hi[tuple(tail)])
+            lo = np.minimum(lo[tuple(head)], lo[tuple(tail)])
+            span *= 2
+        keep = [slice(None), slice(None)]
+        keep[axis] = slice(0, n)
+        hi, lo = hi[tuple(keep)], lo[tuple(keep)]
+    return hi, lo
 
 
 def no_pyramid() -> tuple[FloatArray, IntArray]:
