@@ -14,6 +14,7 @@ Two backends compute the same numbers: plain numpy (chunked arrays) and a numba 
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -24,7 +25,17 @@ from . import geometry
 from ._optional import numba_module
 from .geometry import Cylinders, Prisms
 from .scenario import Scenario
-from .spatial_index import GridIndex, IndexMode, cost_index, no_pyramid, prism_index, terrain_pyramid
+from .spatial_index import (
+    GridIndex,
+    IndexMode,
+    boxes_near,
+    cost_index,
+    cost_scan_index,
+    cylinder_solid_boxes,
+    no_pyramid,
+    prism_scan_index,
+    terrain_pyramid,
+)
 from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
@@ -129,6 +140,7 @@ class _Model:
     climb_max: float
     weights: FloatArray
     keep_out_cylinders: Cylinders  # the margin solids; none with margin 0
+    keep_out: FloatArray  # (K', 5) the margin solids for the kernels: cx, cy, base, top, radius
     clear_lo: float  # least height above ground along segments (-inf: waypoint band only)
     clear_hi: float  # most height above ground along segments (inf: none)
     index: GridIndex  # over the cylinders' boxes of influence (disabled: brute force)
@@ -145,55 +157,67 @@ class _Model:
         return self.terrain.elevation
 
     @property
-    def keep_out(self) -> FloatArray:
-        """(K', 5) array of the margin solids for the kernel: cx, cy, base, top, radius."""
-        k = self.keep_out_cylinders
-        return np.ascontiguousarray(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1).reshape(-1, 5))
-
-    @property
     def prism_edges(self) -> tuple[FloatArray, NDArray[np.int64]]:
         """The prisms' edges (E, 4) and per-prism offsets (P + 1,) for the kernels (shared by every solid)."""
         return self.prisms.edges()
 
     @classmethod
     def of(cls, scenario: Scenario, index: IndexMode = "auto") -> _Model:
-        o, c, safe = scenario.obstacles, scenario.cost, scenario.safety
-        cyl = np.stack(
-            [o.cx, o.cy, o.base, o.top, o.radius + c.uav_size, o.radius + c.uav_size + c.danger_distance],
-            axis=1,
-        ).reshape(-1, 6)
-        # With a margin the collision solids grow; the threat ring stays R + D + L around the obstacle.
-        keep_out = scenario.keep_out() if safe.obstacle_margin > 0.0 else Cylinders.from_rows([])
-        if scenario.prisms.count:
-            prisms = scenario.keep_out_prisms_paper()
-            keep_out_prisms = scenario.keep_out_prisms() if safe.obstacle_margin > 0.0 else _NO_PRISMS
-            reach = prisms.pad + c.danger_distance
-            rows, keep_rows = _prism_rows(prisms, reach), _prism_rows(keep_out_prisms, keep_out_prisms.pad)
-        else:  # a cylinder-only scenario pays nothing for prisms (the model is built at every evaluation)
-            prisms, keep_out_prisms, reach, rows, keep_rows = _NO_PRISMS, _NO_PRISMS, _NO_REACH, _NO_ROWS, _NO_ROWS
+        c, safe = scenario.cost, scenario.safety
         return cls(
             terrain=scenario.terrain,
             start=scenario.start,
             goal=scenario.goal,
-            cyl=np.ascontiguousarray(cyl),
             zmin=scenario.altitude[0],
             zmax=scenario.altitude[1],
             turn_max=c.turn_max_deg,
             climb_max=c.climb_max_deg,
             weights=np.asarray(c.weights, dtype=np.float64),
-            keep_out_cylinders=keep_out,
             clear_lo=-np.inf if safe.ground_clearance is None else safe.ground_clearance - GROUND_TOLERANCE,
             clear_hi=np.inf if safe.max_altitude is None else safe.max_altitude + GROUND_TOLERANCE,
-            index=cost_index(scenario, index),
-            prism_index=prism_index(scenario, index),
-            prisms=prisms,
-            prism_reach=reach,
-            keep_out_prisms=keep_out_prisms,
-            prism_rows=rows,
-            keep_out_prism_rows=keep_rows,
+            # The kernels sort (or any-of) their candidates: they walk the grids listed by top.
+            index=cost_scan_index(scenario, index),
+            prism_index=prism_scan_index(scenario, index),
+            **_solids(scenario),
         )
 
 
+def _solids(scenario: Scenario) -> dict[str, Any]:
+    """The obstacle fields of :class:`_Model` (the solids and their kernel rows), built once per scenario and
+    obstacles: the search asks at every evaluation, and on a city's prisms their rows took a tenth of it."""
+    key = (scenario.obstacles, scenario.prisms, scenario.cost, scenario.safety)
+    cached = _SOLIDS.get(scenario)
+    if cached is not None and all(a is b for a, b in zip(cached[0], key, strict=True)):
+        return cached[1]
+    o, c, safe = scenario.obstacles, scenario.cost, scenario.safety
+    cyl = np.stack(
+        [o.cx, o.cy, o.base, o.top, o.radius + c.uav_size, o.radius + c.uav_size + c.danger_distance], axis=1
+    ).reshape(-1, 6)
+    # With a margin the collision solids grow; the threat ring stays R + D + L around the obstacle.
+    keep_out = scenario.keep_out() if safe.obstacle_margin > 0.0 else Cylinders.from_rows([])
+    if scenario.prisms.count:
+        prisms = scenario.keep_out_prisms_paper()
+        keep_out_prisms = scenario.keep_out_prisms() if safe.obstacle_margin > 0.0 else _NO_PRISMS
+        reach = prisms.pad + c.danger_distance
+        rows, keep_rows = _prism_rows(prisms, reach), _prism_rows(keep_out_prisms, keep_out_prisms.pad)
+    else:  # a cylinder-only scenario pays nothing for prisms
+        prisms, keep_out_prisms, reach, rows, keep_rows = _NO_PRISMS, _NO_PRISMS, _NO_REACH, _NO_ROWS, _NO_ROWS
+    k = keep_out
+    solids = {
+        "cyl": np.ascontiguousarray(cyl),
+        "keep_out_cylinders": k,
+        "keep_out": np.ascontiguousarray(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1).reshape(-1, 5)),
+        "prisms": prisms,
+        "prism_reach": reach,
+        "keep_out_prisms": keep_out_prisms,
+        "prism_rows": rows,
+        "keep_out_prism_rows": keep_rows,
+    }
+    _SOLIDS[scenario] = (key, solids)
+    return solids
+
+
+_SOLIDS: weakref.WeakKeyDictionary[Scenario, tuple[tuple[Any, ...], dict[str, Any]]] = weakref.WeakKeyDictionary()
 _NO_PRISMS = Prisms.empty()
 _NO_REACH = np.zeros(0)
 _NO_ROWS = np.zeros((0, 8))
@@ -409,14 +433,19 @@ def worst_violation(scenario: Scenario, points: FloatArray) -> WorstViolation | 
         elif z > hi:
             found.append(WorstViolation("band_high", z - hi, x, y, j))
     solids = scenario.keep_out()
-    depth = geometry.segments_solid_depth(solids, pts[:-1], pts[1:])
+    # Only the solids whose boxes meet a segment's can be entered (ascending ids: the same first deepest pair).
+    ids = _solids_met(
+        cylinder_solid_boxes(solids.cx, solids.cy, solids.radius, solids.base, solids.top), pts, cost_index(scenario)
+    )
+    depth = geometry.segments_solid_depth(solids.subset(ids), pts[:-1], pts[1:])
     if depth.size and depth.max() > 0.0:
-        seg, k = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        seg, col = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        k = int(ids[col])
         t = np.linspace(0.0, 1.0, 1001)[:, None]
         along = pts[seg] + t * (pts[seg + 1] - pts[seg])
         inside = -geometry.cylinder_clearance(along, solids.subset(np.array([k])))[:, 0]
         px, py = along[int(np.argmax(inside)), :2]
-        found.append(WorstViolation("keep_out", float(depth[seg, k]), float(px), float(py), int(k)))
+        found.append(WorstViolation("keep_out", float(depth[seg, col]), float(px), float(py), k))
     prisms = scenario.keep_out_prisms()
     depth = geometry.segments_prism_depth(prisms, pts[:-1], pts[1:])
     if depth.size and depth.max() > 0.0:
@@ -442,6 +471,14 @@ def worst_violation(scenario: Scenario, points: FloatArray) -> WorstViolation | 
                 i = int(pick(geometry.above_ground(scenario.terrain, along)))
                 found.append(WorstViolation(name, float(excess[worst]), float(along[i, 0]), float(along[i, 1]), -1))  # type: ignore[arg-type]
     return max(found, key=lambda v: v.amount) if found else None
+
+
+def _solids_met(boxes: FloatArray, pts: FloatArray, index: GridIndex) -> NDArray[np.intp]:
+    """The solids (ascending ids) whose boxes meet the box of some segment of the polyline ``pts`` (absolute)."""
+    if pts.shape[0] < 2:
+        return np.zeros(0, dtype=np.intp)
+    lo, hi = np.minimum(pts[:-1], pts[1:]), np.maximum(pts[:-1], pts[1:])
+    return np.unique(np.concatenate([boxes_near(boxes, a, b, 0.0, index) for a, b in zip(lo, hi, strict=True)]))
 
 
 def _full_paths(model: _Model, w: FloatArray) -> FloatArray:

@@ -41,7 +41,7 @@ BOX_SLACK = 1e-9
 @dataclass(frozen=True, eq=False)
 class GridIndex:
     """The grid: ``header`` = (x origin, y origin, cell size, columns, rows, xy slack, z slack, lowest base,
-    highest top; both grown by the z slack), the CSR lists
+    highest top, both grown by the z slack; 1 when each cell lists by top (:func:`by_top`), else 0), the CSR lists
     ``start`` (cells + 1) / ``items`` (obstacle ids, ascending within a cell) and ``zband`` (cells + items, 2):
     the lowest base and highest top of the obstacles listed in each cell (+inf, -inf when none), then the band of
     each listing ``items[j]`` (row cells + j); every band grown by the z slack."""
@@ -78,7 +78,7 @@ def empty_index() -> GridIndex:
 
 
 _EMPTY = GridIndex(
-    header=np.zeros(9),
+    header=np.zeros(10),
     start=np.zeros(1, dtype=np.int64),
     items=np.zeros(0, dtype=np.int64),
     zband=np.zeros((0, 2)),
@@ -161,8 +161,27 @@ def build_index(
         # low ones candidates of a piece passing above them.
         zband[ncell:, 0] = zlo[items] - zslack
         zband[ncell:, 1] = zhi[items] + zslack
-    header = np.array([bx0, by0, h, float(nx), float(ny), slack, zslack, np.min(zlo) - zslack, np.max(zhi) + zslack])
+    header = np.array(
+        [bx0, by0, h, float(nx), float(ny), slack, zslack, np.min(zlo) - zslack, np.max(zhi) + zslack, 0.0]
+    )
     return GridIndex(header=header, start=start, items=items, zband=zband, count=k)
+
+
+def by_top(index: GridIndex) -> GridIndex:
+    """The same grid with each cell's listings ordered by their own band's top, highest first (ties: ascending
+    ids), and flagged so (header[9] = 1): a segment's walk (:func:`uavplan._index_numba.segment_candidates`) then
+    stops reading a cell at its first listing whose top is under the piece, which on a map of low buildings under
+    the paths is nearly the first. For kernels that sort or any-of their candidates (the cost and violation)."""
+    if not index.enabled:
+        return index
+    ncell = index.start.shape[0] - 1
+    cell = np.repeat(np.arange(ncell), np.diff(index.start))
+    order = np.lexsort((-index.zband[ncell:, 1], cell))  # by cell, then top descending; stable: ids ascending
+    zband = index.zband.copy()
+    zband[ncell:] = index.zband[ncell:][order]
+    header = index.header.copy()
+    header[9] = 1.0
+    return GridIndex(header=header, start=index.start, items=index.items[order], zband=zband, count=index.count)
 
 
 def listed_near(index: GridIndex, x: FloatArray, y: FloatArray) -> IntArray:
@@ -197,6 +216,43 @@ def listed_in_box(index: GridIndex, xlo: float, ylo: float, xhi: float, yhi: flo
     return np.unique(index.items[at])
 
 
+def boxes_near(
+    boxes: FloatArray, lo: FloatArray, hi: FloatArray, reach: float = 0.0, index: GridIndex | None = None
+) -> IntArray:
+    """The obstacles (ascending ids) whose box ``boxes[k]`` = (xlo, ylo, zlo, xhi, yhi, zhi) comes within Euclidean
+    distance ``reach`` of the box [lo, hi] (two 3-vectors); 0: the boxes meet.
+
+    A superset of the exact answer by a slack far above float noise (:data:`BOX_SLACK`), so a point inside a box, or
+    within ``reach`` of it, in exact arithmetic is never missed. With an enabled ``index`` whose boxes hold
+    ``boxes`` (e.g. :func:`cost_index` for the cylinders' solids, :func:`prism_index` for the prisms'), only the
+    obstacles listed near the box are measured (numpy; for the checks of a sampled curve, block by block).
+    """
+    scale = 1.0 + float(max(np.max(np.abs(lo)), np.max(np.abs(hi))))
+    reach = reach * (1.0 + BOX_SLACK) + BOX_SLACK * scale
+    ids: IntArray | None = None
+    if index is not None and index.enabled:
+        ids = listed_in_box(index, lo[0] - reach, lo[1] - reach, hi[0] + reach, hi[1] + reach)
+        boxes = boxes[ids]
+    gap_x = np.maximum(np.maximum(boxes[:, 0] - hi[0], lo[0] - boxes[:, 3]), 0.0)
+    gap_y = np.maximum(np.maximum(boxes[:, 1] - hi[1], lo[1] - boxes[:, 4]), 0.0)
+    gap_z = np.maximum(np.maximum(boxes[:, 2] - hi[2], lo[2] - boxes[:, 5]), 0.0)
+    near = np.flatnonzero(gap_x * gap_x + gap_y * gap_y + gap_z * gap_z <= reach * reach)
+    return near if ids is None else ids[near]
+
+
+def cylinder_solid_boxes(
+    cx: FloatArray, cy: FloatArray, radius: FloatArray, base: FloatArray, top: FloatArray
+) -> FloatArray:
+    """(K, 6) boxes (xlo, ylo, zlo, xhi, yhi, zhi) of solid cylinders, the layout :func:`boxes_near` takes."""
+    return np.stack([cx - radius, cy - radius, base, cx + radius, cy + radius, top], axis=1).reshape(-1, 6)
+
+
+def prism_solid_boxes(bounds: FloatArray, pad: FloatArray, base: FloatArray, top: FloatArray) -> FloatArray:
+    """(P, 6) boxes of solid prisms: the footprint boxes ``bounds`` (P, 4) grown by the pad, base to top."""
+    b = bounds.reshape(-1, 4)
+    return np.stack([b[:, 0] - pad, b[:, 1] - pad, base, b[:, 2] + pad, b[:, 3] + pad, top], axis=1).reshape(-1, 6)
+
+
 def cylinder_boxes(rows: FloatArray) -> tuple[FloatArray, ...]:
     """Boxes of influence of cylinder rows (cx, cy, base, top, reach): centre ± reach, base to top."""
     cx, cy, base, top, reach = (rows[:, i] for i in range(5))
@@ -204,7 +260,8 @@ def cylinder_boxes(rows: FloatArray) -> tuple[FloatArray, ...]:
 
 
 def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
-    """The index the cost and violation kernels use for ``scenario``, built once per scenario and cached.
+    """The index over the cylinders for ``scenario``, built once per scenario and cached (the flight-path checks and
+    the DWA query it; the cost and violation kernels walk :func:`cost_scan_index`, the same boxes listed by top).
 
     Each cylinder's box covers its threat ring (R + D + L, base to top) and its keep-out solid (with the
     margin), so one walk serves the threat, the keep-out and the violation loops. ``mode`` "none", or at most
@@ -216,13 +273,39 @@ def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     cached = _CACHE.get(scenario)
     if cached is not None:
         return cached
-    c = scenario.cost
-    k = scenario.keep_out()
-    reach = np.maximum(o.radius + c.uav_size + c.danger_distance, k.radius)
-    rows = np.stack([o.cx, o.cy, np.minimum(o.base, k.base), np.maximum(o.top, k.top), reach], axis=1)
-    index = build_index(*cylinder_boxes(rows))
+    index = build_index(*_cost_boxes(scenario))
     _CACHE[scenario] = index
     return index
+
+
+def _cost_boxes(scenario: Scenario) -> tuple[FloatArray, ...]:
+    """The boxes :func:`cost_index` grids: each cylinder's threat ring and keep-out solid."""
+    o, c = scenario.obstacles, scenario.cost
+    k = scenario.keep_out()
+    reach = np.maximum(o.radius + c.uav_size + c.danger_distance, k.radius)
+    return cylinder_boxes(np.stack([o.cx, o.cy, np.minimum(o.base, k.base), np.maximum(o.top, k.top), reach], axis=1))
+
+
+#: The cylinder cost kernels' grid (:func:`cost_scan_index`) has cells this many times the side of
+#: :func:`choose_cell`'s: listed by top, a cell costs little more to read for its extra low listings, and a segment
+#: crosses fewer cells. The prisms' keeps :func:`prism_index`'s cells: each extra candidate prism costs an exact
+#: test of its edges (both measured on paper:1 + 5,000 cylinders and benchmarks/dense_maps.py's maps).
+SCAN_CELL_FACTOR = 2.0
+
+
+def cost_scan_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """The grid the cost and violation kernels walk for ``scenario`` (cached): :func:`cost_index`'s boxes on cells
+    :data:`SCAN_CELL_FACTOR` times larger, listed :func:`by_top`. Disabled exactly when :func:`cost_index` is."""
+    if not cost_index(scenario, mode).enabled:
+        return empty_index()
+    cached = _SCAN_CACHE.get(scenario)
+    if cached is None:
+        xlo, ylo, xhi, yhi, zlo, zhi = _cost_boxes(scenario)
+        area = max(float(np.max(xhi) - np.min(xlo)), 1e-6) * max(float(np.max(yhi) - np.min(ylo)), 1e-6)
+        cell = SCAN_CELL_FACTOR * choose_cell(xlo, ylo, xhi, yhi, area)
+        cached = by_top(build_index(xlo, ylo, xhi, yhi, zlo, zhi, cell=cell))
+        _SCAN_CACHE[scenario] = cached
+    return cached
 
 
 def keep_out_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
@@ -288,7 +371,8 @@ def prism_boxes(bounds: FloatArray, reach: FloatArray, base: FloatArray, top: Fl
 
 
 def prism_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
-    """The index over the prisms the cost, violation and validity kernels use for ``scenario`` (cached).
+    """The index over the prisms for ``scenario`` (cached): the validity kernels and the flight-path checks use it,
+    the cost and violation kernels its copy listed by top (:func:`prism_scan_index`).
 
     Each prism's box is its footprint box grown by the larger of the threat reach (pad + D + L) and the keep-out
     pad (pad + D + margin), over the union of the paper band and the keep-out band (grown by the margin): one
@@ -308,25 +392,44 @@ def prism_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     return index
 
 
+def prism_scan_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """The grid the cost and violation kernels walk over the prisms (cached): :func:`prism_index` listed
+    :func:`by_top`."""
+    index = prism_index(scenario, mode)
+    if not index.enabled:
+        return index
+    cached = _PRISM_SCAN_CACHE.get(scenario)
+    if cached is None:
+        cached = by_top(index)
+        _PRISM_SCAN_CACHE[scenario] = cached
+    return cached
+
+
 _CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _PRISM_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _LINES_CACHE: weakref.WeakKeyDictionary[Scenario, dict[int, tuple[FloatArray, IntArray, IntArray]]] = (
     weakref.WeakKeyDictionary()
 )
 _KEEP_OUT_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_SCAN_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_PRISM_SCAN_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _MODE: list[IndexMode] = ["auto"]
 
 
 def batch_obstacles(scenario: Scenario) -> int:
-    """The obstacle count that sizes one batch's (segment x obstacle) arrays (``limits.check_batch``): 1 when the
-    numba cost and repair kernels run on the cylinder index (their work per path no longer grows with the count,
-    and they allocate no such arrays), else every cylinder (the numpy backends; the repair runs numpy with prisms)."""
+    """The obstacle count that sizes one batch's (waypoint or segment x obstacle) arrays (``limits.check_batch``),
+    from the backends that will run: the numba cost and repair kernels build none, so with the cylinder index
+    (their work per path no longer grows with the count) 1, without it every cylinder; the numpy cost, and the
+    numpy repair that runs whenever there are prisms (``repair.repair_waypoints``: the kernels know cylinders
+    only), build one table per kind, (batch x cylinders) and (batch x prisms), so the larger count."""
     from uavplan._optional import numba_module
 
-    k = scenario.obstacles.count
-    if scenario.prisms.count or numba_module("_cost_numba") is None or numba_module("_path_numba") is None:
-        return k
-    return 1 if cost_index(scenario).enabled else k
+    k, p = scenario.obstacles.count, scenario.prisms.count
+    # The repair's rule (repair.repair_waypoints): its kernels run only on a map without prisms.
+    kernels_repair = numba_module("_path_numba") is not None and p == 0
+    if numba_module("_cost_numba") is not None and kernels_repair:
+        return 1 if cost_index(scenario).enabled else k
+    return max(k, p)
 
 
 def set_index_mode(mode: IndexMode) -> IndexMode:
