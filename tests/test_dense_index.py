@@ -247,7 +247,7 @@ def test_dwa_on_the_indexes_flies_as_brute_force() -> None:
 
 def test_the_batch_limit_counts_obstacles_only_where_the_arrays_grow_with_them() -> None:
     """Population 500 on a 5,000-cylinder map passes ``check_batch`` on the index (the numba kernels allocate
-    nothing per obstacle); brute force, or prisms (the numpy repair), still count every cylinder."""
+    nothing per obstacle); brute force still counts every cylinder."""
     from uavplan.errors import ResourceLimitError
     from uavplan.limits import check_batch
 
@@ -262,18 +262,27 @@ def test_the_batch_limit_counts_obstacles_only_where_the_arrays_grow_with_them()
             check_batch(500, 10, spatial_index.batch_obstacles(sc))
     finally:
         spatial_index.set_index_mode(previous)
-    assert spatial_index.batch_obstacles(_scenario(_random_prisms(20, rng), _random_rows(5000, rng))) == 5000
+    assert spatial_index.batch_obstacles(_scenario(_random_prisms(20, rng), _random_rows(5000, rng))) == 1
 
 
-def test_the_batch_limit_counts_the_prisms_the_numpy_repair_tabulates() -> None:
-    """With prisms the repair runs numpy, whose (waypoints x prisms) table grows with them: the larger count."""
-    from uavplan import geometry
+def test_the_batch_limit_counts_the_prisms_where_their_tables_grow(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Prisms count 1 on the numba kernels with their index (the repair's kernels know prisms); brute force counts
+    them, and the numpy backends, whose (waypoints x prisms) tables grow with them, the larger count."""
+    from uavplan import _optional, geometry
     from uavplan.errors import ResourceLimitError
     from uavplan.limits import check_batch
     from uavplan.repair import infeasible_waypoints
 
     rng = np.random.default_rng(6)
     many = _scenario(_random_prisms(5000, rng), _random_rows(20, rng))
+    assert spatial_index.batch_obstacles(many) == 1
+    check_batch(500, 10, spatial_index.batch_obstacles(many))
+    previous = spatial_index.set_index_mode("none")
+    try:
+        assert spatial_index.batch_obstacles(many) == 5000
+    finally:
+        spatial_index.set_index_mode(previous)
+    monkeypatch.setattr(_optional, "numba_module", lambda name: None)  # the numpy backends
     assert spatial_index.batch_obstacles(many) == 5000
     with pytest.raises(ResourceLimitError, match="5000 obstacle"):
         check_batch(500, 10, spatial_index.batch_obstacles(many))

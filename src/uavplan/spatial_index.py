@@ -418,17 +418,16 @@ _MODE: list[IndexMode] = ["auto"]
 
 def batch_obstacles(scenario: Scenario) -> int:
     """The obstacle count that sizes one batch's (waypoint or segment x obstacle) arrays (``limits.check_batch``),
-    from the backends that will run: the numba cost and repair kernels build none, so with the cylinder index
-    (their work per path no longer grows with the count) 1, without it every cylinder; the numpy cost, and the
-    numpy repair that runs whenever there are prisms (``repair.repair_waypoints``: the kernels know cylinders
-    only), build one table per kind, (batch x cylinders) and (batch x prisms), so the larger count."""
+    from the backends that will run. The numba cost and repair kernels build none: each kind counts 1 when its
+    index runs (the work per path then no longer grows with the count), else its count. The numpy cost and repair
+    build one table per kind, (batch x cylinders) and (batch x prisms): the larger count."""
     from uavplan._optional import numba_module
 
     k, p = scenario.obstacles.count, scenario.prisms.count
-    # The repair's rule (repair.repair_waypoints): its kernels run only on a map without prisms.
-    kernels_repair = numba_module("_path_numba") is not None and p == 0
-    if numba_module("_cost_numba") is not None and kernels_repair:
-        return 1 if cost_index(scenario).enabled else k
+    if numba_module("_cost_numba") is not None and numba_module("_path_numba") is not None:
+        cylinders = 1 if k == 0 or cost_index(scenario).enabled else k
+        prisms = 1 if p == 0 or prism_index(scenario).enabled else p
+        return max(cylinders, prisms)
     return max(k, p)
 
 
