@@ -26,6 +26,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
 import json  # noqa: E402
+import math  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -36,7 +37,11 @@ import numpy as np  # noqa: E402
 from uavplan.cost import evaluate_paths  # noqa: E402
 from uavplan.geometry import Cylinders  # noqa: E402
 from uavplan.scenario import Scenario, paper_scenario  # noqa: E402
-from uavplan.world.terrain import Terrain  # noqa: E402
+
+try:
+    from uavplan.world.terrain import Terrain
+except ImportError:  # a baseline from before world/ (--baseline-src)
+    from uavplan.terrain import Terrain  # type: ignore[no-redef]
 
 CLEARANCE = 100.0
 
@@ -93,6 +98,8 @@ def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
     from uavplan import _cost_numba, geometry
     from uavplan.spatial_index import terrain_pyramid
 
+    if not hasattr(_cost_numba, "ground_bounds"):  # a baseline without the one-read pyramid
+        return {"hard_per_path": math.nan, "hard_margin_median": math.nan}
     t = sc.terrain
     pyr, meta = terrain_pyramid(t)
     pts = np.concatenate([np.broadcast_to(sc.start, (len(w), 1, 3)), w, np.broadcast_to(sc.goal, (len(w), 1, 3))], 1)
@@ -125,13 +132,19 @@ def _metric(sc: Scenario, cell: float, elev: np.ndarray) -> Scenario:
     )  # fmt: skip
 
 
-def measure(paths: int, repeat: int) -> dict[str, float]:
-    """The throughputs (paths/s) of the table."""
+def path_sets(paths: int) -> tuple[np.ndarray, np.ndarray]:
+    """The two near-optimal sets: the jittered best path, and the late paths of a flight-mode run."""
+    base = paper_scenario(3)
+    whole = base.with_safety(obstacle_margin=0.0, ground_clearance=CLEARANCE)
+    return _near_optimal(base, paths, np.random.default_rng(2)), _search_paths(whole, paths)
+
+
+def measure(sets: tuple[np.ndarray, np.ndarray], repeat: int) -> dict[str, float]:
+    """The throughputs (paths/s) of the table, on the path sets of :func:`path_sets`."""
     from scipy import ndimage
 
     base = paper_scenario(3)
-    rng = np.random.default_rng(2)
-    w = _near_optimal(base, paths, rng)
+    w, late = sets
     paper = base.with_safety(obstacle_margin=0.0, ground_clearance=None)
     whole = base.with_safety(obstacle_margin=0.0, ground_clearance=CLEARANCE)
     out = dict(zip(("paper3_waypoints", "paper3_whole"), _best_rates([(paper, w), (whole, w)], repeat), strict=True))
@@ -147,7 +160,6 @@ def measure(paths: int, repeat: int) -> dict[str, float]:
     res1 = evaluate_paths(m1, wm, backend="numba", check=False)
     out["feasible_paper3_whole"] = float(evaluate_paths(whole, w, backend="numba", check=False).feasible.mean())
     out.update(_hard_segments(whole, w[:1000]))
-    late = _search_paths(whole, paths)
     out["late_waypoints"], out["late_whole"] = _best_rates([(paper, late), (whole, late)], repeat)
     out["feasible_late"] = float(evaluate_paths(whole, late, backend="numba", check=False).feasible.mean())
     out["feasible_metric5"], out["feasible_metric1"] = float(res5.feasible.mean()), float(res1.feasible.mean())
@@ -168,7 +180,7 @@ def _print(label: str, r: dict[str, float]) -> None:
         f"(feasible {r['feasible_late']:.2f})"
     )
     print(
-        f"  {r['hard_per_path']:.2f} segments per paper:3 path fail the one-read test; their least height above "
+        f"  {r['hard_per_path']:.2f} segments per jittered path fail the one-read test; their least height above "
         f"the clearance is {r['hard_margin_median']:.1f} m (median): the pyramid must look at them closely"
     )
 
@@ -179,19 +191,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--paths", type=int, default=20_000)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--baseline-src", default=None)
-    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)  # the .npz of the path sets
     args = ap.parse_args(argv)
     if args.worker:
-        print(json.dumps(measure(args.paths, args.repeat)))
+        with np.load(args.worker) as f:
+            print(json.dumps(measure((f["jittered"], f["late"]), args.repeat)))
         return 0
-    _print("this checkout", measure(args.paths, args.repeat))
+    sets = path_sets(args.paths)
+    _print("this checkout", measure(sets, args.repeat))
     if args.baseline_src:
+        import tempfile
+
         sys.path.insert(0, str(Path(__file__).parent))
         from _versions import importable_src
 
         env = dict(os.environ, PYTHONPATH=importable_src(args.baseline_src))
-        cmd = [sys.executable, __file__, "--worker", "--paths", str(args.paths), "--repeat", str(args.repeat)]
-        _print("baseline", json.loads(subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout))
+        with tempfile.TemporaryDirectory() as tmp:
+            # The same paths for both: a baseline's optimiser may find other late paths.
+            np.savez(Path(tmp) / "sets.npz", jittered=sets[0], late=sets[1])
+            cmd = [sys.executable, __file__, "--worker", str(Path(tmp) / "sets.npz"), "--repeat", str(args.repeat)]
+            done = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
+        _print("baseline", json.loads(done.stdout))
     return 0
 
 

@@ -400,32 +400,39 @@ def cost_terms(
     seglen = np.empty(nseg)
     cos_turn = math.cos(turn_max / deg)
     cos_climb = math.cos(climb_max / deg)
-    # The waypoints' DEM cells, kept for the ground check's first test.
+    # The waypoints' DEM cells, kept for the ground check's first test (the start's and goal's are fixed).
     prow = np.empty(npts, dtype=np.int64)
     pcol = np.empty(npts, dtype=np.int64)
+    prow[0], pcol[0] = _cell_of(elev, start[0], start[1], cell, shift)
+    prow[npts - 1], pcol[npts - 1] = _cell_of(elev, goal[0], goal[1], cell, shift)
     nrow = elev.shape[0]
     ncol = elev.shape[1]
     plevels = pmeta.shape[0]
     for i in range(m):
         px[0] = start[0]
         py[0] = start[1]
-        prow[0], pcol[0] = _cell_of(elev, start[0], start[1], cell, shift)
-        pz[0] = start[2] + elev[prow[0], pcol[0]]
+        pz[0] = start[2] + _ground(elev, start[0], start[1], cell, shift)
         altitude = 0.0
         for j in range(n):
-            px[j + 1] = w[i, j, 0]
-            py[j + 1] = w[i, j, 1]
+            x = w[i, j, 0]
+            y = w[i, j, 1]
+            px[j + 1] = x
+            py[j + 1] = y
             zr = w[i, j, 2]
-            prow[j + 1], pcol[j + 1] = _cell_of(elev, px[j + 1], py[j + 1], cell, shift)
-            pz[j + 1] = zr + elev[prow[j + 1], pcol[j + 1]]
+            if profile:  # (loop-invariant) keep the cells for the ground check; the paper's model needs none
+                r, c = _cell_of(elev, x, y, cell, shift)
+                prow[j + 1] = r
+                pcol[j + 1] = c
+                pz[j + 1] = zr + elev[r, c]
+            else:
+                pz[j + 1] = zr + _ground(elev, x, y, cell, shift)
             if zr >= zmin and zr <= zmax:
                 altitude += abs(zr - mid)
             else:
                 altitude = math.inf
         px[npts - 1] = goal[0]
         py[npts - 1] = goal[1]
-        prow[npts - 1], pcol[npts - 1] = _cell_of(elev, goal[0], goal[1], cell, shift)
-        pz[npts - 1] = goal[2] + elev[prow[npts - 1], pcol[npts - 1]]
+        pz[npts - 1] = goal[2] + _ground(elev, goal[0], goal[1], cell, shift)
 
         length = 0.0
         threat = 0.0
