@@ -96,10 +96,11 @@ def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
     box on the terrain pyramid) fails, so that the pyramid's tree must look closer, and their exact least height
     above the ground clearance (m)."""
     from uavplan import _cost_numba, geometry
-    from uavplan.spatial_index import terrain_pyramid
 
     if not hasattr(_cost_numba, "ground_bounds"):  # a baseline without the one-read pyramid
         return {"hard_per_path": math.nan, "hard_margin_median": math.nan}
+    from uavplan.spatial_index import terrain_pyramid
+
     t = sc.terrain
     pyr, meta = terrain_pyramid(t)
     pts = np.concatenate([np.broadcast_to(sc.start, (len(w), 1, 3)), w, np.broadcast_to(sc.goal, (len(w), 1, 3))], 1)
