@@ -146,10 +146,12 @@ def test_absolute_and_above_ground_are_inverse() -> None:
 
 
 @pytest.mark.skipif(numba_cost is None, reason="numba not importable")
-def test_numba_envelope_check_decides_as_the_exact_profile() -> None:
+def test_numba_pyramid_check_decides_as_the_exact_profile() -> None:
+    from uavplan.spatial_index import terrain_pyramid
+
     rng = np.random.default_rng(12)
     terrain = Terrain(rng.uniform(0.0, 30.0, (120, 150)) + np.linspace(0, 80, 150), source="rough")
-    env_hi, env_lo = terrain.envelopes(numba_cost.ENVELOPE_RADIUS)
+    pyr, meta = terrain_pyramid(terrain)
     a, b = _random_segments(rng, terrain, 3000)
     low, high = geometry.segment_ground_profile(terrain, a, b)
     lo_req = np.asarray(rng.uniform(-40.0, 60.0, a.shape[0]))
@@ -158,8 +160,8 @@ def test_numba_envelope_check_decides_as_the_exact_profile() -> None:
     want = (low >= lo_req) & (high <= hi_req)
     got = np.array(
         [
-            numba_cost.segment_clear(
-                terrain.elevation, env_hi, env_lo, *a[i], *b[i], terrain.cell, terrain.cell_shift, lo_req[i], hi_req[i]
+            numba_cost.segment_clear_pyramid(
+                terrain.elevation, pyr, meta, *a[i], *b[i], terrain.cell, terrain.cell_shift, lo_req[i], hi_req[i]
             )
             for i in range(a.shape[0])
         ]

@@ -70,47 +70,12 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below
     return low, high
 
 
-#: Cells per chunk of the envelope pre-check, and the envelope radius that covers a chunk from its midpoint.
+#: Cells per chunk of the pyramid's finest pieces, and the envelope radius (level 0) that covers a chunk from its
+#: middle cell; the slack of every bound test, far above float noise.
 ENVELOPE_CHUNK = 8
 ENVELOPE_RADIUS = ENVELOPE_CHUNK // 2 + 2
 _ENVELOPE_SLACK = 1e-9
 
-
-@njit(cache=True)
-def segment_clear(elev, env_hi, env_lo, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
-    """True when the segment keeps its height above the ground within [clear_lo, clear_hi] on every cell.
-
-    The same decision as :func:`segment_ground_profile`, usually much faster: the segment is cut into chunks
-    of at most ``ENVELOPE_CHUNK`` cells, and a chunk whose altitude clears the highest (lowest) ground within
-    ``ENVELOPE_RADIUS`` cells of its midpoint's cell, with a slack far above float noise, passes without
-    visiting its cells. Only when a chunk does not pass is the whole segment traversed exactly.
-    """
-    span = max(abs(x1 / cell - x0 / cell), abs(y1 / cell - y0 / cell))
-    chunks = max(1, int(math.ceil(span / ENVELOPE_CHUNK)))  # noqa: RUF046
-    dx = x1 - x0
-    dy = y1 - y0
-    passed = True
-    for c in range(chunks):
-        ta = c / chunks
-        tb = (c + 1) / chunks
-        mid = 0.5 * (ta + tb)
-        row, col = _cell_of(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
-        za = _along(z0, z1, ta)
-        zb = _along(z0, z1, tb)
-        if min(za, zb) - env_hi[row, col] < clear_lo + _ENVELOPE_SLACK:
-            passed = False
-            break
-        if max(za, zb) - env_lo[row, col] > clear_hi - _ENVELOPE_SLACK:
-            passed = False
-            break
-    if passed:
-        return True
-    low, high = segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi)
-    return low >= clear_lo and high <= clear_hi
-
-
-#: Cells (at most) of the first pieces a segment that fails its root test is cut into.
-FIRST_PIECE = 1000000
 
 #: Strides per window side of the pyramid's levels k >= 1 (``spatial_index.PYRAMID_WINDOW``).
 PYRAMID_WINDOW = 8
@@ -179,7 +144,8 @@ def _cut_index(k0, up, g0, g1, lo, count, t):
 
 @njit(cache=True)
 def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
-    """:func:`segment_clear` on the terrain pyramid (``spatial_index.terrain_pyramid``): the same decision.
+    """True when the segment keeps its height above the ground within [clear_lo, clear_hi] on every cell it crosses:
+    the decision of :func:`segment_ground_profile`, on the terrain pyramid (``spatial_index.terrain_pyramid``).
 
     The segment's parameter range is cut in halves, depth first and in order of t, down to chunks of at most
     ``ENVELOPE_CHUNK`` cells. A piece whose altitude clears, with the envelope slack, the highest (lowest)
@@ -198,10 +164,7 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
     dy = y1 - y0
     span = max(abs(x1 / cell - x0 / cell), abs(y1 / cell - y0 / cell))
     depth = 0
-    first = 0  # the depth of the first pieces tested: the root and the pieces above FIRST_PIECE cells would fail
     while span > ENVELOPE_CHUNK and depth < 40:
-        if span > FIRST_PIECE:
-            first += 1
         span *= 0.5
         depth += 1
     # The exact walk's state (as in segment_ground_profile).
@@ -222,9 +185,9 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
     gdy = gy1 - gy0
     ra = _grid_cell(gy0, nrow)
     ca = _grid_cell(gx0, ncol)
-    d = first
+    d = 0
     i = 0
-    scale = 1.0 / (1 << first)
+    scale = 1.0
     while True:
         ta = i * scale
         tb = (i + 1) * scale
