@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._index_numba import edge_t, next_cut, segment_candidates, sort_ids, walk_setup
+from ._index_numba import edge_t, next_cut, segment_candidates, sort_ids, walk_start
 from ._prism_numba import band_interval as _band_interval
 from ._prism_numba import hits_prisms, prism_threat, prisms_depth
 
@@ -43,12 +43,7 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below
     piece between two cuts is scored against the cell of its midpoint, with the same arithmetic as numpy.
     The walk stops early once the lowest height is below ``stop_below`` or the highest above ``stop_above``.
     """
-    off = shift - 1.0
-    gx0 = x0 / cell + off
-    gy0 = y0 / cell + off
-    gx1 = x1 / cell + off
-    gy1 = y1 / cell + off
-    kx0, ky0, nx, ny, upx, upy = walk_setup(gx0, gy0, gx1, gy1)
+    gx0, gy0, gx1, gy1, kx0, ky0, nx, ny, upx, upy = walk_start(x0, y0, x1, y1, 0.0, 0.0, cell, shift - 1.0)
     dx = x1 - x0
     dy = y1 - y0
     low = math.inf
@@ -168,12 +163,7 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
         span *= 0.5
         depth += 1
     # The exact walk's state (as in segment_ground_profile).
-    off = shift - 1.0
-    gx0 = x0 / cell + off
-    gy0 = y0 / cell + off
-    gx1 = x1 / cell + off
-    gy1 = y1 / cell + off
-    kx0, ky0, nx, ny, upx, upy = walk_setup(gx0, gy0, gx1, gy1)
+    gx0, gy0, gx1, gy1, kx0, ky0, nx, ny, upx, upy = walk_start(x0, y0, x1, y1, 0.0, 0.0, cell, shift - 1.0)
     ix = 0
     iy = 0
     t_prev = 0.0

@@ -38,12 +38,22 @@ def edge_t(edge, g0, g1):
 
 
 @njit(cache=True)
-def walk_setup(gx0, gy0, gx1, gy1):
-    """The start of an Amanatides–Woo walk from (gx0, gy0) to (gx1, gy1) in grid coordinates: the first cell's
-    (column, row), how many x and y grid lines it crosses, and whether x and y grow."""
+def walk_start(x0, y0, x1, y1, ox, oy, h, off):
+    """The start of an Amanatides–Woo walk over a grid of ``h``-sided cells from ``(ox, oy)``, its coordinates
+    shifted by ``off`` (the DEM's look-up: origin 0, ``off`` = shift - 1; an index: ``off`` 0): the segment's ends in
+    grid coordinates (gx0, gy0, gx1, gy1), the first cell's (column, row), how many x and y grid lines it crosses,
+    and whether x and y grow."""
+    gx0 = (x0 - ox) / h + off
+    gy0 = (y0 - oy) / h + off
+    gx1 = (x1 - ox) / h + off
+    gy1 = (y1 - oy) / h + off
     kx0 = math.floor(gx0)
     ky0 = math.floor(gy0)
     return (
+        gx0,
+        gy0,
+        gx1,
+        gy1,
         kx0,
         ky0,
         int(abs(math.floor(gx1) - kx0)),
@@ -93,11 +103,7 @@ def segment_candidates(header, start, items, zband, x0, y0, z0, x1, y1, z1, stam
     ny = int(header[4])
     ncell = nx * ny
     by_top = header[9] > 0.0
-    gx0 = (x0 - ox) / h
-    gy0 = (y0 - oy) / h
-    gx1 = (x1 - ox) / h
-    gy1 = (y1 - oy) / h
-    kx0, ky0, steps_x, steps_y, upx, upy = walk_setup(gx0, gy0, gx1, gy1)
+    gx0, gy0, gx1, gy1, kx0, ky0, steps_x, steps_y, upx, upy = walk_start(x0, y0, x1, y1, ox, oy, h, 0.0)
     dz = z1 - z0
     n = 0
     ix = 0
