@@ -108,7 +108,7 @@ def test_the_index_is_used_and_lists_every_prism_a_line_meets() -> None:
     b = pr.bounds()
     assert spatial_index.prism_index(sc).enabled
     for axis in (0, 1):
-        meta, start, items = repair._prism_lines(sc, axis)
+        meta, start, items = spatial_index.keep_out_prism_lines(sc, axis)
         assert meta[2] > 0 and np.diff(start).max() < pr.count / 4
         q = np.concatenate([rng.uniform(0.0, (W, H)[1 - axis], 400), b[:200, 1 - axis] - pr.pad[:200]])
         band = np.floor((q - meta[0]) / meta[1]).astype(np.int64)

@@ -199,7 +199,7 @@ def _solids(scenario: Scenario) -> dict[str, Any]:
         prisms = scenario.keep_out_prisms_paper()
         keep_out_prisms = scenario.keep_out_prisms() if safe.obstacle_margin > 0.0 else _NO_PRISMS
         reach = prisms.pad + c.danger_distance
-        rows, keep_rows = _prism_rows(prisms, reach), _prism_rows(keep_out_prisms, keep_out_prisms.pad)
+        rows, keep_rows = prism_rows(prisms, reach), prism_rows(keep_out_prisms, keep_out_prisms.pad)
     else:  # a cylinder-only scenario pays nothing for prisms
         prisms, keep_out_prisms, reach, rows, keep_rows = _NO_PRISMS, _NO_PRISMS, _NO_REACH, _NO_ROWS, _NO_ROWS
     k = keep_out
@@ -223,7 +223,7 @@ _NO_REACH = np.zeros(0)
 _NO_ROWS = np.zeros((0, 8))
 
 
-def _prism_rows(pr: Prisms, reach: FloatArray) -> FloatArray:
+def prism_rows(pr: Prisms, reach: FloatArray) -> FloatArray:
     """(P, 8) base, top, pad, reach and footprint bbox of each prism (the layout of ``_prism_numba``)."""
     if pr.count == 0:
         return _NO_ROWS
@@ -367,7 +367,7 @@ def path_violation(
             geometry.DEPTH_FLOOR,
             *model.index.kernel_args(),
             *model.prism_edges,
-            _prism_rows(prism_solids, prism_solids.pad) if prism_solids.count else _NO_ROWS,
+            prism_rows(prism_solids, prism_solids.pad) if prism_solids.count else _NO_ROWS,
             model.prism_rows,
             *model.prism_index.kernel_args(),
             out,

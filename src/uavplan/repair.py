@@ -30,19 +30,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import geometry
-from .cost import _prism_rows
+from .cost import prism_rows
 from .encoding import path_kernels
 from .geometry import Prisms
 from .scenario import Scenario
 from .spatial_index import (
-    GridIndex,
-    build_index,
-    empty_index,
     keep_out_index,
     keep_out_lines,
-    line_lists,
-    prism_boxes,
-    prism_index,
+    keep_out_prism_index,
+    keep_out_prism_lines,
 )
 from .world.terrain import Terrain
 
@@ -335,7 +331,7 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
     mask = np.empty(w.shape[:2], dtype=np.bool_)
     gheader, gstart, gitems, gzband = keep_out_index(scenario).kernel_args()
     *solids, terms = _prism_solids(scenario)  # rows, offsets, edges of the keep-out prisms; the edges' terms
-    pgrid = _keep_out_prism_index(scenario).kernel_args()
+    pgrid = keep_out_prism_index(scenario).kernel_args()
     cyl = (o.cx, o.cy, radius, o.base, o.top, cell, shift, gheader, gstart, gitems, gzband)
     if kernels.infeasible(w, elev, _ground_range(scenario), *cyl, *solids, *pgrid, mask) == 0:
         return
@@ -347,7 +343,7 @@ def _exact_numba(kernels: Any, scenario: Scenario, w: FloatArray, operator: str,
         along, across = (o.cx, o.cy) if axis == 0 else (o.cy, o.cx)
         lo, hi = _line_range(scenario, axis)
         u = rng.random(r.shape[0])
-        discs, blocks = keep_out_lines(scenario, axis), _prism_lines(scenario, axis)
+        discs, blocks = keep_out_lines(scenario, axis), keep_out_prism_lines(scenario, axis)
         kernels.repair_line(w, r, c, axis, u, along, across, radius, lo, hi, *discs, *solids, terms, *blocks)
 
     if operator != "z":
@@ -381,7 +377,7 @@ def _prism_solids(scenario: Scenario) -> tuple[FloatArray, IntArray, FloatArray,
             table, offsets = pr.edges()
             # own writable copies: a read-only array would be another type to numba (one more signature)
             edges = np.array(table.reshape(-1, 4), dtype=np.float64, order="C")
-            rows = np.array(_prism_rows(pr, pr.pad), dtype=np.float64, order="C")
+            rows = np.array(prism_rows(pr, pr.pad), dtype=np.float64, order="C")
             cached = (rows, np.array(offsets, dtype=np.int64, order="C"), edges, edge_terms(edges))
         _SOLIDS[scenario] = cached
     return cached
@@ -397,45 +393,11 @@ def _ground_range(scenario: Scenario) -> FloatArray:
     return cached
 
 
-def _keep_out_prism_index(scenario: Scenario) -> GridIndex:
-    """The index over the keep-out prisms alone (footprint bbox grown by D + margin, the band grown by the margin),
-    built once per scenario: tighter boxes than :func:`spatial_index.prism_index` (which also holds the threat
-    reach) for the repair's point and line queries, as :func:`spatial_index.keep_out_index` for the cylinders.
-    Disabled when that one is (``set_index_mode("none")``, or few prisms)."""
-    if not prism_index(scenario).enabled:
-        return empty_index()
-    cached = _PRISM_INDEX.get(scenario)
-    if cached is None:
-        pr = scenario.keep_out_prisms()
-        cached = build_index(*prism_boxes(pr.bounds(), pr.pad, pr.base, pr.top))
-        _PRISM_INDEX[scenario] = cached
-    return cached
-
-
-def _prism_lines(scenario: Scenario, axis: int) -> tuple[FloatArray, IntArray, IntArray]:
-    """:func:`spatial_index.line_lists` of the keep-out prisms (their footprint bboxes grown by the pad, across the
-    lines) on :func:`_keep_out_prism_index`'s rows (axis 0) or columns (axis 1), built once per scenario and axis;
-    the disabled lists (every prism) when that index is."""
-    index = _keep_out_prism_index(scenario)
-    if not index.enabled:
-        return line_lists(index, np.zeros(0), np.zeros(0), axis)
-    cached = _PRISM_LINES.setdefault(scenario, {})
-    if axis not in cached:
-        pr = scenario.keep_out_prisms()
-        b = pr.bounds()
-        cached[axis] = line_lists(index, b[:, 1 - axis] - pr.pad, b[:, 3 - axis] + pr.pad, axis)
-    return cached[axis]
-
-
 _NO_SOLIDS = (np.zeros((0, 8)), np.zeros(1, dtype=np.int64), np.zeros((0, 4)), np.zeros((0, 6)))
 _SOLIDS: weakref.WeakKeyDictionary[Scenario, tuple[FloatArray, IntArray, FloatArray, FloatArray]] = (
     weakref.WeakKeyDictionary()
 )
 _GROUND_RANGE: weakref.WeakKeyDictionary[Terrain, FloatArray] = weakref.WeakKeyDictionary()
-_PRISM_INDEX: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
-_PRISM_LINES: weakref.WeakKeyDictionary[Scenario, dict[int, tuple[FloatArray, IntArray, IntArray]]] = (
-    weakref.WeakKeyDictionary()
-)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -259,6 +260,23 @@ def cylinder_boxes(rows: FloatArray) -> tuple[FloatArray, ...]:
     return cx - reach, cy - reach, cx + reach, cy + reach, base, top
 
 
+def _cached_index(
+    cache: weakref.WeakKeyDictionary[Scenario, GridIndex],
+    scenario: Scenario,
+    count: int,
+    mode: IndexMode,
+    build: Callable[[], GridIndex],
+) -> GridIndex:
+    """The rule every index of a scenario follows: disabled under ``mode`` "none" (or :func:`set_index_mode`) and
+    for at most :data:`BRUTE_FORCE_MAX` obstacles of its kind, else built once by ``build`` and cached."""
+    if mode == "none" or _MODE[0] == "none" or count <= BRUTE_FORCE_MAX:
+        return empty_index()
+    index = cache.get(scenario)
+    if index is None:
+        index = cache[scenario] = build()
+    return index
+
+
 def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     """The index over the cylinders for ``scenario``, built once per scenario and cached (the flight-path checks and
     the DWA query it; the cost and violation kernels walk :func:`cost_scan_index`, the same boxes listed by top).
@@ -267,15 +285,7 @@ def cost_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     margin), so one walk serves the threat, the keep-out and the violation loops. ``mode`` "none", or at most
     :data:`BRUTE_FORCE_MAX` cylinders, gives the disabled index.
     """
-    o = scenario.obstacles
-    if mode == "none" or _MODE[0] == "none" or o.count <= BRUTE_FORCE_MAX:
-        return empty_index()
-    cached = _CACHE.get(scenario)
-    if cached is not None:
-        return cached
-    index = build_index(*_cost_boxes(scenario))
-    _CACHE[scenario] = index
-    return index
+    return _cached_index(_CACHE, scenario, scenario.obstacles.count, mode, lambda: build_index(*_cost_boxes(scenario)))
 
 
 def _cost_boxes(scenario: Scenario) -> tuple[FloatArray, ...]:
@@ -312,16 +322,12 @@ def keep_out_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     """The index over the keep-out solids alone (``scenario.keep_out()``: R + D + margin, the band grown by the
     margin), built once per scenario: tighter boxes than :func:`cost_index` for the point and line queries of the
     repair and of OMPL's validity, which test only those solids (or the R + D cylinders inside them)."""
-    o = scenario.obstacles
-    if mode == "none" or _MODE[0] == "none" or o.count <= BRUTE_FORCE_MAX:
-        return empty_index()
-    cached = _KEEP_OUT_CACHE.get(scenario)
-    if cached is not None:
-        return cached
-    k = scenario.keep_out()
-    index = build_index(*cylinder_boxes(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1)))
-    _KEEP_OUT_CACHE[scenario] = index
-    return index
+
+    def build() -> GridIndex:
+        k = scenario.keep_out()
+        return build_index(*cylinder_boxes(np.stack([k.cx, k.cy, k.base, k.top, k.radius], axis=1)))
+
+    return _cached_index(_KEEP_OUT_CACHE, scenario, scenario.obstacles.count, mode, build)
 
 
 def line_lists(index: GridIndex, lo: FloatArray, hi: FloatArray, axis: int) -> tuple[FloatArray, IntArray, IntArray]:
@@ -379,17 +385,40 @@ def prism_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
     walk serves the threat, the keep-out, the violation and the validity loops. ``mode`` "none", or at most
     :data:`BRUTE_FORCE_MAX` prisms, gives the disabled index.
     """
-    pr = scenario.prisms
-    if mode == "none" or _MODE[0] == "none" or pr.count <= BRUTE_FORCE_MAX:
-        return empty_index()
-    cached = _PRISM_CACHE.get(scenario)
-    if cached is not None:
-        return cached
-    c, m = scenario.cost, scenario.safety.obstacle_margin
-    reach = pr.pad + c.uav_size + max(c.danger_distance, m)
-    index = build_index(*prism_boxes(pr.bounds(), reach, pr.base - m, pr.top + m))
-    _PRISM_CACHE[scenario] = index
-    return index
+
+    def build() -> GridIndex:
+        pr, c, m = scenario.prisms, scenario.cost, scenario.safety.obstacle_margin
+        reach = pr.pad + c.uav_size + max(c.danger_distance, m)
+        return build_index(*prism_boxes(pr.bounds(), reach, pr.base - m, pr.top + m))
+
+    return _cached_index(_PRISM_CACHE, scenario, scenario.prisms.count, mode, build)
+
+
+def keep_out_prism_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
+    """The index over the keep-out prisms alone (``scenario.keep_out_prisms()``: pad grown by D + margin, the band by
+    the margin), cached: tighter boxes than :func:`prism_index` (which also holds the threat reach) for the repair's
+    point and line queries, as :func:`keep_out_index` for the cylinders."""
+
+    def build() -> GridIndex:
+        pr = scenario.keep_out_prisms()
+        return build_index(*prism_boxes(pr.bounds(), pr.pad, pr.base, pr.top))
+
+    return _cached_index(_KEEP_OUT_PRISM_CACHE, scenario, scenario.prisms.count, mode, build)
+
+
+def keep_out_prism_lines(scenario: Scenario, axis: int) -> tuple[FloatArray, IntArray, IntArray]:
+    """:func:`line_lists` of the keep-out prisms (their footprint boxes grown by the pad, across the lines) on
+    :func:`keep_out_prism_index`'s rows (axis 0) or columns (axis 1), built once per scenario and axis; the disabled
+    lists (every prism) when that index is."""
+    index = keep_out_prism_index(scenario)
+    if not index.enabled:
+        return line_lists(index, np.zeros(0), np.zeros(0), axis)
+    cached = _KEEP_OUT_PRISM_LINES.setdefault(scenario, {})
+    if axis not in cached:
+        pr = scenario.keep_out_prisms()
+        b = pr.bounds()
+        cached[axis] = line_lists(index, b[:, 1 - axis] - pr.pad, b[:, 3 - axis] + pr.pad, axis)
+    return cached[axis]
 
 
 def prism_scan_index(scenario: Scenario, mode: IndexMode = "auto") -> GridIndex:
@@ -413,6 +442,10 @@ _LINES_CACHE: weakref.WeakKeyDictionary[Scenario, dict[int, tuple[FloatArray, In
 _KEEP_OUT_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _SCAN_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
 _PRISM_SCAN_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_KEEP_OUT_PRISM_CACHE: weakref.WeakKeyDictionary[Scenario, GridIndex] = weakref.WeakKeyDictionary()
+_KEEP_OUT_PRISM_LINES: weakref.WeakKeyDictionary[Scenario, dict[int, tuple[FloatArray, IntArray, IntArray]]] = (
+    weakref.WeakKeyDictionary()
+)
 _MODE: list[IndexMode] = ["auto"]
 
 

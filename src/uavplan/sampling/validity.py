@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from .. import _cost_numba, _prism_numba, geometry
 from .._index_numba import listed_range, segment_candidates
-from ..cost import _Model, _prism_rows
+from ..cost import _Model, prism_rows
 from ..geometry import Cylinders, Prisms
 from ..scenario import Scenario
 from ..spatial_index import GridIndex, empty_index, keep_out_index, no_pyramid, prism_index, terrain_pyramid
@@ -177,7 +177,7 @@ class ValidityModel:
         p = self.prisms.count
         q = p if self.prism_index.enabled else 0
         return (
-            _prism_rows(self.prisms, self.prisms.pad), offsets, np.ascontiguousarray(table.reshape(-1, 4)),
+            prism_rows(self.prisms, self.prisms.pad), offsets, np.ascontiguousarray(table.reshape(-1, 4)),
             *self.prism_index.kernel_args(), _prism_numba.all_ids(p),
             np.full(q + 1, -1, dtype=np.int64), np.empty(q, dtype=np.int64),
         )  # fmt: skip
