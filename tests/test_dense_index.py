@@ -7,90 +7,23 @@ import dataclasses
 
 import numpy as np
 import pytest
+from dense_helpers import (
+    TERRAIN,
+    H,
+    W,
+    assert_index_same,
+    dense_paths,
+    dense_scenario,
+    footprint,
+    random_prisms,
+    random_rows,
+)
 
 from uavplan import spatial_index
 from uavplan.cost import evaluate_paths, path_violation
 from uavplan.geometry import Cylinders, Prisms
-from uavplan.scenario import SafetyParams, Scenario
+from uavplan.scenario import Scenario
 from uavplan.world.terrain import Terrain
-
-W, H = 300, 240
-
-
-def _hills() -> Terrain:
-    y, x = np.mgrid[0:H, 0:W].astype(np.float64)
-    return Terrain(30.0 + 20.0 * np.sin(x / 23.0) * np.cos(y / 17.0), source="hills")
-
-
-TERRAIN = _hills()
-
-
-def _footprint(cx: float, cy: float, half: float, turn: float, kind: int) -> list[np.ndarray]:
-    """A square (kind 0), an L (kind 1) or a square with a square hole (kind 2), turned by ``turn`` radians."""
-    if kind == 1:
-        ring = np.array([[-1, -1], [1, -1], [1, 0], [0, 0], [0, 1], [-1, 1]], dtype=np.float64)
-    else:
-        ring = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float64)
-    rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
-    rings = [ring]
-    if kind == 2:
-        rings.append(0.4 * ring[::-1])
-    return [np.array([cx, cy]) + half * r @ rot.T for r in rings]
-
-
-def _random_prisms(p: int, rng: np.random.Generator, huge: int = 0) -> Prisms:
-    cx, cy = rng.uniform(0.0, W, p), rng.uniform(0.0, H, p)
-    half = rng.uniform(0.5, 4.0, p)
-    half[:huge] = rng.uniform(40.0, 100.0, huge)  # boxes covering many cells
-    fps = [_footprint(cx[i], cy[i], half[i], rng.uniform(0, np.pi), int(rng.integers(0, 3))) for i in range(p)]
-    base = TERRAIN.height_at(np.clip(cx, 1, W), np.clip(cy, 1, H), check=False) - rng.uniform(0.0, 5.0, p)
-    height = np.where(np.arange(p) % max(1, p // 40) == 1, rng.uniform(5.0, 160.0, p), rng.uniform(2.0, 25.0, p))
-    height[:huge] = rng.uniform(2.0, 10.0, huge)
-    return Prisms.from_footprints(fps, base, height, pad=rng.uniform(0.0, 1.0, p))
-
-
-def _random_rows(k: int, rng: np.random.Generator) -> np.ndarray:
-    cx, cy = rng.uniform(0.0, W, k), rng.uniform(0.0, H, k)
-    base = TERRAIN.height_at(np.clip(cx, 1, W), np.clip(cy, 1, H), check=False) - rng.uniform(0.0, 5.0, k)
-    return np.stack([cx, cy, base, rng.uniform(0.5, 4.0, k), rng.uniform(2.0, 25.0, k)], axis=1)
-
-
-def _scenario(
-    prisms: Prisms, rows: np.ndarray | None = None, *, margin: float = 0.0, clearance: float | None = None
-) -> Scenario:
-    """A scenario with these prisms (and cylinders), attached after validation (start/goal may lie inside one)."""
-    sc = Scenario(
-        name="dense-prisms",
-        terrain=TERRAIN,
-        start=np.array([3.0, 3.0, 120.0]),
-        goal=np.array([W - 3.0, H - 3.0, 120.0]),
-        altitude=(0.0, 250.0),
-        safety=SafetyParams(obstacle_margin=margin, ground_clearance=clearance),
-    )
-    object.__setattr__(sc, "obstacles", Cylinders.from_rows(np.zeros((0, 5)) if rows is None else rows))
-    object.__setattr__(sc, "prisms", prisms)
-    return sc
-
-
-def _paths(m: int, rng: np.random.Generator) -> np.ndarray:
-    w = np.stack([rng.uniform(1.0, W, (m, 6)), rng.uniform(1.0, H, (m, 6)), rng.uniform(0.0, 250.0, (m, 6))], axis=2)
-    near = np.linspace(3.0, W - 3.0, 6)[None, :] + rng.normal(0.0, 4.0, (m // 2, 6))
-    w[: m // 2, :, 0] = np.clip(near, 1.0, W)
-    w[: m // 2, :, 1] = np.clip(near * (H / W), 1.0, H)
-    w[: m // 4, :, 2] = rng.uniform(20.0, 45.0, (m // 4, 6))  # low: in the low obstacles' rings
-    return w
-
-
-def _assert_same(sc: Scenario, w: np.ndarray) -> None:
-    """Cost and violation with the indexes and without them: identical arrays (totals bit for bit)."""
-    a = evaluate_paths(sc, w, backend="numba", check=False, index="none")
-    b = evaluate_paths(sc, w, backend="numba", check=False, index="auto")
-    for name in ("total", "length", "threat", "altitude", "smoothness"):
-        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
-    va = path_violation(sc, w, backend="numba", check=False, index="none")
-    vb = path_violation(sc, w, backend="numba", check=False, index="auto")
-    for name in ("keep_out", "below", "above"):
-        np.testing.assert_array_equal(getattr(vb, name), getattr(va, name), err_msg=name)
 
 
 @pytest.mark.parametrize("p", [10, 100, 1000, 10_000])
@@ -98,17 +31,17 @@ def _assert_same(sc: Scenario, w: np.ndarray) -> None:
 def test_prism_index_matches_brute_force_on_random_maps(p: int, margin: float, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(spatial_index, "BRUTE_FORCE_MAX", 0)  # the index even for 10 prisms
     rng = np.random.default_rng(p + int(margin))
-    rows = _random_rows(p // 2, rng) if p >= 100 else None  # a mix of cylinders and prisms
-    sc = _scenario(_random_prisms(p, rng, huge=3), rows, margin=margin, clearance=5.0 if margin else None)
+    rows = random_rows(p // 2, rng) if p >= 100 else None  # a mix of cylinders and prisms
+    sc = dense_scenario(rows, random_prisms(p, rng, huge=3), margin=margin, clearance=5.0 if margin else None)
     assert spatial_index.prism_index(sc).enabled
-    w = _paths(300 if p < 10_000 else 80, rng)
+    w = dense_paths(300 if p < 10_000 else 80, rng)
     res = evaluate_paths(sc, w, backend="numba", check=False)
     # The comparison means something: finite threats (sums of many terms) and hits both occur.
     assert np.isfinite(res.total).any() and not np.isfinite(res.total).all()
     assert (res.threat[np.isfinite(res.threat)] > 0.0).any()
     viol = path_violation(sc, w, backend="numba", check=False)
     assert (viol.keep_out > 0.0).any()
-    _assert_same(sc, w)
+    assert_index_same(sc, w)
     # And the numpy reference agrees on feasibility.
     ref = evaluate_paths(sc, w, backend="numpy", check=False)
     np.testing.assert_array_equal(np.isfinite(res.total), np.isfinite(ref.total))
@@ -121,16 +54,16 @@ def test_prisms_on_cell_borders_and_segments_along_grid_lines(monkeypatch: pytes
     p = 300
     reach = 1.0 + 10.0  # D + L beyond the pad (0): a box is the footprint box ± 11
     # Two corner prisms fix the grid's extent (hence its lines); the others put box edges on those lines.
-    ends = [_footprint(-5.0, -5.0, 2.0, 0.0, 0), _footprint(W + 5, H + 5, 2.0, 0.0, 0)]
+    ends = [footprint(-5.0, -5.0, 2.0, 0.0, 0), footprint(W + 5, H + 5, 2.0, 0.0, 0)]
     corners = Prisms.from_footprints(ends * 9, 0.0, 100.0)
-    ox, oy, h = spatial_index.prism_index(_scenario(corners)).header[:3]
+    ox, oy, h = spatial_index.prism_index(dense_scenario(prisms=corners)).header[:3]
     half = rng.choice([3.0, 8.0, 13.0], p)
     sx, sy = rng.choice([-1.0, 1.0], p), rng.choice([-1.0, 1.0], p)
     cx = ox + rng.integers(3, int(W / h) - 2, p) * h - (half + reach) * sx
     cy = oy + rng.integers(3, int(H / h) - 2, p) * h - (half + reach) * sy
-    fps = [_footprint(cx[i], cy[i], half[i], 0.0, 0) for i in range(p)]
+    fps = [footprint(cx[i], cy[i], half[i], 0.0, 0) for i in range(p)]
     fps = [*ends, *fps]
-    sc = _scenario(Prisms.from_footprints(fps, 0.0, rng.uniform(20.0, 140.0, p + 2)))
+    sc = dense_scenario(prisms=Prisms.from_footprints(fps, 0.0, rng.uniform(20.0, 140.0, p + 2)))
     np.testing.assert_array_equal(spatial_index.prism_index(sc).header[:3], [ox, oy, h])
     m = 300
     w = np.empty((m, 4, 3))
@@ -146,7 +79,7 @@ def test_prisms_on_cell_borders_and_segments_along_grid_lines(monkeypatch: pytes
     w[m // 3 : m // 2, :, 2] = 130.0  # level: many threat terms
     res = evaluate_paths(sc, w, backend="numba", check=False)
     assert (res.threat[np.isfinite(res.threat)] > 0.0).any() and not np.isfinite(res.total).all()
-    _assert_same(sc, w)
+    assert_index_same(sc, w)
 
 
 @pytest.mark.parametrize("margin", [0.0, 5.0])
@@ -155,7 +88,7 @@ def test_validity_with_the_prism_index_matches_brute_force(margin: float) -> Non
     from uavplan.sampling.validity import ValidityModel
 
     rng = np.random.default_rng(21)
-    sc = _scenario(_random_prisms(3000, rng, huge=2), _random_rows(500, rng), margin=margin, clearance=5.0)
+    sc = dense_scenario(random_rows(500, rng), random_prisms(3000, rng, huge=2), margin=margin, clearance=5.0)
     model = ValidityModel.of(sc)
     assert model.prism_index.enabled
     brute = dataclasses.replace(model, index=spatial_index.empty_index(), prism_index=spatial_index.empty_index())
@@ -176,7 +109,7 @@ def test_validity_with_the_prism_index_matches_brute_force(margin: float) -> Non
 def test_prism_index_cached_and_disabled_on_request() -> None:
     """Built once per scenario; ``index="none"``, the global mode and a few prisms give the disabled one."""
     rng = np.random.default_rng(3)
-    sc = _scenario(_random_prisms(200, rng))
+    sc = dense_scenario(prisms=random_prisms(200, rng))
     index = spatial_index.prism_index(sc)
     assert index.enabled and spatial_index.prism_index(sc) is index and index.count == 200
     assert not spatial_index.prism_index(sc, "none").enabled
@@ -185,7 +118,9 @@ def test_prism_index_cached_and_disabled_on_request() -> None:
         assert not spatial_index.prism_index(sc).enabled
     finally:
         spatial_index.set_index_mode(previous)
-    assert not spatial_index.prism_index(_scenario(_random_prisms(spatial_index.BRUTE_FORCE_MAX, rng))).enabled
+    assert not spatial_index.prism_index(
+        dense_scenario(prisms=random_prisms(spatial_index.BRUTE_FORCE_MAX, rng))
+    ).enabled
 
 
 def test_plan_index_none_gives_the_same_plan_and_restores_the_mode(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -225,7 +160,7 @@ def test_dwa_on_the_indexes_flies_as_brute_force() -> None:
     cx, cy = rng.uniform(60.0, 540.0, k), rng.uniform(0.0, 200.0, k)
     rows = np.stack([cx, cy, np.zeros(k), rng.uniform(1.0, 4.0, k), rng.uniform(20.0, 130.0, k)], axis=1)
     px, py = rng.uniform(60.0, 540.0, k), rng.uniform(0.0, 200.0, k)
-    fps = [_footprint(px[i], py[i], rng.uniform(1.0, 4.0), rng.uniform(0.0, np.pi), i % 3) for i in range(k)]
+    fps = [footprint(px[i], py[i], rng.uniform(1.0, 4.0), rng.uniform(0.0, np.pi), i % 3) for i in range(k)]
     object.__setattr__(sc, "obstacles", Cylinders.from_rows(rows))
     object.__setattr__(sc, "prisms", Prisms.from_footprints(fps, 0.0, rng.uniform(20.0, 130.0, k)))
     assert spatial_index.cost_index(sc).enabled and spatial_index.prism_index(sc).enabled
@@ -252,7 +187,7 @@ def test_the_batch_limit_counts_obstacles_only_where_the_arrays_grow_with_them()
     from uavplan.limits import check_batch
 
     rng = np.random.default_rng(5)
-    sc = _scenario(Prisms.empty(), _random_rows(5000, rng))
+    sc = dense_scenario(random_rows(5000, rng))
     assert spatial_index.batch_obstacles(sc) == 1
     check_batch(500, 10, spatial_index.batch_obstacles(sc))
     previous = spatial_index.set_index_mode("none")
@@ -262,7 +197,7 @@ def test_the_batch_limit_counts_obstacles_only_where_the_arrays_grow_with_them()
             check_batch(500, 10, spatial_index.batch_obstacles(sc))
     finally:
         spatial_index.set_index_mode(previous)
-    assert spatial_index.batch_obstacles(_scenario(_random_prisms(20, rng), _random_rows(5000, rng))) == 1
+    assert spatial_index.batch_obstacles(dense_scenario(random_rows(5000, rng), random_prisms(20, rng))) == 1
 
 
 def test_the_batch_limit_counts_the_prisms_where_their_tables_grow(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -274,7 +209,7 @@ def test_the_batch_limit_counts_the_prisms_where_their_tables_grow(monkeypatch: 
     from uavplan.repair import infeasible_waypoints
 
     rng = np.random.default_rng(6)
-    many = _scenario(_random_prisms(5000, rng), _random_rows(20, rng))
+    many = dense_scenario(random_rows(20, rng), random_prisms(5000, rng))
     assert spatial_index.batch_obstacles(many) == 1
     check_batch(500, 10, spatial_index.batch_obstacles(many))
     previous = spatial_index.set_index_mode("none")
@@ -286,7 +221,7 @@ def test_the_batch_limit_counts_the_prisms_where_their_tables_grow(monkeypatch: 
     assert spatial_index.batch_obstacles(many) == 5000
     with pytest.raises(ResourceLimitError, match="5000 obstacle"):
         check_batch(500, 10, spatial_index.batch_obstacles(many))
-    few = _scenario(_random_prisms(300, rng))
+    few = dense_scenario(prisms=random_prisms(300, rng))
     assert spatial_index.batch_obstacles(few) == 300
     check_batch(500, 10, spatial_index.batch_obstacles(few))
     # the table it sizes: one row per waypoint, one column per prism
@@ -299,9 +234,9 @@ def test_the_batch_limit_counts_the_prisms_where_their_tables_grow(monkeypatch: 
 def test_line_lists_hold_every_disc_a_line_cuts(axis: int) -> None:
     """The repair's line lists: a line through a band border or a disc's edge finds every disc it cuts."""
     rng = np.random.default_rng(13 + axis)
-    rows = _random_rows(3000, rng)
+    rows = random_rows(3000, rng)
     rows[:5, 3] = rng.uniform(60.0, 120.0, 5)  # huge discs spanning many bands
-    sc = _scenario(Prisms.empty(), rows, margin=2.0)
+    sc = dense_scenario(rows, margin=2.0)
     meta, start, items = spatial_index.keep_out_lines(sc, axis)
     assert meta[2] > 0 and spatial_index.keep_out_lines(sc, axis)[1] is start  # cached
     k = sc.keep_out()

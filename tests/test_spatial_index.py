@@ -6,70 +6,19 @@ import math
 
 import numpy as np
 import pytest
+from dense_helpers import (
+    TERRAIN,
+    H,
+    W,
+    assert_index_same,
+    dense_paths,
+    dense_scenario,
+    random_rows,
+)
 
 from uavplan import spatial_index
-from uavplan.cost import evaluate_paths, path_violation
-from uavplan.geometry import Cylinders
-from uavplan.scenario import SafetyParams, Scenario
+from uavplan.cost import evaluate_paths
 from uavplan.world.terrain import Terrain
-
-W, H = 300, 240
-
-
-def _hills() -> Terrain:
-    y, x = np.mgrid[0:H, 0:W].astype(np.float64)
-    return Terrain(30.0 + 20.0 * np.sin(x / 23.0) * np.cos(y / 17.0), source="hills")
-
-
-TERRAIN = _hills()
-
-
-def _scenario(rows: np.ndarray, *, margin: float = 0.0, clearance: float | None = None) -> Scenario:
-    """A scenario with the given cylinder rows, attached after validation (start/goal may lie inside one)."""
-    sc = Scenario(
-        name="dense",
-        terrain=TERRAIN,
-        start=np.array([3.0, 3.0, 120.0]),
-        goal=np.array([W - 3.0, H - 3.0, 120.0]),
-        altitude=(0.0, 250.0),
-        safety=SafetyParams(obstacle_margin=margin, ground_clearance=clearance),
-    )
-    object.__setattr__(sc, "obstacles", Cylinders.from_rows(rows))
-    return sc
-
-
-def _random_rows(k: int, rng: np.random.Generator, huge: int = 0) -> np.ndarray:
-    cx = rng.uniform(0.0, W, k)
-    cy = rng.uniform(0.0, H, k)
-    base = TERRAIN.height_at(np.clip(cx, 1, W), np.clip(cy, 1, H), check=False) - rng.uniform(0.0, 5.0, k)
-    radius = rng.uniform(0.5, 4.0, k)
-    radius[:huge] = rng.uniform(40.0, 120.0, huge)  # boxes covering many cells
-    # A few tall ones, the rest low (a dense map a path can still cross by flying over it).
-    height = np.where(np.arange(k) % max(1, k // 40) == 1, rng.uniform(5.0, 160.0, k), rng.uniform(2.0, 25.0, k))
-    height[:huge] = rng.uniform(2.0, 10.0, huge)
-    return np.stack([cx, cy, base, radius, height], axis=1)
-
-
-def _paths(m: int, rng: np.random.Generator) -> np.ndarray:
-    w = np.stack([rng.uniform(1.0, W, (m, 6)), rng.uniform(1.0, H, (m, 6)), rng.uniform(0.0, 250.0, (m, 6))], axis=2)
-    # Some short paths, as a converged search gives, so that not every path hits.
-    near = np.linspace(3.0, W - 3.0, 6)[None, :] + rng.normal(0.0, 4.0, (m // 2, 6))
-    w[: m // 2, :, 0] = np.clip(near, 1.0, W)
-    w[: m // 2, :, 1] = np.clip(near * (H / W), 1.0, H)
-    w[: m // 4, :, 2] = rng.uniform(20.0, 45.0, (m // 4, 6))  # low: in the low obstacles' rings
-    return w
-
-
-def _assert_same(sc: Scenario, w: np.ndarray) -> None:
-    """Cost and violation with the index and without it: identical arrays (totals bit for bit)."""
-    a = evaluate_paths(sc, w, backend="numba", check=False, index="none")
-    b = evaluate_paths(sc, w, backend="numba", check=False, index="auto")
-    for name in ("total", "length", "threat", "altitude", "smoothness"):
-        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
-    va = path_violation(sc, w, backend="numba", check=False, index="none")
-    vb = path_violation(sc, w, backend="numba", check=False, index="auto")
-    for name in ("keep_out", "below", "above"):
-        np.testing.assert_array_equal(getattr(vb, name), getattr(va, name), err_msg=name)
 
 
 @pytest.mark.parametrize("k", [10, 100, 1000, 10_000])
@@ -77,14 +26,14 @@ def _assert_same(sc: Scenario, w: np.ndarray) -> None:
 def test_index_matches_brute_force_on_random_maps(k: int, margin: float, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(spatial_index, "BRUTE_FORCE_MAX", 0)  # the index even for 10 cylinders
     rng = np.random.default_rng(k + int(margin))
-    sc = _scenario(_random_rows(k, rng, huge=3), margin=margin, clearance=5.0 if margin else None)
+    sc = dense_scenario(random_rows(k, rng, huge=3), margin=margin, clearance=5.0 if margin else None)
     assert spatial_index.cost_index(sc).enabled
-    w = _paths(400 if k < 10_000 else 120, rng)
+    w = dense_paths(400 if k < 10_000 else 120, rng)
     res = evaluate_paths(sc, w, backend="numba", check=False)
     # The comparison means something: finite threats (sums of many terms) and hits both occur.
     assert np.isfinite(res.total).any() and not np.isfinite(res.total).all()
     assert (res.threat[np.isfinite(res.threat)] > 0.0).any()
-    _assert_same(sc, w)
+    assert_index_same(sc, w)
 
 
 def test_obstacles_on_cell_borders_and_segments_along_grid_lines(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -96,7 +45,7 @@ def test_obstacles_on_cell_borders_and_segments_along_grid_lines(monkeypatch: py
     radius = rng.choice([4.0, 9.0, 14.0], k)
     # Two corner cylinders fix the grid's extent (hence its lines); the others put box edges on those lines.
     corners = [[-5.0, -5.0, 0.0, 4.0, 100.0], [W + 5.0, H + 5.0, 0.0, 4.0, 100.0]]
-    probe = _scenario(np.array(corners * 9))
+    probe = dense_scenario(np.array(corners * 9))
     ox, oy, h = spatial_index.cost_index(probe).header[:3]
     cols = rng.integers(3, int(W / h) - 2, k)
     rows_ = rng.integers(3, int(H / h) - 2, k)
@@ -104,7 +53,7 @@ def test_obstacles_on_cell_borders_and_segments_along_grid_lines(monkeypatch: py
     cy = oy + rows_ * h - (radius + reach_extra) * rng.choice([-1.0, 1.0], k)
     height = rng.uniform(20.0, 140.0, k)
     rows = np.concatenate([corners, np.stack([cx, cy, np.zeros(k), radius, height], axis=1)])
-    sc = _scenario(rows)
+    sc = dense_scenario(rows)
     np.testing.assert_array_equal(spatial_index.cost_index(sc).header[:3], [ox, oy, h])
     m = 300
     w = np.empty((m, 4, 3))
@@ -121,7 +70,7 @@ def test_obstacles_on_cell_borders_and_segments_along_grid_lines(monkeypatch: py
     w[m // 3 : m // 2, :, 2] = 130.0  # level: many threat terms
     res = evaluate_paths(sc, w, backend="numba", check=False)
     assert (res.threat[np.isfinite(res.threat)] > 0.0).any() and not np.isfinite(res.total).all()
-    _assert_same(sc, w)
+    assert_index_same(sc, w)
 
 
 def test_candidates_hold_every_obstacle_within_reach() -> None:
@@ -129,8 +78,8 @@ def test_candidates_hold_every_obstacle_within_reach() -> None:
     from uavplan import _index_numba, geometry
 
     rng = np.random.default_rng(3)
-    rows = _random_rows(2000, rng, huge=5)
-    sc = _scenario(rows)
+    rows = random_rows(2000, rng, huge=5)
+    sc = dense_scenario(rows)
     idx = spatial_index.cost_index(sc)
     reach = rows[:, 3] + sc.cost.uav_size + sc.cost.danger_distance
     top = rows[:, 2] + rows[:, 4]
@@ -156,9 +105,9 @@ def test_candidates_hold_every_obstacle_within_reach() -> None:
 
 def test_few_obstacles_or_none_keep_the_brute_force() -> None:
     rng = np.random.default_rng(5)
-    few = _scenario(_random_rows(spatial_index.BRUTE_FORCE_MAX, rng))
+    few = dense_scenario(random_rows(spatial_index.BRUTE_FORCE_MAX, rng))
     assert not spatial_index.cost_index(few).enabled
-    many = _scenario(_random_rows(spatial_index.BRUTE_FORCE_MAX + 1, rng))
+    many = dense_scenario(random_rows(spatial_index.BRUTE_FORCE_MAX + 1, rng))
     assert spatial_index.cost_index(many).enabled
     assert spatial_index.cost_index(many) is spatial_index.cost_index(many)  # built once per scenario
     assert not spatial_index.cost_index(many, "none").enabled
@@ -166,8 +115,8 @@ def test_few_obstacles_or_none_keep_the_brute_force() -> None:
 
 def test_index_layout_and_memory() -> None:
     rng = np.random.default_rng(11)
-    rows = _random_rows(10_000, rng)
-    sc = _scenario(rows)
+    rows = random_rows(10_000, rng)
+    sc = dense_scenario(rows)
     idx = spatial_index.cost_index(sc)
     ny, nx = idx.shape
     assert idx.start.shape == (nx * ny + 1,) and idx.start[-1] == idx.items.shape[0]
@@ -290,7 +239,7 @@ def test_validity_with_the_index_matches_brute_force(margin: float) -> None:
     from uavplan.sampling.validity import ValidityModel
 
     rng = np.random.default_rng(21)
-    sc = _scenario(_random_rows(3000, rng, huge=2), margin=margin, clearance=5.0)
+    sc = dense_scenario(random_rows(3000, rng, huge=2), margin=margin, clearance=5.0)
     model = ValidityModel.of(sc)
     assert model.index.enabled
     brute = dataclasses.replace(model, index=spatial_index.empty_index())
@@ -314,8 +263,8 @@ def test_repair_with_the_index_matches_brute_force(operator: str, monkeypatch: p
     from uavplan.repair import infeasible_waypoints, repair_waypoints
 
     rng = np.random.default_rng(31)
-    rows = _random_rows(2500, rng, huge=2)
-    sc = _scenario(rows, margin=3.0)
+    rows = random_rows(2500, rng, huge=2)
+    sc = dense_scenario(rows, margin=3.0)
     w = np.stack([rng.uniform(1, W, (300, 8)), rng.uniform(1, H, (300, 8)), rng.uniform(0.0, 60.0, (300, 8))], axis=2)
     w[:, :4, 1] = np.round(w[:, :4, 1] / 10.0) * 10.0  # many waypoints on shared lines
     bad = infeasible_waypoints(sc, w)
@@ -335,9 +284,9 @@ def test_curve_safety_with_the_index_matches_brute_force(monkeypatch: pytest.Mon
     from uavplan.trajectory import curve_safety
 
     rng = np.random.default_rng(41)
-    rows = _random_rows(1500, rng)
+    rows = random_rows(1500, rng)
     rows[:, 0] = np.where(rows[:, 0] > W / 2, rows[:, 0], rows[:, 0] / 3)  # an empty band x in [W/6, W/2]
-    sc = _scenario(rows, margin=4.0)
+    sc = dense_scenario(rows, margin=4.0)
     curves = []
     for _ in range(30):
         a, b = rng.uniform([1, 1, 20], [W, H, 200], (2, 3))
