@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_dense_index import _footprint  # squares, Ls and holed squares, turned
+from dense_helpers import footprint  # squares, Ls and holed squares, turned
 
 from uavplan import spatial_index
 from uavplan.geometry import Cylinders, Prisms, cylinder_gaps, footprint_distance, prism_gaps
@@ -44,7 +44,7 @@ def _dense(k: int, seed: int, top: float = 150.0) -> Scenario:
     base = TERRAIN.height_at(cx, np.clip(cy, 1, H), check=False)
     rows = np.stack([cx, cy, base, rng.uniform(0.5, 4.0, k), rng.uniform(2.0, top, k)], axis=1)
     px, py = rng.uniform(30.0, W - 30.0, k), rng.uniform(0.0, H, k)
-    fps = [_footprint(px[i], py[i], rng.uniform(0.5, 4.0), rng.uniform(0.0, np.pi), i % 3) for i in range(k)]
+    fps = [footprint(px[i], py[i], rng.uniform(0.5, 4.0), rng.uniform(0.0, np.pi), i % 3) for i in range(k)]
     pbase = TERRAIN.height_at(px, np.clip(py, 1, H), check=False)
     prisms = Prisms.from_footprints(fps, pbase, rng.uniform(2.0, top, k), pad=rng.uniform(0.0, 1.5, k))
     object.__setattr__(sc, "obstacles", Cylinders.from_rows(rows))
@@ -252,7 +252,7 @@ def test_near_query_on_the_index_is_the_brute_force_anywhere_on_the_map() -> Non
     rows = sc.obstacles.rows()
     rows[:, 0], rows[:, 1] = rng.uniform(0.0, 60.0, k), rng.uniform(0.0, 60.0, k)
     object.__setattr__(sc, "obstacles", Cylinders.from_rows(rows))
-    fps = [_footprint(x, y, 2.0, 0.3, i % 3) for i, (x, y) in enumerate(rng.uniform(0.0, 60.0, (60, 2)))]
+    fps = [footprint(x, y, 2.0, 0.3, i % 3) for i, (x, y) in enumerate(rng.uniform(0.0, 60.0, (60, 2)))]
     object.__setattr__(sc, "prisms", Prisms.from_footprints(fps, 20.0, 30.0))
     none = spatial_index.empty_index()
     pairs = [

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_dense_index import TERRAIN, H, W, _random_rows, _scenario
+from dense_helpers import TERRAIN, H, W, dense_scenario, random_rows
 from test_prism_repair import _footprints
 
 from uavplan import repair, spatial_index
@@ -78,8 +78,8 @@ def _agree_everywhere(sc: Scenario, w: np.ndarray, seed: int) -> None:
 @pytest.mark.parametrize("cylinders", [0, 200])
 def test_numba_repair_equals_the_numpy_prism_repair(count: int, cylinders: int) -> None:
     rng = np.random.default_rng(count + cylinders)
-    rows = _random_rows(cylinders, rng) if cylinders else None
-    sc = _scenario(_prisms(count, rng), rows, margin=2.0)
+    rows = random_rows(cylinders, rng) if cylinders else None
+    sc = dense_scenario(rows, _prisms(count, rng), margin=2.0)
     w = _waypoints(sc, 300 if count < 10_000 else 120, rng)
     bad = infeasible_waypoints(sc, w)
     assert 0.05 < bad.mean() < 0.95  # something to repair, and something left alone
@@ -91,10 +91,10 @@ def test_dense_cylinders_alone_are_unchanged(heights: tuple[float, float]) -> No
     """The cylinders' kernels now skip a cell whose band the waypoint is above or below (the map's ground range, then
     its own ground): the same bits as the numpy repair on 3,000 low or mixed cylinders."""
     rng = np.random.default_rng(int(heights[1]))
-    rows = _random_rows(3_000, rng)
+    rows = random_rows(3_000, rng)
     rows[:, 4] = rng.uniform(*heights, rows.shape[0])
-    sc = _scenario(Prisms.empty(), rows, margin=1.0)
-    w = _waypoints(_scenario(_prisms(50, rng)), 300, rng)
+    sc = dense_scenario(rows, margin=1.0)
+    w = _waypoints(dense_scenario(prisms=_prisms(50, rng)), 300, rng)
     assert infeasible_waypoints(sc, w).any()
     _agree_everywhere(sc, w, 23)
 
@@ -103,7 +103,7 @@ def test_the_index_is_used_and_lists_every_prism_a_line_meets() -> None:
     """On a dense map the per-band lists hold a small share of the prisms, yet every prism whose grown bbox spans
     a line is listed in that line's band (the kernel then measures it as the numpy repair does)."""
     rng = np.random.default_rng(4)
-    sc = _scenario(_prisms(3_000, rng), margin=1.0)
+    sc = dense_scenario(prisms=_prisms(3_000, rng), margin=1.0)
     pr = sc.keep_out_prisms()
     b = pr.bounds()
     assert spatial_index.prism_index(sc).enabled
@@ -121,7 +121,7 @@ def test_the_index_is_used_and_lists_every_prism_a_line_meets() -> None:
 def test_lift_falls_back_to_x_and_y_under_a_low_ceiling() -> None:
     """Tall prisms under a low flight ceiling leave no room above: z falls back to x or y, the same way."""
     rng = np.random.default_rng(8)
-    sc = _scenario(_prisms(400, rng), _random_rows(50, rng), margin=2.0)
+    sc = dense_scenario(random_rows(50, rng), _prisms(400, rng), margin=2.0)
     object.__setattr__(sc, "altitude", (0.0, 60.0))  # after validation, as the helper attaches the obstacles
     w = _waypoints(sc, 300, rng)
     w[..., 2] = rng.uniform(0.0, 60.0, w.shape[:2])
@@ -134,7 +134,7 @@ def test_repaired_waypoints_leave_every_solid() -> None:
     """The numba moves keep the numpy repair's guarantee: a waypoint moved along x or y lands outside every
     keep-out solid (one left in place had no free length on its line)."""
     rng = np.random.default_rng(12)
-    sc = _scenario(_prisms(300, rng), _random_rows(100, rng), margin=2.0)
+    sc = dense_scenario(random_rows(100, rng), _prisms(300, rng), margin=2.0)
     w = _waypoints(sc, 300, rng)
     bad = infeasible_waypoints(sc, w)
     for axis, operator in enumerate("xy"):
@@ -150,7 +150,7 @@ def test_a_plan_on_a_prism_map_is_the_same_with_either_repair(monkeypatch: pytes
     from uavplan.planner import plan_path
 
     rng = np.random.default_rng(21)
-    sc = _scenario(_prisms(600, rng), _random_rows(100, rng), margin=2.0)
+    sc = dense_scenario(random_rows(100, rng), _prisms(600, rng), margin=2.0)
     fast = plan_path(sc, "acosrar", pop_size=30, iterations=8, seed=3, smoothing="none", on_infeasible="return")
     monkeypatch.setattr(repair, "path_kernels", lambda: None)  # the repair's numpy operators; other kernels stay
     ref = plan_path(sc, "acosrar", pop_size=30, iterations=8, seed=3, smoothing="none", on_infeasible="return")
