@@ -164,7 +164,26 @@ def measure(sets: tuple[np.ndarray, np.ndarray], repeat: int) -> dict[str, float
     out["late_waypoints"], out["late_whole"] = _best_rates([(paper, late), (whole, late)], repeat)
     out["feasible_late"] = float(evaluate_paths(whole, late, backend="numba", check=False).feasible.mean())
     out["feasible_metric5"], out["feasible_metric1"] = float(res5.feasible.mean()), float(res1.feasible.mean())
+    out["pyramid5_s"], out["pyramid1_s"] = (
+        _pyramid_seconds(m.terrain.elevation, m.terrain.cell, repeat) for m in (m5, m1)
+    )
     return out
+
+
+def _pyramid_seconds(elev: np.ndarray, cell: float, repeat: int) -> float:
+    """Best time (s) to build the terrain pyramid of a fresh map of ``elev`` (its envelopes included); NaN for a
+    baseline without one."""
+    try:
+        from uavplan.spatial_index import terrain_pyramid
+    except ImportError:
+        return math.nan
+    best = math.inf
+    for _ in range(repeat):
+        terrain = Terrain(np.array(elev), source="pyramid timing", cell_size_m=cell, metric=True)
+        t0 = time.perf_counter()
+        terrain_pyramid(terrain)
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def _print(label: str, r: dict[str, float]) -> None:
@@ -184,6 +203,7 @@ def _print(label: str, r: dict[str, float]) -> None:
         f"  {r['hard_per_path']:.2f} segments per jittered path fail the one-read test; their least height above "
         f"the clearance is {r['hard_margin_median']:.1f} m (median): the pyramid must look at them closely"
     )
+    print(f"  terrain pyramid built in {r['pyramid5_s']:.3f} s (5 m map), {r['pyramid1_s']:.3f} s (1 m map)")
 
 
 def main(argv: list[str] | None = None) -> int:
