@@ -31,10 +31,10 @@ def test_cli_import_and_help_load_no_numerics() -> None:
     assert _run(code).splitlines()[-1] == "[]"
 
 
-def test_warmup_compiles_every_kernel_signature_a_plan_and_a_cost_evaluation_use() -> None:
-    """After ``warm_up`` an ACOSRA_R plan (paper settings and the default's), a CMA-ES plan, a cost evaluation
-    and ``cost --json``'s reading and writing add no kernel signature: the first command after ``uavplan warmup``
-    finds everything in numba's cache."""
+def test_warmup_compiles_every_kernel_signature_a_plan_a_cost_evaluation_and_a_flight_use() -> None:
+    """After ``warm_up`` an ACOSRA_R plan (paper settings and the default's), a CMA-ES plan, a cost evaluation,
+    ``cost --json``'s reading and writing and a DWA flight past the cylinders with a moving sphere add no kernel
+    signature: the first command after ``uavplan warmup`` finds everything in numba's cache."""
     code = (
         "import json, numpy as np\n"
         "from uavplan.warmup import kernel_signatures, warm_up\n"
@@ -58,6 +58,13 @@ def test_warmup_compiles_every_kernel_signature_a_plan_and_a_cost_evaluation_use
         "                for x, y, z in plan.points[1:-1].tolist()))\n"
         "t = read_waypoint_table(csv, sc.terrain, start=sc.start, goal=sc.goal)\n"
         "evaluate_grouped(sc, t.points, t.starts, t.counts).json_text(t.ids)\n"
+        "# uavplan fly: the DWA along the plan, with the vehicle's limits and a moving sphere crossing it\n"
+        "from uavplan.local.dynamics import vehicle_limits\n"
+        "from uavplan.local.globalpath import GlobalPath\n"
+        "from uavplan.local.obstacles import MovingObstacles, parse_obstacle_flag\n"
+        "from uavplan.local.simulate import simulate\n"
+        "moving = MovingObstacles([parse_obstacle_flag('60,60,150,4,-1,0,0')])\n"
+        "simulate(sc, GlobalPath(plan.flight_path), moving, vehicle_limits(sc), time_limit=20.0)\n"
         "print(json.dumps([len(before), before == kernel_signatures()]))\n"
     )
     count, unchanged = json.loads(_run(code).splitlines()[-1])
@@ -69,7 +76,8 @@ def test_warmup_knows_every_kernel_module() -> None:
     import uavplan.warmup
 
     package = Path(uavplan.warmup.__file__).parent
-    assert sorted(p.stem for p in package.glob("_*_numba.py")) == sorted(uavplan.warmup.KERNEL_MODULES)
+    found = [".".join(p.relative_to(package).with_suffix("").parts) for p in package.rglob("_*_numba.py")]
+    assert sorted(found) == sorted(uavplan.warmup.KERNEL_MODULES)
 
 
 def test_warmup_command_says_it_in_one_line(

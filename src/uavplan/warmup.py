@@ -3,9 +3,10 @@
 numba compiles a kernel on its first call and, with ``cache=True``, keeps the machine code on disk;
 later processes load it in milliseconds. Compiling all the kernels of a plan takes several seconds,
 so without this step the very first ``uavplan plan`` after installing pays for it. The warm-up runs
-a tiny plan and a tiny cost evaluation on the default scenario: the kernels see the same argument
-types (dtypes, layouts, read-only flags) as in any paper-budget plan or ``uavplan cost`` call, so
-every signature those need is then in the cache (``tests/test_startup.py`` checks that).
+a tiny plan, a tiny cost evaluation and a second of DWA flight (with a moving sphere) on the default
+scenario: the kernels see the same argument types (dtypes, layouts, read-only flags) as in any
+paper-budget plan, ``uavplan cost`` or ``uavplan fly`` call, so every signature those need is then in
+the cache (``tests/test_startup.py`` checks that).
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-#: The kernel modules a plan (ACOSRA_R and the other optimisers) or a cost evaluation uses (``uavplan.<name>``).
+#: The kernel modules a plan (ACOSRA_R and the other optimisers), a cost evaluation or a DWA flight (``uavplan fly``)
+#: uses (``uavplan.<name>``).
 KERNEL_MODULES = (
     "_path_numba",
     "_cost_numba",
@@ -30,6 +32,7 @@ KERNEL_MODULES = (
     "_random_numba",
     "_special_numba",
     "_cmaes_numba",
+    "local._solids_numba",
 )
 
 
@@ -98,8 +101,31 @@ def warm_up() -> WarmUp:
         csv.write_text("path,x,y,z\n" + "\n".join(rows) + "\n", encoding="utf-8")
         table = read_waypoint_table(csv, scenario.terrain, start=scenario.start, goal=scenario.goal)
     evaluate_grouped(scenario, table.points, table.starts, table.counts).json_text(table.ids)  # cost --json's writer
+    _fly_briefly(scenario, np.asarray(plan.flight_path, dtype=np.float64))
     compiled, loaded = _cache_counts()
     return WarmUp(time.perf_counter() - tic, compiled, loaded)
+
+
+def _fly_briefly(scenario: Any, points: np.ndarray) -> None:
+    """A second of ``uavplan fly`` along ``points`` past a thin cylinder set beside the start and with a moving sphere
+    ahead: the DWA's static and moving-obstacle kernels, and the clearances its log records, compile (they take the
+    cylinders and the prisms in one layout)."""
+    import dataclasses
+
+    from .geometry import Cylinders
+    from .local.globalpath import GlobalPath
+    from .local.obstacles import MovingObstacles, MovingSphere
+    from .local.simulate import simulate
+
+    path = GlobalPath(points)
+    p0, p1 = path.points[0], path.points[min(5, len(path.points) - 1)]
+    ahead = (p1 - p0)[:2] / max(float(np.hypot(*(p1 - p0)[:2])), 1e-9)
+    beside = p0[:2] + 12.0 * np.array([-ahead[1], ahead[0]])
+    o = scenario.obstacles
+    rows = [*np.stack([o.cx, o.cy, o.base, o.radius, o.height], axis=1).tolist(), [*beside, 0.0, 1.0, 1e4]]
+    near = dataclasses.replace(scenario, obstacles=Cylinders.from_rows(rows))
+    sphere = MovingSphere((float(p1[0]), float(p1[1]), float(p1[2])), 2.0, (0.5, 0.0, 0.0))
+    simulate(near, path, MovingObstacles([sphere]), time_limit=1.0)
 
 
 __all__ = ["KERNEL_MODULES", "WarmUp", "compiled_here", "kernel_signatures", "warm_up"]
