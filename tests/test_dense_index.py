@@ -1,9 +1,10 @@
 """The spatial index (issue 23) over prisms and mixed maps: cost, violation, validity and the DWA with and without
-it, bit for bit; the ``plan --index`` switch."""
+it, bit for bit; the ``--index`` switch of plan, fly and cost."""
 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -141,6 +142,39 @@ def test_plan_index_none_gives_the_same_plan_and_restores_the_mode(monkeypatch: 
     bad = CliRunner().invoke(app, [*fast, "--index", "grid"])
     assert bad.exit_code != 0 and "--index must be auto or none" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_fly_and_cost_take_index_none_too(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """``fly --index none`` flies the ``--index auto`` flight step for step, and ``cost --index none`` prints the same
+    costs; both put the mode back, and refuse a bad value in one line."""
+    from typer.testing import CliRunner
+
+    from uavplan.cli import app
+
+    monkeypatch.setattr(spatial_index, "BRUTE_FORCE_MAX", 0)  # the default scenario's cylinders indexed
+    runner = CliRunner()
+    plan = runner.invoke(app, ["plan", "--pop", "12", "--iters", "2", "--no-figures", "--out", str(tmp_path / "p")])
+    assert plan.exit_code == 0, plan.output
+    fly = ["fly", "--plan", str(tmp_path / "p" / "result.json"), "--no-figures", "--time-limit", "4"]
+    fly += ["--obstacle", "60,60,150,4,-1,0,0"]
+    trajectories = []
+    for mode in ("auto", "none"):
+        res = runner.invoke(app, [*fly, "--out", str(tmp_path / mode), "--index", mode])
+        assert res.exit_code == 0, res.output
+        trajectories.append((tmp_path / mode / "trajectory.csv").read_text().splitlines())
+        assert spatial_index.set_index_mode("auto") == "auto"
+    assert trajectories[0] == trajectories[1] and len(trajectories[0]) > 10  # the same flight, to the last digit
+    costs = []
+    for mode in ("auto", "none"):
+        res = runner.invoke(app, ["cost", "-w", str(tmp_path / "p" / "path.csv"), "--json", "--index", mode])
+        assert res.exit_code == 0, res.output
+        costs.append(res.stdout)
+        assert spatial_index.set_index_mode("auto") == "auto"
+    assert costs[0] == costs[1] and costs[0]
+    for command in ([*fly, "--out", str(tmp_path / "bad")], ["cost", "-w", str(tmp_path / "p" / "path.csv")]):
+        bad = runner.invoke(app, [*command, "--index", "grid"])
+        assert bad.exit_code != 0 and "--index must be auto or none" in bad.stderr, bad.output
+        assert len(bad.stderr.strip().splitlines()) == 1
 
 
 def test_dwa_on_the_indexes_flies_as_brute_force() -> None:

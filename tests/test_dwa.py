@@ -456,3 +456,23 @@ def test_fly_follows_a_plan_over_the_scenario_it_was_planned_on(tmp_path: Path) 
     assert res.exit_code == 0, res.output + repr(res.exception)
     record = json.loads((out / "flight.json").read_text())
     assert record["scenario"] == "paper:3"
+
+
+def test_a_flight_that_compiles_says_its_step_times_include_it(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The first ``fly`` after installing spends its first steps compiling numba's DWA kernels: the summary says so
+    beside the step time (once, as ``plan`` does); a warm flight does not."""
+    import uavplan.warmup
+
+    runner = CliRunner()
+    plan_dir = tmp_path / "plan"
+    res = runner.invoke(app, ["plan", "--pop", "20", "--iters", "5", "--out", str(plan_dir), "--no-figures"])
+    assert res.exit_code == 0, res.output
+    args = ["fly", "--plan", str(plan_dir / "result.json"), "--no-figures", "--time-limit", "2", "--out"]
+    warm = runner.invoke(app, [*args, str(tmp_path / "warm")])
+    assert warm.exit_code == 0, warm.output
+    assert "ms per control step" in warm.output and "compiling" not in warm.output
+    counts = iter([3, 10])  # before and after the flight: 7 signatures compiled during it
+    monkeypatch.setattr(uavplan.warmup, "compiled_here", lambda: next(counts))
+    cold = runner.invoke(app, [*args, str(tmp_path / "cold")])
+    assert cold.exit_code == 0, cold.output
+    assert "the step times include numba compiling 7 kernel signatures" in cold.output

@@ -204,6 +204,10 @@ CropMarginOpt = Annotated[
     float | None,
     typer.Option("--crop-margin", help="Metres of DEM read around the start-goal box (max(500 m, 20 %) of the span)."),
 ]
+IndexOpt = Annotated[
+    str,
+    typer.Option("--index", help="auto: the spatial index on dense maps; none: test every obstacle (for comparison)."),
+]
 
 
 def _scenario_of_options(
@@ -302,16 +306,19 @@ def cost(
     crs: CrsOpt = None,
     fill_nodata: FillNodataOpt = False,
     crop_margin: CropMarginOpt = None,
+    index: IndexOpt = "auto",
 ) -> None:
     """Evaluate the flight cost of the paths in a waypoint CSV (on the mission of --dem --from --to, if given)."""
     from .cost import evaluate_grouped
     from .pathio import read_waypoint_table
     from .scenario import with_safety_options
+    from .spatial_index import index_mode
 
     mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata, crop_margin
-    sc = with_safety_options(_scenario_of_options(scenario, dem, metric, None, *mission), margin, ground_clearance)
-    table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
-    res = evaluate_grouped(sc, table.points, table.starts, table.counts, check=False)  # checked on reading
+    with index_mode(index):  # type: ignore[arg-type]  # checked there (ParameterError)
+        sc = with_safety_options(_scenario_of_options(scenario, dem, metric, None, *mission), margin, ground_clearance)
+        table = read_waypoint_table(waypoints, sc.terrain, start=sc.start, goal=sc.goal)
+        res = evaluate_grouped(sc, table.points, table.starts, table.counts, check=False)  # checked on reading
     if as_json:
         typer.echo(res.json_text(table.ids), nl=False)
     else:
@@ -421,12 +428,7 @@ def plan(
     crs: CrsOpt = None,
     fill_nodata: FillNodataOpt = False,
     crop_margin: CropMarginOpt = None,
-    index: Annotated[
-        str,
-        typer.Option(
-            "--index", help="auto: the spatial index on dense maps; none: test every obstacle (for comparison)."
-        ),
-    ] = "auto",
+    index: IndexOpt = "auto",
 ) -> None:
     """Plan a path with an optimiser, verify its smoothed flight path and write the results.
 
@@ -968,6 +970,7 @@ def fly(
     crs: CrsOpt = None,
     fill_nodata: FillNodataOpt = False,
     crop_margin: CropMarginOpt = None,
+    index: IndexOpt = "auto",
 ) -> None:
     """Fly the global path with the 3-D dynamic window approach, avoiding moving spheres (paper §5.2.4, Fig. 11).
 
@@ -984,6 +987,8 @@ def fly(
     from .local.simulate import simulate, write_flight_json, write_trajectory_csv
     from .planner import default_algorithm
     from .scenario import with_safety_options
+    from .spatial_index import index_mode
+    from .warmup import compiled_here
 
     for flag, value, positive in (
         ("--dt", dt, True),
@@ -1007,73 +1012,81 @@ def fly(
     if time_limit is not None:
         check_flight_steps(time_limit, dt)
 
-    prepare_output_dir(out)
-    mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata, crop_margin
-    base = None
-    if plan is not None and scenario == "default" and dem is None and (start_geo, goal_geo) == (None, None):
-        from .resultfile import planned_scenario
+    with index_mode(index):  # type: ignore[arg-type]  # checked there (ParameterError)
+        prepare_output_dir(out)
+        mission = (start_geo, goal_geo), band, zones, buildings, default_building_height, crs, fill_nodata, crop_margin
+        base = None
+        if plan is not None and scenario == "default" and dem is None and (start_geo, goal_geo) == (None, None):
+            from .resultfile import planned_scenario
 
-        # The plan's own scenario (its prisms, zones, map and mission), not the default one it was not planned on.
-        base = planned_scenario(plan)
-    if base is None:
-        base = _scenario_of_options(scenario, dem, metric, None, *mission)
-    sc = with_safety_options(base, margin, ground_clearance)
-    sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
-    spheres = list(load_moving_file(moving).spheres) if moving is not None else []
-    spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]
-    obstacles = MovingObstacles(spheres)
-    limits = vehicle_limits(sc, max_speed=max_speed, max_accel=max_accel, dt=dt)
-    params = DwaParams(
-        horizon=horizon,
-        corridor=corridor,
-        sense=sense,
-        prediction=prediction,  # type: ignore[arg-type]
-    )
+            # The plan's own scenario (its prisms, zones, map and mission), not the default one it was not planned on.
+            base = planned_scenario(plan)
+        if base is None:
+            base = _scenario_of_options(scenario, dem, metric, None, *mission)
+        sc = with_safety_options(base, margin, ground_clearance)
+        sc = _with_vehicle(sc, speed, climb_rate, descent_rate, turn_radius, bank_angle)
+        spheres = list(load_moving_file(moving).spheres) if moving is not None else []
+        spheres += [parse_obstacle_flag(text, i) for i, text in enumerate(obstacle or [])]
+        obstacles = MovingObstacles(spheres)
+        limits = vehicle_limits(sc, max_speed=max_speed, max_accel=max_accel, dt=dt)
+        params = DwaParams(
+            horizon=horizon,
+            corridor=corridor,
+            sense=sense,
+            prediction=prediction,  # type: ignore[arg-type]
+        )
 
-    tic = time.perf_counter()
-    path = global_path_for(sc, plan, seed=seed)
-    plan_s = time.perf_counter() - tic
-    source = str(plan) if plan is not None else f"{default_algorithm(sc)} (seed {seed}, {plan_s:.1f} s)"
-    unit = sc.terrain.unit
-    typer.echo(f"global path: {path.length:.1f} {unit} from {source}; {obstacles.count} moving sphere(s)")
+        tic = time.perf_counter()
+        path = global_path_for(sc, plan, seed=seed)
+        plan_s = time.perf_counter() - tic
+        source = str(plan) if plan is not None else f"{default_algorithm(sc)} (seed {seed}, {plan_s:.1f} s)"
+        unit = sc.terrain.unit
+        typer.echo(f"global path: {path.length:.1f} {unit} from {source}; {obstacles.count} moving sphere(s)")
 
-    flight = simulate(sc, path, obstacles, limits, params, time_limit)
-    extra = {"global_path_source": source, "seed": seed}
-    write_trajectory_csv(flight, out / "trajectory.csv")
-    write_flight_json(flight, out / "flight.json", extra)
-    from .local.plots import animate_flight, plot_flight
+        compiled_before = compiled_here()
+        flight = simulate(sc, path, obstacles, limits, params, time_limit)
+        compiled = compiled_here() - compiled_before
+        extra = {"global_path_source": source, "seed": seed}
+        write_trajectory_csv(flight, out / "trajectory.csv")
+        write_flight_json(flight, out / "flight.json", extra)
+        from .local.plots import animate_flight, plot_flight
 
-    writers: dict[str, Callable[[], object]] = {}
-    if figures:
-        writers["fly.png"] = lambda: plot_flight(flight, out / "fly.png")
-        if gif:
-            writers["fly.gif"] = lambda: animate_flight(flight, out / "fly.gif")
-        if importlib.util.find_spec("plotly") is not None:  # the interactive view (extra 'view')
-            from .view import write_flight_view
+        writers: dict[str, Callable[[], object]] = {}
+        if figures:
+            writers["fly.png"] = lambda: plot_flight(flight, out / "fly.png")
+            if gif:
+                writers["fly.gif"] = lambda: animate_flight(flight, out / "fly.gif")
+            if importlib.util.find_spec("plotly") is not None:  # the interactive view (extra 'view')
+                from .view import write_flight_view
 
-            writers["view.html"] = lambda: write_flight_view(flight, out / "view.html")
-    failed = {name: reason for name, make in writers.items() if (reason := try_write(make)) is not None}
+                writers["view.html"] = lambda: write_flight_view(flight, out / "view.html")
+        failed = {name: reason for name, make in writers.items() if (reason := try_write(make)) is not None}
 
-    m = flight.metrics
-    clear = m["min_clearance_m"]
-    moving_txt = ", ".join(f"{k} {_measure(v, unit)}" for k, v in clear["moving"].items()) or "none"
-    static = [v for v in clear["static"] if v is not None]
-    typer.echo(
-        f"{'reached the goal' if m['reached_goal'] else 'did NOT reach the goal'} in {m['time_s']:.1f} s, "
-        f"flown {m['flown_length_m']:.1f} {unit} (global path {m['global_path_length_m']:.1f} {unit})"
-    )
-    typer.echo(
-        f"min clearance: static {_measure(min(static), unit) if static else 'none'}, moving {moving_txt}, "
-        f"ground {_measure(clear['ground'])}"
-    )
-    typer.echo(
-        f"max deviation {m['max_deviation_m']:.1f} {unit}, collisions {m['collisions']}, "
-        f"steps without a feasible sample {m['steps_without_feasible_sample']}, brake steps {m['brake_steps']}, "
-        f"{m['ms_per_step']['mean']:.2f} ms per control step"
-    )
-    names = ["trajectory.csv", "flight.json", *(n for n in writers if n not in failed)]
-    typer.echo(f"wrote {out}/" + ", ".join(names))
-    _report_failures(failed)
+        m = flight.metrics
+        clear = m["min_clearance_m"]
+        moving_txt = ", ".join(f"{k} {_measure(v, unit)}" for k, v in clear["moving"].items()) or "none"
+        static = [v for v in clear["static"] if v is not None]
+        typer.echo(
+            f"{'reached the goal' if m['reached_goal'] else 'did NOT reach the goal'} in {m['time_s']:.1f} s, "
+            f"flown {m['flown_length_m']:.1f} {unit} (global path {m['global_path_length_m']:.1f} {unit})"
+        )
+        typer.echo(
+            f"min clearance: static {_measure(min(static), unit) if static else 'none'}, moving {moving_txt}, "
+            f"ground {_measure(clear['ground'])}"
+        )
+        typer.echo(
+            f"max deviation {m['max_deviation_m']:.1f} {unit}, collisions {m['collisions']}, "
+            f"steps without a feasible sample {m['steps_without_feasible_sample']}, brake steps {m['brake_steps']}, "
+            f"{m['ms_per_step']['mean']:.2f} ms per control step"
+        )
+        if compiled:  # the first flight after installing: its first steps waited for numba
+            typer.echo(
+                f"  the step times include numba compiling {compiled} kernel signatures into its cache, once after "
+                "installing (`uavplan warmup` does it ahead)"
+            )
+        names = ["trajectory.csv", "flight.json", *(n for n in writers if n not in failed)]
+        typer.echo(f"wrote {out}/" + ", ".join(names))
+        _report_failures(failed)
 
 
 # --------------------------------------------------------------------------------------------

@@ -10,9 +10,10 @@ own grid (:func:`prism_index`): their ``bounds()`` grown by pad and threat dista
 
 from __future__ import annotations
 
+import contextlib
 import math
 import weakref
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -472,6 +473,16 @@ def set_index_mode(mode: IndexMode) -> IndexMode:
     previous = _MODE[0]
     _MODE[0] = mode
     return previous
+
+
+@contextlib.contextmanager
+def index_mode(mode: IndexMode) -> Iterator[None]:
+    """:func:`set_index_mode` for the duration of a ``with`` block (the CLI's ``--index``), then the previous mode."""
+    previous = set_index_mode(mode)
+    try:
+        yield
+    finally:
+        set_index_mode(previous)
 
 
 # ----------------------------------------------------------------------------------------------
