@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from pathlib import Path
 from typing import Any
@@ -10,10 +11,11 @@ import numpy as np
 import pytest
 from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PatchCollection
 from matplotlib.colors import LightSource
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d import proj3d
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from PIL import Image
 
 from uavplan import plotting
@@ -168,9 +170,12 @@ def test_extrapolating_is_interp_inside_and_linear_outside() -> None:
     np.testing.assert_allclose(g(f(np.linspace(-5.0, 8.0, 27))), np.linspace(-5.0, 8.0, 27))
 
 
-def test_cylinders_look_as_plot_surface_drew_them() -> None:
-    """draw_cylinders_3d builds the side quads itself: the picture is plot_surface's, pixel for pixel."""
-    sc = default_scenario()
+@pytest.mark.parametrize("which", [0, 3])
+def test_cylinders_look_as_plot_surface_drew_them(which: int) -> None:
+    """draw_cylinders_3d builds the side quads itself: a cylinder's sides are plot_surface's, pixel for pixel (its
+    rim is a line collection in both)."""
+    base = default_scenario()
+    sc = dataclasses.replace(base, obstacles=base.obstacles.subset(np.array([which])))
 
     def picture(draw) -> np.ndarray:
         fig = Figure(figsize=(4, 3.5), dpi=80)
@@ -197,7 +202,32 @@ def test_cylinders_look_as_plot_surface_drew_them() -> None:
                 shade=True,
                 zorder=2,
             )
-            ax.plot(xs, ys, np.full_like(xs, o.top[k]), color=plotting.OBSTACLE_COLOUR, lw=0.8, zorder=2)
+            rim = np.stack([xs, ys, np.full_like(xs, o.top[k])], axis=1)
+            ax.add_collection3d(Line3DCollection([rim], colors=plotting.OBSTACLE_COLOUR, linewidths=0.8, zorder=2))
 
-    assert sc.obstacles.count >= 2
     np.testing.assert_array_equal(picture(lambda ax: plotting.draw_cylinders_3d(ax, sc)), picture(surfaces))
+
+
+def test_cylinders_and_their_discs_are_one_collection_each_however_many() -> None:
+    """A city's thousands of cylinders are two 3-D artists (sides, rims) and one top-view artist per ring kind, not
+    artists per cylinder (which took fly.png minutes: benchmarks/dense_plots.py)."""
+    rng = np.random.default_rng(3)
+    k = 500
+    rows = np.stack(
+        [rng.uniform(20, 380, k), rng.uniform(20, 320, k), np.zeros(k), rng.uniform(1, 3, k), rng.uniform(5, 60, k)], 1
+    )
+    base = default_scenario()
+    sc = dataclasses.replace(base, obstacles=Cylinders.from_rows(rows), start=np.array([1.0, 1.0, 150.0]))
+    sc = dataclasses.replace(sc, goal=np.array([399.0, 339.0, 150.0]))
+    fig = Figure()
+    ax: Any = fig.add_subplot(projection="3d")
+    plotting.draw_cylinders_3d(ax, sc)
+    assert len(ax.collections) == 2 and not ax.lines
+    sides, rims = ax.collections
+    FigureCanvasAgg(fig).draw()  # mplot3d projects the quads when it draws
+    assert len(sides.get_paths()) == 24 * k and len(rims.get_segments()) == k
+    top: Any = Figure().add_subplot()
+    plotting.draw_top(top, sc)
+    patches = [a for a in top.get_children() if isinstance(a, PatchCollection)]
+    assert [len(p.get_paths()) for p in patches] == [k, k, k]  # discs, threat rings, keep-out rings
+    assert not [t for t in top.texts if t.get_text()]  # heights of 500 discs would only cover each other

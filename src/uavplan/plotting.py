@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import LineCollection, PolyCollection, QuadMesh
+from matplotlib.collections import LineCollection, PatchCollection, PolyCollection, QuadMesh
 from matplotlib.colors import LightSource
 from matplotlib.figure import Figure  # not pyplot: the figures are only saved, and pyplot takes long to import
 from matplotlib.patches import Circle
@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from . import geometry
 from .prism_mesh import face_outline, triangulate, walls
 from .scenario import Scenario
-from .world.obstacles import Prisms
+from .world.obstacles import Cylinders, Prisms
 
 FloatArray = NDArray[np.float64]
 TERRAIN_CMAP = "RdYlGn"  # low ground red, high ground green, as in the paper's figures
@@ -120,21 +120,55 @@ def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS)
     ax.add_collection(TerrainMesh(gx, gy, gz, shade[:-1, :-1], zorder=1), autolim=False)
 
 
-def draw_cylinders_3d(ax: Any, scenario: Scenario, alpha: float = 0.55) -> None:
-    """The obstacles as cylinders from their base to their top: shaded sides and the top rim."""
+def draw_cylinders_3d(
+    ax: Any, scenario: Scenario, alpha: float = 0.55, colour: str = OBSTACLE_COLOUR, facets: int = 24
+) -> None:
+    """The obstacles as cylinders from their base to their top: shaded sides and the top rim.
+
+    One collection of side quads and one of rims for all cylinders (thousands of artists otherwise, and
+    mplot3d then depth-sorts the quads of neighbouring cylinders against each other), as for the prisms.
+    """
     o = scenario.obstacles
-    theta = np.linspace(0, 2 * np.pi, 25)
+    if not o.count:
+        return
+    theta = np.linspace(0, 2 * np.pi, facets + 1)
     xs = o.cx[:, None] + o.radius[:, None] * np.cos(theta)
     ys = o.cy[:, None] + o.radius[:, None] * np.sin(theta)
-    for k in range(o.count):
-        bottom = np.stack([xs[k], ys[k], np.full_like(theta, o.base[k])], axis=1)
-        top = np.stack([xs[k], ys[k], np.full_like(theta, o.top[k])], axis=1)
-        # The side quads plot_surface makes of the two rings (same corner order, so the same normals and
-        # shading), without its Python polygon loop and its rescaling of the view (finish_3d sets the limits).
-        sides = np.stack([bottom[:-1], bottom[1:], top[1:], top[:-1]], axis=1)
-        body = Poly3DCollection(sides, facecolors=OBSTACLE_COLOUR, alpha=alpha, linewidth=0, shade=True, zorder=2)
-        ax.add_collection3d(body, autolim=False)
-        ax.plot(top[:, 0], top[:, 1], top[:, 2], color=OBSTACLE_COLOUR, lw=0.8, zorder=2)
+    bottom = np.stack([xs, ys, np.broadcast_to(o.base[:, None], xs.shape)], axis=2)
+    top = np.stack([xs, ys, np.broadcast_to(o.top[:, None], xs.shape)], axis=2)
+    # The side quads plot_surface makes of the two rings (same corner order, so the same normals and shading),
+    # without its Python polygon loop and its rescaling of the view (the callers set the limits).
+    sides = np.stack([bottom[:, :-1], bottom[:, 1:], top[:, 1:], top[:, :-1]], axis=2).reshape(-1, 4, 3)
+    body = Poly3DCollection(sides, facecolors=colour, alpha=alpha, linewidth=0, shade=True, zorder=2)
+    ax.add_collection3d(body, autolim=False)
+    ax.add_collection3d(Line3DCollection(top, colors=colour, linewidths=0.8, zorder=2), autolim=False)
+
+
+def draw_cylinders_top(
+    ax: Any,
+    cylinders: Cylinders,
+    radii: FloatArray | None = None,
+    *,
+    fill: bool = True,
+    colour: str = OBSTACLE_COLOUR,
+    alpha: float = 0.6,
+    edge: str = "none",
+    lw: float = 0.0,
+    ls: str = "-",
+) -> None:
+    """Discs (or, ``fill=False``, rings) of ``radii`` (the cylinders' own by default) around the cylinders' axes in
+    a top view: one collection, not an artist per cylinder, and no growth of the data limits (the caller sets them)."""
+    if not cylinders.count:
+        return
+    r = cylinders.radius if radii is None else radii
+    circles = [
+        Circle((x, y), rad) for x, y, rad in zip(cylinders.cx.tolist(), cylinders.cy.tolist(), r.tolist(), strict=True)
+    ]
+    face = colour if fill else "none"
+    edgecolor = (colour if edge == "none" else edge) if (lw > 0 or not fill) else "none"
+    ax.add_artist(
+        PatchCollection(circles, facecolors=face, edgecolors=edgecolor, alpha=alpha, linewidths=lw, linestyles=ls)
+    )
 
 
 def draw_prisms_3d(
@@ -283,15 +317,15 @@ def draw_top(ax: Any, scenario: Scenario, threat_ring: bool = True, max_cells: i
     ax.contour(gx, gy, gz, levels=16, colors="k", linewidths=0.25, alpha=0.5)
     o, c = scenario.obstacles, scenario.cost
     keep_out = scenario.keep_out() if scenario.safety.obstacle_margin > 0 else None
-    # add_artist, not add_patch: the limits are set below, and add_patch would grow the data limits per circle.
-    for k in range(o.count):
-        ax.add_artist(Circle((o.cx[k], o.cy[k]), o.radius[k], color=OBSTACLE_COLOUR, alpha=0.6, lw=0))
-        if threat_ring:
-            ring = o.radius[k] + c.uav_size + c.danger_distance
-            ax.add_artist(Circle((o.cx[k], o.cy[k]), ring, fill=False, ls="--", color=OBSTACLE_COLOUR, lw=0.9))
-        if keep_out is not None:
-            ax.add_artist(Circle((o.cx[k], o.cy[k]), keep_out.radius[k], fill=False, ls=":", color="k", lw=0.8))
-        ax.text(o.cx[k], o.cy[k], f"{o.height[k]:g}", ha="center", va="center", fontsize=7, color="w")
+    draw_cylinders_top(ax, o)
+    if threat_ring:
+        ring = o.radius + c.uav_size + c.danger_distance
+        draw_cylinders_top(ax, o, ring, fill=False, alpha=1.0, lw=0.9, ls="--")
+    if keep_out is not None:
+        draw_cylinders_top(ax, o, keep_out.radius, fill=False, colour="k", alpha=1.0, lw=0.8, ls=":")
+    if o.count <= MAX_LABELLED:  # more labels only cover each other
+        for k in range(o.count):
+            ax.text(o.cx[k], o.cy[k], f"{o.height[k]:g}", ha="center", va="center", fontsize=7, color="w")
     draw_prisms_top(ax, scenario.prisms)
     _prism_rings_top(ax, scenario, gx, gy, threat_ring)
     ax.set_xlim(*scenario.terrain.x_range)

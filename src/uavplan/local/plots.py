@@ -15,7 +15,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
-from ..plotting import draw_prisms_3d, draw_prisms_top, obstacles_top
+from ..plotting import draw_cylinders_3d, draw_cylinders_top, draw_prisms_3d, draw_prisms_top, obstacles_top
 from .globalpath import absolute_point
 from .simulate import Flight
 
@@ -61,19 +61,7 @@ def _draw_static_3d(ax: Any, flight: Flight, terrain: tuple[FloatArray, FloatArr
     ax.computed_zorder = False
     x, y, z = terrain
     ax.plot_surface(x, y, z, cmap="terrain", linewidth=0, antialiased=False, alpha=0.9, rstride=1, cstride=1, zorder=1)
-    obs = flight.scenario.obstacles
-    theta = np.linspace(0, 2 * np.pi, 24)
-    for i in range(obs.count):
-        th, hh = np.meshgrid(theta, np.array([obs.base[i], obs.top[i]]))
-        ax.plot_surface(
-            obs.cx[i] + obs.radius[i] * np.cos(th),
-            obs.cy[i] + obs.radius[i] * np.sin(th),
-            hh,
-            color="tab:gray",
-            alpha=0.3,
-            linewidth=0,
-            zorder=2,
-        )
+    draw_cylinders_3d(ax, flight.scenario, alpha=0.3, colour="tab:gray")
     draw_prisms_3d(ax, flight.scenario.prisms, colour="tab:gray", alpha=0.3)
     gp = flight.path.points
     ax.plot(gp[:, 0], gp[:, 1], gp[:, 2], "k--", lw=1.2, zorder=3)
@@ -101,9 +89,7 @@ def _draw_top(ax: Any, flight: Flight, moments: list[float]) -> None:
     sc, log = flight.scenario, flight.log
     elev = sc.terrain.elevation
     ax.imshow(elev, cmap="terrain", origin="lower", extent=sc.terrain.raster_extent())
-    obs = sc.obstacles
-    for i in range(obs.count):
-        ax.add_patch(Circle((obs.cx[i], obs.cy[i]), obs.radius[i], facecolor="tab:gray", alpha=0.55, edgecolor="k"))
+    draw_cylinders_top(ax, sc.obstacles, colour="tab:gray", alpha=0.55, edge="k", lw=1.0)
     draw_prisms_top(ax, sc.prisms, colour="tab:gray", alpha=0.55, label=False, edge="k")
     gp = flight.path.points
     ax.plot(gp[:, 0], gp[:, 1], "k--", lw=1.3, label="global path (ACOSRA$_R$)")
@@ -198,9 +184,7 @@ def animate_flight(flight: Flight, path: str | os.PathLike[str], frames: int = 5
         origin="lower",
         extent=sc.terrain.raster_extent(),
     )
-    obs = sc.obstacles
-    for i in range(obs.count):
-        ax2.add_patch(Circle((obs.cx[i], obs.cy[i]), obs.radius[i], facecolor="tab:gray", alpha=0.55, edgecolor="k"))
+    draw_cylinders_top(ax2, sc.obstacles, colour="tab:gray", alpha=0.55, edge="k", lw=1.0)
     draw_prisms_top(ax2, sc.prisms, colour="tab:gray", alpha=0.55, label=False, edge="k")
     ax2.plot(flight.path.points[:, 0], flight.path.points[:, 1], "k--", lw=1)
     ax2.set_xlim(*sc.terrain.x_range)
