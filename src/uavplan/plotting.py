@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import struct
+import weakref
 import zlib
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -171,16 +172,17 @@ def draw_cylinders_top(
     )
 
 
-def draw_prisms_3d(
-    ax: Any, prisms: Prisms, colour: str = OBSTACLE_COLOUR, alpha: float = 0.55, zorder: int = 2
-) -> None:
-    """The prisms extruded from their base to their top: shaded walls, the top face (holes open) and its rims.
+#: The 3-D faces and rims of each Prisms drawn so far (a figure of several panels draws the same ones in each).
+_PRISM_MESHES: weakref.WeakKeyDictionary[Prisms, tuple[list[FloatArray], list[FloatArray]]] = (
+    weakref.WeakKeyDictionary()
+)
 
-    One collection of faces and one of rims for all prisms (a city's buildings are thousands of artists
-    otherwise), so mplot3d also depth-sorts the faces of neighbouring prisms against each other.
-    """
-    if not prisms.count:
-        return
+
+def _prism_mesh(prisms: Prisms) -> tuple[list[FloatArray], list[FloatArray]]:
+    """The walls and top faces (holes open) of the prisms, and the rims of their top faces; built once per Prisms."""
+    cached = _PRISM_MESHES.get(prisms)
+    if cached is not None:
+        return cached
     faces: list[FloatArray] = []
     rims: list[FloatArray] = []
     for p in range(prisms.count):
@@ -191,6 +193,21 @@ def draw_prisms_3d(
         for ring in prisms.rings(p):
             closed = np.vstack([ring, ring[:1]])
             rims.append(np.hstack([closed, np.full((closed.shape[0], 1), top)]))
+    _PRISM_MESHES[prisms] = faces, rims
+    return faces, rims
+
+
+def draw_prisms_3d(
+    ax: Any, prisms: Prisms, colour: str = OBSTACLE_COLOUR, alpha: float = 0.55, zorder: int = 2
+) -> None:
+    """The prisms extruded from their base to their top: shaded walls, the top face (holes open) and its rims.
+
+    One collection of faces and one of rims for all prisms (a city's buildings are thousands of artists
+    otherwise), so mplot3d also depth-sorts the faces of neighbouring prisms against each other.
+    """
+    if not prisms.count:
+        return
+    faces, rims = _prism_mesh(prisms)
     body = Poly3DCollection(faces, facecolors=colour, alpha=alpha, linewidth=0, shade=True, zorder=zorder)
     ax.add_collection3d(body, autolim=False)
     ax.add_collection3d(Line3DCollection(rims, colors=colour, linewidths=0.8, zorder=zorder), autolim=False)
