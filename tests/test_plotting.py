@@ -210,9 +210,9 @@ def test_cylinders_look_as_plot_surface_drew_them(which: int) -> None:
 
 def test_cylinders_and_their_discs_are_one_collection_each_however_many() -> None:
     """A city's thousands of cylinders are two 3-D artists (sides, rims) and one top-view artist per ring kind, not
-    artists per cylinder (which took fly.png minutes: benchmarks/dense_plots.py)."""
+    artists per cylinder (fly.png took a minute for 5,000: benchmarks/dense_plots.py)."""
     rng = np.random.default_rng(3)
-    k = 500
+    k = 1500
     rows = np.stack(
         [rng.uniform(20, 380, k), rng.uniform(20, 320, k), np.zeros(k), rng.uniform(1, 3, k), rng.uniform(5, 60, k)], 1
     )
@@ -225,9 +225,10 @@ def test_cylinders_and_their_discs_are_one_collection_each_however_many() -> Non
     assert len(ax.collections) == 2 and not ax.lines
     sides, rims = ax.collections
     FigureCanvasAgg(fig).draw()  # mplot3d projects the quads when it draws
-    assert len(sides.get_paths()) == 24 * k and len(rims.get_segments()) == k
+    facets = plotting.CYLINDER_QUADS // k  # fewer facets on a map of many cylinders (pixels wide)
+    assert 8 <= facets < 24 and len(sides.get_paths()) == facets * k and len(rims.get_segments()) == k
     top: Any = Figure().add_subplot()
     plotting.draw_top(top, sc)
     patches = [a for a in top.get_children() if isinstance(a, PatchCollection)]
     assert [len(p.get_paths()) for p in patches] == [k, k, k]  # discs, threat rings, keep-out rings
-    assert not [t for t in top.texts if t.get_text()]  # heights of 500 discs would only cover each other
+    assert not [t for t in top.texts if t.get_text()]  # heights of 1,500 discs would only cover each other

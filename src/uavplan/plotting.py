@@ -121,10 +121,16 @@ def draw_terrain_3d(ax: Any, scenario: Scenario, max_cells: int = SURFACE_CELLS)
     ax.add_collection(TerrainMesh(gx, gy, gz, shade[:-1, :-1], zorder=1), autolim=False)
 
 
+#: Side quads of all cylinders in a 3-D view at most, down to 8 facets a cylinder: a map of thousands draws each one
+#: a few pixels wide, and mplot3d sorts and draws every quad of every panel in Python.
+CYLINDER_QUADS = 20_000
+
+
 def draw_cylinders_3d(
-    ax: Any, scenario: Scenario, alpha: float = 0.55, colour: str = OBSTACLE_COLOUR, facets: int = 24
+    ax: Any, scenario: Scenario, alpha: float = 0.55, colour: str = OBSTACLE_COLOUR, facets: int | None = None
 ) -> None:
-    """The obstacles as cylinders from their base to their top: shaded sides and the top rim.
+    """The obstacles as cylinders from their base to their top: shaded sides and the top rim; ``facets`` per cylinder
+    (None: 24, fewer on maps of many cylinders, see :data:`CYLINDER_QUADS`).
 
     One collection of side quads and one of rims for all cylinders (thousands of artists otherwise, and
     mplot3d then depth-sorts the quads of neighbouring cylinders against each other), as for the prisms.
@@ -132,6 +138,8 @@ def draw_cylinders_3d(
     o = scenario.obstacles
     if not o.count:
         return
+    if facets is None:
+        facets = min(24, max(8, CYLINDER_QUADS // o.count))
     theta = np.linspace(0, 2 * np.pi, facets + 1)
     xs = o.cx[:, None] + o.radius[:, None] * np.cos(theta)
     ys = o.cy[:, None] + o.radius[:, None] * np.sin(theta)
