@@ -81,6 +81,7 @@ def test_flag_only_form_and_one_line_errors(tmp_path: Path) -> None:
 
 
 def test_ctrl_c_stops_a_grid_keeping_what_finished(tmp_path: Path) -> None:
+    import contextlib
     import os
     import signal
     import sqlite3
@@ -89,7 +90,8 @@ def test_ctrl_c_stops_a_grid_keeping_what_finished(tmp_path: Path) -> None:
     import time
 
     store = tmp_path / "r.db"
-    args = ["experiment", "-a", "acor", "-s", "default", "-n", "10", "--runs", "400", "--pop", "30", "--iters", "12"]
+    # Runs of ~0.1 s: the 400 take far longer than the few this test waits for, even if its polling is held up.
+    args = ["experiment", "-a", "acor", "-s", "default", "-n", "10", "--runs", "400", "--pop", "30", "--iters", "60"]
     proc = subprocess.Popen(
         [sys.executable, "-c", "from uavplan.cli import main; main()", *args, "--store", str(store), "-j", "1"],
         stdout=subprocess.PIPE,
@@ -102,7 +104,8 @@ def test_ctrl_c_stops_a_grid_keeping_what_finished(tmp_path: Path) -> None:
         time.sleep(0.05)
         if store.is_file():
             try:
-                done = sqlite3.connect(store).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+                with contextlib.closing(sqlite3.connect(store, timeout=0.1)) as db:
+                    done = db.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
             except sqlite3.OperationalError:
                 pass
     os.kill(proc.pid, signal.SIGINT)
