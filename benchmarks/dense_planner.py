@@ -2,12 +2,15 @@
 
 The dense map is paper:1 (its DEM, start, goal and cylinders) with ``--buildings`` extra cylinders at random
 (radius 1-3 cells, 10-60 m tall: under the band, which starts 100 m above ground, so a path exists; none within
-20 cells of the start or the goal). ACOSRA_R runs with the paper's budget (population 500, 200 iterations) on
-both, with the spatial index, and, with ``--brute``, on the dense map without it (slow: every segment against
-every cylinder). Printed: the optimiser's wall time, the whole plan_path time (with the flight-path checks) and
-the ratios to paper:1, then every phase of plan_path side by side (of each map's fastest round): the checks before
-the search, the search (its cost evaluations, its repairs, the rest: decoding, the optimiser's own work), the
-flight path (cleaning the polyline, every curve_safety call, the rest: smoothing, shape) and worst_violation.
+20 cells of the start or the goal). ``--top 250`` makes them up to 250 m tall, many in the way; then add
+``--flight`` (both maps in flight mode: a paper-mode search gives up on an all-infeasible first population) and
+``--algorithm auto`` for flight mode's default planner. ACOSRA_R (or that planner) runs with the paper's budget
+(population 500, 200 iterations) on both, with the spatial index, and, with ``--brute``, on the dense map without
+it (slow: every segment against every cylinder). Printed: the optimiser's wall time, the whole plan_path time (with
+the flight-path checks) and the ratios to paper:1, then every phase of plan_path side by side (of each map's
+fastest round): the checks before the search, the search (its cost evaluations, its violation measures under the
+feasibility rules, its repairs, the rest: decoding, the optimiser's own work), the flight path (cleaning the
+polyline, every curve_safety call, the rest: smoothing, shape) and worst_violation.
 ``--clock cpu`` times everything in this process's CPU time instead of wall time: on a machine shared with other
 busy processes the wall time also counts the waits for a core, the CPU time far less.
 
@@ -34,6 +37,7 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 
 from uavplan import planner, problem, trajectory  # noqa: E402
+from uavplan.errors import InfeasibleScenarioError  # noqa: E402
 from uavplan.geometry import Cylinders  # noqa: E402
 from uavplan.optimisers.base import Optimiser  # noqa: E402
 from uavplan.planner import plan_path  # noqa: E402
@@ -41,8 +45,8 @@ from uavplan.scenario import Scenario, paper_scenario  # noqa: E402
 from uavplan.spatial_index import cost_index, set_index_mode  # noqa: E402
 
 
-def dense_paper1(count: int, seed: int) -> Scenario:
-    """paper:1 with ``count`` random buildings (cylinders) added after its own."""
+def dense_paper1(count: int, seed: int, top: float = 60.0) -> Scenario:
+    """paper:1 with ``count`` random buildings (cylinders, 10 m to ``top`` tall) added after its own."""
     base = paper_scenario(1)
     t = base.terrain
     rng = np.random.default_rng(seed)
@@ -55,20 +59,21 @@ def dense_paper1(count: int, seed: int) -> Scenario:
             xs.append(x)
             ys.append(y)
     cx, cy = np.array(xs), np.array(ys)
-    top = 60.0
     rows = np.stack([cx, cy, t.height_at(cx, cy), rng.uniform(1.0, 3.0, count), rng.uniform(10.0, top, count)], axis=1)
     obstacles = Cylinders.from_rows(np.concatenate([base.obstacles.rows(), rows]))
     return dataclasses.replace(base, name=f"paper:1+{count}", obstacles=obstacles)
 
 
-#: The clock of every time printed (``--clock``).
+#: The clock of every time printed (``--clock``), and the planner (``--algorithm``).
 CLOCK = [time.perf_counter]
+ALGORITHM = ["acosrar"]
 
 #: (module or class, function name, phase): the functions timed, each where plan_path's code looks it up.
 _TIMED: tuple[tuple[Any, str, str], ...] = (
     (planner, "_optimiser_for", "checks"),
     (Optimiser, "run", "search"),
     (problem, "evaluate_paths", "cost"),
+    (problem, "path_violation", "violation"),
     (problem, "repair_waypoints", "repair"),
     (planner, "flight_path", "flight"),
     (trajectory, "clean_polyline", "clean"),
@@ -80,6 +85,7 @@ _ROWS = (
     ("checks before the search", "checks"),
     ("search (optimiser)", "search"),
     ("  cost evaluations", "cost"),
+    ("  violation measures", "violation"),
     ("  repairs", "repair"),
     ("  rest of the search", "search_rest"),
     ("flight path", "flight"),
@@ -130,10 +136,11 @@ def _run(sc: Scenario, seed: int) -> tuple[float, float, float, dict[str, float]
     times: dict[str, float] = {}
     with _phase_timers(times):
         t0 = CLOCK[0]()
-        res = plan_path(sc, "acosrar", seed=seed)
+        res = plan_path(sc, ALGORITHM[0], seed=seed)
         total = CLOCK[0]() - t0
     times["total"] = total
-    times["search_rest"] = times["search"] - times.get("cost", 0.0) - times.get("repair", 0.0)
+    inner = sum(times.get(k, 0.0) for k in ("cost", "violation", "repair"))
+    times["search_rest"] = times["search"] - inner
     # curve_safety inside clean_polyline counts in both rows; the rest of the flight path excludes both
     inside = times.get("clean", 0.0) + times.get("safety", 0.0) - times.get("safety_in_clean", 0.0)
     times["flight_rest"] = times.get("flight", 0.0) - min(inside, times.get("flight", 0.0))
@@ -165,10 +172,16 @@ def main() -> None:
     ap.add_argument("--brute", action="store_true", help="also run the dense map without the index (once)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="wall time, or this process's CPU time")
+    ap.add_argument("--top", type=float, default=60.0, help="the tallest building (m); over 100 m some are in the way")
+    ap.add_argument("--flight", action="store_true", help="both maps in flight mode (the feasibility rules)")
+    ap.add_argument("--algorithm", default="acosrar", help="the planner (e.g. auto, flight mode's default)")
     args = ap.parse_args()
     CLOCK[0] = time.process_time if args.clock == "cpu" else time.perf_counter
+    ALGORITHM[0] = args.algorithm
     paper = paper_scenario(1)
-    dense = dense_paper1(args.buildings, args.seed)
+    dense = dense_paper1(args.buildings, args.seed, args.top)
+    if args.flight:  # a paper-mode search gives up when its first population is all infeasible, as the paper's does
+        paper, dense = (dataclasses.replace(sc, mode="flight") for sc in (paper, dense))
     t0 = time.perf_counter()
     index = cost_index(dense)
     build = time.perf_counter() - t0
@@ -176,8 +189,9 @@ def main() -> None:
         f"{dense.name}: index {index.shape[0]}x{index.shape[1]} cells, {index.nbytes / 1e6:.2f} MB, "
         f"built in {build * 1e3:.1f} ms"
     )
-    plan_path(paper, "acosrar", pop_size=20, iterations=2, seed=args.seed)  # compile
-    plan_path(dense, "acosrar", pop_size=20, iterations=2, seed=args.seed)
+    for sc in (paper, dense):  # compile
+        with contextlib.suppress(InfeasibleScenarioError):  # a tiny budget may find no path through tall buildings
+            plan_path(sc, args.algorithm, pop_size=20, iterations=2, seed=args.seed)
     # Best of --repeat rounds alternating the two maps (the machine's load hits both alike).
     ref: tuple[float, float, float, dict[str, float]] = (np.inf, np.inf, np.nan, {})
     idx = ref

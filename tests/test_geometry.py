@@ -168,3 +168,66 @@ def test_numba_pyramid_check_decides_as_the_exact_profile() -> None:
     )
     np.testing.assert_array_equal(got, want)
     assert 0.2 < want.mean() < 0.8
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_cylinder_depth_is_the_deepest_point_in_closed_form(seed: int) -> None:
+    """A segment's depth into a solid cylinder is that of its deepest point: never beaten by 20,001 samples along
+    it, within 1e-6 of their best (the samples' spacing bounds the gap), at least the old 40-step golden-section
+    search's (``geometry._deepest``) less rounding; vertical, level and zero-length segments included; the numba
+    kernel gives the same numbers bit for bit."""
+    rng = np.random.default_rng(seed)
+    k, m = 30, 600
+    rows = np.stack(
+        [
+            rng.uniform(0, 100, k),
+            rng.uniform(0, 100, k),
+            rng.uniform(0, 50, k),
+            rng.uniform(1, 15, k),
+            rng.uniform(5, 100, k),
+        ],
+        axis=1,
+    )
+    cyl = Cylinders.from_rows(rows)
+    p0 = np.column_stack([rng.uniform(-20, 120, (m, 2)), rng.uniform(0, 160, m)])
+    p1 = np.column_stack([rng.uniform(-20, 120, (m, 2)), rng.uniform(0, 160, m)])
+    p1[:60, :2] = p0[:60, :2]  # vertical
+    p1[60:120, 2] = p0[60:120, 2]  # level
+    p1[120:130] = p0[120:130]  # a point
+    depth = geometry.segments_solid_depth(cyl, p0, p1)
+    hit = depth > 0
+    assert np.array_equal(hit.any(axis=1), geometry.segments_hit_cylinders(cyl, p0, p1)) and hit.sum() > 100
+    t = np.linspace(0.0, 1.0, 20_001)
+    rows_hit, cols_hit = np.nonzero(hit)
+    for i, j in zip(rows_hit[::7], cols_hit[::7], strict=True):
+        pts = p0[i] + t[:, None] * (p1[i] - p0[i])
+        radial = cyl.radius[j] - np.hypot(pts[:, 0] - cyl.cx[j], pts[:, 1] - cyl.cy[j])
+        sampled = np.minimum(radial, np.minimum(pts[:, 2] - cyl.base[j], cyl.top[j] - pts[:, 2])).max()
+        step = float(np.linalg.norm(p1[i] - p0[i])) / 20_000
+        assert sampled <= depth[i, j] + 1e-12
+        assert depth[i, j] <= max(sampled, geometry.DEPTH_FLOOR) + 2.0 * step + 1e-12
+    # against the golden-section search over the same band interval
+    a, s = p0[:, None, :], (p1 - p0)[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = np.where(s[..., 2] == 0, 0.0, (cyl.base - a[..., 2]) / s[..., 2])
+        tb = np.where(s[..., 2] == 0, 1.0, (cyl.top - a[..., 2]) / s[..., 2])
+    lo = np.where(hit, np.maximum(0.0, np.minimum(ta, tb)), 0.0)
+    hi = np.where(hit, np.minimum(1.0, np.maximum(ta, tb)), 0.0)
+
+    def point_depth(tt: np.ndarray) -> np.ndarray:
+        radial = cyl.radius - np.hypot(a[..., 0] + tt * s[..., 0] - cyl.cx, a[..., 1] + tt * s[..., 1] - cyl.cy)
+        z = a[..., 2] + tt * s[..., 2]
+        return np.minimum(radial, np.minimum(z - cyl.base, cyl.top - z))
+
+    golden = np.maximum(geometry._deepest(point_depth, lo, hi), geometry.DEPTH_FLOOR)
+    assert np.all(depth[hit] >= golden[hit] - 1e-12)
+    kernel = numba_module("_cost_numba")
+    if kernel is None:
+        pytest.skip("numba not importable")
+    for i in range(0, m, 5):
+        d = p1[i] - p0[i]
+        got = [
+            kernel.solid_depth(*p0[i], *d, cyl.cx[j], cyl.cy[j], cyl.base[j], cyl.top[j], cyl.radius[j], 1e-9)
+            for j in range(k)
+        ]
+        assert got == depth[i].tolist()

@@ -560,9 +560,6 @@ def cost_terms(
         out[3, i] = smooth
 
 
-_GOLDEN = 0.6180339887498949
-
-
 @njit(cache=True)
 def _point_depth(x0, y0, z0, dx, dy, dz, t, cx, cy, base, top, radius):
     """Distance to the solid's surface of the segment's point at t (negative outside the disc)."""
@@ -572,10 +569,27 @@ def _point_depth(x0, y0, z0, dx, dy, dz, t, cx, cy, base, top, radius):
     return min(radius - math.hypot(ex, ey), min(z - base, top - z))
 
 
+@njit(cache=True, inline="always")
+def _peak_depth(x0, y0, z0, dx, dy, dz, t, lo, hi, cx, cy, base, top, radius):
+    """:func:`_point_depth` at t clamped to [lo, hi], or at lo where t is not finite (as in
+    ``geometry.segments_solid_depth``)."""
+    if math.isfinite(t):
+        t = min(max(t, lo), hi)
+    else:
+        t = lo
+    return _point_depth(x0, y0, z0, dx, dy, dz, t, cx, cy, base, top, radius)
+
+
+@njit(cache=True, inline="always")
+def _ratio(num, den):
+    """num / den, NaN for a zero den (numpy's inf or NaN there: both stand for no parameter)."""
+    return num / den if den != 0.0 else math.nan
+
+
 @njit(cache=True)
-def solid_depth(x0, y0, z0, dx, dy, dz, cx, cy, base, top, radius, steps, floor):
+def solid_depth(x0, y0, z0, dx, dy, dz, cx, cy, base, top, radius, floor):
     """``geometry.segments_solid_depth`` for one segment and solid: 0 when it does not meet it, else the depth
-    of its deepest point (at least ``floor``), by the same golden-section search."""
+    of its deepest point (at least ``floor``), at the same candidate points (``geometry._cylinder_peaks``)."""
     a = dx * dx + dy * dy
     d = _band_approach(x0, y0, z0, dx, dy, dz, a, cx, cy, base, top)
     if d < 0.0 or d > radius:
@@ -585,30 +599,36 @@ def solid_depth(x0, y0, z0, dx, dy, dz, cx, cy, base, top, radius, steps, floor)
         _point_depth(x0, y0, z0, dx, dy, dz, lo, cx, cy, base, top, radius),
         _point_depth(x0, y0, z0, dx, dy, dz, hi, cx, cy, base, top, radius),
     )
-    left = lo
-    right = hi
-    for _ in range(steps):
-        m1 = right - _GOLDEN * (right - left)
-        m2 = left + _GOLDEN * (right - left)
-        d1 = _point_depth(x0, y0, z0, dx, dy, dz, m1, cx, cy, base, top, radius)
-        d2 = _point_depth(x0, y0, z0, dx, dy, dz, m2, cx, cy, base, top, radius)
-        best = max(best, max(d1, d2))
-        if d1 >= d2:
-            right = m2
-        else:
-            left = m1
+    ex = x0 - cx
+    ey = y0 - cy
+    b = ex * dx + ey * dy
+    c = ex * ex + ey * ey
+    best = max(best, _peak_depth(x0, y0, z0, dx, dy, dz, _ratio(-b, a), lo, hi, cx, cy, base, top, radius))
+    mid = _ratio(0.5 * (base + top) - z0, dz)
+    best = max(best, _peak_depth(x0, y0, z0, dx, dy, dz, mid, lo, hi, cx, cy, base, top, radius))
+    for piece in range(2):
+        alpha = z0 - base if piece == 0 else top - z0
+        beta = dz if piece == 0 else -dz
+        k = radius - alpha
+        qa = a - beta * beta
+        qb = b + k * beta
+        qc = c - k * k
+        disc = qb * qb - qa * qc
+        q = -(qb + math.copysign(math.sqrt(disc), qb)) if disc >= 0.0 else math.nan
+        best = max(best, _peak_depth(x0, y0, z0, dx, dy, dz, _ratio(q, qa), lo, hi, cx, cy, base, top, radius))
+        best = max(best, _peak_depth(x0, y0, z0, dx, dy, dz, _ratio(qc, q), lo, hi, cx, cy, base, top, radius))
     return max(best, floor)
 
 
 @njit(cache=True)
-def _depth_listed(depth, cyl, solids, cand, nc, x0, y0, z0, dx, dy, dz, a, steps, floor):
+def _depth_listed(depth, cyl, solids, cand, nc, x0, y0, z0, dx, dy, dz, a, floor):
     """The solid loop of :func:`violation_terms` over the listed solids ``cand[:nc]``: the depths added in solid
     order (sorted first), as the loop over all solids adds them (a solid not listed adds exactly 0)."""
     sort_ids(cand, nc)
     for j in range(nc):
         c = cand[j]
         got = solid_depth(
-            x0, y0, z0, dx, dy, dz, solids[c, 0], solids[c, 1], solids[c, 2], solids[c, 3], solids[c, 4], steps, floor
+            x0, y0, z0, dx, dy, dz, solids[c, 0], solids[c, 1], solids[c, 2], solids[c, 3], solids[c, 4], floor
         )
         if got == 0.0:
             d = _band_approach(x0, y0, z0, dx, dy, dz, a, cyl[c, 0], cyl[c, 1], cyl[c, 2], cyl[c, 3])
@@ -685,14 +705,12 @@ def violation_terms(
                 )  # fmt: skip
                 sid += 1
                 if nc >= 0:
-                    depth = _depth_listed(
-                        depth, cyl, solids, cand, nc, px[s], py[s], pz[s], dx, dy, dz, a, steps, floor
-                    )
+                    depth = _depth_listed(depth, cyl, solids, cand, nc, px[s], py[s], pz[s], dx, dy, dz, a, floor)
                 brute = nc < 0
             for c in range(ks if brute else 0):
                 got = solid_depth(
                     px[s], py[s], pz[s], dx, dy, dz, solids[c, 0], solids[c, 1], solids[c, 2], solids[c, 3],
-                    solids[c, 4], steps, floor,
+                    solids[c, 4], floor,
                 )  # fmt: skip
                 if got == 0.0 and c < k:
                     d = _band_approach(px[s], py[s], pz[s], dx, dy, dz, a, cyl[c, 0], cyl[c, 1], cyl[c, 2], cyl[c, 3])

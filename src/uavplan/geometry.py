@@ -182,7 +182,8 @@ def segments_hit_cylinders(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> Bool
     return np.asarray((in_band & (d <= cyl.radius)).any(axis=-1))
 
 
-#: Golden-section steps of :func:`segments_solid_depth` (the bracket shrinks to 0.618^40 ≈ 4e-9 of the segment).
+#: Golden-section steps of the prisms' depth (:func:`segments_prism_depth`; the bracket shrinks to 0.618^40 ≈ 4e-9
+#: of the segment). A cylinder's depth is in closed form.
 DEPTH_STEPS = 40
 #: The depth given to a segment that meets a solid only on its surface (the solids are closed, so touching is
 #: meeting): the violation measure is positive exactly when the cost calls the path infeasible.
@@ -196,8 +197,9 @@ def segments_solid_depth(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> FloatA
 
     The depth is that of the segment's deepest point, a point's depth being its distance to the solid's surface
     (the least of radius minus distance to the axis, height above the base, depth below the top). Along the
-    segment that is a minimum of concave functions, so a golden-section search over the part inside the height
-    band finds its maximum.
+    segment that is a minimum of concave functions, so over the part inside the height band it peaks at an end,
+    at the closest approach to the axis, at the middle of the band or where the radial term meets one of the two
+    linear ones (a quadratic): the greatest depth at those points, in closed form (:func:`_cylinder_peaks`).
     """
     a = np.asarray(p0, dtype=np.float64)
     s = np.asarray(p1, dtype=np.float64) - a
@@ -219,8 +221,37 @@ def segments_solid_depth(cyl: Cylinders, p0: ArrayLike, p1: ArrayLike) -> FloatA
         z = z0 + t * sz
         return np.asarray(np.minimum(radial, np.minimum(z - cyl.base, cyl.top - z)))
 
-    best = _deepest(depth, lo, hi)
+    best = np.maximum(depth(lo), depth(hi))
+    for t in _cylinder_peaks(x0, y0, z0, sx, sy, sz, cyl):
+        # a parameter off the band interval (or not a number: a degenerate segment) is clamped to it, or lo
+        best = np.maximum(best, depth(np.where(np.isfinite(t), np.minimum(np.maximum(t, lo), hi), lo)))
     return np.where(hit, np.maximum(best, DEPTH_FLOOR), 0.0)
+
+
+def _cylinder_peaks(
+    x0: FloatArray, y0: FloatArray, z0: FloatArray, sx: FloatArray, sy: FloatArray, sz: FloatArray, cyl: Cylinders
+) -> list[FloatArray]:
+    """The parameters t where a segment's depth into a solid cylinder (radius R, base to top) may peak inside the
+    band: the closest approach to the axis, the middle of the band, and where R - |p(t) - axis| meets z(t) - base
+    or top - z(t). For a linear term alpha + beta t, squaring R - alpha - beta t = |p(t) - axis| gives
+    (a - beta^2) t^2 + 2 (b + k beta) t + (c - k^2) = 0 with k = R - alpha, a = |s|^2, b = (p0 - axis) . s,
+    c = |p0 - axis|^2 (horizontal); both roots, by the stable formula (a root that does not solve the unsquared
+    equation is still a point of the segment: its depth is only lower). Non-finite where undefined. The numba
+    kernel (``_cost_numba.solid_depth``) computes the same, operation for operation."""
+    ex, ey = x0 - cyl.cx, y0 - cyl.cy
+    a = sx * sx + sy * sy
+    b = ex * sx + ey * sy
+    c = ex * ex + ey * ey
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        peaks = [-b / a, (0.5 * (cyl.base + cyl.top) - z0) / sz]
+        for alpha, beta in ((z0 - cyl.base, sz), (cyl.top - z0, -sz)):
+            k = cyl.radius - alpha
+            qa = a - beta * beta
+            qb = b + k * beta
+            qc = c - k * k
+            q = -(qb + np.copysign(np.sqrt(qb * qb - qa * qc), qb))
+            peaks += [q / qa, qc / q]
+    return [np.asarray(t) for t in peaks]
 
 
 def _deepest(depth: Callable[[FloatArray], FloatArray], lo: FloatArray, hi: FloatArray) -> FloatArray:
@@ -484,9 +515,9 @@ def segments_prism_depth(pr: Prisms, p0: ArrayLike, p1: ArrayLike) -> FloatArray
     not meet it, at least :data:`DEPTH_FLOOR` where it does (the test of :func:`segments_hit_prisms`).
 
     A point's depth is the least of pad minus its signed footprint distance, its height above the base and its
-    depth below the top; the segment's is found by the golden-section search of :func:`segments_solid_depth` over
-    the part inside the band (the deepest point for a convex footprint, where the depth is concave along the
-    segment; a lower bound for a concave one).
+    depth below the top; the segment's is found by a golden-section search (:func:`_deepest`) over the part inside
+    the band (the deepest point for a convex footprint, where the depth is concave along the segment; a lower
+    bound for a concave one).
     """
     a, b = np.broadcast_arrays(np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64))
     shape = a.shape[:-1]
