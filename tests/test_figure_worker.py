@@ -106,3 +106,24 @@ def test_a_process_that_dies_after_the_jobs_were_sent_has_them_drawn_here(
     assert process.collect() == {"top": None}
     process.close()
     assert (tmp_path / "top.png").stat().st_size > 0
+
+
+def test_sigint_is_handled_again_after_a_worker_starts(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Starting the worker ignores ^C only while it starts, also when the handler before was a C library's (which
+    Python reports as None): left ignored, it was inherited by every later child (a study's ^C stopped nothing)."""
+    import signal
+
+    real = signal.signal
+    before = signal.getsignal(signal.SIGINT)
+
+    def as_after_a_c_library(signum: int, handler: object) -> object:
+        old = real(signum, handler)  # type: ignore[arg-type]
+        return None if handler is signal.SIG_IGN else old
+
+    monkeypatch.setattr(signal, "signal", as_after_a_c_library)
+    try:
+        with figure_worker._sigint_ignored():
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        real(signal.SIGINT, before)

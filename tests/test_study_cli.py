@@ -92,8 +92,13 @@ def test_ctrl_c_stops_a_grid_keeping_what_finished(tmp_path: Path) -> None:
     store = tmp_path / "r.db"
     # Runs of ~0.1 s: the 400 take far longer than the few this test waits for, even if its polling is held up.
     args = ["experiment", "-a", "acor", "-s", "default", "-n", "10", "--runs", "400", "--pop", "30", "--iters", "60"]
+    # ^C handled as in a terminal even when this process was started with it ignored (a background job of a
+    # script: the child would inherit that, and no SIGINT would reach it).
+    code = (
+        "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); from uavplan.cli import main; main()"
+    )
     proc = subprocess.Popen(
-        [sys.executable, "-c", "from uavplan.cli import main; main()", *args, "--store", str(store), "-j", "1"],
+        [sys.executable, "-c", code, *args, "--store", str(store), "-j", "1"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

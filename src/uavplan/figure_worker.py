@@ -105,17 +105,20 @@ class FigureWorker:
 
 
 class _sigint_ignored:
-    """SIGINT ignored inside the block (where this thread may set signal handlers; elsewhere a no-op)."""
+    """SIGINT ignored inside the block (where this thread may set signal handlers; elsewhere a no-op), and always
+    handled again after it: left ignored, ^C would stop nothing in this process nor in any it starts later."""
 
     def __enter__(self) -> None:
         try:
             self._old: Any = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            self._set = True
         except ValueError:  # not the main thread
-            self._old = None
+            self._set = False
 
     def __exit__(self, *exc: object) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
+        if self._set:
+            # None: the handler before was not set from Python (a C library's); Python's own is the nearest one.
+            signal.signal(signal.SIGINT, signal.default_int_handler if self._old is None else self._old)
 
 
 def _serve(conn: Connection) -> None:
