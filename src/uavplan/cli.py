@@ -437,14 +437,13 @@ def plan(
     from .files import prepare_output_dir
     from .planner import budget_for, check_plan_request, check_profile, default_algorithm, plan_path, write_plan
     from .scenario import with_safety_options
-    from .spatial_index import set_index_mode
+    from .spatial_index import index_mode
     from .warmup import compiled_here
 
     if smoothing not in ("auto", "csaps", "bspline", "none"):
         raise ParameterError(f"--smoothing must be auto, csaps, bspline or none, got '{smoothing}'")
     check_profile(profile)
-    previous_index = set_index_mode(index)  # type: ignore[arg-type]  # checked there (ParameterError)
-    try:
+    with index_mode(index):  # type: ignore[arg-type]  # checked there (ParameterError)
         params = _parse_params(param)
         if planner_time is not None:
             if not (algorithm or "").strip().lower().startswith("ompl"):
@@ -487,9 +486,6 @@ def plan(
         finally:
             if figure_worker is not None:
                 figure_worker.close()
-
-    finally:
-        set_index_mode(previous_index)
 
 
 def _print_plan(result: PlanResult, seed: int, profile: str, compiled: int) -> None:
