@@ -5,8 +5,8 @@ infeasible), ``--paths`` repaired random paths are scored by ``path_violation`` 
 numpy reference, and by ``evaluate_paths`` (the numba cost); each rate is the best of ``--repeats``, all measured
 in the same run, and the two backends are checked equal to rounding. A third map, ``dense``, is paper:1 in flight
 mode with 5,000 random cylinders up to 250 m tall (``dense_planner.py --top 250 --flight``): many in the way.
-``--baseline-src DIR`` scores the same paths with another checkout's numba kernel in a child process, and the
-ratio of the two violation rates is printed.
+``--baseline-src DIR`` scores the same paths with this checkout's and another checkout's numba kernel, each in
+child processes (twice, alternating; the best), and prints both rates and their ratio.
 
     nice -n 5 python benchmarks/violation_throughput.py [--paths 20000] [--repeats 3] [--baseline-src OTHER/src]
 """
@@ -54,10 +54,10 @@ def scenarios() -> list[Scenario]:
     return [default_scenario(), hard_scenario(0), dense]
 
 
-def violation_rates(paths: dict[str, np.ndarray], repeats: int) -> dict[str, float]:
+def violation_rates(maps: list[Scenario], paths: dict[str, np.ndarray], repeats: int) -> dict[str, float]:
     """The numba violation measure's paths/s on each map's paths (for a baseline's child process too)."""
     out = {}
-    for sc in scenarios():
+    for sc in maps:
         w = paths[sc.name]
         path_violation(sc, w[:4], check=False)  # compile (or load) the kernels before timing
         out[sc.name] = best_rate(lambda s=sc, p=w: path_violation(s, p, check=False, backend="numba"), len(w), repeats)
@@ -73,13 +73,16 @@ def main() -> None:
     args = ap.parse_args()
     if args.worker:
         with np.load(args.worker) as f:
-            print(json.dumps(violation_rates({k: f[k] for k in f.files}, args.repeats)))
+            print(json.dumps(violation_rates(scenarios(), {k: f[k] for k in f.files}, args.repeats)))
         return
+    maps = scenarios()
     paths = {}
-    for sc in scenarios():
+    for sc in maps:
         pb = PathProblem(sc)
         paths[sc.name] = pb.encoding.decode(pb.sample_initial(args.paths, np.random.default_rng(1)))
-    here = violation_rates(paths, args.repeats)
+    # In this process: the ratios to the numpy reference and to the cost, measured alike.
+    here = violation_rates(maps, paths, args.repeats)
+    child: dict[str, float] = {}
     base: dict[str, float] = {}
     if args.baseline_src:
         import subprocess
@@ -101,11 +104,11 @@ def main() -> None:
                     env = dict(os.environ, PYTHONPATH=importable_src(src))
                     done = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
                     rates[key].append(json.loads(done.stdout.strip().splitlines()[-1]))
-        here = {k: max(r[k] for r in rates["here"]) for k in here}
+        child = {k: max(r[k] for r in rates["here"]) for k in here}
         base = {k: max(r[k] for r in rates["base"]) for k in here}
     head = f"{'scenario':<10} {'feasible':>8} {'violation numba':>16} {'numpy':>10} {'ratio':>7}"
-    print(f"{head} {'cost numba':>11} {'ratio':>7}" + ("   baseline numba   speed-up" if base else ""))
-    for sc in scenarios():
+    print(f"{head} {'cost numba':>11} {'ratio':>7}" + ("   child: this    baseline  speed-up" if base else ""))
+    for sc in maps:
         w = paths[sc.name]
         small = w[: max(args.paths // 10, 1)]  # the reference is slow: a tenth of the paths
         evaluate_paths(sc, w[:4], check=False)
@@ -122,7 +125,7 @@ def main() -> None:
         row = f"{sc.name:<10} {share:>8.1%} {numba_rate:>12,.0f} p/s {numpy_rate:>6,.0f} p/s"
         row += f" {numba_rate / numpy_rate:>6.1f}x {cost_rate:>7,.0f} p/s {numba_rate / cost_rate:>6.2f}x"
         if base:
-            row += f"   {base[sc.name]:>10,.0f} p/s {numba_rate / base[sc.name]:>7.2f}x"
+            row += f"   {child[sc.name]:>8,.0f} {base[sc.name]:>8,.0f} p/s {child[sc.name] / base[sc.name]:>6.2f}x"
         print(row)
 
 

@@ -27,14 +27,20 @@ def dense_scenario(
     *,
     margin: float = 0.0,
     clearance: float | None = None,
+    terrain: Terrain = TERRAIN,
+    corner: float = 3.0,
+    height: float = 120.0,
+    altitude: tuple[float, float] = (0.0, 250.0),
+    name: str = "dense",
 ) -> Scenario:
-    """A scenario with these cylinder rows and prisms, attached after validation (start/goal may lie inside one)."""
+    """A scenario with these cylinder rows and prisms, attached after validation (start/goal may lie inside one),
+    from ``corner`` cells inside the map's first corner to as far inside its last, ``height`` m above ground."""
     sc = Scenario(
-        name="dense",
-        terrain=TERRAIN,
-        start=np.array([3.0, 3.0, 120.0]),
-        goal=np.array([W - 3.0, H - 3.0, 120.0]),
-        altitude=(0.0, 250.0),
+        name=name,
+        terrain=terrain,
+        start=np.array([corner, corner, height]),
+        goal=np.array([terrain.width - corner, terrain.height - corner, height]),
+        altitude=altitude,
         safety=SafetyParams(obstacle_margin=margin, ground_clearance=clearance),
     )
     object.__setattr__(sc, "obstacles", Cylinders.from_rows(np.zeros((0, 5)) if rows is None else rows))

@@ -8,11 +8,12 @@ import math
 
 import numpy as np
 import pytest
+from dense_helpers import dense_scenario
 
 from uavplan import _index_numba, geometry, spatial_index
 from uavplan.cost import evaluate_paths, path_violation, worst_violation
 from uavplan.geometry import Cylinders, Prisms
-from uavplan.scenario import SafetyParams, Scenario
+from uavplan.scenario import Scenario
 from uavplan.trajectory import curve_safety, nearest_obstacle, obstacle_clearance
 from uavplan.world.terrain import Terrain
 
@@ -49,17 +50,10 @@ def _prisms(p: int, rng: np.random.Generator) -> Prisms:
 
 
 def _scenario(rows: np.ndarray, prisms: Prisms, margin: float, clearance: float | None = None) -> Scenario:
-    sc = Scenario(
-        name="dense-checks",
-        terrain=TERRAIN,
-        start=np.array([2.0, 2.0, 100.0]),
-        goal=np.array([W - 2.0, H - 2.0, 100.0]),
-        altitude=(0.0, 300.0),
-        safety=SafetyParams(obstacle_margin=margin, ground_clearance=clearance),
-    )
-    object.__setattr__(sc, "obstacles", Cylinders.from_rows(rows))
-    object.__setattr__(sc, "prisms", prisms)
-    return sc
+    return dense_scenario(
+        rows, prisms, margin=margin, clearance=clearance, terrain=TERRAIN, corner=2.0, height=100.0,
+        altitude=(0.0, 300.0), name="dense-checks",
+    )  # fmt: skip
 
 
 def _curves(rng: np.random.Generator, samples: int, inside: np.ndarray) -> list[np.ndarray]:
