@@ -230,7 +230,14 @@ def test_small_ompl_plan_on_default_is_feasible_and_scored(tmp_path: Path) -> No
     plan = plan_path(default_scenario(), "ompl-bitstar", params={"time": 0.3}, seed=3)
     res = plan.result
     assert res.feasible and res.info["budget_kind"] == "time" and res.params["time"] == 0.3
-    assert plan.points.shape == (12, 3)
+    # A time budget: what BIT* has found by then depends on the machine. Flight mode scores the n waypoints when
+    # they are valid, else the planner's polyline itself (sampling.planners): both are checked below.
+    ompl = res.info["ompl"]
+    if ompl["scored"] == "waypoints":
+        assert plan.points.shape == (12, 3) and ompl["conversion_valid"]
+    else:
+        assert ompl["scored"] == "polyline" and not ompl["conversion_valid"]
+        assert plan.points.shape == (len(ompl["polyline_abs"]), 3)
     scored = evaluate_paths(plan.scenario, plan.points[None, 1:-1])
     assert scored.total[0] == res.cost
     assert res.info["ompl"]["checks_per_s"] > 0
