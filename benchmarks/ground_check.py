@@ -92,14 +92,20 @@ def _search_paths(sc: Scenario, m: int) -> np.ndarray:
 
 
 def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
-    """Why the whole-path check costs what it does: per path, the segments whose one-read root test (their cells'
+    """Why the whole-path check costs what it does: per path, the segments whose root test (their cells'
     box on the terrain pyramid) fails, so that the pyramid's tree must look closer, and their exact least height
     above the ground clearance (m)."""
     from uavplan import _cost_numba, geometry
 
-    if not hasattr(_cost_numba, "ground_bounds"):  # a baseline without the one-read pyramid
+    if not hasattr(_cost_numba, "ground_bounds"):  # a baseline without a pyramid's bounds
         return {"hard_per_path": math.nan, "hard_margin_median": math.nan}
     from uavplan.spatial_index import terrain_pyramid
+
+    def _bounds(pyr: np.ndarray, meta: np.ndarray, cols: int, *box: int) -> tuple[float, float]:
+        try:
+            return _cost_numba.ground_bounds(pyr, meta, *box)
+        except TypeError:  # a baseline's (with the map's width)
+            return _cost_numba.ground_bounds(pyr, meta, cols, *box)
 
     t = sc.terrain
     pyr, meta = terrain_pyramid(t)
@@ -114,7 +120,7 @@ def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
     for q in range(len(a)):
         r0, r1 = max(min(ra[q], rb[q]) - 1, 0), min(max(ra[q], rb[q]) + 1, t.height - 1)
         c0, c1 = max(min(ca[q], cb[q]) - 1, 0), min(max(ca[q], cb[q]) + 1, t.width - 1)
-        ghi, _ = _cost_numba.ground_bounds(pyr, meta, t.width, r0, r1, c0, c1)
+        ghi, _ = _bounds(pyr, meta, t.width, r0, r1, c0, c1)
         hard[q] = min(a[q, 2], b[q, 2]) - ghi < clear + 1e-9
     low, _ = geometry.segment_ground_profile(t, a[hard], b[hard])
     return {"hard_per_path": float(hard.sum() / len(w)), "hard_margin_median": float(np.median(low - clear))}
@@ -200,7 +206,7 @@ def _print(label: str, r: dict[str, float]) -> None:
         f"(feasible {r['feasible_late']:.2f})"
     )
     print(
-        f"  {r['hard_per_path']:.2f} segments per jittered path fail the one-read test; their least height above "
+        f"  {r['hard_per_path']:.2f} segments per jittered path fail the root test; their least height above "
         f"the clearance is {r['hard_margin_median']:.1f} m (median): the pyramid must look at them closely"
     )
     print(f"  terrain pyramid built in {r['pyramid5_s']:.3f} s (5 m map), {r['pyramid1_s']:.3f} s (1 m map)")

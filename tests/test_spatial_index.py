@@ -185,35 +185,39 @@ def test_pyramid_check_decides_as_the_exact_profile(cell: float | None, shape: t
     assert 0.2 < want.mean() < 0.8
 
 
-def test_pyramid_levels_hold_the_window_extremes() -> None:
+@pytest.mark.parametrize("shape", [(70, 45), (3, 130), (2, 2)])
+def test_pyramid_tables_hold_the_block_extremes(shape: tuple[int, int]) -> None:
+    """Every table entry is the extreme over its block of strides; the top tables hold the whole map in one entry;
+    the tables together hold about as many entries as the DEM has cells."""
     rng = np.random.default_rng(2)
-    terrain = _rough(rng, 70, 45, None)
+    terrain = _rough(rng, *shape, None)
     pyr, meta = spatial_index.terrain_pyramid(terrain)
     elev = terrain.elevation
-    width = spatial_index.PYRAMID_WINDOW
-    assert tuple(meta[0]) == (0, 70, 45)
-    from uavplan._cost_numba import ENVELOPE_RADIUS, PYRAMID_WINDOW
+    block, finest = spatial_index.PYRAMID_BLOCK, spatial_index.PYRAMID_FINEST
+    from uavplan._cost_numba import PYRAMID_BLOCK, PYRAMID_FINEST
 
-    assert width == PYRAMID_WINDOW
-    env_hi, env_lo = terrain.envelopes(ENVELOPE_RADIUS)
-    np.testing.assert_array_equal(pyr[: 70 * 45, 0], env_hi.ravel())
-    np.testing.assert_array_equal(pyr[: 70 * 45, 1], env_lo.ravel())
-    for lev in range(1, meta.shape[0]):
-        off, rows, cols = meta[lev]
-        stride = 2**lev
-        assert rows == -(-70 // stride) and cols == -(-45 // stride)
-        for r in range(rows):
-            for c in range(cols):
-                window = elev[r * stride : (r + width) * stride, c * stride : (c + width) * stride]
-                assert pyr[off + r * cols + c, 0] == window.max() and pyr[off + r * cols + c, 1] == window.min()
-    # The last level's first window holds the whole map; the one below does not.
-    assert (width - 1) * 2 ** (meta.shape[0] - 1) >= 69 > (width - 1) * 2 ** (meta.shape[0] - 2)
-    assert pyr[meta[-1, 0], 0] == elev.max() and pyr[meta[-1, 0], 1] == elev.min()
+    assert (block, finest) == (PYRAMID_BLOCK, PYRAMID_FINEST)
+    n_rows, n_cols = int(meta[0, 0]), int(meta[0, 1])
+    for a in range(n_rows):
+        for b in range(n_cols):
+            off, rows, cols = meta[1 + a * n_cols + b]
+            sr, sc = 2 ** (a + finest), 2 ** (b + finest)
+            assert rows == -(-shape[0] // sr) and cols == -(-shape[1] // sc)
+            for r in range(rows):
+                for c in range(cols):
+                    cells = elev[r * sr : (r + block) * sr, c * sc : (c + block) * sc]
+                    assert pyr[off + r * cols + c, 0] == cells.max() and pyr[off + r * cols + c, 1] == cells.min()
+    top = meta[1 + (n_rows - 1) * n_cols + n_cols - 1]
+    assert pyr[top[0], 0] == elev.max() and pyr[top[0], 1] == elev.min()
+    assert pyr.shape[0] <= 1.2 * elev.size + 16
+    # One level less would not do: its first block misses the last row or column.
+    assert n_rows == 1 or (shape[0] - 1) >> (n_rows - 2 + finest) > block - 1
+    assert n_cols == 1 or (shape[1] - 1) >> (n_cols - 2 + finest) > block - 1
 
 
 @pytest.mark.parametrize("shape", [(70, 45), (2, 300), (129, 3), (2, 2)])
 def test_ground_bounds_hold_every_box(shape: tuple[int, int]) -> None:
-    """One read bounds the ground over any box of cells: the highest at least, the lowest at most its extremes."""
+    """Four reads bound the ground over any box of cells: the highest at least, the lowest at most its extremes."""
     from uavplan import _cost_numba
 
     rng = np.random.default_rng(shape[0])
@@ -224,9 +228,9 @@ def test_ground_bounds_hold_every_box(shape: tuple[int, int]) -> None:
     for _ in range(3000):
         r0, r1 = np.sort(rng.integers(0, rows, 2))
         c0, c1 = np.sort(rng.integers(0, cols, 2))
-        if rng.random() < 0.5:  # small boxes too: level 0 and the finest windows
+        if rng.random() < 0.5:  # small boxes too: the finest levels
             r1, c1 = min(r0 + rng.integers(0, 14), rows - 1), min(c0 + rng.integers(0, 14), cols - 1)
-        hi, lo = _cost_numba.ground_bounds(pyr, meta, cols, r0, r1, c0, c1)
+        hi, lo = _cost_numba.ground_bounds(pyr, meta, r0, r1, c0, c1)
         box = elev[r0 : r1 + 1, c0 : c1 + 1]
         assert hi >= box.max() and lo <= box.min()
 

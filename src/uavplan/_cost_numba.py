@@ -65,43 +65,37 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below
     return low, high
 
 
-#: Cells per chunk of the pyramid's finest pieces, and the envelope radius (level 0) that covers a chunk from its
-#: middle cell; the slack of every bound test, far above float noise.
-ENVELOPE_CHUNK = 8
-ENVELOPE_RADIUS = ENVELOPE_CHUNK // 2 + 2
-_ENVELOPE_SLACK = 1e-9
+#: Cells per chunk of the pyramid check's finest pieces (walked exactly when their bound does not clear them); the
+#: slack of every bound test, far above float noise.
+WALK_CHUNK = 8
+_BOUND_SLACK = 1e-9
+
+#: Strides per block of a pyramid level and the finest level (``spatial_index.PYRAMID_BLOCK``, ``PYRAMID_FINEST``).
+PYRAMID_BLOCK = 4
+PYRAMID_FINEST = 1
 
 
-#: Strides per window side of the pyramid's levels k >= 1 (``spatial_index.PYRAMID_WINDOW``).
-PYRAMID_WINDOW = 8
-
-
-@njit(cache=True)
-def pyramid_entry(levels, ncol, r0, r1, c0, c1):
-    """Where the pyramid (``spatial_index.terrain_pyramid``) bounds the ground over the cells [r0, r1] x [c0, c1]
-    with one read, as (level, row, column): level 0 (the cell's envelopes) when the box lies within
-    ``ENVELOPE_RADIUS`` cells of its middle cell, else the window of the finest level k whose windows hold the
-    box from its first cell's stride (at most (PYRAMID_WINDOW - 1) * 2^k cells a side); the last level's first
-    window holds the whole map. Scalars only: the callers read ``pyr`` themselves (see :func:`ground_bounds`)."""
-    rm = (r0 + r1) >> 1
-    cm = (c0 + c1) >> 1
-    if max(max(rm - r0, r1 - rm), max(cm - c0, c1 - cm)) <= ENVELOPE_RADIUS:
-        return 0, rm, cm
-    side = max(r1 - r0, c1 - c0)
-    lev = 1
-    while lev < levels - 1 and (PYRAMID_WINDOW - 1) << lev < side:
-        lev += 1
-    return lev, r0 >> lev, c0 >> lev
-
-
-@njit(cache=True)
-def ground_bounds(pyr, meta, ncol, r0, r1, c0, c1):
-    """(highest, lowest) ground over the cells [r0, r1] x [c0, c1], or beyond, with one read of the pyramid (at
-    :func:`pyramid_entry`). For tests and cold paths: a helper that returns two array reads costs the hot loops
-    ~15 ns a call, so they index ``pyr`` themselves."""
-    lev, r, c = pyramid_entry(meta.shape[0], ncol, r0, r1, c0, c1)
-    at = meta[lev, 0] + r * meta[lev, 2] + c
-    return pyr[at, 0], pyr[at, 1]
+@njit(cache=True, inline="always")
+def ground_bounds(pyr, meta, r0, r1, c0, c1):
+    """(highest, lowest) ground over the cells [r0, r1] x [c0, c1], or a little beyond, from the terrain pyramid
+    (``spatial_index.terrain_pyramid``): per axis, the level whose blocks from the box's first and last strides
+    cover it, so four reads of one table. Inlined: the hot loops call it once per box."""
+    ncl = meta[0, 1]
+    base = 1 + meta[0, 0] * ncl
+    mr = meta[base + (r1 - r0), 0]
+    mc = meta[base + (c1 - c0), 0]
+    table = 1 + (mr - PYRAMID_FINEST) * ncl + (mc - PYRAMID_FINEST)
+    off = meta[table, 0]
+    width = meta[table, 2]
+    i1 = r0 >> mr
+    i2 = max(i1, (r1 >> mr) - (PYRAMID_BLOCK - 1))
+    j1 = c0 >> mc
+    j2 = max(j1, (c1 >> mc) - (PYRAMID_BLOCK - 1))
+    a = off + i1 * width
+    b = off + i2 * width
+    hi = max(max(pyr[a + j1, 0], pyr[a + j2, 0]), max(pyr[b + j1, 0], pyr[b + j2, 0]))
+    lo = min(min(pyr[a + j1, 1], pyr[a + j2, 1]), min(pyr[b + j1, 1], pyr[b + j2, 1]))
+    return hi, lo
 
 
 @njit(cache=True, inline="always")
@@ -113,9 +107,9 @@ def _box_rows(nrow, ra, rb):
 @njit(cache=True, inline="always")
 def _clears(ghi, glo, za, zb, clear_lo, clear_hi):
     """True when the altitudes za..zb clear the ground bounds (ghi, glo) by [clear_lo, clear_hi], with the slack."""
-    if min(za, zb) - ghi < clear_lo + _ENVELOPE_SLACK:
+    if min(za, zb) - ghi < clear_lo + _BOUND_SLACK:
         return False
-    return clear_hi == math.inf or max(za, zb) - glo <= clear_hi - _ENVELOPE_SLACK
+    return clear_hi == math.inf or max(za, zb) - glo <= clear_hi - _BOUND_SLACK
 
 
 @njit(cache=True, inline="always")
@@ -142,70 +136,122 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
     """True when the segment keeps its height above the ground within [clear_lo, clear_hi] on every cell it crosses:
     the decision of :func:`segment_ground_profile`, on the terrain pyramid (``spatial_index.terrain_pyramid``).
 
-    The segment's parameter range is cut in halves, depth first and in order of t, down to chunks of at most
-    ``ENVELOPE_CHUNK`` cells. A piece whose altitude clears, with the envelope slack, the highest (lowest)
-    ground over its cells' bounding box grown by one cell (:func:`ground_bounds`, one read) passes whole. A chunk
-    that does not pass is walked exactly as :func:`segment_ground_profile` walks it (the same cuts, midpoints and
-    arithmetic; the walk jumps over the cell pieces of the passed chunks). A skipped cell piece lies in one cell,
-    held by the bounds of every passed piece it touches, so it would pass too.
+    First the bound over the box of the segment's end cells grown by one cell (:func:`ground_bounds`); when it
+    does not clear the segment, :func:`segment_clear_below_root` looks closer.
     """
     nrow = elev.shape[0]
     ncol = elev.shape[1]
-    levels = meta.shape[0]
-    if levels < 2:  # no pyramid: the exact walk
+    if meta[0, 0] == 0:  # no pyramid: the exact walk
         low, high = segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi)
         return low >= clear_lo and high <= clear_hi
-    dx = x1 - x0
-    dy = y1 - y0
-    span = max(abs(x1 / cell - x0 / cell), abs(y1 / cell - y0 / cell))
+    ra, ca = _cell_of(elev, x0, y0, cell, shift)
+    rb, cb = _cell_of(elev, x1, y1, cell, shift)
+    r0, r1 = _box_rows(nrow, ra, rb)
+    c0, c1 = _box_rows(ncol, ca, cb)
+    ghi, glo = ground_bounds(pyr, meta, r0, r1, c0, c1)
+    if _clears(ghi, glo, z0, z1, clear_lo, clear_hi):
+        return True
+    return segment_clear_below_root(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi)
+
+
+@njit(cache=True)
+def segment_clear_below_root(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
+    """:func:`segment_clear_pyramid` for a segment whose root bound (the box of its end cells) does not clear it.
+
+    The segment's parameter range is cut in halves, depth first and in order of t, down to chunks of at most
+    ``WALK_CHUNK`` cells; both halves of a piece that does not pass are bounded together (independent reads,
+    one branch for the pair), and each one that does not pass is looked at in turn. A piece passes whole when its
+    altitude clears, with the bound slack, the highest (lowest) ground over its cells' bounding box grown by one
+    cell (:func:`ground_bounds`). A chunk that does not pass is walked exactly as :func:`segment_ground_profile`
+    walks it (the same cuts, midpoints and arithmetic; the walk jumps over the cell pieces of the passed chunks,
+    and starts only when a chunk needs it). A skipped cell piece lies in one cell, held by the bounds of every
+    passed piece it touches, so it would pass too.
+    """
+    nrow = elev.shape[0]
+    ncol = elev.shape[1]
+    # Grid coordinates as walk_start computes them (origin 0, offset shift - 1), the same numbers.
+    off = shift - 1.0
+    gx0 = x0 / cell + off
+    gy0 = y0 / cell + off
+    gdx = (x1 / cell + off) - gx0
+    gdy = (y1 / cell + off) - gy0
+    dz = z1 - z0
+    span = max(abs(gdx), abs(gdy))
     depth = 0
-    while span > ENVELOPE_CHUNK and depth < 40:
+    while span > WALK_CHUNK and depth < 40:
         span *= 0.5
         depth += 1
-    # The exact walk's state (as in segment_ground_profile).
-    gx0, gy0, gx1, gy1, kx0, ky0, nx, ny, upx, upy = walk_start(x0, y0, x1, y1, 0.0, 0.0, cell, shift - 1.0)
-    ix = 0
-    iy = 0
-    t_prev = 0.0
+    # The exact walk's state (as in segment_ground_profile), set up when a chunk first needs it.
+    started = False
     walked = False  # the walk has reached t = 1
-    # Depth-first over the binary tree of pieces [i / 2^d, (i + 1) / 2^d], without a stack. The cell of a
-    # piece's start is the previous piece's end (the same dyadic t, so the same point): one look-up per piece,
-    # from the grid coordinates (a rounding off a cell edge moves a cell by one: the box's growth holds it).
-    gdx = gx1 - gx0
-    gdy = gy1 - gy0
+    wx0 = wy0 = wx1 = wy1 = 0.0
+    kx0 = ky0 = nx = ny = ix = iy = 0
+    upx = upy = True
+    t_prev = 0.0
+    # The piece [i / 2^d, (i + 1) / 2^d] does not pass; bit d of ``pending`` marks its right sibling as not
+    # passing either, to look at once this one is done. Cells from the grid coordinates (a rounding off a cell
+    # edge moves a cell by one: the box's growth holds it); the bounds' altitudes by plain interpolation (within
+    # an ulp of _along, far inside the slack).
     ra = _grid_cell(gy0, nrow)
     ca = _grid_cell(gx0, ncol)
+    rb = _grid_cell(gy0 + gdy, nrow)
+    cb = _grid_cell(gx0 + gdx, ncol)
     d = 0
     i = 0
     scale = 1.0
+    pending = 0
     while True:
         ta = i * scale
         tb = (i + 1) * scale
-        rb = _grid_cell(gy0 + tb * gdy, nrow)
-        cb = _grid_cell(gx0 + tb * gdx, ncol)
-        r0, r1 = _box_rows(nrow, ra, rb)
-        c0, c1 = _box_rows(ncol, ca, cb)
-        lev, r, c = pyramid_entry(levels, ncol, r0, r1, c0, c1)
-        at = meta[lev, 0] + r * meta[lev, 2] + c
-        passed = _clears(pyr[at, 0], pyr[at, 1], _along(z0, z1, ta), _along(z0, z1, tb), clear_lo, clear_hi)
-        if not passed and d < depth:
-            d += 1  # look at both halves, the left one first
-            i *= 2
-            scale *= 0.5
-            continue
-        if not passed and not walked:
+        if d < depth:
+            tm = (2 * i + 1) * (0.5 * scale)
+            rm = _grid_cell(gy0 + tm * gdy, nrow)
+            cm = _grid_cell(gx0 + tm * gdx, ncol)
+            za = z0 + ta * dz
+            zm = z0 + tm * dz
+            zb = z0 + tb * dz
+            r0, r1 = _box_rows(nrow, ra, rm)
+            c0, c1 = _box_rows(ncol, ca, cm)
+            hi_left, lo_left = ground_bounds(pyr, meta, r0, r1, c0, c1)
+            r0, r1 = _box_rows(nrow, rm, rb)
+            c0, c1 = _box_rows(ncol, cm, cb)
+            hi_right, lo_right = ground_bounds(pyr, meta, r0, r1, c0, c1)
+            left = _clears(hi_left, lo_left, za, zm, clear_lo, clear_hi)
+            right = _clears(hi_right, lo_right, zm, zb, clear_lo, clear_hi)
+            if not left:
+                if not right:
+                    pending |= 1 << (d + 1)
+                d += 1
+                i *= 2
+                scale *= 0.5
+                rb = rm
+                cb = cm
+                continue
+            if not right:
+                d += 1
+                i = 2 * i + 1
+                scale *= 0.5
+                ra = rm
+                ca = cm
+                continue
+        elif not walked:
+            if not started:
+                started = True
+                wx0, wy0, wx1, wy1, kx0, ky0, nx, ny, upx, upy = walk_start(x0, y0, x1, y1, 0.0, 0.0, cell, off)
             # Walk exactly every cell piece that overlaps [ta, tb]: first jump over those ending before ta.
             if t_prev < ta:
-                jx = _cut_index(kx0, upx, gx0, gx1, ix, nx, ta)
-                jy = _cut_index(ky0, upy, gy0, gy1, iy, ny, ta)
+                jx = _cut_index(kx0, upx, wx0, wx1, ix, nx, ta)
+                jy = _cut_index(ky0, upy, wy0, wy1, iy, ny, ta)
                 if jx > ix:
-                    t_prev = max(t_prev, edge_t(kx0 + 1.0 + (jx - 1) if upx else kx0 - (jx - 1), gx0, gx1))
+                    t_prev = max(t_prev, edge_t(kx0 + 1.0 + (jx - 1) if upx else kx0 - (jx - 1), wx0, wx1))
                 if jy > iy:
-                    t_prev = max(t_prev, edge_t(ky0 + 1.0 + (jy - 1) if upy else ky0 - (jy - 1), gy0, gy1))
+                    t_prev = max(t_prev, edge_t(ky0 + 1.0 + (jy - 1) if upy else ky0 - (jy - 1), wy0, wy1))
                 ix = jx
                 iy = jy
+            dx = x1 - x0
+            dy = y1 - y0
             while True:
-                t_cut, ix, iy, last = next_cut(ix, iy, nx, ny, kx0, ky0, upx, upy, gx0, gy0, gx1, gy1)
+                t_cut, ix, iy, last = next_cut(ix, iy, nx, ny, kx0, ky0, upx, upy, wx0, wy0, wx1, wy1)
                 mid = 0.5 * (t_prev + t_cut)
                 ground = _ground(elev, x0 + mid * dx, y0 + mid * dy, cell, shift)
                 pa = _along(z0, z1, t_prev)
@@ -218,16 +264,21 @@ def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, 
                     break
                 if t_prev >= tb:
                     break
-        # Next piece in order: climb while this one is a right half, then step to the sibling.
-        ra = rb
-        ca = cb
-        while i & 1:
+        # This piece is done (its halves passed, or it was walked): on to the next pending one, climbing.
+        while d > 0:
+            if (i & 1) == 0 and (pending >> d) & 1:
+                pending &= ~(1 << d)
+                i += 1
+                break
             i >>= 1
             d -= 1
             scale *= 2.0
         if d == 0:
             return True
-        i += 1
+        ra = _grid_cell(gy0 + (i * scale) * gdy, nrow)
+        ca = _grid_cell(gx0 + (i * scale) * gdx, ncol)
+        rb = _grid_cell(gy0 + ((i + 1) * scale) * gdy, nrow)
+        cb = _grid_cell(gx0 + ((i + 1) * scale) * gdx, ncol)
 
 
 @njit(cache=True)
@@ -360,7 +411,7 @@ def cost_terms(
     prow[npts - 1], pcol[npts - 1] = _cell_of(elev, goal[0], goal[1], cell, shift)
     nrow = elev.shape[0]
     ncol = elev.shape[1]
-    plevels = pmeta.shape[0]
+    pyramid = pmeta[0, 0] > 0
     for i in range(m):
         px[0] = start[0]
         py[0] = start[1]
@@ -499,19 +550,23 @@ def cost_terms(
                     break
         if profile and altitude < math.inf and threat < math.inf:
             for s in range(nseg):
-                # The root test of segment_clear_pyramid on the waypoints' own cells, inlined here by hand: a
-                # helper that takes the arrays costs ~8 ns a call, more than the test itself.
-                if plevels >= 2:
+                # The root test of segment_clear_pyramid, here on the waypoints' own cells: most segments pass
+                # it, and a call costs more than the test.
+                if pyramid:
                     r0, r1 = _box_rows(nrow, prow[s], prow[s + 1])
                     c0, c1 = _box_rows(ncol, pcol[s], pcol[s + 1])
-                    lev, r, c = pyramid_entry(plevels, ncol, r0, r1, c0, c1)
-                    at = pmeta[lev, 0] + r * pmeta[lev, 2] + c
-                    if _clears(pyr[at, 0], pyr[at, 1], pz[s], pz[s + 1], clear_lo, clear_hi):
+                    ghi, glo = ground_bounds(pyr, pmeta, r0, r1, c0, c1)
+                    if _clears(ghi, glo, pz[s], pz[s + 1], clear_lo, clear_hi):
                         continue
-                ok = segment_clear_pyramid(
-                    elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
-                    clear_lo, clear_hi,
-                )  # fmt: skip
+                    ok = segment_clear_below_root(
+                        elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
+                        clear_lo, clear_hi,
+                    )  # fmt: skip
+                else:
+                    ok = segment_clear_pyramid(
+                        elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
+                        clear_lo, clear_hi,
+                    )  # fmt: skip
                 if not ok:
                     altitude = math.inf
                     break

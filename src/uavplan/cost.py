@@ -362,7 +362,7 @@ def path_violation(
             model.clear_hi,
             model.terrain.cell,
             model.terrain.cell_shift,
-            *_envelopes_for(module.cost_terms, model),
+            *_pyramid_for(module.cost_terms, model),
             geometry.DEPTH_STEPS,
             geometry.DEPTH_FLOOR,
             *model.index.kernel_args(),
@@ -678,7 +678,7 @@ def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:
         model.clear_hi,
         model.terrain.cell,
         model.terrain.cell_shift,
-        *_envelopes_for(kernel, model),
+        *_pyramid_for(kernel, model),
         *model.index.kernel_args(),
         *model.prism_edges,
         model.prism_rows,
@@ -689,7 +689,7 @@ def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:
     return out
 
 
-def _envelopes_for(kernel: Any, model: _Model) -> tuple[FloatArray, NDArray[np.int64]]:
+def _pyramid_for(kernel: Any, model: _Model) -> tuple[FloatArray, NDArray[np.int64]]:
     """The kernel's terrain pyramid (only needed, and only built, when the ground is checked along segments)."""
     if model.clear_lo > -np.inf or model.clear_hi < np.inf:
         return terrain_pyramid(model.terrain)

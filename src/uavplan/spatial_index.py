@@ -488,76 +488,109 @@ def index_mode(mode: IndexMode) -> Iterator[None]:
 # ----------------------------------------------------------------------------------------------
 # the terrain pyramid
 
-#: A window of level k >= 1 spans PYRAMID_WINDOW (a power of two) strides of 2^k cells a side; they overlap.
-PYRAMID_WINDOW = 8
-
 
 def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
-    """Highest and lowest ground of ``terrain`` over overlapping windows of every scale, for one-read bounds (cached).
+    """Highest and lowest ground of ``terrain`` over blocks of every size along each axis, so that four reads bound
+    any box of cells (cached).
 
-    Returns ``(pyr, meta)``: ``pyr`` (N, 2) holds every level's entries row-major (column 0 the highest, 1 the
-    lowest ground), ``meta`` (L + 1, 3) each level's (offset into ``pyr``, rows, columns). Level 0 holds, per
-    DEM cell, the extremes within ``_cost_numba.ENVELOPE_RADIUS`` cells. Level k >= 1 holds, per stride
-    s = 2^k, the extremes over the window of ``PYRAMID_WINDOW`` strides a side that starts at that stride's
-    first cell, so that any box of cells at most (PYRAMID_WINDOW - 1) * s a side lies in the window of its
-    first cell's stride (``_cost_numba.ground_bounds``). Levels go up until one window holds the whole map.
-    Read-only, like the elevation.
+    Returns ``(pyr, meta)``. Along one axis, level m >= ``PYRAMID_FINEST`` cuts the cells into strides of 2^m and
+    holds, per stride, the extremes over ``PYRAMID_BLOCK`` strides from it (cut at the map's edge); levels go up
+    until one block holds the whole axis. Table (mr, mc) crosses row level mr with column level mc. ``pyr`` (N, 2)
+    holds every table row-major (column 0 the highest, 1 the lowest ground). ``meta`` (int64, 3 columns): row 0 the
+    number of row and column levels; row 1 + (mr - finest) * columns + (mc - finest) a table's (offset into
+    ``pyr``, rows, columns); then, per box extent e = 0 .. max(rows, columns) - 1 (last cell - first), the level
+    whose two blocks from the box's first and last strides cover it (column 0). ``_cost_numba.ground_bounds``
+    reads it. Levels per axis, not square windows, so that a long thin box gets a long thin bound. About the DEM's
+    size in entries. Read-only, like the elevation.
     """
     cached = _PYRAMIDS.get(terrain)
     if cached is not None:
         return cached
-    from uavplan._cost_numba import ENVELOPE_RADIUS
-
-    elev = terrain.elevation
-    env_hi, env_lo = terrain.envelopes(ENVELOPE_RADIUS)
-    span = max(elev.shape) - 1
-    shapes = [elev.shape]
-    while len(shapes) == 1 or (PYRAMID_WINDOW - 1) << (len(shapes) - 1) < span:
-        shapes.append((-(-shapes[-1][0] // 2), -(-shapes[-1][1] // 2)))
-    offsets = np.cumsum([0] + [r * c for r, c in shapes])
+    elev = np.asarray(terrain.elevation, dtype=np.float64)
+    # Extremes along rows first, per row level; then along columns, per column level.
+    by_rows = _axis_blocks(elev, elev, axis=0)
+    n_col_levels = len(_axis_levels(elev.shape[1]))
+    tables: list[tuple[FloatArray, FloatArray]] = []
+    for row_hi, row_lo in by_rows:
+        tables.extend(_axis_blocks(row_hi, row_lo, axis=1))
+    sizes = [hi.size for hi, _ in tables]
+    offsets = np.cumsum([0, *sizes])
     pyr = np.empty((int(offsets[-1]), 2))
-    pyr[: elev.size, 0] = env_hi.ravel()
-    pyr[: elev.size, 1] = env_lo.ravel()
-    hi = lo = elev
-    for level in range(1, len(shapes)):
-        # The extremes per stride of 2^level cells, halving the previous level's (edge padding repeats real cells).
-        rows, cols = shapes[level]
-        pad = ((0, rows * 2 - hi.shape[0]), (0, cols * 2 - hi.shape[1]))
-        hi, lo = np.pad(hi, pad, mode="edge"), np.pad(lo, pad, mode="edge")
-        hi = np.maximum(np.maximum(hi[0::2, 0::2], hi[1::2, 0::2]), np.maximum(hi[0::2, 1::2], hi[1::2, 1::2]))
-        lo = np.minimum(np.minimum(lo[0::2, 0::2], lo[1::2, 0::2]), np.minimum(lo[0::2, 1::2], lo[1::2, 1::2]))
-        win_hi, win_lo = _window_extremes(hi, lo, PYRAMID_WINDOW)
-        pyr[offsets[level] : offsets[level + 1], 0] = win_hi.ravel()
-        pyr[offsets[level] : offsets[level + 1], 1] = win_lo.ravel()
-    meta = [(int(offsets[k]), r, c) for k, (r, c) in enumerate(shapes)]
-    meta_arr = np.ascontiguousarray(np.array(meta, dtype=np.int64))
+    for (hi, lo), at in zip(tables, offsets[:-1], strict=True):
+        pyr[at : at + hi.size, 0] = hi.ravel()
+        pyr[at : at + hi.size, 1] = lo.ravel()
+    extents = np.arange(max(elev.shape), dtype=np.int64)
+    bits = np.frexp(extents.astype(np.float64))[1].astype(np.int64)  # exact bit lengths (0 for 0)
+    # e < 2^(m + block bits): the box spans at most PYRAMID_BLOCK strides, so blocks from its first and last
+    # strides (or one) cover it.
+    levels = np.maximum(PYRAMID_FINEST, bits - _BLOCK_BITS)
+    meta = np.zeros((1 + len(tables) + extents.size, 3), dtype=np.int64)
+    meta[0] = (len(by_rows), n_col_levels, PYRAMID_FINEST)
+    for k, ((hi, _), at) in enumerate(zip(tables, offsets[:-1], strict=True)):
+        meta[1 + k] = (int(at), hi.shape[0], hi.shape[1])
+    meta[1 + len(tables) :, 0] = levels
     pyr.setflags(write=False)
-    meta_arr.setflags(write=False)
-    _PYRAMIDS[terrain] = (pyr, meta_arr)
-    return pyr, meta_arr
+    meta.setflags(write=False)
+    _PYRAMIDS[terrain] = (pyr, meta)
+    return pyr, meta
 
 
-def _window_extremes(hi: FloatArray, lo: FloatArray, width: int) -> tuple[FloatArray, FloatArray]:
-    """Per entry, the extremes over the ``width`` x ``width`` entries that start at it (cut at the far edges);
-    ``width`` a power of two, by doubling: the extremes over 2, 4, ... entries along each axis."""
-    for axis in (0, 1):
-        n = hi.shape[axis]
-        pad = [(0, 0), (0, 0)]
-        pad[axis] = (0, width - 1)
-        hi, lo = np.pad(hi, pad, mode="edge"), np.pad(lo, pad, mode="edge")
-        span = 1
-        while span < width:
-            head = [slice(None), slice(None)]
-            tail = [slice(None), slice(None)]
-            head[axis] = slice(0, hi.shape[axis] - span)
-            tail[axis] = slice(span, None)
-            hi = np.maximum(hi[tuple(head)], hi[tuple(tail)])
-            lo = np.minimum(lo[tuple(head)], lo[tuple(tail)])
-            span *= 2
-        keep = [slice(None), slice(None)]
-        keep[axis] = slice(0, n)
-        hi, lo = hi[tuple(keep)], lo[tuple(keep)]
-    return hi, lo
+#: Strides per block of a pyramid level (a power of two), and the finest level's stride exponent.
+PYRAMID_BLOCK = 4
+PYRAMID_FINEST = 1
+_BLOCK_BITS = PYRAMID_BLOCK.bit_length() - 1
+
+
+def _axis_levels(n: int) -> list[int]:
+    """The levels of an axis of ``n`` cells: from the finest until one block from stride 0 holds every cell."""
+    levels = [PYRAMID_FINEST]
+    while (n - 1) >> levels[-1] > PYRAMID_BLOCK - 1:
+        levels.append(levels[-1] + 1)
+    return levels
+
+
+def _axis_blocks(hi: FloatArray, lo: FloatArray, axis: int) -> list[tuple[FloatArray, FloatArray]]:
+    """Per level of ``axis``, the extremes over ``PYRAMID_BLOCK`` strides from each stride (edge padding repeats
+    real cells, so it never widens a bound)."""
+    out = []
+    n = hi.shape[axis]
+    level = 0
+    for target in _axis_levels(n):
+        while level < target:  # strides of 2^level cells, halving the previous level's
+            count = hi.shape[axis]
+            if count % 2:
+                pad = [(0, 0), (0, 0)]
+                pad[axis] = (0, 1)
+                hi, lo = np.pad(hi, pad, mode="edge"), np.pad(lo, pad, mode="edge")
+            even = [slice(None), slice(None)]
+            odd = [slice(None), slice(None)]
+            even[axis], odd[axis] = slice(0, None, 2), slice(1, None, 2)
+            hi = np.maximum(hi[tuple(even)], hi[tuple(odd)])
+            lo = np.minimum(lo[tuple(even)], lo[tuple(odd)])
+            level += 1
+        out.append(_window_extremes(hi, lo, axis, PYRAMID_BLOCK))
+    return out
+
+
+def _window_extremes(hi: FloatArray, lo: FloatArray, axis: int, width: int) -> tuple[FloatArray, FloatArray]:
+    """Per entry, the extremes over the ``width`` entries along ``axis`` that start at it (cut at the far edge);
+    ``width`` a power of two, by doubling."""
+    n = hi.shape[axis]
+    pad = [(0, 0), (0, 0)]
+    pad[axis] = (0, width - 1)
+    hi, lo = np.pad(hi, pad, mode="edge"), np.pad(lo, pad, mode="edge")
+    span = 1
+    while span < width:
+        head = [slice(None), slice(None)]
+        tail = [slice(None), slice(None)]
+        head[axis] = slice(0, hi.shape[axis] - span)
+        tail[axis] = slice(span, None)
+        hi = np.maximum(hi[tuple(head)], hi[tuple(tail)])
+        lo = np.minimum(lo[tuple(head)], lo[tuple(tail)])
+        span *= 2
+    keep = [slice(None), slice(None)]
+    keep[axis] = slice(0, n)
+    return np.ascontiguousarray(hi[tuple(keep)]), np.ascontiguousarray(lo[tuple(keep)])
 
 
 def no_pyramid() -> tuple[FloatArray, IntArray]:

@@ -46,7 +46,6 @@ class Terrain:
     #: The raster window and grid this map was cut from (world.raster): its georeference, and how to rebuild it.
     crop: RasterCrop | None = None
     _max: float = field(init=False, repr=False)
-    _envelopes: dict[int, tuple[FloatArray, FloatArray]] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         elev = np.ascontiguousarray(self.elevation, dtype=np.float64)
@@ -59,22 +58,6 @@ class Terrain:
         elev.setflags(write=False)
         object.__setattr__(self, "elevation", elev)
         object.__setattr__(self, "_max", float(elev.max()))
-
-    def envelopes(self, radius: int) -> tuple[FloatArray, FloatArray]:
-        """Highest and lowest ground within ``radius`` cells (Chebyshev) of each cell; computed once per radius."""
-        if radius not in self._envelopes:
-            from scipy import ndimage
-
-            size = 2 * radius + 1
-            hi = ndimage.maximum_filter(self.elevation, size=size, mode="nearest")
-            lo = ndimage.minimum_filter(self.elevation, size=size, mode="nearest")
-            hi, lo = np.ascontiguousarray(hi), np.ascontiguousarray(lo)
-            # Read-only like the elevation itself: numba types arrays by their flags too, so the cost kernel then
-            # has one compiled signature for scenarios with and without a ground check, not two.
-            hi.setflags(write=False)
-            lo.setflags(write=False)
-            self._envelopes[radius] = (hi, lo)
-        return self._envelopes[radius]
 
     @property
     def unit(self) -> str:
