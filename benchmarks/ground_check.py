@@ -126,6 +126,69 @@ def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
     return {"hard_per_path": float(hard.sum() / len(w)), "hard_margin_median": float(np.median(low - clear))}
 
 
+def _segment_costs(sc: Scenario, w: np.ndarray, repeat: int) -> dict[str, float]:
+    """Where the whole-path check's time goes, per path of ``w``: its segments' root tests (ns a segment, one
+    numba loop over all segments) and the closer look at those the root test does not clear (ns a hard segment,
+    ``segment_clear_below_root`` in a numba loop), with how many hard segments a path has. NaN for a baseline
+    without the split."""
+    from uavplan import _cost_numba
+
+    if not hasattr(_cost_numba, "segment_clear_below_root"):
+        return {"root_ns": math.nan, "closer_ns": math.nan, "hard_segments": math.nan}
+    from numba import njit
+
+    from uavplan.spatial_index import terrain_pyramid
+
+    t = sc.terrain
+    pyr, meta = terrain_pyramid(t)
+    pts = np.concatenate([np.broadcast_to(sc.start, (len(w), 1, 3)), w, np.broadcast_to(sc.goal, (len(w), 1, 3))], 1)
+    pts = pts.copy()
+    pts[..., 2] += t.height_at(pts[..., 0], pts[..., 1])
+    seg = np.ascontiguousarray(np.concatenate([pts[:, :-1], pts[:, 1:]], axis=2).reshape(-1, 6))
+    clear = float(sc.safety.ground_clearance or 0.0) - 1e-9
+    elev = t.elevation
+
+    @njit(cache=False)
+    def roots(seg, elev, pyr, meta, cell, shift, lo, hard):  # type: ignore[no-untyped-def]
+        nrow, ncol = elev.shape
+        for q in range(seg.shape[0]):
+            ra, ca = _cost_numba._cell_of(elev, seg[q, 0], seg[q, 1], cell, shift)
+            rb, cb = _cost_numba._cell_of(elev, seg[q, 3], seg[q, 4], cell, shift)
+            r0, r1 = _cost_numba._box_rows(nrow, ra, rb)
+            c0, c1 = _cost_numba._box_rows(ncol, ca, cb)
+            ghi, glo = _cost_numba.ground_bounds(pyr, meta, r0, r1, c0, c1)
+            hard[q] = not _cost_numba._clears(ghi, glo, seg[q, 2], seg[q, 5], lo, math.inf)
+        return hard
+
+    @njit(cache=False)
+    def closer(seg, elev, pyr, meta, cell, shift, lo):  # type: ignore[no-untyped-def]
+        n = 0
+        for q in range(seg.shape[0]):
+            n += _cost_numba.segment_clear_below_root(
+                elev, pyr, meta, seg[q, 0], seg[q, 1], seg[q, 2], seg[q, 3], seg[q, 4], seg[q, 5], cell, shift, lo,
+                math.inf,
+            )  # fmt: skip
+        return n
+
+    hard = np.zeros(len(seg), dtype=np.bool_)
+    roots(seg, elev, pyr, meta, t.cell, t.cell_shift, clear, hard)
+    tough = np.ascontiguousarray(seg[hard])
+    closer(tough[:2], elev, pyr, meta, t.cell, t.cell_shift, clear)
+    best_root = best_closer = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        roots(seg, elev, pyr, meta, t.cell, t.cell_shift, clear, hard)
+        t1 = time.perf_counter()
+        closer(tough, elev, pyr, meta, t.cell, t.cell_shift, clear)
+        t2 = time.perf_counter()
+        best_root, best_closer = min(best_root, t1 - t0), min(best_closer, t2 - t1)
+    return {
+        "root_ns": best_root / len(seg) * 1e9,
+        "closer_ns": best_closer / max(len(tough), 1) * 1e9,
+        "hard_segments": len(tough) / len(w),
+    }
+
+
 def _metric(sc: Scenario, cell: float, elev: np.ndarray) -> Scenario:
     """``sc`` on a metric map of ``cell``-metre cells, in metres, without obstacles."""
     terrain = Terrain(elev, source=f"paper DEM at {cell:g} m", cell_size_m=cell, metric=True)
@@ -168,6 +231,8 @@ def measure(sets: tuple[np.ndarray, np.ndarray], repeat: int) -> dict[str, float
     out["feasible_paper3_whole"] = float(evaluate_paths(whole, w, backend="numba", check=False).feasible.mean())
     out.update(_hard_segments(whole, w[:1000]))
     out["late_waypoints"], out["late_whole"] = _best_rates([(paper, late), (whole, late)], repeat)
+    for name, paths in (("jittered", w), ("late", late)):
+        out.update({f"{name}_{k}": v for k, v in _segment_costs(whole, paths, repeat).items()})
     out["feasible_late"] = float(evaluate_paths(whole, late, backend="numba", check=False).feasible.mean())
     out["feasible_metric5"], out["feasible_metric1"] = float(res5.feasible.mean()), float(res1.feasible.mean())
     out["pyramid5_s"], out["pyramid1_s"] = (
@@ -210,6 +275,11 @@ def _print(label: str, r: dict[str, float]) -> None:
         f"the clearance is {r['hard_margin_median']:.1f} m (median): the pyramid must look at them closely"
     )
     print(f"  terrain pyramid built in {r['pyramid5_s']:.3f} s (5 m map), {r['pyramid1_s']:.3f} s (1 m map)")
+    for name in ("jittered", "late"):
+        print(
+            f"  {name}: root tests {r[f'{name}_root_ns']:.1f} ns a segment; {r[f'{name}_hard_segments']:.2f} hard "
+            f"segments a path (all paths), {r[f'{name}_closer_ns']:.0f} ns each for the closer look"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
