@@ -303,3 +303,24 @@ def test_curve_safety_with_the_index_matches_brute_force(monkeypatch: pytest.Mon
     want = [curve_safety(sc, c).to_dict() for c in curves]
     assert got == want
     assert any(g["collides"] for g in got) and not all(g["collides"] for g in got)
+
+
+@pytest.mark.parametrize("shape", [(60, 80), (12, 13), (7, 9)])
+def test_cost_kernel_ground_check_decides_as_the_exact_walk(shape: tuple[int, int]) -> None:
+    """Whole-path clearance in the numba cost kernel (its root tests on the pyramid, then the closer look) keeps
+    exactly the paths the numpy backend's cell-by-cell walk keeps: short and long segments near the clearance, on
+    maps of one and two pyramid levels a side too."""
+    rng = np.random.default_rng(shape[0] + shape[1])
+    terrain = _rough(rng, *shape, None)
+    sc = dense_scenario(terrain=terrain, corner=1.0, height=60.0, clearance=40.0, altitude=(0.0, 400.0))
+    m, n = 3000, 12
+    (x0, x1), (y0, y1) = terrain.x_range, terrain.y_range
+    steps = rng.normal(0.0, 2.0, (m, n, 2))
+    steps[rng.random((m, n)) < 0.2] *= 8.0  # some long segments among the short ones
+    xy = np.cumsum(steps, axis=1) + rng.uniform([x0, y0], [x1, y1], (m, 1, 2))
+    xy = np.clip(xy, [x0, y0], [x1, y1])
+    w = np.concatenate([xy, rng.uniform(40.0, 62.0, (m, n, 1))], axis=2)
+    exact = evaluate_paths(sc, w, backend="numpy", check=False)
+    kernel = evaluate_paths(sc, w, backend="numba", check=False)
+    np.testing.assert_array_equal(kernel.feasible, exact.feasible)
+    assert 0.1 < exact.feasible.mean() < 0.9
