@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.cpython.unsafe.numbers import leading_zeros
 
 from ._index_numba import edge_t, next_cut, segment_candidates, sort_ids, walk_start
 from ._prism_numba import band_interval as _band_interval
@@ -73,17 +74,19 @@ _BOUND_SLACK = 1e-9
 #: Strides per block of a pyramid level and the finest level (``spatial_index.PYRAMID_BLOCK``, ``PYRAMID_FINEST``).
 PYRAMID_BLOCK = 4
 PYRAMID_FINEST = 1
+_BLOCK_BITS = PYRAMID_BLOCK.bit_length() - 1
 
 
 @njit(cache=True, inline="always")
 def ground_bounds(pyr, meta, r0, r1, c0, c1):
     """(highest, lowest) ground over the cells [r0, r1] x [c0, c1], or a little beyond, from the terrain pyramid
     (``spatial_index.terrain_pyramid``): per axis, the level whose blocks from the box's first and last strides
-    cover it, so four reads of one table. Inlined: the hot loops call it once per box."""
+    cover it (from the extent's bit length), so four reads of one table. Inlined: the hot loops call it once per
+    box."""
     ncl = meta[0, 1]
-    base = 1 + meta[0, 0] * ncl
-    mr = meta[base + (r1 - r0), 0]
-    mc = meta[base + (c1 - c0), 0]
+    # The finest level at which the extent e spans at most PYRAMID_BLOCK strides: e < 2^(level + block bits).
+    mr = max(PYRAMID_FINEST, 64 - leading_zeros(np.int64(r1 - r0)) - _BLOCK_BITS)
+    mc = max(PYRAMID_FINEST, 64 - leading_zeros(np.int64(c1 - c0)) - _BLOCK_BITS)
     table = 1 + (mr - PYRAMID_FINEST) * ncl + (mc - PYRAMID_FINEST)
     off = meta[table, 0]
     width = meta[table, 2]

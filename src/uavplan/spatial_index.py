@@ -498,10 +498,10 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
     until one block holds the whole axis. Table (mr, mc) crosses row level mr with column level mc. ``pyr`` (N, 2)
     holds every table row-major (column 0 the highest, 1 the lowest ground). ``meta`` (int64, 3 columns): row 0 the
     number of row and column levels; row 1 + (mr - finest) * columns + (mc - finest) a table's (offset into
-    ``pyr``, rows, columns); then, per box extent e = 0 .. max(rows, columns) - 1 (last cell - first), the level
-    whose two blocks from the box's first and last strides cover it (column 0). ``_cost_numba.ground_bounds``
-    reads it. Levels per axis, not square windows, so that a long thin box gets a long thin bound. About the DEM's
-    size in entries. Read-only, like the elevation.
+    ``pyr``, rows, columns). ``_cost_numba.ground_bounds`` reads it: a box of extent e (last cell - first) takes
+    level max(finest, bit length of e - 2) on its axis, where the blocks from its first and last strides cover it.
+    Levels per axis, not square windows, so that a long thin box gets a long thin bound. About the DEM's size in
+    entries. Read-only, like the elevation.
     """
     cached = _PYRAMIDS.get(terrain)
     if cached is not None:
@@ -519,16 +519,10 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
     for (hi, lo), at in zip(tables, offsets[:-1], strict=True):
         pyr[at : at + hi.size, 0] = hi.ravel()
         pyr[at : at + hi.size, 1] = lo.ravel()
-    extents = np.arange(max(elev.shape), dtype=np.int64)
-    bits = np.frexp(extents.astype(np.float64))[1].astype(np.int64)  # exact bit lengths (0 for 0)
-    # e < 2^(m + block bits): the box spans at most PYRAMID_BLOCK strides, so blocks from its first and last
-    # strides (or one) cover it.
-    levels = np.maximum(PYRAMID_FINEST, bits - _BLOCK_BITS)
-    meta = np.zeros((1 + len(tables) + extents.size, 3), dtype=np.int64)
+    meta = np.zeros((1 + len(tables), 3), dtype=np.int64)
     meta[0] = (len(by_rows), n_col_levels, PYRAMID_FINEST)
     for k, ((hi, _), at) in enumerate(zip(tables, offsets[:-1], strict=True)):
         meta[1 + k] = (int(at), hi.shape[0], hi.shape[1])
-    meta[1 + len(tables) :, 0] = levels
     pyr.setflags(write=False)
     meta.setflags(write=False)
     _PYRAMIDS[terrain] = (pyr, meta)
@@ -538,7 +532,6 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
 #: Strides per block of a pyramid level (a power of two), and the finest level's stride exponent.
 PYRAMID_BLOCK = 4
 PYRAMID_FINEST = 1
-_BLOCK_BITS = PYRAMID_BLOCK.bit_length() - 1
 
 
 def _axis_levels(n: int) -> list[int]:
