@@ -21,7 +21,11 @@ from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
+from ._kernel_cache import clear_stale_kernels
 from .errors import UavplanError
+
+# Before any kernel loads: drop cached kernels compiled from older sources (see uavplan._kernel_cache).
+clear_stale_kernels()
 
 try:
     __version__: str = version("uavplan")
