@@ -91,6 +91,16 @@ def _search_paths(sc: Scenario, m: int) -> np.ndarray:
     return np.concatenate(seen)[-m:]
 
 
+def _segment_ends(sc: Scenario, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every segment of the paths ``w`` (start, waypoints, goal) as (first ends, last ends), (N, 3) each, with
+    altitudes above sea level as the cost kernel makes them."""
+    t = sc.terrain
+    pts = np.concatenate([np.broadcast_to(sc.start, (len(w), 1, 3)), w, np.broadcast_to(sc.goal, (len(w), 1, 3))], 1)
+    pts = pts.copy()
+    pts[..., 2] += t.height_at(pts[..., 0], pts[..., 1])
+    return pts[:, :-1].reshape(-1, 3), pts[:, 1:].reshape(-1, 3)
+
+
 def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
     """Why the whole-path check costs what it does: per path, the segments whose root test (their cells'
     box on the terrain pyramid) fails, so that the pyramid's tree must look closer, and their exact least height
@@ -109,10 +119,7 @@ def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
 
     t = sc.terrain
     pyr, meta = terrain_pyramid(t)
-    pts = np.concatenate([np.broadcast_to(sc.start, (len(w), 1, 3)), w, np.broadcast_to(sc.goal, (len(w), 1, 3))], 1)
-    pts = pts.copy()
-    pts[..., 2] += t.height_at(pts[..., 0], pts[..., 1])
-    a, b = pts[:, :-1].reshape(-1, 3), pts[:, 1:].reshape(-1, 3)
+    a, b = _segment_ends(sc, w)
     ra, ca = t.cell_index(a[:, 0], a[:, 1])
     rb, cb = t.cell_index(b[:, 0], b[:, 1])
     clear = float(sc.safety.ground_clearance or 0.0)
@@ -141,10 +148,7 @@ def _segment_costs(sc: Scenario, w: np.ndarray, repeat: int) -> dict[str, float]
 
     t = sc.terrain
     pyr, meta = terrain_pyramid(t)
-    pts = np.concatenate([np.broadcast_to(sc.start, (len(w), 1, 3)), w, np.broadcast_to(sc.goal, (len(w), 1, 3))], 1)
-    pts = pts.copy()
-    pts[..., 2] += t.height_at(pts[..., 0], pts[..., 1])
-    seg = np.ascontiguousarray(np.concatenate([pts[:, :-1], pts[:, 1:]], axis=2).reshape(-1, 6))
+    seg = np.ascontiguousarray(np.concatenate(_segment_ends(sc, w), axis=1))
     clear = float(sc.safety.ground_clearance or 0.0) - 1e-9
     elev = t.elevation
 
