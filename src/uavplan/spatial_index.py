@@ -520,7 +520,7 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
         pyr[at : at + hi.size, 0] = hi.ravel()
         pyr[at : at + hi.size, 1] = lo.ravel()
     meta = np.zeros((1 + len(tables), 3), dtype=np.int64)
-    meta[0] = (len(by_rows), n_col_levels, PYRAMID_FINEST)
+    meta[0, :2] = (len(by_rows), n_col_levels)
     for k, ((hi, _), at) in enumerate(zip(tables, offsets[:-1], strict=True)):
         meta[1 + k] = (int(at), hi.shape[0], hi.shape[1])
     pyr.setflags(write=False)
