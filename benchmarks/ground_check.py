@@ -111,11 +111,18 @@ def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
         return {"hard_per_path": math.nan, "hard_margin_median": math.nan}
     from uavplan.spatial_index import terrain_pyramid
 
-    def _bounds(pyr: np.ndarray, meta: np.ndarray, cols: int, *box: int) -> tuple[float, float]:
+    def _root_fails(pyr: np.ndarray, meta: np.ndarray, q: int) -> bool:
+        za, zb = a[q, 2], b[q, 2]
+        if hasattr(_cost_numba, "root_clears"):  # this checkout: the box table, then the level tables
+            return not _cost_numba.root_clears(pyr, meta, ra[q], rb[q], ca[q], cb[q], za, zb, clear - 1e-9, math.inf)
+        # A baseline's: the level tables over the end cells' box grown by one cell (older ones take the width).
+        r0, r1 = max(min(ra[q], rb[q]) - 1, 0), min(max(ra[q], rb[q]) + 1, t.height - 1)
+        c0, c1 = max(min(ca[q], cb[q]) - 1, 0), min(max(ca[q], cb[q]) + 1, t.width - 1)
         try:
-            return _cost_numba.ground_bounds(pyr, meta, *box)
-        except TypeError:  # a baseline's (with the map's width)
-            return _cost_numba.ground_bounds(pyr, meta, cols, *box)
+            ghi, _ = _cost_numba.ground_bounds(pyr, meta, r0, r1, c0, c1)
+        except TypeError:
+            ghi, _ = _cost_numba.ground_bounds(pyr, meta, t.width, r0, r1, c0, c1)
+        return bool(min(za, zb) - ghi < clear + 1e-9)
 
     t = sc.terrain
     pyr, meta = terrain_pyramid(t)
@@ -123,12 +130,7 @@ def _hard_segments(sc: Scenario, w: np.ndarray) -> dict[str, float]:
     ra, ca = t.cell_index(a[:, 0], a[:, 1])
     rb, cb = t.cell_index(b[:, 0], b[:, 1])
     clear = float(sc.safety.ground_clearance or 0.0)
-    hard = np.zeros(len(a), dtype=bool)
-    for q in range(len(a)):
-        r0, r1 = max(min(ra[q], rb[q]) - 1, 0), min(max(ra[q], rb[q]) + 1, t.height - 1)
-        c0, c1 = max(min(ca[q], cb[q]) - 1, 0), min(max(ca[q], cb[q]) + 1, t.width - 1)
-        ghi, _ = _bounds(pyr, meta, t.width, r0, r1, c0, c1)
-        hard[q] = min(a[q, 2], b[q, 2]) - ghi < clear + 1e-9
+    hard = np.array([_root_fails(pyr, meta, q) for q in range(len(a))], dtype=bool)
     low, _ = geometry.segment_ground_profile(t, a[hard], b[hard])
     return {"hard_per_path": float(hard.sum() / len(w)), "hard_margin_median": float(np.median(low - clear))}
 
@@ -154,14 +156,10 @@ def _segment_costs(sc: Scenario, w: np.ndarray, repeat: int) -> dict[str, float]
 
     @njit(cache=False)
     def roots(seg, elev, pyr, meta, cell, shift, lo, hard):  # type: ignore[no-untyped-def]
-        nrow, ncol = elev.shape
         for q in range(seg.shape[0]):
             ra, ca = _cost_numba._cell_of(elev, seg[q, 0], seg[q, 1], cell, shift)
             rb, cb = _cost_numba._cell_of(elev, seg[q, 3], seg[q, 4], cell, shift)
-            r0, r1 = _cost_numba._box_rows(nrow, ra, rb)
-            c0, c1 = _cost_numba._box_rows(ncol, ca, cb)
-            ghi, glo = _cost_numba.ground_bounds(pyr, meta, r0, r1, c0, c1)
-            hard[q] = not _cost_numba._clears(ghi, glo, seg[q, 2], seg[q, 5], lo, math.inf)
+            hard[q] = not _cost_numba.root_clears(pyr, meta, ra, rb, ca, cb, seg[q, 2], seg[q, 5], lo, math.inf)
         return hard
 
     @njit(cache=False)

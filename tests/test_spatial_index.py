@@ -187,37 +187,80 @@ def test_pyramid_check_decides_as_the_exact_profile(cell: float | None, shape: t
 
 @pytest.mark.parametrize("shape", [(70, 45), (3, 130), (2, 2)])
 def test_pyramid_tables_hold_the_block_extremes(shape: tuple[int, int]) -> None:
-    """Every table entry is the extreme over its block of strides; the top tables hold the whole map in one entry;
-    the tables together hold about as many entries as the DEM has cells."""
+    """Every table entry is the extreme over its block of strides grown by one cell; the top tables hold the whole
+    map in one entry; the tables together hold about as many entries as the DEM has cells."""
     rng = np.random.default_rng(2)
     terrain = _rough(rng, *shape, None)
     pyr, meta = spatial_index.terrain_pyramid(terrain)
     elev = terrain.elevation
     block, finest = spatial_index.PYRAMID_BLOCK, spatial_index.PYRAMID_FINEST
-    from uavplan._cost_numba import PYRAMID_BLOCK, PYRAMID_FINEST
+    from uavplan._cost_numba import PYRAMID_BLOCK, PYRAMID_FINEST, PYRAMID_HEADER
 
-    assert (block, finest) == (PYRAMID_BLOCK, PYRAMID_FINEST)
-    n_rows, n_cols = int(meta[0, 0]), int(meta[0, 1])
+    assert (block, finest, spatial_index.PYRAMID_HEADER) == (PYRAMID_BLOCK, PYRAMID_FINEST, PYRAMID_HEADER)
+    n_rows, n_cols = int(meta[0]), int(meta[1])
+    assert meta.shape == (spatial_index.PYRAMID_HEADER + 3 * n_rows * n_cols,) and pyr.ndim == 1
+    pairs = pyr[: meta[4]].reshape(-1, 2)
     for a in range(n_rows):
         for b in range(n_cols):
-            off, rows, cols = meta[1 + a * n_cols + b]
+            at = spatial_index.PYRAMID_HEADER + 3 * (a * n_cols + b)
+            off, rows, cols = meta[at : at + 3]
             sr, sc = 2 ** (a + finest), 2 ** (b + finest)
             assert rows == -(-shape[0] // sr) and cols == -(-shape[1] // sc)
             for r in range(rows):
                 for c in range(cols):
-                    cells = elev[r * sr : (r + block) * sr, c * sc : (c + block) * sc]
-                    assert pyr[off + r * cols + c, 0] == cells.max() and pyr[off + r * cols + c, 1] == cells.min()
-    top = meta[1 + (n_rows - 1) * n_cols + n_cols - 1]
-    assert pyr[top[0], 0] == elev.max() and pyr[top[0], 1] == elev.min()
-    assert pyr.shape[0] <= 1.2 * elev.size + 16
+                    # each entry holds its block grown by one cell (cut at the map's edge)
+                    cells = elev[max(r * sr - 1, 0) : (r + block) * sr + 1, max(c * sc - 1, 0) : (c + block) * sc + 1]
+                    k = off + r * cols + c
+                    assert pairs[k, 0] == cells.max() and pairs[k, 1] == cells.min()
+    top = meta[spatial_index.PYRAMID_HEADER + 3 * (n_rows * n_cols - 1)]
+    assert pairs[top, 0] == elev.max() and pairs[top, 1] == elev.min()
+    assert pairs.shape[0] <= 1.2 * elev.size + 16
     # One level less would not do: its first block misses the last row or column.
     assert n_rows == 1 or (shape[0] - 1) >> (n_rows - 2 + finest) > block - 1
     assert n_cols == 1 or (shape[1] - 1) >> (n_cols - 2 + finest) > block - 1
 
 
+@pytest.mark.parametrize("shape", [(70, 45), (300, 2), (3, 129), (2, 2), (97, 131)])
+def test_box_table_holds_every_range_of_blocks(shape: tuple[int, int]) -> None:
+    """The box table: for every range of coarse blocks along each axis, the extremes over those blocks' cells
+    grown by one cell; at most ``BOX_BLOCKS`` blocks along an axis, and as few cells a block as that allows."""
+    from uavplan import _cost_numba
+
+    rng = np.random.default_rng(3)
+    terrain = _rough(rng, *shape, None)
+    pyr, meta = spatial_index.terrain_pyramid(terrain)
+    elev = terrain.elevation
+    shift = int(meta[2])
+    size = 1 << shift
+    rows, cols = -(-shape[0] // size), -(-shape[1] // size)
+    assert max(rows, cols) <= spatial_index.BOX_BLOCKS
+    assert shift == 0 or max(-(-n // (size // 2)) for n in shape) > spatial_index.BOX_BLOCKS
+    assert meta[3] == cols * (cols + 1) // 2 and meta[5] - meta[4] == meta[3] * rows * (rows + 1) // 2
+    for r_lo in range(rows):
+        for r_hi in range(r_lo, rows):
+            for c_lo in range(cols):
+                for c_hi in range(c_lo, cols):
+                    cells = elev[
+                        max(r_lo * size - 1, 0) : (r_hi + 1) * size + 1, max(c_lo * size - 1, 0) : (c_hi + 1) * size + 1
+                    ]
+                    # any box from a cell of the first blocks to one of the last reads the entry
+                    r0, r1 = sorted(
+                        rng.integers(
+                            [r_lo * size, r_hi * size], np.minimum(np.array([r_lo + 1, r_hi + 1]) * size, shape[0])
+                        )
+                    )
+                    c0, c1 = sorted(
+                        rng.integers(
+                            [c_lo * size, c_hi * size], np.minimum(np.array([c_lo + 1, c_hi + 1]) * size, shape[1])
+                        )
+                    )
+                    assert _cost_numba.box_bounds(pyr, meta, r0, r1, c0, c1) == (cells.max(), cells.min())
+
+
 @pytest.mark.parametrize("shape", [(70, 45), (2, 300), (129, 3), (2, 2)])
 def test_ground_bounds_hold_every_box(shape: tuple[int, int]) -> None:
-    """Four reads bound the ground over any box of cells: the highest at least, the lowest at most its extremes."""
+    """Four reads of the level tables, or one of the box table, bound the ground over any box of cells grown by
+    one cell: the highest at least, the lowest at most its extremes."""
     from uavplan import _cost_numba
 
     rng = np.random.default_rng(shape[0])
@@ -230,9 +273,13 @@ def test_ground_bounds_hold_every_box(shape: tuple[int, int]) -> None:
         c0, c1 = np.sort(rng.integers(0, cols, 2))
         if rng.random() < 0.5:  # small boxes too: the finest levels
             r1, c1 = min(r0 + rng.integers(0, 14), rows - 1), min(c0 + rng.integers(0, 14), cols - 1)
-        hi, lo = _cost_numba.ground_bounds(pyr, meta, r0, r1, c0, c1)
-        box = elev[r0 : r1 + 1, c0 : c1 + 1]
-        assert hi >= box.max() and lo <= box.min()
+        # The box grown by one cell (cut at the map's edge): the rounding margin the tables hold.
+        box = elev[max(r0 - 1, 0) : r1 + 2, max(c0 - 1, 0) : c1 + 2]
+        for hi, lo in (
+            _cost_numba.ground_bounds(pyr, meta, r0, r1, c0, c1),
+            _cost_numba.box_bounds(pyr, meta, r0, r1, c0, c1),
+        ):
+            assert hi >= box.max() and lo <= box.min()
 
 
 @pytest.mark.parametrize("margin", [0.0, 5.0])

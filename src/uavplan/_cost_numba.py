@@ -74,6 +74,7 @@ _BOUND_SLACK = 1e-9
 #: Strides per block of a pyramid level and the finest level (``spatial_index.PYRAMID_BLOCK``, ``PYRAMID_FINEST``).
 PYRAMID_BLOCK = 4
 PYRAMID_FINEST = 1
+PYRAMID_HEADER = 6
 _BLOCK_BITS = PYRAMID_BLOCK.bit_length() - 1
 
 
@@ -83,28 +84,43 @@ def ground_bounds(pyr, meta, r0, r1, c0, c1):
     (``spatial_index.terrain_pyramid``): per axis, the level whose blocks from the box's first and last strides
     cover it (from the extent's bit length), so four reads of one table. Inlined: the hot loops call it once per
     box."""
-    ncl = meta[0, 1]
     # The finest level at which the extent e spans at most PYRAMID_BLOCK strides: e < 2^(level + block bits).
     mr = max(PYRAMID_FINEST, 64 - leading_zeros(np.int64(r1 - r0)) - _BLOCK_BITS)
     mc = max(PYRAMID_FINEST, 64 - leading_zeros(np.int64(c1 - c0)) - _BLOCK_BITS)
-    table = 1 + (mr - PYRAMID_FINEST) * ncl + (mc - PYRAMID_FINEST)
-    off = meta[table, 0]
-    width = meta[table, 2]
+    # Unsigned indices (all are >= 0): numba then drops its negative-index wrap-around, a quarter of the work.
+    at = PYRAMID_HEADER + 3 * ((mr - PYRAMID_FINEST) * meta[np.uint64(1)] + (mc - PYRAMID_FINEST))
+    off = meta[np.uint64(at)]
+    width = meta[np.uint64(at + 2)]
     i1 = r0 >> mr
     i2 = max(i1, (r1 >> mr) - (PYRAMID_BLOCK - 1))
-    j1 = c0 >> mc
-    j2 = max(j1, (c1 >> mc) - (PYRAMID_BLOCK - 1))
-    a = off + i1 * width
-    b = off + i2 * width
-    hi = max(max(pyr[a + j1, 0], pyr[a + j2, 0]), max(pyr[b + j1, 0], pyr[b + j2, 0]))
-    lo = min(min(pyr[a + j1, 1], pyr[a + j2, 1]), min(pyr[b + j1, 1], pyr[b + j2, 1]))
+    j1 = 2 * (c0 >> mc)
+    j2 = max(j1, 2 * ((c1 >> mc) - (PYRAMID_BLOCK - 1)))
+    a = 2 * (off + i1 * width)
+    b = 2 * (off + i2 * width)
+    p, q, r, s = np.uint64(a + j1), np.uint64(a + j2), np.uint64(b + j1), np.uint64(b + j2)
+    hi = max(max(pyr[p], pyr[q]), max(pyr[r], pyr[s]))
+    lo = min(min(pyr[p + np.uint64(1)], pyr[q + np.uint64(1)]), min(pyr[r + np.uint64(1)], pyr[s + np.uint64(1)]))
     return hi, lo
 
 
 @njit(cache=True, inline="always")
-def _box_rows(nrow, ra, rb):
-    """The rows (or columns) between two cells, grown by one cell and clamped to the map."""
-    return max(min(ra, rb) - 1, 0), min(max(ra, rb) + 1, nrow - 1)
+def box_bounds(pyr, meta, r0, r1, c0, c1):
+    """(highest, lowest) ground over the whole coarse blocks that hold the cells [r0, r1] x [c0, c1], in one read
+    each (the pyramid's box table, ``spatial_index._range_box_table``): coarser than :func:`ground_bounds` for a
+    short box, tighter for a long segment's, and cheaper. Inlined."""
+    shift = meta[np.uint64(2)]
+    r_lo = r0 >> shift
+    r_hi = r1 >> shift
+    c_lo = c0 >> shift
+    c_hi = c1 >> shift
+    k = (((r_hi * (r_hi + 1)) >> 1) + r_lo) * meta[np.uint64(3)] + ((c_hi * (c_hi + 1)) >> 1) + c_lo
+    return pyr[np.uint64(meta[np.uint64(4)] + k)], pyr[np.uint64(meta[np.uint64(5)] + k)]
+
+
+@njit(cache=True, inline="always")
+def _span(ra, rb):
+    """The rows (or columns) from one cell to another, in order (the pyramid's entries hold one cell more around)."""
+    return min(ra, rb), max(ra, rb)
 
 
 @njit(cache=True, inline="always")
@@ -134,25 +150,34 @@ def _cut_index(k0, up, g0, g1, lo, count, t):
     return lo
 
 
+@njit(cache=True, inline="always")
+def root_clears(pyr, meta, ra, rb, ca, cb, za, zb, clear_lo, clear_hi):
+    """The root test of a segment from cell (ra, ca) at altitude za to cell (rb, cb) at zb: True when the ground
+    over the box of its end cells clears it, by the box table (one read) or else by the level tables (four).
+    Inlined: the cost kernel runs it on every segment."""
+    r0, r1 = _span(ra, rb)
+    c0, c1 = _span(ca, cb)
+    ghi, glo = box_bounds(pyr, meta, r0, r1, c0, c1)
+    if _clears(ghi, glo, za, zb, clear_lo, clear_hi):
+        return True
+    ghi, glo = ground_bounds(pyr, meta, r0, r1, c0, c1)
+    return _clears(ghi, glo, za, zb, clear_lo, clear_hi)
+
+
 @njit(cache=True)
 def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
     """True when the segment keeps its height above the ground within [clear_lo, clear_hi] on every cell it crosses:
     the decision of :func:`segment_ground_profile`, on the terrain pyramid (``spatial_index.terrain_pyramid``).
 
-    First the bound over the box of the segment's end cells grown by one cell (:func:`ground_bounds`); when it
-    does not clear the segment, :func:`segment_clear_below_root` looks closer.
+    First the bounds over the box of the segment's end cells (:func:`root_clears`); when they do not clear the
+    segment, :func:`segment_clear_below_root` looks closer.
     """
-    nrow = elev.shape[0]
-    ncol = elev.shape[1]
-    if meta[0, 0] == 0:  # no pyramid: the exact walk
+    if meta[0] == 0:  # no pyramid: the exact walk
         low, high = segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi)
         return low >= clear_lo and high <= clear_hi
     ra, ca = _cell_of(elev, x0, y0, cell, shift)
     rb, cb = _cell_of(elev, x1, y1, cell, shift)
-    r0, r1 = _box_rows(nrow, ra, rb)
-    c0, c1 = _box_rows(ncol, ca, cb)
-    ghi, glo = ground_bounds(pyr, meta, r0, r1, c0, c1)
-    if _clears(ghi, glo, z0, z1, clear_lo, clear_hi):
+    if root_clears(pyr, meta, ra, rb, ca, cb, z0, z1, clear_lo, clear_hi):
         return True
     return segment_clear_below_root(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi)
 
@@ -213,11 +238,11 @@ def segment_clear_below_root(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shif
             za = z0 + ta * dz
             zm = z0 + tm * dz
             zb = z0 + tb * dz
-            r0, r1 = _box_rows(nrow, ra, rm)
-            c0, c1 = _box_rows(ncol, ca, cm)
+            r0, r1 = _span(ra, rm)
+            c0, c1 = _span(ca, cm)
             hi_left, lo_left = ground_bounds(pyr, meta, r0, r1, c0, c1)
-            r0, r1 = _box_rows(nrow, rm, rb)
-            c0, c1 = _box_rows(ncol, cm, cb)
+            r0, r1 = _span(rm, rb)
+            c0, c1 = _span(cm, cb)
             hi_right, lo_right = ground_bounds(pyr, meta, r0, r1, c0, c1)
             left = _clears(hi_left, lo_left, za, zm, clear_lo, clear_hi)
             right = _clears(hi_right, lo_right, zm, zb, clear_lo, clear_hi)
@@ -412,9 +437,7 @@ def cost_terms(
     pcol = np.empty(npts, dtype=np.int64)
     prow[0], pcol[0] = _cell_of(elev, start[0], start[1], cell, shift)
     prow[npts - 1], pcol[npts - 1] = _cell_of(elev, goal[0], goal[1], cell, shift)
-    nrow = elev.shape[0]
-    ncol = elev.shape[1]
-    pyramid = pmeta[0, 0] > 0
+    pyramid = pmeta[0] > 0
     for i in range(m):
         px[0] = start[0]
         py[0] = start[1]
@@ -556,10 +579,9 @@ def cost_terms(
                 # The root test of segment_clear_pyramid, here on the waypoints' own cells: most segments pass
                 # it, and a call costs more than the test.
                 if pyramid:
-                    r0, r1 = _box_rows(nrow, prow[s], prow[s + 1])
-                    c0, c1 = _box_rows(ncol, pcol[s], pcol[s + 1])
-                    ghi, glo = ground_bounds(pyr, pmeta, r0, r1, c0, c1)
-                    if _clears(ghi, glo, pz[s], pz[s + 1], clear_lo, clear_hi):
+                    if root_clears(
+                        pyr, pmeta, prow[s], prow[s + 1], pcol[s], pcol[s + 1], pz[s], pz[s + 1], clear_lo, clear_hi
+                    ):
                         continue
                     ok = segment_clear_below_root(
                         elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,

@@ -491,38 +491,52 @@ def index_mode(mode: IndexMode) -> Iterator[None]:
 
 def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
     """Highest and lowest ground of ``terrain`` over blocks of every size along each axis, so that four reads bound
-    any box of cells (cached).
+    any box of cells, and over every box of coarse blocks, so that one read bounds a long segment's box (cached).
 
     Returns ``(pyr, meta)``. Along one axis, level m >= ``PYRAMID_FINEST`` cuts the cells into strides of 2^m and
     holds, per stride, the extremes over ``PYRAMID_BLOCK`` strides from it (cut at the map's edge); levels go up
-    until one block holds the whole axis. Table (mr, mc) crosses row level mr with column level mc. ``pyr`` (N, 2)
-    holds every table row-major (column 0 the highest, 1 the lowest ground). ``meta`` (int64, 3 columns): row 0 the
-    number of row and column levels; row 1 + (mr - finest) * columns + (mc - finest) a table's (offset into
-    ``pyr``, rows, columns). ``_cost_numba.ground_bounds`` reads it: a box of extent e (last cell - first) takes
-    level max(finest, bit length of e - 2) on its axis, where the blocks from its first and last strides cover it.
-    Levels per axis, not square windows, so that a long thin box gets a long thin bound. About the DEM's size in
-    entries. Read-only, like the elevation.
+    until one block holds the whole axis. Table (mr, mc) crosses row level mr with column level mc. ``pyr`` holds
+    every table's N entries row-major, entry k's highest ground at 2k and lowest at 2k + 1, then the box table.
+    ``meta`` (int64, flat: one-dimensional arrays index without strides): meta[0], meta[1] the number of row and
+    column levels; table t = (mr - finest) * column levels + (mc - finest) at meta[PYRAMID_HEADER + 3t :
+    PYRAMID_HEADER + 3t + 3] = (its first entry, rows, columns). ``_cost_numba.ground_bounds`` reads it: a box of
+    extent e (last cell - first) takes level max(finest, bit length of e - 2) on its axis, where the blocks from its
+    first and last strides cover it. Levels per axis, not square windows, so that a long thin box gets a long thin
+    bound. About the DEM's size in entries.
+
+    The box table (:func:`_range_box_table`, read by ``_cost_numba.box_bounds``): meta[2] the block size's exponent
+    b, meta[3] the number of column-block ranges, meta[4] and meta[5] where its highest and lowest grounds start in
+    ``pyr``. Read-only, like the elevation.
     """
     cached = _PYRAMIDS.get(terrain)
     if cached is not None:
         return cached
+    from scipy import ndimage  # (only when a ground check needs it: scipy.ndimage takes a while to import)
+
     elev = np.asarray(terrain.elevation, dtype=np.float64)
+    # Every entry holds its cells grown by one cell (a box's growth for rounding, paid here once, not per read).
+    grown_hi = ndimage.maximum_filter(elev, size=3, mode="nearest")
+    grown_lo = ndimage.minimum_filter(elev, size=3, mode="nearest")
     # Extremes along rows first, per row level; then along columns, per column level.
-    by_rows = _axis_blocks(elev, elev, axis=0)
+    by_rows = _axis_blocks(grown_hi, grown_lo, axis=0)
     n_col_levels = len(_axis_levels(elev.shape[1]))
     tables: list[tuple[FloatArray, FloatArray]] = []
     for row_hi, row_lo in by_rows:
         tables.extend(_axis_blocks(row_hi, row_lo, axis=1))
     sizes = [hi.size for hi, _ in tables]
     offsets = np.cumsum([0, *sizes])
-    pyr = np.empty((int(offsets[-1]), 2))
+    pairs = np.empty((int(offsets[-1]), 2))
     for (hi, lo), at in zip(tables, offsets[:-1], strict=True):
-        pyr[at : at + hi.size, 0] = hi.ravel()
-        pyr[at : at + hi.size, 1] = lo.ravel()
-    meta = np.zeros((1 + len(tables), 3), dtype=np.int64)
-    meta[0, :2] = (len(by_rows), n_col_levels)
+        pairs[at : at + hi.size, 0] = hi.ravel()
+        pairs[at : at + hi.size, 1] = lo.ravel()
+    shift = _box_shift(elev.shape)
+    box_hi, box_lo = _range_box_table(grown_hi, grown_lo, shift)
+    pyr = np.concatenate([pairs.reshape(-1), box_hi.reshape(-1), box_lo.reshape(-1)])
+    meta = np.zeros(PYRAMID_HEADER + 3 * len(tables), dtype=np.int64)
+    at_box = pairs.size
+    meta[:PYRAMID_HEADER] = (len(by_rows), n_col_levels, shift, box_hi.shape[1], at_box, at_box + box_hi.size)
     for k, ((hi, _), at) in enumerate(zip(tables, offsets[:-1], strict=True)):
-        meta[1 + k] = (int(at), hi.shape[0], hi.shape[1])
+        meta[PYRAMID_HEADER + 3 * k : PYRAMID_HEADER + 3 * k + 3] = (int(at), hi.shape[0], hi.shape[1])
     pyr.setflags(write=False)
     meta.setflags(write=False)
     _PYRAMIDS[terrain] = (pyr, meta)
@@ -532,6 +546,50 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
 #: Strides per block of a pyramid level (a power of two), and the finest level's stride exponent.
 PYRAMID_BLOCK = 4
 PYRAMID_FINEST = 1
+#: Entries of ``meta`` before the level tables' (``_cost_numba.PYRAMID_HEADER``).
+PYRAMID_HEADER = 6
+#: The most coarse blocks along an axis of the box table: (40 * 41 / 2)^2 boxes at most (10.8 MB).
+BOX_BLOCKS = 40
+
+
+def _box_shift(shape: tuple[int, ...]) -> int:
+    """The box table's block size exponent: the smallest with at most ``BOX_BLOCKS`` blocks along either axis."""
+    shift = 0
+    while max(-(-n >> shift) for n in shape) > BOX_BLOCKS:
+        shift += 1
+    return shift
+
+
+def _range_box_table(hi: FloatArray, lo: FloatArray, shift: int) -> tuple[FloatArray, FloatArray]:
+    """The highest of ``hi`` and the lowest of ``lo`` over every box of whole blocks of 2^shift cells (cut at the
+    map's edge), each (row ranges, column ranges). The range lo..hi of blocks (lo <= hi) is number
+    hi (hi + 1) / 2 + lo, as ``_cost_numba.box_bounds`` computes it."""
+    size = 1 << shift
+    starts_r, starts_c = np.arange(0, hi.shape[0], size), np.arange(0, hi.shape[1], size)
+    # Block extremes (reduceat cuts the last block at the edge).
+    hi = np.maximum.reduceat(np.maximum.reduceat(hi, starts_r, axis=0), starts_c, axis=1)
+    lo = np.minimum.reduceat(np.minimum.reduceat(lo, starts_r, axis=0), starts_c, axis=1)
+    hi, lo = _ranges_along(hi, lo, axis=0)
+    return _ranges_along(hi, lo, axis=1)
+
+
+def _ranges_along(hi: FloatArray, lo: FloatArray, axis: int) -> tuple[FloatArray, FloatArray]:
+    """The extremes over every range lo..hi of entries along ``axis``, the ranges in the order hi (hi + 1) / 2 + lo."""
+    n = hi.shape[axis]
+    out_hi, out_lo = [], []
+    for last in range(n):
+        # Ranges ending at ``last``, from first = 0 to last: extremes accumulated backwards from ``last``.
+        head = [slice(None), slice(None)]
+        head[axis] = slice(last, None, -1)
+        run_hi = np.maximum.accumulate(hi[tuple(head)], axis=axis)
+        run_lo = np.minimum.accumulate(lo[tuple(head)], axis=axis)
+        back = [slice(None), slice(None)]
+        back[axis] = slice(None, None, -1)
+        out_hi.append(run_hi[tuple(back)])
+        out_lo.append(run_lo[tuple(back)])
+    return np.ascontiguousarray(np.concatenate(out_hi, axis=axis)), np.ascontiguousarray(
+        np.concatenate(out_lo, axis=axis)
+    )
 
 
 def _axis_levels(n: int) -> list[int]:
@@ -591,7 +649,7 @@ def no_pyramid() -> tuple[FloatArray, IntArray]:
     return _NO_PYRAMID
 
 
-_NO_PYRAMID = (np.zeros((0, 2)), np.zeros((1, 3), dtype=np.int64))
+_NO_PYRAMID = (np.zeros(0), np.zeros(PYRAMID_HEADER, dtype=np.int64))
 for _a in _NO_PYRAMID:
     _a.setflags(write=False)
 _PYRAMIDS: weakref.WeakKeyDictionary[Terrain, tuple[FloatArray, IntArray]] = weakref.WeakKeyDictionary()
