@@ -71,22 +71,31 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below
 WALK_CHUNK = 8
 _BOUND_SLACK = 1e-9
 
-#: Strides per block of a pyramid level and the finest level (``spatial_index.PYRAMID_BLOCK``, ``PYRAMID_FINEST``).
-PYRAMID_BLOCK = 4
+#: The terrain pyramid's layout (``spatial_index.PYRAMID_BLOCK``, ``PYRAMID_FINEST``, ``PYRAMID_HEADER``): strides
+#: per window, the finest level, the entries of ``meta`` before the level tables'.
+PYRAMID_BLOCK = 2
 PYRAMID_FINEST = 1
 PYRAMID_HEADER = 6
 _BLOCK_BITS = PYRAMID_BLOCK.bit_length() - 1
 
 
 @njit(cache=True, inline="always")
+def _axis_level(first, last):
+    """The finest pyramid level (along one axis) at which the windows from the first stride of [first, last] and
+    from its last stride but PYRAMID_BLOCK - 1 meet: the cells span at most 2 PYRAMID_BLOCK strides. From the
+    extent's bit length, then one level coarser when the ends fall too far apart. Inlined."""
+    m = max(PYRAMID_FINEST, 63 - leading_zeros(np.int64(last - first)) - _BLOCK_BITS)
+    return m + ((last >> m) - (first >> m) >= 2 * PYRAMID_BLOCK)
+
+
+@njit(cache=True, inline="always")
 def ground_bounds(pyr, meta, r0, r1, c0, c1):
     """(highest, lowest) ground over the cells [r0, r1] x [c0, c1], or a little beyond, from the terrain pyramid
-    (``spatial_index.terrain_pyramid``): per axis, the level whose blocks from the box's first and last strides
-    cover it (from the extent's bit length), so four reads of one table. Inlined: the hot loops call it once per
+    (``spatial_index.terrain_pyramid``): per axis, the level whose windows from the box's first and last strides
+    cover it (:func:`_axis_level`), so four reads of one table. Inlined: the hot loops call it once per
     box."""
-    # The finest level at which the extent e spans at most PYRAMID_BLOCK strides: e < 2^(level + block bits).
-    mr = max(PYRAMID_FINEST, 64 - leading_zeros(np.int64(r1 - r0)) - _BLOCK_BITS)
-    mc = max(PYRAMID_FINEST, 64 - leading_zeros(np.int64(c1 - c0)) - _BLOCK_BITS)
+    mr = _axis_level(r0, r1)
+    mc = _axis_level(c0, c1)
     # Unsigned indices (all are >= 0): numba then drops its negative-index wrap-around, a quarter of the work.
     at = PYRAMID_HEADER + 3 * ((mr - PYRAMID_FINEST) * meta[np.uint64(1)] + (mc - PYRAMID_FINEST))
     off = meta[np.uint64(at)]

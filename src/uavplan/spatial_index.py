@@ -490,19 +490,19 @@ def index_mode(mode: IndexMode) -> Iterator[None]:
 
 
 def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
-    """Highest and lowest ground of ``terrain`` over blocks of every size along each axis, so that four reads bound
-    any box of cells, and over every box of coarse blocks, so that one read bounds a long segment's box (cached).
+    """Highest and lowest ground of ``terrain`` over windows of every size along each axis, so that four reads
+    bound any box of cells, and over every box of coarse blocks, so that one read bounds a long segment's (cached).
 
     Returns ``(pyr, meta)``. Along one axis, level m >= ``PYRAMID_FINEST`` cuts the cells into strides of 2^m and
-    holds, per stride, the extremes over ``PYRAMID_BLOCK`` strides from it (cut at the map's edge); levels go up
-    until one block holds the whole axis. Table (mr, mc) crosses row level mr with column level mc. ``pyr`` holds
-    every table's N entries row-major, entry k's highest ground at 2k and lowest at 2k + 1, then the box table.
-    ``meta`` (int64, flat: one-dimensional arrays index without strides): meta[0], meta[1] the number of row and
-    column levels; table t = (mr - finest) * column levels + (mc - finest) at meta[PYRAMID_HEADER + 3t :
-    PYRAMID_HEADER + 3t + 3] = (its first entry, rows, columns). ``_cost_numba.ground_bounds`` reads it: a box of
-    extent e (last cell - first) takes level max(finest, bit length of e - 2) on its axis, where the blocks from its
-    first and last strides cover it. Levels per axis, not square windows, so that a long thin box gets a long thin
-    bound. About the DEM's size in entries.
+    holds, per stride, the extremes over ``PYRAMID_BLOCK`` strides from it (cut at the map's edge), every cell grown
+    by one cell around; levels go up until one window holds the whole axis. Table (mr, mc) crosses row level mr
+    with column level mc. ``pyr`` holds every table's N entries row-major, entry k's highest ground at 2k and lowest
+    at 2k + 1, then the box table. ``meta`` (int64, flat: one-dimensional arrays index without strides): meta[0],
+    meta[1] the number of row and column levels; table t = (mr - finest) * column levels + (mc - finest) at
+    meta[PYRAMID_HEADER + 3t : PYRAMID_HEADER + 3t + 3] = (its first entry, rows, columns).
+    ``_cost_numba.ground_bounds`` reads it: per axis the finest level at which the windows from a box's first
+    stride and from its last stride but PYRAMID_BLOCK - 1 meet (``_cost_numba._axis_level``). Levels per axis, not
+    square windows, so that a long thin box gets a long thin bound. About the DEM's size in entries.
 
     The box table (:func:`_range_box_table`, read by ``_cost_numba.box_bounds``): meta[2] the block size's exponent
     b, meta[3] the number of column-block ranges, meta[4] and meta[5] where its highest and lowest grounds start in
@@ -543,8 +543,9 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
     return pyr, meta
 
 
-#: Strides per block of a pyramid level (a power of two), and the finest level's stride exponent.
-PYRAMID_BLOCK = 4
+#: Strides per window of a pyramid level (a power of two: 2 bounds a small box tighter than 4 and a large one
+#: about as tight), and the finest level's stride exponent.
+PYRAMID_BLOCK = 2
 PYRAMID_FINEST = 1
 #: Entries of ``meta`` before the level tables' (``_cost_numba.PYRAMID_HEADER``).
 PYRAMID_HEADER = 6
@@ -593,7 +594,7 @@ def _ranges_along(hi: FloatArray, lo: FloatArray, axis: int) -> tuple[FloatArray
 
 
 def _axis_levels(n: int) -> list[int]:
-    """The levels of an axis of ``n`` cells: from the finest until one block from stride 0 holds every cell."""
+    """The levels of an axis of ``n`` cells: from the finest until one window from stride 0 holds every cell."""
     levels = [PYRAMID_FINEST]
     while (n - 1) >> levels[-1] > PYRAMID_BLOCK - 1:
         levels.append(levels[-1] + 1)
@@ -601,8 +602,8 @@ def _axis_levels(n: int) -> list[int]:
 
 
 def _axis_blocks(hi: FloatArray, lo: FloatArray, axis: int) -> list[tuple[FloatArray, FloatArray]]:
-    """Per level of ``axis``, the extremes over ``PYRAMID_BLOCK`` strides from each stride (edge padding repeats
-    real cells, so it never widens a bound)."""
+    """Per level of ``axis``, the extremes over the window of ``PYRAMID_BLOCK`` strides from each stride (edge
+    padding repeats real cells, so it never widens a bound)."""
     out = []
     n = hi.shape[axis]
     level = 0
