@@ -511,29 +511,26 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
     cached = _PYRAMIDS.get(terrain)
     if cached is not None:
         return cached
-    from scipy import ndimage  # (only when a ground check needs it: scipy.ndimage takes a while to import)
-
     elev = np.asarray(terrain.elevation, dtype=np.float64)
-    # Every entry holds its cells grown by one cell (a box's growth for rounding, paid here once, not per read).
-    grown_hi = ndimage.maximum_filter(elev, size=3, mode="nearest")
-    grown_lo = ndimage.minimum_filter(elev, size=3, mode="nearest")
     # Extremes along rows first, per row level; then along columns, per column level.
-    by_rows = _axis_blocks(grown_hi, grown_lo, axis=0)
+    by_rows = _axis_blocks(elev, elev, axis=0)
     n_col_levels = len(_axis_levels(elev.shape[1]))
     tables: list[tuple[FloatArray, FloatArray]] = []
     for row_hi, row_lo in by_rows:
         tables.extend(_axis_blocks(row_hi, row_lo, axis=1))
     sizes = [hi.size for hi, _ in tables]
     offsets = np.cumsum([0, *sizes])
-    pairs = np.empty((int(offsets[-1]), 2))
+    shift = _box_shift(elev.shape)
+    box_hi, box_lo = _range_box_table(elev, shift)
+    at_box = 2 * int(offsets[-1])
+    pyr = np.empty(at_box + 2 * box_hi.size)  # written in place: on a 1 m DEM it is hundreds of MB
+    pairs = pyr[:at_box].reshape(-1, 2)
     for (hi, lo), at in zip(tables, offsets[:-1], strict=True):
         pairs[at : at + hi.size, 0] = hi.ravel()
         pairs[at : at + hi.size, 1] = lo.ravel()
-    shift = _box_shift(elev.shape)
-    box_hi, box_lo = _range_box_table(grown_hi, grown_lo, shift)
-    pyr = np.concatenate([pairs.reshape(-1), box_hi.reshape(-1), box_lo.reshape(-1)])
+    pyr[at_box : at_box + box_hi.size] = box_hi.ravel()
+    pyr[at_box + box_hi.size :] = box_lo.ravel()
     meta = np.zeros(PYRAMID_HEADER + 3 * len(tables), dtype=np.int64)
-    at_box = pairs.size
     meta[:PYRAMID_HEADER] = (len(by_rows), n_col_levels, shift, box_hi.shape[1], at_box, at_box + box_hi.size)
     for k, ((hi, _), at) in enumerate(zip(tables, offsets[:-1], strict=True)):
         meta[PYRAMID_HEADER + 3 * k : PYRAMID_HEADER + 3 * k + 3] = (int(at), hi.shape[0], hi.shape[1])
@@ -561,15 +558,27 @@ def _box_shift(shape: tuple[int, ...]) -> int:
     return shift
 
 
-def _range_box_table(hi: FloatArray, lo: FloatArray, shift: int) -> tuple[FloatArray, FloatArray]:
-    """The highest of ``hi`` and the lowest of ``lo`` over every box of whole blocks of 2^shift cells (cut at the
-    map's edge), each (row ranges, column ranges). The range lo..hi of blocks (lo <= hi) is number
-    hi (hi + 1) / 2 + lo, as ``_cost_numba.box_bounds`` computes it."""
-    size = 1 << shift
-    starts_r, starts_c = np.arange(0, hi.shape[0], size), np.arange(0, hi.shape[1], size)
-    # Block extremes (reduceat cuts the last block at the edge).
-    hi = np.maximum.reduceat(np.maximum.reduceat(hi, starts_r, axis=0), starts_c, axis=1)
-    lo = np.minimum.reduceat(np.minimum.reduceat(lo, starts_r, axis=0), starts_c, axis=1)
+def _range_box_table(elev: FloatArray, shift: int) -> tuple[FloatArray, FloatArray]:
+    """The extremes of ``elev`` over every box of whole blocks of 2^shift cells (cut at the map's edge), grown by
+    one cell around: (highest, lowest), each (row ranges, column ranges). The range lo..hi of blocks (lo <= hi) is
+    number hi (hi + 1) / 2 + lo, as ``_cost_numba.box_bounds`` computes it."""
+    hi, lo = elev, elev
+    for axis in (0, 1):  # blocks along rows, then along columns of the row blocks
+        n = hi.shape[axis]
+        first = np.arange(0, n, 1 << shift)
+        last = np.minimum(first + (1 << shift), n) - 1
+        # Each block's extremes, with the cell before its first and the one after its last (on the map).
+        around = np.concatenate([np.maximum(first - 1, 0), np.minimum(last + 1, n - 1)])
+        k = len(first)
+        near_hi, near_lo = np.take(hi, around, axis=axis), np.take(lo, around, axis=axis)
+        head, tail = [slice(None), slice(None)], [slice(None), slice(None)]
+        head[axis], tail[axis] = slice(0, k), slice(k, None)
+        hi = np.maximum(
+            np.maximum.reduceat(hi, first, axis=axis), np.maximum(near_hi[tuple(head)], near_hi[tuple(tail)])
+        )
+        lo = np.minimum(
+            np.minimum.reduceat(lo, first, axis=axis), np.minimum(near_lo[tuple(head)], near_lo[tuple(tail)])
+        )
     hi, lo = _ranges_along(hi, lo, axis=0)
     return _ranges_along(hi, lo, axis=1)
 
@@ -602,8 +611,9 @@ def _axis_levels(n: int) -> list[int]:
 
 
 def _axis_blocks(hi: FloatArray, lo: FloatArray, axis: int) -> list[tuple[FloatArray, FloatArray]]:
-    """Per level of ``axis``, the extremes over the window of ``PYRAMID_BLOCK`` strides from each stride (edge
-    padding repeats real cells, so it never widens a bound)."""
+    """Per level of ``axis``, the extremes over the window of ``PYRAMID_BLOCK`` strides from each stride, grown by
+    one cell on both sides (edge padding repeats real cells, so it never widens a bound). The growth is taken once,
+    on the first halving: every coarser stride is the union of grown finer ones, so it stays grown by one cell."""
     out = []
     n = hi.shape[axis]
     level = 0
@@ -617,32 +627,47 @@ def _axis_blocks(hi: FloatArray, lo: FloatArray, axis: int) -> list[tuple[FloatA
             even = [slice(None), slice(None)]
             odd = [slice(None), slice(None)]
             even[axis], odd[axis] = slice(0, None, 2), slice(1, None, 2)
-            hi = np.maximum(hi[tuple(even)], hi[tuple(odd)])
-            lo = np.minimum(lo[tuple(even)], lo[tuple(odd)])
+            if level == 0:  # the cells' own strides, grown by the cell before and the one after
+                hi = _grown_pairs(hi[tuple(even)], hi[tuple(odd)], axis, np.maximum)
+                lo = _grown_pairs(lo[tuple(even)], lo[tuple(odd)], axis, np.minimum)
+            else:
+                hi = np.maximum(hi[tuple(even)], hi[tuple(odd)])
+                lo = np.minimum(lo[tuple(even)], lo[tuple(odd)])
             level += 1
         out.append(_window_extremes(hi, lo, axis, PYRAMID_BLOCK))
     return out
 
 
+def _grown_pairs(even: FloatArray, odd: FloatArray, axis: int, pick: Callable[..., FloatArray]) -> FloatArray:
+    """Per pair of cells (2s, 2s + 1) along ``axis``, the extreme (``pick``) over cells 2s - 1 .. 2s + 2 (those
+    on the map)."""
+    out = pick(even, odd)
+    inner = [slice(None), slice(None)]
+    lower = [slice(None), slice(None)]
+    inner[axis], lower[axis] = slice(1, None), slice(None, -1)
+    out[tuple(inner)] = pick(out[tuple(inner)], odd[tuple(lower)])  # cell 2s - 1
+    upper = [slice(None), slice(None)]
+    upper[axis] = slice(1, out.shape[axis] + 1)
+    head = [slice(None), slice(None)]
+    head[axis] = slice(0, even[tuple(upper)].shape[axis])
+    out[tuple(head)] = pick(out[tuple(head)], even[tuple(upper)])  # cell 2s + 2
+    return out
+
+
 def _window_extremes(hi: FloatArray, lo: FloatArray, axis: int, width: int) -> tuple[FloatArray, FloatArray]:
     """Per entry, the extremes over the ``width`` entries along ``axis`` that start at it (cut at the far edge);
-    ``width`` a power of two, by doubling."""
-    n = hi.shape[axis]
-    pad = [(0, 0), (0, 0)]
-    pad[axis] = (0, width - 1)
-    hi, lo = np.pad(hi, pad, mode="edge"), np.pad(lo, pad, mode="edge")
+    ``width`` a power of two, by doubling in place (the last entries keep their cut windows)."""
+    hi, lo = np.array(hi, order="C"), np.array(lo, order="C")
     span = 1
-    while span < width:
+    while span < width and span < hi.shape[axis]:
         head = [slice(None), slice(None)]
         tail = [slice(None), slice(None)]
-        head[axis] = slice(0, hi.shape[axis] - span)
-        tail[axis] = slice(span, None)
-        hi = np.maximum(hi[tuple(head)], hi[tuple(tail)])
-        lo = np.minimum(lo[tuple(head)], lo[tuple(tail)])
+        head[axis], tail[axis] = slice(0, hi.shape[axis] - span), slice(span, None)
+        # (numpy buffers the overlap: every head entry takes the tail's value from before this pass)
+        np.maximum(hi[tuple(head)], hi[tuple(tail)], out=hi[tuple(head)])
+        np.minimum(lo[tuple(head)], lo[tuple(tail)], out=lo[tuple(head)])
         span *= 2
-    keep = [slice(None), slice(None)]
-    keep[axis] = slice(0, n)
-    return np.ascontiguousarray(hi[tuple(keep)]), np.ascontiguousarray(lo[tuple(keep)])
+    return hi, lo
 
 
 def no_pyramid() -> tuple[FloatArray, IntArray]:
