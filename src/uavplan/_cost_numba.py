@@ -162,13 +162,15 @@ def _cut_index(k0, up, g0, g1, lo, count, t):
 @njit(cache=True, inline="always")
 def root_clears(pyr, meta, ra, rb, ca, cb, za, zb, clear_lo, clear_hi):
     """The root test of a segment from cell (ra, ca) at altitude za to cell (rb, cb) at zb: True when the ground
-    over the box of its end cells clears it, by the box table (one read) or else by the level tables (four).
-    Inlined: the cost kernel runs it on every segment."""
+    over the box of its end cells clears it, by the box table (one read) or else, for a box under two blocks, by
+    the level tables (four). Inlined: the cost kernel runs it on every segment."""
     r0, r1 = _span(ra, rb)
     c0, c1 = _span(ca, cb)
     ghi, glo = box_bounds(pyr, meta, r0, r1, c0, c1)
     if _clears(ghi, glo, za, zb, clear_lo, clear_hi):
         return True
+    if max(r1 - r0, c1 - c0) >= (2 << meta[np.uint64(2)]):
+        return False  # two blocks or more: the level tables' bound is no tighter than the box table's
     ghi, glo = ground_bounds(pyr, meta, r0, r1, c0, c1)
     return _clears(ghi, glo, za, zb, clear_lo, clear_hi)
 
