@@ -6,7 +6,9 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.core import cgutils
 from numba.cpython.unsafe.numbers import leading_zeros
+from numba.extending import intrinsic
 
 from ._index_numba import edge_t, next_cut, segment_candidates, sort_ids, walk_start
 from ._prism_numba import band_interval as _band_interval
@@ -64,6 +66,23 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below
             break
         t_prev = t_cut
     return low, high
+
+
+@intrinsic
+def _borrowed(typingctx, arr):
+    """``arr`` as a view without its reference count, for a hot loop to pass to a function that only reads it
+    while the caller holds ``arr``: numba increments and decrements the count of every array it passes to a call,
+    atomic operations that cost a tenth of a hard segment's closer look (measured); on a null count it skips them."""
+
+    def codegen(context, builder, sig, args):
+        src = context.make_array(sig.args[0])(context, builder, value=args[0])
+        out = context.make_array(sig.return_type)(context, builder)
+        for field in ("parent", "nitems", "itemsize", "data", "shape", "strides"):
+            setattr(out, field, getattr(src, field))
+        out.meminfo = cgutils.get_null_value(out.meminfo.type)
+        return out._getvalue()
+
+    return arr(arr), codegen
 
 
 #: Cells per chunk of the pyramid check's finest pieces (walked exactly when their bound does not clear them); the
@@ -449,6 +468,8 @@ def cost_terms(
     prow[0], pcol[0] = _cell_of(elev, start[0], start[1], cell, shift)
     prow[npts - 1], pcol[npts - 1] = _cell_of(elev, goal[0], goal[1], cell, shift)
     pyramid = pmeta[0] > 0
+    # The closer look's arrays without their reference counts (the kernel holds them: see _borrowed).
+    elev_view, pyr_view, pmeta_view = _borrowed(elev), _borrowed(pyr), _borrowed(pmeta)
     for i in range(m):
         px[0] = start[0]
         py[0] = start[1]
@@ -595,13 +616,13 @@ def cost_terms(
                     ):
                         continue
                     ok = segment_clear_below_root(
-                        elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
-                        clear_lo, clear_hi,
+                        elev_view, pyr_view, pmeta_view, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell,
+                        shift, clear_lo, clear_hi,
                     )  # fmt: skip
                 else:
                     ok = segment_clear_pyramid(
-                        elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
-                        clear_lo, clear_hi,
+                        elev_view, pyr_view, pmeta_view, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell,
+                        shift, clear_lo, clear_hi,
                     )  # fmt: skip
                 if not ok:
                     altitude = math.inf
@@ -751,6 +772,7 @@ def violation_terms(
     pstamp = np.full(nprism if pgrid else 0, -1, dtype=np.int64)
     pcand = np.empty(nprism if pgrid else 0, dtype=np.int64)
     profile = clear_lo > -math.inf or clear_hi < math.inf
+    elev_view, pyr_view, pmeta_view = _borrowed(elev), _borrowed(pyr), _borrowed(pmeta)  # (see _borrowed)
     m, n = w.shape[0], w.shape[1]
     npts = n + 2
     k = cyl.shape[0]
@@ -826,8 +848,8 @@ def violation_terms(
                     )
             if profile:
                 ok = segment_clear_pyramid(
-                    elev, pyr, pmeta, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell, shift,
-                    clear_lo, clear_hi,
+                    elev_view, pyr_view, pmeta_view, px[s], py[s], pz[s], px[s + 1], py[s + 1], pz[s + 1], cell,
+                    shift, clear_lo, clear_hi,
                 )  # fmt: skip
                 if not ok:
                     low, high = segment_ground_profile(
