@@ -298,6 +298,11 @@ def _motion_ok(
 def _motions_ok(
     elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, a, b, out
 ):  # pragma: no cover - numba
+    # Views without reference counts for the per-motion calls (this loop holds the arrays: _cost_numba._borrowed).
+    view = _cost_numba._borrowed
+    elev, pyr, pmeta, solids, consts = view(elev), view(pyr), view(pmeta), view(solids), view(consts)
+    gheader, gstart, gitems, gzband = view(gheader), view(gstart), view(gitems), view(gzband)
+    stamp, cand = view(stamp), view(cand)  # (written through: a view shares the data)
     for i in range(a.shape[0]):
         out[i] = _motion_ok(
             elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand,
@@ -346,6 +351,13 @@ def _motions_ok_prisms(
     elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, rows, offsets, edges,
     pheader, pstart, pitems, pzband, pall, pstamp, pcand, a, b, out,
 ):  # pragma: no cover - numba  # fmt: skip
+    view = _cost_numba._borrowed  # (as in _motions_ok)
+    elev, pyr, pmeta, solids, consts = view(elev), view(pyr), view(pmeta), view(solids), view(consts)
+    gheader, gstart, gitems, gzband = view(gheader), view(gstart), view(gitems), view(gzband)
+    stamp, cand = view(stamp), view(cand)  # (written through: a view shares the data)
+    rows, offsets, edges, pall = view(rows), view(offsets), view(edges), view(pall)
+    pstamp, pcand = view(pstamp), view(pcand)
+    pheader, pstart, pitems, pzband = view(pheader), view(pstart), view(pitems), view(pzband)
     for i in range(a.shape[0]):
         out[i] = _motion_ok_prisms(
             elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, rows, offsets, edges,
