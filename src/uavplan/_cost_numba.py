@@ -69,7 +69,7 @@ def segment_ground_profile(elev, x0, y0, z0, x1, y1, z1, cell, shift, stop_below
 
 
 @intrinsic
-def _borrowed(typingctx, arr):
+def borrowed(typingctx, arr):
     """``arr`` as a view without its reference count, for a hot loop to pass to a function that only reads it
     while the caller holds ``arr``: numba increments and decrements the count of every array it passes to a call,
     atomic operations that cost a tenth of a hard segment's closer look (measured); on a null count it skips them."""
@@ -468,8 +468,8 @@ def cost_terms(
     prow[0], pcol[0] = _cell_of(elev, start[0], start[1], cell, shift)
     prow[npts - 1], pcol[npts - 1] = _cell_of(elev, goal[0], goal[1], cell, shift)
     pyramid = pmeta[0] > 0
-    # The closer look's arrays without their reference counts (the kernel holds them: see _borrowed).
-    elev_view, pyr_view, pmeta_view = _borrowed(elev), _borrowed(pyr), _borrowed(pmeta)
+    # The closer look's arrays without their reference counts (the kernel holds them: see borrowed).
+    elev_view, pyr_view, pmeta_view = borrowed(elev), borrowed(pyr), borrowed(pmeta)
     for i in range(m):
         px[0] = start[0]
         py[0] = start[1]
@@ -772,7 +772,7 @@ def violation_terms(
     pstamp = np.full(nprism if pgrid else 0, -1, dtype=np.int64)
     pcand = np.empty(nprism if pgrid else 0, dtype=np.int64)
     profile = clear_lo > -math.inf or clear_hi < math.inf
-    elev_view, pyr_view, pmeta_view = _borrowed(elev), _borrowed(pyr), _borrowed(pmeta)  # (see _borrowed)
+    elev_view, pyr_view, pmeta_view = borrowed(elev), borrowed(pyr), borrowed(pmeta)  # (see borrowed)
     m, n = w.shape[0], w.shape[1]
     npts = n + 2
     k = cyl.shape[0]

@@ -597,9 +597,7 @@ def _ranges_along(hi: FloatArray, lo: FloatArray, axis: int) -> tuple[FloatArray
         back[axis] = slice(None, None, -1)
         out_hi.append(run_hi[tuple(back)])
         out_lo.append(run_lo[tuple(back)])
-    return np.ascontiguousarray(np.concatenate(out_hi, axis=axis)), np.ascontiguousarray(
-        np.concatenate(out_lo, axis=axis)
-    )
+    return np.concatenate(out_hi, axis=axis), np.concatenate(out_lo, axis=axis)
 
 
 def _axis_levels(n: int) -> list[int]:

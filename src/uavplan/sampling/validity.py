@@ -298,8 +298,8 @@ def _motion_ok(
 def _motions_ok(
     elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, a, b, out
 ):  # pragma: no cover - numba
-    # Views without reference counts for the per-motion calls (this loop holds the arrays: _cost_numba._borrowed).
-    view = _cost_numba._borrowed
+    # Views without reference counts for the per-motion calls (this loop holds the arrays: _cost_numba.borrowed).
+    view = _cost_numba.borrowed
     elev, pyr, pmeta, solids, consts = view(elev), view(pyr), view(pmeta), view(solids), view(consts)
     gheader, gstart, gitems, gzband = view(gheader), view(gstart), view(gitems), view(gzband)
     stamp, cand = view(stamp), view(cand)  # (written through: a view shares the data)
@@ -351,7 +351,7 @@ def _motions_ok_prisms(
     elev, pyr, pmeta, solids, consts, gheader, gstart, gitems, gzband, stamp, cand, rows, offsets, edges,
     pheader, pstart, pitems, pzband, pall, pstamp, pcand, a, b, out,
 ):  # pragma: no cover - numba  # fmt: skip
-    view = _cost_numba._borrowed  # (as in _motions_ok)
+    view = _cost_numba.borrowed  # (as in _motions_ok)
     elev, pyr, pmeta, solids, consts = view(elev), view(pyr), view(pmeta), view(solids), view(consts)
     gheader, gstart, gitems, gzband = view(gheader), view(gstart), view(gitems), view(gzband)
     stamp, cand = view(stamp), view(cand)  # (written through: a view shares the data)
