@@ -192,7 +192,8 @@ def test_pyramid_tables_hold_the_block_extremes(shape: tuple[int, int]) -> None:
     rng = np.random.default_rng(2)
     terrain = _rough(rng, *shape, None)
     pyr, meta = spatial_index.terrain_pyramid(terrain)
-    elev = terrain.elevation
+    # The tables hold each cell's height rounded to float32 outwards (up for the highest, down for the lowest).
+    up, down = spatial_index._float32_bounds(terrain.elevation)
     block, finest = spatial_index.PYRAMID_BLOCK, spatial_index.PYRAMID_FINEST
     from uavplan._cost_numba import PYRAMID_BLOCK, PYRAMID_FINEST, PYRAMID_HEADER
 
@@ -209,12 +210,13 @@ def test_pyramid_tables_hold_the_block_extremes(shape: tuple[int, int]) -> None:
             for r in range(rows):
                 for c in range(cols):
                     # each entry holds its block grown by one cell (cut at the map's edge)
-                    cells = elev[max(r * sr - 1, 0) : (r + block) * sr + 1, max(c * sc - 1, 0) : (c + block) * sc + 1]
+                    rows_in = slice(max(r * sr - 1, 0), (r + block) * sr + 1)
+                    cols_in = slice(max(c * sc - 1, 0), (c + block) * sc + 1)
                     k = off + r * cols + c
-                    assert pairs[k, 0] == cells.max() and pairs[k, 1] == cells.min()
+                    assert pairs[k, 0] == up[rows_in, cols_in].max() and pairs[k, 1] == down[rows_in, cols_in].min()
     top = meta[spatial_index.PYRAMID_HEADER + 3 * (n_rows * n_cols - 1)]
-    assert pairs[top, 0] == elev.max() and pairs[top, 1] == elev.min()
-    assert pairs.shape[0] <= 1.2 * elev.size + 16
+    assert pairs[top, 0] == up.max() and pairs[top, 1] == down.min()
+    assert pairs.shape[0] <= 1.2 * up.size + 16
     # One level less would not do: its first block misses the last row or column.
     assert n_rows == 1 or (shape[0] - 1) >> (n_rows - 2 + finest) > block - 1
     assert n_cols == 1 or (shape[1] - 1) >> (n_cols - 2 + finest) > block - 1
@@ -229,7 +231,7 @@ def test_box_table_holds_every_range_of_blocks(shape: tuple[int, int]) -> None:
     rng = np.random.default_rng(3)
     terrain = _rough(rng, *shape, None)
     pyr, meta = spatial_index.terrain_pyramid(terrain)
-    elev = terrain.elevation
+    up, down = spatial_index._float32_bounds(terrain.elevation)
     shift = int(meta[2])
     size = 1 << shift
     rows, cols = -(-shape[0] // size), -(-shape[1] // size)
@@ -240,9 +242,10 @@ def test_box_table_holds_every_range_of_blocks(shape: tuple[int, int]) -> None:
         for r_hi in range(r_lo, rows):
             for c_lo in range(cols):
                 for c_hi in range(c_lo, cols):
-                    cells = elev[
-                        max(r_lo * size - 1, 0) : (r_hi + 1) * size + 1, max(c_lo * size - 1, 0) : (c_hi + 1) * size + 1
-                    ]
+                    blocks = (
+                        slice(max(r_lo * size - 1, 0), (r_hi + 1) * size + 1),
+                        slice(max(c_lo * size - 1, 0), (c_hi + 1) * size + 1),
+                    )
                     # any box from a cell of the first blocks to one of the last reads the entry
                     r0, r1 = sorted(
                         rng.integers(
@@ -254,7 +257,23 @@ def test_box_table_holds_every_range_of_blocks(shape: tuple[int, int]) -> None:
                             [c_lo * size, c_hi * size], np.minimum(np.array([c_lo + 1, c_hi + 1]) * size, shape[1])
                         )
                     )
-                    assert _cost_numba.box_bounds(pyr, meta, r0, r1, c0, c1) == (cells.max(), cells.min())
+                    assert _cost_numba.box_bounds(pyr, meta, r0, r1, c0, c1) == (up[blocks].max(), down[blocks].min())
+
+
+def test_pyramid_rounds_heights_outwards_to_float32() -> None:
+    """The pyramid's float32 heights: the highest never below a cell's exact height, the lowest never above, each
+    within one float32 step of it (exact where float32 holds the height)."""
+    rng = np.random.default_rng(11)
+    elev = np.concatenate([rng.normal(100.0, 30.0, 4000), rng.uniform(-400.0, 8800.0, 4000), [0.0, 0.5, 1e-40, -3.25]])
+    up, down = spatial_index._float32_bounds(elev.reshape(4, -1))
+    up, down = up.ravel().astype(np.float64), down.ravel().astype(np.float64)
+    assert (up >= elev).all() and (down <= elev).all()
+    step = np.spacing(np.abs(elev).astype(np.float32)).astype(np.float64)
+    assert (up - elev <= step).all() and (elev - down <= step).all()
+    exact = elev.astype(np.float32).astype(np.float64) == elev
+    assert exact[[-4, -3, -1]].all() and (up[exact] == elev[exact]).all() and (down[exact] == elev[exact]).all()
+    terrain = Terrain(elev[:8000].reshape(80, 100), source="noise")
+    assert spatial_index.terrain_pyramid(terrain)[0].dtype == np.float32
 
 
 @pytest.mark.parametrize("shape", [(70, 45), (2, 300), (129, 3), (2, 2)])

@@ -689,7 +689,7 @@ def _evaluate_numba(kernel: Any, model: _Model, w: FloatArray) -> FloatArray:
     return out
 
 
-def _pyramid_for(kernel: Any, model: _Model) -> tuple[FloatArray, NDArray[np.int64]]:
+def _pyramid_for(kernel: Any, model: _Model) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
     """The kernel's terrain pyramid (only needed, and only built, when the ground is checked along segments)."""
     if model.clear_lo > -np.inf or model.clear_hi < np.inf:
         return terrain_pyramid(model.terrain)

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from uavplan.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
+BoundArray = NDArray[np.float32]
 IntArray = NDArray[np.int64]
 
 IndexMode = Literal["auto", "none"]
@@ -489,7 +490,7 @@ def index_mode(mode: IndexMode) -> Iterator[None]:
 # the terrain pyramid
 
 
-def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
+def terrain_pyramid(terrain: Terrain) -> tuple[BoundArray, IntArray]:
     """Highest and lowest ground of ``terrain`` over windows of every size along each axis, so that four reads
     bound any box of cells, and over every box of coarse blocks, so that one read bounds a long segment's (cached).
 
@@ -504,6 +505,10 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
     stride and from its last stride but PYRAMID_BLOCK - 1 meet (``_cost_numba._axis_level``). Levels per axis, not
     square windows, so that a long thin box gets a long thin bound. About the DEM's size in entries.
 
+    ``pyr`` is float32: every cell's height rounded up for the highest grounds and down for the lowest
+    (:func:`_float32_bounds`), so every bound holds in half the memory (a bound is never a result: the exact walk
+    reads the float64 elevation).
+
     The box table (:func:`_range_box_table`, read by ``_cost_numba.box_bounds``): meta[2] the block size's exponent
     b, meta[3] the number of column-block ranges, meta[4] and meta[5] where its highest and lowest grounds start in
     ``pyr``. Read-only, like the elevation.
@@ -511,19 +516,20 @@ def terrain_pyramid(terrain: Terrain) -> tuple[FloatArray, IntArray]:
     cached = _PYRAMIDS.get(terrain)
     if cached is not None:
         return cached
-    elev = np.asarray(terrain.elevation, dtype=np.float64)
+    cell_hi, cell_lo = _float32_bounds(np.asarray(terrain.elevation, dtype=np.float64))
     # Extremes along rows first, per row level; then along columns, per column level.
-    by_rows = _axis_blocks(elev, elev, axis=0)
-    n_col_levels = len(_axis_levels(elev.shape[1]))
-    tables: list[tuple[FloatArray, FloatArray]] = []
+    by_rows = _axis_blocks(cell_hi, cell_lo, axis=0)
+    n_col_levels = len(_axis_levels(cell_hi.shape[1]))
+    tables: list[tuple[BoundArray, BoundArray]] = []
     for row_hi, row_lo in by_rows:
         tables.extend(_axis_blocks(row_hi, row_lo, axis=1))
     sizes = [hi.size for hi, _ in tables]
     offsets = np.cumsum([0, *sizes])
-    shift = _box_shift(elev.shape)
-    box_hi, box_lo = _range_box_table(elev, shift)
+    shift = _box_shift(cell_hi.shape)
+    box_hi, box_lo = _range_box_table(cell_hi, cell_lo, shift)
     at_box = 2 * int(offsets[-1])
-    pyr = np.empty(at_box + 2 * box_hi.size)  # written in place: on a 1 m DEM it is hundreds of MB
+    # Written in place: on a 1 m DEM it is hundreds of MB.
+    pyr = np.empty(at_box + 2 * box_hi.size, dtype=np.float32)
     pairs = pyr[:at_box].reshape(-1, 2)
     for (hi, lo), at in zip(tables, offsets[:-1], strict=True):
         pairs[at : at + hi.size, 0] = hi.ravel()
@@ -558,11 +564,22 @@ def _box_shift(shape: tuple[int, ...]) -> int:
     return shift
 
 
-def _range_box_table(elev: FloatArray, shift: int) -> tuple[FloatArray, FloatArray]:
-    """The extremes of ``elev`` over every box of whole blocks of 2^shift cells (cut at the map's edge), grown by
-    one cell around: (highest, lowest), each (row ranges, column ranges). The range lo..hi of blocks (lo <= hi) is
-    number hi (hi + 1) / 2 + lo, as ``_cost_numba.box_bounds`` computes it."""
-    hi, lo = elev, elev
+def _float32_bounds(elev: FloatArray) -> tuple[BoundArray, BoundArray]:
+    """Each cell's height in float32, rounded up (for the highest grounds) and rounded down (for the lowest): the
+    extremes of rounded heights then bound the exact ones."""
+    near = elev.astype(np.float32)
+    up = near.copy()
+    # ``where=`` rather than masked assignment: on a 1 m DEM the masks select tens of millions of cells.
+    np.nextafter(near, np.float32(np.inf), out=up, where=near < elev)
+    np.nextafter(near, np.float32(-np.inf), out=near, where=near > elev)
+    return up, near
+
+
+def _range_box_table(hi: BoundArray, lo: BoundArray, shift: int) -> tuple[BoundArray, BoundArray]:
+    """The extremes of the cells' heights (``hi`` bounding from above, ``lo`` from below) over every box of whole
+    blocks of 2^shift cells (cut at the map's edge), grown by one cell around: (highest, lowest), each (row
+    ranges, column ranges). The range lo..hi of blocks (lo <= hi) is number hi (hi + 1) / 2 + lo, as
+    ``_cost_numba.box_bounds`` computes it."""
     for axis in (0, 1):  # blocks along rows, then along columns of the row blocks
         n = hi.shape[axis]
         first = np.arange(0, n, 1 << shift)
@@ -583,7 +600,7 @@ def _range_box_table(elev: FloatArray, shift: int) -> tuple[FloatArray, FloatArr
     return _ranges_along(hi, lo, axis=1)
 
 
-def _ranges_along(hi: FloatArray, lo: FloatArray, axis: int) -> tuple[FloatArray, FloatArray]:
+def _ranges_along(hi: BoundArray, lo: BoundArray, axis: int) -> tuple[BoundArray, BoundArray]:
     """The extremes over every range lo..hi of entries along ``axis``, the ranges in the order hi (hi + 1) / 2 + lo."""
     n = hi.shape[axis]
     out_hi, out_lo = [], []
@@ -608,7 +625,7 @@ def _axis_levels(n: int) -> list[int]:
     return levels
 
 
-def _axis_blocks(hi: FloatArray, lo: FloatArray, axis: int) -> list[tuple[FloatArray, FloatArray]]:
+def _axis_blocks(hi: BoundArray, lo: BoundArray, axis: int) -> list[tuple[BoundArray, BoundArray]]:
     """Per level of ``axis``, the extremes over the window of ``PYRAMID_BLOCK`` strides from each stride, grown by
     one cell on both sides (edge padding repeats real cells, so it never widens a bound). The growth is taken once,
     on the first halving: every coarser stride is the union of grown finer ones, so it stays grown by one cell."""
@@ -636,7 +653,7 @@ def _axis_blocks(hi: FloatArray, lo: FloatArray, axis: int) -> list[tuple[FloatA
     return out
 
 
-def _grown_pairs(even: FloatArray, odd: FloatArray, axis: int, pick: Callable[..., FloatArray]) -> FloatArray:
+def _grown_pairs(even: BoundArray, odd: BoundArray, axis: int, pick: Callable[..., BoundArray]) -> BoundArray:
     """Per pair of cells (2s, 2s + 1) along ``axis``, the extreme (``pick``) over cells 2s - 1 .. 2s + 2 (those
     on the map)."""
     out = pick(even, odd)
@@ -652,7 +669,7 @@ def _grown_pairs(even: FloatArray, odd: FloatArray, axis: int, pick: Callable[..
     return out
 
 
-def _window_extremes(hi: FloatArray, lo: FloatArray, axis: int, width: int) -> tuple[FloatArray, FloatArray]:
+def _window_extremes(hi: BoundArray, lo: BoundArray, axis: int, width: int) -> tuple[BoundArray, BoundArray]:
     """Per entry, the extremes over the ``width`` entries along ``axis`` that start at it (cut at the far edge);
     ``width`` a power of two, by doubling in place (the last entries keep their cut windows)."""
     hi, lo = np.array(hi, order="C"), np.array(lo, order="C")
@@ -668,12 +685,12 @@ def _window_extremes(hi: FloatArray, lo: FloatArray, axis: int, width: int) -> t
     return hi, lo
 
 
-def no_pyramid() -> tuple[FloatArray, IntArray]:
+def no_pyramid() -> tuple[BoundArray, IntArray]:
     """Arrays of the pyramid's types for kernels that do not check the ground along segments (one signature)."""
     return _NO_PYRAMID
 
 
-_NO_PYRAMID = (np.zeros(0), np.zeros(PYRAMID_HEADER, dtype=np.int64))
+_NO_PYRAMID = (np.zeros(0, dtype=np.float32), np.zeros(PYRAMID_HEADER, dtype=np.int64))
 for _a in _NO_PYRAMID:
     _a.setflags(write=False)
-_PYRAMIDS: weakref.WeakKeyDictionary[Terrain, tuple[FloatArray, IntArray]] = weakref.WeakKeyDictionary()
+_PYRAMIDS: weakref.WeakKeyDictionary[Terrain, tuple[BoundArray, IntArray]] = weakref.WeakKeyDictionary()

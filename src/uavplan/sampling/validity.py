@@ -156,7 +156,7 @@ class ValidityModel:
         return (*self.index.kernel_args(), np.full(k + 1, -1, dtype=np.int64), np.empty(k, dtype=np.int64))
 
     @functools.cached_property
-    def _kernel_args(self) -> tuple[FloatArray, FloatArray, NDArray[np.int64], FloatArray, FloatArray]:
+    def _kernel_args(self) -> tuple[FloatArray, NDArray[np.float32], NDArray[np.int64], FloatArray, FloatArray]:
         """(elevation, terrain pyramid and its levels, solids (K, 5), constants): the numba kernels' first arguments."""
         t = self.terrain
         (x0, x1), (y0, y1) = t.x_range, t.y_range
