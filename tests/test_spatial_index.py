@@ -185,6 +185,72 @@ def test_pyramid_check_decides_as_the_exact_profile(cell: float | None, shape: t
     assert 0.2 < want.mean() < 0.8
 
 
+@pytest.mark.parametrize(("cell", "shape"), [(None, (130, 170)), (5.0, (97, 131)), (1.0, (403, 517))])
+def test_polyline_extremes_on_the_pyramid_equal_the_exact_walk(cell: float | None, shape: tuple[int, int]) -> None:
+    """The smoothed path's lowest and highest height above the ground, by branch and bound on the pyramid: the
+    numbers of ``geometry.polyline_ground_profile`` (every cell walked), on curves, zigzags and grid-line runs."""
+    from uavplan import _cost_numba, geometry, trajectory
+
+    rng = np.random.default_rng(int(cell or 0) + shape[1])
+    terrain = _rough(rng, *shape, cell)
+    (x0, x1), (y0, y1) = terrain.x_range, terrain.y_range
+    pyr, meta = spatial_index.terrain_pyramid(terrain)
+    step = terrain.cell
+    for trial in range(60):
+        m = int(rng.integers(2, 400))
+        if trial % 3 == 0:  # a smooth curve of short pieces, as the flight path is sampled
+            t = np.linspace(0.0, 1.0, m)
+            xy = np.stack([x0 + (x1 - x0) * t, y0 + (y1 - y0) * (0.5 + 0.4 * np.sin(6.0 * t + trial))], axis=1)
+        elif trial % 3 == 1:  # a zigzag of long segments
+            xy = np.stack([rng.uniform(x0, x1, m), rng.uniform(y0, y1, m)], axis=1)
+        else:  # runs along grid lines, from cell corners
+            xy = np.floor(np.stack([rng.uniform(x0, x1, m), rng.uniform(y0, y1, m)], axis=1) / step) * step
+            xy[1::2, 0] = xy[:-1:2, 0]
+        xy[:, 0], xy[:, 1] = np.clip(xy[:, 0], x0, x1), np.clip(xy[:, 1], y0, y1)
+        z = terrain.height_at(xy[:, 0], xy[:, 1]) + rng.uniform(5.0, 60.0, m)
+        if trial % 5 == 0:
+            z[:] = z.mean()  # level flight: ties between segments
+        pts = np.ascontiguousarray(np.column_stack([xy, z]))
+        want = geometry.polyline_ground_profile(terrain, pts)
+        got = _cost_numba.polyline_ground_extremes(terrain.elevation, pyr, meta, pts, terrain.cell, terrain.cell_shift)
+        assert got == want
+        assert trajectory._ground_extremes(terrain, pts) == want  # the pyramid is built: the kernel answers
+    none_pyr, none_meta = spatial_index.no_pyramid()
+    got = _cost_numba.polyline_ground_extremes(
+        terrain.elevation, none_pyr, none_meta, pts, terrain.cell, terrain.cell_shift
+    )  # fmt: skip
+    assert got == want
+
+
+@pytest.mark.parametrize("radius", [1, 3])
+def test_ground_envelopes_hold_each_cells_window(radius: int) -> None:
+    """The DWA's envelopes: the extremes over the cells within ``radius`` of each cell (cut at the edge), built
+    once per terrain and radius, read-only."""
+    rng = np.random.default_rng(radius)
+    terrain = _rough(rng, 23, 31, None)
+    hi, lo = spatial_index.ground_envelopes(terrain, radius)
+    elev = terrain.elevation
+    for r in range(elev.shape[0]):
+        for c in range(elev.shape[1]):
+            window = elev[max(r - radius, 0) : r + radius + 1, max(c - radius, 0) : c + radius + 1]
+            assert hi[r, c] == window.max() and lo[r, c] == window.min()
+    again = spatial_index.ground_envelopes(terrain, radius)
+    assert again[0] is hi and again[1] is lo and not hi.flags.writeable
+    assert spatial_index.ground_envelopes(terrain, radius + 1)[0] is not hi
+
+
+def test_curve_check_walks_exactly_without_a_pyramid() -> None:
+    """A terrain whose pyramid nobody built: the flight path's check walks every cell (a build would cost more)."""
+    from uavplan import geometry, trajectory
+
+    rng = np.random.default_rng(5)
+    terrain = _rough(rng, 60, 80, None)
+    pts = np.array([[1.0, 1.0, 90.0], [40.0, 30.0, 120.0], [79.0, 59.0, 80.0]])
+    assert spatial_index.built_pyramid(terrain) is None
+    assert trajectory._ground_extremes(terrain, pts) == geometry.polyline_ground_profile(terrain, pts)
+    assert spatial_index.built_pyramid(terrain) is None
+
+
 @pytest.mark.parametrize("shape", [(70, 45), (3, 130), (2, 2)])
 def test_pyramid_tables_hold_the_block_extremes(shape: tuple[int, int]) -> None:
     """Every table entry is the extreme over its block of strides grown by one cell; the top tables hold the whole

@@ -195,6 +195,48 @@ def root_clears(pyr, meta, ra, rb, ca, cb, za, zb, clear_lo, clear_hi):
 
 
 @njit(cache=True)
+def polyline_ground_extremes(elev, pyr, meta, pts, cell, shift):
+    """(lowest, highest) height above the ground along the polyline ``pts`` (M >= 2, absolute), over every cell it
+    crosses: the min and max of :func:`segment_ground_profile` over its segments, walking only the segments whose
+    pyramid bounds could still beat the extremes found so far (a branch and bound, the most promising first)."""
+    nseg = pts.shape[0] - 1
+    low_bound = np.empty(nseg)  # at most each segment's lowest height above the ground
+    high_bound = np.empty(nseg)  # at least its highest
+    if meta[0] == 0:  # no pyramid: every segment could hold either extreme
+        low_bound[:] = -math.inf
+        high_bound[:] = math.inf
+    else:
+        ra, ca = _cell_of(elev, pts[0, 0], pts[0, 1], cell, shift)
+        for s in range(nseg):
+            rb, cb = _cell_of(elev, pts[s + 1, 0], pts[s + 1, 1], cell, shift)
+            r0, r1 = _span(ra, rb)
+            c0, c1 = _span(ca, cb)
+            hi, lo = ground_bounds(pyr, meta, r0, r1, c0, c1)
+            box_hi, box_lo = box_bounds(pyr, meta, r0, r1, c0, c1)
+            za, zb = pts[s, 2], pts[s + 1, 2]
+            # The slack covers the walk's interpolated altitudes, which may stray an ulp beyond za..zb.
+            low_bound[s] = min(za, zb) - min(hi, box_hi) - _BOUND_SLACK
+            high_bound[s] = max(za, zb) - max(lo, box_lo) + _BOUND_SLACK
+            ra, ca = rb, cb
+    # The most promising segments first, so that the extremes found prune the rest; then one pass over the others.
+    first, second = np.argmin(low_bound), np.argmax(high_bound)
+    low = math.inf
+    high = -math.inf
+    for k in range(nseg + 2):
+        s = first if k == 0 else (second if k == 1 else k - 2)
+        if low_bound[s] >= low and high_bound[s] <= high:
+            continue  # it can hold neither extreme
+        a, b = pts[s], pts[s + 1]
+        seg_low, seg_high = segment_ground_profile(elev, a[0], a[1], a[2], b[0], b[1], b[2], cell, shift)
+        low = min(low, seg_low)
+        high = max(high, seg_high)
+        # A walked segment's bounds can prune it again on the pass (its exact extremes are in low and high).
+        low_bound[s] = math.inf
+        high_bound[s] = -math.inf
+    return low, high
+
+
+@njit(cache=True)
 def segment_clear_pyramid(elev, pyr, meta, x0, y0, z0, x1, y1, z1, cell, shift, clear_lo, clear_hi):
     """True when the segment keeps its height above the ground within [clear_lo, clear_hi] on every cell it crosses:
     the decision of :func:`segment_ground_profile`, on the terrain pyramid (``spatial_index.terrain_pyramid``).

@@ -546,6 +546,29 @@ def terrain_pyramid(terrain: Terrain) -> tuple[BoundArray, IntArray]:
     return pyr, meta
 
 
+def built_pyramid(terrain: Terrain) -> tuple[BoundArray, IntArray] | None:
+    """The terrain pyramid of ``terrain`` if one was built (:func:`terrain_pyramid`), else None: for callers whose
+    own work is smaller than a build."""
+    return _PYRAMIDS.get(terrain)
+
+
+def ground_envelopes(terrain: Terrain, radius: int) -> tuple[FloatArray, FloatArray]:
+    """Highest and lowest ground within ``radius`` cells (along both axes) of every cell, cut at the map's edge:
+    the DWA's one-read bounds for points a fixed spacing apart (read-only; built once per terrain and radius, as
+    a Monte Carlo of flights over one map, or a 1 m DEM where each pair takes seconds, needs)."""
+    per_terrain = _ENVELOPES.setdefault(terrain, {})
+    if radius not in per_terrain:
+        from scipy import ndimage
+
+        size = 2 * radius + 1
+        hi = ndimage.maximum_filter(terrain.elevation, size=size, mode="nearest")
+        lo = ndimage.minimum_filter(terrain.elevation, size=size, mode="nearest")
+        hi.setflags(write=False)
+        lo.setflags(write=False)
+        per_terrain[radius] = (hi, lo)
+    return per_terrain[radius]
+
+
 #: Strides per window of a pyramid level (a power of two: 2 bounds a small box tighter than 4 and a large one
 #: about as tight), and the finest level's stride exponent.
 PYRAMID_BLOCK = 2
@@ -694,3 +717,4 @@ _NO_PYRAMID = (np.zeros(0, dtype=np.float32), np.zeros(PYRAMID_HEADER, dtype=np.
 for _a in _NO_PYRAMID:
     _a.setflags(write=False)
 _PYRAMIDS: weakref.WeakKeyDictionary[Terrain, tuple[BoundArray, IntArray]] = weakref.WeakKeyDictionary()
+_ENVELOPES: weakref.WeakKeyDictionary[Terrain, dict[int, tuple[FloatArray, FloatArray]]] = weakref.WeakKeyDictionary()

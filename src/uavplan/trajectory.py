@@ -25,10 +25,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import geometry
+from ._optional import numba_module
 from .scenario import Scenario
-from .spatial_index import GridIndex, boxes_near, cost_index, cylinder_solid_boxes, prism_index, prism_solid_boxes
+from .spatial_index import (
+    GridIndex,
+    boxes_near,
+    built_pyramid,
+    cost_index,
+    cylinder_solid_boxes,
+    prism_index,
+    prism_solid_boxes,
+)
 from .spline import smoothing_spline
 from .vehicle import Vehicle
+from .world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -341,6 +351,19 @@ def _obstacle_summary(scenario: Scenario, pts: FloatArray) -> tuple[float, int |
     return least, nearest, collides, violates
 
 
+def _ground_extremes(terrain: Terrain, pts: FloatArray) -> tuple[float, float]:
+    """:func:`geometry.polyline_ground_profile` (the same numbers), on the terrain pyramid when the plan built one
+    (flight mode's ground clearance): only the segments whose bounds could hold an extreme are walked."""
+    kernels = numba_module("_cost_numba")
+    pyramid = built_pyramid(terrain)
+    if kernels is None or pyramid is None or pts.shape[0] < 2:
+        return geometry.polyline_ground_profile(terrain, pts)
+    low, high = kernels.polyline_ground_extremes(
+        terrain.elevation, *pyramid, np.ascontiguousarray(pts, dtype=np.float64), terrain.cell, terrain.cell_shift
+    )
+    return float(low), float(high)
+
+
 def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
     """Check a dense curve (absolute, straight between samples) against the terrain, band, obstacles and margins.
 
@@ -350,7 +373,7 @@ def curve_safety(scenario: Scenario, pts: FloatArray) -> CurveSafety:
     terrain = scenario.terrain
     on_map = np.asarray(terrain.contains(pts[:, 0], pts[:, 1]))
     above = geometry.above_ground(terrain, pts)
-    low, high = geometry.polyline_ground_profile(terrain, pts)
+    low, high = _ground_extremes(terrain, pts)
     zmin, zmax = scenario.altitude
     min_clear, nearest, collides, violates = _obstacle_summary(scenario, pts)
     safety = scenario.safety

@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 from ..geometry import above_ground, push_out_of_cylinders, push_out_of_prisms
 from ..limits import check_rollout_points
 from ..scenario import Scenario
-from ..spatial_index import cost_index, prism_index
+from ..spatial_index import cost_index, ground_envelopes, prism_index
 from .dynamics import UavLimits, brake_command, sample_window
 from .errors import FlightParameterError
 from .globalpath import GlobalPath, absolute_point
@@ -199,11 +199,7 @@ class DwaPlanner:
         # against the highest (lowest) ground that near covers the whole straight rollout, not just its points.
         spacing = lim.max_speed * float(np.max(np.diff(np.concatenate([[0.0], tau]))))
         radius = math.floor(spacing / scenario.terrain.cell) + 1  # in cells
-        from scipy import ndimage
-
-        elev = scenario.terrain.elevation
-        self._ground_hi = ndimage.maximum_filter(elev, size=2 * radius + 1, mode="nearest")
-        self._ground_lo = ndimage.minimum_filter(elev, size=2 * radius + 1, mode="nearest")
+        self._ground_hi, self._ground_lo = ground_envelopes(scenario.terrain, radius)
         # Likewise the corridor, checked only every ``stride`` points: the distance to the path is 1-Lipschitz.
         corridor_gap = float(np.max(np.diff(np.concatenate([[0.0], tau[self._corridor_idx]]))))
         self._corridor_slack = 0.5 * lim.max_speed * corridor_gap
