@@ -554,8 +554,9 @@ def built_pyramid(terrain: Terrain) -> tuple[BoundArray, IntArray] | None:
 
 def ground_envelopes(terrain: Terrain, radius: int) -> tuple[FloatArray, FloatArray]:
     """Highest and lowest ground within ``radius`` cells (along both axes) of every cell, cut at the map's edge:
-    the DWA's one-read bounds for points a fixed spacing apart (read-only; built once per terrain and radius, as
-    a Monte Carlo of flights over one map, or a 1 m DEM where each pair takes seconds, needs)."""
+    the DWA's one-read bounds for points a fixed spacing apart. Built once per terrain and radius and shared
+    (read-only): every flight of a Monte Carlo over one map reads the same pair, which takes 0.66 s to build
+    for the paper's map at 1 m (``benchmarks/curve_ground.py``)."""
     per_terrain = _ENVELOPES.setdefault(terrain, {})
     if radius not in per_terrain:
         from scipy import ndimage
