@@ -5,7 +5,8 @@ The flight path of a flight-mode ACOSRA_R plan on paper:3 (ground clearance 100 
 on the paper's map and in metres on the same map at 5 m cells and resampled (bilinear) to 1 m cells, densified to
 the flight check's spacing. Both give the same numbers (checked); the pyramid's build is timed apart (a plan
 with a ground clearance has built it already for its cost). On the maps in metres, the DWA's ground envelopes:
-their first build and a later DWA's look-up.
+their first build and a later DWA's look-up. First, the kernel's first call in a fresh process (numba's cache
+load, paid once per process).
 
     UAVPLAN_DATA_DIR=/work/shared/data .venv/bin/python benchmarks/curve_ground.py [--repeat 20]
 """
@@ -40,6 +41,32 @@ def _best(fn: Callable[[], object], repeat: int) -> float:
     return float(best)
 
 
+_FIRST_CALL = """
+import time, numpy as np
+from uavplan import _cost_numba as kernels
+from uavplan.spatial_index import terrain_pyramid
+from uavplan.world.terrain import Terrain
+t = Terrain(np.random.default_rng(0).uniform(0, 50, (200, 200)), source="noise")
+pyr, meta = terrain_pyramid(t)
+pts = np.array([[1.0, 1.0, 100.0], [50.0, 60.0, 120.0], [150.0, 100.0, 90.0]])
+kernels.segment_ground_profile(t.elevation, *pts[0], *pts[1], t.cell, t.cell_shift)  # the module's first load
+t0 = time.perf_counter()
+kernels.polyline_ground_extremes(t.elevation, pyr, meta, pts, t.cell, t.cell_shift)
+print(time.perf_counter() - t0)
+"""
+
+
+def _first_call_ms() -> float:
+    """The branch and bound's first call in a new process whose cost module is loaded already (ms): what a single
+    ``plan`` pays once (the numba cache warm, as after ``uavplan warmup``)."""
+    import subprocess
+    import sys
+
+    for _ in range(2):  # the first run may compile into the cache
+        done = subprocess.run([sys.executable, "-c", _FIRST_CALL], check=True, capture_output=True, text=True)
+    return float(done.stdout) * 1e3
+
+
 def _row(label: str, terrain: Terrain, pts: np.ndarray, repeat: int) -> None:
     t0 = time.perf_counter()
     terrain_pyramid(terrain)
@@ -67,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     base = paper_scenario(3).with_safety(obstacle_margin=0.0, ground_clearance=100.0)
     res = plan_path(base, "acosrar", pop_size=50, iterations=60, seed=1)
     pts = np.ascontiguousarray(res.flight_path)
-    trajectory._ground_extremes(base.terrain, pts[:3])  # compile
+    print(f"the kernel's first call in a fresh process (its load from numba's cache): {_first_call_ms():.1f} ms")
     _row("paper:3 (cells)", base.terrain, pts, args.repeat)
     elev = np.array(base.terrain.elevation)
     metres = pts.copy()

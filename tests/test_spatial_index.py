@@ -186,10 +186,15 @@ def test_pyramid_check_decides_as_the_exact_profile(cell: float | None, shape: t
 
 
 @pytest.mark.parametrize(("cell", "shape"), [(None, (130, 170)), (5.0, (97, 131)), (1.0, (403, 517))])
-def test_polyline_extremes_on_the_pyramid_equal_the_exact_walk(cell: float | None, shape: tuple[int, int]) -> None:
+def test_polyline_extremes_on_the_pyramid_equal_the_exact_walk(
+    cell: float | None, shape: tuple[int, int], monkeypatch: pytest.MonkeyPatch
+) -> None:
     """The smoothed path's lowest and highest height above the ground, by branch and bound on the pyramid: the
     numbers of ``geometry.polyline_ground_profile`` (every cell walked), on curves, zigzags and grid-line runs."""
     from uavplan import _cost_numba, geometry, trajectory
+
+    def no_walk(*args: object) -> None:
+        raise AssertionError("the numpy walk answered")
 
     rng = np.random.default_rng(int(cell or 0) + shape[1])
     terrain = _rough(rng, *shape, cell)
@@ -203,8 +208,10 @@ def test_polyline_extremes_on_the_pyramid_equal_the_exact_walk(cell: float | Non
             xy = np.stack([x0 + (x1 - x0) * t, y0 + (y1 - y0) * (0.5 + 0.4 * np.sin(6.0 * t + trial))], axis=1)
         elif trial % 3 == 1:  # a zigzag of long segments
             xy = np.stack([rng.uniform(x0, x1, m), rng.uniform(y0, y1, m)], axis=1)
-        else:  # runs along grid lines, from cell corners
-            xy = np.floor(np.stack([rng.uniform(x0, x1, m), rng.uniform(y0, y1, m)], axis=1) / step) * step
+        else:  # runs along grid lines, from cell corners (grid coordinate x / cell + shift - 1 a whole number)
+            offset = terrain.cell_shift - 1.0
+            xy = np.stack([rng.uniform(x0, x1, m), rng.uniform(y0, y1, m)], axis=1)
+            xy = (np.floor(xy / step + offset) - offset) * step
             xy[1::2, 0] = xy[:-1:2, 0]
         xy[:, 0], xy[:, 1] = np.clip(xy[:, 0], x0, x1), np.clip(xy[:, 1], y0, y1)
         z = terrain.height_at(xy[:, 0], xy[:, 1]) + rng.uniform(5.0, 60.0, m)
@@ -214,12 +221,52 @@ def test_polyline_extremes_on_the_pyramid_equal_the_exact_walk(cell: float | Non
         want = geometry.polyline_ground_profile(terrain, pts)
         got = _cost_numba.polyline_ground_extremes(terrain.elevation, pyr, meta, pts, terrain.cell, terrain.cell_shift)
         assert got == want
-        assert trajectory._ground_extremes(terrain, pts) == want  # the pyramid is built: the kernel answers
+        with monkeypatch.context() as patch:  # the pyramid is built: the kernel answers
+            patch.setattr(geometry, "polyline_ground_profile", no_walk)
+            assert trajectory._ground_extremes(terrain, pts) == want
     none_pyr, none_meta = spatial_index.no_pyramid()
     got = _cost_numba.polyline_ground_extremes(
         terrain.elevation, none_pyr, none_meta, pts, terrain.cell, terrain.cell_shift
     )  # fmt: skip
     assert got == want
+
+
+def test_pyramid_bounds_hold_below_a_float32_step() -> None:
+    """Peaks closer than a float32 step (both round to the same float32 height): the pyramid's decisions and the
+    flight path's extremes stay those of the exact walk (a pyramid rounded to nearest would lose the higher one)."""
+    from uavplan import _cost_numba, geometry
+
+    v = float(np.float32(500.0))
+    step = float(np.spacing(np.float32(500.0)))
+    elev = np.zeros((40, 40))
+    elev[:, 18:] = 10.0
+    elev[5, 5] = v + 0.2 * step  # the lower peak, under the first segment
+    elev[5, 35] = v + 0.4 * step  # the higher, under the second
+    terrain = Terrain(elev, source="near ties")
+    pyr, meta = spatial_index.terrain_pyramid(terrain)
+    pts = np.array([[6.0, 6.0, 600.0], [21.0, 6.0, 600.0], [36.0, 6.0, 600.0]])
+    want = geometry.polyline_ground_profile(terrain, pts)
+    assert want[0] == 600.0 - elev[5, 35]
+    args = (terrain.elevation, pyr, meta, pts, terrain.cell, terrain.cell_shift)
+    assert _cost_numba.polyline_ground_extremes(*args) == want
+    for required in (want[0], want[0] + 0.1 * step):  # exactly the least height, and just above it
+        clear = _cost_numba.segment_clear_pyramid(
+            terrain.elevation, pyr, meta, *pts[1], *pts[2], terrain.cell, terrain.cell_shift, required, np.inf
+        )  # fmt: skip
+        assert clear == (want[0] >= required)
+    # Random maps of near-tied peaks, visited by separate segments of a level flight.
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        shape = (int(rng.integers(20, 60)), int(rng.integers(20, 60)))
+        elev = rng.uniform(0.0, 50.0, shape)
+        rows, cols = rng.integers(0, shape[0], 12), rng.integers(0, shape[1], 12)
+        elev[rows, cols] = 500.0 + rng.uniform(0.0, 3e-5, 12)
+        terrain = Terrain(elev, source="near ties")
+        pyr, meta = spatial_index.terrain_pyramid(terrain)
+        order = rng.permutation(12)
+        pts = np.ascontiguousarray(np.column_stack([cols[order] + 1.0, rows[order] + 1.0, np.full(12, 600.0)]))
+        got = _cost_numba.polyline_ground_extremes(terrain.elevation, pyr, meta, pts, terrain.cell, terrain.cell_shift)
+        assert got == geometry.polyline_ground_profile(terrain, pts)
 
 
 @pytest.mark.parametrize("radius", [1, 3])
@@ -249,6 +296,11 @@ def test_curve_check_walks_exactly_without_a_pyramid() -> None:
     assert spatial_index.built_pyramid(terrain) is None
     assert trajectory._ground_extremes(terrain, pts) == geometry.polyline_ground_profile(terrain, pts)
     assert spatial_index.built_pyramid(terrain) is None
+    # With a pyramid, a point that is not finite still gets the numpy walk's answer (NaN), whatever was built.
+    spatial_index.terrain_pyramid(terrain)
+    pts[1, 2] = np.nan
+    assert np.isnan(trajectory._ground_extremes(terrain, pts)).all()
+    assert np.isnan(geometry.polyline_ground_profile(terrain, pts)).all()
 
 
 @pytest.mark.parametrize("shape", [(70, 45), (3, 130), (2, 2)])

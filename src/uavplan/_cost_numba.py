@@ -214,7 +214,7 @@ def polyline_ground_extremes(elev, pyr, meta, pts, cell, shift):
             hi, lo = ground_bounds(pyr, meta, r0, r1, c0, c1)
             box_hi, box_lo = box_bounds(pyr, meta, r0, r1, c0, c1)
             za, zb = pts[s, 2], pts[s + 1, 2]
-            # The slack covers the walk's interpolated altitudes, which may stray an ulp beyond za..zb.
+            # With the bound tests' slack: a margin, not a correction (the walk's altitudes stay within za..zb).
             low_bound[s] = min(za, zb) - min(hi, box_hi) - _BOUND_SLACK
             high_bound[s] = max(za, zb) - max(lo, box_lo) + _BOUND_SLACK
             ra, ca = rb, cb

@@ -554,20 +554,22 @@ def built_pyramid(terrain: Terrain) -> tuple[BoundArray, IntArray] | None:
 
 def ground_envelopes(terrain: Terrain, radius: int) -> tuple[FloatArray, FloatArray]:
     """Highest and lowest ground within ``radius`` cells (along both axes) of every cell, cut at the map's edge:
-    the DWA's one-read bounds for points a fixed spacing apart. Built once per terrain and radius and shared
-    (read-only): every flight of a Monte Carlo over one map reads the same pair, which takes 0.66 s to build
-    for the paper's map at 1 m (``benchmarks/curve_ground.py``)."""
-    per_terrain = _ENVELOPES.setdefault(terrain, {})
-    if radius not in per_terrain:
-        from scipy import ndimage
+    the DWA's one-read bounds for points a fixed spacing apart. Shared (read-only) while the terrain lives, for
+    the last radius asked of it (16 bytes a cell: a second radius replaces the first): every flight of a Monte
+    Carlo over one map reads the same pair, which takes 0.66 s to build for the paper's map at 1 m
+    (``benchmarks/curve_ground.py``)."""
+    kept = _ENVELOPES.get(terrain)
+    if kept is not None and kept[0] == radius:
+        return kept[1], kept[2]
+    from scipy import ndimage
 
-        size = 2 * radius + 1
-        hi = ndimage.maximum_filter(terrain.elevation, size=size, mode="nearest")
-        lo = ndimage.minimum_filter(terrain.elevation, size=size, mode="nearest")
-        hi.setflags(write=False)
-        lo.setflags(write=False)
-        per_terrain[radius] = (hi, lo)
-    return per_terrain[radius]
+    size = 2 * radius + 1
+    hi = ndimage.maximum_filter(terrain.elevation, size=size, mode="nearest")
+    lo = ndimage.minimum_filter(terrain.elevation, size=size, mode="nearest")
+    hi.setflags(write=False)
+    lo.setflags(write=False)
+    _ENVELOPES[terrain] = (radius, hi, lo)
+    return hi, lo
 
 
 #: Strides per window of a pyramid level (a power of two: 2 bounds a small box tighter than 4 and a large one
@@ -591,7 +593,8 @@ def _box_shift(shape: tuple[int, ...]) -> int:
 def _float32_bounds(elev: FloatArray) -> tuple[BoundArray, BoundArray]:
     """Each cell's height in float32, rounded up (for the highest grounds) and rounded down (for the lowest): the
     extremes of rounded heights then bound the exact ones."""
-    near = elev.astype(np.float32)
+    with np.errstate(over="ignore"):  # beyond float32's range: +-inf, still on the right side
+        near = elev.astype(np.float32)
     up = near.copy()
     # ``where=`` rather than masked assignment: on a 1 m DEM the masks select tens of millions of cells.
     np.nextafter(near, np.float32(np.inf), out=up, where=near < elev)
@@ -718,4 +721,4 @@ _NO_PYRAMID = (np.zeros(0, dtype=np.float32), np.zeros(PYRAMID_HEADER, dtype=np.
 for _a in _NO_PYRAMID:
     _a.setflags(write=False)
 _PYRAMIDS: weakref.WeakKeyDictionary[Terrain, tuple[BoundArray, IntArray]] = weakref.WeakKeyDictionary()
-_ENVELOPES: weakref.WeakKeyDictionary[Terrain, dict[int, tuple[FloatArray, FloatArray]]] = weakref.WeakKeyDictionary()
+_ENVELOPES: weakref.WeakKeyDictionary[Terrain, tuple[int, FloatArray, FloatArray]] = weakref.WeakKeyDictionary()

@@ -356,7 +356,8 @@ def _ground_extremes(terrain: Terrain, pts: FloatArray) -> tuple[float, float]:
     (flight mode's ground clearance): only the segments whose bounds could hold an extreme are walked."""
     kernels = numba_module("_cost_numba")
     pyramid = built_pyramid(terrain)
-    if kernels is None or pyramid is None or pts.shape[0] < 2:
+    # Non-finite points keep the numpy walk's answer (NaN, or its error): the kernel's min and max would skip them.
+    if kernels is None or pyramid is None or pts.shape[0] < 2 or not np.isfinite(pts).all():
         return geometry.polyline_ground_profile(terrain, pts)
     low, high = kernels.polyline_ground_extremes(
         terrain.elevation, *pyramid, np.ascontiguousarray(pts, dtype=np.float64), terrain.cell, terrain.cell_shift
