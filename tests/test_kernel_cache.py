@@ -68,46 +68,74 @@ def test_a_broken_record_clears_and_an_unwritable_tree_is_left_alone(tmp_path: P
 
 
 def _numba_folders(root: Path, base: Path) -> list[Path]:
-    """The folders numba would cache the tree's kernels in under ``base`` (NUMBA_CACHE_DIR or its user cache)."""
-    from numba.core.caching import _CacheLocator
+    """The folders numba caches the tree's kernels in under ``base`` (NUMBA_CACHE_DIR or its per-user cache):
+    ``<folder name>_<sha1 of its absolute path>``."""
+    import hashlib
 
-    return [base / _CacheLocator.get_suitable_cache_subpath(str(d / "kern.py")) for d in (root, root / "sub")]
+    return [base / f"{d.name}_{hashlib.sha1(str(d).encode()).hexdigest()}" for d in (root, root / "sub")]
 
 
-def test_kernels_under_numba_cache_dir_and_the_user_cache_go_too(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
-    """With NUMBA_CACHE_DIR set, or a read-only install (numba's per-user cache), the stale kernels go as well;
-    another package's cached kernels there stay."""
+def _fake_kernels(folders: list[Path]) -> list[Path]:
+    made = []
+    for folder in folders:
+        folder.mkdir(parents=True, exist_ok=True)
+        made.append(folder / "kern.f-4.py311.nbi")
+        made[-1].write_bytes(b"cached")
+    return made
+
+
+def test_kernels_under_numba_cache_dir_go_and_another_packages_stay(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
+    """With NUMBA_CACHE_DIR set, numba caches there: the stale kernels go from there (the record is kept there
+    too); the kernels of a same-named package elsewhere, cached in the same folder, stay."""
     from numba.core import config
 
-    root = tmp_path / "pkg"
+    root = tmp_path / "a" / "pkg"
     _tree(root)
-    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "numba-dir"))
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))  # numba's per-user cache: xdg/numba
-    ours = []
-    for folder in _numba_folders(root, tmp_path / "numba-dir") + _numba_folders(root, tmp_path / "xdg" / "numba"):
-        folder.mkdir(parents=True)
-        ours.append(folder / "kern.f-4.py311.nbi")
-        ours[-1].write_bytes(b"cached")
-    theirs = tmp_path / "numba-dir" / "other_0123" / "k.f-1.py311.nbi"
-    theirs.parent.mkdir()
-    theirs.write_bytes(b"cached")
+    cache = tmp_path / "numba-dir"
+    monkeypatch.setattr(config, "CACHE_DIR", str(cache))
+    ours = _fake_kernels(_numba_folders(root, cache))
+    theirs = _fake_kernels(_numba_folders(tmp_path / "b" / "pkg", cache))
     assert clear_stale_kernels(root) is True
-    assert not any(p.exists() for p in ours) and theirs.exists()
+    assert not any(p.exists() for p in ours) and all(p.exists() for p in theirs)
+    assert list(cache.glob("uavplan-kernels-*.json"))
+    ours = _fake_kernels(_numba_folders(root, cache))
+    assert clear_stale_kernels(root) is False and all(p.exists() for p in ours)
 
 
-def test_a_read_only_package_keeps_its_record_in_the_user_cache(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
+def test_a_read_only_package_uses_the_per_user_cache(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
     """Where the package's ``__pycache__`` cannot be written (here a file of that name: root may write anywhere
-    else), the record goes to ~/.cache/uavplan, so an unchanged install is not cleared again on every import."""
+    else), numba caches per user: the stale kernels go from there, and the record goes to
+    $XDG_CACHE_HOME/uavplan, so an unchanged install is not cleared again on every import."""
+    from numba.core import config
+
     root = tmp_path / "pkg"
     root.mkdir()
     (root / "kern.py").write_text("import numba\n")
     (root / "__pycache__").write_text("not a folder")
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))  # numba's per-user cache: xdg/numba
+    ours = _fake_kernels(_numba_folders(root, tmp_path / "xdg" / "numba")[:1])
     assert clear_stale_kernels(root) is True
+    assert not any(p.exists() for p in ours)
     assert list((tmp_path / "xdg" / "uavplan").glob("kernels-*.json"))
-    assert clear_stale_kernels(root) is False
+    ours = _fake_kernels(_numba_folders(root, tmp_path / "xdg" / "numba")[:1])
+    assert clear_stale_kernels(root) is False and all(p.exists() for p in ours)
     _bump(root / "kern.py", "import numba\nX = 1\n")
-    assert clear_stale_kernels(root) is True
+    assert clear_stale_kernels(root) is True and not any(p.exists() for p in ours)
+
+
+def test_odd_paths_and_folders_never_stop_the_import(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
+    """A package path that is not UTF-8, an unreadable NUMBA_CACHE_DIR, a relative XDG_CACHE_HOME: no error."""
+    from numba.core import config
+
+    odd = tmp_path / os.fsdecode(b"caf\xe9")
+    _tree(odd)
+    assert clear_stale_kernels(odd) is True
+    assert clear_stale_kernels(odd) is False
+    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "a-file" / "cache"))
+    (tmp_path / "a-file").write_text("")  # the cache folder cannot be made: numba would use the tree
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative/cache")
+    assert clear_stale_kernels(odd) is False
 
 
 def test_the_package_itself_is_recorded() -> None:
@@ -117,10 +145,12 @@ def test_the_package_itself_is_recorded() -> None:
     assert clear_stale_kernels(root) is False  # import uavplan has just checked it
 
 
-@pytest.mark.parametrize("cache_dir", [None, "numba-cache"])
-def test_a_kernel_calling_an_edited_file_runs_the_new_code(tmp_path: Path, cache_dir: str | None) -> None:
-    """What the check is for: numba alone keeps a kernel's cached code when only a file it calls into changed (in
-    the package's folders, or under ``NUMBA_CACHE_DIR``)."""
+@pytest.mark.parametrize("place", ["tree", "dir", "mixed", "user"])
+def test_a_kernel_calling_an_edited_file_runs_the_new_code(tmp_path: Path, place: str) -> None:
+    """What the check is for: numba alone keeps a kernel's cached code when only a file it calls into changed,
+    wherever numba caches it: the package's folders ("tree"), ``NUMBA_CACHE_DIR`` ("dir"), the per-user cache of a
+    package whose ``__pycache__`` cannot be written ("user"); and "mixed": a run without NUMBA_CACHE_DIR sees the
+    change first, a run with it must still clear its own."""
     import subprocess
     import sys
 
@@ -131,13 +161,16 @@ def test_a_kernel_calling_an_edited_file_runs_the_new_code(tmp_path: Path, cache
     (pkg / "b.py").write_text(
         "from numba import njit\nfrom .a import g\n\n@njit(cache=True)\ndef f(x):\n    return g(x)\n"
     )
+    if place == "user":
+        (pkg / "__pycache__").write_text("not a folder")  # numba then caches in $XDG_CACHE_HOME/numba
     run = "import sys; sys.path.insert(0, {root!r}); {pre}import pk.b; print(pk.b.f(1))".format
 
-    def result(pre: str = "") -> str:
+    def result(pre: str = "", cache_dir: bool = place in ("dir", "mixed")) -> str:
         code = run(root=str(tmp_path), pre=pre)
         env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-        if cache_dir is not None:
-            env["NUMBA_CACHE_DIR"] = str(tmp_path / cache_dir)
+        env["XDG_CACHE_HOME"] = str(tmp_path / "xdg")
+        if cache_dir:
+            env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba-cache")
         done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
         assert done.returncode == 0, done.stderr
         return done.stdout.strip()
@@ -147,6 +180,10 @@ def test_a_kernel_calling_an_edited_file_runs_the_new_code(tmp_path: Path, cache
         f"clear_stale_kernels(Path({str(pkg)!r})); "
     )
     assert result(check) == "2"
+    where = {"tree": pkg, "dir": tmp_path / "numba-cache", "mixed": tmp_path / "numba-cache", "user": tmp_path / "xdg"}
+    assert list(where[place].rglob("b.f-*.nbc"))  # numba cached the kernel where the check looks
     _bump(pkg / "a.py", "from numba import njit\n\n@njit(cache=True)\ndef g(x):\n    return x + 100\n")
     assert result() == "2"  # numba by itself: b's cached f still adds 1
+    if place == "mixed":
+        assert result(check, cache_dir=False) == "101"  # sees the change first, in the package's folders
     assert result(check) == "101"

@@ -7,10 +7,13 @@ or give wrong numbers. So ``import uavplan`` compares a digest of every package 
 one stored beside the cache, and deletes the cached kernels when they differ; numba compiles them again on first
 use (``uavplan warmup`` does it at once).
 
-numba may keep them in three places: the package's own ``__pycache__`` folders, the folder ``NUMBA_CACHE_DIR``
-names, and (for a read-only install) its per-user cache; a stale digest clears the package's kernels in all three
-(finding the last two asks numba, imported then: once after an update, never on an unchanged install). The digest
-is kept beside the package's cache, or in ``~/.cache/uavplan`` (``$XDG_CACHE_HOME``) where that is read-only.
+numba keeps them in one of three places, the first of these it can write: the folder ``NUMBA_CACHE_DIR`` names,
+the package's own ``__pycache__`` folders, numba's per-user cache. Each place has its own record of the sources
+its kernels came from (``uavplan-kernels*.json`` in that folder, or ``$XDG_CACHE_HOME/uavplan`` for the per-user
+cache), so a process, or a user, with another place than the one that saw the update still clears its own.
+Finding the folders under ``NUMBA_CACHE_DIR`` or the per-user cache asks numba, imported then: only after a
+numba source changed, never on an unchanged install. A process still running old code can write old kernels
+after an update's first import; they go with the next change.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -50,96 +54,113 @@ def _kernel_digest(files: list[Path], root: Path) -> str:
     return h.hexdigest()
 
 
-def _numba_cache_folders(root: Path, folders: list[Path]) -> list[Path]:
-    """The folders outside the package at ``root`` where numba may keep the kernels of the modules in ``folders``:
-    under ``NUMBA_CACHE_DIR`` and its per-user cache, one per source folder (named as numba names them). Empty when
-    numba is not importable or no longer names them so."""
+def _numba_cache_dir() -> str:
+    """``NUMBA_CACHE_DIR`` as numba sees it: its config once numba is imported, else the environment (numba is not
+    imported for this)."""
+    config = sys.modules.get("numba.core.config")
+    named = getattr(config, "CACHE_DIR", None) if config is not None else None
+    return named if isinstance(named, str) else os.environ.get("NUMBA_CACHE_DIR", "")
+
+
+def _can_write(folder: Path) -> bool:
+    """True when numba could keep cache files in ``folder`` (it creates the folder first, as numba does)."""
     try:
-        from numba.core import config
-        from numba.core.caching import _CacheLocator
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return os.access(folder, os.W_OK | os.X_OK)
+
+
+def _user_folder() -> Path:
+    """This package's own per-user folder: ``$XDG_CACHE_HOME/uavplan`` (an absolute one only, as the XDG rules
+    say), else ``~/.cache/uavplan``."""
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    return (Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache") / "uavplan"
+
+
+def _place(root: Path) -> tuple[str, Path]:
+    """Where numba keeps the kernels of the package at ``root`` in this process, found as numba's cache locators
+    find it (the first that can be written): "dir" (``NUMBA_CACHE_DIR``), "tree" (the package's ``__pycache__``
+    folders) or "user" (numba's per-user cache); and the file that records the sources that place's kernels were
+    compiled from (one per place: processes and users with other places keep their own)."""
+    key = hashlib.sha256(os.fsencode(root)).hexdigest()[:16]
+    named = _numba_cache_dir()
+    if named and _can_write(Path(named)):
+        return "dir", Path(named) / f"uavplan-kernels-{key}.json"
+    if _can_write(root / "__pycache__"):
+        return "tree", root / "__pycache__" / _STAMP
+    return "user", _user_folder() / f"kernels-{key}.json"
+
+
+def _cache_folders(place: str, root: Path, folders: list[Path]) -> list[Path]:
+    """The folders of ``place`` (see :func:`_place`) that hold the kernels of the modules in ``folders``: each one's
+    ``__pycache__``, or under numba's cache folder one per source folder, named as numba names them (asked of
+    numba, imported then). Both spellings of the package's path: numba names the folders after the path as
+    imported (absolute, links kept), the package finds its files by the resolved one."""
+    tops = {root, _PACKAGE_AS_IMPORTED} if root == _PACKAGE else {root}
+    spelled = [top / folder.relative_to(root) for top in tops for folder in folders]
+    if place == "tree":
+        return [folder / "__pycache__" for folder in spelled]
+    from numba.core.caching import _CacheLocator
+
+    if place == "dir":
+        base = Path(_numba_cache_dir())
+    else:
         from numba.misc.appdirs import AppDirs
 
-        named = getattr(config, "CACHE_DIR", "")  # NUMBA_CACHE_DIR, as numba read it
-        bases = [Path(named)] if named else []
-        bases.append(Path(AppDirs(appname="numba", appauthor=False).user_cache_dir))
-        # numba names the folder after the module's path as imported (absolute, not resolved): both spellings.
-        roots = {root, _PACKAGE_AS_IMPORTED} if root == _PACKAGE else {root}
-        found: list[Path] = []
-        for folder in folders:
-            for spelling in (top / folder.relative_to(root) for top in roots):
-                subpath = _CacheLocator.get_suitable_cache_subpath(str(spelling / "module.py"))
-                found.extend(base / subpath for base in bases)
-        return found
-    except (ImportError, AttributeError):
-        return []
+        base = Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
+    return [base / _CacheLocator.get_suitable_cache_subpath(str(folder / "module.py")) for folder in spelled]
 
 
 def _delete_kernels(folders: list[Path]) -> None:
-    """Delete numba's cache files (index and code) directly in each folder, skipping those it may not delete."""
+    """Delete numba's cache files (index and code) directly in each folder, skipping what it may not read or
+    delete."""
     for folder in folders:
-        for cached in folder.glob("*.nb[ic]") if folder.is_dir() else ():
-            try:
+        try:
+            for cached in folder.glob("*.nb[ic]") if folder.is_dir() else ():
                 cached.unlink(missing_ok=True)
-            except OSError:
-                pass
-
-
-def _stamp_paths(root: Path) -> list[Path]:
-    """Where the digest of ``root``'s sources is kept: beside its cache, else in the user's cache folder."""
-    paths = [root / "__pycache__" / _STAMP]
-    try:
-        user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "uavplan"
-    except RuntimeError:  # no home folder to be found
-        return paths
-    key = hashlib.sha256(str(root).encode()).hexdigest()[:16]
-    return [*paths, user / f"kernels-{key}.json"]
-
-
-def _read_stamp(paths: list[Path]) -> dict[str, str]:
-    """The first readable record, else an empty one."""
-    for path in paths:
-        try:
-            stamp = json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue
-        if isinstance(stamp, dict):
-            return stamp
-    return {}
-
-
-def _write_stamp(paths: list[Path], stamp: dict[str, str]) -> None:
-    """Write the record to the first place that takes it (atomically: a concurrent import reads old or new)."""
-    for path in paths:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            partial = path.with_name(f"{path.name}.{os.getpid()}.part")
-            partial.write_text(json.dumps(stamp))
-            os.replace(partial, path)
-            return
         except OSError:
             continue
 
 
+def _read_record(path: Path) -> dict[str, str]:
+    """The record at ``path``, or an empty one (none yet, or broken)."""
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return record if isinstance(record, dict) else {}
+
+
+def _write_record(path: Path, record: dict[str, str]) -> None:
+    """Write the record atomically (a concurrent import reads the old one or the new)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f"{path.name}.{os.getpid()}.part")
+    partial.write_text(json.dumps(record))
+    os.replace(partial, path)
+
+
 def clear_stale_kernels(root: Path = _PACKAGE) -> bool:
-    """Delete numba's cache files of the package at ``root`` when a numba source there changed since the last call
-    (or there is no record of one), wherever numba keeps them; True when it did. Never raises: a folder it cannot
-    write is left as it is."""
+    """Delete numba's cache files of the package at ``root`` in the place this process's numba uses when a numba
+    source there changed since that place's record (or it has none); True when it did. Never raises: ``import
+    uavplan`` calls it, and a folder it cannot read or write is left as it is."""
     try:
         files = _sources(root)
         if not files:
             return False
-        stamps = _stamp_paths(root)
+        place, record_path = _place(root)
         stat_key = _stat_key(files, root)
-        stamp = _read_stamp(stamps)
-        if stamp.get("stat") == stat_key:
+        record = _read_record(record_path)
+        if record.get("stat") == stat_key:
             return False
         digest = _kernel_digest(files, root)
-        stale = stamp.get("kernels") != digest
+        stale = record.get("kernels") != digest
         if stale:
-            folders = sorted({p.parent for p in files})
-            _delete_kernels([folder / "__pycache__" for folder in folders])
-            _delete_kernels(_numba_cache_folders(root, folders))
-        _write_stamp(stamps, {"stat": stat_key, "kernels": digest})
+            try:
+                _delete_kernels(_cache_folders(place, root, sorted({p.parent for p in files})))
+            except Exception:  # numba missing, or no longer naming its folders so: nothing it could load is ours
+                pass
+        _write_record(record_path, {"stat": stat_key, "kernels": digest})
         return stale
-    except OSError:
+    except Exception:  # never stop the import (an odd path, file system or environment)
         return False
