@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -18,6 +19,14 @@ def _tree(root: Path) -> list[Path]:
     (root / "plain.py").write_text("VALUE = 1\n")
     (root / "sub" / "walk.py").write_text("import numba\n")
     return _caches(root)
+
+
+def _caches_in(folder: Path) -> list[Path]:
+    made = []
+    for name in ("kern.f-4.py311.nbi", "kern.f-4.py311.1.nbc"):
+        (folder / name).write_bytes(b"cached")
+        made.append(folder / name)
+    return made
 
 
 def _caches(root: Path) -> list[Path]:
@@ -97,15 +106,15 @@ def test_kernels_under_numba_cache_dir_go_and_another_packages_stay(tmp_path: Pa
     theirs = _fake_kernels(_numba_folders(tmp_path / "b" / "pkg", cache))
     assert clear_stale_kernels(root) is True
     assert not any(p.exists() for p in ours) and all(p.exists() for p in theirs)
-    assert list(cache.glob("uavplan-kernels-*.json"))
+    assert (_numba_folders(root, cache)[0] / "uavplan-kernels.json").exists()  # the record, beside the kernels
     ours = _fake_kernels(_numba_folders(root, cache))
     assert clear_stale_kernels(root) is False and all(p.exists() for p in ours)
 
 
 def test_a_read_only_package_uses_the_per_user_cache(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
     """Where the package's ``__pycache__`` cannot be written (here a file of that name: root may write anywhere
-    else), numba caches per user: the stale kernels go from there, and the record goes to
-    $XDG_CACHE_HOME/uavplan, so an unchanged install is not cleared again on every import."""
+    else), numba caches per user: the stale kernels go from there, and the record goes there too, so an
+    unchanged install is not cleared again on every import."""
     from numba.core import config
 
     root = tmp_path / "pkg"
@@ -117,7 +126,7 @@ def test_a_read_only_package_uses_the_per_user_cache(tmp_path: Path, monkeypatch
     ours = _fake_kernels(_numba_folders(root, tmp_path / "xdg" / "numba")[:1])
     assert clear_stale_kernels(root) is True
     assert not any(p.exists() for p in ours)
-    assert list((tmp_path / "xdg" / "uavplan").glob("kernels-*.json"))
+    assert (_numba_folders(root, tmp_path / "xdg" / "numba")[0] / "uavplan-kernels.json").exists()
     ours = _fake_kernels(_numba_folders(root, tmp_path / "xdg" / "numba")[:1])
     assert clear_stale_kernels(root) is False and all(p.exists() for p in ours)
     _bump(root / "kern.py", "import numba\nX = 1\n")
@@ -125,17 +134,60 @@ def test_a_read_only_package_uses_the_per_user_cache(tmp_path: Path, monkeypatch
 
 
 def test_odd_paths_and_folders_never_stop_the_import(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
-    """A package path that is not UTF-8, an unreadable NUMBA_CACHE_DIR, a relative XDG_CACHE_HOME: no error."""
+    """A package path that is not UTF-8, a NUMBA_CACHE_DIR that cannot be made (numba then caches in the
+    package's folders, and so does the check): no error, and the record still holds."""
     from numba.core import config
 
     odd = tmp_path / os.fsdecode(b"caf\xe9")
     _tree(odd)
     assert clear_stale_kernels(odd) is True
     assert clear_stale_kernels(odd) is False
+    (tmp_path / "a-file").write_text("")
     monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "a-file" / "cache"))
-    (tmp_path / "a-file").write_text("")  # the cache folder cannot be made: numba would use the tree
-    monkeypatch.setenv("XDG_CACHE_HOME", "relative/cache")
     assert clear_stale_kernels(odd) is False
+
+
+def test_each_folder_has_its_own_place(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
+    """numba chooses the place per folder of sources: a sub-package whose ``__pycache__`` cannot be written has
+    its kernels in the per-user cache while the package's stay in the tree; both go when stale."""
+    from numba.core import config
+
+    root = tmp_path / "pkg"
+    _tree(root)
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert clear_stale_kernels(root) is True
+    shutil.rmtree(root / "sub" / "__pycache__")
+    (root / "sub" / "__pycache__").write_text("not a folder")
+    in_tree = _caches_in(root / "__pycache__")
+    per_user = _fake_kernels(_numba_folders(root, tmp_path / "xdg" / "numba")[1:])
+    assert clear_stale_kernels(root) is True  # the places changed: what was cached there may be old
+    assert not any(p.exists() for p in in_tree + per_user)
+    in_tree = _caches_in(root / "__pycache__")
+    per_user = _fake_kernels(_numba_folders(root, tmp_path / "xdg" / "numba")[1:])
+    assert clear_stale_kernels(root) is False and all(p.exists() for p in in_tree + per_user)
+    _bump(root / "sub" / "walk.py", "import numba\nX = 3\n")
+    assert clear_stale_kernels(root) is True and not any(p.exists() for p in in_tree + per_user)
+
+
+def test_a_stale_record_in_a_tree_gone_read_only_is_not_read_again(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
+    """A package whose ``__pycache__`` held a record and then became read-only (numba then caches per user): the
+    per-user place keeps its own record, so later imports take the fast path instead of clearing every time."""
+    from numba.core import config
+
+    from uavplan import _kernel_cache
+
+    root = tmp_path / "pkg"
+    _tree(root)
+    assert clear_stale_kernels(root) is True
+    _bump(root / "kern.py", "from numba import njit\n")  # an update, then the tree read-only
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    writable = _kernel_cache._can_write
+    monkeypatch.setattr(_kernel_cache, "_can_write", lambda f: f.name != "__pycache__" and writable(f))
+    assert clear_stale_kernels(root) is True
+    per_user = _fake_kernels(_numba_folders(root, tmp_path / "xdg" / "numba"))
+    assert clear_stale_kernels(root) is False and all(p.exists() for p in per_user)
 
 
 def test_the_package_itself_is_recorded() -> None:

@@ -12,8 +12,7 @@ The stable public surface, for scripts and notebooks (the CLI calls the same fun
 
 Studies: :func:`load_study` a study file, open a :class:`Store` and :func:`run_study` it. Errors are
 :class:`UavplanError` subclasses (:mod:`uavplan.errors`). Names are imported on first use, so
-``import uavplan`` itself loads no numerics (but for numba, once, on the first import after a kernel source
-changed: see :mod:`uavplan._kernel_cache`).
+``import uavplan`` itself loads no numerics (it only checks numba's cache: :mod:`uavplan._kernel_cache`).
 """
 
 from __future__ import annotations

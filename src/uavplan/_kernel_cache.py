@@ -7,12 +7,11 @@ or give wrong numbers. So ``import uavplan`` compares a digest of every package 
 one stored beside the cache, and deletes the cached kernels when they differ; numba compiles them again on first
 use (``uavplan warmup`` does it at once).
 
-numba keeps them in one of three places, the first of these it can write: the folder ``NUMBA_CACHE_DIR`` names,
-the package's own ``__pycache__`` folders, numba's per-user cache. Each place has its own record of the sources
-its kernels came from (``uavplan-kernels*.json`` in that folder, or ``$XDG_CACHE_HOME/uavplan`` for the per-user
-cache), so a process, or a user, with another place than the one that saw the update still clears its own.
-Finding the folders under ``NUMBA_CACHE_DIR`` or the per-user cache asks numba, imported then: only after a
-numba source changed, never on an unchanged install. A process still running old code can write old kernels
+numba keeps them, for each folder of sources, in the first of three places it can write: under the folder
+``NUMBA_CACHE_DIR`` names, in the folder's own ``__pycache__``, under numba's per-user cache. The check finds
+the same places the same way (numba's ``appdirs`` module is loaded for the last, numba itself is not imported)
+and keeps its record of the sources in the package folder's place, so a process or a user with other places
+than the one that saw the update still clears its own. A process still running old code can write old kernels
 after an update's first import; they go with the next change.
 """
 
@@ -55,15 +54,40 @@ def _kernel_digest(files: list[Path], root: Path) -> str:
 
 
 def _numba_cache_dir() -> str:
-    """``NUMBA_CACHE_DIR`` as numba sees it: its config once numba is imported, else the environment (numba is not
-    imported for this)."""
+    """numba's ``CACHE_DIR`` (``NUMBA_CACHE_DIR``, or ``cache_dir`` in a ``.numba_config.yaml`` here): from its
+    config when numba is imported or such a file makes numba read it, else from the environment (no import)."""
     config = sys.modules.get("numba.core.config")
+    if config is None and os.path.isfile(".numba_config.yaml"):
+        from numba.core import config
     named = getattr(config, "CACHE_DIR", None) if config is not None else None
     return named if isinstance(named, str) else os.environ.get("NUMBA_CACHE_DIR", "")
 
 
+def _numba_user_dir() -> Path | None:
+    """numba's per-user cache folder, from numba's own ``appdirs`` module, loaded by itself (importing numba for
+    it would cost every import of a read-only install); None when there is no such module."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("numba")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    where = Path(next(iter(spec.submodule_search_locations))) / "misc" / "appdirs.py"
+    loader_spec = importlib.util.spec_from_file_location("_uavplan_numba_appdirs", where)
+    if loader_spec is None or loader_spec.loader is None:
+        return None
+    appdirs = importlib.util.module_from_spec(loader_spec)
+    loader_spec.loader.exec_module(appdirs)
+    return Path(appdirs.AppDirs(appname="numba", appauthor=False).user_cache_dir)
+
+
+def _subfolder(folder: Path) -> str:
+    """The name numba gives, under a cache folder, to the folder of the kernels of the modules in ``folder``: its
+    name and the SHA-1 of its absolute path (``numba.core.caching._CacheLocator.get_suitable_cache_subpath``)."""
+    return f"{folder.name}_{hashlib.sha1(str(folder).encode()).hexdigest()}"
+
+
 def _can_write(folder: Path) -> bool:
-    """True when numba could keep cache files in ``folder`` (it creates the folder first, as numba does)."""
+    """True when numba could keep cache files in ``folder`` (it makes the folder first, as numba does)."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
@@ -71,45 +95,25 @@ def _can_write(folder: Path) -> bool:
     return os.access(folder, os.W_OK | os.X_OK)
 
 
-def _user_folder() -> Path:
-    """This package's own per-user folder: ``$XDG_CACHE_HOME/uavplan`` (an absolute one only, as the XDG rules
-    say), else ``~/.cache/uavplan``."""
-    xdg = os.environ.get("XDG_CACHE_HOME", "")
-    return (Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache") / "uavplan"
-
-
-def _place(root: Path) -> tuple[str, Path]:
-    """Where numba keeps the kernels of the package at ``root`` in this process, found as numba's cache locators
-    find it (the first that can be written): "dir" (``NUMBA_CACHE_DIR``), "tree" (the package's ``__pycache__``
-    folders) or "user" (numba's per-user cache); and the file that records the sources that place's kernels were
-    compiled from (one per place: processes and users with other places keep their own)."""
-    key = hashlib.sha256(os.fsencode(root)).hexdigest()[:16]
+def _places(root: Path, folders: list[Path]) -> list[Path]:
+    """For each source folder of the package at ``root``, the folder numba keeps its modules' kernels in, chosen
+    as numba's cache locators choose, per folder: under ``NUMBA_CACHE_DIR``, else the folder's ``__pycache__``,
+    else under numba's per-user cache (the first it can write). numba names them after the path Python imported
+    the modules from (absolute, links kept), so that spelling."""
+    top = _PACKAGE_AS_IMPORTED if root == _PACKAGE else root
     named = _numba_cache_dir()
-    if named and _can_write(Path(named)):
-        return "dir", Path(named) / f"uavplan-kernels-{key}.json"
-    if _can_write(root / "__pycache__"):
-        return "tree", root / "__pycache__" / _STAMP
-    return "user", _user_folder() / f"kernels-{key}.json"
-
-
-def _cache_folders(place: str, root: Path, folders: list[Path]) -> list[Path]:
-    """The folders of ``place`` (see :func:`_place`) that hold the kernels of the modules in ``folders``: each one's
-    ``__pycache__``, or under numba's cache folder one per source folder, named as numba names them (asked of
-    numba, imported then). Both spellings of the package's path: numba names the folders after the path as
-    imported (absolute, links kept), the package finds its files by the resolved one."""
-    tops = {root, _PACKAGE_AS_IMPORTED} if root == _PACKAGE else {root}
-    spelled = [top / folder.relative_to(root) for top in tops for folder in folders]
-    if place == "tree":
-        return [folder / "__pycache__" for folder in spelled]
-    from numba.core.caching import _CacheLocator
-
-    if place == "dir":
-        base = Path(_numba_cache_dir())
-    else:
-        from numba.misc.appdirs import AppDirs
-
-        base = Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
-    return [base / _CacheLocator.get_suitable_cache_subpath(str(folder / "module.py")) for folder in spelled]
+    user: Path | None = None
+    places = []
+    for folder in (top / f.relative_to(root) for f in folders):
+        if named and _can_write(Path(named) / _subfolder(folder)):
+            places.append(Path(named) / _subfolder(folder))
+        elif _can_write(folder / "__pycache__"):
+            places.append(folder / "__pycache__")
+        else:
+            user = user or _numba_user_dir()
+            if user is not None:
+                places.append(user / _subfolder(folder))
+    return places
 
 
 def _delete_kernels(folders: list[Path]) -> None:
@@ -123,7 +127,7 @@ def _delete_kernels(folders: list[Path]) -> None:
             continue
 
 
-def _read_record(path: Path) -> dict[str, str]:
+def _read_record(path: Path) -> dict[str, object]:
     """The record at ``path``, or an empty one (none yet, or broken)."""
     try:
         record = json.loads(path.read_text())
@@ -132,7 +136,7 @@ def _read_record(path: Path) -> dict[str, str]:
     return record if isinstance(record, dict) else {}
 
 
-def _write_record(path: Path, record: dict[str, str]) -> None:
+def _write_record(path: Path, record: dict[str, object]) -> None:
     """Write the record atomically (a concurrent import reads the old one or the new)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(f"{path.name}.{os.getpid()}.part")
@@ -141,26 +145,33 @@ def _write_record(path: Path, record: dict[str, str]) -> None:
 
 
 def clear_stale_kernels(root: Path = _PACKAGE) -> bool:
-    """Delete numba's cache files of the package at ``root`` in the place this process's numba uses when a numba
-    source there changed since that place's record (or it has none); True when it did. Never raises: ``import
+    """Delete the cached kernels of the package at ``root`` from the folders this process's numba keeps them in when
+    a numba source changed since those folders' record (or they have none); True when it did. The record lives in
+    the root folder's place, so another user or ``NUMBA_CACHE_DIR`` keeps its own. Never raises: ``import
     uavplan`` calls it, and a folder it cannot read or write is left as it is."""
     try:
         files = _sources(root)
         if not files:
             return False
-        place, record_path = _place(root)
+        folders = sorted({p.parent for p in files})
+        places = _places(root, folders)
+        if not places:
+            return False
+        record_path = places[0] / _STAMP  # the root folder's place
         stat_key = _stat_key(files, root)
+        where = [str(p) for p in places]
         record = _read_record(record_path)
-        if record.get("stat") == stat_key:
+        if record.get("stat") == stat_key and record.get("places") == where:
             return False
         digest = _kernel_digest(files, root)
-        stale = record.get("kernels") != digest
+        stale = record.get("kernels") != digest or record.get("places") != where
         if stale:
-            try:
-                _delete_kernels(_cache_folders(place, root, sorted({p.parent for p in files})))
-            except Exception:  # numba missing, or no longer naming its folders so: nothing it could load is ours
-                pass
-        _write_record(record_path, {"stat": stat_key, "kernels": digest})
+            # Also the resolved spelling's __pycache__ folders: kernels cached from there before.
+            _delete_kernels([*places, *(folder / "__pycache__" for folder in folders)])
+        try:
+            _write_record(record_path, {"stat": stat_key, "kernels": digest, "places": where})
+        except OSError:
+            pass  # checked again on the next import
         return stale
     except Exception:  # never stop the import (an odd path, file system or environment)
         return False
