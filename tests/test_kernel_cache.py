@@ -197,12 +197,13 @@ def test_the_package_itself_is_recorded() -> None:
     assert clear_stale_kernels(root) is False  # import uavplan has just checked it
 
 
-@pytest.mark.parametrize("place", ["tree", "dir", "mixed", "user"])
+@pytest.mark.parametrize("place", ["tree", "dir", "mixed", "user", "yaml", "relative"])
 def test_a_kernel_calling_an_edited_file_runs_the_new_code(tmp_path: Path, place: str) -> None:
     """What the check is for: numba alone keeps a kernel's cached code when only a file it calls into changed,
     wherever numba caches it: the package's folders ("tree"), ``NUMBA_CACHE_DIR`` ("dir"), the per-user cache of a
-    package whose ``__pycache__`` cannot be written ("user"); and "mixed": a run without NUMBA_CACHE_DIR sees the
-    change first, a run with it must still clear its own."""
+    package whose ``__pycache__`` cannot be written ("user"; "relative": with a relative XDG_CACHE_HOME, which
+    numba takes as given), the ``cache_dir`` of a ``.numba_config.yaml`` in the working folder ("yaml"); and
+    "mixed": a run without NUMBA_CACHE_DIR sees the change first, a run with it must still clear its own."""
     import subprocess
     import sys
 
@@ -213,17 +214,24 @@ def test_a_kernel_calling_an_edited_file_runs_the_new_code(tmp_path: Path, place
     (pkg / "b.py").write_text(
         "from numba import njit\nfrom .a import g\n\n@njit(cache=True)\ndef f(x):\n    return g(x)\n"
     )
-    if place == "user":
+    if place in ("user", "relative"):
         (pkg / "__pycache__").write_text("not a folder")  # numba then caches in $XDG_CACHE_HOME/numba
+    work = tmp_path / "work"  # the processes' working folder
+    work.mkdir()
+    if place == "yaml":
+        pytest.importorskip("yaml")  # numba reads the file only with pyyaml
+        (work / ".numba_config.yaml").write_text(f"cache_dir: {tmp_path / 'yaml-cache'}\n")
     run = "import sys; sys.path.insert(0, {root!r}); {pre}import pk.b; print(pk.b.f(1))".format
 
     def result(pre: str = "", cache_dir: bool = place in ("dir", "mixed")) -> str:
         code = run(root=str(tmp_path), pre=pre)
         env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-        env["XDG_CACHE_HOME"] = str(tmp_path / "xdg")
+        env["XDG_CACHE_HOME"] = "xdg" if place == "relative" else str(tmp_path / "xdg")
         if cache_dir:
             env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba-cache")
-        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+        done = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120, cwd=work
+        )
         assert done.returncode == 0, done.stderr
         return done.stdout.strip()
 
@@ -232,7 +240,14 @@ def test_a_kernel_calling_an_edited_file_runs_the_new_code(tmp_path: Path, place
         f"clear_stale_kernels(Path({str(pkg)!r})); "
     )
     assert result(check) == "2"
-    where = {"tree": pkg, "dir": tmp_path / "numba-cache", "mixed": tmp_path / "numba-cache", "user": tmp_path / "xdg"}
+    where = {
+        "tree": pkg,
+        "dir": tmp_path / "numba-cache",
+        "mixed": tmp_path / "numba-cache",
+        "user": tmp_path / "xdg",
+        "yaml": tmp_path / "yaml-cache",
+        "relative": work / "xdg",
+    }
     assert list(where[place].rglob("b.f-*.nbc"))  # numba cached the kernel where the check looks
     _bump(pkg / "a.py", "from numba import njit\n\n@njit(cache=True)\ndef g(x):\n    return x + 100\n")
     assert result() == "2"  # numba by itself: b's cached f still adds 1
