@@ -70,7 +70,8 @@ def test_a_broken_record_clears_and_an_unwritable_tree_is_left_alone(tmp_path: P
     caches = _tree(tmp_path)
     assert clear_stale_kernels(tmp_path) is True
     caches = _caches(tmp_path)
-    (tmp_path / "__pycache__" / "uavplan-kernels.json").write_text("not json")
+    for record in (tmp_path / "__pycache__").glob("uavplan-kernels-*.json"):
+        record.write_text("not json")
     assert clear_stale_kernels(tmp_path) is True
     assert not any(p.exists() for p in caches)
     assert clear_stale_kernels(tmp_path / "missing") is False  # nothing there: no error
@@ -106,7 +107,7 @@ def test_kernels_under_numba_cache_dir_go_and_another_packages_stay(tmp_path: Pa
     theirs = _fake_kernels(_numba_folders(tmp_path / "b" / "pkg", cache))
     assert clear_stale_kernels(root) is True
     assert not any(p.exists() for p in ours) and all(p.exists() for p in theirs)
-    assert (_numba_folders(root, cache)[0] / "uavplan-kernels.json").exists()  # the record, beside the kernels
+    assert list(_numba_folders(root, cache)[0].glob("uavplan-kernels-*.json"))  # the record, beside the kernels
     ours = _fake_kernels(_numba_folders(root, cache))
     assert clear_stale_kernels(root) is False and all(p.exists() for p in ours)
 
@@ -126,7 +127,7 @@ def test_a_read_only_package_uses_the_per_user_cache(tmp_path: Path, monkeypatch
     ours = _fake_kernels(_numba_folders(root, tmp_path / "xdg" / "numba")[:1])
     assert clear_stale_kernels(root) is True
     assert not any(p.exists() for p in ours)
-    assert (_numba_folders(root, tmp_path / "xdg" / "numba")[0] / "uavplan-kernels.json").exists()
+    assert list(_numba_folders(root, tmp_path / "xdg" / "numba")[0].glob("uavplan-kernels-*.json"))
     ours = _fake_kernels(_numba_folders(root, tmp_path / "xdg" / "numba")[:1])
     assert clear_stale_kernels(root) is False and all(p.exists() for p in ours)
     _bump(root / "kern.py", "import numba\nX = 1\n")
@@ -188,6 +189,48 @@ def test_a_stale_record_in_a_tree_gone_read_only_is_not_read_again(tmp_path: Pat
     assert clear_stale_kernels(root) is True
     per_user = _fake_kernels(_numba_folders(root, tmp_path / "xdg" / "numba"))
     assert clear_stale_kernels(root) is False and all(p.exists() for p in per_user)
+
+
+def test_two_setups_sharing_a_folder_do_not_clear_each_other(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
+    """Two setups whose places differ but share the package folder's (here: with and without a sub-package in the
+    per-user cache) each keep their own record: taking turns clears nothing once both have seen the sources."""
+    from numba.core import config
+
+    from uavplan import _kernel_cache
+
+    root = tmp_path / "pkg"
+    caches = _tree(root)
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    writable = _kernel_cache._can_write
+    other = {"on": False}  # the second setup cannot write the sub-package's __pycache__
+    monkeypatch.setattr(
+        _kernel_cache, "_can_write", lambda f: writable(f) and not (other["on"] and f == root / "sub" / "__pycache__")
+    )
+    assert clear_stale_kernels(root) is True
+    other["on"] = True
+    assert clear_stale_kernels(root) is True  # its first sight of these sources
+    caches = _caches(root)
+    for turn in (False, True, False, True):
+        other["on"] = turn
+        assert clear_stale_kernels(root) is False
+    assert all(p.exists() for p in caches)
+
+
+def test_locator_classes_of_the_users_choosing_clear_every_place(tmp_path: Path, monkeypatch: MonkeyPatch) -> None:
+    """With NUMBA_CACHE_LOCATOR_CLASSES set, numba may cache in any of its places: all of them are cleared."""
+    from numba.core import config
+
+    root = tmp_path / "pkg"
+    in_tree = _tree(root)
+    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "numba-dir"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    monkeypatch.setenv("NUMBA_CACHE_LOCATOR_CLASSES", "UserWideCacheLocator")
+    elsewhere = _fake_kernels(
+        _numba_folders(root, tmp_path / "numba-dir") + _numba_folders(root, tmp_path / "xdg" / "numba")
+    )
+    assert clear_stale_kernels(root) is True
+    assert not any(p.exists() for p in in_tree + elsewhere)
 
 
 def test_the_package_itself_is_recorded() -> None:

@@ -8,11 +8,14 @@ one stored beside the cache, and deletes the cached kernels when they differ; nu
 use (``uavplan warmup`` does it at once).
 
 numba keeps them, for each folder of sources, in the first of three places it can write: under the folder
-``NUMBA_CACHE_DIR`` names, in the folder's own ``__pycache__``, under numba's per-user cache. The check finds
-the same places the same way (numba's ``appdirs`` module is loaded for the last, numba itself is not imported)
-and keeps its record of the sources in the package folder's place, so a process or a user with other places
-than the one that saw the update still clears its own. A process still running old code can write old kernels
-after an update's first import; they go with the next change.
+``NUMBA_CACHE_DIR`` names (or a ``.numba_config.yaml``'s ``cache_dir``), in the folder's own ``__pycache__``,
+under numba's per-user cache; with ``NUMBA_CACHE_LOCATOR_CLASSES`` set, in any of them. The check finds the same
+places the same way, as the environment and working folder stand at ``import uavplan`` (numba's ``appdirs``
+module is loaded for the per-user cache; numba itself is imported only to read a configuration file that names
+a cache), and keeps one record of the sources per set of places, in the package folder's place: another user,
+another ``NUMBA_CACHE_DIR`` or another spelling of the package's path keeps its own, and none clears another's
+kernels in turn. A process still running old code can write old kernels after an update's first import; they
+go with the next change.
 """
 
 from __future__ import annotations
@@ -26,7 +29,6 @@ from pathlib import Path
 _PACKAGE = Path(__file__).resolve().parent
 #: The package's folder as Python imported it (numba names its cache folders after this spelling, symlinks kept).
 _PACKAGE_AS_IMPORTED = Path(os.path.abspath(__file__)).parent
-_STAMP = "uavplan-kernels.json"
 
 
 def _sources(root: Path) -> list[Path]:
@@ -57,10 +59,19 @@ def _numba_cache_dir() -> str:
     """numba's ``CACHE_DIR`` (``NUMBA_CACHE_DIR``, or ``cache_dir`` in a ``.numba_config.yaml`` here): from its
     config when numba is imported or such a file makes numba read it, else from the environment (no import)."""
     config = sys.modules.get("numba.core.config")
-    if config is None and os.path.isfile(".numba_config.yaml"):
+    if config is None and _config_file_names_a_cache():
         from numba.core import config
     named = getattr(config, "CACHE_DIR", None) if config is not None else None
     return named if isinstance(named, str) else os.environ.get("NUMBA_CACHE_DIR", "")
+
+
+def _config_file_names_a_cache() -> bool:
+    """True when a ``.numba_config.yaml`` in the working folder may set numba's cache (then numba's own reading of
+    it is asked, an import; a file about other settings costs nothing)."""
+    try:
+        return "cache" in Path(".numba_config.yaml").read_text().lower()
+    except (OSError, ValueError):
+        return False
 
 
 def _numba_user_dir() -> Path | None:
@@ -68,16 +79,19 @@ def _numba_user_dir() -> Path | None:
     it would cost every import of a read-only install); None when there is no such module."""
     import importlib.util
 
-    spec = importlib.util.find_spec("numba")
-    if spec is None or not spec.submodule_search_locations:
+    try:
+        spec = importlib.util.find_spec("numba")
+        if spec is None or not spec.submodule_search_locations:
+            return None
+        where = Path(next(iter(spec.submodule_search_locations))) / "misc" / "appdirs.py"
+        loader_spec = importlib.util.spec_from_file_location("_uavplan_numba_appdirs", where)
+        if loader_spec is None or loader_spec.loader is None:
+            return None
+        appdirs = importlib.util.module_from_spec(loader_spec)
+        loader_spec.loader.exec_module(appdirs)
+        return Path(appdirs.AppDirs(appname="numba", appauthor=False).user_cache_dir)
+    except Exception:  # moved in a later numba, a zip or frozen install: that folder's place is unknown
         return None
-    where = Path(next(iter(spec.submodule_search_locations))) / "misc" / "appdirs.py"
-    loader_spec = importlib.util.spec_from_file_location("_uavplan_numba_appdirs", where)
-    if loader_spec is None or loader_spec.loader is None:
-        return None
-    appdirs = importlib.util.module_from_spec(loader_spec)
-    loader_spec.loader.exec_module(appdirs)
-    return Path(appdirs.AppDirs(appname="numba", appauthor=False).user_cache_dir)
 
 
 def _subfolder(folder: Path) -> str:
@@ -102,17 +116,22 @@ def _places(root: Path, folders: list[Path]) -> list[Path]:
     the modules from (absolute, links kept), so that spelling."""
     top = _PACKAGE_AS_IMPORTED if root == _PACKAGE else root
     named = _numba_cache_dir()
+    # Locator classes of the user's choosing: every place any of numba's own locators would use, each folder's.
+    every = bool(os.environ.get("NUMBA_CACHE_LOCATOR_CLASSES"))
     user: Path | None = None
     places = []
     for folder in (top / f.relative_to(root) for f in folders):
         if named and _can_write(Path(named) / _subfolder(folder)):
             places.append(Path(named) / _subfolder(folder))
-        elif _can_write(folder / "__pycache__"):
+            if not every:
+                continue
+        if _can_write(folder / "__pycache__"):
             places.append(folder / "__pycache__")
-        else:
-            user = user or _numba_user_dir()
-            if user is not None:
-                places.append(user / _subfolder(folder))
+            if not every:
+                continue
+        user = user or _numba_user_dir()
+        if user is not None:
+            places.append(user / _subfolder(folder))
     return places
 
 
@@ -121,10 +140,14 @@ def _delete_kernels(folders: list[Path]) -> None:
     delete."""
     for folder in folders:
         try:
-            for cached in folder.glob("*.nb[ic]") if folder.is_dir() else ():
-                cached.unlink(missing_ok=True)
+            found = list(folder.glob("*.nb[ic]")) if folder.is_dir() else []
         except OSError:
             continue
+        for cached in found:
+            try:
+                cached.unlink(missing_ok=True)
+            except OSError:
+                continue
 
 
 def _read_record(path: Path) -> dict[str, object]:
@@ -145,10 +168,10 @@ def _write_record(path: Path, record: dict[str, object]) -> None:
 
 
 def clear_stale_kernels(root: Path = _PACKAGE) -> bool:
-    """Delete the cached kernels of the package at ``root`` from the folders this process's numba keeps them in when
-    a numba source changed since those folders' record (or they have none); True when it did. The record lives in
-    the root folder's place, so another user or ``NUMBA_CACHE_DIR`` keeps its own. Never raises: ``import
-    uavplan`` calls it, and a folder it cannot read or write is left as it is."""
+    """Delete the cached kernels of the package at ``root`` from the places this process's numba keeps them in (and,
+    for the package's own folders, from their resolved spelling) when a numba source changed since those places'
+    record, or they have none; True when it did. Never raises: ``import uavplan`` calls it, and a folder it cannot
+    read or write is left as it is."""
     try:
         files = _sources(root)
         if not files:
@@ -157,19 +180,23 @@ def clear_stale_kernels(root: Path = _PACKAGE) -> bool:
         places = _places(root, folders)
         if not places:
             return False
-        record_path = places[0] / _STAMP  # the root folder's place
-        stat_key = _stat_key(files, root)
+        # One record per set of places, in the root folder's place: setups that share a folder (two users of one
+        # NUMBA_CACHE_DIR, two spellings of one path) keep their own and never clear each other in turn.
         where = [str(p) for p in places]
+        setup = hashlib.sha256(json.dumps(where).encode(errors="surrogateescape")).hexdigest()[:12]
+        record_path = places[0] / f"uavplan-kernels-{setup}.json"
+        stat_key = _stat_key(files, root)
         record = _read_record(record_path)
-        if record.get("stat") == stat_key and record.get("places") == where:
+        if record.get("stat") == stat_key:
             return False
         digest = _kernel_digest(files, root)
-        stale = record.get("kernels") != digest or record.get("places") != where
+        stale = record.get("kernels") != digest
         if stale:
-            # Also the resolved spelling's __pycache__ folders: kernels cached from there before.
-            _delete_kernels([*places, *(folder / "__pycache__" for folder in folders)])
+            # A place in the package's folders, also by their resolved spelling (kernels cached from there).
+            resolved = [f / "__pycache__" for f in folders] if any(p.name == "__pycache__" for p in places) else []
+            _delete_kernels([*places, *resolved])
         try:
-            _write_record(record_path, {"stat": stat_key, "kernels": digest, "places": where})
+            _write_record(record_path, {"stat": stat_key, "kernels": digest})
         except OSError:
             pass  # checked again on the next import
         return stale
