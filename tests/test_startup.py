@@ -31,6 +31,7 @@ def test_cli_import_and_help_load_no_numerics() -> None:
     assert _run(code).splitlines()[-1] == "[]"
 
 
+@pytest.mark.timeout(300)  # warm_up compiles every kernel when the cache is empty (a kernel source just changed)
 def test_warmup_compiles_every_kernel_signature_a_plan_a_cost_evaluation_and_a_flight_use() -> None:
     """After ``warm_up`` an ACOSRA_R plan (paper settings and the default's), a CMA-ES plan, a cost evaluation,
     ``cost --json``'s reading and writing and a DWA flight past the cylinders with a moving sphere add no kernel
@@ -67,7 +68,7 @@ def test_warmup_compiles_every_kernel_signature_a_plan_a_cost_evaluation_and_a_f
         "simulate(sc, GlobalPath(plan.flight_path), moving, vehicle_limits(sc), time_limit=20.0)\n"
         "print(json.dumps([len(before), before == kernel_signatures()]))\n"
     )
-    count, unchanged = json.loads(_run(code).splitlines()[-1])
+    count, unchanged = json.loads(_run(code, timeout=290).splitlines()[-1])
     assert count >= 8 and unchanged
 
 
