@@ -25,6 +25,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _timing import best_time  # noqa: E402  (benchmarks/, on the path of a script run from there)
 
 from uavplan.cost import evaluate_paths  # noqa: E402
 from uavplan.encoding import SphericalEncoding  # noqa: E402
@@ -146,15 +147,6 @@ class LoopCost:
 # ------------------------------------------------------------------------------------------------
 
 
-def _best_time(fn, repeat: int) -> float:
-    best = INF
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
 def _agreement(batched, loop_terms: np.ndarray, w: np.ndarray, sc: Scenario) -> tuple[int, int, int]:
     """Compare the loop with the batched cost: (paths compared, mismatches, smoothness-only
     differences on paths with a zero-length horizontal projection)."""
@@ -219,8 +211,8 @@ def main(argv: list[str] | None = None) -> int:
         enc = SphericalEncoding.for_scenario(sc)
         w = enc.decode(rng.uniform(enc.lower, enc.upper, size=(m, enc.dim)))
         evaluate_paths(sc, w[:64], backend="numba", check=False)
-        t_numba = _best_time(lambda sc=sc, w=w: evaluate_paths(sc, w, backend="numba", check=False), 3)
-        t_numpy = _best_time(lambda sc=sc, w=w: evaluate_paths(sc, w, backend="numpy", check=False), 1)
+        t_numba = best_time(lambda sc=sc, w=w: evaluate_paths(sc, w, backend="numba", check=False), 3)
+        t_numpy = best_time(lambda sc=sc, w=w: evaluate_paths(sc, w, backend="numpy", check=False), 1)
         res = evaluate_paths(sc, w, backend="numba", check=False)
         res_np = evaluate_paths(sc, w, backend="numpy", check=False)
         if not np.array_equal(np.isinf(res.total), np.isinf(res_np.total)) or not np.allclose(

@@ -20,26 +20,15 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
 
 import argparse  # noqa: E402
 import time  # noqa: E402
-from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _timing import best_time  # noqa: E402  (benchmarks/, on the path of a script run from there)
 
 from uavplan import geometry, trajectory  # noqa: E402
 from uavplan.planner import plan_path  # noqa: E402
 from uavplan.scenario import paper_scenario  # noqa: E402
 from uavplan.spatial_index import ground_envelopes, terrain_pyramid  # noqa: E402
 from uavplan.world.terrain import Terrain  # noqa: E402
-
-
-def _best(fn: Callable[[], object], repeat: int) -> float:
-    """Best wall time (s) of ``repeat`` calls."""
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return float(best)
-
 
 _FIRST_CALL = """
 import time, numpy as np
@@ -75,8 +64,8 @@ def _row(label: str, terrain: Terrain, pts: np.ndarray, repeat: int) -> None:
     fast = trajectory._ground_extremes(terrain, pts)
     if fast != exact:
         raise SystemExit(f"{label}: MISMATCH {fast} != {exact}")
-    t_exact = _best(lambda: geometry.polyline_ground_profile(terrain, pts), repeat)
-    t_fast = _best(lambda: trajectory._ground_extremes(terrain, pts), repeat)
+    t_exact = best_time(lambda: geometry.polyline_ground_profile(terrain, pts), repeat)
+    t_fast = best_time(lambda: trajectory._ground_extremes(terrain, pts), repeat)
     print(
         f"{label:>22}: {len(pts) - 1:6d} pieces, lowest {exact[0]:8.3f}, highest {exact[1]:8.3f}; exact walk "
         f"{t_exact * 1e3:7.2f} ms, pyramid {t_fast * 1e3:6.3f} ms -> {t_exact / t_fast:6.1f}x "
@@ -109,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         ground_envelopes(terrain, 2)
         first = time.perf_counter() - t0
-        again = _best(lambda: ground_envelopes(terrain, 2), args.repeat)  # noqa: B023
+        again = best_time(lambda: ground_envelopes(terrain, 2), args.repeat)  # noqa: B023
         print(f"{'':>22}  the DWA's ground envelopes (radius 2): built in {first:.3f} s, then {again * 1e6:.1f} us")
     return 0
 

@@ -13,25 +13,13 @@ baseline / block-wise is printed per N, and that both give the same least cleara
 from __future__ import annotations
 
 import argparse
-import math
-import time
-from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
+from _timing import best_time  # (benchmarks/, on the path of a script run from there)
 
 from uavplan import geometry, trajectory
 from uavplan.scenario import Cylinders, Prisms, Scenario, default_scenario
-
-
-def _best_time(fn: Callable[[], object], repeat: int) -> float:
-    """Least wall time of ``repeat`` calls (the least is the one least disturbed by other processes)."""
-    best = math.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def city(count: int, seed: int = 0) -> Scenario:
@@ -67,7 +55,7 @@ def main() -> None:
             return trajectory.curve_safety(sc, pts).min_obstacle_clearance
 
         same = whole() == blocks()
-        t_whole, t_blocks = _best_time(whole, args.repeat), _best_time(blocks, args.repeat)
+        t_whole, t_blocks = best_time(whole, args.repeat), best_time(blocks, args.repeat)
         print(f"{count:>6} {t_whole:>17.3f} {t_blocks:>15.3f} {t_whole / t_blocks:>6.1f}  {same}")
 
 

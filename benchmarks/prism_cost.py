@@ -21,27 +21,17 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
 import argparse  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable  # noqa: E402
 from dataclasses import replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _timing import best_time  # noqa: E402  (benchmarks/, on the path of a script run from there)
 
 from uavplan.cost import evaluate_paths  # noqa: E402
 from uavplan.encoding import SphericalEncoding  # noqa: E402
 from uavplan.geometry import Cylinders, Prisms  # noqa: E402
 from uavplan.scenario import Scenario, paper_scenario  # noqa: E402
 from uavplan.world.terrain import DATA_DIR_ENV, PAPER_DEM_NAME  # noqa: E402
-
-
-def _best_time(fn: Callable[[], object], repeat: int) -> float:
-    best = math.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def obstacle_pair(base: Scenario, count: int, rng: np.random.Generator) -> tuple[Scenario, Scenario]:
@@ -99,16 +89,16 @@ def main(argv: list[str] | None = None) -> int:
         cyl, pri = obstacle_pair(base, count, np.random.default_rng(args.seed + count))
         for sc in (cyl, pri):
             evaluate_paths(sc, w[:10], backend="numba")  # compile / load the kernels outside the timing
-        t_cyl = _best_time(lambda sc=cyl: evaluate_paths(sc, w, backend="numba", check=False), args.repeat)
-        t_pri = _best_time(lambda sc=pri: evaluate_paths(sc, w, backend="numba", check=False), args.repeat)
+        t_cyl = best_time(lambda sc=cyl: evaluate_paths(sc, w, backend="numba", check=False), args.repeat)
+        t_pri = best_time(lambda sc=pri: evaluate_paths(sc, w, backend="numba", check=False), args.repeat)
         f_cyl = float(evaluate_paths(cyl, w, backend="numba", check=False).feasible.mean())
         f_pri = float(evaluate_paths(pri, w, backend="numba", check=False).feasible.mean())
         line = f"{count:>6} {args.paths / t_cyl:>18.0f} {args.paths / t_pri:>15.0f} {t_pri / t_cyl:>7.2f}"
         line += f" {f_cyl:>9.3f}/{f_pri:.3f}"
         if args.numpy_paths:
             sub = w[: args.numpy_paths]
-            n_cyl = _best_time(lambda sc=cyl, sub=sub: evaluate_paths(sc, sub, backend="numpy", check=False), 1)
-            n_pri = _best_time(lambda sc=pri, sub=sub: evaluate_paths(sc, sub, backend="numpy", check=False), 1)
+            n_cyl = best_time(lambda sc=cyl, sub=sub: evaluate_paths(sc, sub, backend="numpy", check=False), 1)
+            n_pri = best_time(lambda sc=pri, sub=sub: evaluate_paths(sc, sub, backend="numpy", check=False), 1)
             line += f" {n_pri / n_cyl:>12.1f}"
         print(line, flush=True)
     return 0
