@@ -556,7 +556,7 @@ def ground_envelopes(terrain: Terrain, radius: int) -> tuple[FloatArray, FloatAr
     """Highest and lowest ground within ``radius`` cells (along both axes) of every cell, cut at the map's edge:
     the DWA's one-read bounds for points a fixed spacing apart. Shared (read-only) while the terrain lives, for
     the last radius asked of it (16 bytes a cell: a second radius replaces the first): every flight of a Monte
-    Carlo over one map reads the same pair, which takes 0.66 s to build for the paper's map at 1 m
+    Carlo over one map reads the same pair, which takes 0.5–0.7 s to build for the paper's map at 1 m
     (``benchmarks/curve_ground.py``)."""
     kept = _ENVELOPES.get(terrain)
     if kept is not None and kept[0] == radius:
